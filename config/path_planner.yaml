@@ -1,0 +1,7 @@
+# Parameters of the path_planner node (/locoman/plan_path).
+/**/path_planner:
+  ros__parameters:
+    # Scene to plan in (absolute, or relative to the project root). The scene names its robot.
+    scene_file: config/scenes/mosar_demonstrator.yaml
+    # Planning budget in s for a request whose max_planning_time is 0.
+    max_planning_time: 5.0

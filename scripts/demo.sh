@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# locoman's main job, from a fresh clone: set up, start the nodes, and use them.
+# Today: show that every endpoint is up and answers over DDS.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+"$root/scripts/setup.sh"
+# shellcheck source=env.sh
+source "$root/scripts/env.sh"
+export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+
+logdir=$root/log/demo
+mkdir -p "$logdir"
+echo "locoman demo: starting the nodes (logs in log/demo/nodes.log)"
+"$root/scripts/launch.sh" >"$logdir/nodes.log" 2>&1 &
+launch=$!
+trap 'kill -TERM "$launch" 2>/dev/null; wait "$launch" 2>/dev/null || true' EXIT
+
+echo "locoman demo: calling every endpoint"
+locoman --timeout 20 status

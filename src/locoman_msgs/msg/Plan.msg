@@ -1,0 +1,33 @@
+# Everything a controller or simulator bridge needs to execute a task.
+
+# Name of the robot the plan is for (as in the robot configuration), e.g. "mosar_wm".
+string robot
+
+# Name of the scene the plan was made in, e.g. "mosar_demonstrator".
+string scene
+
+# The whole plan as one trajectory of the physical robot's joints (URDF names). Times strictly
+# increase from 0; positions (rad), velocities (rad/s) and accelerations (rad/s^2) are filled
+# at every point; the velocity is zero wherever a latch command happens and at the end.
+trajectory_msgs/JointTrajectory trajectory
+
+# Latch and unlatch commands, in time order, on the trajectory's timeline.
+LatchCommand[] latch_commands
+
+# The contact sequence, segment by segment, in time order.
+PlanStep[] steps
+
+# Contact state at the start and at the end of the plan.
+ContactState start
+ContactState end
+
+# Total cost of the plan (dimensionless; the weighted sum the planner minimised).
+float64 cost
+
+# Largest joint torque over its limit along the plan, max over time and joints of
+# |tau_i| / tau_limit_i. Below 1.0 means within the torque limits.
+float64 max_torque_ratio
+
+# Largest SI load over its limit along the plan, max over latched SIs and load components
+# (axial, shear, bending, torsion). Below 1.0 means within the SI load limits.
+float64 max_wrench_ratio

@@ -1,0 +1,1 @@
+"""Contact layer: locomotion search, manipulation, loco-manipulation of the core (ROS-free)."""

@@ -1,0 +1,71 @@
+"""Error codes and the result type that every layer of the core returns.
+
+The codes are the ones of the interface contract (locoman_msgs results); a test checks that
+the two stay equal. Failures are values: a function that can fail returns an ``Outcome``
+whose message is a sentence a person can act on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import IntEnum
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
+
+
+class ErrorCode(IntEnum):
+    SUCCESS = 0
+    INVALID_GOAL = 1
+    UNKNOWN_SUPPORT = 2
+    UNKNOWN_OBJECT = 3
+    TARGET_OCCUPIED = 4
+    START_STATE_INVALID = 5
+    NO_IK_SOLUTION = 6
+    NO_PATH = 7
+    TORQUE_LIMIT = 8
+    WRENCH_LIMIT = 9
+    PAYLOAD_TOO_HEAVY = 10
+    NO_CONTACT_SEQUENCE = 11
+    TIMED_OUT = 12
+    CANCELED = 13
+    VALIDATION_FAILED = 14
+    UNKNOWN_END_EFFECTOR = 15
+    UNKNOWN_INTERFACE = 16
+    TARGET_IN_COLLISION = 17
+    NOT_AVAILABLE = 18
+    INTERNAL_ERROR = 19
+
+
+@dataclass(frozen=True)
+class Outcome(Generic[T]):
+    """A value, or the reason there is none: ``code`` SUCCESS with ``value``, or a failure."""
+
+    code: ErrorCode
+    message: str = ""
+    value: T | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.code == ErrorCode.SUCCESS
+
+    @staticmethod
+    def success(value: T) -> Outcome[T]:
+        return Outcome(ErrorCode.SUCCESS, "", value)
+
+    @staticmethod
+    def failure(code: ErrorCode, message: str) -> Outcome[T]:
+        if code == ErrorCode.SUCCESS:
+            raise ValueError("a failure needs an error code other than SUCCESS")
+        if not message:
+            raise ValueError("a failure needs a message a person can act on")
+        return Outcome(code, message, None)
+
+
+def not_available(layer: str) -> Outcome:
+    """The answer of an endpoint whose layer is not built yet."""
+    return Outcome.failure(
+        ErrorCode.NOT_AVAILABLE,
+        f"The {layer} is not available yet in this version of locoman; "
+        "this endpoint answers but cannot do the work.",
+    )
