@@ -33,7 +33,11 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Ou
 
 def call_action(node: Node, action_type, name: str, goal, timeout: float,
                 feedback_callback=None) -> Outcome:
-    """Send a goal and wait for its result; the Outcome's value is the action's Result."""
+    """Send a goal and wait for its result.
+
+    The Outcome's value is the GetResult response: ``.status`` (action_msgs GoalStatus) and
+    ``.result`` (the action's Result).
+    """
     client = ActionClient(node, action_type, name)
     try:
         if not client.wait_for_server(timeout_sec=timeout):
@@ -55,6 +59,6 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
             handle.cancel_goal_async()
             return Outcome.failure(ErrorCode.TIMED_OUT,
                                    f"{name} returned no result within {timeout:g} s.")
-        return Outcome.success(result.result().result)
+        return Outcome.success(result.result())
     finally:
         client.destroy()

@@ -61,16 +61,18 @@ def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
         ("validate_plan", ValidatePlan, "locoman_msgs/srv/ValidatePlan"),
     ):
         outcome = call_service(node, srv_type, f"{ns}/{name}", srv_type.Request(), timeout)
-        reports.append(_report(f"{ns}/{name}", type_name, outcome))
+        reports.append(_report(f"{ns}/{name}", type_name, outcome, lambda answer: answer))
+    # An empty goal: whatever the layer's state, the server must answer it with a result.
     outcome = call_action(node, PlanTask, f"{ns}/plan_task", PlanTask.Goal(), timeout)
-    reports.append(_report(f"{ns}/plan_task", "locoman_msgs/action/PlanTask", outcome))
+    reports.append(_report(f"{ns}/plan_task", "locoman_msgs/action/PlanTask", outcome,
+                           lambda answer: answer.result))
     return reports
 
 
-def _report(name: str, type_name: str, outcome) -> EndpointReport:
+def _report(name: str, type_name: str, outcome, fields) -> EndpointReport:
     if not outcome.ok:
         return EndpointReport(name, type_name, False, message=outcome.message)
-    answer = outcome.value
+    answer = fields(outcome.value)
     return EndpointReport(name, type_name, True, answer.error_code, answer.error_message)
 
 

@@ -1,0 +1,125 @@
+"""The nodes start from scripts/launch.sh, every endpoint is discoverable with its contract
+type and answers over DDS, and the script stops everything it started."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import pytest
+from action_msgs.msg import GoalStatus
+from conftest import Launched, wait_for
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
+from rclpy.action import get_action_names_and_types
+
+from locoman_planner.errors import ErrorCode
+from locoman_planner.ros.calls import call_action, call_service
+
+pytestmark = pytest.mark.ros
+
+SERVICES = {
+    "/locoman/plan_path": "locoman_msgs/srv/PlanPath",
+    "/locoman/validate_plan": "locoman_msgs/srv/ValidatePlan",
+    "/locoman/get_scene": "locoman_msgs/srv/GetScene",
+}
+ACTIONS = {"/locoman/plan_task": "locoman_msgs/action/PlanTask"}
+
+
+def _graph(node):
+    services = dict((name, types) for name, types in node.get_service_names_and_types())
+    actions = dict((name, types) for name, types in get_action_names_and_types(node))
+    return services, actions
+
+
+def _all_discovered(node, services, actions):
+    found_services, found_actions = _graph(node)
+    return (all(types in found_services.get(name, []) for name, types in services.items())
+            and all(types in found_actions.get(name, []) for name, types in actions.items()))
+
+
+def test_every_endpoint_is_discoverable_with_its_contract_type(launched, ros_node):
+    assert wait_for(lambda: _all_discovered(ros_node, SERVICES, ACTIONS), timeout=30), (
+        f"discovered {_graph(ros_node)}; node output:\n{launched.output()}")
+
+
+# The layers behind these endpoints are not built yet. Until they are, each endpoint must
+# answer with NOT_AVAILABLE and a message that says so: never a fake plan.
+@pytest.mark.parametrize("name, srv_type", [
+    ("/locoman/plan_path", PlanPath),
+    ("/locoman/validate_plan", ValidatePlan),
+    ("/locoman/get_scene", GetScene),
+], ids=["plan_path", "validate_plan", "get_scene"])
+def test_service_answers_not_available_yet(launched, ros_node, name, srv_type):
+    outcome = call_service(ros_node, srv_type, name, srv_type.Request(), timeout=30)
+    assert outcome.ok, outcome.message
+    response = outcome.value
+    assert response.error_code == ErrorCode.NOT_AVAILABLE
+    assert "not available yet" in response.error_message
+
+
+def test_validate_plan_does_not_claim_validity_it_did_not_check(launched, ros_node):
+    outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
+                           ValidatePlan.Request(), timeout=30)
+    assert outcome.ok and outcome.value.valid is False
+
+
+def test_plan_task_goal_is_aborted_as_not_available_yet(launched, ros_node):
+    goal = PlanTask.Goal(task=PlanTask.Goal.LOCOMOTION, target_support="servicer/s2")
+    outcome = call_action(ros_node, PlanTask, "/locoman/plan_task", goal, timeout=30)
+    assert outcome.ok, outcome.message
+    assert outcome.value.status == GoalStatus.STATUS_ABORTED
+    result = outcome.value.result
+    assert result.error_code == ErrorCode.NOT_AVAILABLE
+    assert "not available yet" in result.error_message
+    assert len(result.plan.trajectory.points) == 0
+
+
+def _expect_clean_stop(nodes: Launched, sig: int, expected_status: int, ns: str) -> None:
+    status = nodes.stop(sig)
+    assert status == expected_status, nodes.output()
+    assert not nodes.group_alive(), "a node outlived the launch script"
+    log = nodes.output()
+    for node in ("contact_planner", "path_planner", "validator"):
+        assert f"[{ns}.{node}]: ready" in log, log
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=["SIGINT", "SIGTERM"])
+def test_launch_script_stops_every_node(tmp_path, ros_node, sig, status):
+    nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/stoptest")
+    try:
+        services = {name.replace("/locoman/", "/stoptest/"): t for name, t in SERVICES.items()}
+        assert wait_for(lambda: _all_discovered(ros_node, services, {}), timeout=30), nodes.output()
+    finally:
+        _expect_clean_stop(nodes, sig, status, "stoptest")
+
+
+def test_namespace_remap_moves_every_endpoint(tmp_path, ros_node):
+    nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/other")
+    try:
+        services = {name.replace("/locoman/", "/other/"): t for name, t in SERVICES.items()}
+        actions = {"/other/plan_task": ACTIONS["/locoman/plan_task"]}
+        assert wait_for(lambda: _all_discovered(ros_node, services, actions), timeout=30), (
+            f"discovered {_graph(ros_node)}; node output:\n{nodes.output()}")
+        outcome = call_service(ros_node, GetScene, "/other/get_scene", GetScene.Request(), 30)
+        assert outcome.ok, outcome.message
+    finally:
+        _expect_clean_stop(nodes, signal.SIGTERM, 143, "other")
+
+
+def test_launch_script_stops_the_others_when_one_node_dies(tmp_path, ros_node):
+    nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/dietest")
+    try:
+        services = {name.replace("/locoman/", "/dietest/"): t for name, t in SERVICES.items()}
+        assert wait_for(lambda: _all_discovered(ros_node, services, {}), timeout=30), nodes.output()
+        pid = nodes.proc.pid
+        children = open(f"/proc/{pid}/task/{pid}/children").read().split()
+        assert len(children) == 3, children
+        os.kill(int(children[0]), signal.SIGKILL)
+        status = nodes.proc.wait(timeout=15)
+        assert status == 128 + signal.SIGKILL, nodes.output()  # the dead node's status
+        assert wait_for(lambda: not nodes.group_alive(), timeout=5), "nodes left running"
+        assert "a node exited" in nodes.output()
+    finally:
+        nodes.stop()
