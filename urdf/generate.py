@@ -283,16 +283,21 @@ def mirror_mar() -> tuple[str, list[Link], list[Joint]]:
 
 # --- URDF text --------------------------------------------------------------------------------
 
+def _n(value: float) -> str:
+    """The shortest text that reads back as the same double (rounding noise to 0)."""
+    return repr(0.0 if abs(value) < 5e-13 else float(value))
+
+
 def _f(values) -> str:
-    return " ".join(f"{0.0 if abs(v) < 5e-13 else v:.9g}" for v in values)
+    return " ".join(_n(v) for v in values)
 
 
 def _geometry(shape) -> str:
     kind, *dims = shape
     if kind == "cylinder":
-        return f'<cylinder radius="{dims[0]:.9g}" length="{dims[1]:.9g}"/>'
+        return f'<cylinder radius="{_n(dims[0])}" length="{_n(dims[1])}"/>'
     if kind == "sphere":
-        return f'<sphere radius="{dims[0]:.9g}"/>'
+        return f'<sphere radius="{_n(dims[0])}"/>'
     if kind == "box":
         return f'<box size="{_f(dims)}"/>'
     raise ValueError(kind)
@@ -308,11 +313,11 @@ def urdf_text(name: str, links: list[Link], joints: list[Joint]) -> str:
             mass, com, inertia = combined_inertia(link.masses)
             out.append("    <inertial>")
             out.append(f'      <origin xyz="{_f(com)}" rpy="0 0 0"/>')
-            out.append(f'      <mass value="{mass:.9g}"/>')
+            out.append(f'      <mass value="{_n(mass)}"/>')
             i = inertia
-            out.append(f'      <inertia ixx="{i[0, 0]:.9g}" ixy="{i[0, 1]:.9g}" '
-                       f'ixz="{i[0, 2]:.9g}" iyy="{i[1, 1]:.9g}" iyz="{i[1, 2]:.9g}" '
-                       f'izz="{i[2, 2]:.9g}"/>')
+            out.append(f'      <inertia ixx="{_n(i[0, 0])}" ixy="{_n(i[0, 1])}" '
+                       f'ixz="{_n(i[0, 2])}" iyy="{_n(i[1, 1])}" iyz="{_n(i[1, 2])}" '
+                       f'izz="{_n(i[2, 2])}"/>')
             out.append("    </inertial>")
         for shape, xyz, rpy in link.collisions:
             for tag in ("visual", "collision"):
@@ -333,8 +338,8 @@ def urdf_text(name: str, links: list[Link], joints: list[Joint]) -> str:
             limit = POSITION[joint.kind]
             effort = EFFORT["pitch" if joint.kind == "elbow" else joint.kind]
             out.append(f'    <axis xyz="{_f(AXIS[joint.kind])}"/>')
-            out.append(f'    <limit lower="{-limit:.9g}" upper="{limit:.9g}" '
-                       f'effort="{effort:.9g}" velocity="{VELOCITY:.9g}"/>')
+            out.append(f'    <limit lower="{_n(-limit)}" upper="{_n(limit)}" '
+                       f'effort="{_n(effort)}" velocity="{_n(VELOCITY)}"/>')
         out.append("  </joint>")
     out.append("</robot>")
     return "\n".join(out) + "\n"

@@ -3,156 +3,156 @@
 <robot name="mirror_mar">
   <link name="torso">
     <inertial>
-      <origin xyz="0.0276933431 0 0.0195821507" rpy="0 0 0"/>
+      <origin xyz="0.027693343082064448 0.0 0.019582150687053334" rpy="0 0 0"/>
       <mass value="18.7"/>
-      <inertia ixx="1.87374625" ixy="9.71445147e-17" ixz="-0.0846766867" iyy="1.59122013" iyz="-1.38777878e-17" izz="1.93362171"/>
+      <inertia ixx="1.8737462477986975" ixy="0.0" ixz="-0.0846766866992582" iyy="1.5912201281203628" iyz="0.0" izz="1.9336217071721515"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.459279327"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.4592793267718459"/></geometry>
       <material name="steelblue"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.459279327"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.4592793267718459"/></geometry>
     </collision>
   </link>
   <link name="arm_l_l1">
     <inertial>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.084375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.16875"/></geometry>
+      <origin xyz="0.0 0.0 -0.08437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.16874999999999998"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.084375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.16875"/></geometry>
+      <origin xyz="0.0 0.0 -0.08437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.16874999999999998"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="arm_l_l2">
     <inertial>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="arm_l_l3">
     <inertial>
-      <origin xyz="0 0 0.344935345" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.34493534482758625" rpy="0 0 0"/>
       <mass value="4.35"/>
-      <inertia ixx="0.167769122" ixy="0" ixz="0" iyy="0.167769122" iyz="0" izz="0.0045309375"/>
+      <inertia ixx="0.16776912244073278" ixy="0.0" ixz="0.0" iyy="0.16776912244073278" iyz="0.0" izz="0.004530937499999999"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
     </collision>
   </link>
   <link name="arm_l_l4">
     <inertial>
-      <origin xyz="0 0 0.273814655" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.2738146551724138" rpy="0 0 0"/>
       <mass value="4.35"/>
-      <inertia ixx="0.167769122" ixy="0" ixz="0" iyy="0.167769122" iyz="0" izz="0.0045309375"/>
+      <inertia ixx="0.16776912244073278" ixy="0.0" ixz="0.0" iyy="0.16776912244073278" iyz="0.0" izz="0.004530937499999999"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.061875"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.061875000000000006"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.061875"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.061875000000000006"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
     </collision>
   </link>
   <link name="arm_l_l5">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="arm_l_l6">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="ee_l">
     <inertial>
-      <origin xyz="0 0 0.0930978261" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.09309782608695652" rpy="0 0 0"/>
       <mass value="2.3"/>
-      <inertia ixx="0.00896222486" ixy="0" ixz="0" iyy="0.00896222486" iyz="0" izz="0.00392203125"/>
+      <inertia ixx="0.008962224864130432" ixy="0.0" ixz="0.0" iyy="0.008962224864130432" iyz="0.0" izz="0.00392203125"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.054375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.10875"/></geometry>
+      <origin xyz="0.0 0.0 0.05437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.10874999999999999"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.054375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.10875"/></geometry>
+      <origin xyz="0.0 0.0 0.05437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.10874999999999999"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.13875" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.13874999999999998" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.13875" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.13874999999999998" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
     </collision>
   </link>
@@ -160,140 +160,140 @@
   </link>
   <link name="arm_r_l1">
     <inertial>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 -0.084375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.16875"/></geometry>
+      <origin xyz="0.0 0.0 -0.08437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.16874999999999998"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.084375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.16875"/></geometry>
+      <origin xyz="0.0 0.0 -0.08437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.16874999999999998"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="arm_r_l2">
     <inertial>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.05625" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="arm_r_l3">
     <inertial>
-      <origin xyz="0 0 0.344935345" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.34493534482758625" rpy="0 0 0"/>
       <mass value="4.35"/>
-      <inertia ixx="0.167769122" ixy="0" ixz="0" iyy="0.167769122" iyz="0" izz="0.0045309375"/>
+      <inertia ixx="0.16776912244073278" ixy="0.0" ixz="0.0" iyy="0.16776912244073278" iyz="0.0" izz="0.004530937499999999"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
     </collision>
   </link>
   <link name="arm_r_l4">
     <inertial>
-      <origin xyz="0 0 0.273814655" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.2738146551724138" rpy="0 0 0"/>
       <mass value="4.35"/>
-      <inertia ixx="0.167769122" ixy="0" ixz="0" iyy="0.167769122" iyz="0" izz="0.0045309375"/>
+      <inertia ixx="0.16776912244073278" ixy="0.0" ixz="0.0" iyy="0.16776912244073278" iyz="0.0" izz="0.004530937499999999"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.061875"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.061875000000000006"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.061875"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.061875000000000006"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.309375" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.309375" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.045" length="0.46125"/></geometry>
     </collision>
   </link>
   <link name="arm_r_l5">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="arm_r_l6">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <mass value="1"/>
-      <inertia ixx="0.001265625" ixy="0" ixz="0" iyy="0.001265625" iyz="0" izz="0.001265625"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001265625" ixy="0.0" ixz="0.0" iyy="0.001265625" iyz="0.0" izz="0.001265625"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05625"/></geometry>
     </collision>
   </link>
   <link name="ee_r">
     <inertial>
-      <origin xyz="0 0 0.0930978261" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.09309782608695652" rpy="0 0 0"/>
       <mass value="2.3"/>
-      <inertia ixx="0.00896222486" ixy="0" ixz="0" iyy="0.00896222486" iyz="0" izz="0.00392203125"/>
+      <inertia ixx="0.008962224864130432" ixy="0.0" ixz="0.0" iyy="0.008962224864130432" iyz="0.0" izz="0.00392203125"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.054375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.10875"/></geometry>
+      <origin xyz="0.0 0.0 0.05437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.10874999999999999"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.054375" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.05625" length="0.10875"/></geometry>
+      <origin xyz="0.0 0.0 0.05437499999999999" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.05625" length="0.10874999999999999"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.13875" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.13874999999999998" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.13875" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.13874999999999998" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
     </collision>
   </link>
@@ -301,26 +301,26 @@
   </link>
   <link name="torso_ee">
     <inertial>
-      <origin xyz="0 0 0.12" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.12" rpy="0 0 0"/>
       <mass value="1.3"/>
-      <inertia ixx="0.00156" ixy="0" ixz="0" iyy="0.00156" iyz="0" izz="0.00234"/>
+      <inertia ixx="0.00156" ixy="0.0" ixz="0.0" iyy="0.00156" iyz="0.0" izz="0.00234"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.045" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.045" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.05" length="0.09"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.045" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.045" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.05" length="0.09"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.12" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.12" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.12" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.12" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
     </collision>
   </link>
@@ -329,121 +329,121 @@
   <joint name="arm_l_j1" type="revolute">
     <parent link="torso"/>
     <child link="arm_l_l1"/>
-    <origin xyz="0.296055864 0.512783798 0.209343109" rpy="-1.18319964 0.490882678 -0.333473172"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-4.71238898" upper="4.71238898" effort="60" velocity="0.35"/>
+    <origin xyz="0.2960558638295962 0.5127837980315539 0.2093431089239487" rpy="-1.183199640139716 0.49088267828931115 -0.333473172251832"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="60.0" velocity="0.35"/>
   </joint>
   <joint name="arm_l_j2" type="revolute">
     <parent link="arm_l_l1"/>
     <child link="arm_l_l2"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="150" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="1.0 0.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="150.0" velocity="0.35"/>
   </joint>
   <joint name="arm_l_j3" type="revolute">
     <parent link="arm_l_l2"/>
     <child link="arm_l_l3"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="arm_l_j4" type="revolute">
     <parent link="arm_l_l3"/>
     <child link="arm_l_l4"/>
-    <origin xyz="0 0 0.61875" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.87979327" upper="2.87979327" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.61875" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.8797932657906435" upper="2.8797932657906435" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="arm_l_j5" type="revolute">
     <parent link="arm_l_l4"/>
     <child link="arm_l_l5"/>
-    <origin xyz="0 0 0.61875" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.61875" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="arm_l_j6" type="revolute">
     <parent link="arm_l_l5"/>
     <child link="arm_l_l6"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="150" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="1.0 0.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="150.0" velocity="0.35"/>
   </joint>
   <joint name="arm_l_j7" type="revolute">
     <parent link="arm_l_l6"/>
     <child link="ee_l"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-4.71238898" upper="4.71238898" effort="60" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="60.0" velocity="0.35"/>
   </joint>
   <joint name="ee_l_si_joint" type="fixed">
     <parent link="ee_l"/>
     <child link="ee_l_si"/>
-    <origin xyz="0 0 0.16875" rpy="0 0 0"/>
+    <origin xyz="0.0 0.0 0.16874999999999998" rpy="0.0 0.0 0.0"/>
   </joint>
   <joint name="arm_r_j1" type="revolute">
     <parent link="torso"/>
     <child link="arm_r_l1"/>
-    <origin xyz="0.296055864 -0.512783798 0.209343109" rpy="1.18319964 0.490882678 0.333473172"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-4.71238898" upper="4.71238898" effort="60" velocity="0.35"/>
+    <origin xyz="0.2960558638295964 -0.5127837980315539 0.20934310892394858" rpy="1.1831996401397162 0.4908826782893117 0.3334731722518323"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="60.0" velocity="0.35"/>
   </joint>
   <joint name="arm_r_j2" type="revolute">
     <parent link="arm_r_l1"/>
     <child link="arm_r_l2"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="150" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="1.0 0.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="150.0" velocity="0.35"/>
   </joint>
   <joint name="arm_r_j3" type="revolute">
     <parent link="arm_r_l2"/>
     <child link="arm_r_l3"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="arm_r_j4" type="revolute">
     <parent link="arm_r_l3"/>
     <child link="arm_r_l4"/>
-    <origin xyz="0 0 0.61875" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.87979327" upper="2.87979327" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.61875" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.8797932657906435" upper="2.8797932657906435" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="arm_r_j5" type="revolute">
     <parent link="arm_r_l4"/>
     <child link="arm_r_l5"/>
-    <origin xyz="0 0 0.61875" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.61875" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="arm_r_j6" type="revolute">
     <parent link="arm_r_l5"/>
     <child link="arm_r_l6"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="150" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="1.0 0.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="150.0" velocity="0.35"/>
   </joint>
   <joint name="arm_r_j7" type="revolute">
     <parent link="arm_r_l6"/>
     <child link="ee_r"/>
-    <origin xyz="0 0 0.05625" rpy="0 0 0"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-4.71238898" upper="4.71238898" effort="60" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05625" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="60.0" velocity="0.35"/>
   </joint>
   <joint name="ee_r_si_joint" type="fixed">
     <parent link="ee_r"/>
     <child link="ee_r_si"/>
-    <origin xyz="0 0 0.16875" rpy="0 0 0"/>
+    <origin xyz="0.0 0.0 0.16874999999999998" rpy="0.0 0.0 0.0"/>
   </joint>
   <joint name="torso_j1" type="revolute">
     <parent link="torso"/>
     <child link="torso_ee"/>
-    <origin xyz="0 0 -0.459279327" rpy="3.14159265 0 0"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-4.71238898" upper="4.71238898" effort="60" velocity="0.35"/>
+    <origin xyz="0.0 0.0 -0.45927932677184613" rpy="3.141592653589793 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="60.0" velocity="0.35"/>
   </joint>
   <joint name="torso_ee_si_joint" type="fixed">
     <parent link="torso_ee"/>
     <child link="torso_ee_si"/>
-    <origin xyz="0 0 0.15" rpy="0 0 0"/>
+    <origin xyz="0.0 0.0 0.15" rpy="0.0 0.0 0.0"/>
   </joint>
 </robot>

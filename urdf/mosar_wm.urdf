@@ -3,156 +3,156 @@
 <robot name="mosar_wm">
   <link name="ee_a">
     <inertial>
-      <origin xyz="0 0 0.0655813953" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.06558139534883721" rpy="0 0 0"/>
       <mass value="2.15"/>
-      <inertia ixx="0.00650927326" ixy="0" ixz="0" iyy="0.00650927326" iyz="0" izz="0.0034025"/>
+      <inertia ixx="0.006509273255813953" ixy="0.0" ixz="0.0" iyy="0.006509273255813953" iyz="0.0" izz="0.0034025"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.03" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.03" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.03" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.03" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.105" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.105" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.05" length="0.09"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.105" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.105" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.05" length="0.09"/></geometry>
     </collision>
   </link>
   <link name="wm_l1">
     <inertial>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05" rpy="0 0 0"/>
       <mass value="0.85"/>
-      <inertia ixx="0.00085" ixy="0" ixz="0" iyy="0.00085" iyz="0" izz="0.00085"/>
+      <inertia ixx="0.0008500000000000001" ixy="0.0" ixz="0.0" iyy="0.0008500000000000001" iyz="0.0" izz="0.0008500000000000001"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
     </collision>
   </link>
   <link name="wm_l2">
     <inertial>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05" rpy="0 0 0"/>
       <mass value="0.85"/>
-      <inertia ixx="0.00085" ixy="0" ixz="0" iyy="0.00085" iyz="0" izz="0.00085"/>
+      <inertia ixx="0.0008500000000000001" ixy="0.0" ixz="0.0" iyy="0.0008500000000000001" iyz="0.0" izz="0.0008500000000000001"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.05" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
     </collision>
   </link>
   <link name="wm_l3">
     <inertial>
-      <origin xyz="0 0 0.312103175" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.31210317460317466" rpy="0 0 0"/>
       <mass value="3.15"/>
-      <inertia ixx="0.0980118998" ixy="0" ixz="0" iyy="0.0980118998" iyz="0" izz="0.002605"/>
+      <inertia ixx="0.09801189980158731" ixy="0.0" ixz="0.0" iyy="0.09801189980158731" iyz="0.0" izz="0.002605"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.275" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.04" length="0.41"/></geometry>
+      <origin xyz="0.0 0.0 0.275" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.04" length="0.41000000000000003"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.275" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.04" length="0.41"/></geometry>
+      <origin xyz="0.0 0.0 0.275" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.04" length="0.41000000000000003"/></geometry>
     </collision>
   </link>
   <link name="wm_l4">
     <inertial>
-      <origin xyz="0 0 0.237896825" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.23789682539682544" rpy="0 0 0"/>
       <mass value="3.15"/>
-      <inertia ixx="0.0980118998" ixy="0" ixz="0" iyy="0.0980118998" iyz="0" izz="0.002605"/>
+      <inertia ixx="0.09801189980158731" ixy="0.0" ixz="0.0" iyy="0.09801189980158731" iyz="0.0" izz="0.002605"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.055"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05500000000000001"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><sphere radius="0.055"/></geometry>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05500000000000001"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.275" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.04" length="0.41"/></geometry>
+      <origin xyz="0.0 0.0 0.275" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.04" length="0.41000000000000003"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.275" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.04" length="0.41"/></geometry>
+      <origin xyz="0.0 0.0 0.275" rpy="0.0 0.0 0.0"/>
+      <geometry><cylinder radius="0.04" length="0.41000000000000003"/></geometry>
     </collision>
   </link>
   <link name="wm_l5">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
       <mass value="0.85"/>
-      <inertia ixx="0.00085" ixy="0" ixz="0" iyy="0.00085" iyz="0" izz="0.00085"/>
+      <inertia ixx="0.0008500000000000001" ixy="0.0" ixz="0.0" iyy="0.0008500000000000001" iyz="0.0" izz="0.0008500000000000001"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
     </collision>
   </link>
   <link name="wm_l6">
     <inertial>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0 0 0"/>
       <mass value="0.85"/>
-      <inertia ixx="0.00085" ixy="0" ixz="0" iyy="0.00085" iyz="0" izz="0.00085"/>
+      <inertia ixx="0.0008500000000000001" ixy="0.0" ixz="0.0" iyy="0.0008500000000000001" iyz="0.0" izz="0.0008500000000000001"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
       <material name="grey"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
       <geometry><sphere radius="0.05"/></geometry>
     </collision>
   </link>
   <link name="ee_b">
     <inertial>
-      <origin xyz="0 0 0.0844186047" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.0844186046511628" rpy="0 0 0"/>
       <mass value="2.15"/>
-      <inertia ixx="0.00650927326" ixy="0" ixz="0" iyy="0.00650927326" iyz="0" izz="0.0034025"/>
+      <inertia ixx="0.006509273255813953" ixy="0.0" ixz="0.0" iyy="0.006509273255813953" iyz="0.0" izz="0.0034025"/>
     </inertial>
     <visual>
-      <origin xyz="0 0 0.045" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.045" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.05" length="0.09"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.045" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.045" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.05" length="0.09"/></geometry>
     </collision>
     <visual>
-      <origin xyz="0 0 0.12" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.12" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
       <material name="orange"/>
     </visual>
     <collision>
-      <origin xyz="0 0 0.12" rpy="0 0 0"/>
+      <origin xyz="0.0 0.0 0.12" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.06" length="0.06"/></geometry>
     </collision>
   </link>
@@ -163,60 +163,60 @@
   <joint name="wm_j1" type="revolute">
     <parent link="ee_a"/>
     <child link="wm_l1"/>
-    <origin xyz="0 0 0.15" rpy="0 0 0"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-4.71238898" upper="4.71238898" effort="60" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.15" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="60.0" velocity="0.35"/>
   </joint>
   <joint name="wm_j2" type="revolute">
     <parent link="wm_l1"/>
     <child link="wm_l2"/>
-    <origin xyz="0 0 0.05" rpy="0 0 0"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="150" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
+    <axis xyz="1.0 0.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="150.0" velocity="0.35"/>
   </joint>
   <joint name="wm_j3" type="revolute">
     <parent link="wm_l2"/>
     <child link="wm_l3"/>
-    <origin xyz="0 0 0.05" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="wm_j4" type="revolute">
     <parent link="wm_l3"/>
     <child link="wm_l4"/>
-    <origin xyz="0 0 0.55" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.87979327" upper="2.87979327" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.8797932657906435" upper="2.8797932657906435" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="wm_j5" type="revolute">
     <parent link="wm_l4"/>
     <child link="wm_l5"/>
-    <origin xyz="0 0 0.55" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="200" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 1.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="200.0" velocity="0.35"/>
   </joint>
   <joint name="wm_j6" type="revolute">
     <parent link="wm_l5"/>
     <child link="wm_l6"/>
-    <origin xyz="0 0 0.05" rpy="0 0 0"/>
-    <axis xyz="1 0 0"/>
-    <limit lower="-2.61799388" upper="2.61799388" effort="150" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
+    <axis xyz="1.0 0.0 0.0"/>
+    <limit lower="-2.6179938779914944" upper="2.6179938779914944" effort="150.0" velocity="0.35"/>
   </joint>
   <joint name="wm_j7" type="revolute">
     <parent link="wm_l6"/>
     <child link="ee_b"/>
-    <origin xyz="0 0 0.05" rpy="0 0 0"/>
-    <axis xyz="0 0 1"/>
-    <limit lower="-4.71238898" upper="4.71238898" effort="60" velocity="0.35"/>
+    <origin xyz="0.0 0.0 0.05" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="60.0" velocity="0.35"/>
   </joint>
   <joint name="ee_b_si_joint" type="fixed">
     <parent link="ee_b"/>
     <child link="ee_b_si"/>
-    <origin xyz="0 0 0.15" rpy="0 0 0"/>
+    <origin xyz="0.0 0.0 0.15" rpy="0.0 0.0 0.0"/>
   </joint>
   <joint name="ee_a_si_joint" type="fixed">
     <parent link="ee_a"/>
     <child link="ee_a_si"/>
-    <origin xyz="0 0 0" rpy="3.14159265 0 0"/>
+    <origin xyz="0.0 0.0 0.0" rpy="3.141592653589793 0.0 0.0"/>
   </joint>
 </robot>

@@ -12,4 +12,7 @@ acceleration_limits:
   default: 0.5  # rad/s^2 (ASSUMPTION, as the WM)
 si_load_limits:
   hotdock: {axial: 250.0, shear: 250.0, bending: 204.0, torsion: 100.0}
-home: {arm_l_j3: 0.5, arm_l_j4: 1.0, arm_l_j5: 0.5, arm_r_j3: 0.5, arm_r_j4: 1.0, arm_r_j5: 0.5}
+# Joint positions (rad) used where a scene or a goal gives none: standing on ee_l, the torso
+# 1.3 m above the support, the right arm folded above the backplane (found collision-free
+# in the telescope scene).
+home: {arm_l_j2: -0.26, arm_l_j3: 1.1, arm_l_j4: 1.13, arm_l_j5: -0.79, arm_l_j6: -0.25, arm_r_j2: -0.52, arm_r_j3: 0.94, arm_r_j4: 1.58, arm_r_j5: 0.45, arm_r_j6: 0.07}

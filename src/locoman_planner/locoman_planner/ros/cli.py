@@ -1,6 +1,9 @@
 """`locoman`: the command-line client of the locoman nodes, for machines without the ros2 CLI.
 
     locoman status      check that every endpoint is up and answers
+    locoman scene FILE  print a scene summary; with --png, draw the robot standing in it
+
+"scene" works offline; the other commands talk to the nodes over ROS 2.
 
 Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2 program.
 """
@@ -43,7 +46,59 @@ def _parser() -> argparse.ArgumentParser:
                         help="seconds to wait for each endpoint (default: %(default)s)")
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("status", help="check that every endpoint is up and answers")
+    scene = commands.add_parser("scene", help="print a scene summary, optionally draw it (PNG)")
+    scene.add_argument("file", help="scene YAML, e.g. config/scenes/mosar_demonstrator.yaml")
+    scene.add_argument("--png", help="write a picture of the robot in the scene to this file")
+    scene.add_argument("--grounded", help="grounded end effector (default: the scene's start)")
+    scene.add_argument("--base", help="support it stands on (default: the scene's start)")
+    scene.add_argument("--rotation", type=int, choices=(1, 2, 3, 4),
+                       help="rotation index on the base support (default: the scene's start)")
+    scene.add_argument("--joint", action="append", default=[], metavar="NAME=RAD",
+                       help="a joint position in rad; repeat for several (others: the start's)")
     return parser
+
+
+def scene_command(args) -> int:
+    """Offline: load a scene, print its summary, and draw it when asked."""
+    from locoman_planner.model.config import ConfigError
+    from locoman_planner.model.scene import load_scene
+    from locoman_planner.view import RobotPose, describe_scene, render_png
+
+    try:
+        scene = load_scene(args.file)
+    except (ConfigError, ValueError) as error:
+        print(f"locoman scene: {error}", file=sys.stderr)
+        return 1
+    print(describe_scene(scene))
+    if not args.png:
+        return 0
+    pose = RobotPose.initial(scene)
+    robot = scene.robot
+    if args.grounded:
+        if args.grounded not in robot.end_effectors:
+            print(f"locoman scene: {robot.name} has no end effector {args.grounded!r} "
+                  f"(it has {', '.join(robot.end_effectors)})", file=sys.stderr)
+            return 1
+        pose.grounded_end_effector = args.grounded
+    if args.base:
+        if args.base not in scene.supports:
+            print(f"locoman scene: no support {args.base!r} in {scene.name}", file=sys.stderr)
+            return 1
+        pose.base_support = args.base
+    pose.base_rotation_index = args.rotation or pose.base_rotation_index
+    for item in args.joint:
+        name, _, value = item.partition("=")
+        if name not in robot.joint_names:
+            print(f"locoman scene: {robot.name} has no joint {name!r}", file=sys.stderr)
+            return 1
+        try:
+            pose.q[robot.joint_index(name)] = float(value)
+        except ValueError:
+            print(f"locoman scene: --joint {item!r}: the position must be a number in rad",
+                  file=sys.stderr)
+            return 1
+    print(f"wrote {render_png(scene, pose, args.png)}")
+    return 0
 
 
 def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
@@ -83,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
 
     argv = sys.argv if argv is None else argv
     args = _parser().parse_args(remove_ros_args(argv)[1:])
+    if args.command == "scene":
+        return scene_command(args)
     rclpy.init(args=argv)
     try:
         node = Node(f"locoman_cli_{os.getpid()}")

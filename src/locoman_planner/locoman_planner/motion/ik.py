@@ -1,0 +1,118 @@
+"""Inverse kinematics on a rooted model: damped least squares with joint limits, from
+several seeded starts.
+
+Joint vectors here are in the rooted model's order (``RootedModel.to_model``); poses are
+in the model's universe, the grounded SI's frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.robot import RootedModel
+from locoman_planner.model.spatial import mating_frame
+
+
+@dataclass
+class IkOptions:
+    """Options of ``solve_ik``. Tolerances in m and rad."""
+    max_iterations: int = 150
+    position_tolerance: float = 1e-6
+    rotation_tolerance: float = 1e-6
+    damping: float = 1e-4  # Levenberg-Marquardt damping, m^2
+    max_step: float = 0.5  # largest joint change per iteration, rad
+    starts: int = 24  # the seed, then random configurations within the limits
+
+    def __post_init__(self) -> None:
+        if self.max_iterations < 1 or self.starts < 1:
+            raise ValueError("max_iterations and starts must be at least 1")
+        if min(self.position_tolerance, self.rotation_tolerance, self.damping,
+               self.max_step) <= 0:
+            raise ValueError("tolerances, damping and max_step must be > 0")
+
+
+def chain_reach(rooted: RootedModel, link: str) -> float:
+    """An upper bound on the distance from the root to ``link``'s frame (m): the sum of the
+    distances between consecutive joints on the chain and from the last joint to the frame."""
+    model = rooted.model
+    reach = 0.0
+    for j in rooted.chain_joints(link):
+        reach += float(np.linalg.norm(model.jointPlacements[j].translation))
+    reach += float(np.linalg.norm(model.frames[rooted.frame_id(link)].placement.translation))
+    return reach
+
+
+def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray,
+             options: IkOptions, rng: np.random.Generator,
+             accept: Callable[[np.ndarray], bool] | None = None) -> Outcome[np.ndarray]:
+    """Joint positions that put ``link``'s frame at ``target`` (in the universe).
+
+    Only the joints between the root and ``link`` move; the others keep ``q_seed``'s values.
+    ``accept`` (e.g. "collision-free") can reject a converged solution; the search then goes
+    on from the next start. Returns NO_IK_SOLUTION when no start converges to an accepted
+    solution within the limits.
+    """
+    model = rooted.model
+    data = model.createData()
+    frame = rooted.frame_id(link)
+    chain = rooted.chain_q_indices(link)
+    distance = float(np.linalg.norm(target.translation))
+    reach = chain_reach(rooted, link)
+    if distance > reach + options.position_tolerance:
+        return Outcome.failure(
+            ErrorCode.NO_IK_SOLUTION,
+            f"The target is {distance:.3f} m from the grounded SI, beyond the {reach:.3f} m "
+            f"that {link} can reach.")
+    lower, upper = model.lowerPositionLimit[chain], model.upperPositionLimit[chain]
+    converged_but_rejected = 0
+    for start in range(options.starts):
+        q = np.array(q_seed, dtype=float)
+        if start > 0:
+            q[chain] = rng.uniform(lower, upper)
+        q[chain] = np.clip(q[chain], lower, upper)
+        if _descend(model, data, frame, chain, target, q, lower, upper, options):
+            if accept is None or accept(q):
+                return Outcome.success(q)
+            converged_but_rejected += 1
+    if converged_but_rejected:
+        return Outcome.failure(
+            ErrorCode.NO_IK_SOLUTION,
+            f"{link} reaches the target in {converged_but_rejected} of {options.starts} tries, "
+            "but each of those configurations collides.")
+    return Outcome.failure(
+        ErrorCode.NO_IK_SOLUTION,
+        f"No joint configuration within the limits puts {link} on the target "
+        f"({options.starts} starts).")
+
+
+def _descend(model, data, frame, chain, target, q, lower, upper, options) -> bool:
+    """Damped least squares from q (updated in place); True when it converged."""
+    for _ in range(options.max_iterations):
+        pin.forwardKinematics(model, data, q)
+        current = pin.updateFramePlacement(model, data, frame)
+        error = pin.log6(current.actInv(target)).vector  # in the frame, [linear, angular]
+        if (np.linalg.norm(error[:3]) < options.position_tolerance
+                and np.linalg.norm(error[3:]) < options.rotation_tolerance):
+            return True
+        jacobian = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL)[:, chain]
+        # Jlog6 maps joint motion to the change of the log error; near convergence it is
+        # the identity, and the plain Jacobian is good enough.
+        jjt = jacobian @ jacobian.T + options.damping * np.eye(6)
+        step = jacobian.T @ np.linalg.solve(jjt, error)
+        largest = np.max(np.abs(step))
+        if largest > options.max_step:
+            step *= options.max_step / largest
+        q[chain] = np.clip(q[chain] + step, lower, upper)
+    return False
+
+
+def latched_ready_target(base_pose: pin.SE3, interface_pose: pin.SE3,
+                         rotation_index: int) -> pin.SE3:
+    """Where an end effector's SI must be, in the grounded SI's frame, to be latched-ready
+    on the SI at ``interface_pose`` (world) with ``rotation_index``."""
+    return base_pose.actInv(mating_frame(interface_pose, rotation_index))
