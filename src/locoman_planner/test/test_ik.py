@@ -1,0 +1,98 @@
+"""IK for "end effector latched-ready on support S with rotation index r"."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from locoman_planner.errors import ErrorCode
+from locoman_planner.model.collision import CollisionModel
+from locoman_planner.model.spatial import mating_frame, pose, se3_distance
+from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
+
+# (scene, moving end effector's SI link, a free support in reach, a support out of reach)
+CASES = {
+    "wm": ("ee_b_si", "servicer/s2", "client/c5"),
+    # Every support of the telescope is within the MAR's 4.6 m span: take a point beyond it.
+    "mar": ("ee_r_si", "backplane/pm1p1", None),
+}
+
+
+def _setup(scene):
+    start = scene.initial
+    rooted = scene.robot.rooted(start.grounded_end_effector)
+    base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
+    context = CollisionModel(rooted, scene).context(
+        base, {o: scene.object_pose(o) for o in scene.objects})
+    return rooted, base, context
+
+
+@pytest.mark.parametrize("name", ["wm", "mar"])
+@pytest.mark.parametrize("r", [1, 2, 3, 4])
+def test_ik_round_trips_for_a_reachable_support(wm_scene, mar_scene, name, r):
+    scene = wm_scene if name == "wm" else mar_scene
+    link, reachable, _ = CASES[name]
+    rooted, base, context = _setup(scene)
+    target = latched_ready_target(base, scene.supports[reachable].pose, r)
+    outcome = solve_ik(rooted, link, target, rooted.to_model(scene.initial.q), IkOptions(),
+                       np.random.default_rng(r), accept=lambda q: not context.in_collision(q))
+    assert outcome.ok, outcome.message
+    q = outcome.value
+    data = rooted.model.createData()
+    pin.framesForwardKinematics(rooted.model, data, q)
+    # FK of the answer puts the SI where it was asked, in the world too.
+    distance, angle = se3_distance(base * data.oMf[rooted.frame_id(link)],
+                                   mating_frame(scene.supports[reachable].pose, r))
+    assert distance < 1e-6 and angle < 1e-6
+    assert np.all(q >= rooted.model.lowerPositionLimit) and np.all(q <= rooted.model.upperPositionLimit)
+    assert not context.in_collision(q)
+
+
+def test_only_the_chain_to_the_moving_end_effector_moves(mar_scene):
+    rooted, base, _ = _setup(mar_scene)
+    seed = rooted.to_model(mar_scene.initial.q)
+    target = latched_ready_target(base, mar_scene.supports["backplane/pm1p1"].pose, 1)
+    outcome = solve_ik(rooted, "ee_r_si", target, seed, IkOptions(), np.random.default_rng(0))
+    assert outcome.ok
+    torso = mar_scene.robot.joint_index("torso_j1")
+    moved = rooted.to_physical(outcome.value) != mar_scene.initial.q
+    assert not moved[torso]  # the torso EE's roll is not on the path from ee_l to ee_r
+
+
+@pytest.mark.parametrize("name", ["wm", "mar"])
+def test_a_support_out_of_reach_has_no_ik_solution(wm_scene, mar_scene, name):
+    scene = wm_scene if name == "wm" else mar_scene
+    link, _, far = CASES[name]
+    rooted, base, _ = _setup(scene)
+    far_pose = scene.supports[far].pose if far else pose((6.0, 0.0, 0.0))
+    target = latched_ready_target(base, far_pose, 1)
+    outcome = solve_ik(rooted, link, target, rooted.to_model(scene.initial.q), IkOptions(),
+                       np.random.default_rng(0))
+    assert outcome.code == ErrorCode.NO_IK_SOLUTION
+    assert "beyond" in outcome.message and outcome.value is None
+
+
+def test_an_occupied_support_has_no_collision_free_solution(wm_scene):
+    rooted, base, context = _setup(wm_scene)
+    # module_3 sits on servicer/s3: the end effector can reach the spot, but not without
+    # being inside the module.
+    target = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose, 1)
+    outcome = solve_ik(rooted, "ee_b_si", target, rooted.to_model(wm_scene.initial.q),
+                       IkOptions(), np.random.default_rng(0),
+                       accept=lambda q: not context.in_collision(q))
+    assert outcome.code == ErrorCode.NO_IK_SOLUTION and "collides" in outcome.message
+
+
+def test_same_seed_same_solution(wm_scene):
+    rooted, base, _ = _setup(wm_scene)
+    target = latched_ready_target(base, wm_scene.supports["servicer/s2"].pose, 3)
+    far_seed = np.full(7, 2.0)  # a poor seed, so the random restarts matter
+    answers = [solve_ik(rooted, "ee_b_si", target, far_seed, IkOptions(), np.random.default_rng(5))
+               for _ in range(2)]
+    assert all(a.ok for a in answers)
+    assert np.array_equal(answers[0].value, answers[1].value)
+
+
+@pytest.mark.parametrize("bad", [{"starts": 0}, {"damping": 0.0}, {"max_iterations": 0}])
+def test_options_are_validated(bad):
+    with pytest.raises(ValueError):
+        IkOptions(**bad)
