@@ -8,7 +8,7 @@ import signal
 
 import pytest
 from action_msgs.msg import GoalStatus
-from conftest import Launched, wait_for
+from ros_harness import Launched, wait_for
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.action import get_action_names_and_types

@@ -1,14 +1,9 @@
 """Fixtures of the core's tests: the project's two scenes, loaded once."""
 
-from pathlib import Path
-
 import pytest
+from project_paths import MAR_SCENE, WM_SCENE
 
 from locoman_planner.model.scene import load_scene
-
-ROOT = Path(__file__).resolve().parents[3]
-WM_SCENE = ROOT / "config" / "scenes" / "mosar_demonstrator.yaml"
-MAR_SCENE = ROOT / "config" / "scenes" / "mirror_telescope.yaml"
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import ROOT
+from project_paths import ROOT
 
 from locoman_planner.model.spatial import mating_frame, pose
 

@@ -5,7 +5,7 @@ import copy
 import numpy as np
 import pytest
 import yaml
-from conftest import ROOT, WM_SCENE
+from project_paths import ROOT, WM_SCENE
 
 from locoman_planner.model.config import ConfigError
 from locoman_planner.model.scene import load_scene

@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-from conftest import MAR_SCENE, WM_SCENE
+from project_paths import MAR_SCENE, WM_SCENE
 
 from locoman_planner.view import RobotPose, describe_scene, render_png
 

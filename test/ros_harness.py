@@ -1,0 +1,57 @@
+"""Starting locoman's nodes for a test, and waiting on the ROS graph."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+class Launched:
+    """scripts/launch.sh running in its own process group, with its output in a log file."""
+
+    def __init__(self, log_path: Path, *ros_args: str) -> None:
+        self.log_path = log_path
+        self._log = open(log_path, "wb")
+        self.proc = subprocess.Popen(
+            [str(ROOT / "scripts" / "launch.sh"), *ros_args],
+            stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def group_alive(self) -> bool:
+        try:
+            os.killpg(self.proc.pid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+    def stop(self, sig: int = signal.SIGTERM, timeout: float = 15.0) -> int:
+        """Signal the launch script only; it must stop its nodes. Returns its exit status."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+        try:
+            status = self.proc.wait(timeout)
+        finally:
+            # Whatever the script did, leave nothing behind for the next test.
+            deadline = time.monotonic() + 5
+            while self.group_alive() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            if self.group_alive():
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            self._log.close()
+        return status
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+
+def wait_for(predicate, timeout: float, period: float = 0.2):
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value or time.monotonic() > deadline:
+            return value
+        time.sleep(period)
