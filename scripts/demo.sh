@@ -1,12 +1,18 @@
 #!/usr/bin/env bash
 # locoman's main job, from a fresh clone: set up, start the nodes, and use them.
-# Today: show that every endpoint is up and answers over DDS.
+# Today: draw both robots in their scenes, and show that every endpoint answers over DDS.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$root/scripts/setup.sh"
 # shellcheck source=env.sh
 source "$root/scripts/env.sh"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+
+mkdir -p "$root/out"
+for scene in mosar_demonstrator mirror_telescope; do
+  echo "locoman demo: the $scene scene"
+  locoman scene "$root/config/scenes/$scene.yaml" --png "$root/out/$scene.png" | tail -n 1
+done
 
 logdir=$root/log/demo
 mkdir -p "$logdir"

@@ -5,10 +5,11 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 
 import pytest
 from action_msgs.msg import GoalStatus
-from ros_harness import Launched, wait_for
+from ros_harness import ROOT, Launched, wait_for
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.action import get_action_names_and_types
@@ -48,14 +49,30 @@ def test_every_endpoint_is_discoverable_with_its_contract_type(launched, ros_nod
 @pytest.mark.parametrize("name, srv_type", [
     ("/locoman/plan_path", PlanPath),
     ("/locoman/validate_plan", ValidatePlan),
-    ("/locoman/get_scene", GetScene),
-], ids=["plan_path", "validate_plan", "get_scene"])
+], ids=["plan_path", "validate_plan"])
 def test_service_answers_not_available_yet(launched, ros_node, name, srv_type):
     outcome = call_service(ros_node, srv_type, name, srv_type.Request(), timeout=30)
     assert outcome.ok, outcome.message
     response = outcome.value
     assert response.error_code == ErrorCode.NOT_AVAILABLE
     assert "not available yet" in response.error_message
+
+
+def test_get_scene_describes_the_configured_scene(launched, ros_node):
+    outcome = call_service(ros_node, GetScene, "/locoman/get_scene", GetScene.Request(), 30)
+    assert outcome.ok, outcome.message
+    scene = outcome.value
+    assert scene.error_code == ErrorCode.SUCCESS
+    assert (scene.robot, scene.scene, scene.frame_id) == ("mosar_wm", "mosar_demonstrator", "world")
+    assert len(scene.supports) == 14 and len(scene.objects) == 6
+    assert scene.gravity.z == pytest.approx(-9.81)
+    s1 = next(s for s in scene.supports if s.id == "servicer/s1")
+    assert s1.latched_to == "ee_a" and s1.pose.position.z == pytest.approx(0.2)
+    assert ("module_3/bottom", "servicer/s3", 1) in [
+        (l.interface_a, l.interface_b, l.rotation_index) for l in scene.latches]
+    assert scene.end_effectors == ["ee_a", "ee_b"] and len(scene.joints) == 7
+    assert scene.initial_state.base_support == "servicer/s1"
+    assert list(scene.initial_state.joint_state.name) == list(scene.joints)
 
 
 def test_validate_plan_does_not_claim_validity_it_did_not_check(launched, ros_node):
@@ -123,3 +140,13 @@ def test_launch_script_stops_the_others_when_one_node_dies(tmp_path, ros_node):
         assert "a node exited" in nodes.output()
     finally:
         nodes.stop()
+
+
+def test_a_node_with_a_bad_scene_file_stops_with_the_reason(tmp_path):
+    bad = tmp_path / "scene.yaml"
+    bad.write_text("name: x\ncolour: red\n")
+    exe = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "contact_planner"
+    done = subprocess.run([str(exe), "--ros-args", "-p", f"scene_file:={bad}"],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1
+    assert f"parameter scene_file: {bad}" in done.stderr and "Traceback" not in done.stderr

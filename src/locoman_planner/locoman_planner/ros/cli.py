@@ -116,7 +116,12 @@ def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
         ("validate_plan", ValidatePlan, "locoman_msgs/srv/ValidatePlan"),
     ):
         outcome = call_service(node, srv_type, f"{ns}/{name}", srv_type.Request(), timeout)
-        reports.append(_report(f"{ns}/{name}", type_name, outcome, lambda answer: answer))
+        report = _report(f"{ns}/{name}", type_name, outcome, lambda answer: answer)
+        if name == "get_scene" and report.error_code == ErrorCode.SUCCESS:
+            scene = outcome.value
+            report.message = (f"scene {scene.scene}, robot {scene.robot}: "
+                              f"{len(scene.supports)} supports, {len(scene.objects)} objects")
+        reports.append(report)
     # An empty goal: whatever the layer's state, the server must answer it with a result.
     outcome = call_action(node, PlanTask, f"{ns}/plan_task", PlanTask.Goal(), timeout)
     reports.append(_report(f"{ns}/plan_task", "locoman_msgs/action/PlanTask", outcome,

@@ -14,8 +14,10 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 
-from locoman_planner.errors import not_available
-from locoman_planner.ros.runtime import DEFAULT_NAMESPACE, declare_float, declare_string, run_node
+from locoman_planner.errors import ErrorCode, not_available
+from locoman_planner.ros.conversions import fill_scene_response
+from locoman_planner.ros.runtime import (DEFAULT_NAMESPACE, declare_float, declare_string,
+                                         load_scene_parameter, run_node)
 
 
 class ContactPlannerNode(Node):
@@ -24,6 +26,7 @@ class ContactPlannerNode(Node):
         self.scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); it names its robot.")
+        self.scene = load_scene_parameter(self, self.scene_file)
         self.max_planning_time = declare_float(
             self, "max_planning_time", 30.0,
             "Planning budget in s for a goal whose max_planning_time is 0.", 0.1, 3600.0)
@@ -38,7 +41,8 @@ class ContactPlannerNode(Node):
         self._scene_service = self.create_service(
             GetScene, "get_scene", self._get_scene,
             callback_group=MutuallyExclusiveCallbackGroup())
-        self.get_logger().info("ready: plan_task, get_scene")
+        self.get_logger().info(f"ready: plan_task, get_scene ({self.scene.name}, "
+                               f"{self.scene.robot.name})")
 
     def _on_goal(self, _goal: PlanTask.Goal) -> GoalResponse:
         # One goal at a time: a second goal is rejected while one runs, so that a client
@@ -60,9 +64,8 @@ class ContactPlannerNode(Node):
             self._busy.release()
 
     def _get_scene(self, _request: GetScene.Request, response: GetScene.Response):
-        outcome = not_available("scene model")
-        response.error_code = int(outcome.code)
-        response.error_message = outcome.message
+        fill_scene_response(self.scene, response)
+        response.error_code = int(ErrorCode.SUCCESS)
         return response
 
 

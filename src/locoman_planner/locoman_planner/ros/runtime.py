@@ -12,6 +12,9 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, Paramete
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
+from locoman_planner.model.config import ConfigError
+from locoman_planner.model.scene import Scene, load_scene
+
 DEFAULT_NAMESPACE = "locoman"
 
 
@@ -68,3 +71,14 @@ def resolve_config_path(value: str) -> Path:
     if not path.is_absolute():
         path = Path(os.environ.get("LOCOMAN_ROOT", os.getcwd())) / path
     return path
+
+
+def load_scene_parameter(node: Node, value: str) -> Scene:
+    """Load the scene a node's ``scene_file`` parameter names, or stop the node with the
+    loader's message (file, key and problem)."""
+    path = resolve_config_path(value)
+    try:
+        return load_scene(path)
+    except ConfigError as error:
+        raise ConfigurationError(f"{node.get_fully_qualified_name()}: parameter scene_file: "
+                                 f"{error}") from error

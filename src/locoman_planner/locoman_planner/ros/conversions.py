@@ -1,0 +1,66 @@
+"""Conversions between the core's values and locoman_msgs / common_interfaces messages."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from geometry_msgs.msg import Pose, Vector3
+from locoman_msgs.msg import ContactState, Latch, SceneObject, Support
+from locoman_msgs.srv import GetScene
+
+from locoman_planner.model.scene import Scene
+
+
+def pose_msg(placement: pin.SE3) -> Pose:
+    msg = Pose()
+    x, y, z = placement.translation
+    msg.position.x, msg.position.y, msg.position.z = float(x), float(y), float(z)
+    q = pin.Quaternion(placement.rotation)
+    msg.orientation.x, msg.orientation.y = float(q.x), float(q.y)
+    msg.orientation.z, msg.orientation.w = float(q.z), float(q.w)
+    return msg
+
+
+def se3_from_msg(msg: Pose) -> pin.SE3:
+    q = pin.Quaternion(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z)
+    return pin.SE3(q.normalized().matrix(),
+                   np.array([msg.position.x, msg.position.y, msg.position.z]))
+
+
+def initial_contact_state(scene: Scene) -> ContactState:
+    start = scene.initial
+    msg = ContactState(grounded_end_effector=start.grounded_end_effector,
+                       base_support=start.base_support,
+                       base_rotation_index=start.base_rotation_index)
+    msg.joint_state.name = list(scene.robot.joint_names)
+    msg.joint_state.position = [float(v) for v in start.q]
+    return msg
+
+
+def fill_scene_response(scene: Scene, response: GetScene.Response) -> GetScene.Response:
+    robot = scene.robot
+    response.robot, response.scene, response.frame_id = robot.name, scene.name, scene.frame_id
+    response.gravity = Vector3(x=float(scene.gravity[0]), y=float(scene.gravity[1]),
+                               z=float(scene.gravity[2]))
+    response.supports = [
+        Support(id=s.id, body=s.body, si_type=s.si_type, pose=pose_msg(s.pose),
+                latched_to=scene.occupant(s.id)) for s in scene.supports.values()]
+    response.objects = []
+    for obj in scene.objects.values():
+        latch = scene.object_latches[obj.id]
+        response.objects.append(SceneObject(
+            id=obj.id, mass=float(obj.mass), pose=pose_msg(scene.object_pose(obj.id)),
+            interfaces=list(obj.interfaces),
+            latched_to=[latch.support if i == latch.interface else "" for i in obj.interfaces]))
+    start = scene.initial
+    response.latches = [Latch(interface_a=start.grounded_end_effector,
+                              interface_b=start.base_support,
+                              rotation_index=start.base_rotation_index)]
+    response.latches += [Latch(interface_a=l.interface, interface_b=l.support,
+                               rotation_index=l.rotation_index)
+                         for l in scene.object_latches.values()]
+    response.end_effectors = list(robot.end_effectors)
+    response.end_effector_interfaces = list(robot.end_effectors)  # an EE's SI has its id
+    response.joints = list(robot.joint_names)
+    response.initial_state = initial_contact_state(scene)
+    return response
