@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from locoman_planner.model.collision import CollisionModel, Grasp
+from locoman_planner.model.collision import CollisionModel
+from locoman_planner.model.state import Grasp
 from locoman_planner.model.spatial import mating_frame, pose
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
 

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_planner.model.collision import Grasp
+from locoman_planner.model.state import Grasp
 from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.spatial import mating_frame, pose
 

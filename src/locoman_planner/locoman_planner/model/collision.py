@@ -11,8 +11,6 @@ Contact is allowed: SIs mate face to face, so bodies may touch and may overlap b
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
-from functools import cached_property
 
 import coal
 import numpy as np
@@ -20,7 +18,7 @@ import pinocchio as pin
 
 from locoman_planner.model.robot import RootedModel
 from locoman_planner.model.scene import Scene
-from locoman_planner.model.spatial import mating_frame
+from locoman_planner.model.state import Grasp
 from locoman_planner.model.urdf import Shape
 
 
@@ -34,22 +32,7 @@ def coal_shape(shape: Shape):
     raise ValueError(f"unsupported shape {shape.kind}")
 
 
-@dataclass(frozen=True)
-class Grasp:
-    """An object held by an end effector: its SI ``interface`` latched to the end effector's
-    SI with ``rotation_index``."""
-    object_id: str
-    end_effector: str
-    interface: str
-    rotation_index: int
-
-    def object_in_ee_si(self, scene: Scene) -> pin.SE3:
-        """Pose of the object's frame in the holding end effector's SI frame."""
-        obj = scene.objects[self.object_id]
-        return mating_frame(obj.interfaces[self.interface].pose, self.rotation_index).inverse()
-
-
-def robot_link_distances(rooted: RootedModel, tree) -> dict[tuple[str, str], int]:
+def robot_link_distances(tree) -> dict[tuple[str, str], int]:
     """Number of revolute joints between each pair of links (links joined by fixed joints
     count as one body)."""
     neighbours: dict[str, list[tuple[str, int]]] = {name: [] for name in tree.links}
@@ -88,7 +71,7 @@ class CollisionModel:
         self._robot_shapes = [coal_shape(g.shape) for _, g in self.robot_geometry]
         self._body_shapes = {b.id: coal_shape(b.shape) for b in scene.bodies.values()}
         self._object_shapes = {o.id: coal_shape(o.shape) for o in scene.objects.values()}
-        distances = robot_link_distances(rooted, scene.robot.tree)
+        distances = robot_link_distances(scene.robot.tree)
         n = len(self.robot_geometry)
         self.self_pairs = [
             (i, j) for i in range(n) for j in range(i + 1, n)
@@ -152,10 +135,6 @@ class CollisionContext:
         for request in self.geometry_data.collisionRequests:
             request.security_margin = -owner.allowed_penetration
             request.enable_contact = False
-
-    @cached_property
-    def robot_count(self) -> int:
-        return len(self.owner.robot_geometry)
 
     def in_collision(self, q_model: np.ndarray) -> bool:
         """True if any checked pair collides at ``q_model`` (model joint order)."""

@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.collision import Grasp
 from locoman_planner.model.robot import RootedModel
 from locoman_planner.model.scene import Scene
+from locoman_planner.model.state import Grasp
 
 
 class GroundedDynamics:

@@ -1,0 +1,127 @@
+"""Collision-free joint-space paths with OMPL's RRTConnect (ompl 2.x, nanobind bindings).
+
+A small adapter: the state space is a box of joint limits, validity is any Python callable,
+planning stops at a time limit or when the caller's ``should_stop`` says so, and the path
+is simplified and shortcut. OMPL's random generator is process-wide, so queries are
+serialised by a lock and seeded each time: the same query and seed give the same path.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import sys
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from locoman_planner.errors import ErrorCode, Outcome
+
+ou.setLogLevel(ou.LOG_ERROR)
+_OMPL_LOCK = threading.Lock()
+
+
+def _silence_binding_leak_report() -> None:
+    # The nanobind bindings report "leaked" objects on stderr as the interpreter exits,
+    # after every user-visible line has been printed. Users must not see that: at exit,
+    # once everything else is flushed, stderr goes to /dev/null.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 2)
+
+
+atexit.register(_silence_binding_leak_report)
+
+
+@dataclass
+class RrtOptions:
+    """Options of ``plan_joint_path``."""
+    max_planning_time: float = 5.0  # s of wall clock for RRTConnect
+    range: float = 0.0  # rad, RRTConnect's step; 0 = OMPL's default (a fifth of the extent)
+    resolution: float = 0.02  # rad between collision checks along an edge (largest joint)
+    simplify: bool = True  # shortcut and simplify the solution (deterministic effort)
+
+    def __post_init__(self) -> None:
+        if self.max_planning_time <= 0:
+            raise ValueError("max_planning_time must be > 0")
+        if self.range < 0 or self.resolution <= 0:
+            raise ValueError("range must be >= 0 and resolution > 0")
+
+
+def segment_is_valid(a: np.ndarray, b: np.ndarray, is_valid: Callable[[np.ndarray], bool],
+                     resolution: float) -> bool:
+    """Every configuration on the straight joint-space line a -> b, at ``resolution``."""
+    steps = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution)))
+    return all(is_valid(a + (b - a) * (k / steps)) for k in range(1, steps + 1))
+
+
+def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goal: np.ndarray,
+                    is_valid: Callable[[np.ndarray], bool], options: RrtOptions, seed: int,
+                    should_stop: Callable[[], bool] | None = None) -> Outcome[np.ndarray]:
+    """Waypoints (K, joints) of a collision-free path from ``start`` to ``goal``.
+
+    ``is_valid(q)`` says whether a configuration is allowed (collision-free). Start and goal
+    must be valid. Fails with NO_PATH when none is found within the time limit, CANCELED
+    when ``should_stop`` turned true first.
+    """
+    start, goal = np.asarray(start, float), np.asarray(goal, float)
+    if segment_is_valid(start, goal, is_valid, options.resolution):
+        return Outcome.success(np.array([start, goal]))  # the straight line is free
+    n = len(start)
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(lower[i]))
+        bounds.setHigh(i, float(upper[i]) if upper[i] > lower[i] else float(lower[i]) + 1e-9)
+    space.setBounds(bounds)
+    info = ob.SpaceInformation(space)
+    buffer = np.empty(n)
+
+    def checker(state) -> bool:
+        for i in range(n):
+            buffer[i] = state[i]
+        return bool(is_valid(buffer))
+
+    info.setStateValidityChecker(checker)
+    # OMPL's resolution is a fraction of the space's largest extent.
+    info.setStateValidityCheckingResolution(options.resolution / space.getMaximumExtent())
+    info.setup()
+    begin, end = space.allocState(), space.allocState()
+    for i in range(n):
+        begin[i], end[i] = float(start[i]), float(goal[i])
+    problem = ob.ProblemDefinition(info)
+    problem.setStartAndGoalStates(begin, end)
+    planner = og.RRTConnect(info)
+    if options.range > 0:
+        planner.setRange(options.range)
+    planner.setProblemDefinition(problem)
+    planner.setup()
+    stop = should_stop or (lambda: False)
+    condition = ob.plannerOrTerminationCondition(
+        ob.timedPlannerTerminationCondition(options.max_planning_time),
+        ob.PlannerTerminationCondition(lambda: bool(stop())))
+    with _OMPL_LOCK:
+        ou.RNG.setSeed(int(seed) % 2_147_483_647 + 1)  # OMPL refuses a seed of 0
+        solved = planner.solve(condition)
+        exact = bool(solved) and problem.hasExactSolution()
+        if exact:
+            path = problem.getSolutionPath()
+            if options.simplify:
+                og.PathSimplifier(info).simplifyMax(path)
+            waypoints = np.array([[path.getState(k)[i] for i in range(n)]
+                                  for k in range(path.getStateCount())])
+    if stop():
+        return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
+    if not exact:
+        return Outcome.failure(
+            ErrorCode.NO_PATH,
+            f"No collision-free joint path found within {options.max_planning_time:.2f} s "
+            "(RRTConnect); allow more time, or choose another goal configuration.")
+    waypoints[0], waypoints[-1] = start, goal
+    return Outcome.success(waypoints)
