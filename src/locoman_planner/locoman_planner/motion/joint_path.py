@@ -73,6 +73,31 @@ def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goa
     start, goal = np.asarray(start, float), np.asarray(goal, float)
     if segment_is_valid(start, goal, is_valid, options.resolution):
         return Outcome.success(np.array([start, goal]))  # the straight line is free
+    with _OMPL_LOCK:
+        _seed(seed)  # before any OMPL object exists, so that all their generators follow it
+        exact, waypoints = _solve(lower, upper, start, goal, is_valid, options,
+                                  should_stop or (lambda: False))
+    if should_stop is not None and should_stop():
+        return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
+    if not exact:
+        return Outcome.failure(
+            ErrorCode.NO_PATH,
+            f"No collision-free joint path found within {options.max_planning_time:.2f} s "
+            "(RRTConnect); allow more time, or choose another goal configuration.")
+    waypoints[0], waypoints[-1] = start, goal
+    return Outcome.success(waypoints)
+
+
+def _seed(seed: int) -> None:
+    # OMPL logs an error when the seed changes after its first use, although the generators
+    # made afterwards do follow the new seed (which is all this adapter relies on).
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) % 2_147_483_647 + 1)  # OMPL ignores a seed of 0
+    ou.setLogLevel(level)
+
+
+def _solve(lower, upper, start, goal, is_valid, options, stop):
     n = len(start)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
@@ -102,26 +127,14 @@ def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goa
         planner.setRange(options.range)
     planner.setProblemDefinition(problem)
     planner.setup()
-    stop = should_stop or (lambda: False)
     condition = ob.plannerOrTerminationCondition(
         ob.timedPlannerTerminationCondition(options.max_planning_time),
         ob.PlannerTerminationCondition(lambda: bool(stop())))
-    with _OMPL_LOCK:
-        ou.RNG.setSeed(int(seed) % 2_147_483_647 + 1)  # OMPL refuses a seed of 0
-        solved = planner.solve(condition)
-        exact = bool(solved) and problem.hasExactSolution()
-        if exact:
-            path = problem.getSolutionPath()
-            if options.simplify:
-                og.PathSimplifier(info).simplifyMax(path)
-            waypoints = np.array([[path.getState(k)[i] for i in range(n)]
-                                  for k in range(path.getStateCount())])
-    if stop():
-        return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
-    if not exact:
-        return Outcome.failure(
-            ErrorCode.NO_PATH,
-            f"No collision-free joint path found within {options.max_planning_time:.2f} s "
-            "(RRTConnect); allow more time, or choose another goal configuration.")
-    waypoints[0], waypoints[-1] = start, goal
-    return Outcome.success(waypoints)
+    solved = planner.solve(condition)
+    if not (bool(solved) and problem.hasExactSolution()):
+        return False, None
+    path = problem.getSolutionPath()
+    if options.simplify:
+        og.PathSimplifier(info).simplifyMax(path)
+    return True, np.array([[path.getState(k)[i] for i in range(n)]
+                           for k in range(path.getStateCount())])

@@ -1,0 +1,376 @@
+"""The path-planning layer: from a latched state to latched-ready on another SI (or to a
+joint goal), collision-free, within limits, timed, and with its torque cost known.
+
+A motion to an SI is: a Cartesian retreat from the SI the moving end effector is at (if
+any), a joint-space transfer (RRTConnect, shortcut), and a Cartesian approach of
+``approach_distance`` along the target SI's axis. Each piece starts and ends at rest.
+Joint vectors are in physical order at this module's boundary.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.collision import CollisionContext, CollisionModel
+from locoman_planner.model.dynamics import GroundedDynamics
+from locoman_planner.model.robot import RootedModel
+from locoman_planner.model.scene import Scene
+from locoman_planner.model.spatial import ROTATION_INDICES, rotation_index_of
+from locoman_planner.model.state import ContactState
+from locoman_planner.motion.cartesian import backed_off, cartesian_line
+from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
+from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
+from locoman_planner.motion.timing import TimingOptions, Trajectory, time_path
+
+
+@dataclass
+class PathOptions:
+    """Options of the path-planning layer."""
+    rrt: RrtOptions = field(default_factory=RrtOptions)
+    ik: IkOptions = field(default_factory=IkOptions)
+    timing: TimingOptions = field(default_factory=TimingOptions)
+    approach_distance: float = 0.05  # m, Cartesian approach and retreat along the SI axis
+    cartesian_step: float = 0.005  # m between IK solutions on a Cartesian line
+    at_si_tolerance: float = 2e-3  # m (and 10x that in rad): an end effector this close to
+    # an SI's mating pose is taken to be at that SI
+
+    def __post_init__(self) -> None:
+        if self.approach_distance <= 0 or self.cartesian_step <= 0 or self.at_si_tolerance <= 0:
+            raise ValueError("approach_distance, cartesian_step and at_si_tolerance must be > 0")
+
+
+@dataclass
+class PathRequest:
+    """One motion. The goal is ``goal_q`` (physical order, rad) or ``goal_interface``."""
+    start: ContactState
+    goal_q: np.ndarray | None = None
+    goal_interface: str = ""
+    goal_rotation_index: int = 0  # 1..4; 0 = the least static torque at the goal
+    moving_end_effector: str = ""  # "" = the first groundable end effector not grounded
+    cartesian_approach: bool = True
+    max_planning_time: float = 5.0  # s, the whole request
+    seed: int = 0
+
+
+@dataclass
+class Segment:
+    kind: str  # "retreat", "transfer" or "approach"
+    start_time: float
+    end_time: float
+    from_interface: str = ""
+    to_interface: str = ""
+
+
+@dataclass
+class PlannedPath:
+    trajectory: Trajectory  # physical joint order
+    segments: list[Segment]
+    moving_end_effector: str
+    goal_rotation_index: int  # 0 for a joint goal
+    max_torque_ratio: float
+    max_wrench_ratio: float
+    planning_time: float = 0.0
+
+
+@dataclass
+class StateContext:
+    """Everything planning needs for one contact state, built once and cached."""
+    rooted: RootedModel
+    base_pose: pin.SE3
+    collision: CollisionContext
+    dynamics: GroundedDynamics
+    max_velocity: np.ndarray  # model order
+    max_acceleration: np.ndarray
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        return not self.collision.in_collision(q)
+
+
+class PathPlanner:
+    """Plans motions in one scene. Not thread-safe: one planner per thread."""
+
+    def __init__(self, scene: Scene, options: PathOptions) -> None:
+        self.scene = scene
+        self.robot = scene.robot
+        self.options = options
+        self._collision_models: dict[str, CollisionModel] = {}
+        self._contexts: dict[tuple, StateContext] = {}
+
+    # --- contact states ---------------------------------------------------------------
+
+    def context(self, state: ContactState) -> StateContext:
+        key = (state.grounded_end_effector, state.base_support, state.base_rotation_index,
+               state.grasp, tuple(sorted((k, v) for k, v in state.object_latches.items())))
+        if key not in self._contexts:
+            if len(self._contexts) > 256:
+                self._contexts.clear()
+            root = state.grounded_end_effector
+            rooted = self.robot.rooted(root)
+            if root not in self._collision_models:
+                self._collision_models[root] = CollisionModel(rooted, self.scene)
+            base = state.base_pose(self.scene)
+            self._contexts[key] = StateContext(
+                rooted, base,
+                self._collision_models[root].context(base, state.object_poses(self.scene),
+                                                     state.grasp),
+                GroundedDynamics(rooted, self.scene, base, state.grasp),
+                rooted.to_model(self.robot.velocity_limit),
+                rooted.to_model(self.robot.acceleration_limit))
+        return self._contexts[key]
+
+    def check_state(self, state: ContactState, what: str = "start") -> Outcome[StateContext]:
+        """The state's context, or why the state is unusable (limits, collision)."""
+        robot = self.robot
+        if not np.all(np.isfinite(state.q)) or len(state.q) != robot.nq:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"The {what} joint positions must be {robot.nq} finite numbers.")
+        outside = (state.q < robot.lower - 1e-9) | (state.q > robot.upper + 1e-9)
+        if np.any(outside):
+            j = int(np.argmax(outside))
+            return Outcome.failure(
+                ErrorCode.START_STATE_INVALID if what == "start" else ErrorCode.INVALID_GOAL,
+                f"The {what} position of {robot.joint_names[j]} ({state.q[j]:.4f} rad) is "
+                f"outside its limits [{robot.lower[j]:.4f}, {robot.upper[j]:.4f}].")
+        context = self.context(state)
+        hits = context.collision.colliding_pairs(context.rooted.to_model(state.q))
+        if hits:
+            kind, a, b = hits[0]
+            return Outcome.failure(
+                ErrorCode.START_STATE_INVALID if what == "start" else ErrorCode.TARGET_IN_COLLISION,
+                f"The {what} configuration is in {'self-' if kind == 'self' else ''}collision: "
+                f"{a.split('#')[0]} with {b.split('#')[0]}"
+                + (f" (and {len(hits) - 1} more pairs)." if len(hits) > 1 else "."))
+        return Outcome.success(context)
+
+    def moving_end_effector(self, state: ContactState, requested: str) -> Outcome[str]:
+        ees = self.robot.end_effectors
+        if requested:
+            if requested not in ees:
+                return Outcome.failure(ErrorCode.UNKNOWN_END_EFFECTOR,
+                                       f"{self.robot.name} has no end effector {requested!r} "
+                                       f"(it has {', '.join(ees)}).")
+            if requested == state.grounded_end_effector:
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       f"{requested} is the grounded end effector; it cannot move.")
+            return Outcome.success(requested)
+        for ee in ees.values():
+            if ee.groundable and ee.id != state.grounded_end_effector:
+                return Outcome.success(ee.id)
+        return Outcome.failure(ErrorCode.INVALID_GOAL, "No end effector is free to move.")
+
+    def interface_at(self, state: ContactState, ee: str, q: np.ndarray) -> str:
+        """The SI (support or object SI, not held) that ``ee`` is latched-ready on, or ""."""
+        context = self.context(state)
+        rooted = context.rooted
+        data = rooted.model.createData()
+        pin.framesForwardKinematics(rooted.model, data, rooted.to_model(q))
+        pose = context.base_pose * data.oMf[rooted.frame_id(self.robot.end_effectors[ee].interface_link)]
+        tolerance = self.options.at_si_tolerance
+        candidates = [(s.id, s.pose) for s in self.scene.supports.values()]
+        for object_id, placed in state.object_poses(self.scene).items():
+            for interface in self.scene.objects[object_id].interfaces.values():
+                candidates.append((interface.id, placed * interface.pose))
+        for interface_id, si_pose in candidates:
+            if np.linalg.norm(si_pose.translation - pose.translation) > tolerance:
+                continue
+            _, distance, angle = rotation_index_of(si_pose, pose)
+            if distance <= tolerance and angle <= 10 * tolerance:
+                return interface_id
+        return ""
+
+    # --- planning ---------------------------------------------------------------------
+
+    def plan(self, request: PathRequest,
+             should_stop: Callable[[], bool] | None = None) -> Outcome[PlannedPath]:
+        began = time.monotonic()
+        deadline = began + request.max_planning_time
+        stop = should_stop or (lambda: False)
+        checked = self.check_state(request.start)
+        if not checked.ok:
+            return checked
+        moving = self.moving_end_effector(request.start, request.moving_end_effector)
+        if not moving.ok:
+            return moving
+        if request.goal_q is not None:
+            outcome = self._plan_to_joints(request, checked.value, moving.value, deadline, stop)
+        else:
+            outcome = self._plan_to_interface(request, checked.value, moving.value, deadline, stop)
+        if outcome.ok:
+            outcome.value.planning_time = time.monotonic() - began
+        return outcome
+
+    def _plan_to_joints(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
+        goal = np.asarray(request.goal_q, dtype=float)
+        goal_state = ContactState(request.start.grounded_end_effector, request.start.base_support,
+                                  request.start.base_rotation_index, goal, request.start.grasp,
+                                  request.start.object_latches)
+        checked = self.check_state(goal_state, "goal")
+        if not checked.ok:
+            return checked
+        rooted = context.rooted
+        transfer = self._transfer(context, rooted.to_model(request.start.q), rooted.to_model(goal),
+                                  request.seed, deadline, stop)
+        if not transfer.ok:
+            return transfer
+        return self._finish(context, [("transfer", transfer.value, "", "")], moving, 0)
+
+    def _plan_to_interface(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
+        scene, state = self.scene, request.start
+        target = request.goal_interface
+        if target not in scene.supports and target not in scene.interface_owner:
+            return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
+                                   f"No SI {target!r} in the scene {scene.name}.")
+        if target in scene.interface_owner and state.grasp is not None \
+                and scene.interface_owner[target] == state.grasp.object_id:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"{target} belongs to the object the robot holds.")
+        occupant = state.occupant(target) if target in scene.supports else ""
+        if occupant:
+            return Outcome.failure(ErrorCode.TARGET_OCCUPIED,
+                                   f"The support {target} is already latched to {occupant}.")
+        if request.goal_rotation_index not in (0, *ROTATION_INDICES):
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"goal_rotation_index must be 0..4, not {request.goal_rotation_index}.")
+        rooted = context.rooted
+        link = self.robot.end_effectors[moving].interface_link
+        q0 = rooted.to_model(state.q)
+        pieces = []
+        leaving = self.interface_at(state, moving, state.q) if request.cartesian_approach else ""
+        if leaving:
+            retreat = self._cartesian(context, link, q0, distance=self.options.approach_distance)
+            if not retreat.ok:
+                return retreat
+            pieces.append(("retreat", retreat.value, leaving, ""))
+            q0 = retreat.value[-1]
+        goals = self._goal_candidates(context, state, link, target, request, deadline)
+        if not goals.ok:
+            return goals
+        failures = []
+        for r, q_pre, approach in goals.value:
+            if stop():
+                return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
+            transfer = self._transfer(context, q0, q_pre, request.seed, deadline, stop)
+            if not transfer.ok:
+                if transfer.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                    return transfer
+                failures.append(transfer)
+                continue
+            steps = pieces + [("transfer", transfer.value, leaving, target)]
+            if approach is not None:
+                steps.append(("approach", approach, "", target))
+            planned = self._finish(context, steps, moving, r)
+            if planned.ok:
+                return planned
+            failures.append(planned)
+        worst = failures[0] if failures else Outcome.failure(ErrorCode.NO_PATH, "No path found.")
+        return Outcome.failure(worst.code, worst.message)
+
+    def _goal_candidates(self, context, state, link, target, request, deadline):
+        """(rotation index, joint goal of the transfer, approach waypoints or None) for each
+        rotation index that has a collision-free goal, least static torque first."""
+        rooted = context.rooted
+        interface_pose = self.scene.interface_pose(target, state.object_poses(self.scene))
+        indices = [request.goal_rotation_index] if request.goal_rotation_index else list(ROTATION_INDICES)
+        rng = np.random.default_rng(request.seed)
+        found, reasons = [], []
+        for r in indices:
+            if time.monotonic() > deadline:
+                break
+            ready = latched_ready_target(context.base_pose, interface_pose, r)
+            goal = backed_off(ready, self.options.approach_distance) if request.cartesian_approach else ready
+            ik = solve_ik(rooted, link, goal, rooted.to_model(state.q), self.options.ik, rng,
+                          accept=context.is_valid)
+            if not ik.ok:
+                reasons.append(ik)
+                continue
+            approach = None
+            if request.cartesian_approach:
+                line = cartesian_line(rooted, link, ik.value, ready, context.is_valid,
+                                      self.options.cartesian_step)
+                if not line.ok:
+                    reasons.append(line)
+                    continue
+                approach = line.value
+            end = approach[-1] if approach is not None else ik.value
+            ratio = context.dynamics.torque_ratio(context.dynamics.torques(end))
+            found.append((ratio, r, ik.value, approach))
+        if not found:
+            if time.monotonic() > deadline and not reasons:
+                return Outcome.failure(ErrorCode.TIMED_OUT,
+                                       f"max_planning_time ({request.max_planning_time:g} s) ran "
+                                       "out before a goal configuration was found.")
+            first = reasons[0]
+            which = f"rotation index {indices[0]}" if len(indices) == 1 else "any rotation index"
+            return Outcome.failure(first.code, f"No way onto {target} with {which}: {first.message}")
+        found.sort(key=lambda item: item[0])
+        return Outcome.success([(r, q, approach) for _, r, q, approach in found])
+
+    def _cartesian(self, context, link, q, distance):
+        rooted = context.rooted
+        data = rooted.model.createData()
+        pin.framesForwardKinematics(rooted.model, data, q)
+        goal = backed_off(data.oMf[rooted.frame_id(link)], distance)
+        return cartesian_line(rooted, link, q, goal, context.is_valid, self.options.cartesian_step)
+
+    def _transfer(self, context, q_from, q_to, seed, deadline, stop) -> Outcome[np.ndarray]:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            return Outcome.failure(ErrorCode.TIMED_OUT,
+                                   "max_planning_time ran out before the joint path was planned.")
+        options = RrtOptions(max_planning_time=min(remaining, self.options.rrt.max_planning_time),
+                             range=self.options.rrt.range, resolution=self.options.rrt.resolution,
+                             simplify=self.options.rrt.simplify)
+        rooted = context.rooted
+        return plan_joint_path(rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit,
+                               q_from, q_to, context.is_valid, options, seed, stop)
+
+    def _finish(self, context, steps, moving, r) -> Outcome[PlannedPath]:
+        """Time each piece, check the timed motion for collisions, and cost it."""
+        timing = self.options.timing
+        trajectory, segments = None, []
+        for kind, waypoints, source, target in steps:
+            piece = time_path(waypoints, context.max_velocity, context.max_acceleration, timing)
+            if kind == "transfer" and not all(context.is_valid(q) for q in piece.q):
+                # The blends cut a corner into an obstacle: keep to the checked polyline.
+                piece = time_path(waypoints, context.max_velocity, context.max_acceleration,
+                                  timing, stop_at_waypoints=True)
+            begin = 0.0 if trajectory is None else trajectory.duration
+            trajectory = piece if trajectory is None else trajectory.then(piece)
+            segments.append(Segment(kind, begin, trajectory.duration, source, target))
+        torque, wrench, worst = loads(context, trajectory)
+        if torque > 1.0:
+            return Outcome.failure(ErrorCode.TORQUE_LIMIT,
+                                   f"The motion needs {torque:.2f} times the torque limit of "
+                                   f"{worst}; move less load or choose another goal.")
+        if wrench > 1.0:
+            return Outcome.failure(ErrorCode.WRENCH_LIMIT,
+                                   f"The motion loads the grounded SI to {wrench:.2f} times its "
+                                   "limit; choose another goal or base.")
+        rooted = context.rooted
+        physical = Trajectory(trajectory.t, rooted.to_physical(trajectory.q.T).T,
+                              rooted.to_physical(trajectory.v.T).T,
+                              rooted.to_physical(trajectory.a.T).T)
+        return Outcome.success(PlannedPath(physical, segments, moving, r, torque, wrench))
+
+
+def loads(context: StateContext, trajectory: Trajectory) -> tuple[float, float, str]:
+    """Largest torque ratio and SI wrench ratio along a model-order trajectory, and the
+    joint with the largest torque ratio."""
+    dynamics = context.dynamics
+    worst_torque, worst_wrench, worst_joint = 0.0, 0.0, 0
+    limits = dynamics.effort_limit
+    for q, v, a in zip(trajectory.q, trajectory.v, trajectory.a):
+        ratios = np.abs(dynamics.torques(q, v, a)) / limits
+        j = int(np.argmax(ratios))
+        if ratios[j] > worst_torque:
+            worst_torque, worst_joint = float(ratios[j]), j
+        worst_wrench = max(worst_wrench, dynamics.si_wrench_ratio())
+    name = context.rooted.model.names[worst_joint + 1]
+    return worst_torque, worst_wrench, name
+
