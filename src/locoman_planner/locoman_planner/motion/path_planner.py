@@ -23,7 +23,7 @@ from locoman_planner.model.robot import RootedModel
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import ROTATION_INDICES, rotation_index_of
 from locoman_planner.model.state import ContactState
-from locoman_planner.motion.cartesian import backed_off, cartesian_line
+from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
 from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
 from locoman_planner.motion.timing import TimingOptions, Trajectory, time_path
@@ -52,6 +52,8 @@ class PathRequest:
     goal_q: np.ndarray | None = None
     goal_interface: str = ""
     goal_rotation_index: int = 0  # 1..4; 0 = the least static torque at the goal
+    placed_interface: str = ""  # holding an object: its SI that goes onto goal_interface;
+    # "" = its first SI other than the grasp
     moving_end_effector: str = ""  # "" = the first groundable end effector not grounded
     cartesian_approach: bool = True
     max_planning_time: float = 5.0  # s, the whole request
@@ -164,25 +166,34 @@ class PathPlanner:
                 return Outcome.success(ee.id)
         return Outcome.failure(ErrorCode.INVALID_GOAL, "No end effector is free to move.")
 
-    def interface_at(self, state: ContactState, ee: str, q: np.ndarray) -> str:
-        """The SI (support or object SI, not held) that ``ee`` is latched-ready on, or ""."""
+    def leaving(self, state: ContactState, ee: str, q: np.ndarray) -> tuple[str, np.ndarray]:
+        """The SI that ``ee`` (or the object it holds) is latched-ready on at ``q``, and that
+        SI's axis in world (the way out); ("", None) when it is at none."""
         context = self.context(state)
         rooted = context.rooted
         data = rooted.model.createData()
         pin.framesForwardKinematics(rooted.model, data, rooted.to_model(q))
-        pose = context.base_pose * data.oMf[rooted.frame_id(self.robot.end_effectors[ee].interface_link)]
-        tolerance = self.options.at_si_tolerance
+        ee_pose = context.base_pose * data.oMf[rooted.frame_id(
+            self.robot.end_effectors[ee].interface_link)]
+        mine = [ee_pose]
+        if state.grasp is not None and state.grasp.end_effector == ee:
+            held = self.scene.objects[state.grasp.object_id]
+            placed = ee_pose * state.grasp.object_in_ee_si(self.scene)
+            mine += [placed * i.pose for i in held.interfaces.values()
+                     if i.id != state.grasp.interface]
         candidates = [(s.id, s.pose) for s in self.scene.supports.values()]
         for object_id, placed in state.object_poses(self.scene).items():
             for interface in self.scene.objects[object_id].interfaces.values():
                 candidates.append((interface.id, placed * interface.pose))
-        for interface_id, si_pose in candidates:
-            if np.linalg.norm(si_pose.translation - pose.translation) > tolerance:
-                continue
-            _, distance, angle = rotation_index_of(si_pose, pose)
-            if distance <= tolerance and angle <= 10 * tolerance:
-                return interface_id
-        return ""
+        tolerance = self.options.at_si_tolerance
+        for pose in mine:
+            for interface_id, si_pose in candidates:
+                if np.linalg.norm(si_pose.translation - pose.translation) > tolerance:
+                    continue
+                _, distance, angle = rotation_index_of(si_pose, pose)
+                if distance <= tolerance and angle <= 10 * tolerance:
+                    return interface_id, si_pose.rotation[:, 2].copy()
+        return "", None
 
     # --- planning ---------------------------------------------------------------------
 
@@ -241,14 +252,23 @@ class PathPlanner:
         link = self.robot.end_effectors[moving].interface_link
         q0 = rooted.to_model(state.q)
         pieces = []
-        leaving = self.interface_at(state, moving, state.q) if request.cartesian_approach else ""
+        leaving, way_out = (self.leaving(state, moving, state.q) if request.cartesian_approach
+                            else ("", None))
         if leaving:
-            retreat = self._cartesian(context, link, q0, distance=self.options.approach_distance)
+            retreat = self._cartesian(context, link, q0, way_out * self.options.approach_distance)
             if not retreat.ok:
                 return retreat
             pieces.append(("retreat", retreat.value, leaving, ""))
             q0 = retreat.value[-1]
-        goals = self._goal_candidates(context, state, link, target, request, deadline)
+        placed = ""
+        if state.grasp is not None and state.grasp.end_effector == moving:
+            obj = scene.objects[state.grasp.object_id]
+            others = [i for i in obj.interfaces if i != state.grasp.interface]
+            placed = request.placed_interface or (others[0] if others else "")
+            if placed not in obj.interfaces or placed == state.grasp.interface:
+                return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
+                                       f"{obj.id} has no free SI {placed!r} to place it by.")
+        goals = self._goal_candidates(context, state, link, target, placed, request, deadline)
         if not goals.ok:
             return goals
         failures = []
@@ -257,7 +277,7 @@ class PathPlanner:
                 return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
             transfer = self._transfer(context, q0, q_pre, request.seed, deadline, stop)
             if not transfer.ok:
-                if transfer.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                if transfer.code == ErrorCode.CANCELED:
                     return transfer
                 failures.append(transfer)
                 continue
@@ -271,19 +291,30 @@ class PathPlanner:
         worst = failures[0] if failures else Outcome.failure(ErrorCode.NO_PATH, "No path found.")
         return Outcome.failure(worst.code, worst.message)
 
-    def _goal_candidates(self, context, state, link, target, request, deadline):
+    def _goal_candidates(self, context, state, link, target, placed, request, deadline):
         """(rotation index, joint goal of the transfer, approach waypoints or None) for each
-        rotation index that has a collision-free goal, least static torque first."""
+        rotation index that has a collision-free goal, least static torque first.
+
+        The end effector's SI goes latched-ready on ``target``, or, when ``placed`` names an
+        SI of the held object, that SI does. The approach runs along the target's axis."""
         rooted = context.rooted
         interface_pose = self.scene.interface_pose(target, state.object_poses(self.scene))
+        normal = interface_pose.rotation[:, 2]
+        carried = pin.SE3.Identity()  # the placed SI's frame -> the end effector's SI frame
+        if placed:
+            obj = self.scene.objects[state.grasp.object_id]
+            carried = obj.interfaces[placed].pose.inverse() * state.grasp.object_in_ee_si(
+                self.scene).inverse()
         indices = [request.goal_rotation_index] if request.goal_rotation_index else list(ROTATION_INDICES)
         rng = np.random.default_rng(request.seed)
         found, reasons = [], []
         for r in indices:
             if time.monotonic() > deadline:
                 break
-            ready = latched_ready_target(context.base_pose, interface_pose, r)
-            goal = backed_off(ready, self.options.approach_distance) if request.cartesian_approach else ready
+            ready = latched_ready_target(context.base_pose, interface_pose, r) * carried
+            back = pin.SE3(np.eye(3), context.base_pose.rotation.T @ normal
+                           * self.options.approach_distance)
+            goal = back * ready if request.cartesian_approach else ready
             ik = solve_ik(rooted, link, goal, rooted.to_model(state.q), self.options.ik, rng,
                           accept=context.is_valid)
             if not ik.ok:
@@ -302,7 +333,7 @@ class PathPlanner:
             found.append((ratio, r, ik.value, approach))
         if not found:
             if time.monotonic() > deadline and not reasons:
-                return Outcome.failure(ErrorCode.TIMED_OUT,
+                return Outcome.failure(ErrorCode.NO_PATH,
                                        f"max_planning_time ({request.max_planning_time:g} s) ran "
                                        "out before a goal configuration was found.")
             first = reasons[0]
@@ -311,17 +342,19 @@ class PathPlanner:
         found.sort(key=lambda item: item[0])
         return Outcome.success([(r, q, approach) for _, r, q, approach in found])
 
-    def _cartesian(self, context, link, q, distance):
+    def _cartesian(self, context, link, q, shift_world):
+        """A straight move of ``link`` by ``shift_world`` (m, world frame), orientation kept."""
         rooted = context.rooted
         data = rooted.model.createData()
         pin.framesForwardKinematics(rooted.model, data, q)
-        goal = backed_off(data.oMf[rooted.frame_id(link)], distance)
+        shift = pin.SE3(np.eye(3), context.base_pose.rotation.T @ shift_world)
+        goal = shift * data.oMf[rooted.frame_id(link)]
         return cartesian_line(rooted, link, q, goal, context.is_valid, self.options.cartesian_step)
 
     def _transfer(self, context, q_from, q_to, seed, deadline, stop) -> Outcome[np.ndarray]:
         remaining = deadline - time.monotonic()
         if remaining <= 0:
-            return Outcome.failure(ErrorCode.TIMED_OUT,
+            return Outcome.failure(ErrorCode.NO_PATH,
                                    "max_planning_time ran out before the joint path was planned.")
         options = RrtOptions(max_planning_time=min(remaining, self.options.rrt.max_planning_time),
                              range=self.options.rrt.range, resolution=self.options.rrt.resolution,

@@ -57,7 +57,8 @@ class Trajectory:
 
     @staticmethod
     def rest(q: np.ndarray, duration: float, period: float) -> Trajectory:
-        """Standing still at q for ``duration`` s (e.g. while an SI latches)."""
+        """Standing still at q for ``duration`` s (rounded up to whole periods), e.g. while
+        an SI latches."""
         t = _sample_times(duration, period)
         n = len(t)
         return Trajectory(t, np.tile(q, (n, 1)), np.zeros((n, len(q))), np.zeros((n, len(q))))
@@ -73,14 +74,13 @@ class Trajectory:
 
 
 def _sample_times(duration: float, period: float) -> np.ndarray:
-    """0, period, 2 period, ... and the end itself (the last step may be shorter)."""
-    count = int(np.floor(duration / period + 1e-9))
-    times = np.arange(count + 1) * period
-    if duration - times[-1] > 1e-9:
-        times = np.append(times, duration)
-    if len(times) == 1:  # a zero-length motion still has a start and an end sample
-        times = np.array([0.0, max(duration, 1e-6)])
-    return times
+    """0, period, 2 period, ... up to the first multiple of the period at or after the end.
+
+    A motion ends at rest, so it simply stays there until that sample: trajectories put one
+    after the other then keep a single fixed period throughout.
+    """
+    count = max(1, int(np.ceil(duration / period - 1e-9)))
+    return np.arange(count + 1) * period
 
 
 def _distinct(waypoints: np.ndarray) -> np.ndarray:
@@ -156,8 +156,9 @@ class LinesAndParabolas:
     def sample(self, period: float) -> Trajectory:
         times = _sample_times(self.duration, period)
         q, v, a = self.evaluate(times)
-        q[0], q[-1] = self.waypoints[0], self.waypoints[-1]
-        v[0] = v[-1] = 0.0  # at rest at both ends, exactly
+        done = times >= self.duration
+        q[done], v[done], a[done] = self.waypoints[-1], 0.0, 0.0  # at rest at the end
+        q[0], v[0] = self.waypoints[0], 0.0
         return Trajectory(times, q, v, a)
 
 
@@ -199,13 +200,13 @@ def _ruckig_segments(waypoints, vmax, amax, options) -> Trajectory:
         if result not in (Result.Working, Result.Finished):
             raise RuntimeError(f"Ruckig could not time segment {k}: {result}")
         times = _sample_times(profile.duration, options.sample_period)
-        states = [profile.at_time(float(t)) for t in times]
+        states = [profile.at_time(float(min(t, profile.duration))) for t in times]
         q = np.array([s[0] for s in states])
         v = np.array([s[1] for s in states])
         a = np.array([s[2] for s in states])
-        q[0], q[-1] = start, goal
-        v[0] = v[-1] = 0.0
-        a[0] = a[-1] = 0.0
+        done = times >= profile.duration
+        q[done], v[done], a[done] = goal, 0.0, 0.0
+        q[0], v[0], a[0] = start, 0.0, 0.0
         piece = Trajectory(times, q, v, a)
         trajectory = piece if trajectory is None else trajectory.then(piece)
     return trajectory

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose, Vector3
 from locoman_msgs.msg import ContactState, Latch, SceneObject, Support
 from locoman_msgs.srv import GetScene
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from locoman_planner.errors import Outcome
 from locoman_planner.model.scene import Scene
+from locoman_planner.model.state import build_contact_state
+from locoman_planner.motion.timing import Trajectory
 
 
 def pose_msg(placement: pin.SE3) -> Pose:
@@ -64,3 +69,30 @@ def fill_scene_response(scene: Scene, response: GetScene.Response) -> GetScene.R
     response.joints = list(robot.joint_names)
     response.initial_state = initial_contact_state(scene)
     return response
+
+
+def duration_msg(seconds: float) -> Duration:
+    nanoseconds = int(round(seconds * 1e9))
+    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def seconds(duration: Duration) -> float:
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def trajectory_msg(joint_names: list[str], trajectory: Trajectory) -> JointTrajectory:
+    """A JointTrajectory of the physical joints, positions, velocities and accelerations
+    filled at every sample."""
+    msg = JointTrajectory(joint_names=list(joint_names))
+    msg.points = [JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist(),
+                                       accelerations=a.tolist(), time_from_start=duration_msg(t))
+                  for t, q, v, a in zip(trajectory.t, trajectory.q, trajectory.v, trajectory.a)]
+    return msg
+
+
+def contact_state_from_msg(scene: Scene, msg: ContactState) -> Outcome:
+    """The core's contact state from a message, every id and number checked."""
+    return build_contact_state(
+        scene, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
+        list(msg.joint_state.name), list(msg.joint_state.position), msg.held_object,
+        msg.holding_end_effector, msg.grasp_interface, int(msg.tip_rotation_index))

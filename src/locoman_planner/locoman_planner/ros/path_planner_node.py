@@ -1,35 +1,107 @@
-"""The path_planner node: /locoman/plan_path (service), the path-planning layer."""
+"""The path_planner node: /locoman/plan_path (service), the path-planning layer.
+
+Thin: it turns the request into the core's PathRequest, runs the core's PathPlanner, and
+turns the outcome into response fields.
+"""
 
 from __future__ import annotations
+
+import math
 
 from locoman_msgs.srv import PlanPath
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 
-from locoman_planner.errors import not_available
-from locoman_planner.ros.runtime import DEFAULT_NAMESPACE, declare_float, declare_string, run_node
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
+from locoman_planner.motion.timing import TimingOptions
+from locoman_planner.ros.conversions import contact_state_from_msg, trajectory_msg
+from locoman_planner.ros.runtime import (DEFAULT_NAMESPACE, declare_float, declare_string,
+                                         guarded, load_scene_parameter, run_node)
 
 
 class PathPlannerNode(Node):
     def __init__(self) -> None:
         super().__init__("path_planner", namespace=DEFAULT_NAMESPACE)
-        self.scene_file = declare_string(
+        scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); it names its robot.")
+        self.scene = load_scene_parameter(self, scene_file)
         self.max_planning_time = declare_float(
             self, "max_planning_time", 5.0,
             "Planning budget in s for a request whose max_planning_time is 0.", 0.01, 600.0)
+        self.sample_period = declare_float(
+            self, "sample_period", 0.01, "Period of the trajectory's samples, s.", 0.001, 1.0)
+        self.jerk_limit = declare_float(
+            self, "jerk_limit", 2.0, "Joint jerk limit for jerk_limited requests, rad/s^3.",
+            0.01, 1000.0)
+        self.approach_distance = declare_float(
+            self, "approach_distance", 0.05,
+            "Length of the Cartesian approach and retreat along the SI axis, m.", 0.001, 0.5)
+        self._planners: dict[bool, PathPlanner] = {}
         self._service = self.create_service(
             PlanPath, "plan_path", self._plan_path,
             callback_group=MutuallyExclusiveCallbackGroup())
-        self.get_logger().info("ready: plan_path")
+        self.get_logger().info(f"ready: plan_path ({self.scene.name}, {self.scene.robot.name})")
 
-    def _plan_path(self, _request: PlanPath.Request, response: PlanPath.Response):
-        outcome = not_available("path-planning layer")
+    def _planner(self, jerk_limited: bool) -> PathPlanner:
+        if jerk_limited not in self._planners:
+            timing = TimingOptions(sample_period=self.sample_period, jerk_limited=jerk_limited,
+                                   jerk_limit=self.jerk_limit)
+            self._planners[jerk_limited] = PathPlanner(
+                self.scene, PathOptions(timing=timing, approach_distance=self.approach_distance))
+        return self._planners[jerk_limited]
+
+    def _plan_path(self, request: PlanPath.Request, response: PlanPath.Response):
+        outcome = guarded(self, lambda: self._plan(request))
         response.error_code = int(outcome.code)
         response.error_message = outcome.message
+        if outcome.ok:
+            planned = outcome.value
+            response.trajectory = trajectory_msg(self.scene.robot.joint_names, planned.trajectory)
+            response.max_torque_ratio = planned.max_torque_ratio
+            response.max_wrench_ratio = planned.max_wrench_ratio
+            response.planning_time = planned.planning_time
         return response
+
+    def _plan(self, request: PlanPath.Request) -> Outcome:
+        state = contact_state_from_msg(self.scene, request.start)
+        if not state.ok:
+            return state
+        budget = request.max_planning_time or self.max_planning_time
+        if not math.isfinite(budget) or budget <= 0:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   "max_planning_time must be a positive number of seconds.")
+        goal_q = None
+        if len(request.goal_joint_positions):
+            if request.goal_interface:
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       "Give goal_joint_positions or goal_interface, not both.")
+            names = list(request.start.joint_state.name) or list(self.scene.robot.joint_names)
+            if len(request.goal_joint_positions) != len(names):
+                return Outcome.failure(
+                    ErrorCode.INVALID_GOAL,
+                    f"goal_joint_positions has {len(request.goal_joint_positions)} values; the "
+                    f"robot's joints (in start.joint_state.name order) are {len(names)}.")
+            if not all(math.isfinite(v) for v in request.goal_joint_positions):
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       "goal_joint_positions has a NaN or infinite value.")
+            goal_q = self.scene.robot.home.copy()
+            for name, value in zip(names, request.goal_joint_positions):
+                goal_q[self.scene.robot.joint_index(name)] = value
+        elif not request.goal_interface:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   "Give a goal: goal_joint_positions or goal_interface.")
+        core_request = PathRequest(
+            state.value, goal_q=goal_q, goal_interface=request.goal_interface,
+            goal_rotation_index=int(request.goal_rotation_index),
+            placed_interface=request.placed_interface,
+            moving_end_effector=request.moving_end_effector,
+            cartesian_approach=bool(request.cartesian_approach), max_planning_time=budget,
+            seed=int(request.seed))
+        return self._planner(bool(request.jerk_limited)).plan(core_request)
 
 
 def main(args: list[str] | None = None) -> int:
     return run_node(PathPlannerNode, args)
+

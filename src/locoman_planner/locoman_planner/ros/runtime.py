@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, Paramete
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 
+from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.config import ConfigError
 from locoman_planner.model.scene import Scene, load_scene
 
@@ -82,3 +84,14 @@ def load_scene_parameter(node: Node, value: str) -> Scene:
     except ConfigError as error:
         raise ConfigurationError(f"{node.get_fully_qualified_name()}: parameter scene_file: "
                                  f"{error}") from error
+
+
+def guarded(node: Node, work: Callable[[], Outcome]) -> Outcome:
+    """Run a request's work; a bug becomes an INTERNAL_ERROR answer, not a dead callback."""
+    try:
+        return work()
+    except Exception as error:  # noqa: BLE001 - the caller must always get an answer
+        node.get_logger().error(f"internal error: {traceback.format_exc()}")
+        return Outcome.failure(ErrorCode.INTERNAL_ERROR,
+                               f"locoman failed on this request ({type(error).__name__}: "
+                               f"{error}); please report it with the node's log.")

@@ -1,0 +1,77 @@
+"""The OMPL RRTConnect adapter on a problem a person can draw: a wall with a gap."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from locoman_planner.errors import ErrorCode
+from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path, segment_is_valid
+
+LOWER, UPPER = np.array([-2.0, -2.0]), np.array([2.0, 2.0])
+
+
+def wall_with_gap(q: np.ndarray) -> bool:
+    """Free everywhere but the wall |x| < 0.2, which is open only for 1.2 < y < 1.6."""
+    return not (abs(q[0]) < 0.2 and not (1.2 < q[1] < 1.6))
+
+
+def closed_wall(q: np.ndarray) -> bool:
+    return abs(q[0]) >= 0.2
+
+
+START, GOAL = np.array([-1.5, -1.0]), np.array([1.5, -1.0])
+
+
+def test_the_path_goes_through_the_gap_and_every_edge_is_free():
+    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(), seed=3)
+    assert outcome.ok, outcome.message
+    path = outcome.value
+    assert np.array_equal(path[0], START) and np.array_equal(path[-1], GOAL)
+    # Start and goal lie on either side of the wall: free edges can only cross at the gap.
+    for a, b in zip(path[:-1], path[1:]):
+        assert segment_is_valid(a, b, wall_with_gap, 0.005)
+
+
+def test_same_seed_same_path_and_another_seed_may_differ():
+    paths = [plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(), seed=s).value
+             for s in (11, 11, 12)]
+    assert np.array_equal(paths[0], paths[1])
+    assert paths[0].shape != paths[2].shape or not np.array_equal(paths[0], paths[2])
+
+
+def test_a_free_straight_line_needs_no_search():
+    outcome = plan_joint_path(LOWER, UPPER, START, np.array([-1.0, 1.0]), wall_with_gap,
+                              RrtOptions(), seed=0)
+    assert outcome.ok and len(outcome.value) == 2
+
+
+def test_no_path_through_a_closed_wall_within_the_time():
+    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, closed_wall,
+                              RrtOptions(max_planning_time=0.2), seed=0)
+    assert outcome.code == ErrorCode.NO_PATH and "0.20 s" in outcome.message
+
+
+def test_cancellation_stops_the_search():
+    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, closed_wall,
+                              RrtOptions(max_planning_time=30.0), seed=0, should_stop=lambda: True)
+    assert outcome.code == ErrorCode.CANCELED
+
+
+def test_users_never_see_the_bindings_leak_report():
+    code = ("import numpy as np\n"
+            "from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path\n"
+            "wall = lambda q: abs(q[0]) >= 0.2 or 1.2 < q[1] < 1.6\n"
+            "r = plan_joint_path(np.array([-2., -2.]), np.array([2., 2.]), np.array([-1.5, -1.]),"
+            " np.array([1.5, -1.]), wall, RrtOptions(), 1)\n"
+            "print('solved', r.ok)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and "solved True" in done.stdout
+    assert "leak" not in done.stderr and done.stderr.strip() == ""
+
+
+@pytest.mark.parametrize("bad", [{"max_planning_time": 0}, {"resolution": 0}, {"range": -1}])
+def test_options_are_validated(bad):
+    with pytest.raises(ValueError):
+        RrtOptions(**bad)
