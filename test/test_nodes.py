@@ -46,16 +46,18 @@ def test_every_endpoint_is_discoverable_with_its_contract_type(launched, ros_nod
 
 # The layers behind these endpoints are not built yet. Until they are, each endpoint must
 # answer with NOT_AVAILABLE and a message that says so: never a fake plan.
-@pytest.mark.parametrize("name, srv_type", [
-    ("/locoman/plan_path", PlanPath),
-    ("/locoman/validate_plan", ValidatePlan),
-], ids=["plan_path", "validate_plan"])
-def test_service_answers_not_available_yet(launched, ros_node, name, srv_type):
-    outcome = call_service(ros_node, srv_type, name, srv_type.Request(), timeout=30)
+def test_service_answers_not_available_yet(launched, ros_node):
+    outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
+                           ValidatePlan.Request(), timeout=30)
     assert outcome.ok, outcome.message
     response = outcome.value
     assert response.error_code == ErrorCode.NOT_AVAILABLE
     assert "not available yet" in response.error_message
+
+
+def test_plan_path_answers_an_empty_request_with_invalid_goal(launched, ros_node):
+    outcome = call_service(ros_node, PlanPath, "/locoman/plan_path", PlanPath.Request(), 30)
+    assert outcome.ok and outcome.value.error_code == ErrorCode.INVALID_GOAL
 
 
 def test_get_scene_describes_the_configured_scene(launched, ros_node):
