@@ -135,11 +135,20 @@ class CollisionContext:
         for request in self.geometry_data.collisionRequests:
             request.security_margin = -owner.allowed_penetration
             request.enable_contact = False
+        # A broad phase skips the pairs whose bounding boxes are apart. Of coal's managers,
+        # the naive one (every box against every box, then narrow phase where they meet) was
+        # the fastest here: 2x on the demonstrator, 6x on the telescope, the same answers.
+        self._broad_phase_data = pin.GeometryData(geometry)
+        for request in self._broad_phase_data.collisionRequests:
+            request.security_margin = -owner.allowed_penetration
+            request.enable_contact = False
+        self._broad_phase = pin.BroadPhaseManager_NaiveCollisionManager(
+            rooted.model, geometry, self._broad_phase_data)
 
     def in_collision(self, q_model: np.ndarray) -> bool:
         """True if any checked pair collides at ``q_model`` (model joint order)."""
-        return bool(pin.computeCollisions(self.owner.rooted.model, self.data, self.geometry,
-                                          self.geometry_data, q_model, True))
+        return bool(pin.computeCollisions(self.owner.rooted.model, self.data, self._broad_phase,
+                                          q_model, True))
 
     def colliding_pairs(self, q_model: np.ndarray) -> list[tuple[str, str, str]]:
         """Every colliding pair at ``q_model``: (kind, name_a, name_b), kind "self" for

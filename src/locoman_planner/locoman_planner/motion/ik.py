@@ -26,14 +26,17 @@ class IkOptions:
     rotation_tolerance: float = 1e-6
     damping: float = 1e-4  # Levenberg-Marquardt damping, m^2
     max_step: float = 0.5  # largest joint change per iteration, rad
-    starts: int = 24  # the seed, then random configurations within the limits
+    starts: int = 32  # the seed, then ``local_starts`` near it, then random within the limits
+    local_starts: int = 8  # solutions near the seed keep the posture (and are often free)
+    local_spread: float = 0.5  # rad, the half-width of those starts around the seed
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.starts < 1:
             raise ValueError("max_iterations and starts must be at least 1")
         if min(self.position_tolerance, self.rotation_tolerance, self.damping,
-               self.max_step) <= 0:
-            raise ValueError("tolerances, damping and max_step must be > 0")
+               self.max_step, self.local_spread) <= 0 or self.local_starts < 0:
+            raise ValueError("tolerances, damping, max_step and local_spread must be > 0, "
+                             "local_starts >= 0")
 
 
 def chain_reach(rooted: RootedModel, link: str) -> float:
@@ -72,7 +75,9 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
     converged_but_rejected = 0
     for start in range(options.starts):
         q = np.array(q_seed, dtype=float)
-        if start > 0:
+        if 0 < start <= options.local_starts:
+            q[chain] += rng.uniform(-options.local_spread, options.local_spread, len(chain))
+        elif start > options.local_starts:
             q[chain] = rng.uniform(lower, upper)
         q[chain] = np.clip(q[chain], lower, upper)
         if _descend(model, data, frame, chain, target, q, lower, upper, options):

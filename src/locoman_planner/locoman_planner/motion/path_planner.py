@@ -315,19 +315,27 @@ class PathPlanner:
             back = pin.SE3(np.eye(3), context.base_pose.rotation.T @ normal
                            * self.options.approach_distance)
             goal = back * ready if request.cartesian_approach else ready
-            ik = solve_ik(rooted, link, goal, rooted.to_model(state.q), self.options.ik, rng,
-                          accept=context.is_valid)
-            if not ik.ok:
-                reasons.append(ik)
-                continue
-            approach = None
-            if request.cartesian_approach:
-                line = cartesian_line(rooted, link, ik.value, ready, context.is_valid,
+            lines = {}
+
+            def reachable(q, ready=ready):
+                # A goal only counts if the straight approach from it is free as well.
+                if not context.is_valid(q):
+                    return False
+                if not request.cartesian_approach:
+                    return True
+                line = cartesian_line(rooted, link, q, ready, context.is_valid,
                                       self.options.cartesian_step)
-                if not line.ok:
-                    reasons.append(line)
-                    continue
-                approach = line.value
+                lines["last"] = line
+                return line.ok
+
+            ik = solve_ik(rooted, link, goal, rooted.to_model(state.q), self.options.ik, rng,
+                          accept=reachable)
+            if not ik.ok:
+                line = lines.get("last")
+                reasons.append(line if line is not None and not line.ok and "collides" in ik.message
+                               else ik)
+                continue
+            approach = lines["last"].value if request.cartesian_approach else None
             end = approach[-1] if approach is not None else ik.value
             ratio = context.dynamics.torque_ratio(context.dynamics.torques(end))
             found.append((ratio, r, ik.value, approach))
