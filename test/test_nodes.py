@@ -70,7 +70,7 @@ def test_get_scene_describes_the_configured_scene(launched, ros_node):
     assert scene.gravity.z == pytest.approx(-9.81)
     s1 = next(s for s in scene.supports if s.id == "servicer/s1")
     assert s1.latched_to == "ee_a" and s1.pose.position.z == pytest.approx(0.2)
-    assert ("module_3/bottom", "servicer/s3", 1) in [
+    assert ("module_3/bottom", "servicer/s6", 1) in [
         (l.interface_a, l.interface_b, l.rotation_index) for l in scene.latches]
     assert scene.end_effectors == ["ee_a", "ee_b"] and len(scene.joints) == 7
     assert scene.initial_state.base_support == "servicer/s1"

@@ -46,7 +46,7 @@ def _check_trajectory(response, joints):
 
 
 @pytest.mark.parametrize("robot, target, joints", [
-    ("wm", "servicer/s2", 7),
+    ("wm", "servicer/s3", 7),
     ("mar", "backplane/pm1p1", 15),
 ])
 def test_plans_to_latched_ready_for_both_robots(both_robots, ros_node, robot, target, joints):
@@ -63,7 +63,7 @@ def test_plans_to_latched_ready_for_both_robots(both_robots, ros_node, robot, ta
 
 
 def test_same_seed_same_trajectory_over_dds(both_robots, ros_node):
-    request = PlanPath.Request(goal_interface="servicer/s2", goal_rotation_index=3, seed=21,
+    request = PlanPath.Request(goal_interface="servicer/s3", goal_rotation_index=3, seed=21,
                                cartesian_approach=True)
     first, second = _call(ros_node, "wm", request), _call(ros_node, "wm", request)
     assert first.error_code == ErrorCode.SUCCESS
@@ -100,26 +100,26 @@ ERRORS = {
                            ErrorCode.INVALID_GOAL, "NaN"),
     "INVALID_GOAL (wrong length)": (PlanPath.Request(goal_joint_positions=[0.0] * 3),
                                     ErrorCode.INVALID_GOAL, "has 3 values"),
-    "INVALID_GOAL (rotation index)": (PlanPath.Request(goal_interface="servicer/s2",
+    "INVALID_GOAL (rotation index)": (PlanPath.Request(goal_interface="servicer/s3",
                                                        goal_rotation_index=9),
                                       ErrorCode.INVALID_GOAL, "0..4"),
     "UNKNOWN_INTERFACE": (PlanPath.Request(goal_interface="servicer/s42"),
                           ErrorCode.UNKNOWN_INTERFACE, "servicer/s42"),
-    "UNKNOWN_END_EFFECTOR": (PlanPath.Request(goal_interface="servicer/s2",
+    "UNKNOWN_END_EFFECTOR": (PlanPath.Request(goal_interface="servicer/s3",
                                               moving_end_effector="gripper"),
                              ErrorCode.UNKNOWN_END_EFFECTOR, "gripper"),
     "UNKNOWN_SUPPORT": (PlanPath.Request(start=_start(base_support="dock/9"),
-                                         goal_interface="servicer/s2"),
+                                         goal_interface="servicer/s3"),
                         ErrorCode.UNKNOWN_SUPPORT, "dock/9"),
     "START_STATE_INVALID (collision)": (
         PlanPath.Request(start=_start(q=[0.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0]),
-                         goal_interface="servicer/s2"),
+                         goal_interface="servicer/s3"),
         ErrorCode.START_STATE_INVALID, "collision"),
-    "TARGET_OCCUPIED": (PlanPath.Request(goal_interface="servicer/s3"),
-                        ErrorCode.TARGET_OCCUPIED, "module_3"),
+    "TARGET_OCCUPIED": (PlanPath.Request(goal_interface="servicer/s2"),
+                        ErrorCode.TARGET_OCCUPIED, "module_1"),
     "NO_IK_SOLUTION": (PlanPath.Request(goal_interface="client/c3", cartesian_approach=True),
                        ErrorCode.NO_IK_SOLUTION, "beyond"),
-    "NO_PATH": (PlanPath.Request(goal_interface="servicer/s2", max_planning_time=1e-6),
+    "NO_PATH": (PlanPath.Request(goal_interface="servicer/s3", max_planning_time=1e-6),
                 ErrorCode.NO_PATH, "max_planning_time"),
 }
 

@@ -29,14 +29,18 @@ def test_the_scenes_start_states_are_collision_free(any_scene):
     assert context.colliding_pairs(rooted.to_model(start.q)) == []
 
 
-def test_arm_swung_flat_hits_the_modules_and_the_client_bench(wm_scene, wm_start):
+def test_arm_swung_flat_hits_the_modules_in_its_way(wm_scene, wm_start):
     rooted, base, objects, model = wm_start
     q = np.zeros(7)
     q[2] = 1.5  # wm_j3: the arm swings down towards +x, 0.45 m above the servicer's top
+    q[0] = 0.3  # ... turned a little towards +y, over both rows of modules
     found = model.context(base, objects).colliding_pairs(rooted.to_model(q))
     hit = {b for _, a, b in found}
-    assert {"object:module_3", "object:module_1", "body:client"} <= hit
+    # module_4 (on s5, 0.8 m ahead) and module_3 (on s6, beside it) stand 0.55 m high.
+    assert {"object:module_3", "object:module_4"} <= hit
     assert all(kind == "collision" for kind, _, _ in found)
+    q[0], q[2] = 0.0, 0.6  # the arm raised: free
+    assert not model.context(base, objects).in_collision(rooted.to_model(q))
 
 
 def test_arm_folded_on_itself_is_a_self_collision(wm_scene, wm_start):
@@ -60,14 +64,14 @@ def test_adjacent_links_are_never_checked(wm_start):
 def test_end_effector_latched_ready_on_a_free_support_is_allowed_contact(wm_scene, wm_start):
     rooted, base, objects, model = wm_start
     context = model.context(base, objects)
-    target = latched_ready_target(base, wm_scene.supports["servicer/s2"].pose, 1)
+    target = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose, 1)
     outcome = solve_ik(rooted, "ee_b_si", target, rooted.to_model(wm_scene.initial.q),
                        IkOptions(), np.random.default_rng(0),
                        accept=lambda q: not context.in_collision(q))
     assert outcome.ok
     assert not context.in_collision(outcome.value)
     # 5 cm lower, the HOTDOCK would be inside the bench.
-    sunk = latched_ready_target(base, wm_scene.supports["servicer/s2"].pose * pose((0, 0, -0.05)), 1)
+    sunk = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose * pose((0, 0, -0.05)), 1)
     inside = solve_ik(rooted, "ee_b_si", sunk, outcome.value, IkOptions(starts=1),
                       np.random.default_rng(0))
     assert inside.ok
@@ -80,7 +84,7 @@ def test_a_held_module_collides_where_the_arm_alone_does_not(wm_scene, wm_start)
     grasp = Grasp("module_2", "ee_b", "module_2/top", 1)
     # ee_b 0.2 m above the free support s2, facing down: a 0.35 m module under it reaches
     # 0.15 m into the bench.
-    hover = wm_scene.supports["servicer/s2"].pose * pose((0, 0, 0.2))
+    hover = wm_scene.supports["servicer/s3"].pose * pose((0, 0, 0.2))
     free = model.context(base, others)
     holding = model.context(base, others, grasp)
     outcome = solve_ik(rooted, "ee_b_si", latched_ready_target(base, hover, 1),

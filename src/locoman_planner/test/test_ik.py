@@ -11,7 +11,7 @@ from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
 
 # (scene, moving end effector's SI link, a free support in reach, a support out of reach)
 CASES = {
-    "wm": ("ee_b_si", "servicer/s2", "client/c5"),
+    "wm": ("ee_b_si", "servicer/s3", "client/c5"),
     # Every support of the telescope is within the MAR's 4.6 m span: take a point beyond it.
     "mar": ("ee_r_si", "backplane/pm1p1", None),
 }
@@ -73,9 +73,9 @@ def test_a_support_out_of_reach_has_no_ik_solution(wm_scene, mar_scene, name):
 
 def test_an_occupied_support_has_no_collision_free_solution(wm_scene):
     rooted, base, context = _setup(wm_scene)
-    # module_3 sits on servicer/s3: the end effector can reach the spot, but not without
+    # module_1 sits on servicer/s2: the end effector can reach the spot, but not without
     # being inside the module.
-    target = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose, 1)
+    target = latched_ready_target(base, wm_scene.supports["servicer/s2"].pose, 1)
     outcome = solve_ik(rooted, "ee_b_si", target, rooted.to_model(wm_scene.initial.q),
                        IkOptions(), np.random.default_rng(0),
                        accept=lambda q: not context.in_collision(q))
@@ -84,7 +84,7 @@ def test_an_occupied_support_has_no_collision_free_solution(wm_scene):
 
 def test_same_seed_same_solution(wm_scene):
     rooted, base, _ = _setup(wm_scene)
-    target = latched_ready_target(base, wm_scene.supports["servicer/s2"].pose, 3)
+    target = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose, 3)
     far_seed = np.full(7, 2.0)  # a poor seed, so the random restarts matter
     answers = [solve_ik(rooted, "ee_b_si", target, far_seed, IkOptions(), np.random.default_rng(5))
                for _ in range(2)]

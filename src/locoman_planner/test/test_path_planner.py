@@ -35,9 +35,9 @@ def _si_pose(planner, state, ee, q):
 
 @pytest.fixture(scope="module")
 def wm_step(wm, wm_scene):
-    """ee_b from its start to latched-ready on servicer/s2."""
+    """ee_b from its start to latched-ready on servicer/s3."""
     state = ContactState.initial(wm_scene)
-    outcome = wm.plan(PathRequest(state, goal_interface="servicer/s2", seed=4))
+    outcome = wm.plan(PathRequest(state, goal_interface="servicer/s3", seed=4))
     assert outcome.ok, outcome.message
     return state, outcome.value
 
@@ -47,11 +47,11 @@ def test_the_motion_ends_latched_ready_on_the_target(wm, wm_scene, wm_step):
     trajectory = planned.trajectory
     assert np.allclose(trajectory.q[0], state.q)
     end = _si_pose(wm, state, "ee_b", trajectory.q[-1])
-    distance, angle = se3_distance(end, mating_frame(wm_scene.supports["servicer/s2"].pose,
+    distance, angle = se3_distance(end, mating_frame(wm_scene.supports["servicer/s3"].pose,
                                                      planned.goal_rotation_index))
     assert distance < 1e-5 and angle < 1e-5
     assert [s.kind for s in planned.segments] == ["transfer", "approach"]
-    assert planned.segments[-1].to_interface == "servicer/s2"
+    assert planned.segments[-1].to_interface == "servicer/s3"
 
 
 def test_the_approach_is_a_straight_line_along_the_si_axis(wm, wm_scene, wm_step):
@@ -60,7 +60,7 @@ def test_the_approach_is_a_straight_line_along_the_si_axis(wm, wm_scene, wm_step
     trajectory = planned.trajectory
     inside = (trajectory.t >= approach.start_time) & (trajectory.t <= approach.end_time)
     points = np.array([_si_pose(wm, state, "ee_b", q).translation for q in trajectory.q[inside]])
-    axis = wm_scene.supports["servicer/s2"].pose.rotation[:, 2]
+    axis = wm_scene.supports["servicer/s3"].pose.rotation[:, 2]
     travel = points - points[-1]
     assert np.linalg.norm(travel[0]) == pytest.approx(0.05, abs=1e-4)
     off_axis = travel - np.outer(travel @ axis, axis)
@@ -92,7 +92,7 @@ def test_the_timed_motion_is_free_within_limits_and_correctly_costed(wm, wm_scen
 
 def test_same_seed_same_trajectory(wm, wm_scene):
     state = ContactState.initial(wm_scene)
-    request = PathRequest(state, goal_interface="servicer/s2", goal_rotation_index=2, seed=9)
+    request = PathRequest(state, goal_interface="servicer/s3", goal_rotation_index=2, seed=9)
     first, second = wm.plan(request), wm.plan(copy.deepcopy(request))
     assert first.ok and second.ok
     assert np.array_equal(first.value.trajectory.q, second.value.trajectory.q)
@@ -101,24 +101,24 @@ def test_same_seed_same_trajectory(wm, wm_scene):
 def test_leaving_a_support_starts_with_a_retreat(wm, wm_scene, wm_step):
     _, planned = wm_step
     latched = ContactState.initial(wm_scene)
-    latched.q = planned.trajectory.q[-1].copy()  # ee_b on servicer/s2
-    outcome = wm.plan(PathRequest(latched, goal_interface="module_1/top", seed=1))
+    latched.q = planned.trajectory.q[-1].copy()  # ee_b on servicer/s3
+    outcome = wm.plan(PathRequest(latched, goal_interface="module_4/top", seed=1))
     assert outcome.ok, outcome.message
     kinds = [s.kind for s in outcome.value.segments]
     assert kinds == ["retreat", "transfer", "approach"]
-    assert outcome.value.segments[0].from_interface == "servicer/s2"
+    assert outcome.value.segments[0].from_interface == "servicer/s3"
 
 
 def test_grasping_a_module_and_carrying_it(wm, wm_scene):
     state = ContactState.initial(wm_scene)
-    to_module = wm.plan(PathRequest(state, goal_interface="module_1/top", seed=2))
+    to_module = wm.plan(PathRequest(state, goal_interface="module_4/top", seed=2))
     assert to_module.ok, to_module.message
     held = build_contact_state(wm_scene, "ee_a", "servicer/s1", 1, list(wm_scene.robot.joint_names),
-                               list(to_module.value.trajectory.q[-1]), "module_1", "ee_b",
-                               "module_1/top", to_module.value.goal_rotation_index)
+                               list(to_module.value.trajectory.q[-1]), "module_4", "ee_b",
+                               "module_4/top", to_module.value.goal_rotation_index)
     assert held.ok, held.message
-    assert held.value.occupant("servicer/s5") == ""  # module_1's support is free once held
-    carry = wm.plan(PathRequest(held.value, goal_interface="servicer/s2", seed=2))
+    assert held.value.occupant("servicer/s5") == ""  # module_4's support is free once held
+    carry = wm.plan(PathRequest(held.value, goal_interface="servicer/s3", seed=2))
     assert carry.ok, carry.message
     assert carry.value.max_torque_ratio > to_module.value.max_torque_ratio  # 10 kg more
 
@@ -147,7 +147,7 @@ def test_a_joint_goal(wm, wm_scene):
 def test_jerk_limited_timing(wm_scene):
     planner = PathPlanner(wm_scene, PathOptions(timing=TimingOptions(jerk_limited=True)))
     outcome = planner.plan(PathRequest(ContactState.initial(wm_scene),
-                                       goal_interface="servicer/s2", seed=4))
+                                       goal_interface="servicer/s3", seed=4))
     assert outcome.ok, outcome.message
     trajectory = outcome.value.trajectory
     jerk = np.diff(trajectory.a, axis=0) / np.diff(trajectory.t)[:, None]
@@ -164,8 +164,8 @@ def _start(scene, **changes):
 
 
 def test_target_occupied(wm, wm_scene):
-    outcome = wm.plan(PathRequest(_start(wm_scene), goal_interface="servicer/s3"))
-    assert outcome.code == ErrorCode.TARGET_OCCUPIED and "module_3" in outcome.message
+    outcome = wm.plan(PathRequest(_start(wm_scene), goal_interface="servicer/s2"))
+    assert outcome.code == ErrorCode.TARGET_OCCUPIED and "module_1" in outcome.message
 
 
 def test_unknown_interface(wm, wm_scene):
@@ -174,7 +174,7 @@ def test_unknown_interface(wm, wm_scene):
 
 
 def test_unknown_end_effector(wm, wm_scene):
-    outcome = wm.plan(PathRequest(_start(wm_scene), goal_interface="servicer/s2",
+    outcome = wm.plan(PathRequest(_start(wm_scene), goal_interface="servicer/s3",
                                   moving_end_effector="ee_z"))
     assert outcome.code == ErrorCode.UNKNOWN_END_EFFECTOR
 
@@ -187,14 +187,14 @@ def test_out_of_reach_is_no_ik_solution(wm, wm_scene):
 def test_start_in_collision(wm, wm_scene):
     q = wm_scene.initial.q.copy()
     q[2] = 1.5  # the arm swung into the modules
-    outcome = wm.plan(PathRequest(_start(wm_scene, q=q), goal_interface="servicer/s2"))
+    outcome = wm.plan(PathRequest(_start(wm_scene, q=q), goal_interface="servicer/s3"))
     assert outcome.code == ErrorCode.START_STATE_INVALID and "collision" in outcome.message
 
 
 def test_start_outside_the_joint_limits(wm, wm_scene):
     q = wm_scene.initial.q.copy()
     q[3] = 3.1
-    outcome = wm.plan(PathRequest(_start(wm_scene, q=q), goal_interface="servicer/s2"))
+    outcome = wm.plan(PathRequest(_start(wm_scene, q=q), goal_interface="servicer/s3"))
     assert outcome.code == ErrorCode.START_STATE_INVALID and "wm_j4" in outcome.message
 
 
@@ -217,17 +217,17 @@ def test_no_path_in_the_time_given(wm, wm_scene):
     context = wm.context(state)
     rooted = context.rooted
     # A goal whose straight line from the start is blocked, so the search must run; it has
-    # a millisecond.
+    # a millisecond. A lower arch (shoulder at 0.9 rad) turned about the base's roll joint
+    # sweeps through the modules beside the base on the way.
     blocked = None
-    for target in ("module_1/top", "module_2/top", "servicer/s2"):
-        for r in (1, 2, 3, 4):
-            planned = wm.plan(PathRequest(state, goal_interface=target, goal_rotation_index=r,
-                                          cartesian_approach=False, seed=r))
-            if planned.ok:
-                goal = planned.value.trajectory.q[-1]
-                if not segment_is_valid(rooted.to_model(state.q), rooted.to_model(goal),
-                                        context.is_valid, 0.02):
-                    blocked = goal
+    for roll in np.linspace(1.0, 3.0, 5):
+        goal = state.q.copy()
+        goal[0], goal[2] = roll, 0.9
+        q_goal = rooted.to_model(goal)
+        if context.is_valid(q_goal) and not segment_is_valid(
+                rooted.to_model(state.q), q_goal, context.is_valid, 0.02):
+            blocked = goal
+            break
     assert blocked is not None
     outcome = wm.plan(PathRequest(state, goal_q=blocked, max_planning_time=1e-3))
     assert outcome.code == ErrorCode.NO_PATH
@@ -236,18 +236,18 @@ def test_no_path_in_the_time_given(wm, wm_scene):
 def test_a_payload_too_heavy_breaks_the_torque_limit(wm_scene):
     heavy_scene = copy.copy(wm_scene)
     heavy_scene.objects = dict(wm_scene.objects)
-    module = wm_scene.objects["module_1"]
-    heavy_scene.objects["module_1"] = type(module)(module.id, 400.0, module.inertia * 40,
+    module = wm_scene.objects["module_4"]
+    heavy_scene.objects["module_4"] = type(module)(module.id, 400.0, module.inertia * 40,
                                                    module.shape, module.interfaces)
     planner = PathPlanner(heavy_scene, PathOptions())
     state = _start(heavy_scene)
     to_module = PathPlanner(wm_scene, PathOptions()).plan(
-        PathRequest(state, goal_interface="module_1/top", seed=2))
+        PathRequest(state, goal_interface="module_4/top", seed=2))
     held = build_contact_state(heavy_scene, "ee_a", "servicer/s1", 1,
                                list(wm_scene.robot.joint_names),
-                               list(to_module.value.trajectory.q[-1]), "module_1", "ee_b",
-                               "module_1/top", to_module.value.goal_rotation_index)
-    outcome = planner.plan(PathRequest(held.value, goal_interface="servicer/s2", seed=2,
+                               list(to_module.value.trajectory.q[-1]), "module_4", "ee_b",
+                               "module_4/top", to_module.value.goal_rotation_index)
+    outcome = planner.plan(PathRequest(held.value, goal_interface="servicer/s3", seed=2,
                                        goal_rotation_index=1))
     assert outcome.code in (ErrorCode.TORQUE_LIMIT, ErrorCode.WRENCH_LIMIT)
     assert "times" in outcome.message
@@ -261,16 +261,16 @@ def test_bad_start_states_from_plain_values(wm_scene):
         (dict(grounded_end_effector="ee_a", base_support="moon/s1"), ErrorCode.UNKNOWN_SUPPORT),
         (dict(grounded_end_effector="ee_a", base_support="servicer/s1", base_rotation_index=7),
          ErrorCode.INVALID_GOAL),
-        (dict(grounded_end_effector="ee_a", base_support="servicer/s3"), ErrorCode.START_STATE_INVALID),
+        (dict(grounded_end_effector="ee_a", base_support="servicer/s2"), ErrorCode.START_STATE_INVALID),
         (dict(joint_names=names[:3], positions=q[:3]), ErrorCode.INVALID_GOAL),
         (dict(joint_names=names, positions=q[:3]), ErrorCode.INVALID_GOAL),
         (dict(joint_names=names, positions=[float("nan")] * 7), ErrorCode.INVALID_GOAL),
         (dict(held_object="module_9", holding_end_effector="ee_b"), ErrorCode.UNKNOWN_OBJECT),
-        (dict(held_object="module_1", holding_end_effector="ee_a", grasp_interface="module_1/top",
+        (dict(held_object="module_4", holding_end_effector="ee_a", grasp_interface="module_4/top",
               tip_rotation_index=1), ErrorCode.UNKNOWN_END_EFFECTOR),
-        (dict(held_object="module_1", holding_end_effector="ee_b", grasp_interface="module_1/side",
+        (dict(held_object="module_4", holding_end_effector="ee_b", grasp_interface="module_4/side",
               tip_rotation_index=1), ErrorCode.UNKNOWN_INTERFACE),
-        (dict(held_object="module_1", holding_end_effector="ee_b", grasp_interface="module_1/top",
+        (dict(held_object="module_4", holding_end_effector="ee_b", grasp_interface="module_4/top",
               tip_rotation_index=0), ErrorCode.INVALID_GOAL),
     ]
     for values, code in cases:

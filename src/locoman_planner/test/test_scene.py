@@ -45,7 +45,7 @@ def test_modules_sit_on_their_supports(any_scene):
 
 def test_occupants_in_the_initial_state(wm_scene):
     assert wm_scene.occupant("servicer/s1") == "ee_a"
-    assert wm_scene.occupant(wm_scene.object_latches["module_1"].support) == "module_1/bottom"
+    assert wm_scene.occupant(wm_scene.object_latches["module_4"].support) == "module_4/bottom"
     assert wm_scene.occupant("client/c1") == ""
 
 

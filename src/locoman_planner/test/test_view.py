@@ -12,7 +12,7 @@ def test_summary_lists_supports_objects_and_latches(wm_scene):
     text = describe_scene(wm_scene)
     for support in wm_scene.supports:
         assert support in text
-    assert "module_3/bottom latched to servicer/s3 (r = 1)" in text
+    assert "module_1/bottom latched to servicer/s2 (r = 1)" in text
     assert "servicer/s1" in text and ": ee_a" in text
     assert "14.00 kg" in text
 
