@@ -56,14 +56,14 @@ objects:
       - {id: module_3/top, pose: {xyz: [0.0, 0.0, 0.175]}, si_type: hotdock}
     latched_to: {interface: module_3/bottom, support: servicer/s6, rotation_index: 1}
   - id: module_4
-    mass: 9.5
+    mass: 11.0
     shape: {box: [0.35, 0.35, 0.35]}
     interfaces:
       - {id: module_4/bottom, pose: {xyz: [0.0, 0.0, -0.175], rpy: [3.141592653589793, 0.0, 0.0]}, si_type: hotdock}
       - {id: module_4/top, pose: {xyz: [0.0, 0.0, 0.175]}, si_type: hotdock}
     latched_to: {interface: module_4/bottom, support: servicer/s5, rotation_index: 1}
   - id: module_5
-    mass: 11.0
+    mass: 9.5
     shape: {box: [0.35, 0.35, 0.35]}
     interfaces:
       - {id: module_5/bottom, pose: {xyz: [0.0, 0.0, -0.175], rpy: [3.141592653589793, 0.0, 0.0]}, si_type: hotdock}

@@ -161,3 +161,22 @@ class CollisionContext:
                 kind = "self" if self.kinds[i] == self.kinds[j] == "robot" else "collision"
                 found.append((kind, self.names[i], self.names[j]))
         return found
+
+
+def object_collides(scene: Scene, object_id: str, pose: pin.SE3,
+                    others: dict[str, pin.SE3], allowed_penetration: float = 1e-3) -> bool:
+    """Would ``object_id`` at ``pose`` (world) collide with the structure or with the other
+    objects at ``others`` (world poses)? Touching is allowed, as for the robot."""
+    shape = coal_shape(scene.objects[object_id].shape)
+    request = coal.CollisionRequest()
+    request.security_margin = -allowed_penetration
+    placed = coal.Transform3s(pose.rotation, pose.translation)
+    obstacles = [(coal_shape(b.shape), b.pose) for b in scene.bodies.values()]
+    obstacles += [(coal_shape(scene.objects[k].shape), v) for k, v in others.items()
+                  if k != object_id]
+    for obstacle, where in obstacles:
+        result = coal.CollisionResult()
+        if coal.collide(shape, placed, obstacle, coal.Transform3s(where.rotation, where.translation),
+                        request, result):
+            return True
+    return False

@@ -26,13 +26,14 @@ class IkOptions:
     rotation_tolerance: float = 1e-6
     damping: float = 1e-4  # Levenberg-Marquardt damping, m^2
     max_step: float = 0.5  # largest joint change per iteration, rad
+    patience: int = 12  # iterations without a 5 % better error before a start is abandoned
     starts: int = 32  # the seed, then ``local_starts`` near it, then random within the limits
     local_starts: int = 8  # solutions near the seed keep the posture (and are often free)
     local_spread: float = 0.5  # rad, the half-width of those starts around the seed
 
     def __post_init__(self) -> None:
-        if self.max_iterations < 1 or self.starts < 1:
-            raise ValueError("max_iterations and starts must be at least 1")
+        if self.max_iterations < 1 or self.starts < 1 or self.patience < 1:
+            raise ValueError("max_iterations, starts and patience must be at least 1")
         if min(self.position_tolerance, self.rotation_tolerance, self.damping,
                self.max_step, self.local_spread) <= 0 or self.local_starts < 0:
             raise ValueError("tolerances, damping, max_step and local_spread must be > 0, "
@@ -96,7 +97,12 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
 
 
 def _descend(model, data, frame, chain, target, q, lower, upper, options) -> bool:
-    """Damped least squares from q (updated in place); True when it converged."""
+    """Damped least squares from q (updated in place); True when it converged.
+
+    A start that has stopped improving (stuck against a joint limit, or the target out of
+    reach) is abandoned early: unreachable targets are the common case in contact search.
+    """
+    best, since_best = np.inf, 0
     for _ in range(options.max_iterations):
         pin.forwardKinematics(model, data, q)
         current = pin.updateFramePlacement(model, data, frame)
@@ -104,6 +110,13 @@ def _descend(model, data, frame, chain, target, q, lower, upper, options) -> boo
         if (np.linalg.norm(error[:3]) < options.position_tolerance
                 and np.linalg.norm(error[3:]) < options.rotation_tolerance):
             return True
+        size = float(np.linalg.norm(error))
+        if size < 0.95 * best:
+            best, since_best = size, 0
+        else:
+            since_best += 1
+            if since_best >= options.patience:
+                return False
         jacobian = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL)[:, chain]
         # Jlog6 maps joint motion to the change of the log error; near convergence it is
         # the identity, and the plain Jacobian is good enough.

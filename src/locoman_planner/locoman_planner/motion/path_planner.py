@@ -216,6 +216,22 @@ class PathPlanner:
             outcome.value.planning_time = time.monotonic() - began
         return outcome
 
+    def retreat(self, state: ContactState, moving: str) -> Outcome[PlannedPath]:
+        """Only the Cartesian retreat of ``moving`` from the SI it is at (after unlatching)."""
+        checked = self.check_state(state)
+        if not checked.ok:
+            return checked
+        context = checked.value
+        leaving, way_out = self.leaving(state, moving, state.q)
+        if not leaving:
+            return Outcome.failure(ErrorCode.INVALID_GOAL, f"{moving} is at no SI to retreat from.")
+        link = self.robot.end_effectors[moving].interface_link
+        line = self._cartesian(context, link, context.rooted.to_model(state.q),
+                               way_out * self.options.approach_distance)
+        if not line.ok:
+            return line
+        return self._finish(context, [("retreat", line.value, leaving, "")], moving, 0)
+
     def _plan_to_joints(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
         goal = np.asarray(request.goal_q, dtype=float)
         goal_state = ContactState(request.start.grounded_end_effector, request.start.base_support,

@@ -1,0 +1,238 @@
+"""Locomotion: best-first search over contact states (the paper's section 4.2.1).
+
+A node is the robot latched by one end effector on a support (with a rotation index and a
+joint configuration), the other end effector latched where it came from. A step moves the
+free end effector to another support and latches it there; that end effector becomes the
+fixed base (switching fixed-base), so walking alternates end effectors.
+
+Node cost: cost_parent + w_v c_v + w_e c_e, with c_v = |b_i - b_target| / |b_parent - b_target|
+and c_e the step's largest torque saturation. Edges are evaluated lazily (architecture idea
+3): a candidate step enters the queue after a reach test alone, with its edge cost still
+unknown (0, an optimistic bound); only when it comes out first is its motion planned (IK,
+collision-free path, torque and SI-load checks), and the resulting node goes back into the
+queue with its true cost. The first goal node out of the queue ends the search.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.state import ContactState
+from locoman_planner.motion.ik import chain_reach
+from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
+from locoman_planner.contact.progress import Progress
+
+
+@dataclass
+class LocomotionOptions:
+    """Weights and limits of the locomotion search."""
+    w_vertex: float = 1.0
+    w_edge: float = 1.0
+    max_nodes: int = 400  # graph nodes (states reached) before giving up
+    max_branch_cost: float = 20.0  # a branch whose cost passes this is not explored further
+    step_planning_time: float = 3.0  # s for one step's motion
+
+    def __post_init__(self) -> None:
+        if self.w_vertex < 0 or self.w_edge < 0 or self.w_vertex + self.w_edge == 0:
+            raise ValueError("w_vertex and w_edge must be >= 0, not both 0")
+        if self.max_nodes < 1 or self.max_branch_cost <= 0 or self.step_planning_time <= 0:
+            raise ValueError("max_nodes, max_branch_cost and step_planning_time must be > 0")
+
+
+@dataclass
+class Step:
+    """One walking step: ``moving`` leaves ``from_support`` ("" if it was free) and latches
+    on ``to_support`` with ``rotation_index``; ``grounded`` stays on its support."""
+    grounded: str
+    moving: str
+    from_support: str
+    from_rotation_index: int
+    to_support: str
+    rotation_index: int
+    path: PlannedPath
+    cost: float
+
+
+@dataclass(order=True)
+class _Entry:
+    key: float
+    tie: int
+    node: object = field(compare=False)
+    edge: tuple | None = field(compare=False, default=None)  # lazy: (support,) to try
+
+
+@dataclass
+class _Node:
+    state: ContactState  # grounded = the end effector that latched last
+    other: str  # the other end effector, latched on ``other_support`` (or "" if free)
+    other_support: str
+    other_rotation_index: int
+    cost: float
+    parent: _Node | None = None
+    step: Step | None = None
+
+
+@dataclass
+class LocomotionResult:
+    steps: list[Step]
+    end: ContactState
+    cost: float
+    graph_nodes: int
+
+
+def seed_for(seed: int, *parts: str) -> int:
+    """A seed of its own for each sub-problem, the same in every run (not Python's hash)."""
+    return zlib.crc32(":".join([str(seed), *parts]).encode()) & 0x7FFFFFFF
+
+
+class LocomotionPlanner:
+    def __init__(self, paths: PathPlanner, options: LocomotionOptions) -> None:
+        self.paths = paths
+        self.scene = paths.scene
+        self.robot = paths.robot
+        self.options = options
+
+    def _walkers(self) -> list[str]:
+        return [e.id for e in self.robot.end_effectors.values() if e.groundable]
+
+    def plan(self, start: ContactState, target: str, target_rotation_index: int,
+             target_end_effector: str, seed: int, progress: Progress,
+             other_support: str = "", other_rotation_index: int = 0,
+             groundings: set[tuple[str, int]] | None = None) -> Outcome[LocomotionResult]:
+        """Steps from ``start`` until ``target_end_effector`` ("" = any) is latched on
+        ``target`` with ``target_rotation_index`` (0 = any), or, when ``groundings`` is
+        given, with one of those (end effector, rotation index) pairs. ``other_support``:
+        where the free end effector is latched at the start ("" = nowhere)."""
+        scene = self.scene
+        walkers = self._walkers()
+        if len(walkers) < 2:
+            return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                                   f"{self.robot.name} has fewer than two end effectors to walk on.")
+        goal_position = scene.supports[target].pose.translation
+
+        def acceptable(ee: str, r: int) -> bool:
+            if groundings is not None:
+                return (ee, r) in groundings
+            return ((not target_end_effector or ee == target_end_effector)
+                    and (not target_rotation_index or r == target_rotation_index))
+
+        def is_goal(node: _Node) -> bool:
+            s = node.state
+            return s.base_support == target and acceptable(s.grounded_end_effector,
+                                                           s.base_rotation_index)
+
+        def final_indices(ee: str) -> list[int]:
+            """The rotation indices worth trying on the target for ``ee`` (0 = any)."""
+            if groundings is not None:
+                return sorted(r for e, r in groundings if e == ee)
+            if target_end_effector and ee != target_end_effector:
+                return []
+            return [target_rotation_index]
+
+        other = next(e for e in walkers if e != start.grounded_end_effector)
+        root = _Node(start, other, other_support, other_rotation_index, 0.0)
+        if is_goal(root):
+            return Outcome.success(LocomotionResult([], start, 0.0, 1))
+        if groundings is not None and not groundings:
+            return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE, f"No way to stand on {target}.")
+        counter = itertools.count()
+        queue: list[_Entry] = []
+        closed: set[tuple[str, str]] = set()
+        graph_nodes = 1
+        reach = {ee: chain_reach(self.robot.rooted(ee), self.robot.end_effectors[o].interface_link)
+                 for ee in walkers for o in walkers if o != ee}
+
+        def expand(node: _Node) -> None:
+            closed.add((node.state.grounded_end_effector, node.state.base_support))
+            progress.nodes_expanded += 1
+            base = scene.supports[node.state.base_support].pose.translation
+            base_distance = float(np.linalg.norm(base - goal_position))
+            grounded = node.state.grounded_end_effector
+            for support in scene.supports.values():
+                if support.id in (node.state.base_support, node.other_support):
+                    continue
+                if node.state.occupant(support.id):
+                    continue
+                if (node.other, support.id) in closed:
+                    continue
+                distance = float(np.linalg.norm(support.pose.translation - base))
+                if distance > reach[grounded] + 1e-9:
+                    continue
+                c_v = float(np.linalg.norm(support.pose.translation - goal_position)) / max(base_distance, 1e-9)
+                key = node.cost + self.options.w_vertex * c_v  # edge cost unknown yet: 0
+                # Onto the target, only the groundings that end the walk; elsewhere, the
+                # rotation index that needs the least torque (0).
+                for r in final_indices(node.other) if support.id == target else [0]:
+                    heapq.heappush(queue, _Entry(key, next(counter), node, (support.id, c_v, r)))
+
+        expand(root)
+        while queue:
+            if progress.should_stop():
+                return progress.stopped()
+            entry = heapq.heappop(queue)
+            if entry.edge is None:  # a node whose edge is known: expand it, or finish
+                node = entry.node
+                if is_goal(node):
+                    return Outcome.success(self._result(node, graph_nodes))
+                key = (node.state.grounded_end_effector, node.state.base_support)
+                if key in closed or node.cost > self.options.max_branch_cost:
+                    continue
+                expand(node)
+                continue
+            parent, (support_id, c_v, r) = entry.node, entry.edge
+            if (parent.other, support_id) in closed:
+                continue
+            child = self._step(parent, support_id, c_v, r, seed, progress)
+            progress.candidates_evaluated += 1
+            if child is None:
+                continue
+            graph_nodes += 1
+            progress.best_cost = child.cost if not progress.best_cost else min(progress.best_cost, child.cost)
+            heapq.heappush(queue, _Entry(child.cost, next(counter), child))
+            if graph_nodes >= self.options.max_nodes:
+                break
+        return Outcome.failure(
+            ErrorCode.NO_CONTACT_SEQUENCE,
+            f"No sequence of steps reaches {target}"
+            + (f" with {target_end_effector}" if target_end_effector else "")
+            + (f" at rotation index {target_rotation_index}" if target_rotation_index else "")
+            + f" within the torque, SI-load and collision constraints ({graph_nodes} states "
+            "explored).")
+
+    def _step(self, parent: _Node, support_id: str, c_v: float, r: int, seed: int,
+              progress: Progress) -> _Node | None:
+        state = parent.state
+        moving = parent.other
+        budget = min(self.options.step_planning_time, progress.remaining())
+        outcome = self.paths.plan(PathRequest(
+            state, goal_interface=support_id, goal_rotation_index=r, moving_end_effector=moving,
+            cartesian_approach=True, max_planning_time=budget,
+            seed=seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
+                          str(r))),
+            should_stop=progress.should_stop)
+        if not outcome.ok:
+            return None
+        planned = outcome.value
+        edge = planned.max_torque_ratio
+        cost = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * edge
+        end = ContactState(moving, support_id, planned.goal_rotation_index,
+                           planned.trajectory.q[-1].copy(), state.grasp, state.object_latches)
+        step = Step(state.grounded_end_effector, moving, parent.other_support,
+                    parent.other_rotation_index, support_id, planned.goal_rotation_index,
+                    planned, self.options.w_vertex * c_v + self.options.w_edge * edge)
+        return _Node(end, state.grounded_end_effector, state.base_support,
+                     state.base_rotation_index, cost, parent, step)
+
+    @staticmethod
+    def _result(node: _Node, graph_nodes: int) -> LocomotionResult:
+        steps, cursor = [], node
+        while cursor.step is not None:
+            steps.append(cursor.step)
+            cursor = cursor.parent
+        return LocomotionResult(list(reversed(steps)), node.state, node.cost, graph_nodes)

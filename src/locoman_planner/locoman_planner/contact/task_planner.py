@@ -1,0 +1,440 @@
+"""The contact-planning layer: a task in, a whole executable plan out.
+
+LOCOMOTION walks to a support; MANIPULATION moves an object without relocating; and
+LOCO_MANIPULATION chooses the base (b, r_b) and the grasp (r_t) minimising
+w_l c_l(b) + w_m c_m(b, r_b, r_t) (the paper's eq. 2), then asks the locomotion planner
+for each candidate base in cost order until one succeeds, and puts the walk and the
+manipulation on one timeline.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from locoman_planner.contact.locomotion import (LocomotionOptions, LocomotionPlanner,
+                                                LocomotionResult, seed_for)
+from locoman_planner.contact.manipulation import (Candidate, ManipulationPlanner,
+                                                  ManipulationResult, Task)
+from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION, PlanBuilder, TaskPlan
+from locoman_planner.contact.progress import Progress
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.spatial import ROTATION_INDICES, rotation_index_of
+from locoman_planner.model.state import ContactState
+from locoman_planner.motion.ik import chain_reach
+from locoman_planner.motion.path_planner import PathOptions, PathPlanner
+
+LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK = 1, 2, 3
+
+
+@dataclass
+class TaskGoal:
+    """A task, as the PlanTask action's goal gives it (weights: 0 = the default)."""
+    task: int
+    start: ContactState
+    target_support: str = ""
+    target_rotation_index: int = 0
+    target_end_effector: str = ""
+    object_id: str = ""
+    grasp_interface: str = ""
+    place_support: str = ""
+    place_rotation_index: int = 0
+    end_effector: str = ""
+    w_vertex: float = 0.0
+    w_edge: float = 0.0
+    w_locomotion: float = 0.0
+    w_manipulation: float = 0.0
+    max_planning_time: float = 0.0
+    seed: int = 0
+    max_alternatives: int = 0
+
+
+@dataclass
+class TaskOptions:
+    """Defaults and fixed settings of the contact-planning layer."""
+    path: PathOptions = field(default_factory=PathOptions)
+    locomotion: LocomotionOptions = field(default_factory=LocomotionOptions)
+    w_locomotion: float = 1.0
+    w_manipulation: float = 1.0
+    max_planning_time: float = 30.0  # s, for a goal that gives 0
+    latch_duration: float = 2.0  # s the robot rests while an SI latches or unlatches
+
+    def __post_init__(self) -> None:
+        if min(self.w_locomotion, self.w_manipulation) < 0 or self.max_planning_time <= 0 \
+                or self.latch_duration <= 0:
+            raise ValueError("weights must be >= 0, max_planning_time and latch_duration > 0")
+
+
+@dataclass
+class TaskResult:
+    plan: TaskPlan
+    alternatives: list[TaskPlan]
+    graph_nodes: int
+    candidates: int
+
+
+class TaskPlanner:
+    """Plans tasks in one scene. Not thread-safe: one planner per thread."""
+
+    def __init__(self, scene, options: TaskOptions) -> None:
+        self.scene = scene
+        self.robot = scene.robot
+        self.options = options
+        self.paths = PathPlanner(scene, options.path)
+        self.manipulation = ManipulationPlanner(self.paths)
+
+    # --- checks --------------------------------------------------------------------------
+
+    def check_goal(self, goal: TaskGoal) -> Outcome[TaskGoal]:
+        """The goal with defaults filled in, or INVALID_GOAL / an UNKNOWN_* code."""
+        if goal.task not in (LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK):
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"task must be LOCOMOTION (1), MANIPULATION (2) or "
+                                   f"LOCO_MANIPULATION (3), not {goal.task}.")
+        for name in ("target_rotation_index", "place_rotation_index"):
+            if getattr(goal, name) not in (0, *ROTATION_INDICES):
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       f"{name} must be 0 (any) or 1..4, not {getattr(goal, name)}.")
+        for name in ("w_vertex", "w_edge", "w_locomotion", "w_manipulation", "max_planning_time"):
+            value = getattr(goal, name)
+            if not math.isfinite(value) or value < 0:
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       f"{name} must be a finite number >= 0, not {value}.")
+        if goal.max_alternatives < 0:
+            return Outcome.failure(ErrorCode.INVALID_GOAL, "max_alternatives must be >= 0.")
+        goal = copy.copy(goal)
+        locomotion = self.options.locomotion
+        goal.w_vertex = goal.w_vertex or locomotion.w_vertex
+        goal.w_edge = goal.w_edge or locomotion.w_edge
+        goal.w_locomotion = goal.w_locomotion or self.options.w_locomotion
+        goal.w_manipulation = goal.w_manipulation or self.options.w_manipulation
+        goal.max_planning_time = goal.max_planning_time or self.options.max_planning_time
+        ees = self.robot.end_effectors
+        for name in ("target_end_effector", "end_effector"):
+            ee = getattr(goal, name)
+            if ee and ee not in ees:
+                return Outcome.failure(ErrorCode.UNKNOWN_END_EFFECTOR,
+                                       f"{self.robot.name} has no end effector {ee!r} (it has "
+                                       f"{', '.join(ees)}).")
+        if goal.task == LOCOMOTION_TASK:
+            if goal.target_support not in self.scene.supports:
+                return Outcome.failure(ErrorCode.UNKNOWN_SUPPORT,
+                                       f"No support {goal.target_support!r} in the scene "
+                                       f"{self.scene.name}." if goal.target_support else
+                                       "A locomotion goal needs a target_support.")
+            if goal.target_end_effector and not ees[goal.target_end_effector].groundable:
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       f"{goal.target_end_effector} cannot stand on a support.")
+            occupant = goal.start.occupant(goal.target_support)
+            if occupant and occupant not in ees:
+                return Outcome.failure(ErrorCode.TARGET_OCCUPIED,
+                                       f"The support {goal.target_support} is already latched to "
+                                       f"{occupant}.")
+        else:
+            if not goal.object_id or not goal.place_support:
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       "A manipulation goal needs object_id and place_support.")
+        checked = self.paths.check_state(goal.start)
+        if not checked.ok:
+            return checked
+        return Outcome.success(goal)
+
+    # --- planning ------------------------------------------------------------------------
+
+    def plan(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
+        checked = self.check_goal(goal)
+        if not checked.ok:
+            return checked
+        goal = checked.value
+        if goal.task == LOCOMOTION_TASK:
+            return self._locomotion(goal, progress)
+        if goal.task == MANIPULATION_TASK:
+            return self._manipulation(goal, progress)
+        return self._loco_manipulation(goal, progress)
+
+    def _locomotion_planner(self, goal: TaskGoal) -> LocomotionPlanner:
+        options = copy.copy(self.options.locomotion)
+        options.w_vertex, options.w_edge = goal.w_vertex, goal.w_edge
+        return LocomotionPlanner(self.paths, options)
+
+    def _free_end_effector_latch(self, state: ContactState) -> tuple[str, str, int]:
+        """(end effector, support, rotation index) of the non-grounded walker latched at an
+        SI in ``state``, or ("", "", 0)."""
+        for ee in self.robot.end_effectors.values():
+            if ee.id == state.grounded_end_effector or not ee.groundable:
+                continue
+            interface, _ = self.paths.leaving(state, ee.id, state.q)
+            if interface in self.scene.supports:
+                return ee.id, interface, self._rotation_index(state, ee.id, interface)
+        return "", "", 0
+
+    def _rotation_index(self, state: ContactState, ee: str, interface: str) -> int:
+        context = self.paths.context(state)
+        rooted = context.rooted
+        data = rooted.model.createData()
+        pin.framesForwardKinematics(rooted.model, data, rooted.to_model(state.q))
+        pose = context.base_pose * data.oMf[rooted.frame_id(self.robot.end_effectors[ee].interface_link)]
+        return rotation_index_of(self.scene.interface_pose(interface, state.object_poses(self.scene)),
+                                 pose)[0]
+
+    def _locomotion(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
+        progress.stage = "locomotion search"
+        _, support, r = self._free_end_effector_latch(goal.start)
+        walked = self._locomotion_planner(goal).plan(
+            goal.start, goal.target_support, goal.target_rotation_index, goal.target_end_effector,
+            goal.seed, progress, support, r)
+        if not walked.ok:
+            return walked
+        builder = self._builder(goal.start)
+        self._add_walk(builder, walked.value, 0)
+        plan = builder.build(walked.value.end, walked.value.cost,
+                             {"steps": len(walked.value.steps)})
+        return Outcome.success(TaskResult(plan, [], walked.value.graph_nodes,
+                                          progress.candidates_evaluated))
+
+    def _manipulation(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
+        progress.stage = "manipulation candidates"
+        task = Task(goal.object_id, goal.place_support, goal.grasp_interface,
+                    goal.place_rotation_index, goal.end_effector)
+        results = self._manipulate(goal.start, task, goal, progress, goal.max_alternatives + 1)
+        if not results.ok:
+            return results
+        plans = []
+        for result in results.value:
+            builder = self._builder(goal.start)
+            self._add_manipulation(builder, goal.start, result, 0)
+            plans.append(builder.build(result.end, goal.w_manipulation * result.cost,
+                                       self._notes(result)))
+        return Outcome.success(TaskResult(plans[0], plans[1:], 0, progress.candidates_evaluated))
+
+    def _manipulate(self, state: ContactState, task: Task, goal: TaskGoal, progress: Progress,
+                    wanted: int) -> Outcome[list[ManipulationResult]]:
+        """Up to ``wanted`` full manipulation plans from ``state``, cheapest first."""
+        moving = self.manipulation.check(state, task)
+        if not moving.ok:
+            return moving
+        candidates, failures = self.manipulation.candidates(state, task, moving.value, progress)
+        if progress.should_stop():
+            return progress.stopped()
+        results = []
+        for candidate in candidates:
+            if progress.should_stop():
+                break
+            if results and len(results) >= wanted and candidate.bound >= results[-1].cost:
+                break
+            outcome = self.manipulation.plan(state, task, moving.value, candidate, goal.seed,
+                                             progress)
+            if not outcome.ok:
+                if outcome.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                    break
+                failures.append(outcome)
+                continue
+            results.append(outcome.value)
+            results.sort(key=lambda r: r.cost)
+            progress.best_cost = results[0].cost * goal.w_manipulation
+        if not results:
+            if progress.should_stop():
+                return progress.stopped()
+            return _explain(failures, task, self.scene)
+        return Outcome.success(results[:wanted])
+
+    def _loco_manipulation(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
+        scene = self.scene
+        task = Task(goal.object_id, goal.place_support, goal.grasp_interface,
+                    goal.place_rotation_index, goal.end_effector)
+        checked = self.manipulation.check(goal.start, task)
+        if not checked.ok and checked.code not in (ErrorCode.INVALID_GOAL,):
+            return checked
+        progress.stage = "manipulation candidates"
+        bases = self._base_candidates(goal, task, progress)
+        if progress.should_stop():
+            return progress.stopped()
+        if not bases:
+            return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                                   f"No support lets {self.robot.name} reach both "
+                                   f"{goal.object_id} and {goal.place_support} within the limits.")
+        failures = []
+        graph_nodes = 0
+        for base, groundings in bases:
+            if progress.should_stop():
+                return progress.stopped()
+            start = goal.start
+            walked = None
+            if base != start.base_support:
+                progress.stage = "locomotion search"
+                _, support, r = self._free_end_effector_latch(start)
+                walked = self._locomotion_planner(goal).plan(
+                    start, base, 0, "", seed_for(goal.seed, "walk", base), progress, support, r,
+                    groundings=groundings)
+                if not walked.ok:
+                    if walked.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                        return walked
+                    failures.append(walked)
+                    continue
+                graph_nodes += walked.value.graph_nodes
+                start = walked.value.end
+            progress.stage = "manipulation planning"
+            moved = self._manipulate(start, task, goal, progress, goal.max_alternatives + 1)
+            if not moved.ok:
+                if moved.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                    return moved
+                failures.append(moved)
+                continue
+            plans = []
+            b_start = scene.supports[goal.start.base_support].pose.translation
+            c_l = self._c_l(goal, task, base, b_start)
+            for result in moved.value:
+                builder = self._builder(goal.start)
+                index = 0
+                if walked is not None:
+                    index = self._add_walk(builder, walked.value, 0)
+                self._add_manipulation(builder, start, result, index)
+                notes = self._notes(result)
+                notes.update(steps=len(walked.value.steps) if walked else 0, base=base,
+                             base_rotation_index=start.base_rotation_index)
+                plans.append(builder.build(result.end, goal.w_locomotion * c_l
+                                           + goal.w_manipulation * result.cost, notes))
+            return Outcome.success(TaskResult(plans[0], plans[1:], graph_nodes,
+                                              progress.candidates_evaluated))
+        return _explain(failures, task, scene)
+
+    def _c_l(self, goal: TaskGoal, task: Task, base: str, b_start: np.ndarray) -> float:
+        """c_l(b) = |b - b_start| / |sigma_m - b_start|, sigma_m between pick and place."""
+        scene = self.scene
+        pick = scene.object_pose(task.object_id, goal.start.object_latches[task.object_id]).translation
+        place = scene.supports[task.place_support].pose.translation
+        sigma = (pick + place) / 2
+        b = scene.supports[base].pose.translation
+        return float(np.linalg.norm(b - b_start) / max(np.linalg.norm(sigma - b_start), 1e-9))
+
+    def _base_candidates(self, goal: TaskGoal, task: Task, progress: Progress):
+        """(base support, {(grounded end effector, r_b)} that can do the manipulation),
+        cheapest eq. 2 bound first."""
+        scene = self.scene
+        start = goal.start
+        latch = start.object_latches.get(task.object_id)
+        if latch is None:
+            return []
+        pick = scene.object_pose(task.object_id, latch).translation
+        place = scene.supports[task.place_support].pose.translation
+        b_start = scene.supports[start.base_support].pose.translation
+        walkers = [e.id for e in self.robot.end_effectors.values() if e.groundable]
+        found = []
+        for support in scene.supports.values():
+            if support.id in (task.place_support, latch.support):
+                continue
+            if start.occupant(support.id) and support.id != start.base_support:
+                continue
+            position = support.pose.translation
+            for ee in walkers:
+                manipulator = task.end_effector or next(
+                    (e for e in walkers if e != ee), "")
+                if not manipulator or manipulator == ee:
+                    continue
+                reach = chain_reach(self.robot.rooted(ee),
+                                    self.robot.end_effectors[manipulator].interface_link)
+                if np.linalg.norm(pick - position) > reach or np.linalg.norm(place - position) > reach:
+                    continue
+                c_l = self._c_l(goal, task, support.id, b_start)
+                for r_b in ROTATION_INDICES:
+                    if progress.should_stop():
+                        return []
+                    is_start = support.id == start.base_support and ee == start.grounded_end_effector
+                    if support.id == start.base_support and not is_start:
+                        continue
+                    if is_start and r_b != start.base_rotation_index:
+                        continue
+                    state = copy.copy(start)
+                    state.grounded_end_effector, state.base_support = ee, support.id
+                    state.base_rotation_index = r_b
+                    if not is_start:
+                        state.q = self.robot.home.copy()
+                        if not self.paths.check_state(state).ok:
+                            continue
+                    sub = Task(task.object_id, task.place_support, task.grasp_interface,
+                               task.place_rotation_index, manipulator)
+                    if not self.manipulation.check(state, sub).ok:
+                        continue
+                    candidates, _ = self.manipulation.candidates(state, sub, manipulator, progress)
+                    if candidates:
+                        bound = (goal.w_locomotion * c_l
+                                 + goal.w_manipulation * candidates[0].bound)
+                        found.append((bound, support.id, r_b, ee))
+        found.sort(key=lambda item: (item[0], item[1], item[2], item[3]))
+        # One locomotion search per base, towards any of its groundings that can do the task.
+        bases: dict[str, set] = {}
+        for _, support_id, r_b, ee in found:
+            bases.setdefault(support_id, set()).add((ee, r_b))
+        return list(bases.items())
+
+    # --- assembling plans ------------------------------------------------------------------
+
+    def _builder(self, start: ContactState) -> PlanBuilder:
+        return PlanBuilder(self.robot.name, self.scene.name, start,
+                           self.options.path.timing.sample_period, self.options.latch_duration)
+
+    def _add_walk(self, builder: PlanBuilder, walked: LocomotionResult, index: int) -> int:
+        for step in walked.steps:
+            if step.from_support:
+                builder.latch(step.moving, step.from_support, step.from_rotation_index, False,
+                              LOCOMOTION, index, step.grounded, step.moving)
+            builder.motion(step.path, LOCOMOTION, index, step.grounded, step.cost)
+            builder.latch(step.moving, step.to_support, step.rotation_index, True, LOCOMOTION,
+                          index, step.grounded, step.moving)
+            index += 1
+        return index
+
+    def _add_manipulation(self, builder: PlanBuilder, start: ContactState,
+                          result: ManipulationResult, index: int) -> None:
+        candidate: Candidate = result.candidate
+        grounded = start.grounded_end_effector
+        moving = result.pick.moving_end_effector
+        interface, _ = self.paths.leaving(start, moving, start.q)
+        if interface:
+            r = self._rotation_index(start, moving, interface)
+            builder.latch(moving, interface, r, False, MANIPULATION, index, grounded, moving)
+        builder.motion(result.pick, MANIPULATION, index, grounded, result.pick.max_torque_ratio)
+        builder.latch(moving, candidate.grasp_interface, candidate.tip_rotation_index, True,
+                      MANIPULATION, index, grounded, moving)
+        builder.latch(result.object_start.interface, result.object_start.support,
+                      result.object_start.rotation_index, False, MANIPULATION, index + 1,
+                      grounded, moving)
+        builder.motion(result.carry, MANIPULATION, index + 1, grounded, result.carry.max_torque_ratio)
+        builder.latch(candidate.place_interface, result.place_support,
+                      candidate.place_rotation_index, True, MANIPULATION, index + 1, grounded, moving)
+        builder.latch(moving, candidate.grasp_interface, candidate.tip_rotation_index, False,
+                      MANIPULATION, index + 1, grounded, moving)
+        builder.motion(result.release, MANIPULATION, index + 1, grounded,
+                       result.release.max_torque_ratio)
+
+    @staticmethod
+    def _notes(result: ManipulationResult) -> dict:
+        c = result.candidate
+        return {"grasp_interface": c.grasp_interface, "tip_rotation_index": c.tip_rotation_index,
+                "place_interface": c.place_interface, "place_rotation_index": c.place_rotation_index,
+                "manipulation_cost": result.cost}
+
+
+def _explain(failures: list[Outcome], task: Task, scene) -> Outcome:
+    """One failure that says why no candidate worked, the most telling first."""
+    if not failures:
+        return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                               f"No way to move {task.object_id} to {task.place_support}.")
+    codes = [f.code for f in failures]
+    for code in (ErrorCode.PAYLOAD_TOO_HEAVY, ErrorCode.TARGET_IN_COLLISION, ErrorCode.NO_PATH,
+                 ErrorCode.NO_CONTACT_SEQUENCE, ErrorCode.NO_IK_SOLUTION):
+        if code in codes:
+            failure = failures[codes.index(code)]
+            if code == ErrorCode.PAYLOAD_TOO_HEAVY and not all(
+                    c in (ErrorCode.PAYLOAD_TOO_HEAVY, ErrorCode.TORQUE_LIMIT, ErrorCode.WRENCH_LIMIT,
+                          ErrorCode.NO_IK_SOLUTION) for c in codes):
+                continue
+            if code == ErrorCode.PAYLOAD_TOO_HEAVY:
+                return Outcome.failure(code, f"{scene.objects[task.object_id].id} is too heavy: "
+                                             f"even the best grasp breaks a limit. {failure.message}")
+            return Outcome.failure(code, failure.message)
+    return Outcome.failure(failures[0].code, failures[0].message)
