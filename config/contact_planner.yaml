@@ -6,3 +6,15 @@
     scene_file: config/scenes/mosar_demonstrator.yaml
     # Planning budget in s for a goal whose max_planning_time is 0.
     max_planning_time: 30.0
+    # Cost weights for a goal that gives 0: locomotion node (distance) and edge (torque)
+    # weights, loco-manipulation relocation and manipulation weights (the paper's eq. 2).
+    w_vertex: 1.0
+    w_edge: 1.0
+    w_locomotion: 1.0
+    w_manipulation: 1.0
+    # Rest while an SI latches or unlatches, s (ASSUMPTION: HOTDOCK's time is not published).
+    latch_duration: 2.0
+    # Period of the plan's trajectory samples, s.
+    sample_period: 0.01
+    # Time between feedback messages while a goal is planned, s.
+    feedback_period: 0.25

@@ -66,7 +66,7 @@ def test_get_scene_describes_the_configured_scene(launched, ros_node):
     scene = outcome.value
     assert scene.error_code == ErrorCode.SUCCESS
     assert (scene.robot, scene.scene, scene.frame_id) == ("mosar_wm", "mosar_demonstrator", "world")
-    assert len(scene.supports) == 14 and len(scene.objects) == 6
+    assert len(scene.supports) == 15 and len(scene.objects) == 6
     assert scene.gravity.z == pytest.approx(-9.81)
     s1 = next(s for s in scene.supports if s.id == "servicer/s1")
     assert s1.latched_to == "ee_a" and s1.pose.position.z == pytest.approx(0.2)

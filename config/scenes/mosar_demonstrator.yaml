@@ -27,6 +27,9 @@ supports:
   - {id: client/c4, body: client, pose: {xyz: [-0.05, 0.2, 0.15]}, si_type: hotdock}
   - {id: client/c5, body: client, pose: {xyz: [0.35, -0.2, 0.15]}, si_type: hotdock}
   - {id: client/c6, body: client, pose: {xyz: [0.35, 0.2, 0.15]}, si_type: hotdock}
+  # On the client's face towards the servicer (z along -x), between the rows: the end
+  # effector can stand there, but a module on it would sit in the servicer bench.
+  - {id: client/v3, body: client, pose: {xyz: [-0.6, 0.0, 0.0], rpy: [0.0, -1.5707963267948966, 0.0]}, si_type: hotdock}
   # On the servicer's end face (z along -x).
   - {id: servicer/v1, body: servicer, pose: {xyz: [-0.6, -0.2, 0.0], rpy: [0.0, -1.5707963267948966, 0.0]}, si_type: hotdock}
   - {id: servicer/v2, body: servicer, pose: {xyz: [-0.6, 0.2, 0.0], rpy: [0.0, -1.5707963267948966, 0.0]}, si_type: hotdock}

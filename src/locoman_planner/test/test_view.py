@@ -32,7 +32,7 @@ def test_cli_scene_prints_and_draws(tmp_path):
     done = _locoman("scene", str(WM_SCENE), "--png", str(tmp_path / "wm.png"),
                     "--joint", "wm_j4=0.3")
     assert done.returncode == 0, done.stderr
-    assert "supports (14)" in done.stdout and (tmp_path / "wm.png").stat().st_size > 20_000
+    assert "supports (15)" in done.stdout and (tmp_path / "wm.png").stat().st_size > 20_000
 
 
 def test_cli_scene_explains_bad_input():

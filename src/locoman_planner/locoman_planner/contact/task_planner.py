@@ -260,47 +260,52 @@ class TaskPlanner:
         failures = []
         graph_nodes = 0
         for base, groundings in bases:
-            if progress.should_stop():
-                return progress.stopped()
-            start = goal.start
-            walked = None
-            if base != start.base_support:
-                progress.stage = "locomotion search"
-                _, support, r = self._free_end_effector_latch(start)
-                walked = self._locomotion_planner(goal).plan(
-                    start, base, 0, "", seed_for(goal.seed, "walk", base), progress, support, r,
-                    groundings=groundings)
-                if not walked.ok:
-                    if walked.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
-                        return walked
-                    failures.append(walked)
-                    continue
-                graph_nodes += walked.value.graph_nodes
-                start = walked.value.end
-            progress.stage = "manipulation planning"
-            moved = self._manipulate(start, task, goal, progress, goal.max_alternatives + 1)
-            if not moved.ok:
+            groundings = set(groundings)
+            while groundings:  # each way of standing on this base that the bound allows
+                if progress.should_stop():
+                    return progress.stopped()
+                start, walked = goal.start, None
+                if base != start.base_support:
+                    progress.stage = "locomotion search"
+                    _, support, r = self._free_end_effector_latch(start)
+                    walked = self._locomotion_planner(goal).plan(
+                        start, base, 0, "", seed_for(goal.seed, "walk", base), progress, support,
+                        r, groundings=groundings)
+                    if not walked.ok:
+                        if walked.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                            return walked
+                        failures.append(walked)
+                        break
+                    graph_nodes += walked.value.graph_nodes
+                    start = walked.value.end
+                groundings.discard((start.grounded_end_effector, start.base_rotation_index))
+                progress.stage = "manipulation planning"
+                moved = self._manipulate(start, task, goal, progress, goal.max_alternatives + 1)
+                if moved.ok:
+                    return Outcome.success(self._loco_manipulation_result(
+                        goal, task, base, start, walked, moved.value, graph_nodes, progress))
                 if moved.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
                     return moved
                 failures.append(moved)
-                continue
-            plans = []
-            b_start = scene.supports[goal.start.base_support].pose.translation
-            c_l = self._c_l(goal, task, base, b_start)
-            for result in moved.value:
-                builder = self._builder(goal.start)
-                index = 0
-                if walked is not None:
-                    index = self._add_walk(builder, walked.value, 0)
-                self._add_manipulation(builder, start, result, index)
-                notes = self._notes(result)
-                notes.update(steps=len(walked.value.steps) if walked else 0, base=base,
-                             base_rotation_index=start.base_rotation_index)
-                plans.append(builder.build(result.end, goal.w_locomotion * c_l
-                                           + goal.w_manipulation * result.cost, notes))
-            return Outcome.success(TaskResult(plans[0], plans[1:], graph_nodes,
-                                              progress.candidates_evaluated))
+                if walked is None:
+                    break
         return _explain(failures, task, scene)
+
+    def _loco_manipulation_result(self, goal, task, base, start, walked, results, graph_nodes,
+                                  progress) -> TaskResult:
+        plans = []
+        b_start = self.scene.supports[goal.start.base_support].pose.translation
+        c_l = self._c_l(goal, task, base, b_start)
+        for result in results:
+            builder = self._builder(goal.start)
+            index = self._add_walk(builder, walked.value, 0) if walked is not None else 0
+            self._add_manipulation(builder, start, result, index)
+            notes = self._notes(result)
+            notes.update(steps=len(walked.value.steps) if walked else 0, base=base,
+                         base_rotation_index=start.base_rotation_index)
+            plans.append(builder.build(result.end, goal.w_locomotion * c_l
+                                       + goal.w_manipulation * result.cost, notes))
+        return TaskResult(plans[0], plans[1:], graph_nodes, progress.candidates_evaluated)
 
     def _c_l(self, goal: TaskGoal, task: Task, base: str, b_start: np.ndarray) -> float:
         """c_l(b) = |b - b_start| / |sigma_m - b_start|, sigma_m between pick and place."""
@@ -433,8 +438,8 @@ def _explain(failures: list[Outcome], task: Task, scene) -> Outcome:
                     c in (ErrorCode.PAYLOAD_TOO_HEAVY, ErrorCode.TORQUE_LIMIT, ErrorCode.WRENCH_LIMIT,
                           ErrorCode.NO_IK_SOLUTION) for c in codes):
                 continue
-            if code == ErrorCode.PAYLOAD_TOO_HEAVY:
-                return Outcome.failure(code, f"{scene.objects[task.object_id].id} is too heavy: "
-                                             f"even the best grasp breaks a limit. {failure.message}")
+            if code == ErrorCode.PAYLOAD_TOO_HEAVY and "too heavy" not in failure.message:
+                return Outcome.failure(code, f"{task.object_id} is too heavy: even the best "
+                                             f"grasp breaks a limit. {failure.message}")
             return Outcome.failure(code, failure.message)
     return Outcome.failure(failures[0].code, failures[0].message)

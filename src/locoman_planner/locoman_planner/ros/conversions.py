@@ -6,12 +6,16 @@ import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose, Vector3
-from locoman_msgs.msg import ContactState, Latch, SceneObject, Support
+from locoman_msgs.action import PlanTask
+from locoman_msgs.msg import ContactState, Latch, LatchCommand, Plan, PlanStep, SceneObject, Support
 from locoman_msgs.srv import GetScene
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from locoman_planner.contact.plan import KINDS, TaskPlan
+from locoman_planner.contact.task_planner import TaskGoal
 from locoman_planner.errors import Outcome
 from locoman_planner.model.scene import Scene
+from locoman_planner.model.state import ContactState as CoreContactState
 from locoman_planner.model.state import build_contact_state
 from locoman_planner.motion.timing import Trajectory
 
@@ -96,3 +100,54 @@ def contact_state_from_msg(scene: Scene, msg: ContactState) -> Outcome:
         scene, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
         list(msg.joint_state.name), list(msg.joint_state.position), msg.held_object,
         msg.holding_end_effector, msg.grasp_interface, int(msg.tip_rotation_index))
+
+
+def contact_state_msg(scene: Scene, state: CoreContactState) -> ContactState:
+    msg = ContactState(grounded_end_effector=state.grounded_end_effector,
+                       base_support=state.base_support,
+                       base_rotation_index=int(state.base_rotation_index))
+    msg.joint_state.name = list(scene.robot.joint_names)
+    msg.joint_state.position = [float(v) for v in state.q]
+    if state.grasp is not None:
+        msg.held_object = state.grasp.object_id
+        msg.holding_end_effector = state.grasp.end_effector
+        msg.grasp_interface = state.grasp.interface
+        msg.tip_rotation_index = int(state.grasp.rotation_index)
+    return msg
+
+
+def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
+    msg = Plan(robot=plan.robot, scene=plan.scene, cost=float(plan.cost),
+               max_torque_ratio=float(plan.max_torque_ratio),
+               max_wrench_ratio=float(plan.max_wrench_ratio))
+    msg.trajectory = trajectory_msg(scene.robot.joint_names, plan.trajectory)
+    msg.latch_commands = [LatchCommand(time_from_start=duration_msg(e.time),
+                                       interface_a=e.interface_a, interface_b=e.interface_b,
+                                       rotation_index=int(e.rotation_index), latch=e.latch)
+                          for e in plan.latches]
+    msg.steps = [PlanStep(kind=KINDS[s.kind], phase=s.phase, contact_index=s.contact_index,
+                          start_time=duration_msg(s.start_time), end_time=duration_msg(s.end_time),
+                          grounded_end_effector=s.grounded_end_effector,
+                          moving_end_effector=s.moving_end_effector,
+                          from_interface=s.from_interface, to_interface=s.to_interface,
+                          max_torque_ratio=float(s.max_torque_ratio), cost=float(s.cost))
+                 for s in plan.steps]
+    msg.start = contact_state_msg(scene, plan.start)
+    msg.end = contact_state_msg(scene, plan.end)
+    return msg
+
+
+def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal) -> Outcome[TaskGoal]:
+    start = contact_state_from_msg(scene, goal.start)
+    if not start.ok:
+        return start
+    return Outcome.success(TaskGoal(
+        task=int(goal.task), start=start.value, target_support=goal.target_support,
+        target_rotation_index=int(goal.target_rotation_index),
+        target_end_effector=goal.target_end_effector, object_id=goal.object_id,
+        grasp_interface=goal.grasp_interface, place_support=goal.place_support,
+        place_rotation_index=int(goal.place_rotation_index), end_effector=goal.end_effector,
+        w_vertex=float(goal.w_vertex), w_edge=float(goal.w_edge),
+        w_locomotion=float(goal.w_locomotion), w_manipulation=float(goal.w_manipulation),
+        max_planning_time=float(goal.max_planning_time), seed=int(goal.seed),
+        max_alternatives=int(goal.max_alternatives)))
