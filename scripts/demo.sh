@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # locoman's main job, from a fresh clone: set up, start the nodes, and use them.
-# Today: draw both robots in their scenes, and show that every endpoint answers over DDS.
+# It draws both robots in their scenes, checks that every endpoint answers over DDS, then
+# plans the paper's D3 loco-manipulation through the action and prints the plan's summary.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$root/scripts/setup.sh"
@@ -23,3 +24,8 @@ trap 'kill -TERM "$launch" 2>/dev/null; wait "$launch" 2>/dev/null || true' EXIT
 
 echo "locoman demo: calling every endpoint"
 locoman --timeout 20 status
+
+echo
+echo "locoman demo: planning D3 (config/tasks/D3.yaml): relocate one step, then move module_4"
+echo "              from the servicer to the client"
+locoman --timeout 30 plan --goal-file "$root/config/tasks/D3.yaml" --output "$root/out/D3_plan.yaml"
