@@ -83,14 +83,12 @@ def test_validate_plan_does_not_claim_validity_it_did_not_check(launched, ros_no
     assert outcome.ok and outcome.value.valid is False
 
 
-def test_plan_task_goal_is_aborted_as_not_available_yet(launched, ros_node):
-    goal = PlanTask.Goal(task=PlanTask.Goal.LOCOMOTION, target_support="servicer/s2")
-    outcome = call_action(ros_node, PlanTask, "/locoman/plan_task", goal, timeout=30)
+def test_plan_task_answers_an_empty_goal_with_invalid_goal(launched, ros_node):
+    outcome = call_action(ros_node, PlanTask, "/locoman/plan_task", PlanTask.Goal(), timeout=30)
     assert outcome.ok, outcome.message
     assert outcome.value.status == GoalStatus.STATUS_ABORTED
     result = outcome.value.result
-    assert result.error_code == ErrorCode.NOT_AVAILABLE
-    assert "not available yet" in result.error_message
+    assert result.error_code == ErrorCode.INVALID_GOAL and "task must be" in result.error_message
     assert len(result.plan.trajectory.points) == 0
 
 

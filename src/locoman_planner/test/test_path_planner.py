@@ -111,16 +111,16 @@ def test_leaving_a_support_starts_with_a_retreat(wm, wm_scene, wm_step):
 
 def test_grasping_a_module_and_carrying_it(wm, wm_scene):
     state = ContactState.initial(wm_scene)
-    to_module = wm.plan(PathRequest(state, goal_interface="module_4/top", seed=2))
+    to_module = wm.plan(PathRequest(state, goal_interface="module_2/top", seed=2))
     assert to_module.ok, to_module.message
     held = build_contact_state(wm_scene, "ee_a", "servicer/s1", 1, list(wm_scene.robot.joint_names),
-                               list(to_module.value.trajectory.q[-1]), "module_4", "ee_b",
-                               "module_4/top", to_module.value.goal_rotation_index)
+                               list(to_module.value.trajectory.q[-1]), "module_2", "ee_b",
+                               "module_2/top", to_module.value.goal_rotation_index)
     assert held.ok, held.message
-    assert held.value.occupant("servicer/s5") == ""  # module_4's support is free once held
+    assert held.value.occupant("servicer/s4") == ""  # module_2's support is free once held
     carry = wm.plan(PathRequest(held.value, goal_interface="servicer/s3", seed=2))
     assert carry.ok, carry.message
-    assert carry.value.max_torque_ratio > to_module.value.max_torque_ratio  # 10 kg more
+    assert carry.value.max_torque_ratio > to_module.value.max_torque_ratio  # 8.6 kg more
 
 
 def test_mar_arm_reaches_a_support_with_the_other_arm_grounded(mar, mar_scene):
