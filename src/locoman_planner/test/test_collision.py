@@ -1,6 +1,5 @@
 """Known colliding and known free configurations are told apart."""
 
-import math
 
 import numpy as np
 import pytest

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.config import ConfigError, Section, load_yaml, unique_ids
+from locoman_planner.model.config import ConfigError, load_yaml, unique_ids
 from locoman_planner.model.urdf import JointSpec, RobotTree, Shape, read_urdf
 
 

@@ -17,12 +17,6 @@ from locoman_planner.model.robot import RootedModel
 from locoman_planner.motion.ik import IkOptions, solve_ik
 
 
-def backed_off(pose: pin.SE3, distance: float) -> pin.SE3:
-    """``pose`` moved ``distance`` m back along its own -z: for an end effector's SI, away
-    from the face it mates with."""
-    return pose * pin.SE3(np.eye(3), np.array([0.0, 0.0, -distance]))
-
-
 def cartesian_line(rooted: RootedModel, link: str, q_start: np.ndarray, goal: pin.SE3,
                    is_valid: Callable[[np.ndarray], bool], step: float = 0.005,
                    max_joint_step: float = 0.15) -> Outcome[np.ndarray]:

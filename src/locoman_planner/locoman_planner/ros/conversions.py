@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose, Vector3
@@ -28,12 +27,6 @@ def pose_msg(placement: pin.SE3) -> Pose:
     msg.orientation.x, msg.orientation.y = float(q.x), float(q.y)
     msg.orientation.z, msg.orientation.w = float(q.z), float(q.w)
     return msg
-
-
-def se3_from_msg(msg: Pose) -> pin.SE3:
-    q = pin.Quaternion(msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z)
-    return pin.SE3(q.normalized().matrix(),
-                   np.array([msg.position.x, msg.position.y, msg.position.z]))
 
 
 def initial_contact_state(scene: Scene) -> ContactState:
