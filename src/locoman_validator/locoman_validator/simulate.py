@@ -1,0 +1,372 @@
+"""Validation by simulation: forward dynamics (Pinocchio ABA) of a whole plan under a joint
+controller, checked against every constraint along the simulated motion.
+
+The controller tracks the plan's reference with PD plus inverse-dynamics feed-forward (a
+computed-torque law: RNEA of the reference acceleration plus the PD correction), and its
+torques are saturated at the drives' limits, as a real drive would. The model is the
+robot rooted at whichever end effector is grounded; it switches at the latch commands,
+and a grasped object becomes a payload of the end effector that holds it.
+
+Independent of the planner: this module uses only the planner core's model layer.
+Units: s, rad, rad/s, rad/s^2, N m, N. Joint vectors at this module's boundary are in the
+robot's physical order.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.collision import CollisionModel
+from locoman_planner.model.dynamics import GroundedDynamics
+from locoman_planner.model.scene import Latch, Scene
+from locoman_planner.model.spatial import mating_frame, rotation_index_of
+from locoman_planner.model.state import ContactState, Grasp
+
+# Violation codes, as locoman_msgs/Violation.
+COLLISION, SELF_COLLISION, POSITION_LIMIT, VELOCITY_LIMIT, ACCELERATION_LIMIT = 1, 2, 3, 4, 5
+TORQUE_LIMIT, WRENCH_LIMIT, TRACKING_ERROR, DISCONTINUITY, LATCH_MISMATCH = 6, 7, 8, 9, 10
+
+
+@dataclass
+class ValidationOptions:
+    rate: float = 1000.0  # Hz of the simulation (the robots' joint control runs at 1 kHz)
+    kp: float = 400.0  # 1/s^2: PD gains, on top of the inverse-dynamics feed-forward
+    kd: float = 40.0  # 1/s
+    tracking_tolerance: float = 0.02  # rad between simulated and reference joint positions
+    collision_period: float = 0.01  # s between collision checks along the simulation
+    latch_position_tolerance: float = 2e-3  # m: how far from its SI a latch may start
+    latch_angle_tolerance: float = 0.02  # rad
+    limit_tolerance: float = 5e-3  # relative slack on every limit: the controller's transients
+    # ride a plan that runs at its limits a hair over them
+
+    def __post_init__(self) -> None:
+        if self.rate <= 0 or self.kp < 0 or self.kd < 0 or self.tracking_tolerance <= 0:
+            raise ValueError("rate and tracking_tolerance must be > 0, gains >= 0")
+        if self.collision_period <= 0 or self.latch_position_tolerance <= 0 \
+                or self.latch_angle_tolerance <= 0:
+            raise ValueError("collision_period and the latch tolerances must be > 0")
+
+
+@dataclass
+class LatchCommand:
+    time: float
+    interface_a: str
+    interface_b: str
+    rotation_index: int
+    latch: bool
+
+
+@dataclass
+class PlanInput:
+    """A plan as the validator reads it (physical joint order)."""
+    joint_names: list[str]
+    t: np.ndarray  # (N,)
+    q: np.ndarray  # (N, joints)
+    v: np.ndarray | None
+    a: np.ndarray | None
+    latches: list[LatchCommand]
+    start: ContactState
+
+
+@dataclass
+class Violation:
+    code: int
+    time: float
+    subject: str
+    value: float
+    limit: float
+    message: str
+
+
+@dataclass
+class Report:
+    violations: list[Violation] = field(default_factory=list)
+    max_torque_ratio: float = 0.0
+    max_wrench_ratio: float = 0.0
+    simulated_duration: float = 0.0
+    torque_times: list[float] = field(default_factory=list)  # profiles, when asked
+    torques: list[np.ndarray] = field(default_factory=list)  # physical order, N m
+    positions: list[np.ndarray] = field(default_factory=list)
+    velocities: list[np.ndarray] = field(default_factory=list)
+    wrench_interface: list[str] = field(default_factory=list)
+    wrenches: list[pin.Force] = field(default_factory=list)
+
+    @property
+    def valid(self) -> bool:
+        return not self.violations
+
+
+class _Recorder:
+    """Keeps the first time and the worst value of each (code, subject)."""
+
+    def __init__(self) -> None:
+        self.found: dict[tuple[int, str], Violation] = {}
+
+    def add(self, code: int, time: float, subject: str, value: float, limit: float, what: str):
+        key = (code, subject)
+        if key not in self.found:
+            self.found[key] = Violation(code, time, subject, value, limit, what)
+        elif abs(value) > abs(self.found[key].value):
+            first = self.found[key]
+            self.found[key] = Violation(code, first.time, subject, value, limit, first.message)
+
+    def violations(self) -> list[Violation]:
+        return sorted(self.found.values(), key=lambda v: (v.time, v.code, v.subject))
+
+
+def check_input(scene: Scene, plan: PlanInput, recorder: _Recorder) -> bool:
+    """The trajectory's own consistency; False when it cannot be simulated at all."""
+    robot = scene.robot
+    if sorted(plan.joint_names) != sorted(robot.joint_names):
+        recorder.add(DISCONTINUITY, 0.0, "joint_names", 0.0, 0.0,
+                     f"The trajectory's joints are not {robot.name}'s ({', '.join(robot.joint_names)}).")
+        return False
+    n = len(plan.t)
+    if n < 2 or plan.q.shape != (n, robot.nq):
+        recorder.add(DISCONTINUITY, 0.0, "points", float(n), 2.0,
+                     "The trajectory needs at least two points, each with every joint's position.")
+        return False
+    for name, array in (("velocities", plan.v), ("accelerations", plan.a)):
+        if array is None or array.shape != plan.q.shape:
+            recorder.add(DISCONTINUITY, 0.0, name, 0.0, 0.0,
+                         f"Every trajectory point needs {name} for every joint.")
+    steps = np.diff(plan.t)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0))
+        recorder.add(DISCONTINUITY, float(plan.t[k + 1]), "time_from_start", float(steps[k]), 0.0,
+                     f"Times must increase strictly; point {k + 1} is not after point {k}.")
+        return False
+    # A position step larger than the velocity limit allows over that interval is a jump.
+    allowed = robot.velocity_limit[None, :] * steps[:, None] * 1.5 + 1e-6
+    jumps = np.abs(np.diff(plan.q, axis=0)) > allowed
+    for k, j in zip(*np.nonzero(jumps)):
+        recorder.add(DISCONTINUITY, float(plan.t[k + 1]), robot.joint_names[j],
+                     float(abs(plan.q[k + 1, j] - plan.q[k, j])), float(allowed[k, j]),
+                     f"{robot.joint_names[j]} jumps between points {k} and {k + 1}.")
+    return True
+
+
+def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
+             profiles: bool = False, should_stop=None) -> Outcome[Report]:
+    """Simulate ``plan`` and report every constraint it breaks."""
+    robot = scene.robot
+    recorder = _Recorder()
+    report = Report()
+    order = [plan.joint_names.index(n) for n in robot.joint_names] \
+        if sorted(plan.joint_names) == sorted(robot.joint_names) else None
+    if order is not None:
+        plan = copy.copy(plan)
+        plan.q = plan.q[:, order]
+        plan.v = plan.v[:, order] if plan.v is not None and plan.v.shape == plan.q.shape else None
+        plan.a = plan.a[:, order] if plan.a is not None and plan.a.shape == plan.q.shape else None
+        plan.joint_names = list(robot.joint_names)
+    if not check_input(scene, plan, recorder):
+        report.violations = recorder.violations()
+        return Outcome.success(report)
+    v_ref_all = plan.v if plan.v is not None else np.gradient(plan.q, plan.t, axis=0)
+    a_ref_all = plan.a if plan.a is not None else np.gradient(v_ref_all, plan.t, axis=0)
+    dt = 1.0 / options.rate
+    state = copy.deepcopy(plan.start)
+    latched: dict[str, tuple[str, int]] = {state.grounded_end_effector: (state.base_support,
+                                                                        state.base_rotation_index)}
+    pending: dict[str, Grasp] = {}  # grasped objects still latched to their support
+    events = sorted(plan.latches, key=lambda e: e.time)
+    segment_start = 0.0
+    q, v = plan.q[0].copy(), np.zeros(robot.nq)
+    collision_models: dict[str, CollisionModel] = {}
+    limits_tol = 1 + options.limit_tolerance
+    check_every = max(1, int(round(options.collision_period * options.rate)))
+    for boundary in [e.time for e in events] + [float(plan.t[-1])]:
+        if should_stop is not None and should_stop():
+            return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
+        rooted = robot.rooted(state.grounded_end_effector)
+        base = state.base_pose(scene)
+        dynamics = GroundedDynamics(rooted, scene, base, state.grasp)
+        model = dynamics.model
+        data = model.createData()
+        if state.grounded_end_effector not in collision_models:
+            collision_models[state.grounded_end_effector] = CollisionModel(rooted, scene)
+        collision = collision_models[state.grounded_end_effector].context(
+            base, state.object_poses(scene), state.grasp)
+        effort = dynamics.effort_limit
+        times = np.arange(segment_start, boundary - 1e-12, dt)
+        qm, vm = rooted.to_model(q), rooted.to_model(v)
+        for step, t in enumerate(times):
+            q_ref = rooted.to_model(_interpolate(plan.t, plan.q, t))
+            v_ref = rooted.to_model(_interpolate(plan.t, v_ref_all, t))
+            a_ref = rooted.to_model(_interpolate(plan.t, a_ref_all, t))
+            # Computed torque: inverse dynamics of the reference acceleration corrected by
+            # the PD terms, so the gains mean the same on a 0.003 kg m^2 wrist as on a boom.
+            desired = a_ref + options.kp * (q_ref - qm) + options.kd * (v_ref - vm)
+            command = pin.rnea(model, data, qm, vm, desired).copy()
+            applied = np.clip(command, -effort, effort)
+            ratio = np.abs(command) / effort
+            report.max_torque_ratio = max(report.max_torque_ratio, float(ratio.max()))
+            for j in np.nonzero(ratio > limits_tol)[0]:
+                name = model.names[int(j) + 1]
+                recorder.add(TORQUE_LIMIT, t, name, float(command[j]), float(effort[j]),
+                             f"{name} needs {abs(command[j]):.1f} N m; its drive gives "
+                             f"{effort[j]:.1f} N m.")
+            acceleration = pin.aba(model, data, qm, vm, applied)
+            # The load on the grounded SI for this motion (RNEA of the simulated state).
+            dynamics.torques(qm, vm, acceleration)
+            wrench = dynamics.si_wrench()
+            wrench_ratio = dynamics.si_limits.ratio(wrench)
+            report.max_wrench_ratio = max(report.max_wrench_ratio, wrench_ratio)
+            if wrench_ratio > limits_tol:
+                recorder.add(WRENCH_LIMIT, t, state.grounded_end_effector, wrench_ratio, 1.0,
+                             f"The load on {state.grounded_end_effector}'s SI reaches "
+                             f"{wrench_ratio:.2f} times its limit.")
+            if profiles and step % 10 == 0:
+                report.torque_times.append(float(t))
+                report.torques.append(rooted.to_physical(applied))
+                report.positions.append(rooted.to_physical(qm))
+                report.velocities.append(rooted.to_physical(vm))
+                report.wrench_interface.append(state.grounded_end_effector)
+                report.wrenches.append(pin.Force(wrench))
+            _check_state(robot, rooted, recorder, t, qm, vm, acceleration, q_ref, options)
+            if step % check_every == 0:
+                for kind, a_name, b_name in collision.colliding_pairs(qm) if \
+                        collision.in_collision(qm) else []:
+                    a_link, b_link = a_name.split("#")[0], b_name.split("#")[0]
+                    code = SELF_COLLISION if kind == "self" else COLLISION
+                    recorder.add(code, t, f"{a_link}|{b_link}", 0.0, 0.0,
+                                 f"{a_link} and {b_link} intersect.")
+            vm = vm + acceleration * dt  # semi-implicit Euler
+            qm = pin.integrate(model, qm, vm * dt)
+            if not np.all(np.isfinite(vm)) or np.max(np.abs(vm)) > 50.0:
+                recorder.add(TRACKING_ERROR, t, "robot", float("inf"), options.tracking_tolerance,
+                             "The simulated robot runs away from the plan (saturated drives "
+                             "cannot hold it); the simulation stops here.")
+                report.violations = recorder.violations()
+                report.simulated_duration = float(t)
+                return Outcome.success(report)
+        q, v = rooted.to_physical(qm), rooted.to_physical(vm)
+        segment_start = boundary
+        report.simulated_duration = boundary
+        while events and abs(events[0].time - boundary) < 1e-9:
+            event = events.pop(0)
+            state = _apply(scene, state, latched, pending, event, q, recorder, options)
+    report.violations = recorder.violations()
+    return Outcome.success(report)
+
+
+def _interpolate(times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
+    k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
+    s = (t - times[k]) / (times[k + 1] - times[k])
+    return values[k] + (values[k + 1] - values[k]) * min(max(s, 0.0), 1.0)
+
+
+def _check_state(robot, rooted, recorder, t, qm, vm, am, q_ref, options) -> None:
+    tol = 1 + options.limit_tolerance
+    q, v, a = rooted.to_physical(qm), rooted.to_physical(vm), rooted.to_physical(am)
+    for j in np.nonzero((q < robot.lower * tol - 1e-9) | (q > robot.upper * tol + 1e-9))[0]:
+        limit = robot.upper[j] if q[j] > 0 else robot.lower[j]
+        recorder.add(POSITION_LIMIT, t, robot.joint_names[j], float(q[j]), float(limit),
+                     f"{robot.joint_names[j]} leaves its range.")
+    for j in np.nonzero(np.abs(v) > robot.velocity_limit * tol)[0]:
+        recorder.add(VELOCITY_LIMIT, t, robot.joint_names[j], float(v[j]),
+                     float(robot.velocity_limit[j]),
+                     f"{robot.joint_names[j]} moves at {abs(v[j]):.3f} rad/s; its limit is "
+                     f"{robot.velocity_limit[j]:.3f} rad/s.")
+    # The controller's transients briefly exceed the planned acceleration: allow a margin
+    # as large as the PD loop's correction of one tracking tolerance.
+    slack = options.kp * options.tracking_tolerance
+    for j in np.nonzero(np.abs(a) > robot.acceleration_limit * tol + slack)[0]:
+        recorder.add(ACCELERATION_LIMIT, t, robot.joint_names[j], float(a[j]),
+                     float(robot.acceleration_limit[j]),
+                     f"{robot.joint_names[j]} accelerates at {abs(a[j]):.3f} rad/s^2; its limit "
+                     f"is {robot.acceleration_limit[j]:.3f} rad/s^2.")
+    error = np.abs(rooted.to_physical(qm - q_ref))
+    for j in np.nonzero(error > options.tracking_tolerance)[0]:
+        recorder.add(TRACKING_ERROR, t, robot.joint_names[j], float(error[j]),
+                     options.tracking_tolerance,
+                     f"{robot.joint_names[j]} lags its reference by {error[j]:.4f} rad.")
+
+
+def _si_world(scene: Scene, state: ContactState, q: np.ndarray, ee: str) -> pin.SE3:
+    rooted = scene.robot.rooted(state.grounded_end_effector)
+    data = rooted.model.createData()
+    pin.framesForwardKinematics(rooted.model, data, rooted.to_model(q))
+    link = scene.robot.end_effectors[ee].interface_link
+    return state.base_pose(scene) * data.oMf[rooted.frame_id(link)]
+
+
+def _apply(scene: Scene, state: ContactState, latched: dict, pending: dict,
+           event: LatchCommand, q: np.ndarray, recorder: _Recorder,
+           options: ValidationOptions) -> ContactState:
+    """The contact state after one latch command, checking that its geometry matches. A
+    grasped object becomes the robot's payload once it is unlatched from its support."""
+    robot = scene.robot
+    state = copy.copy(state)
+    state.q = q.copy()
+    state.object_latches = dict(state.object_latches)
+    a, b, r = event.interface_a, event.interface_b, event.rotation_index
+    subject = f"{a}|{b}"
+    if event.latch:
+        pose_a = _interface_world(scene, state, q, a)
+        pose_b = _interface_world(scene, state, q, b)
+        if pose_a is None or pose_b is None:
+            recorder.add(LATCH_MISMATCH, event.time, subject, 0.0, 0.0,
+                         f"{a} and {b} cannot latch in this state (an SI is unknown or held).")
+            return state
+        found, distance, _ = rotation_index_of(pose_b, pose_a)
+        exact_angle = (float(np.linalg.norm(pin.log3(mating_frame(pose_b, r).rotation.T
+                                                     @ pose_a.rotation)))
+                       if r in (1, 2, 3, 4) else np.pi)
+        if distance > options.latch_position_tolerance or exact_angle > options.latch_angle_tolerance:
+            recorder.add(LATCH_MISMATCH, event.time, subject, max(distance, exact_angle),
+                         options.latch_position_tolerance,
+                         f"{a} is not latched-ready on {b} with rotation index {r} (it is "
+                         f"{distance * 1000:.1f} mm away, nearest index {found}, "
+                         f"{np.degrees(exact_angle):.1f} deg off).")
+        if a in robot.end_effectors and b in scene.supports:
+            latched[a] = (b, r)
+        elif a in robot.end_effectors and b in scene.interface_owner:
+            pending[scene.interface_owner[b]] = Grasp(scene.interface_owner[b], a, b, r)
+        elif a in scene.interface_owner and b in scene.supports:
+            state.object_latches[scene.interface_owner[a]] = Latch(a, b, r)
+        return state
+    # Unlatch.
+    if a in robot.end_effectors and b in scene.supports:
+        latched.pop(a, None)
+        if a == state.grounded_end_effector:
+            others = [(ee, s) for ee, s in latched.items()]
+            if others:  # switching fixed base: the other end effector holds the robot now
+                ee, (support, r_support) = others[0]
+                state.grounded_end_effector, state.base_support = ee, support
+                state.base_rotation_index = r_support
+    elif a in scene.interface_owner and b in scene.supports:
+        owner = scene.interface_owner[a]
+        state.object_latches.pop(owner, None)
+        if owner in pending:  # now carried by the end effector that grasped it
+            state.grasp = pending.pop(owner)
+    elif a in robot.end_effectors and b in scene.interface_owner:
+        pending.pop(scene.interface_owner[b], None)
+        if state.grasp is not None and state.grasp.interface == b:
+            state.grasp = None
+    return state
+
+
+def _interface_world(scene: Scene, state: ContactState, q: np.ndarray, interface: str):
+    robot = scene.robot
+    if interface in robot.end_effectors:
+        return _si_world(scene, state, q, interface)
+    if interface in scene.supports:
+        return scene.supports[interface].pose
+    owner = scene.interface_owner.get(interface)
+    if owner is None:
+        return None
+    if state.grasp is not None and state.grasp.object_id == owner and \
+            owner not in state.object_latches:
+        ee_pose = _si_world(scene, state, q, state.grasp.end_effector)
+        return ee_pose * state.grasp.object_in_ee_si(scene) * scene.objects[owner].interfaces[interface].pose
+    if owner in state.object_latches:
+        return scene.object_pose(owner, state.object_latches[owner]) * \
+            scene.objects[owner].interfaces[interface].pose
+    return None
