@@ -46,15 +46,6 @@ def test_every_endpoint_is_discoverable_with_its_contract_type(launched, ros_nod
 
 # The layers behind these endpoints are not built yet. Until they are, each endpoint must
 # answer with NOT_AVAILABLE and a message that says so: never a fake plan.
-def test_service_answers_not_available_yet(launched, ros_node):
-    outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
-                           ValidatePlan.Request(), timeout=30)
-    assert outcome.ok, outcome.message
-    response = outcome.value
-    assert response.error_code == ErrorCode.NOT_AVAILABLE
-    assert "not available yet" in response.error_message
-
-
 def test_plan_path_answers_an_empty_request_with_invalid_goal(launched, ros_node):
     outcome = call_service(ros_node, PlanPath, "/locoman/plan_path", PlanPath.Request(), 30)
     assert outcome.ok and outcome.value.error_code == ErrorCode.INVALID_GOAL
@@ -81,6 +72,7 @@ def test_validate_plan_does_not_claim_validity_it_did_not_check(launched, ros_no
     outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
                            ValidatePlan.Request(), timeout=30)
     assert outcome.ok and outcome.value.valid is False
+    assert outcome.value.error_code == ErrorCode.INVALID_GOAL
 
 
 def test_plan_task_answers_an_empty_goal_with_invalid_goal(launched, ros_node):

@@ -8,7 +8,6 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import ContactState
-from locoman_validator.simulate import LatchCommand, PlanInput
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -16,14 +15,6 @@ ROOT = Path(__file__).resolve().parents[3]
 @pytest.fixture(scope="session")
 def scene():
     return load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
-
-
-def as_input(scene, plan) -> PlanInput:
-    t = plan.trajectory
-    return PlanInput(list(scene.robot.joint_names), t.t.copy(), t.q.copy(), t.v.copy(),
-                     t.a.copy(), [LatchCommand(e.time, e.interface_a, e.interface_b,
-                                               e.rotation_index, e.latch) for e in plan.latches],
-                     plan.start)
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,7 @@ import copy
 
 import numpy as np
 import pytest
-from conftest import as_input
+from validator_plans import as_input
 
 from locoman_validator.simulate import (COLLISION, DISCONTINUITY, LATCH_MISMATCH, TORQUE_LIMIT,
                                         VELOCITY_LIMIT, ValidationOptions, validate)

@@ -1,0 +1,11 @@
+"""Plans as the validator reads them, for the validator's tests."""
+
+from locoman_validator.simulate import LatchCommand, PlanInput
+
+
+def as_input(scene, plan) -> PlanInput:
+    t = plan.trajectory
+    return PlanInput(list(scene.robot.joint_names), t.t.copy(), t.q.copy(), t.v.copy(),
+                     t.a.copy(), [LatchCommand(e.time, e.interface_a, e.interface_b,
+                                               e.rotation_index, e.latch) for e in plan.latches],
+                     plan.start)

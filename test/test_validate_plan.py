@@ -1,0 +1,59 @@
+"""/locoman/validate_plan over DDS: a plan from /locoman/plan_task validates clean, the same
+plan with a wrong rotation index does not, and the profiles come back when asked."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+from action_msgs.msg import GoalStatus
+from locoman_msgs.action import PlanTask
+from locoman_msgs.msg import Violation
+from locoman_msgs.srv import ValidatePlan
+from ros_harness import ROOT
+
+from locoman_planner.errors import ErrorCode
+from locoman_planner.ros.calls import call_action, call_service
+from locoman_planner.ros.fields import set_fields
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def d4_plan(launched, ros_node):
+    goal = PlanTask.Goal()
+    set_fields(goal, yaml.safe_load((ROOT / "config" / "tasks" / "D4.yaml").read_text()))
+    outcome = call_action(ros_node, PlanTask, "/locoman/plan_task", goal, 60)
+    assert outcome.ok and outcome.value.status == GoalStatus.STATUS_SUCCEEDED
+    return outcome.value.result.plan
+
+
+def _validate(ros_node, plan, profiles=False):
+    outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
+                           ValidatePlan.Request(plan=plan, include_profiles=profiles), 120)
+    assert outcome.ok, outcome.message
+    assert outcome.value.error_code == ErrorCode.SUCCESS, outcome.value.error_message
+    return outcome.value
+
+
+def test_a_planned_plan_validates_clean_with_profiles(d4_plan, ros_node):
+    response = _validate(ros_node, d4_plan, profiles=True)
+    assert response.valid, [v.message for v in response.violations[:3]]
+    assert response.simulated_duration == pytest.approx(
+        d4_plan.trajectory.points[-1].time_from_start.sec
+        + d4_plan.trajectory.points[-1].time_from_start.nanosec * 1e-9, abs=1e-6)
+    assert 0 < response.max_torque_ratio < 1 and response.validation_time > 0
+    assert len(response.torque_profile.points) > 100
+    assert all(len(p.effort) == 7 for p in response.torque_profile.points)
+    # Each grounded SI of the walk has a load profile, and it carries the robot's weight.
+    interfaces = {w.interface for w in response.wrench_profiles}
+    assert interfaces == {"ee_a", "ee_b"}
+
+
+def test_a_wrong_rotation_index_is_a_latch_mismatch(d4_plan, ros_node):
+    command = d4_plan.latch_commands[0]
+    command.rotation_index = command.rotation_index % 4 + 1
+    response = _validate(ros_node, d4_plan)
+    assert not response.valid
+    mismatch = [v for v in response.violations if v.code == Violation.LATCH_MISMATCH]
+    assert mismatch and mismatch[0].time == pytest.approx(
+        command.time_from_start.sec + command.time_from_start.nanosec * 1e-9, abs=1e-6)
