@@ -179,7 +179,6 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
     segment_start = 0.0
     q, v = plan.q[0].copy(), np.zeros(robot.nq)
     collision_models: dict[str, CollisionModel] = {}
-    limits_tol = 1 + options.limit_tolerance
     check_every = max(1, int(round(options.collision_period * options.rate)))
     for boundary in [e.time for e in events] + [float(plan.t[-1])]:
         if should_stop is not None and should_stop():
@@ -195,57 +194,67 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
             base, state.object_poses(scene), state.grasp)
         effort = dynamics.effort_limit
         times = np.arange(segment_start, boundary - 1e-12, dt)
+        count = len(times)
+        # The reference at every simulation step, in model order, at once.
+        q_refs = _interpolate_all(plan.t, plan.q, times)[:, rooted.physical_of_model]
+        v_refs = _interpolate_all(plan.t, v_ref_all, times)[:, rooted.physical_of_model]
+        a_refs = _interpolate_all(plan.t, a_ref_all, times)[:, rooted.physical_of_model]
+        qs, vs, accelerations = np.empty((count, robot.nq)), np.empty((count, robot.nq)), \
+            np.empty((count, robot.nq))
+        commands, wrench_ratios = np.empty((count, robot.nq)), np.empty(count)
         qm, vm = rooted.to_model(q), rooted.to_model(v)
-        for step, t in enumerate(times):
-            q_ref = rooted.to_model(_interpolate(plan.t, plan.q, t))
-            v_ref = rooted.to_model(_interpolate(plan.t, v_ref_all, t))
-            a_ref = rooted.to_model(_interpolate(plan.t, a_ref_all, t))
-            # Computed torque: inverse dynamics of the reference acceleration corrected by
-            # the PD terms, so the gains mean the same on a 0.003 kg m^2 wrist as on a boom.
-            desired = a_ref + options.kp * (q_ref - qm) + options.kd * (v_ref - vm)
-            command = pin.rnea(model, data, qm, vm, desired).copy()
-            applied = np.clip(command, -effort, effort)
-            ratio = np.abs(command) / effort
-            report.max_torque_ratio = max(report.max_torque_ratio, float(ratio.max()))
-            for j in np.nonzero(ratio > limits_tol)[0]:
-                name = model.names[int(j) + 1]
-                recorder.add(TORQUE_LIMIT, t, name, float(command[j]), float(effort[j]),
-                             f"{name} needs {abs(command[j]):.1f} N m; its drive gives "
-                             f"{effort[j]:.1f} N m.")
-            acceleration = pin.aba(model, data, qm, vm, applied)
-            # The load on the grounded SI for this motion (RNEA of the simulated state).
-            dynamics.torques(qm, vm, acceleration)
+        limits = dynamics.si_limits
+        kp, kd = options.kp, options.kd
+        # Computed torque: inverse dynamics of the reference acceleration corrected by the
+        # PD terms, so the gains mean the same on a 0.003 kg m^2 wrist as on a boom. The
+        # reference part of the desired acceleration, for every step at once:
+        reference = a_refs + kp * q_refs + kd * v_refs
+        for step in range(count):
+            desired = reference[step] - kp * qm - kd * vm
+            command = dynamics.torques(qm, vm, desired)
+            if (np.abs(command) <= effort).all():
+                # Forward dynamics of the inverse dynamics' torque is the desired
+                # acceleration itself (ABA(q, v, RNEA(q, v, a)) = a): no need to run it.
+                acceleration = desired
+            else:  # a drive saturates: the robot does what the limited torques give
+                acceleration = pin.aba(model, data, qm, vm, np.clip(command, -effort, effort))
+                dynamics.torques(qm, vm, acceleration)  # the SI load of what really happens
             wrench = dynamics.si_wrench()
-            wrench_ratio = dynamics.si_limits.ratio(wrench)
-            report.max_wrench_ratio = max(report.max_wrench_ratio, wrench_ratio)
-            if wrench_ratio > limits_tol:
-                recorder.add(WRENCH_LIMIT, t, state.grounded_end_effector, wrench_ratio, 1.0,
-                             f"The load on {state.grounded_end_effector}'s SI reaches "
-                             f"{wrench_ratio:.2f} times its limit.")
+            wrench_ratios[step] = limits.ratio(wrench)
+            qs[step], vs[step], accelerations[step], commands[step] = qm, vm, acceleration, command
             if profiles and step % 10 == 0:
-                report.torque_times.append(float(t))
-                report.torques.append(rooted.to_physical(applied))
+                report.torque_times.append(float(times[step]))
+                report.torques.append(rooted.to_physical(np.clip(command, -effort, effort)))
                 report.positions.append(rooted.to_physical(qm))
                 report.velocities.append(rooted.to_physical(vm))
                 report.wrench_interface.append(state.grounded_end_effector)
                 report.wrenches.append(pin.Force(wrench))
-            _check_state(robot, rooted, recorder, t, qm, vm, acceleration, q_ref, options)
-            if step % check_every == 0:
-                for kind, a_name, b_name in collision.colliding_pairs(qm) if \
-                        collision.in_collision(qm) else []:
+            if step % check_every == 0 and collision.in_collision(qm):
+                for kind, a_name, b_name in collision.colliding_pairs(qm):
                     a_link, b_link = a_name.split("#")[0], b_name.split("#")[0]
-                    code = SELF_COLLISION if kind == "self" else COLLISION
-                    recorder.add(code, t, f"{a_link}|{b_link}", 0.0, 0.0,
+                    recorder.add(SELF_COLLISION if kind == "self" else COLLISION,
+                                 float(times[step]), f"{a_link}|{b_link}", 0.0, 0.0,
                                  f"{a_link} and {b_link} intersect.")
-            vm = vm + acceleration * dt  # semi-implicit Euler
-            qm = pin.integrate(model, qm, vm * dt)
-            if not np.all(np.isfinite(vm)) or np.max(np.abs(vm)) > 50.0:
-                recorder.add(TRACKING_ERROR, t, "robot", float("inf"), options.tracking_tolerance,
+            vm = vm + acceleration * dt  # semi-implicit Euler (revolute joints: q + v dt)
+            qm = qm + vm * dt
+            if step % check_every == 0 and not np.abs(vm).max() <= 50.0:  # NaN fails too
+                count = step + 1
+                recorder.add(TRACKING_ERROR, float(times[step]), "robot", float("inf"),
+                             options.tracking_tolerance,
                              "The simulated robot runs away from the plan (saturated drives "
                              "cannot hold it); the simulation stops here.")
-                report.violations = recorder.violations()
-                report.simulated_duration = float(t)
-                return Outcome.success(report)
+                break
+        _check_segment(robot, rooted, recorder, times[:count], qs[:count], vs[:count],
+                       accelerations[:count], q_refs[:count], commands[:count], effort,
+                       wrench_ratios[:count], state.grounded_end_effector, options)
+        if count:
+            report.max_torque_ratio = max(report.max_torque_ratio,
+                                          float(np.max(np.abs(commands[:count]) / effort)))
+            report.max_wrench_ratio = max(report.max_wrench_ratio, float(wrench_ratios[:count].max()))
+        if count < len(times):
+            report.violations = recorder.violations()
+            report.simulated_duration = float(times[count - 1])
+            return Outcome.success(report)
         q, v = rooted.to_physical(qm), rooted.to_physical(vm)
         segment_start = boundary
         report.simulated_duration = boundary
@@ -256,37 +265,52 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
     return Outcome.success(report)
 
 
-def _interpolate(times: np.ndarray, values: np.ndarray, t: float) -> np.ndarray:
-    k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
-    s = (t - times[k]) / (times[k + 1] - times[k])
-    return values[k] + (values[k + 1] - values[k]) * min(max(s, 0.0), 1.0)
+def _interpolate_all(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Linear interpolation of the rows of ``values`` (samples at ``times``) at ``at``."""
+    k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
+    s = np.clip((at - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)[:, None]
+    return values[k] + (values[k + 1] - values[k]) * s
 
 
-def _check_state(robot, rooted, recorder, t, qm, vm, am, q_ref, options) -> None:
+def _first(recorder, code, times, values, mask, subject, limit, message) -> None:
+    """Record the first time ``mask`` holds and the worst value where it does."""
+    if np.any(mask):
+        first = int(np.argmax(mask))
+        worst = float(values[mask][np.argmax(np.abs(values[mask]))])
+        recorder.add(code, float(times[first]), subject, worst, float(limit), message(worst))
+
+
+def _check_segment(robot, rooted, recorder, times, qm, vm, am, q_ref, command, effort,
+                   wrench_ratios, grounded, options) -> None:
+    """Every per-joint limit, the torques and the SI load over one simulated segment."""
     tol = 1 + options.limit_tolerance
-    q, v, a = rooted.to_physical(qm), rooted.to_physical(vm), rooted.to_physical(am)
-    for j in np.nonzero((q < robot.lower * tol - 1e-9) | (q > robot.upper * tol + 1e-9))[0]:
-        limit = robot.upper[j] if q[j] > 0 else robot.lower[j]
-        recorder.add(POSITION_LIMIT, t, robot.joint_names[j], float(q[j]), float(limit),
-                     f"{robot.joint_names[j]} leaves its range.")
-    for j in np.nonzero(np.abs(v) > robot.velocity_limit * tol)[0]:
-        recorder.add(VELOCITY_LIMIT, t, robot.joint_names[j], float(v[j]),
-                     float(robot.velocity_limit[j]),
-                     f"{robot.joint_names[j]} moves at {abs(v[j]):.3f} rad/s; its limit is "
-                     f"{robot.velocity_limit[j]:.3f} rad/s.")
+    q, v, a = (x[:, rooted.model_of_physical] for x in (qm, vm, am))
+    error = np.abs(qm - q_ref)[:, rooted.model_of_physical]
+    tau, effort_physical = command[:, rooted.model_of_physical], effort[rooted.model_of_physical]
     # The controller's transients briefly exceed the planned acceleration: allow a margin
     # as large as the PD loop's correction of one tracking tolerance.
     slack = options.kp * options.tracking_tolerance
-    for j in np.nonzero(np.abs(a) > robot.acceleration_limit * tol + slack)[0]:
-        recorder.add(ACCELERATION_LIMIT, t, robot.joint_names[j], float(a[j]),
-                     float(robot.acceleration_limit[j]),
-                     f"{robot.joint_names[j]} accelerates at {abs(a[j]):.3f} rad/s^2; its limit "
-                     f"is {robot.acceleration_limit[j]:.3f} rad/s^2.")
-    error = np.abs(rooted.to_physical(qm - q_ref))
-    for j in np.nonzero(error > options.tracking_tolerance)[0]:
-        recorder.add(TRACKING_ERROR, t, robot.joint_names[j], float(error[j]),
-                     options.tracking_tolerance,
-                     f"{robot.joint_names[j]} lags its reference by {error[j]:.4f} rad.")
+    for j, name in enumerate(robot.joint_names):
+        low, high = robot.lower[j], robot.upper[j]
+        _first(recorder, POSITION_LIMIT, times, q[:, j],
+               (q[:, j] < low - abs(low) * options.limit_tolerance)
+               | (q[:, j] > high + abs(high) * options.limit_tolerance), name, high,
+               lambda x, n=name: f"{n} leaves its range ({x:.4f} rad).")
+        vmax, amax = robot.velocity_limit[j], robot.acceleration_limit[j]
+        _first(recorder, VELOCITY_LIMIT, times, v[:, j], np.abs(v[:, j]) > vmax * tol, name, vmax,
+               lambda x, n=name, m=vmax: f"{n} moves at {abs(x):.3f} rad/s; its limit is "
+                                         f"{m:.3f} rad/s.")
+        _first(recorder, ACCELERATION_LIMIT, times, a[:, j], np.abs(a[:, j]) > amax * tol + slack,
+               name, amax, lambda x, n=name, m=amax: f"{n} accelerates at {abs(x):.3f} rad/s^2; "
+                                                     f"its limit is {m:.3f} rad/s^2.")
+        _first(recorder, TRACKING_ERROR, times, error[:, j], error[:, j] > options.tracking_tolerance,
+               name, options.tracking_tolerance,
+               lambda x, n=name: f"{n} lags its reference by {x:.4f} rad.")
+        e = effort_physical[j]
+        _first(recorder, TORQUE_LIMIT, times, tau[:, j], np.abs(tau[:, j]) > e * tol, name, e,
+               lambda x, n=name, m=e: f"{n} needs {abs(x):.1f} N m; its drive gives {m:.1f} N m.")
+    _first(recorder, WRENCH_LIMIT, times, wrench_ratios, wrench_ratios > tol, grounded, 1.0,
+           lambda x: f"The load on {grounded}'s SI reaches {x:.2f} times its limit.")
 
 
 def _si_world(scene: Scene, state: ContactState, q: np.ndarray, ee: str) -> pin.SE3:

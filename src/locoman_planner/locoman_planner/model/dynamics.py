@@ -45,6 +45,8 @@ class GroundedDynamics:
         self.si_limits = scene.robot.si_limits(rooted.root.id)
         self._top_joints = [j for j in range(1, self.model.njoints) if self.model.parents[j] == 0]
         self._zero = np.zeros(self.model.nv)
+        # What holds up the bodies that ride on the root: constant for a contact state.
+        self._root_force = self.root_inertia * (-self.model.gravity)
 
     def torques(self, q: np.ndarray, v: np.ndarray | None = None,
                 a: np.ndarray | None = None) -> np.ndarray:
@@ -61,7 +63,7 @@ class GroundedDynamics:
     def si_wrench(self) -> pin.Force:
         """The structure's wrench on the robot through the grounded SI (N, N m, SI frame),
         for the state of the last ``torques`` call."""
-        wrench = self.root_inertia * (-self.model.gravity)
+        wrench = pin.Force(self._root_force)
         for j in self._top_joints:
             # RNEA fills liMi, not oMi; for a joint on the root the two are the same.
             wrench += self.data.liMi[j].act(self.data.f[j])

@@ -11,6 +11,7 @@ moving between roots is a permutation of the joint vector, nothing else.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -32,9 +33,9 @@ class SiLimits:
 
     def ratio(self, wrench: pin.Force) -> float:
         """Largest load component over its limit; wrench in the SI frame, z along its axis."""
-        f, m = wrench.linear, wrench.angular
-        return max(abs(f[2]) / self.axial, float(np.hypot(f[0], f[1])) / self.shear,
-                   float(np.hypot(m[0], m[1])) / self.bending, abs(m[2]) / self.torsion)
+        fx, fy, fz, mx, my, mz = wrench.vector.tolist()
+        return max(abs(fz) / self.axial, math.hypot(fx, fy) / self.shear,
+                   math.hypot(mx, my) / self.bending, abs(mz) / self.torsion)
 
 
 @dataclass(frozen=True)
