@@ -18,3 +18,5 @@
     sample_period: 0.01
     # Time between feedback messages while a goal is planned, s.
     feedback_period: 0.25
+    # How long to wait for the validator's answer on one plan when a goal sets validate, s.
+    validation_timeout: 60.0

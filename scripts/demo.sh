@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # locoman's main job, from a fresh clone: set up, start the nodes, and use them.
 # It draws both robots in their scenes, checks that every endpoint answers over DDS, then
-# plans the paper's D3 loco-manipulation through the action and prints the plan's summary.
+# plans the paper's D3 loco-manipulation through the action, has the validation layer check
+# it by simulation, and prints the plan's summary.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$root/scripts/setup.sh"
@@ -27,5 +28,6 @@ locoman --timeout 20 status
 
 echo
 echo "locoman demo: planning D3 (config/tasks/D3.yaml): relocate one step, then move module_4"
-echo "              from the servicer to the client"
-locoman --timeout 30 plan --goal-file "$root/config/tasks/D3.yaml" --output "$root/out/D3_plan.yaml"
+echo "              from the servicer to the client; then validate it by simulation"
+locoman --timeout 30 plan --validate --goal-file "$root/config/tasks/D3.yaml" \
+  --output "$root/out/D3_plan.yaml"

@@ -72,10 +72,13 @@ def contact_planner(launched, ros_node):
 
 
 @pytest.mark.parametrize("name, steps", [("D1", 0), ("D2", 0), ("D3", 1), ("D4", 3), ("D5", 3)])
-def test_paper_task_succeeds_end_to_end(contact_planner, ros_node, name, steps):
-    status, result = plan(ros_node, goal_from_file(name))
+def test_paper_task_succeeds_end_to_end_and_validates_clean(contact_planner, ros_node, name,
+                                                           steps):
+    status, result = plan(ros_node, goal_from_file(name, validate=True), timeout=120)
     assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
     assert result.error_code == ErrorCode.SUCCESS
+    # The plan as planned passes the validation layer: no retry was needed.
+    assert [a.split(":")[0] for a in result.validation_attempts] == ["plan as planned"]
     check_plan(result.plan)
     # The paper fixes these: D3 relocates exactly one step, D4 and D5 take 3 steps.
     assert walking_steps(result.plan) == steps
@@ -214,8 +217,6 @@ FAILURES = {
     "TIMED_OUT": (_goal(task=3, object_id="module_4", place_support="client/c1",
                         max_planning_time=0.05),
                   ErrorCode.TIMED_OUT, "max_planning_time"),
-    "NOT_AVAILABLE (validation)": (_goal(task=1, target_support="servicer/s3", validate=True),
-                                   ErrorCode.NOT_AVAILABLE, "not available yet"),
 }
 
 
@@ -247,3 +248,35 @@ def test_cli_plans_a_task_file_and_writes_the_plan(contact_planner, tmp_path):
                           "{task: 1, target_suport: x}"], capture_output=True, text=True,
                          timeout=60)
     assert bad.returncode == 2 and "no field 'target_suport'" in bad.stderr
+
+
+def test_validate_runs_the_validation_layer_and_says_what_it_tried(contact_planner, ros_node):
+    status, result = plan(ros_node, goal_from_file("D3", validate=True), timeout=120)
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    assert list(result.validation_attempts) and result.validation_attempts[-1].endswith(")")
+    assert "valid" in result.validation_attempts[-1] and result.validation_time > 0
+    assert walking_steps(result.plan) == 1
+
+
+def test_validate_without_a_validator_says_so(tmp_path, ros_node):
+    import subprocess
+
+    from ros_harness import wait_for
+    from rclpy.action import get_action_names_and_types
+
+    exe = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "contact_planner"
+    alone = subprocess.Popen([str(exe), "--ros-args", "-r", "__ns:=/alone", "--params-file",
+                              str(ROOT / "config" / "contact_planner.yaml")],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert wait_for(lambda: any(n == "/alone/plan_task"
+                                    for n, _ in get_action_names_and_types(ros_node)), 30)
+        goal = goal_from_file("D4", validate=True)
+        outcome = call_action(ros_node, PlanTask, "/alone/plan_task", goal, 60)
+        assert outcome.ok, outcome.message
+        result = outcome.value.result
+        assert result.error_code == ErrorCode.NOT_AVAILABLE
+        assert "no validator answers on /alone/validate_plan" in result.error_message
+    finally:
+        alone.terminate()
+        alone.wait(timeout=15)

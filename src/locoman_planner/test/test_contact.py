@@ -104,3 +104,43 @@ def test_canceled_and_timed_out_searches(planner, wm_scene):
 def test_locomotion_options_are_validated(bad):
     with pytest.raises(ValueError):
         LocomotionOptions(**bad)
+
+
+def _fake_validator(accept_after: int):
+    """A validator that rejects the first ``accept_after`` plans it sees."""
+    seen = []
+
+    def check(plan):
+        from locoman_planner.contact.task_planner import Verdict
+        from locoman_planner.errors import Outcome
+
+        seen.append(plan)
+        valid = len(seen) > accept_after
+        return Outcome.success(Verdict(valid, [] if valid else ["broken"],
+                                       "valid" if valid else "1 violation"))
+    return check, seen
+
+
+def test_validation_retries_slower_then_replanned_then_the_next_candidate(planner, wm_scene):
+    goal = TaskGoal(2, _at(wm_scene, "servicer/s3"), object_id="module_2",
+                    place_support="client/c2", place_rotation_index=1, seed=1)
+    check, seen = _fake_validator(accept_after=4)
+    result = planner.plan_validated(goal, Progress(120), check)
+    assert result.ok, result.message
+    labels = [a.split(":")[0] for a in result.value.attempts]
+    assert labels == ["plan as planned", "plan as planned, timing slowed 2x",
+                      "paths planned again", "paths planned again, timing slowed 2x",
+                      "candidate plan 2"]
+    slow, fast = seen[1], seen[0]
+    assert slow.trajectory.duration == pytest.approx(2 * fast.trajectory.duration)
+    assert np.max(np.abs(slow.trajectory.v)) == pytest.approx(np.max(np.abs(fast.trajectory.v)) / 2)
+    assert [e.time for e in slow.latches] == pytest.approx([2 * e.time for e in fast.latches])
+
+
+def test_validation_that_never_passes_is_validation_failed(planner, wm_scene):
+    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
+    check, seen = _fake_validator(accept_after=10**6)
+    result = planner.plan_validated(goal, Progress(120), check)
+    assert result.code == ErrorCode.VALIDATION_FAILED
+    assert result.value.violations == ["broken"] and len(result.value.attempts) == len(seen)
+    assert "plan as planned" in result.message

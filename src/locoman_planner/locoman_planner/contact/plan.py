@@ -105,3 +105,21 @@ class PlanBuilder:
         return TaskPlan(self.robot, self.scene, self.trajectory, list(self.latches),
                         list(self.steps), self.start, copy.deepcopy(end), cost,
                         self.max_torque_ratio, self.max_wrench_ratio, dict(notes))
+
+
+def slowed(plan: TaskPlan, factor: float) -> TaskPlan:
+    """The same plan, ``factor`` times slower: the same joint path and contact sequence,
+    times stretched, velocities divided by ``factor`` and accelerations by its square."""
+    if factor < 1.0:
+        raise ValueError("a plan can only be slowed down (factor >= 1)")
+    t = plan.trajectory
+    slow = copy.copy(plan)
+    slow.trajectory = Trajectory(t.t * factor, t.q.copy(), t.v / factor, t.a / factor ** 2)
+    slow.latches = [LatchEvent(e.time * factor, e.interface_a, e.interface_b, e.rotation_index,
+                               e.latch) for e in plan.latches]
+    slow.steps = [Step(s.kind, s.phase, s.contact_index, s.start_time * factor,
+                       s.end_time * factor, s.grounded_end_effector, s.moving_end_effector,
+                       s.from_interface, s.to_interface, s.max_torque_ratio, s.cost)
+                  for s in plan.steps]
+    slow.notes = dict(plan.notes, slowed=factor)
+    return slow

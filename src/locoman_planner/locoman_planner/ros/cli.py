@@ -64,6 +64,8 @@ def _parser() -> argparse.ArgumentParser:
                       help="planning budget, s")
     plan.add_argument("--alternatives", type=int, dest="max_alternatives",
                       help="how many alternative plans to return")
+    plan.add_argument("--validate", action="store_true",
+                      help="have the validation layer check the plan before it is returned")
     plan.add_argument("--output", help="write the plan to this file (.yaml, .yml or .json)")
     scene = commands.add_parser("scene", help="print a scene summary, optionally draw it (PNG)")
     scene.add_argument("file", help="scene YAML, e.g. config/scenes/mosar_demonstrator.yaml")
@@ -180,6 +182,8 @@ def build_goal(args):
         set_fields(goal, values or {})
     if args.task:
         goal.task = TASKS[args.task]
+    if args.validate:
+        goal.validate = True
     for name in ("target_support", "object_id", "place_support", "end_effector", "seed",
                  "max_planning_time", "max_alternatives"):
         value = getattr(args, name)
@@ -194,8 +198,10 @@ def describe_result(result, planning_seconds: float) -> str:
 
     code = ErrorCode(result.error_code).name if result.error_code in set(ErrorCode) else \
         str(result.error_code)
+    tried = [f"  validation: {a}" for a in result.validation_attempts]
     if result.error_code != ErrorCode.SUCCESS:
-        return f"{code}: {result.error_message}"
+        violations = [f"    {v.time:7.2f} s {v.subject}: {v.message}" for v in result.violations[:10]]
+        return "\n".join([f"{code}: {result.error_message}", *tried, *violations])
     plan = result.plan
     walking = {s.contact_index for s in plan.steps if s.phase == 1}
     kinds = {1: "transfer", 2: "approach", 3: "retreat", 4: "latch", 5: "unlatch"}
@@ -220,6 +226,8 @@ def describe_result(result, planning_seconds: float) -> str:
               f"of motion; planned in {result.planning_time:.2f} s (round trip "
               f"{planning_seconds:.2f} s); graph nodes {result.graph_nodes}, candidates "
               f"{result.candidates}, alternatives {len(result.alternatives)}"]
+    if result.validation_attempts:
+        lines += tried + [f"  validated in {result.validation_time:.2f} s"]
     return "\n".join(lines)
 
 

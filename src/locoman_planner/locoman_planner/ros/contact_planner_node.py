@@ -14,13 +14,13 @@ from __future__ import annotations
 import threading
 
 from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import GetScene
+from locoman_msgs.srv import GetScene, ValidatePlan
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
+from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner, Verdict
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions
@@ -49,6 +49,9 @@ class ContactPlannerNode(Node):
             self, "sample_period", 0.01, "Period of the plan's trajectory samples, s.", 0.001, 1.0)
         self.feedback_period = declare_float(
             self, "feedback_period", 0.25, "Time between feedback messages, s.", 0.05, 0.5)
+        self.validation_timeout = declare_float(
+            self, "validation_timeout", 60.0,
+            "How long to wait for the validator's answer on one plan, s.", 1.0, 3600.0)
         options = TaskOptions(
             path=PathOptions(timing=TimingOptions(sample_period=sample_period)),
             locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"]),
@@ -67,6 +70,8 @@ class ContactPlannerNode(Node):
         self._feedback_timer = self.create_timer(
             self.feedback_period, self._publish_feedback,
             callback_group=MutuallyExclusiveCallbackGroup())
+        self._validator = self.create_client(ValidatePlan, "validate_plan",
+                                             callback_group=ReentrantCallbackGroup())
         self._scene_service = self.create_service(
             GetScene, "get_scene", self._get_scene,
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -102,12 +107,17 @@ class ContactPlannerNode(Node):
             result.error_message = outcome.message
             result.planning_time = progress.elapsed
             result.candidates = progress.candidates_evaluated
-            if outcome.ok:
+            if outcome.value is not None:  # a plan, or the validation record of one
                 planned = outcome.value
-                result.plan = plan_msg(self.scene, planned.plan)
-                result.alternatives = [plan_msg(self.scene, p) for p in planned.alternatives]
                 result.graph_nodes = planned.graph_nodes
                 result.candidates = planned.candidates
+                result.validation_attempts = list(planned.attempts)
+                result.violations = list(planned.violations)
+                result.validation_time = planned.validation_time
+                result.planning_time = progress.elapsed - planned.validation_time
+            if outcome.ok:
+                result.plan = plan_msg(self.scene, planned.plan)
+                result.alternatives = [plan_msg(self.scene, p) for p in planned.alternatives]
             if handle.is_cancel_requested:
                 result.error_code = int(ErrorCode.CANCELED)
                 result.error_message = "The goal was canceled."
@@ -124,15 +134,42 @@ class ContactPlannerNode(Node):
             self._busy.release()
 
     def _plan(self, goal: PlanTask.Goal, progress: Progress) -> Outcome:
-        if goal.validate:
-            return Outcome.failure(
-                ErrorCode.NOT_AVAILABLE,
-                "validate was requested, but the validation layer is not available yet in this "
-                "version of locoman; send the goal with validate false.")
         task_goal = task_goal_from_msg(self.scene, goal)
         if not task_goal.ok:
             return task_goal
+        if goal.validate:
+            return self.planner.plan_validated(task_goal.value, progress, self._validate_remote)
         return self.planner.plan(task_goal.value, progress)
+
+    def _validate_remote(self, plan) -> Outcome[Verdict]:
+        """Ask the validator node about a plan. Called from the action's thread, it waits on
+        the answer without spinning: the executor's other threads deliver it."""
+        name = self.resolve_service_name(self._validator.srv_name)
+        if not self._validator.wait_for_service(timeout_sec=2.0):
+            return Outcome.failure(
+                ErrorCode.NOT_AVAILABLE,
+                f"validate was requested, but no validator answers on {name}; start it "
+                "(scripts/launch.sh does) or send the goal with validate false.")
+        future = self._validator.call_async(ValidatePlan.Request(plan=plan_msg(self.scene, plan)))
+        answered = threading.Event()
+        future.add_done_callback(lambda _: answered.set())
+        if not answered.wait(self.validation_timeout):
+            future.cancel()
+            return Outcome.failure(ErrorCode.TIMED_OUT,
+                                   f"The validator on {name} did not answer within "
+                                   f"{self.validation_timeout:g} s.")
+        response = future.result()
+        if response.error_code != ErrorCode.SUCCESS:
+            return Outcome.failure(ErrorCode(response.error_code),
+                                   f"The validator could not check the plan: "
+                                   f"{response.error_message}")
+        if response.valid:
+            summary = f"valid ({response.validation_time:.2f} s)"
+        else:
+            first = response.violations[0]
+            summary = (f"{len(response.violations)} violations, first {first.subject} at "
+                       f"{first.time:.2f} s: {first.message}")
+        return Outcome.success(Verdict(response.valid, list(response.violations), summary))
 
     def _get_scene(self, _request: GetScene.Request, response: GetScene.Response):
         fill_scene_response(self.scene, response)

@@ -29,7 +29,9 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
     node = None
     try:
         node = make_node()
-        executor = MultiThreadedExecutor()
+        # Enough threads for a long action, its feedback timer, cancels and a service
+        # client's answers at once, whatever the number of cores.
+        executor = MultiThreadedExecutor(num_threads=4)
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
