@@ -209,7 +209,21 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
         # PD terms, so the gains mean the same on a 0.003 kg m^2 wrist as on a boom. The
         # reference part of the desired acceleration, for every step at once:
         reference = a_refs + kp * q_refs + kd * v_refs
+        # Where the reference stands still (the rests while SIs latch), a robot at rest on
+        # it stays there exactly: those steps are copied, not integrated again.
+        moving = np.any(np.diff(q_refs, axis=0) != 0, axis=1) | np.any(np.diff(v_refs, axis=0) != 0, axis=1)
+        run_end = np.empty(count, dtype=int)
+        last = count - 1
+        for i in range(count - 1, -1, -1):
+            if i < count - 1 and moving[i]:
+                last = i
+            run_end[i] = last
+        skip_to = -1
         for step in range(count):
+            if step <= skip_to:
+                qs[step], vs[step], accelerations[step] = qs[step - 1], vs[step - 1], accelerations[step - 1]
+                commands[step], wrench_ratios[step] = commands[step - 1], wrench_ratios[step - 1]
+                continue
             desired = reference[step] - kp * qm - kd * vm
             command = dynamics.torques(qm, vm, desired)
             if (np.abs(command) <= effort).all():
@@ -235,6 +249,16 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
                     recorder.add(SELF_COLLISION if kind == "self" else COLLISION,
                                  float(times[step]), f"{a_link}|{b_link}", 0.0, 0.0,
                                  f"{a_link} and {b_link} intersect.")
+            if (run_end[step] > step and not v_refs[step].any() and not a_refs[step].any()
+                    and np.abs(vm).max() < 1e-9 and np.abs(qm - q_refs[step]).max() < 1e-9):
+                skip_to = run_end[step]  # at rest on a still reference: a fixed point
+                if step % check_every and collision.in_collision(qm):  # not checked above
+                    for kind, a_name, b_name in collision.colliding_pairs(qm):
+                        a_link, b_link = a_name.split("#")[0], b_name.split("#")[0]
+                        recorder.add(SELF_COLLISION if kind == "self" else COLLISION,
+                                     float(times[step]), f"{a_link}|{b_link}", 0.0, 0.0,
+                                     f"{a_link} and {b_link} intersect.")
+                continue
             vm = vm + acceleration * dt  # semi-implicit Euler (revolute joints: q + v dt)
             qm = qm + vm * dt
             if step % check_every == 0 and not np.abs(vm).max() <= 50.0:  # NaN fails too

@@ -1,0 +1,66 @@
+#!/usr/bin/env python3
+"""Benchmark of the validation layer on the paper's WM tasks D1..D5.
+
+Plans each task file of config/tasks/ once, then times the validator's simulation of the
+plan (1 kHz forward dynamics, every check), several runs, and prints the median beside the
+paper's validation time (CoppeliaSim; the paper gives none for D4 and D5) and the ratio.
+
+Usage:  source scripts/env.sh && python bench/validation.py [--runs 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from tasks import ROOT, goal_of  # noqa: E402
+
+from locoman_planner.contact.progress import Progress  # noqa: E402
+from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner  # noqa: E402
+from locoman_planner.model.scene import load_scene  # noqa: E402
+from locoman_validator.simulate import (LatchCommand, PlanInput, ValidationOptions,  # noqa: E402
+                                        validate)
+
+PAPER = {"D1": 107.9, "D2": 91.4, "D3": 85.6, "D4": None, "D5": None}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", type=int, default=3)
+    args = parser.parse_args()
+    scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
+    planner = TaskPlanner(scene, TaskOptions())
+    print(f"{'task':5} {'plan [s]':>9} {'locoman [s]':>12} {'paper [s]':>10} {'speed-up':>9} "
+          f"{'valid':>6} {'torque':>7} {'SI load':>8}")
+    for name, paper in PAPER.items():
+        outcome = planner.plan(goal_of(scene, ROOT / "config" / "tasks" / f"{name}.yaml", 1),
+                               Progress(60.0))
+        if not outcome.ok:
+            print(f"{name:5} planning failed: {outcome.message}")
+            continue
+        plan = outcome.value.plan
+        t = plan.trajectory
+        plan_input = PlanInput(list(scene.robot.joint_names), t.t, t.q, t.v, t.a,
+                               [LatchCommand(e.time, e.interface_a, e.interface_b,
+                                             e.rotation_index, e.latch) for e in plan.latches],
+                               plan.start)
+        times, report = [], None
+        for _ in range(args.runs):
+            began = time.perf_counter()
+            report = validate(scene, plan_input, ValidationOptions()).value
+            times.append(time.perf_counter() - began)
+        median = statistics.median(times)
+        ratio = f"{paper / median:8.0f}x" if paper else f"{'-':>9}"
+        print(f"{name:5} {t.duration:9.1f} {median:12.2f} {paper or float('nan'):10.1f} {ratio} "
+              f"{str(report.valid):>6} {report.max_torque_ratio:7.3f} {report.max_wrench_ratio:8.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
