@@ -122,3 +122,28 @@ def test_si_load_ratio_uses_the_published_hotdock_limits(wm_scene):
     wrench = pin.Force(np.array([30.0, 40.0, 125.0]), np.array([0.0, 102.0, 10.0]))
     # shear 50/250, axial 125/250, bending 102/204, torsion 10/100 -> 0.5
     assert limits.ratio(wrench) == pytest.approx(0.5)
+
+
+def test_the_grasp_si_carries_the_held_objects_weight(wm_scene):
+    """By hand: held still, the end effector pushes the object up with its weight, m g; the
+    moment about the grasp SI is that weight times the lever from the SI to the object's
+    centre (0.175 m along the SI axis for module_1's top SI: no moment when the axis is
+    vertical)."""
+    robot = wm_scene.robot
+    rooted = robot.rooted("ee_a")
+    base = mating_frame(pose(), 1)
+    dynamics = GroundedDynamics(rooted, wm_scene, base, Grasp("module_1", "ee_b", "module_1/top", 1))
+    assert GroundedDynamics(rooted, wm_scene, base).grasp_wrench() is None
+    straight = np.zeros(robot.nq)  # arm straight up: ee_b's SI axis points up
+    dynamics.torques(rooted.to_model(straight))
+    wrench = dynamics.grasp_wrench()
+    data = rooted.model.createData()
+    pin.framesForwardKinematics(rooted.model, data, rooted.to_model(straight))
+    si_world = base * data.oMf[rooted.frame_id("ee_b_si")]
+    force_world = si_world.rotation @ wrench.linear
+    assert force_world == pytest.approx([0.0, 0.0, 10.0 * G], abs=1e-9)
+    assert np.linalg.norm(wrench.angular) == pytest.approx(0.0, abs=1e-9)
+    # Arm flat along +x: the SI axis is horizontal, the weight acts 0.175 m out along it.
+    dynamics.torques(rooted.to_model(_arm_flat(robot)))
+    moment = np.linalg.norm(dynamics.grasp_wrench().angular)
+    assert moment == pytest.approx(10.0 * G * 0.175, rel=1e-9)

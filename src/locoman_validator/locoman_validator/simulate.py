@@ -201,7 +201,8 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
         a_refs = _interpolate_all(plan.t, a_ref_all, times)[:, rooted.physical_of_model]
         qs, vs, accelerations = np.empty((count, robot.nq)), np.empty((count, robot.nq)), \
             np.empty((count, robot.nq))
-        commands, wrench_ratios = np.empty((count, robot.nq)), np.empty(count)
+        commands = np.empty((count, robot.nq))
+        grounded_loads, grasp_loads = np.zeros((count, 6)), np.zeros((count, 6))
         qm, vm = rooted.to_model(q), rooted.to_model(v)
         limits = dynamics.si_limits
         kp, kd = options.kp, options.kd
@@ -222,7 +223,8 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
         for step in range(count):
             if step <= skip_to:
                 qs[step], vs[step], accelerations[step] = qs[step - 1], vs[step - 1], accelerations[step - 1]
-                commands[step], wrench_ratios[step] = commands[step - 1], wrench_ratios[step - 1]
+                commands[step] = commands[step - 1]
+                grounded_loads[step], grasp_loads[step] = grounded_loads[step - 1], grasp_loads[step - 1]
                 continue
             desired = reference[step] - kp * qm - kd * vm
             command = dynamics.torques(qm, vm, desired)
@@ -234,7 +236,9 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
                 acceleration = pin.aba(model, data, qm, vm, np.clip(command, -effort, effort))
                 dynamics.torques(qm, vm, acceleration)  # the SI load of what really happens
             wrench = dynamics.si_wrench()
-            wrench_ratios[step] = limits.ratio(wrench)
+            grounded_loads[step] = wrench.vector
+            if state.grasp is not None:
+                grasp_loads[step] = dynamics.grasp_wrench().vector
             qs[step], vs[step], accelerations[step], commands[step] = qm, vm, acceleration, command
             if profiles and step % 10 == 0:
                 report.torque_times.append(float(times[step]))
@@ -243,21 +247,13 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
                 report.velocities.append(rooted.to_physical(vm))
                 report.wrench_interface.append(state.grounded_end_effector)
                 report.wrenches.append(pin.Force(wrench))
-            if step % check_every == 0 and collision.in_collision(qm):
-                for kind, a_name, b_name in collision.colliding_pairs(qm):
-                    a_link, b_link = a_name.split("#")[0], b_name.split("#")[0]
-                    recorder.add(SELF_COLLISION if kind == "self" else COLLISION,
-                                 float(times[step]), f"{a_link}|{b_link}", 0.0, 0.0,
-                                 f"{a_link} and {b_link} intersect.")
+            if step % check_every == 0:
+                _check_collisions(recorder, collision, qm, float(times[step]))
             if (run_end[step] > step and not v_refs[step].any() and not a_refs[step].any()
                     and np.abs(vm).max() < 1e-9 and np.abs(qm - q_refs[step]).max() < 1e-9):
                 skip_to = run_end[step]  # at rest on a still reference: a fixed point
-                if step % check_every and collision.in_collision(qm):  # not checked above
-                    for kind, a_name, b_name in collision.colliding_pairs(qm):
-                        a_link, b_link = a_name.split("#")[0], b_name.split("#")[0]
-                        recorder.add(SELF_COLLISION if kind == "self" else COLLISION,
-                                     float(times[step]), f"{a_link}|{b_link}", 0.0, 0.0,
-                                     f"{a_link} and {b_link} intersect.")
+                if step % check_every:  # not checked above
+                    _check_collisions(recorder, collision, qm, float(times[step]))
                 continue
             vm = vm + acceleration * dt  # semi-implicit Euler (revolute joints: q + v dt)
             qm = qm + vm * dt
@@ -269,12 +265,17 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
                              "cannot hold it); the simulation stops here.")
                 break
         _check_segment(robot, rooted, recorder, times[:count], qs[:count], vs[:count],
-                       accelerations[:count], q_refs[:count], commands[:count], effort,
-                       wrench_ratios[:count], state.grounded_end_effector, options)
+                       accelerations[:count], q_refs[:count], commands[:count], effort, options)
+        loaded = [(state.grounded_end_effector, limits, grounded_loads[:count])]
+        if state.grasp is not None:
+            loaded.append((f"{state.grasp.end_effector}|{state.grasp.interface}",
+                           dynamics.grasp_limits, grasp_loads[:count]))
+        for subject, si_limits, loads in loaded:
+            worst = _check_loads(recorder, times[:count], loads, si_limits, subject, options)
+            report.max_wrench_ratio = max(report.max_wrench_ratio, worst)
         if count:
             report.max_torque_ratio = max(report.max_torque_ratio,
                                           float(np.max(np.abs(commands[:count]) / effort)))
-            report.max_wrench_ratio = max(report.max_wrench_ratio, float(wrench_ratios[:count].max()))
         if count < len(times):
             report.violations = recorder.violations()
             report.simulated_duration = float(times[count - 1])
@@ -287,6 +288,14 @@ def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
             state = _apply(scene, state, latched, pending, event, q, recorder, options)
     report.violations = recorder.violations()
     return Outcome.success(report)
+
+
+def _check_collisions(recorder, collision, qm, time: float) -> None:
+    if collision.in_collision(qm):
+        for kind, a_name, b_name in collision.colliding_pairs(qm):
+            a_link, b_link = a_name.split("#")[0], b_name.split("#")[0]
+            recorder.add(SELF_COLLISION if kind == "self" else COLLISION, time,
+                         f"{a_link}|{b_link}", 0.0, 0.0, f"{a_link} and {b_link} intersect.")
 
 
 def _interpolate_all(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -304,9 +313,30 @@ def _first(recorder, code, times, values, mask, subject, limit, message) -> None
         recorder.add(code, float(times[first]), subject, worst, float(limit), message(worst))
 
 
+def _check_loads(recorder, times, loads, limits, subject, options) -> float:
+    """The SI load components over a segment (wrenches as rows [f, m], SI frame) against
+    the SI's limits; returns the largest ratio."""
+    if not len(loads):
+        return 0.0
+    components = {
+        "axial": np.abs(loads[:, 2]) / limits.axial,
+        "shear": np.hypot(loads[:, 0], loads[:, 1]) / limits.shear,
+        "bending": np.hypot(loads[:, 3], loads[:, 4]) / limits.bending,
+        "torsion": np.abs(loads[:, 5]) / limits.torsion,
+    }
+    tol = 1 + options.limit_tolerance
+    for component, ratio in components.items():
+        limit = getattr(limits, component)
+        _first(recorder, WRENCH_LIMIT, times, ratio * limit, ratio > tol,
+               f"{subject} ({component})", limit,
+               lambda x, c=component, s=subject, m=limit: f"The {c} load on {s} reaches "
+                                                          f"{x:.1f}; its limit is {m:.1f}.")
+    return float(max(r.max() for r in components.values()))
+
+
 def _check_segment(robot, rooted, recorder, times, qm, vm, am, q_ref, command, effort,
-                   wrench_ratios, grounded, options) -> None:
-    """Every per-joint limit, the torques and the SI load over one simulated segment."""
+                   options) -> None:
+    """Every per-joint limit and the torques over one simulated segment."""
     tol = 1 + options.limit_tolerance
     q, v, a = (x[:, rooted.model_of_physical] for x in (qm, vm, am))
     error = np.abs(qm - q_ref)[:, rooted.model_of_physical]
@@ -333,8 +363,6 @@ def _check_segment(robot, rooted, recorder, times, qm, vm, am, q_ref, command, e
         e = effort_physical[j]
         _first(recorder, TORQUE_LIMIT, times, tau[:, j], np.abs(tau[:, j]) > e * tol, name, e,
                lambda x, n=name, m=e: f"{n} needs {abs(x):.1f} N m; its drive gives {m:.1f} N m.")
-    _first(recorder, WRENCH_LIMIT, times, wrench_ratios, wrench_ratios > tol, grounded, 1.0,
-           lambda x: f"The load on {grounded}'s SI reaches {x:.2f} times its limit.")
 
 
 def _si_world(scene: Scene, state: ContactState, q: np.ndarray, ee: str) -> pin.SE3:

@@ -8,7 +8,8 @@ import pytest
 from validator_plans import as_input
 
 from locoman_validator.simulate import (COLLISION, DISCONTINUITY, LATCH_MISMATCH, TORQUE_LIMIT,
-                                        VELOCITY_LIMIT, ValidationOptions, validate)
+                                        VELOCITY_LIMIT, WRENCH_LIMIT, ValidationOptions,
+                                        validate)
 
 
 def run(scene, plan_input):
@@ -98,3 +99,7 @@ def test_a_payload_past_the_torque_limits_is_caught(scene, d1):
     # Not before the module is picked (no payload then), and during the carry at the latest.
     assert found[0].time >= d1.latches[1].time - 1e-9
     assert found[0].time <= carry.end_time
+    # 60 kg hang on the grasp SI: 589 N along its axis, past HOTDOCK's 250 N.
+    grasp = [v for v in report.violations if v.code == WRENCH_LIMIT and "module_2/top (axial)" in v.subject]
+    assert grasp and abs(grasp[0].value) >= 0.95 * 60.0 * 9.81  # at least its weight
+    assert grasp[0].time >= d1.latches[1].time - 1e-9

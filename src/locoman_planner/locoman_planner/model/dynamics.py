@@ -32,12 +32,15 @@ class GroundedDynamics:
         gravity_si = base_pose.rotation.T @ scene.gravity
         self.model.gravity = pin.Motion(gravity_si, np.zeros(3))
         self.root_inertia = pin.Inertia(rooted.root_inertia)
+        self._payload = None  # (joint, payload inertia in the joint frame, SI frame in it)
         if grasp is not None:
             ee = scene.robot.end_effectors[grasp.end_effector]
             frame = rooted.model.frames[rooted.frame_id(ee.interface_link)]
             payload = scene.objects[grasp.object_id].spatial_inertia()
             placement = frame.placement * grasp.object_in_ee_si(scene)
             self.model.appendBodyToJoint(frame.parentJoint, payload, placement)
+            self._payload = (frame.parentJoint, placement.act(payload), frame.placement)
+            self.grasp_limits = scene.robot.si_limits(grasp.end_effector)
             if frame.parentJoint == 0:
                 self.root_inertia += placement.act(payload)
         self.data = self.model.createData()
@@ -68,6 +71,16 @@ class GroundedDynamics:
             # RNEA fills liMi, not oMi; for a joint on the root the two are the same.
             wrench += self.data.liMi[j].act(self.data.f[j])
         return wrench
+
+    def grasp_wrench(self) -> pin.Force | None:
+        """The wrench the holding end effector applies to the held object through their SIs
+        (N, N m, in the end effector's SI frame), for the last ``torques`` call; None when
+        nothing is held. In a static hold it is the object's weight, upwards."""
+        if self._payload is None:
+            return None
+        joint, payload, si = self._payload
+        v, a = self.data.v[joint], self.data.a_gf[joint]  # a_gf: with gravity, as RNEA uses
+        return si.actInv(payload * a + v.cross(payload * v))
 
     def si_wrench_ratio(self) -> float:
         """Largest SI load component over its limit, for the last ``torques`` call."""
