@@ -5,3 +5,5 @@
     scene_file: config/scenes/mosar_demonstrator.yaml
     # Forward-dynamics integration rate in Hz (the robots' joint control runs at 1 kHz).
     simulation_rate: 1000.0
+    # Largest allowed difference between the simulated and the planned joint positions, rad.
+    tracking_tolerance: 0.02

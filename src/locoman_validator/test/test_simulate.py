@@ -103,3 +103,24 @@ def test_a_payload_past_the_torque_limits_is_caught(scene, d1):
     grasp = [v for v in report.violations if v.code == WRENCH_LIMIT and "module_2/top (axial)" in v.subject]
     assert grasp and abs(grasp[0].value) >= 0.95 * 60.0 * 9.81  # at least its weight
     assert grasp[0].time >= d1.latches[1].time - 1e-9
+
+
+def test_times_that_do_not_increase_and_missing_velocities_are_discontinuities(scene, d4):
+    stalled = as_input(scene, d4)
+    stalled.t = stalled.t.copy()
+    stalled.t[10] = stalled.t[9]
+    report = run(scene, stalled)
+    assert [(v.code, v.subject) for v in report.violations] == [(DISCONTINUITY, "time_from_start")]
+    assert report.violations[0].time == pytest.approx(stalled.t[10])
+    bare = as_input(scene, d4)
+    bare.v = None
+    report = run(scene, bare)
+    assert any(v.code == DISCONTINUITY and v.subject == "velocities" for v in report.violations)
+
+
+def test_joints_in_another_order_are_read_by_name(scene, d4):
+    shuffled = as_input(scene, d4)
+    order = list(reversed(range(len(shuffled.joint_names))))
+    shuffled.joint_names = [shuffled.joint_names[i] for i in order]
+    shuffled.q, shuffled.v, shuffled.a = shuffled.q[:, order], shuffled.v[:, order], shuffled.a[:, order]
+    assert run(scene, shuffled).valid
