@@ -46,9 +46,9 @@ PEERS_VENV = HERE / ".venv-peers"
 PEER_REQUIREMENTS = ["pyroboplan==1.3.1", "toppra==0.6.3"]
 
 PROBLEMS = [  # (name, scene, target SI, rotation index)
-    ("wm: s1 -> s2 r1", "mosar_demonstrator", "servicer/s2", 1),
-    ("wm: s1 -> s2 r3", "mosar_demonstrator", "servicer/s2", 3),
-    ("wm: s1 -> module_1 top", "mosar_demonstrator", "module_1/top", 2),
+    ("wm: s1 -> s3 r1", "mosar_demonstrator", "servicer/s3", 1),
+    ("wm: s1 -> s3 r3", "mosar_demonstrator", "servicer/s3", 3),
+    ("wm: s1 -> module_4 top", "mosar_demonstrator", "module_4/top", 2),
     ("wm: s1 -> module_2 top", "mosar_demonstrator", "module_2/top", 1),
     ("mar: pm1p0 -> pm1p1", "mirror_telescope", "backplane/pm1p1", 3),
     ("mar: pm1p0 -> pm2p1", "mirror_telescope", "backplane/pm2p1", 2),

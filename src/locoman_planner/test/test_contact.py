@@ -7,6 +7,7 @@ from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.contact.validated import plan_validated
 from locoman_planner.errors import ErrorCode
 from locoman_planner.model.state import ContactState
 
@@ -111,7 +112,7 @@ def _fake_validator(accept_after: int):
     seen = []
 
     def check(plan):
-        from locoman_planner.contact.task_planner import Verdict
+        from locoman_planner.contact.validated import Verdict
         from locoman_planner.errors import Outcome
 
         seen.append(plan)
@@ -125,7 +126,7 @@ def test_validation_retries_slower_then_replanned_then_the_next_candidate(planne
     goal = TaskGoal(2, _at(wm_scene, "servicer/s3"), object_id="module_2",
                     place_support="client/c2", place_rotation_index=1, seed=1)
     check, seen = _fake_validator(accept_after=4)
-    result = planner.plan_validated(goal, Progress(120), check)
+    result = plan_validated(planner, goal, Progress(120), check)
     assert result.ok, result.message
     labels = [a.split(":")[0] for a in result.value.attempts]
     assert labels == ["plan as planned", "plan as planned, timing slowed 2x",
@@ -140,7 +141,7 @@ def test_validation_retries_slower_then_replanned_then_the_next_candidate(planne
 def test_validation_that_never_passes_is_validation_failed(planner, wm_scene):
     goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
     check, seen = _fake_validator(accept_after=10**6)
-    result = planner.plan_validated(goal, Progress(120), check)
+    result = plan_validated(planner, goal, Progress(120), check)
     assert result.code == ErrorCode.VALIDATION_FAILED
     assert result.value.violations == ["broken"] and len(result.value.attempts) == len(seen)
     assert "plan as planned" in result.message

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import copy
 import math
-import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +20,7 @@ from locoman_planner.contact.locomotion import (LocomotionOptions, LocomotionPla
                                                 LocomotionResult, seed_for)
 from locoman_planner.contact.manipulation import (Candidate, ManipulationPlanner,
                                                   ManipulationResult, Task)
-from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION, PlanBuilder, TaskPlan, slowed
+from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION, PlanBuilder, TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.spatial import ROTATION_INDICES, rotation_index_of
@@ -80,17 +78,6 @@ class TaskResult:
     attempts: list[str] = field(default_factory=list)  # what validation tried, in order
     violations: list = field(default_factory=list)  # the last failed validation's
     validation_time: float = 0.0
-
-
-@dataclass
-class Verdict:
-    """What a validator said of a plan. ``violations`` are the validator's own records."""
-    valid: bool
-    violations: list
-    summary: str
-
-
-Validator = Callable[[TaskPlan], Outcome[Verdict]]
 
 
 class TaskPlanner:
@@ -171,76 +158,6 @@ class TaskPlanner:
         if goal.task == MANIPULATION_TASK:
             return self._manipulation(goal, progress)
         return self._loco_manipulation(goal, progress)
-
-    def plan_validated(self, goal: TaskGoal, progress: Progress, validator: Validator,
-                       slow_factor: float = 2.0) -> Outcome[TaskResult]:
-        """Plan, then have ``validator`` check the plan; when it fails, try as the paper's
-        conclusion says: (i) the same plan with slower timing, (ii) the paths planned again
-        (another seed), (iii) the next candidate contact plan. The result lists what was
-        tried; VALIDATION_FAILED when nothing passed."""
-        wanted = copy.copy(goal)
-        wanted.max_alternatives = max(goal.max_alternatives, 2)
-        first = self.plan(wanted, progress)
-        if not first.ok:
-            return first
-        attempts, spent, last = [], 0.0, None
-
-        def check(label: str, plan: TaskPlan) -> Outcome | None:
-            nonlocal spent, last
-            progress.stage = "validation"
-            began = time.monotonic()
-            verdict = validator(plan)
-            spent += time.monotonic() - began
-            if not verdict.ok:
-                return verdict
-            attempts.append(f"{label}: {verdict.value.summary}")
-            last = verdict.value
-            return Outcome.success(plan) if verdict.value.valid else None
-
-        def tries(result: TaskResult, label: str):
-            yield label, result.plan
-            yield f"{label}, timing slowed {slow_factor:g}x", slowed(result.plan, slow_factor)
-
-        replanned = copy.copy(wanted)
-        replanned.seed = seed_for(goal.seed, "replan")
-        queue = list(tries(first.value, "plan as planned"))
-        queue_more = [("paths planned again", replanned)]
-        alternatives = first.value.alternatives
-        while queue or queue_more or alternatives:
-            if progress.should_stop():
-                return progress.stopped()
-            if not queue and queue_more:
-                label, again = queue_more.pop(0)
-                other = self.plan(again, progress)
-                if other.ok:
-                    queue = list(tries(other.value, label))
-                continue
-            if not queue and alternatives:
-                rank = len(first.value.alternatives) - len(alternatives) + 2
-                alternative = alternatives[0]
-                alternatives = alternatives[1:]
-                holder = TaskResult(alternative, [], first.value.graph_nodes, first.value.candidates)
-                queue = list(tries(holder, f"candidate plan {rank}"))
-                continue
-            label, plan = queue.pop(0)
-            outcome = check(label, plan)
-            if outcome is None:
-                continue
-            if not outcome.ok:
-                return outcome
-            result = first.value
-            return Outcome.success(TaskResult(outcome.value, result.alternatives[:goal.max_alternatives],
-                                              result.graph_nodes, result.candidates, attempts,
-                                              [], spent))
-        failure = Outcome.failure(
-            ErrorCode.VALIDATION_FAILED,
-            f"No plan passed validation after {len(attempts)} tries ("
-            + "; ".join(attempts) + ").")
-        return failure if last is None else Outcome(ErrorCode.VALIDATION_FAILED, failure.message,
-                                                    TaskResult(first.value.plan, [],
-                                                               first.value.graph_nodes,
-                                                               first.value.candidates, attempts,
-                                                               last.violations, spent))
 
     def _locomotion_planner(self, goal: TaskGoal) -> LocomotionPlanner:
         options = copy.copy(self.options.locomotion)

@@ -20,7 +20,8 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.node import Node
 
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner, Verdict
+from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
+from locoman_planner.contact.validated import Verdict, plan_validated
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions
@@ -138,7 +139,7 @@ class ContactPlannerNode(Node):
         if not task_goal.ok:
             return task_goal
         if goal.validate:
-            return self.planner.plan_validated(task_goal.value, progress, self._validate_remote)
+            return plan_validated(self.planner, task_goal.value, progress, self._validate_remote)
         return self.planner.plan(task_goal.value, progress)
 
     def _validate_remote(self, plan) -> Outcome[Verdict]:

@@ -1,0 +1,101 @@
+"""Validation of a planned task, and what to try when it fails (the paper's conclusion):
+slower timing, then paths planned again, then the next candidate contact plan.
+
+The validator is any callable from plan to verdict; the contact_planner node passes one
+that asks the validator node over ROS. ROS-free.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from locoman_planner.contact.locomotion import seed_for
+from locoman_planner.contact.plan import TaskPlan, slowed
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskResult
+from locoman_planner.errors import ErrorCode, Outcome
+
+
+@dataclass
+class Verdict:
+    """What a validator said of a plan. ``violations`` are the validator's own records."""
+    valid: bool
+    violations: list
+    summary: str
+
+
+Validator = Callable[[TaskPlan], Outcome[Verdict]]
+
+
+def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Validator,
+                   slow_factor: float = 2.0) -> Outcome[TaskResult]:
+    """Plan, then have ``validator`` check the plan; when it fails, try as the paper's
+    conclusion says: (i) the same plan with slower timing, (ii) the paths planned again
+    (another seed), (iii) the next candidate contact plan. The result lists what was
+    tried; VALIDATION_FAILED when nothing passed."""
+    wanted = copy.copy(goal)
+    wanted.max_alternatives = max(goal.max_alternatives, 2)
+    first = planner.plan(wanted, progress)
+    if not first.ok:
+        return first
+    attempts, spent, last = [], 0.0, None
+
+    def check(label: str, plan: TaskPlan) -> Outcome | None:
+        nonlocal spent, last
+        progress.stage = "validation"
+        began = time.monotonic()
+        verdict = validator(plan)
+        spent += time.monotonic() - began
+        if not verdict.ok:
+            return verdict
+        attempts.append(f"{label}: {verdict.value.summary}")
+        last = verdict.value
+        return Outcome.success(plan) if verdict.value.valid else None
+
+    def tries(result: TaskResult, label: str):
+        yield label, result.plan
+        yield f"{label}, timing slowed {slow_factor:g}x", slowed(result.plan, slow_factor)
+
+    replanned = copy.copy(wanted)
+    replanned.seed = seed_for(goal.seed, "replan")
+    queue = list(tries(first.value, "plan as planned"))
+    queue_more = [("paths planned again", replanned)]
+    alternatives = first.value.alternatives
+    while queue or queue_more or alternatives:
+        if progress.should_stop():
+            return progress.stopped()
+        if not queue and queue_more:
+            label, again = queue_more.pop(0)
+            other = planner.plan(again, progress)
+            if other.ok:
+                queue = list(tries(other.value, label))
+            continue
+        if not queue and alternatives:
+            rank = len(first.value.alternatives) - len(alternatives) + 2
+            alternative = alternatives[0]
+            alternatives = alternatives[1:]
+            holder = TaskResult(alternative, [], first.value.graph_nodes, first.value.candidates)
+            queue = list(tries(holder, f"candidate plan {rank}"))
+            continue
+        label, plan = queue.pop(0)
+        outcome = check(label, plan)
+        if outcome is None:
+            continue
+        if not outcome.ok:
+            return outcome
+        result = first.value
+        return Outcome.success(TaskResult(outcome.value, result.alternatives[:goal.max_alternatives],
+                                          result.graph_nodes, result.candidates, attempts,
+                                          [], spent))
+    failure = Outcome.failure(
+        ErrorCode.VALIDATION_FAILED,
+        f"No plan passed validation after {len(attempts)} tries ("
+        + "; ".join(attempts) + ").")
+    return failure if last is None else Outcome(ErrorCode.VALIDATION_FAILED, failure.message,
+                                                TaskResult(first.value.plan, [],
+                                                           first.value.graph_nodes,
+                                                           first.value.candidates, attempts,
+                                                           last.violations, spent))
