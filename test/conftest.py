@@ -5,7 +5,12 @@ from __future__ import annotations
 import os
 
 import pytest
-from ros_harness import Launched
+from ros_harness import ROOT, Launched
+
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.model.scene import load_scene
+from locoman_planner.model.state import ContactState
 
 
 @pytest.fixture(scope="module")
@@ -26,3 +31,28 @@ def ros_node():
     yield node
     node.destroy_node()
     rclpy.try_shutdown()
+
+
+@pytest.fixture(scope="session")
+def scene():
+    """The MOSAR demonstrator, for the validation tests."""
+    return load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
+
+
+@pytest.fixture(scope="session")
+def d1(scene):
+    start = ContactState.initial(scene)
+    start.base_support = "servicer/s3"
+    goal = TaskGoal(2, start, object_id="module_2", place_support="client/c2",
+                    place_rotation_index=1, seed=1)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(60))
+    assert outcome.ok, outcome.message
+    return outcome.value.plan
+
+
+@pytest.fixture(scope="session")
+def d4(scene):
+    goal = TaskGoal(1, ContactState.initial(scene), target_support="client/c5", seed=1)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(60))
+    assert outcome.ok, outcome.message
+    return outcome.value.plan

@@ -1,4 +1,5 @@
-"""Plans as the validator reads them, for the validator's tests."""
+"""Plans made by the planner, as the validator reads them (cross-package tests only: the
+validator itself never imports the planner's search or motion)."""
 
 from locoman_validator.simulate import LatchCommand, PlanInput
 
