@@ -46,7 +46,7 @@ class LocomotionOptions:
 
 
 @dataclass
-class Step:
+class WalkStep:
     """One walking step: ``moving`` leaves ``from_support`` ("" if it was free) and latches
     on ``to_support`` with ``rotation_index``; ``grounded`` stays on its support."""
     grounded: str
@@ -75,12 +75,12 @@ class _Node:
     other_rotation_index: int
     cost: float
     parent: _Node | None = None
-    step: Step | None = None
+    step: WalkStep | None = None
 
 
 @dataclass
 class LocomotionResult:
-    steps: list[Step]
+    steps: list[WalkStep]
     end: ContactState
     cost: float
     graph_nodes: int
@@ -223,7 +223,7 @@ class LocomotionPlanner:
         cost = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * edge
         end = ContactState(moving, support_id, planned.goal_rotation_index,
                            planned.trajectory.q[-1].copy(), state.grasp, state.object_latches)
-        step = Step(state.grounded_end_effector, moving, parent.other_support,
+        step = WalkStep(state.grounded_end_effector, moving, parent.other_support,
                     parent.other_rotation_index, support_id, planned.goal_rotation_index,
                     planned, self.options.w_vertex * c_v + self.options.w_edge * edge)
         return _Node(end, state.grounded_end_effector, state.base_support,
