@@ -12,6 +12,7 @@ that no client has its work preempted by another.
 from __future__ import annotations
 
 import threading
+import time
 
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, ValidatePlan
@@ -139,12 +140,14 @@ class ContactPlannerNode(Node):
         if not task_goal.ok:
             return task_goal
         if goal.validate:
-            return plan_validated(self.planner, task_goal.value, progress, self._validate_remote)
+            return plan_validated(self.planner, task_goal.value, progress,
+                                  lambda plan: self._validate_remote(plan, progress))
         return self.planner.plan(task_goal.value, progress)
 
-    def _validate_remote(self, plan) -> Outcome[Verdict]:
+    def _validate_remote(self, plan, progress: Progress) -> Outcome[Verdict]:
         """Ask the validator node about a plan. Called from the action's thread, it waits on
-        the answer without spinning: the executor's other threads deliver it."""
+        the answer without spinning (the executor's other threads deliver it), and gives up
+        as soon as the goal is canceled or out of time."""
         name = self.resolve_service_name(self._validator.srv_name)
         if not self._validator.wait_for_service(timeout_sec=2.0):
             return Outcome.failure(
@@ -154,11 +157,16 @@ class ContactPlannerNode(Node):
         future = self._validator.call_async(ValidatePlan.Request(plan=plan_msg(self.scene, plan)))
         answered = threading.Event()
         future.add_done_callback(lambda _: answered.set())
-        if not answered.wait(self.validation_timeout):
-            future.cancel()
-            return Outcome.failure(ErrorCode.TIMED_OUT,
-                                   f"The validator on {name} did not answer within "
-                                   f"{self.validation_timeout:g} s.")
+        deadline = time.monotonic() + self.validation_timeout
+        while not answered.wait(0.05):
+            if progress.should_stop():
+                future.cancel()
+                return progress.stopped()
+            if time.monotonic() > deadline:
+                future.cancel()
+                return Outcome.failure(ErrorCode.TIMED_OUT,
+                                       f"The validator on {name} did not answer within "
+                                       f"{self.validation_timeout:g} s.")
         response = future.result()
         if response.error_code != ErrorCode.SUCCESS:
             return Outcome.failure(ErrorCode(response.error_code),
