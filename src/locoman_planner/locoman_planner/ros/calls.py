@@ -7,6 +7,8 @@ for use inside a node's callback (a callback must not spin).
 
 from __future__ import annotations
 
+import time
+
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.node import Node
@@ -21,12 +23,20 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Ou
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"No service {name} within {timeout:g} s; are the nodes running "
                                    "(scripts/launch.sh) on this ROS_DOMAIN_ID?")
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
-        if not future.done():
-            return Outcome.failure(ErrorCode.TIMED_OUT,
-                                   f"{name} did not answer within {timeout:g} s.")
-        return Outcome.success(future.result())
+        # As for goals (see _send_goal), a request sent right after discovery can be lost:
+        # our services are pure (the same request, the same answer), so it is sent again
+        # while nothing has come back; the first answer wins.
+        deadline = time.monotonic() + timeout
+        futures, last_sent = [], 0.0
+        while time.monotonic() < deadline:
+            if not futures or time.monotonic() - last_sent > max(5.0, timeout / 4):
+                futures.append(client.call_async(request))
+                last_sent = time.monotonic()
+            rclpy.spin_once(node, timeout_sec=0.05)
+            done = [f for f in futures if f.done()]
+            if done:
+                return Outcome.success(done[0].result())
+        return Outcome.failure(ErrorCode.TIMED_OUT, f"{name} did not answer within {timeout:g} s.")
     finally:
         node.destroy_client(client)
 
@@ -44,12 +54,10 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"No action server {name} within {timeout:g} s; are the nodes "
                                    "running (scripts/launch.sh) on this ROS_DOMAIN_ID?")
-        sent = client.send_goal_async(goal, feedback_callback=feedback_callback)
-        rclpy.spin_until_future_complete(node, sent, timeout_sec=timeout)
-        if not sent.done():
+        handle = _send_goal(node, client, goal, feedback_callback, timeout)
+        if handle is None:
             return Outcome.failure(ErrorCode.TIMED_OUT,
                                    f"{name} did not accept or reject the goal within {timeout:g} s.")
-        handle = sent.result()
         if not handle.accepted:
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"{name} rejected the goal (it plans one goal at a time).")
@@ -62,3 +70,27 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
         return Outcome.success(result.result())
     finally:
         client.destroy()
+
+
+def _send_goal(node: Node, client: ActionClient, goal, feedback_callback, timeout: float):
+    """Send a goal and wait for the server's accept or reject; None if neither came.
+
+    Right after discovery, DDS may not yet have matched the goal service's reader and
+    writer, and a request sent then is lost for good. So the goal is sent again if nothing
+    came back within a few seconds; the first answer that accepts wins (a late duplicate is
+    rejected by a server that plans one goal at a time, and is ignored here).
+    """
+    deadline = time.monotonic() + timeout
+    sent, last_sent = [], 0.0
+    while time.monotonic() < deadline:
+        if not sent or (time.monotonic() - last_sent > 5.0 and not any(f.done() for f in sent)):
+            sent.append(client.send_goal_async(goal, feedback_callback=feedback_callback))
+            last_sent = time.monotonic()
+        rclpy.spin_once(node, timeout_sec=0.05)
+        answers = [f.result() for f in sent if f.done()]
+        accepted = [h for h in answers if h.accepted]
+        if accepted:
+            return accepted[0]
+        if answers and len(answers) == len(sent):
+            return answers[0]  # every copy was answered, none accepted
+    return None
