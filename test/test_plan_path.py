@@ -11,7 +11,7 @@ from ros_harness import Launched, wait_for
 
 from locoman_planner.errors import ErrorCode
 from locoman_planner.ros.calls import call_service
-from locoman_planner.ros.conversions import seconds
+from locoman_planner.ros.durations import seconds
 
 pytestmark = pytest.mark.ros
 

@@ -16,7 +16,7 @@ from ros_harness import ROOT
 
 from locoman_planner.errors import ErrorCode
 from locoman_planner.ros.calls import call_action
-from locoman_planner.ros.conversions import seconds
+from locoman_planner.ros.durations import seconds
 from locoman_planner.ros.fields import set_fields
 
 pytestmark = pytest.mark.ros

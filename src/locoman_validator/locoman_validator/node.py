@@ -9,7 +9,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Wrench
 from locoman_msgs.msg import Violation, WrenchProfile
 from locoman_msgs.srv import ValidatePlan
@@ -19,18 +18,10 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.state import build_contact_state
+from locoman_planner.ros.durations import duration_msg, seconds
 from locoman_planner.ros.runtime import (DEFAULT_NAMESPACE, declare_float, declare_string,
                                          guarded, load_scene_parameter, run_node)
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, validate
-
-
-def _seconds(duration) -> float:
-    return duration.sec + duration.nanosec * 1e-9
-
-
-def _duration(seconds: float) -> Duration:
-    nanoseconds = int(round(seconds * 1e9))
-    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
 class ValidatorNode(Node):
@@ -70,7 +61,7 @@ class ValidatorNode(Node):
         if request.include_profiles:
             profile = JointTrajectory(joint_names=list(self.scene.robot.joint_names))
             profile.points = [JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist(),
-                                                   effort=tau.tolist(), time_from_start=_duration(t))
+                                                   effort=tau.tolist(), time_from_start=duration_msg(t))
                               for t, q, v, tau in zip(report.torque_times, report.positions,
                                                       report.velocities, report.torques)]
             response.torque_profile = profile
@@ -114,9 +105,9 @@ class ValidatorNode(Node):
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    "Every trajectory point needs one position per joint.")
         plan_input = PlanInput(
-            list(plan.trajectory.joint_names), np.array([_seconds(p.time_from_start) for p in points]),
+            list(plan.trajectory.joint_names), np.array([seconds(p.time_from_start) for p in points]),
             q, column("velocities"), column("accelerations"),
-            [LatchCommand(_seconds(c.time_from_start), c.interface_a, c.interface_b,
+            [LatchCommand(seconds(c.time_from_start), c.interface_a, c.interface_b,
                           int(c.rotation_index), bool(c.latch)) for c in plan.latch_commands],
             state.value)
         return validate(self.scene, plan_input, self.options, profiles=request.include_profiles)

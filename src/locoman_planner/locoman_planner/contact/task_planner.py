@@ -14,7 +14,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import pinocchio as pin
 
 from locoman_planner.contact.locomotion import (LocomotionOptions, LocomotionPlanner,
                                                 LocomotionResult, seed_for)
@@ -23,7 +22,7 @@ from locoman_planner.contact.manipulation import (Candidate, ManipulationPlanner
 from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION, PlanBuilder, TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.spatial import ROTATION_INDICES, rotation_index_of
+from locoman_planner.model.spatial import ROTATION_INDICES
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
@@ -170,19 +169,10 @@ class TaskPlanner:
         for ee in self.robot.end_effectors.values():
             if ee.id == state.grounded_end_effector or not ee.groundable:
                 continue
-            interface, _ = self.paths.leaving(state, ee.id, state.q)
+            interface, _, r = self.paths.leaving(state, ee.id, state.q)
             if interface in self.scene.supports:
-                return ee.id, interface, self._rotation_index(state, ee.id, interface)
+                return ee.id, interface, r
         return "", "", 0
-
-    def _rotation_index(self, state: ContactState, ee: str, interface: str) -> int:
-        context = self.paths.context(state)
-        rooted = context.rooted
-        data = rooted.model.createData()
-        pin.framesForwardKinematics(rooted.model, data, rooted.to_model(state.q))
-        pose = context.base_pose * data.oMf[rooted.frame_id(self.robot.end_effectors[ee].interface_link)]
-        return rotation_index_of(self.scene.interface_pose(interface, state.object_poses(self.scene)),
-                                 pose)[0]
 
     def _locomotion(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
         progress.stage = "locomotion search"
@@ -401,9 +391,8 @@ class TaskPlanner:
         candidate: Candidate = result.candidate
         grounded = start.grounded_end_effector
         moving = result.pick.moving_end_effector
-        interface, _ = self.paths.leaving(start, moving, start.q)
+        interface, _, r = self.paths.leaving(start, moving, start.q)
         if interface:
-            r = self._rotation_index(start, moving, interface)
             builder.latch(moving, interface, r, False, MANIPULATION, index, grounded, moving)
         builder.motion(result.pick, MANIPULATION, index, grounded, result.pick.max_torque_ratio)
         builder.latch(moving, candidate.grasp_interface, candidate.tip_rotation_index, True,

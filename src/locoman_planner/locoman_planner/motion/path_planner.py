@@ -166,9 +166,11 @@ class PathPlanner:
                 return Outcome.success(ee.id)
         return Outcome.failure(ErrorCode.INVALID_GOAL, "No end effector is free to move.")
 
-    def leaving(self, state: ContactState, ee: str, q: np.ndarray) -> tuple[str, np.ndarray]:
-        """The SI that ``ee`` (or the object it holds) is latched-ready on at ``q``, and that
-        SI's axis in world (the way out); ("", None) when it is at none."""
+    def leaving(self, state: ContactState, ee: str,
+                q: np.ndarray) -> tuple[str, np.ndarray | None, int]:
+        """The SI that ``ee`` (or the object it holds) is latched-ready on at ``q``, that
+        SI's axis in world (the way out) and the rotation index; ("", None, 0) when it is
+        at none."""
         context = self.context(state)
         rooted = context.rooted
         data = rooted.model.createData()
@@ -190,10 +192,10 @@ class PathPlanner:
             for interface_id, si_pose in candidates:
                 if np.linalg.norm(si_pose.translation - pose.translation) > tolerance:
                     continue
-                _, distance, angle = rotation_index_of(si_pose, pose)
+                r, distance, angle = rotation_index_of(si_pose, pose)
                 if distance <= tolerance and angle <= 10 * tolerance:
-                    return interface_id, si_pose.rotation[:, 2].copy()
-        return "", None
+                    return interface_id, si_pose.rotation[:, 2].copy(), r
+        return "", None, 0
 
     # --- planning ---------------------------------------------------------------------
 
@@ -222,7 +224,7 @@ class PathPlanner:
         if not checked.ok:
             return checked
         context = checked.value
-        leaving, way_out = self.leaving(state, moving, state.q)
+        leaving, way_out, _ = self.leaving(state, moving, state.q)
         if not leaving:
             return Outcome.failure(ErrorCode.INVALID_GOAL, f"{moving} is at no SI to retreat from.")
         link = self.robot.end_effectors[moving].interface_link
@@ -268,8 +270,8 @@ class PathPlanner:
         link = self.robot.end_effectors[moving].interface_link
         q0 = rooted.to_model(state.q)
         pieces = []
-        leaving, way_out = (self.leaving(state, moving, state.q) if request.cartesian_approach
-                            else ("", None))
+        leaving, way_out, _ = (self.leaving(state, moving, state.q) if request.cartesian_approach
+                               else ("", None, 0))
         if leaving:
             retreat = self._cartesian(context, link, q0, way_out * self.options.approach_distance)
             if not retreat.ok:

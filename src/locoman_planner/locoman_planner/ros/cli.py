@@ -194,7 +194,7 @@ def build_goal(args):
 
 def describe_result(result, planning_seconds: float) -> str:
     """A plan's summary: steps, latch commands, cost, torque ratio, timings."""
-    from locoman_planner.ros.conversions import seconds
+    from locoman_planner.ros.durations import seconds
 
     code = ErrorCode(result.error_code).name if result.error_code in set(ErrorCode) else \
         str(result.error_code)
@@ -204,7 +204,9 @@ def describe_result(result, planning_seconds: float) -> str:
         return "\n".join([f"{code}: {result.error_message}", *tried, *violations])
     plan = result.plan
     walking = {s.contact_index for s in plan.steps if s.phase == 1}
-    kinds = {1: "transfer", 2: "approach", 3: "retreat", 4: "latch", 5: "unlatch"}
+    from locoman_planner.contact.plan import KINDS
+
+    kinds = {code: name for name, code in KINDS.items()}
     lines = [f"SUCCESS: {plan.robot} in {plan.scene}",
              f"  walking steps: {len(walking)}; segments: {len(plan.steps)}; "
              f"latch commands: {len(plan.latch_commands)}"]

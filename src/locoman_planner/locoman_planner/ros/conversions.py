@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pinocchio as pin
-from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose, Vector3
 from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import ContactState, Latch, LatchCommand, Plan, PlanStep, SceneObject, Support
@@ -16,6 +15,7 @@ from locoman_planner.errors import Outcome
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState as CoreContactState
 from locoman_planner.model.state import build_contact_state
+from locoman_planner.ros.durations import duration_msg
 from locoman_planner.motion.timing import Trajectory
 
 
@@ -66,15 +66,6 @@ def fill_scene_response(scene: Scene, response: GetScene.Response) -> GetScene.R
     response.joints = list(robot.joint_names)
     response.initial_state = initial_contact_state(scene)
     return response
-
-
-def duration_msg(seconds: float) -> Duration:
-    nanoseconds = int(round(seconds * 1e9))
-    return Duration(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
-
-
-def seconds(duration: Duration) -> float:
-    return duration.sec + duration.nanosec * 1e-9
 
 
 def trajectory_msg(joint_names: list[str], trajectory: Trajectory) -> JointTrajectory:
