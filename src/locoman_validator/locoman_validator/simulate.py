@@ -1,15 +1,20 @@
-"""Validation by simulation: forward dynamics (Pinocchio ABA) of a whole plan under a joint
-controller, checked against every constraint along the simulated motion.
+"""Validation by simulation: the whole plan on the validator's own free-floating plant,
+held by rigid constraints at its latched SIs, under a joint controller, with the latch
+commands replayed against the latch graph and every constraint checked.
 
-The controller tracks the plan's reference with PD plus inverse-dynamics feed-forward (a
-computed-torque law: RNEA of the reference acceleration plus the PD correction), and its
-torques are saturated at the drives' limits, as a real drive would. The model is the
-robot rooted at whichever end effector is grounded; it switches at the latch commands,
-and a grasped object becomes a payload of the end effector that holds it.
+The controller tracks the reference with PD plus inverse-dynamics feed-forward (computed
+torque, on the validator's nominal model, taking the first SI latched to the structure as
+its fixed base); its torques are saturated at the drives' limits. The plant integrates the
+constrained forward dynamics at ``rate`` (semi-implicit Euler), and its constraint forces
+are the SI loads. Where the controller's torques are within the limits, the models are
+equal and one SI holds the robot, forward dynamics of those torques gives back the
+controller's accelerations exactly, so it is not run again. A stretch where the reference
+stands still and the simulated robot is stationary (joint and base velocities below 1e-9,
+accelerations below 1e-6) is a fixed point: it is copied, not integrated again.
 
-Independent of the planner: this module uses only the planner core's model layer.
-Units: s, rad, rad/s, rad/s^2, N m, N. Joint vectors at this module's boundary are in the
-robot's physical order.
+Independent of the planner: nothing here uses the planner's search, motion or physics;
+from locoman_planner it takes error codes and scene data only.
+Units: s, rad, rad/s, rad/s^2, N m, N, m.
 """
 
 from __future__ import annotations
@@ -21,66 +26,25 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.collision import CollisionModel
-from locoman_planner.model.dynamics import GroundedDynamics
-from locoman_planner.model.scene import Latch, Scene
+from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import mating_frame, rotation_index_of
-from locoman_planner.model.state import ContactState, Grasp
+from locoman_validator.checks import (CLOSED_CHAIN_MOTION, COLLISION, GROUNDING_LOST,
+                                      LATCH_MISMATCH, LATCH_STATE, NOT_AT_REST,
+                                      OBJECT_UNSUPPORTED, SELF_COLLISION, START_MISMATCH,
+                                      TRACKING_ERROR, JointLimits, Recorder, Violation,
+                                      check_joints, check_loads, check_torques, check_tracking,
+                                      check_trajectory)
+from locoman_validator.geometry import GeometryContext, RobotGeometry
+from locoman_validator.inputs import LatchCommand, PlanInput, ValidationOptions, check_plan
+from locoman_validator.latches import LatchGraph
+from locoman_validator.plant import Anchor, Payload, RobotPlant, Stage, project_on_anchor
 
-# Violation codes, as locoman_msgs/Violation.
-COLLISION, SELF_COLLISION, POSITION_LIMIT, VELOCITY_LIMIT, ACCELERATION_LIMIT = 1, 2, 3, 4, 5
-TORQUE_LIMIT, WRENCH_LIMIT, TRACKING_ERROR, DISCONTINUITY, LATCH_MISMATCH = 6, 7, 8, 9, 10
+__all__ = ["LatchCommand", "PlanInput", "Report", "ValidationOptions", "Validator", "Violation",
+           "validate"]
 
-
-@dataclass
-class ValidationOptions:
-    rate: float = 1000.0  # Hz of the simulation (the robots' joint control runs at 1 kHz)
-    kp: float = 400.0  # 1/s^2: PD gains, on top of the inverse-dynamics feed-forward
-    kd: float = 40.0  # 1/s
-    tracking_tolerance: float = 0.02  # rad between simulated and reference joint positions
-    collision_period: float = 0.01  # s between collision checks along the simulation
-    latch_position_tolerance: float = 2e-3  # m: how far from its SI a latch may start
-    latch_angle_tolerance: float = 0.02  # rad
-    limit_tolerance: float = 5e-3  # relative slack on every limit: the controller's transients
-    # ride a plan that runs at its limits a hair over them
-
-    def __post_init__(self) -> None:
-        if self.rate <= 0 or self.kp < 0 or self.kd < 0 or self.tracking_tolerance <= 0:
-            raise ValueError("rate and tracking_tolerance must be > 0, gains >= 0")
-        if self.collision_period <= 0 or self.latch_position_tolerance <= 0 \
-                or self.latch_angle_tolerance <= 0:
-            raise ValueError("collision_period and the latch tolerances must be > 0")
-
-
-@dataclass
-class LatchCommand:
-    time: float
-    interface_a: str
-    interface_b: str
-    rotation_index: int
-    latch: bool
-
-
-@dataclass
-class PlanInput:
-    """A plan as the validator reads it (physical joint order)."""
-    joint_names: list[str]
-    t: np.ndarray  # (N,)
-    q: np.ndarray  # (N, joints)
-    v: np.ndarray | None
-    a: np.ndarray | None
-    latches: list[LatchCommand]
-    start: ContactState
-
-
-@dataclass
-class Violation:
-    code: int
-    time: float
-    subject: str
-    value: float
-    limit: float
-    message: str
+CHUNK = 20000  # simulation steps checked at once (bounds the memory of a long plan)
+STILL_VELOCITY, STILL_ACCELERATION = 1e-9, 1e-6  # a stationary robot, for the fixed point
+RUNAWAY = 50.0  # rad/s or m/s: the simulation has diverged
 
 
 @dataclass
@@ -88,361 +52,540 @@ class Report:
     violations: list[Violation] = field(default_factory=list)
     max_torque_ratio: float = 0.0
     max_wrench_ratio: float = 0.0
+    max_velocity_ratio: float = 0.0
+    max_acceleration_ratio: float = 0.0
+    min_clearance: float = float("inf")  # m, the arm's (see GeometryContext.clearance)
+    clearance_pair: str = ""
     simulated_duration: float = 0.0
-    torque_times: list[float] = field(default_factory=list)  # profiles, when asked
-    torques: list[np.ndarray] = field(default_factory=list)  # physical order, N m
-    positions: list[np.ndarray] = field(default_factory=list)
+    tolerances: dict[str, float] = field(default_factory=dict)
+    profile_times: list[float] = field(default_factory=list)  # when asked, every 10 ms
+    positions: list[np.ndarray] = field(default_factory=list)  # physical order, rad
     velocities: list[np.ndarray] = field(default_factory=list)
-    wrench_interface: list[str] = field(default_factory=list)
-    wrenches: list[pin.Force] = field(default_factory=list)
+    torques: list[np.ndarray] = field(default_factory=list)  # applied, N m
+    wrenches: list[tuple[float, str, np.ndarray]] = field(default_factory=list)  # (t, SI, [f, m])
 
     @property
     def valid(self) -> bool:
         return not self.violations
 
 
-class _Recorder:
-    """Keeps the first time and the worst value of each (code, subject)."""
-
-    def __init__(self) -> None:
-        self.found: dict[tuple[int, str], Violation] = {}
-
-    def add(self, code: int, time: float, subject: str, value: float, limit: float, what: str):
-        key = (code, subject)
-        if key not in self.found:
-            self.found[key] = Violation(code, time, subject, value, limit, what)
-        elif abs(value) > abs(self.found[key].value):
-            first = self.found[key]
-            self.found[key] = Violation(code, first.time, subject, value, limit, first.message)
-
-    def violations(self) -> list[Violation]:
-        return sorted(self.found.values(), key=lambda v: (v.time, v.code, v.subject))
+@dataclass
+class _World:
+    """The latch state between two commands, with where everything is."""
+    graph: LatchGraph
+    anchors: list[Anchor]
+    fixed: dict[str, pin.SE3]  # world poses of objects that do not move
+    carried: dict[str, tuple[str, pin.SE3]]  # object -> (end effector, pose in its SI frame)
+    controller_frame: int
+    grounded: bool = True
 
 
-def check_input(scene: Scene, plan: PlanInput, recorder: _Recorder) -> bool:
-    """The trajectory's own consistency; False when it cannot be simulated at all."""
-    robot = scene.robot
-    if sorted(plan.joint_names) != sorted(robot.joint_names):
-        recorder.add(DISCONTINUITY, 0.0, "joint_names", 0.0, 0.0,
-                     f"The trajectory's joints are not {robot.name}'s ({', '.join(robot.joint_names)}).")
-        return False
-    n = len(plan.t)
-    if n < 2 or plan.q.shape != (n, robot.nq):
-        recorder.add(DISCONTINUITY, 0.0, "points", float(n), 2.0,
-                     "The trajectory needs at least two points, each with every joint's position.")
-        return False
-    for name, array in (("velocities", plan.v), ("accelerations", plan.a)):
-        if array is None or array.shape != plan.q.shape:
-            recorder.add(DISCONTINUITY, 0.0, name, 0.0, 0.0,
-                         f"Every trajectory point needs {name} for every joint.")
-    steps = np.diff(plan.t)
-    if np.any(steps <= 0):
-        k = int(np.argmax(steps <= 0))
-        recorder.add(DISCONTINUITY, float(plan.t[k + 1]), "time_from_start", float(steps[k]), 0.0,
-                     f"Times must increase strictly; point {k + 1} is not after point {k}.")
-        return False
-    # A position step larger than the velocity limit allows over that interval is a jump.
-    allowed = robot.velocity_limit[None, :] * steps[:, None] * 1.5 + 1e-6
-    jumps = np.abs(np.diff(plan.q, axis=0)) > allowed
-    for k, j in zip(*np.nonzero(jumps)):
-        recorder.add(DISCONTINUITY, float(plan.t[k + 1]), robot.joint_names[j],
-                     float(abs(plan.q[k + 1, j] - plan.q[k, j])), float(allowed[k, j]),
-                     f"{robot.joint_names[j]} jumps between points {k} and {k + 1}.")
-    return True
+class Validator:
+    """Checks plans in one scene; the plant and its collision model are built once."""
 
+    def __init__(self, scene: Scene, options: ValidationOptions) -> None:
+        self.scene, self.options = scene, options
+        config = scene.robot.config
+        names = list(scene.robot.joint_names)
+        interface_links = {ee.id: ee.interface_link for ee in config.end_effectors.values()}
+        self.nominal = RobotPlant(config.urdf, names, interface_links, scene.gravity)
+        self.actual = self.nominal if options.model_uncertainty == 0 else RobotPlant(
+            config.urdf, names, interface_links, scene.gravity, 1.0 + options.model_uncertainty)
+        home = np.array([config.home.get(n, 0.0) for n in names])
+        self.geometry = RobotGeometry(self.nominal, home, options.contact_penetration)
+        default = config.acceleration_limits["*"]
+        self.limits = JointLimits(names, self.nominal.lower, self.nominal.upper,
+                                  self.nominal.velocity_limit,
+                                  np.array([config.acceleration_limits.get(n, default)
+                                            for n in names]), self.nominal.effort_limit)
+        self.si_limits = {ee.id: config.si_limits[ee.si_type]
+                          for ee in config.end_effectors.values()}
 
-def validate(scene: Scene, plan: PlanInput, options: ValidationOptions,
-             profiles: bool = False, should_stop=None) -> Outcome[Report]:
-    """Simulate ``plan`` and report every constraint it breaks."""
-    robot = scene.robot
-    recorder = _Recorder()
-    report = Report()
-    order = [plan.joint_names.index(n) for n in robot.joint_names] \
-        if sorted(plan.joint_names) == sorted(robot.joint_names) else None
-    if order is not None:
+    # --- the plan -------------------------------------------------------------------
+
+    def validate(self, plan: PlanInput, profiles: bool = False,
+                 should_stop=None) -> Outcome[Report]:
+        """Simulate ``plan`` and report every constraint it breaks; INVALID_GOAL when it
+        cannot be simulated, CANCELED when ``should_stop()`` turns true."""
+        options = self.options
+        checked = check_plan(self.scene, plan, options)
+        if not checked.ok:
+            return checked
+        order = [plan.joint_names.index(n) for n in self.limits.names]
         plan = copy.copy(plan)
-        plan.q = plan.q[:, order]
-        plan.v = plan.v[:, order] if plan.v is not None and plan.v.shape == plan.q.shape else None
-        plan.a = plan.a[:, order] if plan.a is not None and plan.a.shape == plan.q.shape else None
-        plan.joint_names = list(robot.joint_names)
-    if not check_input(scene, plan, recorder):
+        plan.q = np.asarray(plan.q, dtype=float)[:, order]
+        plan.v = None if plan.v is None or np.shape(plan.v) != plan.q.shape \
+            else np.asarray(plan.v, dtype=float)[:, order]
+        plan.a = None if plan.a is None or np.shape(plan.a) != plan.q.shape \
+            else np.asarray(plan.a, dtype=float)[:, order]
+        recorder = Recorder()
+        report = Report(tolerances=options.tolerances())
+        if not check_trajectory(recorder, self.limits.names, plan.t, plan.q, plan.v, plan.a,
+                                self.limits.velocity):
+            report.violations = recorder.violations()
+            return Outcome.success(report)
+        v_ref = plan.v if plan.v is not None else np.gradient(plan.q, plan.t, axis=0)
+        a_ref = plan.a if plan.a is not None else np.gradient(v_ref, plan.t, axis=0)
+        check_joints(recorder, self.limits, plan.t, plan.q, v_ref, a_ref, options, commanded=True)
+        run = _Run(self, plan, v_ref, a_ref, recorder, report, profiles, should_stop)
+        outcome = run.simulate()
+        if not outcome.ok:
+            return outcome
         report.violations = recorder.violations()
         return Outcome.success(report)
-    v_ref_all = plan.v if plan.v is not None else np.gradient(plan.q, plan.t, axis=0)
-    a_ref_all = plan.a if plan.a is not None else np.gradient(v_ref_all, plan.t, axis=0)
-    dt = 1.0 / options.rate
-    state = copy.deepcopy(plan.start)
-    latched: dict[str, tuple[str, int]] = {state.grounded_end_effector: (state.base_support,
-                                                                        state.base_rotation_index)}
-    pending: dict[str, Grasp] = {}  # grasped objects still latched to their support
-    events = sorted(plan.latches, key=lambda e: e.time)
-    segment_start = 0.0
-    q, v = plan.q[0].copy(), np.zeros(robot.nq)
-    collision_models: dict[str, CollisionModel] = {}
-    check_every = max(1, int(round(options.collision_period * options.rate)))
-    for boundary in [e.time for e in events] + [float(plan.t[-1])]:
-        if should_stop is not None and should_stop():
-            return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
-        rooted = robot.rooted(state.grounded_end_effector)
-        base = state.base_pose(scene)
-        dynamics = GroundedDynamics(rooted, scene, base, state.grasp)
-        model = dynamics.model
-        data = model.createData()
-        if state.grounded_end_effector not in collision_models:
-            collision_models[state.grounded_end_effector] = CollisionModel(rooted, scene)
-        collision = collision_models[state.grounded_end_effector].context(
-            base, state.object_poses(scene), state.grasp)
-        effort = dynamics.effort_limit
-        times = np.arange(segment_start, boundary - 1e-12, dt)
+
+
+class _Run:
+    """One simulation of one plan (scratch state of ``Validator.validate``)."""
+
+    def __init__(self, validator: Validator, plan: PlanInput, v_ref: np.ndarray,
+                 a_ref: np.ndarray, recorder: Recorder, report: Report, profiles: bool,
+                 should_stop) -> None:
+        self.v = validator
+        self.scene, self.options = validator.scene, validator.options
+        self.plan, self.v_ref, self.a_ref = plan, v_ref, a_ref
+        self.recorder, self.report = recorder, report
+        self.profiles, self.should_stop = profiles, should_stop
+        self.data = validator.nominal.model.createData()
+
+    # --- world poses ------------------------------------------------------------------
+
+    def si_pose(self, q: np.ndarray, interface: str) -> pin.SE3:
+        model = self.v.nominal.model
+        frame = self.v.nominal.si_frame[interface]
+        pin.framesForwardKinematics(model, self.data, q)
+        return pin.SE3(self.data.oMf[frame])
+
+    def object_pose(self, world: _World, q: np.ndarray, object_id: str) -> pin.SE3:
+        if object_id in world.carried:
+            ee, in_si = world.carried[object_id]
+            return self.si_pose(q, ee) * in_si
+        return world.fixed[object_id]
+
+    def interface_pose(self, world: _World, q: np.ndarray, interface: str) -> pin.SE3:
+        scene = self.scene
+        if interface in scene.robot.end_effectors:
+            return self.si_pose(q, interface)
+        if interface in scene.supports:
+            return scene.supports[interface].pose
+        owner = scene.interface_owner[interface]
+        return self.object_pose(world, q, owner) * scene.objects[owner].interfaces[interface].pose
+
+    # --- the start ----------------------------------------------------------------------
+
+    def start(self) -> tuple[_World, np.ndarray]:
+        scene, start, recorder = self.scene, self.plan.start, self.recorder
+        if np.max(np.abs(self.plan.q[0] - start.q)) > 1e-9:
+            j = int(np.argmax(np.abs(self.plan.q[0] - start.q)))
+            recorder.add(START_MISMATCH, 0.0, self.v.limits.names[j],
+                         float(self.plan.q[0, j]), float(start.q[j]),
+                         f"The first trajectory point puts {self.v.limits.names[j]} at "
+                         f"{self.plan.q[0, j]:.6f} rad; the plan's start state has "
+                         f"{start.q[j]:.6f} rad.")
+        held = start.grasp.object_id if start.grasp else None
+        for object_id, latch in scene.object_latches.items():
+            if object_id == held:
+                continue
+            if start.object_latches.get(object_id) != latch:
+                recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
+                             f"The plan starts with {object_id} latched as "
+                             f"{start.object_latches.get(object_id)}; in the scene it is "
+                             f"{latch}.")
+        graph = LatchGraph(scene)
+        base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
+        q = self.v.nominal.placed_on(self.plan.q[0], start.grounded_end_effector, base)
+        latches = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
+        latches += [(latch.interface, latch.support, latch.rotation_index)
+                    for object_id, latch in start.object_latches.items() if object_id != held]
+        if start.grasp is not None:
+            latches.append((start.grasp.end_effector, start.grasp.interface,
+                            start.grasp.rotation_index))
+        for a, b, r in latches:
+            problem = graph.latch(a, b, r)
+            if problem:
+                recorder.add(START_MISMATCH, 0.0, f"{a}|{b}", 0.0, 0.0,
+                             f"The plan's start state cannot hold: {problem}")
+        fixed = {object_id: scene.object_pose(object_id, latch)
+                 for object_id, latch in start.object_latches.items() if object_id != held}
+        carried = {}
+        if start.grasp is not None:
+            obj = scene.objects[held]
+            in_si = mating_frame(obj.interfaces[start.grasp.interface].pose,
+                                 start.grasp.rotation_index).inverse()
+            carried[held] = (start.grasp.end_effector, in_si)
+        anchor = Anchor(start.grounded_end_effector,
+                        self.v.nominal.si_frame[start.grounded_end_effector], base)
+        world = _World(graph, [anchor], fixed, carried, anchor.frame)
+        return world, q
+
+    # --- latch commands -----------------------------------------------------------------
+
+    def apply(self, world: _World, q: np.ndarray, v: np.ndarray, event: LatchCommand) -> _World:
+        """The world after one latch command, every rule it breaks recorded."""
+        recorder, options, scene = self.recorder, self.options, self.scene
+        a, b, r, t = event.interface_a, event.interface_b, event.rotation_index, event.time
+        subject = f"{a}|{b}"
+        moving = float(np.max(np.abs(v[6:])))
+        commanded = float(np.max(np.abs(_interpolate(self.plan.t, self.v_ref, np.array([t]))[0])))
+        if max(moving, commanded) > options.rest_velocity_tolerance:
+            recorder.add(NOT_AT_REST, t, subject, max(moving, commanded),
+                         options.rest_velocity_tolerance,
+                         f"{'Latching' if event.latch else 'Unlatching'} {a} and {b} while the "
+                         f"robot moves ({max(moving, commanded):.4f} rad/s).")
+        if event.latch:
+            pose_a = self.interface_pose(world, q, a)
+            pose_b = self.interface_pose(world, q, b)
+            problem = world.graph.latch(a, b, r)
+            if problem is None:
+                error = mating_frame(pose_b, r).actInv(pose_a)
+                distance = float(np.linalg.norm(error.translation))
+                angle = float(np.linalg.norm(pin.log3(error.rotation)))
+                if distance > options.latch_position_tolerance \
+                        or angle > options.latch_angle_tolerance:
+                    found = rotation_index_of(pose_b, pose_a)[0]
+                    recorder.add(LATCH_MISMATCH, t, subject, distance,
+                                 options.latch_position_tolerance,
+                                 f"{a} is not latched-ready on {b} with rotation index {r}: it "
+                                 f"is {distance * 1000:.1f} mm and {np.degrees(angle):.1f} deg "
+                                 f"away (nearest index {found}).")
+        else:
+            problem = world.graph.unlatch(a, b, r)
+        if problem:
+            recorder.add(LATCH_STATE, t, subject, 0.0, 0.0,
+                         f"{'Latch' if event.latch else 'Unlatch'} of {a} and {b} does not "
+                         f"match the latch state: {problem}")
+            return world
+        return self.settle(world, q, t, a)
+
+    def settle(self, world: _World, q: np.ndarray, t: float, cause: str) -> _World:
+        """What the latch graph now implies: anchors, fixed and carried objects; new ones
+        are taken where they actually are."""
+        graph, scene, recorder = world.graph, self.scene, self.recorder
+        fixed_ids, carried_ids = graph.fixed_objects(), graph.carried()
+        poses = {o: self.object_pose(world, q, o) for o in scene.objects
+                 if o in world.fixed or o in world.carried}
+        fixed = {o: poses[o] for o in fixed_ids}
+        carried = {}
+        for o in carried_ids:
+            ee = graph.holder(o)
+            if o in world.carried and world.carried[o][0] == ee:
+                carried[o] = world.carried[o]
+            else:
+                carried[o] = (ee, self.si_pose(q, ee).actInv(poses[o]))
+        for o in graph.unsupported():
+            recorder.add(OBJECT_UNSUPPORTED, t, o, 0.0, 0.0,
+                         f"{o} is left with neither a support nor a grasp (in gravity it "
+                         "falls, in microgravity it drifts).")
+            fixed[o] = poses[o]  # where it was let go, for the collision checks
+        kept = {anchor.interface: anchor for anchor in world.anchors}
+        anchors = [kept.get(ee) or Anchor(ee, self.v.nominal.si_frame[ee], self.si_pose(q, ee))
+                   for ee in graph.anchored_end_effectors()]
+        grounded = graph.grounded()
+        if not grounded:
+            recorder.add(GROUNDING_LOST, t, cause, 0.0, 0.0,
+                         f"After {cause} lets go, no SI ties the robot to the structure: it "
+                         "floats away.")
+        frame = anchors[0].frame if anchors else world.controller_frame
+        return _World(graph, anchors, fixed, carried, frame, grounded)
+
+    # --- the simulation -----------------------------------------------------------------
+
+    def stage(self, world: _World) -> tuple[Stage, GeometryContext]:
+        scene = self.scene
+        payloads = tuple(Payload(ee, o, pin.Inertia(scene.objects[o].mass, np.zeros(3),
+                                                    scene.objects[o].inertia), in_si)
+                         for o, (ee, in_si) in sorted(world.carried.items()))
+        stage = Stage(self.v.nominal, self.v.actual, payloads, world.anchors,
+                      world.controller_frame)
+        return stage, GeometryContext(self.v.geometry, scene, world.fixed, world.carried)
+
+    def simulate(self) -> Outcome[None]:
+        plan, options, report = self.plan, self.options, self.report
+        world, q = self.start()
+        v = np.zeros(self.v.nominal.model.nv)
+        events = sorted(plan.latches, key=lambda e: e.time)
+        boundaries = sorted({e.time for e in events} | {float(plan.t[-1])})
+        begin = 0.0
+        for boundary in boundaries:
+            if self.should_stop is not None and self.should_stop():
+                return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
+            if boundary > begin:
+                self.check_closed_chain(world, begin, boundary)
+                stage, geometry = self.stage(world)
+                q, v, ok = self.segment(stage, geometry, world, q, v, begin, boundary)
+                report.simulated_duration = boundary
+                if not ok or not world.grounded:
+                    return Outcome.success(None)
+            begin = boundary
+            for event in [e for e in events if e.time == boundary]:
+                world = self.apply(world, q, v, event)
+        return Outcome.success(None)
+
+    def check_closed_chain(self, world: _World, begin: float, end: float) -> None:
+        """Joint motion while two or more SIs tie the robot to the structure is allowed only
+        if the reference keeps every anchored SI on its pose (within the latch tolerance)."""
+        if len(world.anchors) < 2:
+            return
+        plan, options = self.plan, self.options
+        inside = np.nonzero((plan.t >= begin) & (plan.t <= end))[0]
+        primary = world.anchors[0]
+        for k in inside:
+            q = self.v.nominal.placed_on(plan.q[k], primary.interface, primary.pose)
+            for anchor in world.anchors[1:]:
+                distance, angle = _distance(self.si_pose(q, anchor.interface), anchor.pose)
+                if distance > options.latch_position_tolerance \
+                        or angle > options.latch_angle_tolerance:
+                    self.recorder.add(CLOSED_CHAIN_MOTION, float(plan.t[k]), anchor.interface,
+                                      distance, options.latch_position_tolerance,
+                                      f"The joints move while {primary.interface} and "
+                                      f"{anchor.interface} are both latched to the structure, "
+                                      f"pulling {anchor.interface} {distance * 1000:.1f} mm off "
+                                      "its support.")
+                    return
+
+    def segment(self, stage: Stage, geometry: GeometryContext, world: _World, q: np.ndarray,
+                v: np.ndarray, begin: float, end: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Simulate from ``begin`` to ``end`` (plan time) in one latch state."""
+        options = self.options
+        dt = 1.0 / options.rate
+        times = np.arange(begin, end - 1e-12, dt)
+        for start in range(0, len(times), CHUNK):
+            q, v, ok = self.chunk(stage, geometry, world, q, v, times[start:start + CHUNK], dt)
+            if not ok:
+                return q, v, False
+        return q, v, True
+
+    def chunk(self, stage: Stage, geometry: GeometryContext, world: _World, q: np.ndarray,
+              v: np.ndarray, times: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Simulate the steps at ``times``, then check them."""
+        options = self.options
+        to_model = self.v.nominal.physical_of_model
         count = len(times)
-        # The reference at every simulation step, in model order, at once.
-        q_refs = _interpolate_all(plan.t, plan.q, times)[:, rooted.physical_of_model]
-        v_refs = _interpolate_all(plan.t, v_ref_all, times)[:, rooted.physical_of_model]
-        a_refs = _interpolate_all(plan.t, a_ref_all, times)[:, rooted.physical_of_model]
-        qs, vs, accelerations = np.empty((count, robot.nq)), np.empty((count, robot.nq)), \
-            np.empty((count, robot.nq))
-        commands = np.empty((count, robot.nq))
-        grounded_loads, grasp_loads = np.zeros((count, 6)), np.zeros((count, 6))
-        qm, vm = rooted.to_model(q), rooted.to_model(v)
-        limits = dynamics.si_limits
-        kp, kd = options.kp, options.kd
-        # Computed torque: inverse dynamics of the reference acceleration corrected by the
-        # PD terms, so the gains mean the same on a 0.003 kg m^2 wrist as on a boom. The
-        # reference part of the desired acceleration, for every step at once:
-        reference = a_refs + kp * q_refs + kd * v_refs
-        # Where the reference stands still (the rests while SIs latch), a robot at rest on
-        # it stays there exactly: those steps are copied, not integrated again.
-        moving = np.any(np.diff(q_refs, axis=0) != 0, axis=1) | np.any(np.diff(v_refs, axis=0) != 0, axis=1)
-        run_end = np.empty(count, dtype=int)
-        last = count - 1
-        for i in range(count - 1, -1, -1):
-            if i < count - 1 and moving[i]:
-                last = i
-            run_end[i] = last
-        skip_to = -1
-        for step in range(count):
-            if step <= skip_to:
-                qs[step], vs[step], accelerations[step] = qs[step - 1], vs[step - 1], accelerations[step - 1]
-                commands[step] = commands[step - 1]
-                grounded_loads[step], grasp_loads[step] = grounded_loads[step - 1], grasp_loads[step - 1]
+        # The reference at each step and one step on: the controller asks for the step's
+        # average acceleration, which meets the reference velocity at the step's end even
+        # where the plan's acceleration switches inside the step.
+        ahead = np.append(times, times[-1] + dt)
+        q_refs, v_refs, _, still = _reference(self.plan.t, self.plan.q, self.v_ref, self.a_ref,
+                                              np.minimum(ahead, self.plan.t[-1]))
+        q_refs, v_refs = q_refs[:, to_model], v_refs[:, to_model]
+        a_refs = np.diff(v_refs, axis=0) / dt
+        q_refs, v_refs = q_refs[:-1], v_refs[:-1]
+        # still_until[k]: the last step m such that the reference stands still over every
+        # step from k to m (still[k] is about the step from times[k] to times[k] + dt).
+        still_until = np.arange(count)
+        for k in range(count - 2, -1, -1):
+            if still[k] and still[k + 1]:
+                still_until[k] = still_until[k + 1]
+        steps = _Steps(count, stage)
+        reference = a_refs + options.kp * q_refs + options.kd * v_refs
+        effort = self.v.limits.effort[to_model]
+        # Optimistic first: where the controller's model is the plant's, no drive saturates
+        # and one SI holds the robot, forward dynamics is not run again; if a drive turns out
+        # to saturate, the steps from there are simulated again, with forward dynamics.
+        q0, v0 = q, v
+        q, v, done = self.steps(stage, steps, q, v, reference, still_until, effort, dt, 0,
+                                stage.exact)
+        if stage.exact:
+            saturated = np.nonzero((np.abs(steps.tau[:done]) > effort).any(axis=1))[0]
+            if len(saturated):
+                k = int(saturated[0])
+                q, v = (steps.q[k].copy(), steps.v[k].copy()) if k else (q0, v0)
+                q, v, done = self.steps(stage, steps, q, v, reference, still_until, effort, dt,
+                                        k, False)
+        ok = done == count
+        if not ok:
+            self.recorder.add(TRACKING_ERROR, float(times[done - 1]), "robot", float("inf"),
+                              options.tracking_tolerance,
+                              "The simulated robot runs away from the plan (its drives cannot "
+                              "hold it); the simulation stops here.")
+        self.record(stage, geometry, world, times[:done], steps, done, effort)
+        return q, v, ok
+
+    def steps(self, stage: Stage, steps: _Steps, q: np.ndarray, v: np.ndarray,
+              reference: np.ndarray, still_until: np.ndarray, effort: np.ndarray, dt: float,
+              first: int, optimistic: bool) -> tuple[np.ndarray, np.ndarray, int]:
+        """Integrate from step ``first`` to the end of the chunk; returns the state after it
+        and how many steps there are (fewer when the simulation runs away)."""
+        options = self.options
+        kp, kd, half_dt = options.kp, options.kd, 0.5 * dt
+        model, control, forward = stage.plant_model, stage.control, stage.forward
+        payloads, exact = stage.payloads, stage.exact
+        check_every = max(1, int(round(options.collision_period * options.rate)))
+        project_every = max(1, int(round(options.clearance_period * options.rate)))
+        primary = stage.anchors[0] if stage.anchors else None
+        Q, V, A, T, L, G = steps.q, steps.v, steps.a, steps.tau, steps.anchor, steps.grasp
+        count = len(reference)
+        k = first
+        while k < count:
+            Q[k], V[k] = q, v
+            qj, vj = q[7:], v[6:]
+            tau, acceleration, wrench = control(q, v, reference[k] - kp * qj - kd * vj)
+            if optimistic:
+                L[k, 0] = wrench
+            else:
+                within = exact and (np.abs(tau) <= effort).all()
+                if within:
+                    L[k, 0] = wrench
+                else:  # the plant's own forward dynamics under the torques the drives give
+                    acceleration, wrenches = forward(q, v, np.clip(tau, -effort, effort))
+                    for i, w in enumerate(wrenches):
+                        L[k, i] = w
+            A[k], T[k] = acceleration, tau
+            if payloads:
+                for i, w in enumerate(stage.grasp_wrenches(q, v, acceleration)):
+                    G[k, i] = w
+            end = still_until[k]
+            if end > k and np.abs(v).max() < STILL_VELOCITY \
+                    and np.abs(acceleration).max() < STILL_ACCELERATION \
+                    and (np.abs(tau) <= effort).all():
+                # A stationary robot on a still reference stays where it is.
+                rows = slice(k + 1, end + 1)
+                Q[rows], V[rows], A[rows], T[rows] = q, v, acceleration, tau
+                L[rows], G[rows] = L[k], G[k]
+                k = end + 1
                 continue
-            desired = reference[step] - kp * qm - kd * vm
-            command = dynamics.torques(qm, vm, desired)
-            if (np.abs(command) <= effort).all():
-                # Forward dynamics of the inverse dynamics' torque is the desired
-                # acceleration itself (ABA(q, v, RNEA(q, v, a)) = a): no need to run it.
-                acceleration = desired
-            else:  # a drive saturates: the robot does what the limited torques give
-                acceleration = pin.aba(model, data, qm, vm, np.clip(command, -effort, effort))
-                dynamics.torques(qm, vm, acceleration)  # the SI load of what really happens
-            wrench = dynamics.si_wrench()
-            grounded_loads[step] = wrench.vector
-            if state.grasp is not None:
-                grasp_loads[step] = dynamics.grasp_wrench().vector
-            qs[step], vs[step], accelerations[step], commands[step] = qm, vm, acceleration, command
-            if profiles and step % 10 == 0:
-                report.torque_times.append(float(times[step]))
-                report.torques.append(rooted.to_physical(np.clip(command, -effort, effort)))
-                report.positions.append(rooted.to_physical(qm))
-                report.velocities.append(rooted.to_physical(vm))
-                report.wrench_interface.append(state.grounded_end_effector)
-                report.wrenches.append(pin.Force(wrench))
-            if step % check_every == 0:
-                _check_collisions(recorder, collision, qm, float(times[step]))
-            if (run_end[step] > step and not v_refs[step].any() and not a_refs[step].any()
-                    and np.abs(vm).max() < 1e-9 and np.abs(qm - q_refs[step]).max() < 1e-9):
-                skip_to = run_end[step]  # at rest on a still reference: a fixed point
-                if step % check_every:  # not checked above
-                    _check_collisions(recorder, collision, qm, float(times[step]))
-                continue
-            vm = vm + acceleration * dt  # semi-implicit Euler (revolute joints: q + v dt)
-            qm = qm + vm * dt
-            if step % check_every == 0 and not np.abs(vm).max() <= 50.0:  # NaN fails too
-                count = step + 1
-                recorder.add(TRACKING_ERROR, float(times[step]), "robot", float("inf"),
-                             options.tracking_tolerance,
-                             "The simulated robot runs away from the plan (saturated drives "
-                             "cannot hold it); the simulation stops here.")
-                break
-        _check_segment(robot, rooted, recorder, times[:count], qs[:count], vs[:count],
-                       accelerations[:count], q_refs[:count], commands[:count], effort, options)
-        loaded = [(state.grounded_end_effector, limits, grounded_loads[:count])]
-        if state.grasp is not None:
-            loaded.append((f"{state.grasp.end_effector}|{state.grasp.interface}",
-                           dynamics.grasp_limits, grasp_loads[:count]))
-        for subject, si_limits, loads in loaded:
-            worst = _check_loads(recorder, times[:count], loads, si_limits, subject, options)
+            # Trapezoidal positions: exact for the constant acceleration of one step.
+            v_next = v + acceleration * dt
+            q = pin.integrate(model, q, (v + v_next) * half_dt)
+            v = v_next
+            if k % check_every == 0 and not np.abs(v).max() <= RUNAWAY:  # NaN fails too
+                return q, v, k + 1
+            if primary is not None and k % project_every == 0:
+                project_on_anchor(model, stage.plant_data, q, v, primary)
+            k += 1
+        return q, v, count
+
+    def record(self, stage: Stage, geometry: GeometryContext, world: _World,
+               times: np.ndarray, steps: _Steps, count: int, effort: np.ndarray) -> None:
+        """Collisions, clearance, profiles and limits over the simulated steps."""
+        options = self.options
+        check_every = max(1, int(round(options.collision_period * options.rate)))
+        clearance_every = max(1, int(round(options.clearance_period * options.rate)))
+        previous = None
+        for k in range(0, count, check_every):
+            if previous is None or not np.array_equal(steps.q[k], previous):
+                self.collisions(geometry, steps.q[k], float(times[k]))
+                if k % clearance_every == 0:
+                    self.clearance(geometry, steps.q[k])
+            previous = steps.q[k]
+        if self.profiles:
+            for k in range(0, count, max(1, int(round(0.01 * options.rate)))):
+                self.profile(stage, world, float(times[k]), steps, k, effort)
+        to_physical = self.v.nominal.model_of_physical
+        self.check(stage, world, times, steps.q[:count, 7:][:, to_physical],
+                   steps.v[:count, 6:][:, to_physical], steps.a[:count, 6:][:, to_physical],
+                   steps.tau[:count][:, to_physical], steps.anchor[:count], steps.grasp[:count])
+
+    def check(self, stage, world, times, qs, vs, accs, taus, anchor_loads, grasp_loads) -> None:
+        """Every limit over a simulated stretch (joint vectors in physical order)."""
+        options, report, recorder, limits = self.options, self.report, self.recorder, self.v.limits
+        q_refs = _reference(self.plan.t, self.plan.q, self.v_ref, self.a_ref, times)[0]
+        velocity, acceleration = check_joints(recorder, limits, times, qs, vs, accs, options,
+                                              commanded=False)
+        report.max_velocity_ratio = max(report.max_velocity_ratio, velocity)
+        report.max_acceleration_ratio = max(report.max_acceleration_ratio, acceleration)
+        report.max_torque_ratio = max(report.max_torque_ratio,
+                                      check_torques(recorder, limits, times, taus, options))
+        check_tracking(recorder, limits.names, times, qs, q_refs, options.tracking_tolerance)
+        loaded = [(self.load_subject(world, anchor.interface), self.v.si_limits[anchor.interface],
+                   anchor_loads[:, i]) for i, anchor in enumerate(stage.anchors)]
+        loaded += [(f"{p.end_effector}|{self.grasp_interface(world, p)}",
+                    self.v.si_limits[p.end_effector], grasp_loads[:, i])
+                   for i, p in enumerate(stage.payloads)]
+        for subject, limits_si, loads in loaded:
+            worst = check_loads(recorder, times, loads, limits_si, subject, options.wrench_tolerance)
             report.max_wrench_ratio = max(report.max_wrench_ratio, worst)
-        if count:
-            report.max_torque_ratio = max(report.max_torque_ratio,
-                                          float(np.max(np.abs(commands[:count]) / effort)))
-        if count < len(times):
-            report.violations = recorder.violations()
-            report.simulated_duration = float(times[count - 1])
-            return Outcome.success(report)
-        q, v = rooted.to_physical(qm), rooted.to_physical(vm)
-        segment_start = boundary
-        report.simulated_duration = boundary
-        while events and abs(events[0].time - boundary) < 1e-9:
-            event = events.pop(0)
-            state = _apply(scene, state, latched, pending, event, q, recorder, options)
-    report.violations = recorder.violations()
-    return Outcome.success(report)
+
+    def load_subject(self, world: _World, ee: str) -> str:
+        mate = world.graph.mate.get(ee, ("",))[0]
+        return ee if mate in self.scene.supports or not mate else f"{ee}|{mate}"
+
+    def grasp_interface(self, world: _World, payload: Payload) -> str:
+        return world.graph.mate.get(payload.end_effector, (payload.object_id,))[0]
+
+    def collisions(self, geometry: GeometryContext, q: np.ndarray, time: float) -> None:
+        for a, b, self_collision in geometry.colliding_pairs(q):
+            self.recorder.add(SELF_COLLISION if self_collision else COLLISION, time, f"{a}|{b}",
+                              0.0, 0.0, f"{a} and {b} intersect.")
+
+    def clearance(self, geometry: GeometryContext, q: np.ndarray) -> None:
+        distance, pair = geometry.clearance(q)
+        if distance < self.report.min_clearance:
+            self.report.min_clearance, self.report.clearance_pair = distance, pair
+
+    def profile(self, stage: Stage, world: _World, time: float, steps: _Steps, k: int,
+                effort: np.ndarray) -> None:
+        report, to_physical = self.report, self.v.nominal.model_of_physical
+        report.profile_times.append(time)
+        report.positions.append(steps.q[k, 7:][to_physical])
+        report.velocities.append(steps.v[k, 6:][to_physical])
+        report.torques.append(np.clip(steps.tau[k], -effort, effort)[to_physical])
+        for i, anchor in enumerate(stage.anchors):
+            report.wrenches.append((time, self.load_subject(world, anchor.interface),
+                                    steps.anchor[k, i].copy()))
+        for i, payload in enumerate(stage.payloads):
+            report.wrenches.append((time, f"{payload.end_effector}|"
+                                    f"{self.grasp_interface(world, payload)}",
+                                    steps.grasp[k, i].copy()))
 
 
-def _check_collisions(recorder, collision, qm, time: float) -> None:
-    if collision.in_collision(qm):
-        for kind, a_name, b_name in collision.colliding_pairs(qm):
-            a_link, b_link = a_name.split("#")[0], b_name.split("#")[0]
-            recorder.add(SELF_COLLISION if kind == "self" else COLLISION, time,
-                         f"{a_link}|{b_link}", 0.0, 0.0, f"{a_link} and {b_link} intersect.")
+class _Steps:
+    """What the simulation records at each step of a chunk (model joint order)."""
+
+    def __init__(self, count: int, stage: Stage) -> None:
+        self.q = np.empty((count, stage.plant_model.nq))
+        self.v = np.empty((count, stage.nv))
+        self.a = np.empty((count, stage.nv))
+        self.tau = np.empty((count, stage.nv - 6))
+        self.anchor = np.zeros((count, len(stage.anchors), 6))
+        self.grasp = np.zeros((count, len(stage.payloads), 6))
 
 
-def _interpolate_all(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
+def validate(scene: Scene, plan: PlanInput, options: ValidationOptions, profiles: bool = False,
+             should_stop=None) -> Outcome[Report]:
+    """One plan in ``scene`` (builds the scene's plant; a node keeps a ``Validator``)."""
+    return Validator(scene, options).validate(plan, profiles, should_stop)
+
+
+def _reference(t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray, at: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The reference the controller tracks at the times ``at``: the plan's samples joined by
+    their own accelerations. Within an interval the acceleration is the first sample's, then
+    the second's, switching when that meets the second sample's velocity (exact for the
+    constant-acceleration pieces of lines-and-parabolas timing); what an inconsistent plan
+    leaves over is spread evenly (as a constant acceleration for the velocity, linearly for
+    the position), so that every sample is met. Also whether the reference stands still
+    from each time to the next."""
+    k = np.clip(np.searchsorted(t, at, side="right") - 1, 0, len(t) - 2)
+    h = (t[k + 1] - t[k])[:, None]
+    s = np.clip(at[:, None] - t[k][:, None], 0.0, h)
+    a0, a1, dv = a[k], a[k + 1], v[k + 1] - v[k]
+    differ = np.abs(a0 - a1) > 1e-12
+    switch = np.where(differ, (dv - a1 * h) / np.where(differ, a0 - a1, 1.0), h)
+    switch = np.clip(switch, 0.0, h)
+    extra = (dv - a0 * switch - a1 * (h - switch)) / h  # 0 for a consistent plan
+    before, after = np.minimum(s, switch), np.maximum(s - switch, 0.0)
+    velocity = v[k] + a0 * before + a1 * after + extra * s
+    position = (q[k] + v[k] * s + a0 * before * before / 2 + a0 * switch * after
+                + a1 * after * after / 2 + extra * s * s / 2)
+    end = (q[k] + v[k] * h + a0 * switch * switch / 2 + a0 * switch * (h - switch)
+           + a1 * (h - switch) ** 2 / 2 + extra * h * h / 2)
+    position += (q[k + 1] - end) * (s / h)
+    acceleration = np.where(s < switch, a0, a1) + extra
+    resting = ~(np.any(q[k + 1] != q[k], axis=1) | np.any(v[k] != 0, axis=1)
+                | np.any(v[k + 1] != 0, axis=1) | np.any(a0 != 0, axis=1)
+                | np.any(a1 != 0, axis=1))
+    still = resting[:-1] & resting[1:]
+    return position, velocity, acceleration, still
+
+
+def _interpolate(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Linear interpolation of the rows of ``values`` (samples at ``times``) at ``at``."""
     k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
     s = np.clip((at - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)[:, None]
     return values[k] + (values[k + 1] - values[k]) * s
 
 
-def _first(recorder, code, times, values, mask, subject, limit, message) -> None:
-    """Record the first time ``mask`` holds and the worst value where it does."""
-    if np.any(mask):
-        first = int(np.argmax(mask))
-        worst = float(values[mask][np.argmax(np.abs(values[mask]))])
-        recorder.add(code, float(times[first]), subject, worst, float(limit), message(worst))
-
-
-def _check_loads(recorder, times, loads, limits, subject, options) -> float:
-    """The SI load components over a segment (wrenches as rows [f, m], SI frame) against
-    the SI's limits; returns the largest ratio."""
-    if not len(loads):
-        return 0.0
-    components = {
-        "axial": np.abs(loads[:, 2]) / limits.axial,
-        "shear": np.hypot(loads[:, 0], loads[:, 1]) / limits.shear,
-        "bending": np.hypot(loads[:, 3], loads[:, 4]) / limits.bending,
-        "torsion": np.abs(loads[:, 5]) / limits.torsion,
-    }
-    tol = 1 + options.limit_tolerance
-    for component, ratio in components.items():
-        limit = getattr(limits, component)
-        _first(recorder, WRENCH_LIMIT, times, ratio * limit, ratio > tol,
-               f"{subject} ({component})", limit,
-               lambda x, c=component, s=subject, m=limit: f"The {c} load on {s} reaches "
-                                                          f"{x:.1f}; its limit is {m:.1f}.")
-    return float(max(r.max() for r in components.values()))
-
-
-def _check_segment(robot, rooted, recorder, times, qm, vm, am, q_ref, command, effort,
-                   options) -> None:
-    """Every per-joint limit and the torques over one simulated segment."""
-    tol = 1 + options.limit_tolerance
-    q, v, a = (x[:, rooted.model_of_physical] for x in (qm, vm, am))
-    error = np.abs(qm - q_ref)[:, rooted.model_of_physical]
-    tau, effort_physical = command[:, rooted.model_of_physical], effort[rooted.model_of_physical]
-    # The controller's transients briefly exceed the planned acceleration: allow a margin
-    # as large as the PD loop's correction of one tracking tolerance.
-    slack = options.kp * options.tracking_tolerance
-    for j, name in enumerate(robot.joint_names):
-        low, high = robot.lower[j], robot.upper[j]
-        _first(recorder, POSITION_LIMIT, times, q[:, j],
-               (q[:, j] < low - abs(low) * options.limit_tolerance)
-               | (q[:, j] > high + abs(high) * options.limit_tolerance), name, high,
-               lambda x, n=name: f"{n} leaves its range ({x:.4f} rad).")
-        vmax, amax = robot.velocity_limit[j], robot.acceleration_limit[j]
-        _first(recorder, VELOCITY_LIMIT, times, v[:, j], np.abs(v[:, j]) > vmax * tol, name, vmax,
-               lambda x, n=name, m=vmax: f"{n} moves at {abs(x):.3f} rad/s; its limit is "
-                                         f"{m:.3f} rad/s.")
-        _first(recorder, ACCELERATION_LIMIT, times, a[:, j], np.abs(a[:, j]) > amax * tol + slack,
-               name, amax, lambda x, n=name, m=amax: f"{n} accelerates at {abs(x):.3f} rad/s^2; "
-                                                     f"its limit is {m:.3f} rad/s^2.")
-        _first(recorder, TRACKING_ERROR, times, error[:, j], error[:, j] > options.tracking_tolerance,
-               name, options.tracking_tolerance,
-               lambda x, n=name: f"{n} lags its reference by {x:.4f} rad.")
-        e = effort_physical[j]
-        _first(recorder, TORQUE_LIMIT, times, tau[:, j], np.abs(tau[:, j]) > e * tol, name, e,
-               lambda x, n=name, m=e: f"{n} needs {abs(x):.1f} N m; its drive gives {m:.1f} N m.")
-
-
-def _si_world(scene: Scene, state: ContactState, q: np.ndarray, ee: str) -> pin.SE3:
-    rooted = scene.robot.rooted(state.grounded_end_effector)
-    data = rooted.model.createData()
-    pin.framesForwardKinematics(rooted.model, data, rooted.to_model(q))
-    link = scene.robot.end_effectors[ee].interface_link
-    return state.base_pose(scene) * data.oMf[rooted.frame_id(link)]
-
-
-def _apply(scene: Scene, state: ContactState, latched: dict, pending: dict,
-           event: LatchCommand, q: np.ndarray, recorder: _Recorder,
-           options: ValidationOptions) -> ContactState:
-    """The contact state after one latch command, checking that its geometry matches. A
-    grasped object becomes the robot's payload once it is unlatched from its support."""
-    robot = scene.robot
-    state = copy.copy(state)
-    state.q = q.copy()
-    state.object_latches = dict(state.object_latches)
-    a, b, r = event.interface_a, event.interface_b, event.rotation_index
-    subject = f"{a}|{b}"
-    if event.latch:
-        pose_a = _interface_world(scene, state, q, a)
-        pose_b = _interface_world(scene, state, q, b)
-        if pose_a is None or pose_b is None:
-            recorder.add(LATCH_MISMATCH, event.time, subject, 0.0, 0.0,
-                         f"{a} and {b} cannot latch in this state (an SI is unknown or held).")
-            return state
-        found, distance, _ = rotation_index_of(pose_b, pose_a)
-        exact_angle = (float(np.linalg.norm(pin.log3(mating_frame(pose_b, r).rotation.T
-                                                     @ pose_a.rotation)))
-                       if r in (1, 2, 3, 4) else np.pi)
-        if distance > options.latch_position_tolerance or exact_angle > options.latch_angle_tolerance:
-            recorder.add(LATCH_MISMATCH, event.time, subject, max(distance, exact_angle),
-                         options.latch_position_tolerance,
-                         f"{a} is not latched-ready on {b} with rotation index {r} (it is "
-                         f"{distance * 1000:.1f} mm away, nearest index {found}, "
-                         f"{np.degrees(exact_angle):.1f} deg off).")
-        if a in robot.end_effectors and b in scene.supports:
-            latched[a] = (b, r)
-        elif a in robot.end_effectors and b in scene.interface_owner:
-            pending[scene.interface_owner[b]] = Grasp(scene.interface_owner[b], a, b, r)
-        elif a in scene.interface_owner and b in scene.supports:
-            state.object_latches[scene.interface_owner[a]] = Latch(a, b, r)
-        return state
-    # Unlatch.
-    if a in robot.end_effectors and b in scene.supports:
-        latched.pop(a, None)
-        if a == state.grounded_end_effector:
-            others = [(ee, s) for ee, s in latched.items()]
-            if others:  # switching fixed base: the other end effector holds the robot now
-                ee, (support, r_support) = others[0]
-                state.grounded_end_effector, state.base_support = ee, support
-                state.base_rotation_index = r_support
-    elif a in scene.interface_owner and b in scene.supports:
-        owner = scene.interface_owner[a]
-        state.object_latches.pop(owner, None)
-        if owner in pending:  # now carried by the end effector that grasped it
-            state.grasp = pending.pop(owner)
-    elif a in robot.end_effectors and b in scene.interface_owner:
-        pending.pop(scene.interface_owner[b], None)
-        if state.grasp is not None and state.grasp.interface == b:
-            state.grasp = None
-    return state
-
-
-def _interface_world(scene: Scene, state: ContactState, q: np.ndarray, interface: str):
-    robot = scene.robot
-    if interface in robot.end_effectors:
-        return _si_world(scene, state, q, interface)
-    if interface in scene.supports:
-        return scene.supports[interface].pose
-    owner = scene.interface_owner.get(interface)
-    if owner is None:
-        return None
-    if state.grasp is not None and state.grasp.object_id == owner and \
-            owner not in state.object_latches:
-        ee_pose = _si_world(scene, state, q, state.grasp.end_effector)
-        return ee_pose * state.grasp.object_in_ee_si(scene) * scene.objects[owner].interfaces[interface].pose
-    if owner in state.object_latches:
-        return scene.object_pose(owner, state.object_latches[owner]) * \
-            scene.objects[owner].interfaces[interface].pose
-    return None
+def _distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
+    error = a.actInv(b)
+    return float(np.linalg.norm(error.translation)), float(np.linalg.norm(pin.log3(error.rotation)))

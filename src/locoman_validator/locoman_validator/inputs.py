@@ -1,0 +1,161 @@
+"""What the validator reads: a plan, the options of the check, and the plan's well-formedness.
+
+A plan that cannot be simulated at all (another robot or scene, NaN or infinite values, a
+latch command with an unknown SI, a rotation index outside 1..4, a latch time outside the
+trajectory, more points or seconds than configured) is refused as INVALID_GOAL with a
+sentence; a plan that can be simulated but breaks a rule is reported by violations.
+Units: s, rad, rad/s, rad/s^2, m. Joint vectors are in the plan's own joint order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.scene import Scene
+from locoman_planner.model.spatial import ROTATION_INDICES
+from locoman_planner.model.state import ContactState
+
+
+@dataclass
+class ValidationOptions:
+    """How a plan is simulated and checked.
+
+    Hard limits (joint position, velocity, acceleration, torque, SI load) are compared with
+    no slack unless a tolerance below is set. Each tolerance models a named effect, is
+    reported with the result, and is 0 by default.
+    """
+    rate: float = 1000.0  # Hz of the simulation (the robots' joint control runs at 1 kHz)
+    kp: float = 400.0  # 1/s^2: the controller's PD gains, on top of its inverse dynamics
+    kd: float = 40.0  # 1/s
+    collision_period: float = 0.01  # s of plan time between collision checks
+    clearance_period: float = 0.1  # s between measurements of the smallest clearance
+    # Tolerances of hard limits (0 = exact): position in rad, the others as fractions of
+    # the limit. Set one only to model a known effect (a sensor's resolution, a drive's
+    # calibrated peak torque) and say which.
+    position_tolerance: float = 0.0
+    velocity_tolerance: float = 0.0
+    acceleration_tolerance: float = 0.0
+    torque_tolerance: float = 0.0
+    wrench_tolerance: float = 0.0
+    # Controller and hardware effects, not limits of the robot:
+    tracking_tolerance: float = 0.02  # rad between simulated and reference joint positions
+    contact_penetration: float = 1e-3  # m: SIs mate face to face, so touching bodies may
+    # overlap this much (the primitives' modelling error) without counting as a collision
+    latch_position_tolerance: float = 2e-3  # m: the latch's capture range
+    latch_angle_tolerance: float = 0.02  # rad
+    rest_velocity_tolerance: float = 1e-3  # rad/s: a joint slower than this is at rest
+    # when an SI latches or unlatches
+    model_uncertainty: float = 0.0  # relative: the plant's masses and inertias are this
+    # much larger than the controller's (and the planner's) model; 0.1 = 10 % heavier
+    # Bounds on what one request may ask for (memory and time).
+    max_plan_duration: float = 3600.0  # s
+    max_points: int = 1_000_000
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise ValueError(f"{f.name} must be a finite number, not {value!r}")
+        positive = ("rate", "collision_period", "clearance_period", "tracking_tolerance",
+                    "latch_position_tolerance", "latch_angle_tolerance",
+                    "rest_velocity_tolerance", "max_plan_duration", "max_points")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, not {getattr(self, name)!r}")
+        for f in fields(self):
+            if f.name not in positive and getattr(self, f.name) < 0:
+                raise ValueError(f"{f.name} must be >= 0, not {getattr(self, f.name)!r}")
+
+    def tolerances(self) -> dict[str, float]:
+        """The named tolerances in force, as the result reports them."""
+        names = ("position_tolerance", "velocity_tolerance", "acceleration_tolerance",
+                 "torque_tolerance", "wrench_tolerance", "tracking_tolerance",
+                 "contact_penetration", "latch_position_tolerance", "latch_angle_tolerance",
+                 "rest_velocity_tolerance", "model_uncertainty")
+        return {name: float(getattr(self, name)) for name in names}
+
+
+@dataclass
+class LatchCommand:
+    time: float  # s from the plan's start
+    interface_a: str
+    interface_b: str
+    rotation_index: int
+    latch: bool
+
+
+@dataclass
+class PlanInput:
+    """A plan as the validator reads it. ``robot`` and ``scene`` name what the plan is
+    for ("" = not stated)."""
+    joint_names: list[str]
+    t: np.ndarray  # (N,)
+    q: np.ndarray  # (N, joints)
+    v: np.ndarray | None
+    a: np.ndarray | None
+    latches: list[LatchCommand]
+    start: ContactState
+    robot: str = ""
+    scene: str = ""
+
+
+def check_plan(scene: Scene, plan: PlanInput, options: ValidationOptions) -> Outcome[None]:
+    """INVALID_GOAL, with a sentence, for a plan that cannot be simulated at all."""
+    def invalid(message: str) -> Outcome[None]:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, message)
+
+    robot = scene.robot
+    if plan.robot and plan.robot != robot.name:
+        return invalid(f"The plan is for the robot {plan.robot}; this validator checks "
+                       f"{robot.name} plans.")
+    if plan.scene and plan.scene != scene.name:
+        return invalid(f"The plan was made in the scene {plan.scene}; this validator checks "
+                       f"plans in {scene.name}.")
+    if len(set(plan.joint_names)) != len(plan.joint_names) \
+            or sorted(plan.joint_names) != sorted(robot.joint_names):
+        return invalid(f"The trajectory's joints ({', '.join(plan.joint_names) or 'none'}) "
+                       f"are not {robot.name}'s ({', '.join(robot.joint_names)}).")
+    n = len(plan.t)
+    if n < 2 or np.shape(plan.q) != (n, robot.nq):
+        return invalid("The trajectory needs at least two points, each with every joint's "
+                       "position.")
+    if n > options.max_points:
+        return invalid(f"The trajectory has {n} points; this validator takes at most "
+                       f"{options.max_points} (max_points).")
+    for name, values in (("time_from_start", plan.t), ("positions", plan.q),
+                         ("velocities", plan.v), ("accelerations", plan.a)):
+        if values is None or len(values) != n:
+            continue  # missing fields are reported as violations
+        bad = ~np.isfinite(np.asarray(values, dtype=float).reshape(n, -1)).all(axis=1)
+        if bad.any():
+            return invalid(f"Trajectory point {int(np.argmax(bad))} has a NaN or infinite "
+                           f"{name} value.")
+    duration = float(plan.t[-1] - plan.t[0])
+    if plan.t[0] != 0.0:
+        return invalid(f"The trajectory must start at time 0, not {plan.t[0]:g} s.")
+    if duration > options.max_plan_duration:
+        return invalid(f"The plan lasts {duration:g} s; this validator takes at most "
+                       f"{options.max_plan_duration:g} s (max_plan_duration).")
+    if not np.all(np.isfinite(plan.start.q)) or len(plan.start.q) != robot.nq:
+        return invalid("The plan's start state needs a finite position for every joint.")
+    interfaces = set(robot.end_effectors) | set(scene.supports) | set(scene.interface_owner)
+    for k, command in enumerate(plan.latches):
+        what = f"Latch command {k} ({command.interface_a} with {command.interface_b})"
+        for interface in (command.interface_a, command.interface_b):
+            if interface not in interfaces:
+                return invalid(f"{what} names {interface!r}, which is neither an end effector "
+                               f"of {robot.name} nor a support or object SI of {scene.name}.")
+        if command.interface_a == command.interface_b:
+            return invalid(f"{what} latches an SI to itself.")
+        if command.rotation_index not in ROTATION_INDICES:
+            return invalid(f"{what} has rotation index {command.rotation_index}; it must be "
+                           "1..4.")
+        if not math.isfinite(command.time) or not 0.0 <= command.time <= plan.t[-1]:
+            return invalid(f"{what} is at {command.time:g} s, outside the trajectory "
+                           f"(0 to {plan.t[-1]:g} s).")
+    return Outcome.success(None)
