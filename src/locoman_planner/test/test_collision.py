@@ -2,12 +2,18 @@
 
 
 import numpy as np
+import pinocchio as pin
 import pytest
+from project_paths import ROOT
 
-from locoman_planner.model.collision import CollisionModel
+from locoman_planner.model.collision import (CollisionModel, coal_shape, excluded_self_pairs,
+                                            path_joints)
+from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import Grasp
 from locoman_planner.model.spatial import mating_frame, pose
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
+
+SCENES = ROOT / "config" / "scenes"
 
 
 @pytest.fixture(scope="module")
@@ -52,25 +58,113 @@ def test_arm_folded_on_itself_is_a_self_collision(wm_scene, wm_start):
     assert not context.in_collision(rooted.to_model(np.zeros(7)))
 
 
-def test_adjacent_links_are_never_checked(wm_start):
+def test_wrist_folded_onto_wm_l5_is_a_self_collision(wm_start):
+    """Two joints apart, yet checked (it was not, with a three-joint rule). wm_l5's sphere
+    (r 0.05) is centred 0.05 m below wm_j6's axis; ee_b's first cylinder (r 0.05) starts
+    0.05 m beyond it. Folded by wm_j6 = 2.5 rad, ee_b's origin is 0.05 (0, -sin 2.5, cos 2.5)
+    = (0, -0.030, -0.040) from the axis: 0.032 m from the sphere's centre, deep inside."""
     rooted, _, _, model = wm_start
     names = [name for name, _ in model.robot_geometry]
-    checked = {(names[i].split("#")[0], names[j].split("#")[0]) for i, j in model.self_pairs}
-    assert ("wm_l3", "wm_l4") not in checked and ("ee_a", "wm_l1") not in checked
-    assert ("ee_a", "ee_b") in checked
+    pair = (names.index("wm_l5#7"), names.index("ee_b#9"))
+    assert pair in model.self_pairs
+    context = model.context(pose((0, 0, 3.0)), {})  # in free space
+    q = np.zeros(7)
+    q[5] = 2.5  # wm_j6
+    assert ("self", "wm_l5#7", "ee_b#9") in context.colliding_pairs(rooted.to_model(q))
+    assert context.in_collision(rooted.to_model(q))
+    q[5] = 0.0  # straight: 0.1 m between the centre and the cylinder's base, apart
+    assert not context.in_collision(rooted.to_model(q))
+
+
+def test_elbow_folded_shut_is_a_self_collision(wm_start):
+    """The booms' cylinders (r 0.04, from 0.07 m to 0.48 m off the elbow axis) are checked:
+    apart when straight, and at wm_j4 = 2.88 rad (15 deg between them) their axes are
+    0.07 sin 15 deg = 0.018 m apart where they begin, less than 0.08."""
+    rooted, _, _, model = wm_start
+    context = model.context(pose((0, 0, 3.0)), {})
+    q = np.zeros(7)
+    q[3] = 2.88
+    assert ("self", "wm_l3#4", "wm_l4#6") in context.colliding_pairs(rooted.to_model(q))
+
+
+def test_only_pairs_touching_in_every_configuration_are_excluded(wm_scene, wm_start):
+    """wm_l1's sphere (r 0.05) is centred on wm_j2's axis and wm_l2's (r 0.05) 0.05 m from
+    it: 0.05 m of overlap whatever wm_j2 does, so the pair is excluded. Two primitives of
+    one body (ee_a's two cylinders, stacked) are excluded. Everything else is checked."""
+    rooted, _, _, model = wm_start
+    names = [name for name, _ in model.robot_geometry]
+    index = {name: k for k, name in enumerate(names)}
+    excluded = excluded_self_pairs(wm_scene.robot)
+    assert (index["wm_l1#2"], index["wm_l2#3"]) in excluded
+    assert (index["ee_a#0"], index["ee_a#1"]) in excluded
+    # Adjacent links whose shapes merely touch (ee_a's top face and wm_l1's sphere) or that
+    # only meet when folded far (the booms) are checked.
+    assert (index["ee_a#1"], index["wm_l1#2"]) not in excluded
+    assert (index["wm_l3#4"], index["wm_l4#6"]) not in excluded
+    n = len(names)
+    assert set(model.self_pairs) == {(i, j) for i in range(n) for j in range(i + 1, n)} - excluded
+    # Each excluded pair across a joint does collide at the home pose and at other random
+    # joint positions. (Two primitives of one body are excluded whether they touch or not:
+    # their distance never changes, so checking them could only ever fail every plan.)
+    between = path_joints(wm_scene.robot.tree)
+    across = [(i, j) for i, j in excluded
+              if between[(rooted.geometry[i].link, rooted.geometry[j].link)]]
+    assert across
+    rng = np.random.default_rng(7)
+    data = rooted.model.createData()
+    geometry = pin.GeometryModel()
+    for k, g in enumerate(rooted.geometry):
+        geometry.addGeometryObject(pin.GeometryObject(names[k], g.joint_id, g.frame_id,
+                                                      g.placement, coal_shape(g.shape)))
+    for i, j in across:
+        geometry.addCollisionPair(pin.CollisionPair(i, j))
+    geometry_data = pin.GeometryData(geometry)
+    for request in geometry_data.collisionRequests:
+        request.security_margin = -model.allowed_penetration
+    robot = wm_scene.robot
+    for q in [robot.home] + [rng.uniform(robot.lower, robot.upper) for _ in range(20)]:
+        pin.computeCollisions(rooted.model, data, geometry, geometry_data, rooted.to_model(q),
+                              False)
+        assert all(r.isCollision() for r in geometry_data.collisionResults)
+
+
+def test_the_excluded_pairs_do_not_depend_on_the_root(any_scene):
+    robot = any_scene.robot
+    checked = []
+    for ee in robot.end_effectors:
+        model = CollisionModel(robot.rooted(ee), any_scene)
+        names = [name for name, _ in model.robot_geometry]
+        checked.append({(names[i], names[j]) for i, j in model.self_pairs})
+    assert all(c == checked[0] for c in checked)
+
+
+@pytest.mark.parametrize("scene_file", sorted(SCENES.glob("*.yaml")), ids=lambda p: p.stem)
+def test_initial_states_and_home_poses_are_free_of_self_collision(scene_file):
+    scene = load_scene(scene_file)
+    robot = scene.robot
+    start = scene.initial
+    for ee in robot.end_effectors:
+        rooted = robot.rooted(ee)
+        context = CollisionModel(rooted, scene).context(pose((0, 0, 10.0)), {})
+        for what, q in (("home", robot.home), ("initial state", start.q)):
+            found = [p for p in context.colliding_pairs(rooted.to_model(q)) if p[0] == "self"]
+            assert found == [], f"{scene_file.name}, root {ee}, {what}: {found}"
 
 
 def test_end_effector_latched_ready_on_a_free_support_is_allowed_contact(wm_scene, wm_start):
     rooted, base, objects, model = wm_start
-    context = model.context(base, objects)
-    target = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose, 1)
+    # servicer/s5, 0.8 m ahead, with its module taken away. (servicer/s3, 0.4 m ahead, cannot
+    # be reached on the same plane: the elbow would have to fold to 2.4 rad, where the
+    # booms' cylinders meet.)
+    context = model.context(base, {k: v for k, v in objects.items() if k != "module_4"})
+    target = latched_ready_target(base, wm_scene.supports["servicer/s5"].pose, 1)
     outcome = solve_ik(rooted, "ee_b_si", target, rooted.to_model(wm_scene.initial.q),
                        IkOptions(), np.random.default_rng(0),
                        accept=lambda q: not context.in_collision(q))
     assert outcome.ok
     assert not context.in_collision(outcome.value)
     # 5 cm lower, the HOTDOCK would be inside the bench.
-    sunk = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose * pose((0, 0, -0.05)), 1)
+    sunk = latched_ready_target(base, wm_scene.supports["servicer/s5"].pose * pose((0, 0, -0.05)), 1)
     inside = solve_ik(rooted, "ee_b_si", sunk, outcome.value, IkOptions(starts=1),
                       np.random.default_rng(0))
     assert inside.ok
@@ -79,11 +173,11 @@ def test_end_effector_latched_ready_on_a_free_support_is_allowed_contact(wm_scen
 
 def test_a_held_module_collides_where_the_arm_alone_does_not(wm_scene, wm_start):
     rooted, base, objects, model = wm_start
-    others = {k: v for k, v in objects.items() if k != "module_2"}
+    others = {k: v for k, v in objects.items() if k not in ("module_2", "module_4")}
     grasp = Grasp("module_2", "ee_b", "module_2/top", 1)
-    # ee_b 0.2 m above the free support s2, facing down: a 0.35 m module under it reaches
-    # 0.15 m into the bench.
-    hover = wm_scene.supports["servicer/s3"].pose * pose((0, 0, 0.2))
+    # ee_b 0.2 m above servicer/s5 (module_4 taken away), facing down: a 0.35 m module
+    # under it reaches 0.15 m into the bench.
+    hover = wm_scene.supports["servicer/s5"].pose * pose((0, 0, 0.2))
     free = model.context(base, others)
     holding = model.context(base, others, grasp)
     outcome = solve_ik(rooted, "ee_b_si", latched_ready_target(base, hover, 1),
@@ -95,7 +189,7 @@ def test_a_held_module_collides_where_the_arm_alone_does_not(wm_scene, wm_start)
     assert ("collision", "body:servicer", "object:module_2") in found, found
     # The held module never counts as colliding with the end effector that holds it.
     assert not any("ee_b#10" in (a, b) for _, a, b in found)
-    # 0.4 m above s2, there is room for the module under the end effector.
+    # 0.4 m above s5, there is room for the module under the end effector.
     higher = solve_ik(rooted, "ee_b_si",
                       latched_ready_target(base, hover * pose((0, 0, 0.2)), 1), outcome.value,
                       IkOptions(), np.random.default_rng(0),

@@ -2,24 +2,37 @@
 
 A ``CollisionContext`` is built for one contact state: the robot rooted at its grounded end
 effector, the base's world pose, where the objects are, and which one is held. It checks
-robot self-collision (bodies more than two joints apart), the robot against the structure
-and the objects, and the held object against everything but the end effector holding it.
-Contact is allowed: SIs mate face to face, so bodies may touch and may overlap by up to
-``allowed_penetration`` (1 mm) without counting as a collision.
+robot self-collision, the robot against the structure and the objects, and the held object
+against everything but the end effector holding it. Contact is allowed: SIs mate face to
+face, so bodies may touch and may overlap by up to ``allowed_penetration`` (1 mm) without
+counting as a collision.
+
+Which robot self-collision pairs are checked is decided from the geometry, not from how many
+joints lie between two links (``excluded_self_pairs``): every pair of robot collision
+primitives is checked except a pair that is in contact in every configuration, since such a
+pair can never tell a good configuration from a bad one. Two primitives on the same rigid
+body (no revolute joint between their links) keep one relative pose, so they are excluded.
+For any other pair, the relative pose depends only on the revolute joints on the tree path
+between the two links; those joints are sampled over their position ranges (a grid of 33
+values for one joint, 64 seeded random samples for several, and the robot's home in both
+cases, the other joints at home) and the pair is excluded iff it collides, with the same
+allowed penetration, at every sample. The answer depends on the robot alone (not on the
+root: re-rooting keeps relative poses), so it is computed once per robot.
 """
 
 from __future__ import annotations
 
-from collections import deque
+import weakref
+import zlib
 
 import coal
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.robot import RootedModel
+from locoman_planner.model.robot import Robot, RootedModel
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import Grasp
-from locoman_planner.model.urdf import Shape
+from locoman_planner.model.urdf import RobotTree, Shape
 
 
 def coal_shape(shape: Shape):
@@ -32,36 +45,97 @@ def coal_shape(shape: Shape):
     raise ValueError(f"unsupported shape {shape.kind}")
 
 
-def robot_link_distances(tree) -> dict[tuple[str, str], int]:
-    """Number of revolute joints between each pair of links (links joined by fixed joints
-    count as one body)."""
-    neighbours: dict[str, list[tuple[str, int]]] = {name: [] for name in tree.links}
-    for joint in tree.joints:
-        weight = 0 if joint.kind == "fixed" else 1
-        neighbours[joint.parent].append((joint.child, weight))
-        neighbours[joint.child].append((joint.parent, weight))
-    distances = {}
-    for start in tree.links:
-        best = {start: 0}
-        queue = deque([start])
-        while queue:  # 0-1 breadth-first search
-            link = queue.popleft()
-            for other, weight in neighbours[link]:
-                d = best[link] + weight
-                if other not in best or d < best[other]:
-                    best[other] = d
-                    (queue.appendleft if weight == 0 else queue.append)(other)
-        for other, d in best.items():
-            distances[(start, other)] = d
-    return distances
+SINGLE_JOINT_SAMPLES = 33  # grid over the range of a pair's only path joint
+MULTI_JOINT_SAMPLES = 64  # seeded random samples when several joints are on the path
+
+_excluded_cache: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def path_joints(tree: RobotTree) -> dict[tuple[str, str], frozenset[str]]:
+    """Revolute joints on the tree path between each pair of links (empty: one rigid body)."""
+    parent_joint = {j.child: j for j in tree.joints}
+    above: dict[str, frozenset[str]] = {}
+
+    def ancestors(link: str) -> frozenset[str]:
+        if link not in above:
+            joint = parent_joint.get(link)
+            if joint is None:
+                above[link] = frozenset()
+            else:
+                mine = {joint.name} if joint.kind != "fixed" else set()
+                above[link] = ancestors(joint.parent) | mine
+        return above[link]
+
+    # In a tree, the joints above both links cancel: what is left is the path between them.
+    return {(a, b): ancestors(a) ^ ancestors(b) for a in tree.links for b in tree.links}
+
+
+def _joint_samples(robot: Robot, joints: frozenset[str]) -> np.ndarray:
+    """Physical joint vectors that vary ``joints`` over their ranges, the others at home;
+    home first (most pairs are apart there, which settles them at once)."""
+    indices = sorted(robot.joint_index(name) for name in joints)
+    lower, upper = robot.lower[indices], robot.upper[indices]
+    if len(indices) == 1:
+        values = np.linspace(lower, upper, SINGLE_JOINT_SAMPLES)
+    else:
+        # Seeded by the joint names, so the samples do not depend on the order pairs come in.
+        seed = zlib.crc32(",".join(sorted(joints)).encode())
+        values = np.random.default_rng(seed).uniform(lower, upper,
+                                                     (MULTI_JOINT_SAMPLES, len(indices)))
+    samples = np.tile(robot.home, (len(values) + 1, 1))
+    samples[1:, indices] = values
+    return samples
+
+
+def excluded_self_pairs(robot: Robot, allowed_penetration: float = 1e-3) -> frozenset[tuple[int, int]]:
+    """Pairs (i, j), i < j, of robot collision primitives (indices into
+    ``RootedModel.geometry``, the same list for every root) that self-collision checks
+    skip: those in contact in every configuration (the rule in the module docstring).
+    Computed once per robot and allowed penetration (m)."""
+    per_robot = _excluded_cache.setdefault(robot, {})
+    if allowed_penetration not in per_robot:
+        per_robot[allowed_penetration] = _compute_excluded(robot, allowed_penetration)
+    return per_robot[allowed_penetration]
+
+
+def _compute_excluded(robot: Robot, allowed_penetration: float) -> frozenset[tuple[int, int]]:
+    rooted = robot.rooted(next(iter(robot.end_effectors)))  # any root: relative poses agree
+    geometry = rooted.geometry
+    between = path_joints(robot.tree)
+    excluded: set[tuple[int, int]] = set()
+    groups: dict[frozenset[str], list[tuple[int, int]]] = {}
+    for i in range(len(geometry)):
+        for j in range(i + 1, len(geometry)):
+            joints = between[(geometry[i].link, geometry[j].link)]
+            if joints:
+                groups.setdefault(joints, []).append((i, j))
+            else:
+                excluded.add((i, j))  # one rigid body: touching now means touching always
+    model = rooted.model
+    data = model.createData()
+    for joints, pairs in sorted(groups.items(), key=lambda item: sorted(item[0])):
+        placed = pin.GeometryModel()
+        for k, g in enumerate(geometry):
+            placed.addGeometryObject(pin.GeometryObject(f"{g.link}#{k}", g.joint_id, g.frame_id,
+                                                        g.placement, coal_shape(g.shape)))
+        for i, j in pairs:
+            placed.addCollisionPair(pin.CollisionPair(i, j))
+        placed_data = pin.GeometryData(placed)
+        for request in placed_data.collisionRequests:
+            request.security_margin = -allowed_penetration
+            request.enable_contact = False
+        touching = np.ones(len(pairs), dtype=bool)
+        for q in _joint_samples(robot, joints):
+            pin.computeCollisions(model, data, placed, placed_data, rooted.to_model(q), False)
+            touching &= [placed_data.collisionResults[k].isCollision() for k in range(len(pairs))]
+            if not touching.any():
+                break
+        excluded.update(pair for pair, always in zip(pairs, touching) if always)
+    return frozenset(excluded)
 
 
 class CollisionModel:
     """The collision geometry of one rooted robot model in one scene."""
-
-    # Bodies two joints apart or fewer are not checked against each other: the compact
-    # wrists keep them apart within the joint limits, and their primitives overlap at rest.
-    MIN_SELF_JOINTS = 3
 
     def __init__(self, rooted: RootedModel, scene: Scene, allowed_penetration: float = 1e-3):
         self.rooted = rooted
@@ -71,12 +145,10 @@ class CollisionModel:
         self._robot_shapes = [coal_shape(g.shape) for _, g in self.robot_geometry]
         self._body_shapes = {b.id: coal_shape(b.shape) for b in scene.bodies.values()}
         self._object_shapes = {o.id: coal_shape(o.shape) for o in scene.objects.values()}
-        distances = robot_link_distances(scene.robot.tree)
+        excluded = excluded_self_pairs(scene.robot, allowed_penetration)
         n = len(self.robot_geometry)
-        self.self_pairs = [
-            (i, j) for i in range(n) for j in range(i + 1, n)
-            if distances[(self.robot_geometry[i][1].link, self.robot_geometry[j][1].link)]
-            >= self.MIN_SELF_JOINTS]
+        self.self_pairs = [(i, j) for i in range(n) for j in range(i + 1, n)
+                           if (i, j) not in excluded]
 
     def context(self, base_pose: pin.SE3, object_poses: dict[str, pin.SE3],
                 grasp: Grasp | None = None) -> CollisionContext:
