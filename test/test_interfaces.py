@@ -38,7 +38,8 @@ def _sample_plan() -> Plan:
     plan.steps = [PlanStep(kind=PlanStep.APPROACH, phase=PlanStep.PHASE_LOCOMOTION,
                            contact_index=0, grounded_end_effector="ee_a",
                            moving_end_effector="ee_b", from_interface="servicer/s1",
-                           to_interface="servicer/s2", max_torque_ratio=0.5, cost=0.7)]
+                           to_interface="servicer/s2", max_torque_ratio=0.5, cost=0.7,
+                           max_wrench_ratio=0.3)]
     plan.start = ContactState(grounded_end_effector="ee_a", base_support="servicer/s1",
                               base_rotation_index=1)
     plan.start.joint_state.name = ["j1", "j2"]
@@ -57,7 +58,8 @@ def _sample_plan() -> Plan:
     PlanTask.Goal(task=PlanTask.Goal.LOCO_MANIPULATION, object_id="module_1",
                   place_support="client/s1", seed=42, validate=True, max_alternatives=3),
     PlanTask.Result(error_code=PlanTask.Result.NO_PATH, error_message="no path in 5 s",
-                    plan=_sample_plan(), alternatives=[_sample_plan()], graph_nodes=17),
+                    plan=_sample_plan(), alternatives=[_sample_plan()],
+                    alternatives_validated=[False], graph_nodes=17),
     PlanTask.Feedback(stage="locomotion search", elapsed=0.5, nodes_expanded=3, best_cost=1.5),
     PlanPath.Request(goal_interface="servicer/s2", goal_rotation_index=3, seed=7,
                      goal_joint_positions=[0.1, math.pi]),
@@ -119,7 +121,7 @@ def test_contract_fields_exist():
         ContactState: "grounded_end_effector base_support base_rotation_index joint_state "
                       "held_object holding_end_effector grasp_interface tip_rotation_index",
         PlanStep: "kind start_time end_time grounded_end_effector moving_end_effector "
-                  "from_interface to_interface max_torque_ratio cost",
+                  "from_interface to_interface max_torque_ratio cost max_wrench_ratio",
         Plan: "trajectory latch_commands steps start end cost max_torque_ratio max_wrench_ratio",
         Violation: "code time subject value limit message",
         PlanTask.Goal: "task start target_support target_rotation_index target_end_effector "
@@ -127,8 +129,8 @@ def test_contract_fields_exist():
                        "end_effector w_vertex w_edge w_locomotion w_manipulation "
                        "max_planning_time validate seed max_alternatives",
         PlanTask.Feedback: "stage elapsed nodes_expanded candidates_evaluated best_cost",
-        PlanTask.Result: "error_code error_message plan alternatives violations planning_time "
-                         "validation_time graph_nodes candidates",
+        PlanTask.Result: "error_code error_message plan alternatives alternatives_validated "
+                         "violations planning_time validation_time graph_nodes candidates",
         PlanPath.Request: "start goal_joint_positions goal_interface goal_rotation_index "
                           "moving_end_effector cartesian_approach max_planning_time seed",
         PlanPath.Response: "error_code error_message trajectory max_torque_ratio planning_time",

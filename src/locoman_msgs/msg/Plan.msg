@@ -21,13 +21,25 @@ PlanStep[] steps
 ContactState start
 ContactState end
 
-# Total cost of the plan (dimensionless; the weighted sum the planner minimised).
+# Total cost of the plan (dimensionless): the weighted sum the planner minimised, and exactly
+# the sum of the steps' cost (each term sits on one step). c_e and c_m are largest torque
+# ratios (max over time and joints of |tau_i| / tau_limit_i).
+# - LOCOMOTION: sum over walking steps of w_vertex c_v + w_edge c_e, c_v the step's distance
+#   to the target support over its parent's, c_e the step's largest torque ratio; each on
+#   the step's TRANSFER segment.
+# - MANIPULATION: w_manipulation c_m, c_m the largest torque ratio along the pick, carry and
+#   release motions; on the segment where that largest ratio occurs.
+# - LOCO_MANIPULATION: w_locomotion c_l(b) + w_manipulation c_m (the paper's eq. 2), c_l the
+#   distance of the base b from the start over that of the pick-place midpoint; c_l on the
+#   TRANSFER of the last walking step, c_m as for MANIPULATION.
+# A plan slowed down to pass validation keeps the cost it was planned with.
 float64 cost
 
 # Largest joint torque over its limit along the plan, max over time and joints of
-# |tau_i| / tau_limit_i. Below 1.0 means within the torque limits.
+# |tau_i| / tau_limit_i (the max over the steps). Below 1.0 means within the torque limits.
 float64 max_torque_ratio
 
 # Largest SI load over its limit along the plan, max over latched SIs and load components
-# (axial, shear, bending, torsion). Below 1.0 means within the SI load limits.
+# (axial, shear, bending, torsion; the max over the steps). Below 1.0 means within the SI
+# load limits.
 float64 max_wrench_ratio

@@ -37,9 +37,17 @@ string moving_end_effector
 string from_interface
 string to_interface
 
-# Largest joint torque over its limit along the segment, max over time and joints of
-# |tau_i| / tau_limit_i (the paper's eq. 1). 1.0 = at the limit.
+# Largest joint torque over its limit in this segment's own time window, max over time and
+# joints of |tau_i| / tau_limit_i (the paper's eq. 1). 1.0 = at the limit. A LATCH or UNLATCH
+# rest reports the static load of holding the robot still in the contact state that carries
+# it meanwhile (the one before a latch completes, the one after an unlatch).
 float64 max_torque_ratio
 
-# Contribution of this segment to the plan's cost (dimensionless, as Plan.cost).
+# Contribution of this segment to the plan's cost (dimensionless, as Plan.cost); the steps'
+# costs add up to Plan.cost.
 float64 cost
+
+# Largest SI load over its limit in this segment's own time window, max over time, over the
+# robot's latched SIs (the grounded one, and the grasp while an object is held) and over the
+# load components (axial, shear, bending, torsion). 1.0 = at the limit. Rests as above.
+float64 max_wrench_ratio

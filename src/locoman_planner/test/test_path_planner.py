@@ -10,7 +10,7 @@ from locoman_planner.errors import ErrorCode
 from locoman_planner.model.spatial import mating_frame, se3_distance
 from locoman_planner.model.state import ContactState, Grasp, build_contact_state
 from locoman_planner.motion.joint_path import segment_is_valid
-from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest, loads
+from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
 
 
@@ -82,12 +82,24 @@ def test_the_timed_motion_is_free_within_limits_and_correctly_costed(wm, wm_scen
     context = wm.context(state)
     rooted = context.rooted
     assert not any(context.collision.in_collision(rooted.to_model(q)) for q in trajectory.q)
-    torque, wrench, _ = loads(context, type(trajectory)(
-        trajectory.t, rooted.to_model(trajectory.q.T).T, rooted.to_model(trajectory.v.T).T,
-        rooted.to_model(trajectory.a.T).T))
-    assert planned.max_torque_ratio == pytest.approx(torque)
-    assert planned.max_wrench_ratio == pytest.approx(wrench)
+    # Torques by RNEA sample by sample, independently of load_ratios.
+    dynamics = context.dynamics
+    torque = np.array([np.max(np.abs(dynamics.torques(rooted.to_model(q), rooted.to_model(v),
+                                                       rooted.to_model(a))) / dynamics.effort_limit)
+                       for q, v, a in zip(trajectory.q, trajectory.v, trajectory.a)])
+    assert planned.max_torque_ratio == pytest.approx(torque.max())
     assert 0 < planned.max_torque_ratio < 1 and 0 < planned.max_wrench_ratio < 1
+    # Each segment reports its own window: they differ, and the motion's is their max.
+    for segment in planned.segments:
+        inside = (trajectory.t >= segment.start_time - 1e-9) & (trajectory.t <= segment.end_time + 1e-9)
+        assert segment.max_torque_ratio == pytest.approx(torque[inside].max())
+    assert planned.max_torque_ratio == max(s.max_torque_ratio for s in planned.segments)
+    assert planned.max_wrench_ratio == max(s.max_wrench_ratio for s in planned.segments)
+    assert len({s.max_torque_ratio for s in planned.segments}) == len(planned.segments)
+    # Holding still at the end: gravity alone, v = a = 0.
+    end = rooted.to_model(trajectory.q[-1])
+    assert planned.end_rest.torque == pytest.approx(
+        np.max(np.abs(dynamics.torques(end)) / dynamics.effort_limit))
 
 
 def test_same_seed_same_trajectory(wm, wm_scene):

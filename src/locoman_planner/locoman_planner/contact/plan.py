@@ -4,12 +4,14 @@ sequence, assembled motion by motion on one timeline."""
 from __future__ import annotations
 
 import copy
+import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from locoman_planner.model.state import ContactState
-from locoman_planner.motion.path_planner import PlannedPath
+from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 from locoman_planner.motion.timing import Trajectory
 
 LOCOMOTION, MANIPULATION = 1, 2  # phases, as PlanStep.PHASE_*
@@ -27,6 +29,10 @@ class LatchEvent:
 
 @dataclass
 class Step:
+    """One segment of the plan, on its timeline (s). ``max_torque_ratio`` and
+    ``max_wrench_ratio`` are over this step's own samples: a motion segment's own part of
+    the motion, a latch or unlatch rest the static load of holding still in the contact
+    state that carries the robot meanwhile (before a latch completes, after an unlatch)."""
     kind: str  # a key of KINDS
     phase: int
     contact_index: int
@@ -38,11 +44,24 @@ class Step:
     to_interface: str = ""
     max_torque_ratio: float = 0.0
     cost: float = 0.0
+    max_wrench_ratio: float = 0.0
+    state: ContactState | None = None  # a motion's contact state (to re-evaluate it); None for a rest
 
 
 @dataclass
 class TaskPlan:
-    """A whole plan. ``trajectory`` is in the robot's physical joint order."""
+    """A whole plan. ``trajectory`` is in the robot's physical joint order.
+
+    ``cost`` is the objective the planner minimised, and exactly the sum of the steps'
+    ``cost`` (each term sits on one step): LOCOMOTION, the sum over walking steps of
+    w_vertex c_v + w_edge c_e (c_v the normalised distance to the target, c_e the step's
+    largest torque ratio), each on the step's TRANSFER; MANIPULATION, w_manipulation c_m
+    (c_m the largest torque ratio along the pick, carry and release motions), on the
+    motion segment where that largest ratio occurs; LOCO_MANIPULATION, w_locomotion c_l(b)
+    (the relocation cost of eq. 2) on the TRANSFER of the last walking step, plus
+    w_manipulation c_m as for MANIPULATION. ``max_torque_ratio`` and ``max_wrench_ratio``
+    are the max over the steps.
+    """
     robot: str
     scene: str
     trajectory: Trajectory
@@ -71,45 +90,75 @@ class PlanBuilder:
                                      np.zeros((1, len(start.q))), np.zeros((1, len(start.q))))
         self.latches: list[LatchEvent] = []
         self.steps: list[Step] = []
-        self.max_torque_ratio = 0.0
-        self.max_wrench_ratio = 0.0
+        self._last_motion: PlannedPath | None = None
+        self._waiting: list[Step] = []  # unlatch rests: held by the next motion's state
 
     @property
     def now(self) -> float:
         return self.trajectory.duration
 
     def motion(self, planned: PlannedPath, phase: int, contact_index: int, grounded: str,
-               cost: float = 0.0) -> None:
+               cost: float = 0.0, cost_segment: int | None = None) -> None:
+        """Append a motion; ``cost`` goes on its segment number ``cost_segment`` (default:
+        its transfer, else its first segment)."""
+        if cost_segment is None:
+            kinds = [segment.kind for segment in planned.segments]
+            cost_segment = kinds.index("transfer") if "transfer" in kinds else 0
         offset = self.now
         self.trajectory = self.trajectory.then(planned.trajectory)
-        for segment in planned.segments:
+        for k, segment in enumerate(planned.segments):
             self.steps.append(Step(segment.kind, phase, contact_index, offset + segment.start_time,
                                    offset + segment.end_time, grounded,
                                    planned.moving_end_effector, segment.from_interface,
-                                   segment.to_interface, planned.max_torque_ratio,
-                                   cost if segment.kind == "transfer" else 0.0))
-        self.max_torque_ratio = max(self.max_torque_ratio, planned.max_torque_ratio)
-        self.max_wrench_ratio = max(self.max_wrench_ratio, planned.max_wrench_ratio)
+                                   segment.to_interface, segment.max_torque_ratio,
+                                   cost if k == cost_segment else 0.0, segment.max_wrench_ratio,
+                                   planned.state))
+        for rest in self._waiting:
+            rest.max_torque_ratio, rest.max_wrench_ratio = (planned.start_rest.torque,
+                                                            planned.start_rest.wrench)
+        self._waiting = []
+        self._last_motion = planned
 
     def latch(self, interface_a: str, interface_b: str, rotation_index: int, latch: bool,
-              phase: int, contact_index: int, grounded: str, moving: str = "") -> None:
-        """A latch command now, then a rest while it executes."""
+              phase: int, contact_index: int, grounded: str, moving: str = "",
+              cost: float = 0.0) -> None:
+        """A latch command now, then a rest while it executes. Until a latch completes the
+        robot is carried as in the motion before it; after an unlatch, as in the next."""
         begin = self.now
         self.latches.append(LatchEvent(begin, interface_a, interface_b, rotation_index, latch))
         rest = Trajectory.rest(self.trajectory.q[-1], self.latch_duration, self.period)
         self.trajectory = self.trajectory.then(rest)
-        self.steps.append(Step("latch" if latch else "unlatch", phase, contact_index, begin,
-                               self.now, grounded, moving, interface_a, interface_b))
+        step = Step("latch" if latch else "unlatch", phase, contact_index, begin, self.now,
+                    grounded, moving, interface_a, interface_b, cost=cost)
+        if latch:
+            if self._last_motion is None:
+                raise ValueError("a latch rest needs a motion before it")
+            step.max_torque_ratio = self._last_motion.end_rest.torque
+            step.max_wrench_ratio = self._last_motion.end_rest.wrench
+        else:
+            self._waiting.append(step)
+        self.steps.append(step)
 
     def build(self, end: ContactState, cost: float, notes: dict) -> TaskPlan:
+        """The plan. ``cost`` is what the planner computed; the plan's cost is the sum of
+        the steps' (the same number up to rounding, or the attribution is wrong)."""
+        if self._waiting:
+            raise ValueError("an unlatch rest needs a motion after it")
+        total = sum(step.cost for step in self.steps)
+        if not math.isclose(total, cost, rel_tol=1e-9, abs_tol=1e-12):
+            raise ValueError(f"the steps' costs add up to {total}, not to the plan's {cost}")
         return TaskPlan(self.robot, self.scene, self.trajectory, list(self.latches),
-                        list(self.steps), self.start, copy.deepcopy(end), cost,
-                        self.max_torque_ratio, self.max_wrench_ratio, dict(notes))
+                        list(self.steps), self.start, copy.deepcopy(end), total,
+                        max(s.max_torque_ratio for s in self.steps),
+                        max(s.max_wrench_ratio for s in self.steps), dict(notes))
 
 
-def slowed(plan: TaskPlan, factor: float) -> TaskPlan:
+def slowed(plan: TaskPlan, factor: float, paths: PathPlanner) -> TaskPlan:
     """The same plan, ``factor`` times slower: the same joint path and contact sequence,
-    times stretched, velocities divided by ``factor`` and accelerations by its square."""
+    times stretched, velocities divided by ``factor`` and accelerations by its square.
+    Each motion step's torque and SI load ratios are evaluated again along the slowed
+    trajectory with ``paths``' dynamics (rests hold still, so theirs stay); the cost stays
+    the one the planner minimised."""
     if factor < 1.0:
         raise ValueError("a plan can only be slowed down (factor >= 1)")
     t = plan.trajectory
@@ -117,9 +166,15 @@ def slowed(plan: TaskPlan, factor: float) -> TaskPlan:
     slow.trajectory = Trajectory(t.t * factor, t.q.copy(), t.v / factor, t.a / factor ** 2)
     slow.latches = [LatchEvent(e.time * factor, e.interface_a, e.interface_b, e.rotation_index,
                                e.latch) for e in plan.latches]
-    slow.steps = [Step(s.kind, s.phase, s.contact_index, s.start_time * factor,
-                       s.end_time * factor, s.grounded_end_effector, s.moving_end_effector,
-                       s.from_interface, s.to_interface, s.max_torque_ratio, s.cost)
-                  for s in plan.steps]
+    slow.steps = []
+    for s in plan.steps:
+        step = dataclasses.replace(s, start_time=s.start_time * factor,
+                                   end_time=s.end_time * factor)
+        if s.state is not None:
+            loads = paths.window_loads(s.state, slow.trajectory, step.start_time, step.end_time)
+            step.max_torque_ratio, step.max_wrench_ratio = loads.torque, loads.wrench
+        slow.steps.append(step)
+    slow.max_torque_ratio = max(s.max_torque_ratio for s in slow.steps)
+    slow.max_wrench_ratio = max(s.max_wrench_ratio for s in slow.steps)
     slow.notes = dict(plan.notes, slowed=factor)
     return slow

@@ -77,6 +77,14 @@ class TaskResult:
     attempts: list[str] = field(default_factory=list)  # what validation tried, in order
     violations: list = field(default_factory=list)  # the last failed validation's
     validation_time: float = 0.0
+    # One per alternative: True only where the validator passed that plan. Empty = none
+    # of them was validated.
+    alternatives_validated: list[bool] = field(default_factory=list)
+
+    def alternative_flags(self) -> list[bool]:
+        """``alternatives_validated`` with one entry per alternative."""
+        flags = list(self.alternatives_validated)
+        return flags + [False] * (len(self.alternatives) - len(flags))
 
 
 class TaskPlanner:
@@ -199,9 +207,9 @@ class TaskPlanner:
         plans = []
         for result in results.value:
             builder = self._builder(goal.start)
-            self._add_manipulation(builder, goal.start, result, 0)
-            plans.append(builder.build(result.end, goal.w_manipulation * result.cost,
-                                       self._notes(result)))
+            cost = goal.w_manipulation * result.cost
+            self._add_manipulation(builder, goal.start, result, 0, cost)
+            plans.append(builder.build(result.end, cost, self._notes(result)))
         return Outcome.success(TaskResult(plans[0], plans[1:], 0, progress.candidates_evaluated))
 
     def _manipulate(self, state: ContactState, task: Task, goal: TaskGoal, progress: Progress,
@@ -291,13 +299,20 @@ class TaskPlanner:
         c_l = self._c_l(goal, task, base, b_start)
         for result in results:
             builder = self._builder(goal.start)
-            index = self._add_walk(builder, walked.value, 0) if walked is not None else 0
-            self._add_manipulation(builder, start, result, index)
+            index = 0
+            if walked is not None:
+                # Eq. 2 costs the relocation as a whole: w_l c_l(b) goes on the step that
+                # arrives on b; the search's own step costs are not part of this plan's cost.
+                costs = [0.0] * len(walked.value.steps)
+                costs[-1] = goal.w_locomotion * c_l
+                index = self._add_walk(builder, walked.value, 0, costs)
+            manipulation_cost = goal.w_manipulation * result.cost
+            self._add_manipulation(builder, start, result, index, manipulation_cost)
             notes = self._notes(result)
             notes.update(steps=len(walked.value.steps) if walked else 0, base=base,
                          base_rotation_index=start.base_rotation_index)
-            plans.append(builder.build(result.end, goal.w_locomotion * c_l
-                                       + goal.w_manipulation * result.cost, notes))
+            plans.append(builder.build(result.end, goal.w_locomotion * c_l + manipulation_cost,
+                                       notes))
         return TaskResult(plans[0], plans[1:], graph_nodes, progress.candidates_evaluated)
 
     def _c_l(self, goal: TaskGoal, task: Task, base: str, b_start: np.ndarray) -> float:
@@ -375,38 +390,51 @@ class TaskPlanner:
         return PlanBuilder(self.robot.name, self.scene.name, start,
                            self.options.path.timing.sample_period, self.options.latch_duration)
 
-    def _add_walk(self, builder: PlanBuilder, walked: LocomotionResult, index: int) -> int:
-        for step in walked.steps:
+    def _add_walk(self, builder: PlanBuilder, walked: LocomotionResult, index: int,
+                  costs: list[float] | None = None) -> int:
+        """Append the walk; each step's cost (default: its search cost) on its transfer."""
+        for k, step in enumerate(walked.steps):
             if step.from_support:
                 builder.latch(step.moving, step.from_support, step.from_rotation_index, False,
                               LOCOMOTION, index, step.grounded, step.moving)
-            builder.motion(step.path, LOCOMOTION, index, step.grounded, step.cost)
+            builder.motion(step.path, LOCOMOTION, index, step.grounded,
+                           step.cost if costs is None else costs[k])
             builder.latch(step.moving, step.to_support, step.rotation_index, True, LOCOMOTION,
                           index, step.grounded, step.moving)
             index += 1
         return index
 
     def _add_manipulation(self, builder: PlanBuilder, start: ContactState,
-                          result: ManipulationResult, index: int) -> None:
+                          result: ManipulationResult, index: int, cost: float) -> None:
+        """Append the pick, carry and release; ``cost`` (w_m c_m) goes on the segment where
+        c_m, the largest torque ratio of the three motions, occurs (the first such)."""
         candidate: Candidate = result.candidate
+        motions = [result.pick, result.carry, result.release]
+        where = next((m, k) for m, motion in enumerate(motions)
+                     for k, segment in enumerate(motion.segments)
+                     if segment.max_torque_ratio == result.cost)
+
+        def share(m: int) -> dict:
+            return {"cost": cost if where[0] == m else 0.0,
+                    "cost_segment": where[1] if where[0] == m else None}
+
         grounded = start.grounded_end_effector
         moving = result.pick.moving_end_effector
         interface, _, r = self.paths.leaving(start, moving, start.q)
         if interface:
             builder.latch(moving, interface, r, False, MANIPULATION, index, grounded, moving)
-        builder.motion(result.pick, MANIPULATION, index, grounded, result.pick.max_torque_ratio)
+        builder.motion(result.pick, MANIPULATION, index, grounded, **share(0))
         builder.latch(moving, candidate.grasp_interface, candidate.tip_rotation_index, True,
                       MANIPULATION, index, grounded, moving)
         builder.latch(result.object_start.interface, result.object_start.support,
                       result.object_start.rotation_index, False, MANIPULATION, index + 1,
                       grounded, moving)
-        builder.motion(result.carry, MANIPULATION, index + 1, grounded, result.carry.max_torque_ratio)
+        builder.motion(result.carry, MANIPULATION, index + 1, grounded, **share(1))
         builder.latch(candidate.place_interface, result.place_support,
                       candidate.place_rotation_index, True, MANIPULATION, index + 1, grounded, moving)
         builder.latch(moving, candidate.grasp_interface, candidate.tip_rotation_index, False,
                       MANIPULATION, index + 1, grounded, moving)
-        builder.motion(result.release, MANIPULATION, index + 1, grounded,
-                       result.release.max_torque_ratio)
+        builder.motion(result.release, MANIPULATION, index + 1, grounded, **share(2))
 
     @staticmethod
     def _notes(result: ManipulationResult) -> dict:

@@ -35,13 +35,18 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
     """Plan, then have ``validator`` check the plan; when it fails, try as the paper's
     conclusion says: (i) the same plan with slower timing, (ii) the paths planned again
     (another seed), (iii) the next candidate contact plan. The result lists what was
-    tried; VALIDATION_FAILED when nothing passed."""
+    tried; VALIDATION_FAILED when nothing passed.
+
+    The alternatives returned are the first search's other candidates that were not
+    checked: the one that passed (it is the plan) and those that failed are left out, so
+    none of them has been validated (``alternatives_validated`` all False)."""
     wanted = copy.copy(goal)
     wanted.max_alternatives = max(goal.max_alternatives, 2)
     first = planner.plan(wanted, progress)
     if not first.ok:
         return first
     attempts, spent, last = [], 0.0, None
+    checked: set[int] = set()  # ids of the alternatives the loop took up
 
     def check(label: str, plan: TaskPlan) -> Outcome | None:
         nonlocal spent, last
@@ -57,7 +62,8 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
 
     def tries(result: TaskResult, label: str):
         yield label, result.plan
-        yield f"{label}, timing slowed {slow_factor:g}x", slowed(result.plan, slow_factor)
+        yield f"{label}, timing slowed {slow_factor:g}x", slowed(result.plan, slow_factor,
+                                                                 planner.paths)
 
     replanned = copy.copy(wanted)
     replanned.seed = seed_for(goal.seed, "replan")
@@ -77,6 +83,7 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
             rank = len(first.value.alternatives) - len(alternatives) + 2
             alternative = alternatives[0]
             alternatives = alternatives[1:]
+            checked.add(id(alternative))
             holder = TaskResult(alternative, [], first.value.graph_nodes, first.value.candidates)
             queue = list(tries(holder, f"candidate plan {rank}"))
             continue
@@ -87,9 +94,11 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
         if not outcome.ok:
             return outcome
         result = first.value
-        return Outcome.success(TaskResult(outcome.value, result.alternatives[:goal.max_alternatives],
-                                          result.graph_nodes, result.candidates, attempts,
-                                          [], spent))
+        unchecked = [p for p in result.alternatives if id(p) not in checked]
+        unchecked = unchecked[:goal.max_alternatives]
+        return Outcome.success(TaskResult(outcome.value, unchecked, result.graph_nodes,
+                                          result.candidates, attempts, [], spent,
+                                          [False] * len(unchecked)))
     failure = Outcome.failure(
         ErrorCode.VALIDATION_FAILED,
         f"No plan passed validation after {len(attempts)} tries ("

@@ -85,3 +85,14 @@ class GroundedDynamics:
     def si_wrench_ratio(self) -> float:
         """Largest SI load component over its limit, for the last ``torques`` call."""
         return self.si_limits.ratio(self.si_wrench())
+
+    def grasp_wrench_ratio(self) -> float:
+        """Largest load component over its limit at the grasp (the holding end effector's
+        SI), for the last ``torques`` call; 0 when nothing is held."""
+        wrench = self.grasp_wrench()
+        return 0.0 if wrench is None else self.grasp_limits.ratio(wrench)
+
+    def latched_si_ratio(self) -> float:
+        """Largest load ratio over the robot's latched SIs (grounded and grasp), for the
+        last ``torques`` call."""
+        return max(self.si_wrench_ratio(), self.grasp_wrench_ratio())

@@ -62,11 +62,22 @@ class PathRequest:
 
 @dataclass
 class Segment:
+    """One piece of a motion, on the motion's own timeline (s), with the largest torque and
+    SI load ratios over its own samples (start and end included)."""
     kind: str  # "retreat", "transfer" or "approach"
     start_time: float
     end_time: float
     from_interface: str = ""
     to_interface: str = ""
+    max_torque_ratio: float = 0.0  # max over time and joints of |tau_i| / tau_limit_i
+    max_wrench_ratio: float = 0.0  # max over the latched SIs and load components
+
+
+@dataclass(frozen=True)
+class Loads:
+    """Largest joint torque ratio and SI load ratio (dimensionless, 1.0 = at a limit)."""
+    torque: float
+    wrench: float
 
 
 @dataclass
@@ -75,9 +86,12 @@ class PlannedPath:
     segments: list[Segment]
     moving_end_effector: str
     goal_rotation_index: int  # 0 for a joint goal
-    max_torque_ratio: float
+    max_torque_ratio: float  # over the whole motion (the max over its segments)
     max_wrench_ratio: float
     planning_time: float = 0.0
+    state: ContactState | None = None  # the contact state the motion runs in (q: its start)
+    start_rest: Loads = Loads(0.0, 0.0)  # static loads holding still at its first sample
+    end_rest: Loads = Loads(0.0, 0.0)  # ... and at its last
 
 
 @dataclass
@@ -92,6 +106,11 @@ class StateContext:
 
     def is_valid(self, q: np.ndarray) -> bool:
         return not self.collision.in_collision(q)
+
+    def static_loads(self, q: np.ndarray) -> Loads:
+        """Loads of holding still at ``q`` (model order, rad) in this contact state."""
+        ratios = load_ratios(self, q[None, :], np.zeros((1, len(q))), np.zeros((1, len(q))))
+        return Loads(float(ratios[0][0]), float(ratios[1][0]))
 
 
 class PathPlanner:
@@ -232,7 +251,7 @@ class PathPlanner:
                                way_out * self.options.approach_distance)
         if not line.ok:
             return line
-        return self._finish(context, [("retreat", line.value, leaving, "")], moving, 0)
+        return self._finish(context, state, [("retreat", line.value, leaving, "")], moving, 0)
 
     def _plan_to_joints(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
         goal = np.asarray(request.goal_q, dtype=float)
@@ -247,7 +266,8 @@ class PathPlanner:
                                   request.seed, deadline, stop)
         if not transfer.ok:
             return transfer
-        return self._finish(context, [("transfer", transfer.value, "", "")], moving, 0)
+        return self._finish(context, request.start, [("transfer", transfer.value, "", "")],
+                            moving, 0)
 
     def _plan_to_interface(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
         scene, state = self.scene, request.start
@@ -302,7 +322,7 @@ class PathPlanner:
             steps = pieces + [("transfer", transfer.value, leaving, target)]
             if approach is not None:
                 steps.append(("approach", approach, "", target))
-            planned = self._finish(context, steps, moving, r)
+            planned = self._finish(context, state, steps, moving, r)
             if planned.ok:
                 return planned
             failures.append(planned)
@@ -389,8 +409,9 @@ class PathPlanner:
         return plan_joint_path(rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit,
                                q_from, q_to, context.is_valid, options, seed, stop)
 
-    def _finish(self, context, steps, moving, r) -> Outcome[PlannedPath]:
-        """Time each piece, check the timed motion for collisions, and cost it."""
+    def _finish(self, context, state, steps, moving, r) -> Outcome[PlannedPath]:
+        """Time each piece, check the timed motion for collisions, and cost it: loads per
+        segment, over the segment's own samples."""
         timing = self.options.timing
         trajectory, segments = None, []
         for kind, waypoints, source, target in steps:
@@ -402,34 +423,67 @@ class PathPlanner:
             begin = 0.0 if trajectory is None else trajectory.duration
             trajectory = piece if trajectory is None else trajectory.then(piece)
             segments.append(Segment(kind, begin, trajectory.duration, source, target))
-        torque, wrench, worst = loads(context, trajectory)
+        torques, wrenches, joints = load_ratios(context, trajectory.q, trajectory.v, trajectory.a)
+        for segment in segments:
+            window = _window(trajectory.t, segment.start_time, segment.end_time)
+            segment.max_torque_ratio = float(torques[window].max())
+            segment.max_wrench_ratio = float(wrenches[window].max())
+        torque, wrench = float(torques.max()), float(wrenches.max())
         if torque > 1.0:
+            worst = context.rooted.model.names[int(joints[int(np.argmax(torques))]) + 1]
             return Outcome.failure(ErrorCode.TORQUE_LIMIT,
                                    f"The motion needs {torque:.2f} times the torque limit of "
                                    f"{worst}; move less load or choose another goal.")
         if wrench > 1.0:
             return Outcome.failure(ErrorCode.WRENCH_LIMIT,
-                                   f"The motion loads the grounded SI to {wrench:.2f} times its "
+                                   f"The motion loads a latched SI to {wrench:.2f} times its "
                                    "limit; choose another goal or base.")
         rooted = context.rooted
         physical = Trajectory(trajectory.t, rooted.to_physical(trajectory.q.T).T,
                               rooted.to_physical(trajectory.v.T).T,
                               rooted.to_physical(trajectory.a.T).T)
-        return Outcome.success(PlannedPath(physical, segments, moving, r, torque, wrench))
+        return Outcome.success(PlannedPath(
+            physical, segments, moving, r, torque, wrench, state=state,
+            start_rest=context.static_loads(trajectory.q[0]),
+            end_rest=context.static_loads(trajectory.q[-1])))
+
+    def window_loads(self, state: ContactState, trajectory: Trajectory, start_time: float,
+                     end_time: float) -> Loads:
+        """Largest loads over the samples of ``trajectory`` (physical order) from
+        ``start_time`` to ``end_time`` (s, both included), the robot in ``state``."""
+        context = self.context(state)
+        window = _window(trajectory.t, start_time, end_time)
+        rooted = context.rooted
+        torques, wrenches, _ = load_ratios(
+            context, rooted.to_model(trajectory.q[window].T).T,
+            rooted.to_model(trajectory.v[window].T).T, rooted.to_model(trajectory.a[window].T).T)
+        return Loads(float(torques.max()), float(wrenches.max()))
 
 
-def loads(context: StateContext, trajectory: Trajectory) -> tuple[float, float, str]:
-    """Largest torque ratio and SI wrench ratio along a model-order trajectory, and the
-    joint with the largest torque ratio."""
+def _window(t: np.ndarray, start_time: float, end_time: float) -> np.ndarray:
+    """Indices of the samples from ``start_time`` to ``end_time`` (s), both included; the
+    tolerance absorbs the rounding of times summed along a plan."""
+    tolerance = 1e-9 * max(1.0, abs(end_time))
+    window = np.flatnonzero((t >= start_time - tolerance) & (t <= end_time + tolerance))
+    if len(window) == 0:
+        raise ValueError(f"no trajectory sample between {start_time} s and {end_time} s")
+    return window
+
+
+def load_ratios(context: StateContext, q: np.ndarray, v: np.ndarray,
+                a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample of a model-order trajectory (samples, joints): the largest torque ratio
+    max_i |tau_i| / tau_limit_i, the largest SI load ratio over the latched SIs (the
+    grounded one, and the grasp when an object is held), and the joint (model index) with
+    the largest torque ratio."""
     dynamics = context.dynamics
-    worst_torque, worst_wrench, worst_joint = 0.0, 0.0, 0
     limits = dynamics.effort_limit
-    for q, v, a in zip(trajectory.q, trajectory.v, trajectory.a):
-        ratios = np.abs(dynamics.torques(q, v, a)) / limits
-        j = int(np.argmax(ratios))
-        if ratios[j] > worst_torque:
-            worst_torque, worst_joint = float(ratios[j]), j
-        worst_wrench = max(worst_wrench, dynamics.si_wrench_ratio())
-    name = context.rooted.model.names[worst_joint + 1]
-    return worst_torque, worst_wrench, name
-
+    torques = np.empty(len(q))
+    wrenches = np.empty(len(q))
+    joints = np.empty(len(q), dtype=int)
+    for k in range(len(q)):
+        ratios = np.abs(dynamics.torques(q[k], v[k], a[k])) / limits
+        joints[k] = int(np.argmax(ratios))
+        torques[k] = ratios[joints[k]]
+        wrenches[k] = dynamics.latched_si_ratio()
+    return torques, wrenches, joints

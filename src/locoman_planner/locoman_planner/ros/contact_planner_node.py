@@ -120,11 +120,13 @@ class ContactPlannerNode(Node):
             if outcome.ok:
                 result.plan = plan_msg(self.scene, planned.plan)
                 result.alternatives = [plan_msg(self.scene, p) for p in planned.alternatives]
+                result.alternatives_validated = planned.alternative_flags()
             if handle.is_cancel_requested:
                 result.error_code = int(ErrorCode.CANCELED)
                 result.error_message = "The goal was canceled."
                 result.plan = type(result.plan)()
                 result.alternatives = []
+                result.alternatives_validated = []
                 handle.canceled()
             elif outcome.ok:
                 handle.succeed()

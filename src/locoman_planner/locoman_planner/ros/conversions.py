@@ -114,7 +114,8 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
                           grounded_end_effector=s.grounded_end_effector,
                           moving_end_effector=s.moving_end_effector,
                           from_interface=s.from_interface, to_interface=s.to_interface,
-                          max_torque_ratio=float(s.max_torque_ratio), cost=float(s.cost))
+                          max_torque_ratio=float(s.max_torque_ratio), cost=float(s.cost),
+                          max_wrench_ratio=float(s.max_wrench_ratio))
                  for s in plan.steps]
     msg.start = contact_state_msg(scene, plan.start)
     msg.end = contact_state_msg(scene, plan.end)
