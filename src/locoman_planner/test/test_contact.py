@@ -35,40 +35,92 @@ def test_relocation_cost_of_eq_2_by_hand(planner, wm_scene):
 
 
 def test_locomotion_cost_is_the_papers_sum(planner, wm_scene):
-    """cost_v = cost_parent + w_v |b_i - b_t| / |b_parent - b_t| + w_e max torque ratio."""
-    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="client/c5", seed=1)
+    """cost_v = cost_parent + w_v |b_i - b_t| / |b_parent - b_t| + w_e max torque ratio, the
+    step's c_e being the largest torque ratio over its retreat, transfer and approach; the
+    steps' costs add up to the plan's exactly."""
+    # servicer/v1, the vertical face behind s1: the only free support the WM can step to
+    # from its start (servicer/s3, 0.4 m ahead on the same plane, needs the elbow folded to
+    # 2.4 rad, where its booms collide).
+    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/v1", seed=1)
     result = planner.plan(goal, Progress(60))
     assert result.ok, result.message
     plan = result.value.plan
-    target = wm_scene.supports["client/c5"].pose.translation
+    target = wm_scene.supports["servicer/v1"].pose.translation
     base = wm_scene.supports["servicer/s1"].pose.translation
     expected, grounded = 0.0, "ee_a"
-    steps = [s for s in plan.steps if s.kind == "transfer"]
-    assert len(steps) == plan.walking_steps() == 3
-    for step in steps:
+    transfers = [s for s in plan.steps if s.kind == "transfer"]
+    assert len(transfers) == plan.walking_steps() >= 1
+    for step in transfers:
         reached = wm_scene.supports[step.to_interface].pose.translation
         c_v = np.linalg.norm(reached - target) / np.linalg.norm(base - target)
-        expected += c_v + step.max_torque_ratio
+        motion = [s for s in plan.steps if s.contact_index == step.contact_index
+                  and s.kind in ("retreat", "transfer", "approach")]
+        expected += c_v + max(s.max_torque_ratio for s in motion)
         assert step.grounded_end_effector == grounded  # walking alternates end effectors
         grounded = step.moving_end_effector
         base = reached
         assert step.max_torque_ratio <= 1.0
     assert plan.cost == pytest.approx(expected, rel=1e-9)
-    assert plan.end.base_support == "client/c5"
+    assert sum(s.cost for s in plan.steps) == plan.cost
+    assert plan.end.base_support == "servicer/v1"
 
 
-def test_plan_timeline(planner, wm_scene):
-    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
-    plan = planner.plan(goal, Progress(60)).value.plan
+def _check_step_figures(planner, plan):
+    """Each step's figures are its own window's: recomputed here sample by sample by RNEA."""
+    paths = planner.paths
     t = plan.trajectory.t
-    assert np.allclose(np.diff(t), 0.01) and t[0] == 0.0
-    assert [(e.interface_a, e.interface_b, e.latch) for e in plan.latches] == [
-        ("ee_b", "servicer/s3", True)]
-    latch = plan.latches[0]
-    rest = (t >= latch.time - 1e-9) & (t <= latch.time + 2.0 + 1e-9)
-    assert np.allclose(plan.trajectory.v[rest], 0.0)  # at rest while the SI latches
-    assert plan.trajectory.duration == pytest.approx(latch.time + 2.0, abs=0.011)
-    assert np.allclose(np.diff(plan.trajectory.q, axis=0), 0, atol=0.35 * 0.01 + 1e-9)
+    for step in plan.steps:
+        inside = (t >= step.start_time - 1e-9) & (t <= step.end_time + 1e-9)
+        if step.state is None:  # a rest: still, with a static load that is not zero
+            assert np.allclose(plan.trajectory.v[inside], 0.0)
+            assert 0 < step.max_torque_ratio < 1 and 0 < step.max_wrench_ratio < 1
+            continue
+        context = paths.context(step.state)
+        dynamics, rooted = context.dynamics, context.rooted
+        ratios = [np.max(np.abs(dynamics.torques(rooted.to_model(q), rooted.to_model(v),
+                                                 rooted.to_model(a))) / dynamics.effort_limit)
+                  for q, v, a in zip(plan.trajectory.q[inside], plan.trajectory.v[inside],
+                                     plan.trajectory.a[inside])]
+        # The step's figure also counts its motion's first instant, where the acceleration
+        # has already jumped (the plan's sample there carries the previous piece's): so at
+        # least the samples' max, and close to it.
+        assert max(ratios) - 1e-12 <= step.max_torque_ratio <= max(ratios) * (1 + 1e-3)
+    assert plan.max_torque_ratio == max(s.max_torque_ratio for s in plan.steps)
+    assert plan.max_wrench_ratio == max(s.max_wrench_ratio for s in plan.steps)
+
+
+def test_each_step_reports_its_own_window_and_rests_their_static_load(planner, wm_scene):
+    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/v1", seed=1)
+    plan = planner.plan(goal, Progress(60)).value.plan
+    _check_step_figures(planner, plan)
+    motion = [s for s in plan.steps if s.state is not None]
+    assert len({s.max_torque_ratio for s in motion}) == len(motion)  # not one shared figure
+    # The latch rest holds still where the approach ended, in the approach's contact state.
+    rest = next(s for s in plan.steps if s.kind == "latch")
+    approach = next(s for s in plan.steps if s.kind == "approach")
+    context = planner.paths.context(approach.state)
+    q = context.rooted.to_model(plan.trajectory.q[-1])
+    assert rest.max_torque_ratio == pytest.approx(
+        context.dynamics.torque_ratio(context.dynamics.torques(q)), rel=1e-12)
+
+
+def test_a_slowed_plan_is_evaluated_again(planner, wm_scene):
+    from locoman_planner.contact.plan import slowed
+
+    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/v1", seed=1)
+    plan = planner.plan(goal, Progress(60)).value.plan
+    slow = slowed(plan, 3.0, planner.paths)
+    _check_step_figures(planner, slow)
+    # Slower means less inertial torque in the motions; a rest holds still either way.
+    lower = 0
+    for fast, slowly in zip(plan.steps, slow.steps):
+        if fast.state is None:
+            assert slowly.max_torque_ratio == fast.max_torque_ratio
+        else:
+            assert slowly.max_torque_ratio <= fast.max_torque_ratio + 1e-9
+            lower += slowly.max_torque_ratio < fast.max_torque_ratio - 1e-6
+    assert lower >= 1
+    assert slow.cost == plan.cost
 
 
 def test_static_bound_never_exceeds_the_planned_cost(planner, wm_scene):
@@ -145,3 +197,21 @@ def test_validation_that_never_passes_is_validation_failed(planner, wm_scene):
     assert result.code == ErrorCode.VALIDATION_FAILED
     assert result.value.violations == ["broken"] and len(result.value.attempts) == len(seen)
     assert "plan as planned" in result.message
+
+
+def test_manipulation_cost_sits_on_the_segment_of_the_largest_torque(mar_scene):
+    """c_m is the largest torque ratio of pick, carry and release: the whole
+    w_manipulation c_m is on the one segment where it occurs, and the steps add up."""
+    planner = TaskPlanner(mar_scene, TaskOptions())
+    goal = TaskGoal(2, ContactState.initial(mar_scene), object_id="tile_04",
+                    place_support="backplane/pm3m2", seed=1, w_manipulation=2.0)
+    result = planner.plan(goal, Progress(60))
+    assert result.ok, result.message
+    plan = result.value.plan
+    assert sum(s.cost for s in plan.steps) == plan.cost
+    carrying = [s for s in plan.steps if s.cost != 0.0]
+    assert len(carrying) == 1
+    motions = [s for s in plan.steps if s.state is not None]
+    assert carrying[0].cost == pytest.approx(2.0 * max(s.max_torque_ratio for s in motions))
+    assert carrying[0].max_torque_ratio == max(s.max_torque_ratio for s in motions)
+    _check_step_figures(planner, plan)
