@@ -1,9 +1,38 @@
-# Parameters of the validator node (/locoman/validate_plan).
+# Parameters of the validator node (/locoman/validate_plan). Every hard limit (joint
+# position, velocity, acceleration, torque, SI load) is compared with no slack unless one of
+# the *_tolerance parameters below is set; the result reports the tolerances in force.
 /**/validator:
   ros__parameters:
     # Scene the plans are checked in (absolute, or relative to the project root).
     scene_file: config/scenes/mosar_demonstrator.yaml
     # Forward-dynamics integration rate in Hz (the robots' joint control runs at 1 kHz).
-    simulation_rate: 1000.0
-    # Largest allowed difference between the simulated and the planned joint positions, rad.
+    rate: 1000.0
+    # Joint controller: PD gains on top of inverse-dynamics feed-forward (1/s^2, 1/s).
+    kp: 400.0
+    kd: 40.0
+    # Plan time between collision checks, and between clearance measurements (s).
+    collision_period: 0.01
+    clearance_period: 0.1
+    # Tolerances of hard limits, each 0 (exact) unless a known effect is modelled: position
+    # in rad; velocity, acceleration, torque and SI load as fractions of their limits.
+    position_tolerance: 0.0
+    velocity_tolerance: 0.0
+    acceleration_tolerance: 0.0
+    torque_tolerance: 0.0
+    wrench_tolerance: 0.0
+    # Controller and hardware effects (not limits of the robot):
+    # largest allowed difference between simulated and planned joint positions (rad);
     tracking_tolerance: 0.02
+    # overlap of touching bodies that is not a collision: SIs mate face to face (m);
+    contact_penetration: 0.001
+    # capture range of a latch (m, rad);
+    latch_position_tolerance: 0.002
+    latch_angle_tolerance: 0.02
+    # a joint slower than this is at rest when an SI latches or unlatches (rad/s).
+    rest_velocity_tolerance: 0.001
+    # Plant masses and inertias this much heavier than the model's (0.1 = 10 %): the margin
+    # that remains is the result's figures.
+    model_uncertainty: 0.0
+    # Bounds on one request: longest plan (s) and most trajectory points.
+    max_plan_duration: 3600.0
+    max_points: 1000000.0

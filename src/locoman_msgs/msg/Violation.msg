@@ -10,6 +10,12 @@ uint8 WRENCH_LIMIT = 7        # an SI's load exceeds its axial, shear, bending o
 uint8 TRACKING_ERROR = 8      # the simulated joint departs from the reference beyond tolerance (rad)
 uint8 DISCONTINUITY = 9       # the trajectory jumps, its times do not increase, or fields are missing
 uint8 LATCH_MISMATCH = 10     # a latch command names SIs that are not mated in the geometry
+uint8 GROUNDING_LOST = 11     # an unlatch leaves the robot with no SI tied to the structure
+uint8 LATCH_STATE = 12        # a latch or unlatch that does not match the current latch graph
+uint8 OBJECT_UNSUPPORTED = 13 # an object is left with neither a support nor a grasp
+uint8 CLOSED_CHAIN_MOTION = 14  # joints move while two SIs hold the robot, pulling one off
+uint8 NOT_AT_REST = 15        # a latch or unlatch while the robot moves (rad/s)
+uint8 START_MISMATCH = 16     # the plan's start differs from its first point or the scene
 
 # One of the constants above.
 uint8 code

@@ -1,37 +1,42 @@
 """The validator's own plant: the robot as one free-floating body, held by rigid 6-D
 constraints at its latched SIs, and the joint controller that drives it.
 
-Everything here is built from the URDF by Pinocchio's own parser with a free-flyer root,
-in the scene's world frame with the scene's gravity: nothing of the planner's model layer
-(re-rooted trees, its dynamics) is used, so a planner-side dynamics error shows up as a
+Everything here is built from the URDF by Pinocchio's own parser (with the validator's own
+re-rooting, ``rooting.py``), in the scene's world frame with the scene's gravity: nothing
+of the planner's model layer is used, so a planner-side dynamics error shows up as a
 violation instead of being repeated here.
 
-Constraint forces are the SI loads: ``forward`` returns, for each anchored SI, the wrench
-the structure applies to the robot through it (N, N m, in that SI's frame, z out of its
-mating face). A closed chain (two SIs latched to the structure) is simulated as one, and a
-robot with no anchor floats.
+- The plant is the URDF's tree on a free-flyer root; ``Stage.forward`` integrates its
+  constrained forward dynamics, whose constraint forces are the SI loads: for each anchored
+  SI, the wrench the structure applies to the robot through it (N, N m, in that SI's frame,
+  z out of its mating face). A closed chain is simulated as one; with no anchor it floats.
+- The controller computes torques by inverse dynamics on the tree re-rooted at the SI it
+  takes as its fixed base, on a free-flyer held at rest there, so that one RNEA gives both
+  the joint torques and that SI's wrench.
 
-Units: m, rad, s, kg. State vectors are Pinocchio's: q = (base position, base quaternion
-xyzw, joints), v = (base twist in the base frame, joints), the joints in the model's
-order; ``physical_of_model`` maps them to the robot's physical order.
+Units: m, rad, s, kg. Each model keeps its joints in its own order; ``physical_of_model``
+maps them to the robot's physical order. Free-flyer vectors: q = (base position, base
+quaternion xyzw, joints), v = (base twist in the base frame, joints).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+
+from locoman_validator.rooting import rooted_urdf
 
 LOCAL = pin.ReferenceFrame.LOCAL
 
 
 @dataclass(frozen=True)
 class Anchor:
-    """An SI of the robot held still in the world: end effector id, frame, world pose."""
+    """An SI of the robot held still in the world: end effector id and world pose."""
     interface: str
-    frame: int
     pose: pin.SE3
 
 
@@ -45,145 +50,171 @@ class Payload:
     in_si: pin.SE3
 
 
+class _Tree:
+    """One Pinocchio model of the robot on a free-flyer, and its joint order."""
+
+    def __init__(self, model: pin.Model, joint_names: list[str], source: str) -> None:
+        names = [model.names[i] for i in range(2, model.njoints)]
+        if sorted(names) != sorted(joint_names) or model.nq != 7 + len(names) \
+                or model.nv != 6 + len(names):
+            raise ValueError(f"{source}: its joints are not the revolute joints "
+                             f"{', '.join(joint_names)}")
+        self.model = model
+        self.physical_of_model = np.array([joint_names.index(n) for n in names])
+        self.model_of_physical = np.argsort(self.physical_of_model)
+
+
 class RobotPlant:
-    """The free-floating robot of one URDF (immutable after construction)."""
+    """The free-floating robot of one URDF, with masses and inertias ``mass_scale`` times
+    the URDF's (immutable after construction)."""
 
     def __init__(self, urdf: Path, joint_names: list[str], interface_links: dict[str, str],
                  gravity: np.ndarray, mass_scale: float = 1.0) -> None:
-        model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+        self.urdf = Path(urdf)
+        self.text = self.urdf.read_text()
+        self.joint_names = list(joint_names)
+        self.interface_links = dict(interface_links)
+        self.gravity = np.asarray(gravity, dtype=float)
         self.mass_scale = mass_scale
+        tree = _Tree(self._build(self.text), self.joint_names, str(urdf))
+        self.model = tree.model
+        self.model.gravity = pin.Motion(self.gravity, np.zeros(3))
+        self.physical_of_model = tree.physical_of_model
+        self.model_of_physical = tree.model_of_physical
+        limits = self.model
+        self.lower = limits.lowerPositionLimit[7:][self.model_of_physical].copy()
+        self.upper = limits.upperPositionLimit[7:][self.model_of_physical].copy()
+        self.velocity_limit = limits.velocityLimit[6:][self.model_of_physical].copy()
+        self.effort_limit = limits.effortLimit[6:][self.model_of_physical].copy()
+        self.si_frame = {ee: self.model.getFrameId(link) for ee, link in interface_links.items()}
+        self._rooted: dict[str, _Tree] = {}
+        self._data = self.model.createData()  # scratch of held_state: one thread at a time
+
+    def _build(self, text: str) -> pin.Model:
+        model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
         for i in range(1, model.njoints):
             model.inertias[i] = self.scaled(model.inertias[i])
-        model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
-        self.model = model
-        self.urdf = Path(urdf)
-        self.joint_names = list(joint_names)
-        model_names = [model.names[i] for i in range(2, model.njoints)]
-        if sorted(model_names) != sorted(joint_names) or model.nq != 7 + len(joint_names) \
-                or model.nv != 6 + len(joint_names):
-            raise ValueError(f"{urdf}: its joints are not the revolute joints "
-                             f"{', '.join(joint_names)}")
-        # Joint vectors inside the simulation are in the model's order (q[7:], v[6:]).
-        self.physical_of_model = np.array([joint_names.index(n) for n in model_names])
-        self.model_of_physical = np.argsort(self.physical_of_model)
-        self.lower = model.lowerPositionLimit[7:][self.model_of_physical].copy()
-        self.upper = model.upperPositionLimit[7:][self.model_of_physical].copy()
-        self.velocity_limit = model.velocityLimit[6:][self.model_of_physical].copy()
-        self.effort_limit = model.effortLimit[6:][self.model_of_physical].copy()
-        self.si_frame = {ee: model.getFrameId(link) for ee, link in interface_links.items()}
-        self.mass = sum(model.inertias[i].mass for i in range(1, model.njoints))
-
-    def with_payloads(self, payloads: tuple[Payload, ...]) -> pin.Model:
-        """A copy of the model that carries ``payloads`` (scaled like the robot's links)."""
-        model = pin.Model(self.model)
-        for payload in payloads:
-            frame = model.frames[self.si_frame[payload.end_effector]]
-            model.appendBodyToJoint(frame.parentJoint, self.scaled(payload.inertia),
-                                    frame.placement * payload.in_si)
         return model
 
     def scaled(self, inertia: pin.Inertia) -> pin.Inertia:
-        """``inertia`` as this plant carries it (its masses are ``mass_scale`` times)."""
+        """``inertia`` as this plant carries it."""
         if self.mass_scale == 1.0:
             return inertia
         return pin.Inertia(inertia.mass * self.mass_scale, inertia.lever,
                            inertia.inertia * self.mass_scale)
 
+    @cached_property
+    def mass(self) -> float:
+        return sum(self.model.inertias[i].mass for i in range(1, self.model.njoints))
+
+    def rooted(self, interface: str) -> _Tree:
+        """The tree re-rooted at ``interface``'s SI frame (the free-flyer's body is there)."""
+        if interface not in self._rooted:
+            text = rooted_urdf(self.text, self.interface_links[interface])
+            self._rooted[interface] = _Tree(self._build(text), self.joint_names,
+                                            f"{self.urdf} rooted at {interface}")
+        return self._rooted[interface]
+
+    def with_payloads(self, model: pin.Model, payloads: tuple[Payload, ...]
+                      ) -> tuple[pin.Model, list[tuple[int, pin.Inertia, pin.SE3]]]:
+        """A copy of ``model`` (one of this plant's trees) carrying ``payloads``, and for
+        each: its joint, its inertia in that joint's frame, the holding SI's frame there."""
+        model = pin.Model(model)
+        held = []
+        for payload in payloads:
+            frame = model.frames[model.getFrameId(self.interface_links[payload.end_effector])]
+            placement = frame.placement * payload.in_si
+            inertia = self.scaled(payload.inertia)
+            model.appendBodyToJoint(frame.parentJoint, inertia, placement)
+            held.append((frame.parentJoint, placement.act(inertia), frame.placement))
+        return model, held
+
     def state(self, joints: np.ndarray, base: pin.SE3) -> np.ndarray:
-        """q from joint positions (physical order) and the base's world pose."""
+        """Plant q from joint positions (physical order) and the base's world pose."""
         q = pin.neutral(self.model)
         q[:7] = pin.SE3ToXYZQUAT(base)
         q[7:] = np.asarray(joints, dtype=float)[self.physical_of_model]
         return q
 
-    def placed_on(self, joints: np.ndarray, interface: str, pose: pin.SE3) -> np.ndarray:
-        """q with the joints at ``joints`` and the base placed so that ``interface``'s SI
-        frame is at the world pose ``pose``."""
-        data = self.model.createData()
+    def held_state(self, joints: np.ndarray, velocities: np.ndarray, anchor: Anchor
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Plant q and v with the joints at ``joints`` and ``velocities`` (physical order)
+        and the base where ``anchor`` holds it, at rest there."""
         q = self.state(joints, pin.SE3.Identity())
-        frame = self.si_frame[interface]
-        pin.framesForwardKinematics(self.model, data, q)
-        return self.state(joints, pose * data.oMf[frame].inverse())
+        v = np.zeros(self.model.nv)
+        v[6:] = np.asarray(velocities, dtype=float)[self.physical_of_model]
+        project_on_anchor(self.model, self._data, q, v, self.si_frame[anchor.interface],
+                          anchor.pose)
+        return q, v
 
 
 class Stage:
-    """The plant in one latch state: the controller's model and the plant's model (the
-    same but for ``model_uncertainty``), both with the payloads carried, the anchored SIs,
-    and the SI the controller takes as its fixed base."""
+    """The plant in one latch state: the controller (nominal model, rooted at the SI it
+    takes as its base, gravity from that SI's pose) and the plant (the nominal model, or a
+    heavier one for ``model_uncertainty``), both carrying the payloads, and the anchors."""
 
     def __init__(self, nominal: RobotPlant, actual: RobotPlant, payloads: tuple[Payload, ...],
-                 anchors: list[Anchor], controller_frame: int) -> None:
-        self.control_model = nominal.with_payloads(payloads)
+                 anchors: list[Anchor], controller: Anchor) -> None:
+        self.payloads, self.anchors, self.controller = payloads, anchors, controller
+        rooted = nominal.rooted(controller.interface)
+        self.rooted = rooted
+        self.control_model, self._control_held = nominal.with_payloads(rooted.model, payloads)
+        self.control_model.gravity = pin.Motion(controller.pose.rotation.T @ nominal.gravity,
+                                                np.zeros(3))
         self.control_data = self.control_model.createData()
-        self.plant_model = self.control_model if actual is nominal \
-            else actual.with_payloads(payloads)
+        self._q = pin.neutral(self.control_model)
+        self._v = np.zeros(self.control_model.nv)
+        self._a = np.zeros(self.control_model.nv)
+        self.plant_model, self._held = actual.with_payloads(actual.model, payloads)
         self.plant_data = self.plant_model.createData()
-        self.payloads = payloads
-        self._held = []  # (joint, payload inertia in the joint's frame, SI frame in it)
-        for payload in payloads:
-            frame = self.plant_model.frames[actual.si_frame[payload.end_effector]]
-            self._held.append((frame.parentJoint,
-                               (frame.placement * payload.in_si).act(actual.scaled(payload.inertia)),
-                               frame.placement))
-        self.anchors = anchors
-        self.frame = controller_frame
-        self.nv = self.control_model.nv
-        self._a = np.zeros(self.nv)
-        self._tau = np.zeros(self.nv)
+        self.si_frames = [actual.si_frame[anchor.interface] for anchor in anchors]
         self.constraints = pin.StdVec_RigidConstraintModel()
-        for anchor in anchors:
-            frame = self.plant_model.frames[anchor.frame]
+        self.constraint_data = pin.StdVec_RigidConstraintData()
+        for anchor, frame_id in zip(anchors, self.si_frames):
+            frame = self.plant_model.frames[frame_id]
             constraint = pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, self.plant_model,
                                                   frame.parentJoint, frame.placement, 0,
                                                   anchor.pose, LOCAL)
-            # Baumgarte terms hold the anchored SI on its pose against integration drift.
-            constraint.setBaumgarteCorrectorParameters(pin.BaumgarteCorrectorParameters(100.0, 20.0))
+            # Baumgarte terms hold each anchored SI on its pose against integration drift.
+            constraint.setBaumgarteCorrectorParameters(
+                pin.BaumgarteCorrectorParameters(100.0, 20.0))
             self.constraints.append(constraint)
-        self.constraint_data = pin.StdVec_RigidConstraintData()
-        for constraint in self.constraints:
             self.constraint_data.append(constraint.createData())
         if anchors:
             pin.initConstraintDynamics(self.plant_model, self.plant_data, self.constraints,
                                        self.constraint_data)
         self._settings = pin.ProximalSettings(1e-12, 1e-12, 3)
-        # With equal models, one anchor and that anchor the controller's base, forward
-        # dynamics of the controller's torques gives back its accelerations exactly (to the
-        # constraint solver's precision, 1e-9): ``exact`` lets the caller skip it.
-        self.exact = actual is nominal and len(anchors) == 1 and anchors[0].frame == controller_frame
-        frame = self.control_model.frames[controller_frame]
-        self._on_base = frame.parentJoint == 1
-        self._to_base = frame.placement.action
+        self._tau = np.zeros(self.plant_model.nv)
+        # Joint orders: x_plant[self.plant_of_rooted] is x_plant in rooted order, and
+        # x_rooted[self.rooted_of_plant] is x_rooted in plant order.
+        self.plant_of_rooted = actual.model_of_physical[rooted.physical_of_model]
+        self.rooted_of_plant = rooted.model_of_physical[actual.physical_of_model]
+        # With equal models and one anchor that is the controller's base, the plant is the
+        # controller's rooted tree held at that SI: its motion is the controller's own, and
+        # forward dynamics would give back the controller's accelerations exactly.
+        self.exact = actual is nominal and len(anchors) == 1 \
+            and anchors[0].interface == controller.interface
 
-    def control(self, q: np.ndarray, v: np.ndarray, joint_acceleration: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The controller's inverse dynamics: the joint torques (model joint order, N m) that
-        give ``joint_acceleration`` with the controller's base SI held still, the whole
-        acceleration that results, and the base SI's constraint wrench (SI frame)."""
-        model, data, frame, a = self.control_model, self.control_data, self.frame, self._a
-        a[:6] = 0.0
-        a[6:] = joint_acceleration
-        pin.forwardKinematics(model, data, q, v, a)
-        alpha = pin.getFrameAcceleration(model, data, frame, LOCAL).vector
-        # Motion transform from the SI's frame to the base's: the SI's acceleration is the
-        # base's carried over, plus what the joints and velocities give (alpha); the base
-        # acceleration that keeps the SI still cancels it.
-        if self._on_base:  # an SI on the base body: no joint moves it
-            to_base = self._to_base
-        else:
-            pin.updateFramePlacement(model, data, frame)
-            to_base = data.oMi[1].actInv(data.oMf[frame]).action
-        a[:6] = -(to_base @ alpha)
-        generalized = pin.rnea(model, data, q, v, a)
-        wrench = to_base.T @ generalized[:6]  # the base's wrench, as the SI's
-        if self._on_base:
-            return generalized[6:].copy(), a.copy(), wrench
-        jacobian = pin.computeFrameJacobian(model, data, q, frame, LOCAL)
-        return generalized[6:] - jacobian[:, 6:].T @ wrench, a.copy(), wrench
+    def control(self, q: np.ndarray, v: np.ndarray, a: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Inverse dynamics on the controller's rooted tree: joint torques (N m) for joint
+        positions, velocities and accelerations (rooted order) with its base SI at rest, and
+        that SI's wrench from the structure."""
+        self._q[7:], self._v[6:], self._a[6:] = q, v, a
+        generalized = pin.rnea(self.control_model, self.control_data, self._q, self._v, self._a)
+        return generalized[6:], generalized[:6]
+
+    def control_grasps(self) -> list[np.ndarray]:
+        """After ``control``: the wrench each holding end effector applies to its payload
+        (SI frame), the payload's inertia times its acceleration against gravity."""
+        data = self.control_data
+        return [_held_wrench(joint, inertia, si, data.v[joint], data.a_gf[joint])
+                for joint, inertia, si in self._control_held]
 
     def forward(self, q: np.ndarray, v: np.ndarray, torques: np.ndarray
                 ) -> tuple[np.ndarray, list[np.ndarray]]:
-        """The plant's constrained forward dynamics under joint ``torques``: the whole
-        acceleration, and each anchor's constraint wrench (SI frame)."""
+        """The plant's constrained forward dynamics under joint ``torques`` (plant order):
+        the whole acceleration, and each anchor's constraint wrench (SI frame)."""
         tau = self._tau
         tau[6:] = torques
         if not self.anchors:
@@ -193,9 +224,8 @@ class Stage:
         forces = self.plant_data.lambda_c
         return a.copy(), [forces[6 * k:6 * k + 6].copy() for k in range(len(self.anchors))]
 
-    def grasp_wrenches(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[np.ndarray]:
-        """The wrench each holding end effector applies to its payload (N, N m, in that end
-        effector's SI frame): the payload's inertia times its acceleration against gravity."""
+    def plant_grasps(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list[np.ndarray]:
+        """The grasp wrenches on the plant at q, v, a (as ``control_grasps``)."""
         if not self.payloads:
             return []
         model, data = self.plant_model, self.plant_data
@@ -204,21 +234,23 @@ class Stage:
         for joint, inertia, si in self._held:
             gravity = data.oMi[joint].rotation.T @ model.gravity.linear
             acceleration = pin.Motion(data.a[joint].linear - gravity, data.a[joint].angular)
-            velocity = data.v[joint]
-            force = inertia * acceleration + velocity.cross(inertia * velocity)
-            found.append(si.actInv(force).vector)
+            found.append(_held_wrench(joint, inertia, si, data.v[joint], acceleration))
         return found
 
 
+def _held_wrench(joint: int, inertia: pin.Inertia, si: pin.SE3, velocity: pin.Motion,
+                 acceleration: pin.Motion) -> np.ndarray:
+    force = inertia * acceleration + velocity.cross(inertia * velocity)
+    return si.actInv(force).vector
+
+
 def project_on_anchor(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,
-                      anchor: Anchor) -> None:
-    """Put the base where ``anchor`` holds it: the anchored SI exactly on its pose and at
-    rest (in place). A rigid latch does this; the integration only approaches it."""
+                      frame: int, pose: pin.SE3) -> None:
+    """Put the base where a rigid latch holds the SI ``frame``: that SI exactly at ``pose``
+    and at rest (in place). The integration only approaches it."""
     pin.forwardKinematics(model, data, q, v)
-    pin.updateFramePlacement(model, data, anchor.frame)
-    world_si = data.oMf[anchor.frame]
-    world_base = data.oMi[1]
-    base_si = world_base.actInv(world_si)
-    velocity = pin.getFrameVelocity(model, data, anchor.frame, LOCAL)
-    q[:7] = pin.SE3ToXYZQUAT(anchor.pose * base_si.inverse())
+    pin.updateFramePlacement(model, data, frame)
+    base_si = data.oMi[1].actInv(data.oMf[frame])
+    velocity = pin.getFrameVelocity(model, data, frame, LOCAL)
+    q[:7] = pin.SE3ToXYZQUAT(pose * base_si.inverse())
     v[:6] -= base_si.act(velocity).vector

@@ -76,7 +76,7 @@ class _World:
     anchors: list[Anchor]
     fixed: dict[str, pin.SE3]  # world poses of objects that do not move
     carried: dict[str, tuple[str, pin.SE3]]  # object -> (end effector, pose in its SI frame)
-    controller_frame: int
+    controller: Anchor  # the SI the controller takes as its fixed base
     grounded: bool = True
 
 
@@ -193,7 +193,8 @@ class _Run:
                              f"{latch}.")
         graph = LatchGraph(scene)
         base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
-        q = self.v.nominal.placed_on(self.plan.q[0], start.grounded_end_effector, base)
+        anchor = Anchor(start.grounded_end_effector, base)
+        q, _ = self.v.nominal.held_state(self.plan.q[0], np.zeros(len(start.q)), anchor)
         latches = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
         latches += [(latch.interface, latch.support, latch.rotation_index)
                     for object_id, latch in start.object_latches.items() if object_id != held]
@@ -213,9 +214,7 @@ class _Run:
             in_si = mating_frame(obj.interfaces[start.grasp.interface].pose,
                                  start.grasp.rotation_index).inverse()
             carried[held] = (start.grasp.end_effector, in_si)
-        anchor = Anchor(start.grounded_end_effector,
-                        self.v.nominal.si_frame[start.grounded_end_effector], base)
-        world = _World(graph, [anchor], fixed, carried, anchor.frame)
+        world = _World(graph, [anchor], fixed, carried, anchor)
         return world, q
 
     # --- latch commands -----------------------------------------------------------------
@@ -278,15 +277,15 @@ class _Run:
                          "falls, in microgravity it drifts).")
             fixed[o] = poses[o]  # where it was let go, for the collision checks
         kept = {anchor.interface: anchor for anchor in world.anchors}
-        anchors = [kept.get(ee) or Anchor(ee, self.v.nominal.si_frame[ee], self.si_pose(q, ee))
+        anchors = [kept.get(ee) or Anchor(ee, self.si_pose(q, ee))
                    for ee in graph.anchored_end_effectors()]
         grounded = graph.grounded()
         if not grounded:
             recorder.add(GROUNDING_LOST, t, cause, 0.0, 0.0,
                          f"After {cause} lets go, no SI ties the robot to the structure: it "
                          "floats away.")
-        frame = anchors[0].frame if anchors else world.controller_frame
-        return _World(graph, anchors, fixed, carried, frame, grounded)
+        controller = anchors[0] if anchors else world.controller
+        return _World(graph, anchors, fixed, carried, controller, grounded)
 
     # --- the simulation -----------------------------------------------------------------
 
@@ -296,7 +295,7 @@ class _Run:
                                                     scene.objects[o].inertia), in_si)
                          for o, (ee, in_si) in sorted(world.carried.items()))
         stage = Stage(self.v.nominal, self.v.actual, payloads, world.anchors,
-                      world.controller_frame)
+                      world.controller)
         return stage, GeometryContext(self.v.geometry, scene, world.fixed, world.carried)
 
     def simulate(self) -> Outcome[None]:
@@ -330,7 +329,7 @@ class _Run:
         inside = np.nonzero((plan.t >= begin) & (plan.t <= end))[0]
         primary = world.anchors[0]
         for k in inside:
-            q = self.v.nominal.placed_on(plan.q[k], primary.interface, primary.pose)
+            q, _ = self.v.nominal.held_state(plan.q[k], np.zeros(len(plan.q[k])), primary)
             for anchor in world.anchors[1:]:
                 distance, angle = _distance(self.si_pose(q, anchor.interface), anchor.pose)
                 if distance > options.latch_position_tolerance \
@@ -357,9 +356,8 @@ class _Run:
 
     def chunk(self, stage: Stage, geometry: GeometryContext, world: _World, q: np.ndarray,
               v: np.ndarray, times: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
-        """Simulate the steps at ``times``, then check them."""
-        options = self.options
-        to_model = self.v.nominal.physical_of_model
+        """Simulate the steps at ``times`` from the plant state q, v, then check them."""
+        options, plant = self.options, self.v.nominal
         count = len(times)
         # The reference at each step and one step on: the controller asks for the step's
         # average acceleration, which meets the reference velocity at the step's end even
@@ -367,9 +365,10 @@ class _Run:
         ahead = np.append(times, times[-1] + dt)
         q_refs, v_refs, _, still = _reference(self.plan.t, self.plan.q, self.v_ref, self.a_ref,
                                               np.minimum(ahead, self.plan.t[-1]))
-        q_refs, v_refs = q_refs[:, to_model], v_refs[:, to_model]
+        to_rooted = stage.rooted.physical_of_model
+        q_refs, v_refs = q_refs[:, to_rooted], v_refs[:, to_rooted]
         a_refs = np.diff(v_refs, axis=0) / dt
-        q_refs, v_refs = q_refs[:-1], v_refs[:-1]
+        reference = a_refs + options.kp * q_refs[:-1] + options.kd * v_refs[:-1]
         # still_until[k]: the last step m such that the reference stands still over every
         # step from k to m (still[k] is about the step from times[k] to times[k] + dt).
         still_until = np.arange(count)
@@ -377,21 +376,27 @@ class _Run:
             if still[k] and still[k + 1]:
                 still_until[k] = still_until[k + 1]
         steps = _Steps(count, stage)
-        reference = a_refs + options.kp * q_refs + options.kd * v_refs
-        effort = self.v.limits.effort[to_model]
-        # Optimistic first: where the controller's model is the plant's, no drive saturates
-        # and one SI holds the robot, forward dynamics is not run again; if a drive turns out
-        # to saturate, the steps from there are simulated again, with forward dynamics.
-        q0, v0 = q, v
-        q, v, done = self.steps(stage, steps, q, v, reference, still_until, effort, dt, 0,
-                                stage.exact)
+        effort = self.v.limits.effort[to_rooted]
+        to_physical = stage.rooted.model_of_physical
+        first = 0  # the first step on the free-floating plant
         if stage.exact:
+            # The plant is the controller's tree held at its base SI: integrate its joints.
+            # If a drive turns out to saturate, the steps from there are simulated again on
+            # the free-floating plant, under the torques the drives give.
+            qr, vr = q[7:][stage.plant_of_rooted], v[6:][stage.plant_of_rooted]
+            done, qr, vr = self.held_steps(stage, steps, qr, vr, reference, still_until, dt)
             saturated = np.nonzero((np.abs(steps.tau[:done]) > effort).any(axis=1))[0]
-            if len(saturated):
-                k = int(saturated[0])
-                q, v = (steps.q[k].copy(), steps.v[k].copy()) if k else (q0, v0)
-                q, v, done = self.steps(stage, steps, q, v, reference, still_until, effort, dt,
-                                        k, False)
+            first = int(saturated[0]) if len(saturated) else count
+            if first < count:
+                qr, vr = steps.q[first], steps.v[first]
+            q, v = self.v.nominal.held_state(qr[to_physical], vr[to_physical], stage.anchors[0])
+            if first == count and done < count:
+                first = done  # it ran away: no more steps
+        steps.held = first
+        done = first
+        if first < count and (not stage.exact or len(saturated)):
+            done, q, v = self.free_steps(stage, steps, q, v, reference, still_until, effort, dt,
+                                         first)
         ok = done == count
         if not ok:
             self.recorder.add(TRACKING_ERROR, float(times[done - 1]), "robot", float("inf"),
@@ -401,79 +406,117 @@ class _Run:
         self.record(stage, geometry, world, times[:done], steps, done, effort)
         return q, v, ok
 
-    def steps(self, stage: Stage, steps: _Steps, q: np.ndarray, v: np.ndarray,
-              reference: np.ndarray, still_until: np.ndarray, effort: np.ndarray, dt: float,
-              first: int, optimistic: bool) -> tuple[np.ndarray, np.ndarray, int]:
-        """Integrate from step ``first`` to the end of the chunk; returns the state after it
-        and how many steps there are (fewer when the simulation runs away)."""
+    def held_steps(self, stage: Stage, steps: _Steps, q: np.ndarray, v: np.ndarray,
+                   reference: np.ndarray, still_until: np.ndarray, dt: float
+                   ) -> tuple[int, np.ndarray, np.ndarray]:
+        """The robot held at the controller's base SI, with the controller's model: the
+        joints do what the controller asks (rooted order). Returns how many steps ran
+        (fewer when the simulation runs away) and the joint state after them."""
+        options = self.options
+        kp, kd, half_dt = options.kp, options.kd, 0.5 * dt
+        control, payloads = stage.control, stage.payloads
+        check_every = max(1, int(round(options.collision_period * options.rate)))
+        Q, V, A, T, L, G = steps.q, steps.v, steps.a, steps.tau, steps.anchor, steps.grasp
+        count = len(reference)
+        k = 0
+        while k < count:
+            Q[k], V[k] = q, v
+            a = reference[k] - kp * q - kd * v
+            T[k], L[k, 0] = control(q, v, a)
+            A[k] = a
+            if payloads:
+                G[k] = stage.control_grasps()
+            end = still_until[k]
+            if end > k and np.abs(v).max() < STILL_VELOCITY \
+                    and np.abs(a).max() < STILL_ACCELERATION:
+                # A stationary robot on a still reference stays where it is.
+                rows = slice(k + 1, end + 1)
+                Q[rows], V[rows], A[rows], T[rows], L[rows], G[rows] = q, v, a, T[k], L[k], G[k]
+                k = end + 1
+                continue
+            # Trapezoidal positions: exact for the constant acceleration of one step.
+            v_next = v + a * dt
+            q = q + (v + v_next) * half_dt
+            v = v_next
+            if k % check_every == 0 and not np.abs(v).max() <= RUNAWAY:  # NaN fails too
+                return k + 1, q, v
+            k += 1
+        return count, q, v
+
+    def free_steps(self, stage: Stage, steps: _Steps, q: np.ndarray, v: np.ndarray,
+                   reference: np.ndarray, still_until: np.ndarray, effort: np.ndarray,
+                   dt: float, first: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """The free-floating plant under constraints, from step ``first`` (plant state;
+        recorded in rooted order). Returns the steps that ran and the state after them."""
         options = self.options
         kp, kd, half_dt = options.kp, options.kd, 0.5 * dt
         model, control, forward = stage.plant_model, stage.control, stage.forward
-        payloads, exact = stage.payloads, stage.exact
+        # Rooted-order vectors from plant-order ones, and back.
+        to_rooted, to_plant = stage.plant_of_rooted, stage.rooted_of_plant
         check_every = max(1, int(round(options.collision_period * options.rate)))
         project_every = max(1, int(round(options.clearance_period * options.rate)))
         primary = stage.anchors[0] if stage.anchors else None
         Q, V, A, T, L, G = steps.q, steps.v, steps.a, steps.tau, steps.anchor, steps.grasp
+        F, FV = steps.free_q, steps.free_v
         count = len(reference)
         k = first
         while k < count:
-            Q[k], V[k] = q, v
-            qj, vj = q[7:], v[6:]
-            tau, acceleration, wrench = control(q, v, reference[k] - kp * qj - kd * vj)
-            if optimistic:
-                L[k, 0] = wrench
-            else:
-                within = exact and (np.abs(tau) <= effort).all()
-                if within:
-                    L[k, 0] = wrench
-                else:  # the plant's own forward dynamics under the torques the drives give
-                    acceleration, wrenches = forward(q, v, np.clip(tau, -effort, effort))
-                    for i, w in enumerate(wrenches):
-                        L[k, i] = w
-            A[k], T[k] = acceleration, tau
-            if payloads:
-                for i, w in enumerate(stage.grasp_wrenches(q, v, acceleration)):
-                    G[k, i] = w
+            qr, vr = q[7:][to_rooted], v[6:][to_rooted]
+            Q[k], V[k], F[k], FV[k] = qr, vr, q, v
+            tau, _ = control(qr, vr, reference[k] - kp * qr - kd * vr)
+            T[k] = tau
+            acceleration, wrenches = forward(q, v, np.clip(tau, -effort, effort)[to_plant])
+            A[k] = acceleration[6:][to_rooted]
+            for i, w in enumerate(wrenches):
+                L[k, i] = w
+            if stage.payloads:
+                G[k] = stage.plant_grasps(q, v, acceleration)
             end = still_until[k]
             if end > k and np.abs(v).max() < STILL_VELOCITY \
                     and np.abs(acceleration).max() < STILL_ACCELERATION \
                     and (np.abs(tau) <= effort).all():
-                # A stationary robot on a still reference stays where it is.
                 rows = slice(k + 1, end + 1)
-                Q[rows], V[rows], A[rows], T[rows] = q, v, acceleration, tau
-                L[rows], G[rows] = L[k], G[k]
+                Q[rows], V[rows], A[rows], T[rows], L[rows], G[rows] = \
+                    qr, vr, A[k], tau, L[k], G[k]
+                F[rows], FV[rows] = q, v
                 k = end + 1
                 continue
-            # Trapezoidal positions: exact for the constant acceleration of one step.
             v_next = v + acceleration * dt
             q = pin.integrate(model, q, (v + v_next) * half_dt)
             v = v_next
-            if k % check_every == 0 and not np.abs(v).max() <= RUNAWAY:  # NaN fails too
-                return q, v, k + 1
+            if k % check_every == 0 and not np.abs(v).max() <= RUNAWAY:
+                return k + 1, q, v
             if primary is not None and k % project_every == 0:
-                project_on_anchor(model, stage.plant_data, q, v, primary)
+                project_on_anchor(model, stage.plant_data, q, v,
+                                  stage.si_frames[0], primary.pose)
             k += 1
-        return q, v, count
+        return count, q, v
 
     def record(self, stage: Stage, geometry: GeometryContext, world: _World,
                times: np.ndarray, steps: _Steps, count: int, effort: np.ndarray) -> None:
         """Collisions, clearance, profiles and limits over the simulated steps."""
-        options = self.options
+        options, plant = self.options, self.v.nominal
         check_every = max(1, int(round(options.collision_period * options.rate)))
         clearance_every = max(1, int(round(options.clearance_period * options.rate)))
+        to_physical = stage.rooted.model_of_physical
         previous = None
         for k in range(0, count, check_every):
-            if previous is None or not np.array_equal(steps.q[k], previous):
-                self.collisions(geometry, steps.q[k], float(times[k]))
-                if k % clearance_every == 0:
-                    self.clearance(geometry, steps.q[k])
+            if previous is not None and np.array_equal(steps.q[k], previous):
+                continue  # the same state as the last check
             previous = steps.q[k]
+            if k < steps.held:
+                q, _ = plant.held_state(steps.q[k][to_physical], steps.v[k][to_physical],
+                                        stage.anchors[0])
+            else:
+                q = steps.free_q[k]
+            self.collisions(geometry, q, float(times[k]))
+            if k % clearance_every == 0:
+                self.clearance(geometry, q)
         if self.profiles:
             for k in range(0, count, max(1, int(round(0.01 * options.rate)))):
                 self.profile(stage, world, float(times[k]), steps, k, effort)
-        to_physical = self.v.nominal.model_of_physical
-        self.check(stage, world, times, steps.q[:count, 7:][:, to_physical],
-                   steps.v[:count, 6:][:, to_physical], steps.a[:count, 6:][:, to_physical],
+        self.check(stage, world, times, steps.q[:count][:, to_physical],
+                   steps.v[:count][:, to_physical], steps.a[:count][:, to_physical],
                    steps.tau[:count][:, to_physical], steps.anchor[:count], steps.grasp[:count])
 
     def check(self, stage, world, times, qs, vs, accs, taus, anchor_loads, grasp_loads) -> None:
@@ -515,10 +558,10 @@ class _Run:
 
     def profile(self, stage: Stage, world: _World, time: float, steps: _Steps, k: int,
                 effort: np.ndarray) -> None:
-        report, to_physical = self.report, self.v.nominal.model_of_physical
+        report, to_physical = self.report, stage.rooted.model_of_physical
         report.profile_times.append(time)
-        report.positions.append(steps.q[k, 7:][to_physical])
-        report.velocities.append(steps.v[k, 6:][to_physical])
+        report.positions.append(steps.q[k][to_physical])
+        report.velocities.append(steps.v[k][to_physical])
         report.torques.append(np.clip(steps.tau[k], -effort, effort)[to_physical])
         for i, anchor in enumerate(stage.anchors):
             report.wrenches.append((time, self.load_subject(world, anchor.interface),
@@ -530,15 +573,17 @@ class _Run:
 
 
 class _Steps:
-    """What the simulation records at each step of a chunk (model joint order)."""
+    """What the simulation records at each step of a chunk: joint vectors in the
+    controller's rooted order; plant states for the steps past ``held``."""
 
     def __init__(self, count: int, stage: Stage) -> None:
-        self.q = np.empty((count, stage.plant_model.nq))
-        self.v = np.empty((count, stage.nv))
-        self.a = np.empty((count, stage.nv))
-        self.tau = np.empty((count, stage.nv - 6))
+        nj = stage.plant_model.nv - 6
+        self.q, self.v, self.a, self.tau = (np.empty((count, nj)) for _ in range(4))
         self.anchor = np.zeros((count, len(stage.anchors), 6))
         self.grasp = np.zeros((count, len(stage.payloads), 6))
+        self.free_q = np.empty((count, stage.plant_model.nq))
+        self.free_v = np.empty((count, stage.plant_model.nv))
+        self.held = count  # steps before this one ran on the held model
 
 
 def validate(scene: Scene, plan: PlanInput, options: ValidationOptions, profiles: bool = False,
