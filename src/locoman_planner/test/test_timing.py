@@ -70,7 +70,8 @@ def test_corner_cutting_is_bounded_by_the_blend():
 
 def test_scaled_limits_slow_the_motion_down():
     waypoints = np.array([[0.0, 0.0, 0.0], [1.0, -1.0, 0.5]])
-    fast = time_path(waypoints, VMAX, AMAX, TimingOptions())
+    fast = time_path(waypoints, VMAX, AMAX, TimingOptions(velocity_scale=1.0,
+                                                          acceleration_scale=1.0))
     # Twice as slow: half the velocity and a quarter of the acceleration.
     slow = time_path(waypoints, VMAX, AMAX, TimingOptions(velocity_scale=0.5, acceleration_scale=0.25))
     assert slow.duration == pytest.approx(2 * fast.duration, abs=0.011)  # whole periods

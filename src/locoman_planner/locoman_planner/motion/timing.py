@@ -27,8 +27,12 @@ import numpy as np
 class TimingOptions:
     """Options of the timing layer."""
     sample_period: float = 0.01  # s between trajectory samples
-    velocity_scale: float = 1.0  # fraction of the joint velocity limits used, (0, 1]
-    acceleration_scale: float = 1.0  # fraction of the joint acceleration limits used, (0, 1]
+    # Fractions of the joint velocity and acceleration limits used, (0, 1]. Below 1 by
+    # default: a controller tracking a plan that runs exactly at a limit overshoots it by a
+    # hair (3e-4 of the limit in the validator's simulation), and the validator compares
+    # with no slack.
+    velocity_scale: float = 0.99
+    acceleration_scale: float = 0.99
     jerk_limited: bool = False  # Ruckig segments instead of lines and parabolas
     jerk_limit: float = 2.0  # rad/s^3, every joint, for Ruckig
 
