@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
 """Benchmark of the validation layer on the paper's WM tasks D1..D5.
 
-Plans each task file of config/tasks/ once, then times the validator's simulation of the
-plan (1 kHz forward dynamics, every check), several runs, and prints the median beside the
-paper's validation time (CoppeliaSim; the paper gives none for D4 and D5) and the ratio.
+Plans each task file of config/tasks/ once, then times the validator's strict simulation of
+the plan (its own free-floating plant held by rigid constraints at the latched SIs, 1 kHz,
+every check), several runs, and prints the median beside the paper's validation time and
+the ratio. Not like for like: the paper's figure is a CoppeliaSim run of the plan, ours is
+a forward-dynamics replay without rendering or contact simulation; the paper gives none for
+D4 and D5.
 
 Usage:  source scripts/env.sh && python bench/validation.py [--runs 3]
 """
@@ -25,7 +28,7 @@ from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner  # noqa: E402
 from locoman_planner.model.scene import load_scene  # noqa: E402
 from locoman_validator.simulate import (LatchCommand, PlanInput, ValidationOptions,  # noqa: E402
-                                        validate)
+                                        Validator)
 
 PAPER = {"D1": 107.9, "D2": 91.4, "D3": 85.6, "D4": None, "D5": None}
 
@@ -36,8 +39,12 @@ def main() -> int:
     args = parser.parse_args()
     scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
     planner = TaskPlanner(scene, TaskOptions())
+    began = time.perf_counter()
+    validator = Validator(scene, ValidationOptions())
+    print(f"validator built in {time.perf_counter() - began:.2f} s (plant, re-rooted trees, "
+          "collision pairs); each figure below is one validation")
     print(f"{'task':5} {'plan [s]':>9} {'locoman [s]':>12} {'paper [s]':>10} {'speed-up':>9} "
-          f"{'valid':>6} {'torque':>7} {'SI load':>8}")
+          f"{'valid':>6} {'torque':>7} {'SI load':>8} {'clearance':>10}")
     for name, paper in PAPER.items():
         outcome = planner.plan(goal_of(scene, ROOT / "config" / "tasks" / f"{name}.yaml", 1),
                                Progress(60.0))
@@ -49,16 +56,17 @@ def main() -> int:
         plan_input = PlanInput(list(scene.robot.joint_names), t.t, t.q, t.v, t.a,
                                [LatchCommand(e.time, e.interface_a, e.interface_b,
                                              e.rotation_index, e.latch) for e in plan.latches],
-                               plan.start)
+                               plan.start, scene.robot.name, scene.name)
         times, report = [], None
         for _ in range(args.runs):
             began = time.perf_counter()
-            report = validate(scene, plan_input, ValidationOptions()).value
+            report = validator.validate(plan_input).value
             times.append(time.perf_counter() - began)
         median = statistics.median(times)
         ratio = f"{paper / median:8.0f}x" if paper else f"{'-':>9}"
         print(f"{name:5} {t.duration:9.1f} {median:12.2f} {paper or float('nan'):10.1f} {ratio} "
-              f"{str(report.valid):>6} {report.max_torque_ratio:7.3f} {report.max_wrench_ratio:8.3f}")
+              f"{str(report.valid):>6} {report.max_torque_ratio:7.3f} "
+              f"{report.max_wrench_ratio:8.3f} {report.min_clearance:9.3f}m")
     return 0
 
 

@@ -1,7 +1,10 @@
 """/locoman/validate_plan over DDS: a plan from /locoman/plan_task validates clean, the same
-plan with a wrong rotation index does not, and the profiles come back when asked."""
+plan with a wrong rotation index does not, a plan for another scene is refused, and the
+profiles and the tolerances in force come back."""
 
 from __future__ import annotations
+
+import copy
 
 import pytest
 import yaml
@@ -27,11 +30,11 @@ def d4_plan(launched, ros_node):
     return outcome.value.result.plan
 
 
-def _validate(ros_node, plan, profiles=False):
+def _validate(ros_node, plan, profiles=False, code=ErrorCode.SUCCESS):
     outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
                            ValidatePlan.Request(plan=plan, include_profiles=profiles), 120)
     assert outcome.ok, outcome.message
-    assert outcome.value.error_code == ErrorCode.SUCCESS, outcome.value.error_message
+    assert outcome.value.error_code == code, outcome.value.error_message
     return outcome.value
 
 
@@ -47,9 +50,23 @@ def test_a_planned_plan_validates_clean_with_profiles(d4_plan, ros_node):
     # Each grounded SI of the walk has a load profile, and it carries the robot's weight.
     interfaces = {w.interface for w in response.wrench_profiles}
     assert interfaces == {"ee_a", "ee_b"}
+    # Every hard limit is exact; the tolerances in force are reported by name.
+    tolerances = dict(zip(response.tolerance_names, response.tolerance_values))
+    assert tolerances["velocity_tolerance"] == tolerances["wrench_tolerance"] == 0.0
+    assert tolerances["tracking_tolerance"] > 0
+    assert response.min_clearance > 0 and "|" in response.clearance_pair
+    assert 0 < response.max_velocity_ratio <= 1 and 0 < response.max_acceleration_ratio <= 1
+
+
+def test_a_plan_for_another_scene_is_refused(d4_plan, ros_node):
+    plan = copy.deepcopy(d4_plan)
+    plan.scene = "mirror_telescope"
+    response = _validate(ros_node, plan, code=ErrorCode.INVALID_GOAL)
+    assert not response.valid and "mirror_telescope" in response.error_message
 
 
 def test_a_wrong_rotation_index_is_a_latch_mismatch(d4_plan, ros_node):
+    d4_plan = copy.deepcopy(d4_plan)
     command = d4_plan.latch_commands[0]
     command.rotation_index = command.rotation_index % 4 + 1
     response = _validate(ros_node, d4_plan)

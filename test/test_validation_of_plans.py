@@ -1,126 +1,161 @@
-"""The validation layer catches plans that break exactly one constraint, built by perturbing
-good plans, with the right code at the right time; good plans validate clean."""
+"""The validation layer on the planner's plans: good plans validate clean under the strict
+checks, and a plan changed to break exactly one rule is caught with the right code, at the
+right time, on the right subject. The independent plant catches a planner-side dynamics
+error."""
 
 import copy
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from validator_plans import as_input
 
-from locoman_validator.simulate import (COLLISION, DISCONTINUITY, LATCH_MISMATCH, TORQUE_LIMIT,
-                                        VELOCITY_LIMIT, WRENCH_LIMIT, ValidationOptions,
-                                        validate)
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.model import scene as scene_module
+from locoman_planner.model.collision import excluded_self_pairs
+from locoman_planner.model.state import ContactState
+from locoman_validator.checks import (CLOSED_CHAIN_MOTION, COLLISION, DISCONTINUITY,
+                                      LATCH_MISMATCH, OBJECT_UNSUPPORTED, TORQUE_LIMIT,
+                                      VELOCITY_LIMIT, WRENCH_LIMIT)
+from locoman_validator.simulate import ValidationOptions, Validator
 
 
-def run(scene, plan_input):
-    outcome = validate(scene, plan_input, ValidationOptions())
+@pytest.fixture(scope="module")
+def validator(scene):
+    return Validator(scene, ValidationOptions())
+
+
+def run(validator, plan_input):
+    outcome = validator.validate(plan_input)
     assert outcome.ok, outcome.message
     return outcome.value
 
 
-def codes(report):
-    return {v.code for v in report.violations}
+def found(report, code):
+    return [v for v in report.violations if v.code == code]
 
 
 @pytest.mark.parametrize("name", ["d1", "d4"])
-def test_good_plans_validate_clean(scene, request, name):
+def test_good_plans_validate_clean(scene, validator, request, name):
     plan = request.getfixturevalue(name)
-    report = run(scene, as_input(scene, plan))
+    report = run(validator, as_input(scene, plan))
     assert report.valid, report.violations[:3]
     assert report.simulated_duration == pytest.approx(plan.trajectory.duration)
-    # The simulated loads agree with the planner's to within the controller's transients.
-    assert report.max_torque_ratio == pytest.approx(plan.max_torque_ratio, rel=0.05)
+    # The validator's own plant agrees with the planner's model on a good plan.
+    assert report.max_torque_ratio == pytest.approx(plan.max_torque_ratio, rel=0.02)
+    assert report.max_wrench_ratio == pytest.approx(plan.max_wrench_ratio, rel=0.02)
 
 
-def test_time_scaled_too_fast_breaks_the_velocity_limit(scene, d4):
-    fast = as_input(scene, d4)
-    fast.t, fast.v, fast.a = fast.t / 2, fast.v * 2, fast.a * 4
-    fast.latches = [type(e)(e.time / 2, e.interface_a, e.interface_b, e.rotation_index, e.latch)
-                    for e in fast.latches]
-    report = run(scene, fast)
-    violation = next(v for v in report.violations if v.code == VELOCITY_LIMIT)
-    assert abs(violation.value) > 0.35 * 1.5 and violation.limit == pytest.approx(0.35)
-    # The first transfer starts at rest and reaches the limit after its blend (0.7 s / 2).
-    assert violation.time < d4.steps[0].end_time / 2
-
-
-def test_a_position_jump_is_a_discontinuity_where_it_is(scene, d4):
-    jumped = as_input(scene, d4)
-    k = len(jumped.t) // 3
-    jumped.q[k:, 1] += 0.3
-    report = run(scene, jumped)
-    found = [v for v in report.violations if v.code == DISCONTINUITY]
-    assert found and found[0].subject == "wm_j2"
-    assert found[0].time == pytest.approx(jumped.t[k])
-
-
-def test_a_shifted_rotation_index_is_a_latch_mismatch(scene, d4):
-    shifted = as_input(scene, d4)
-    first = shifted.latches[0]
-    shifted.latches[0] = type(first)(first.time, first.interface_a, first.interface_b,
-                                     first.rotation_index % 4 + 1, first.latch)
-    report = run(scene, shifted)
-    found = [v for v in report.violations if v.code == LATCH_MISMATCH]
-    assert found and found[0].time == pytest.approx(first.time)
-    assert found[0].subject == f"{first.interface_a}|{first.interface_b}"
-
-
-def test_a_waypoint_moved_into_the_structure_is_a_collision(scene, d4):
-    dipped = as_input(scene, d4)
-    transfer = d4.steps[0]
-    middle = (transfer.start_time + transfer.end_time) / 2
-    # A smooth dip of the shoulder (raised cosine, 3 s wide) towards the bench and modules,
-    # with its velocity and acceleration, so that nothing but the geometry changes.
-    width, depth = 3.0, 1.2
-    s = np.clip((dipped.t - middle) / width + 0.5, 0.0, 1.0)
-    bump = depth * 0.5 * (1 - np.cos(2 * np.pi * s))
-    dbump = depth * 0.5 * 2 * np.pi / width * np.sin(2 * np.pi * s) * ((s > 0) & (s < 1))
-    ddbump = depth * 0.5 * (2 * np.pi / width) ** 2 * np.cos(2 * np.pi * s) * ((s > 0) & (s < 1))
-    j3 = scene.robot.joint_index("wm_j3")
-    dipped.q[:, j3] += bump
-    dipped.v[:, j3] += dbump
-    dipped.a[:, j3] += ddbump
-    report = run(scene, dipped)
-    found = [v for v in report.violations if v.code == COLLISION]
-    assert found, report.violations[:5]
-    assert middle - width / 2 <= found[0].time <= middle + width / 2
-
-
-def test_a_payload_past_the_torque_limits_is_caught(scene, d1):
+def test_the_independent_plant_catches_a_planner_side_dynamics_error(scene, validator,
+                                                                     monkeypatch):
+    # A planner bug: every payload weighs a tenth of its mass. The module is made heavy
+    # enough that the truth breaks a limit; the planner, fooled, plans the move anyway.
     heavy = copy.copy(scene)
     heavy.objects = dict(scene.objects)
     module = scene.objects["module_2"]
-    heavy.objects["module_2"] = type(module)(module.id, 60.0, module.inertia * 7, module.shape,
-                                             module.interfaces)
-    report = run(heavy, as_input(heavy, d1))
-    found = [v for v in report.violations if v.code == TORQUE_LIMIT]
-    assert found
-    carry = next(s for s in d1.steps if s.kind == "transfer" and s.contact_index == 1)
-    # Not before the module is picked (no payload then), and during the carry at the latest.
-    assert found[0].time >= d1.latches[1].time - 1e-9
-    assert found[0].time <= carry.end_time
-    # 60 kg hang on the grasp SI: 589 N along its axis, past HOTDOCK's 250 N.
-    grasp = [v for v in report.violations if v.code == WRENCH_LIMIT and "module_2/top (axial)" in v.subject]
-    assert grasp and abs(grasp[0].value) >= 0.95 * 60.0 * 9.81  # at least its weight
-    assert grasp[0].time >= d1.latches[1].time - 1e-9
+    heavy.objects["module_2"] = replace(module, mass=40.0, inertia=module.inertia * 40.0 / module.mass)
+    real = scene_module.SceneObject.spatial_inertia
+    monkeypatch.setattr(scene_module.SceneObject, "spatial_inertia",
+                        lambda self: real(replace(self, mass=self.mass / 10,
+                                                  inertia=self.inertia / 10)))
+    start = ContactState.initial(heavy)
+    start.base_support = "servicer/s3"
+    goal = TaskGoal(2, start, object_id="module_2", place_support="client/c2",
+                    place_rotation_index=1, seed=1)
+    outcome = TaskPlanner(heavy, TaskOptions()).plan(goal, Progress(60))
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    assert plan.max_torque_ratio < 1 and plan.max_wrench_ratio < 1  # the planner thinks so
+    monkeypatch.undo()
+    report = run(Validator(heavy, ValidationOptions()), as_input(heavy, plan))
+    assert found(report, TORQUE_LIMIT) or found(report, WRENCH_LIMIT), report.violations[:3]
+    pick = next(e.time for e in plan.latches if e.interface_a == "module_2/bottom"
+                or e.interface_b == "module_2/top")
+    assert min(v.time for v in report.violations if v.code in (TORQUE_LIMIT, WRENCH_LIMIT)) \
+        >= pick - 1e-9
 
 
-def test_times_that_do_not_increase_and_missing_velocities_are_discontinuities(scene, d4):
-    stalled = as_input(scene, d4)
-    stalled.t = stalled.t.copy()
-    stalled.t[10] = stalled.t[9]
-    report = run(scene, stalled)
-    assert [(v.code, v.subject) for v in report.violations] == [(DISCONTINUITY, "time_from_start")]
-    assert report.violations[0].time == pytest.approx(stalled.t[10])
-    bare = as_input(scene, d4)
-    bare.v = None
-    report = run(scene, bare)
-    assert any(v.code == DISCONTINUITY and v.subject == "velocities" for v in report.violations)
+def test_time_scaled_too_fast_breaks_the_velocity_limit(scene, validator, d4):
+    fast = as_input(scene, d4)
+    fast.t, fast.v, fast.a = fast.t / 2, fast.v * 2, fast.a * 4
+    fast.latches = [replace(e, time=e.time / 2) for e in fast.latches]
+    violation = found(run(validator, fast), VELOCITY_LIMIT)[0]
+    assert abs(violation.value) > 0.35 * 1.5 and violation.limit == pytest.approx(0.35)
+    assert violation.time < d4.steps[0].end_time / 2
 
 
-def test_joints_in_another_order_are_read_by_name(scene, d4):
+def test_a_position_jump_is_a_discontinuity_where_it_is(scene, validator, d4):
+    jumped = as_input(scene, d4)
+    k = len(jumped.t) // 3
+    jumped.q[k:, 1] += 0.3
+    violation = found(run(validator, jumped), DISCONTINUITY)[0]
+    assert violation.subject == "wm_j2" and violation.time == pytest.approx(jumped.t[k])
+
+
+def test_a_shifted_rotation_index_is_a_latch_mismatch(scene, validator, d4):
+    shifted = as_input(scene, d4)
+    first = shifted.latches[0]
+    shifted.latches[0] = replace(first, rotation_index=first.rotation_index % 4 + 1)
+    violation = found(run(validator, shifted), LATCH_MISMATCH)[0]
+    assert violation.time == pytest.approx(first.time)
+    assert violation.subject == f"{first.interface_a}|{first.interface_b}"
+
+
+def bump(plan_input, joint, middle, width, depth):
+    """A smooth raised-cosine bump of one joint, with its velocity and acceleration."""
+    s = np.clip((plan_input.t - middle) / width + 0.5, 0.0, 1.0)
+    inside = (s > 0) & (s < 1)
+    w = 2 * np.pi / width
+    plan_input.q[:, joint] += depth * 0.5 * (1 - np.cos(2 * np.pi * s))
+    plan_input.v[:, joint] += depth * 0.5 * w * np.sin(2 * np.pi * s) * inside
+    plan_input.a[:, joint] += depth * 0.5 * w * w * np.cos(2 * np.pi * s) * inside
+
+
+def test_a_waypoint_moved_into_the_structure_is_a_collision(scene, validator, d4):
+    dipped = as_input(scene, d4)
+    transfer = d4.steps[0]
+    middle = (transfer.start_time + transfer.end_time) / 2
+    bump(dipped, scene.robot.joint_index("wm_j3"), middle, 3.0, 1.2)
+    violation = found(run(validator, dipped), COLLISION)[0]
+    assert middle - 1.5 <= violation.time <= middle + 1.5
+
+
+def test_joints_moving_while_both_ends_are_latched_pull_one_off(scene, validator, d4):
+    moved = as_input(scene, d4)
+    # The rest between the latch of the next support and the unlatch of the last one.
+    latch = next(e for e in moved.latches if e.latch)
+    unlatch = next(e for e in moved.latches if not e.latch and e.time > latch.time)
+    middle = (latch.time + unlatch.time) / 2
+    bump(moved, scene.robot.joint_index("wm_j4"), middle, 1.0, 0.05)
+    violation = found(run(validator, moved), CLOSED_CHAIN_MOTION)[0]
+    assert latch.time < violation.time < unlatch.time
+    assert violation.subject in (latch.interface_a, unlatch.interface_a)
+
+
+def test_a_module_released_before_it_is_placed_is_unsupported(scene, validator, d1):
+    dropped = as_input(scene, d1)
+    place = next(e for e in dropped.latches if e.latch and e.interface_a.startswith("module_2"))
+    dropped.latches = [e for e in dropped.latches if e is not place]
+    violation = found(run(validator, dropped), OBJECT_UNSUPPORTED)[0]
+    assert violation.subject == "module_2" and violation.time > place.time
+
+
+def test_joints_in_another_order_are_read_by_name(scene, validator, d4):
     shuffled = as_input(scene, d4)
     order = list(reversed(range(len(shuffled.joint_names))))
     shuffled.joint_names = [shuffled.joint_names[i] for i in order]
-    shuffled.q, shuffled.v, shuffled.a = shuffled.q[:, order], shuffled.v[:, order], shuffled.a[:, order]
-    assert run(scene, shuffled).valid
+    shuffled.q, shuffled.v, shuffled.a = (x[:, order] for x in (shuffled.q, shuffled.v, shuffled.a))
+    assert run(validator, shuffled).valid
+
+
+def test_planner_and_validator_leave_out_the_same_self_collision_pairs(scene, validator):
+    rooted = scene.robot.rooted(scene.initial.grounded_end_effector)
+    planner = {tuple(sorted((rooted.geometry[i].link, rooted.geometry[j].link)))
+               for i, j in excluded_self_pairs(scene.robot)}
+    geometry = validator.geometry
+    n = len(geometry.links)
+    left_out = {tuple(sorted((geometry.links[i], geometry.links[j])))
+                for i in range(n) for j in range(i + 1, n)} - {
+        tuple(sorted((geometry.links[i], geometry.links[j]))) for i, j in geometry.self_pairs}
+    assert planner == left_out

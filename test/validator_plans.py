@@ -9,4 +9,4 @@ def as_input(scene, plan) -> PlanInput:
     return PlanInput(list(scene.robot.joint_names), t.t.copy(), t.q.copy(), t.v.copy(),
                      t.a.copy(), [LatchCommand(e.time, e.interface_a, e.interface_b,
                                                e.rotation_index, e.latch) for e in plan.latches],
-                     plan.start)
+                     plan.start, plan.robot, plan.scene)
