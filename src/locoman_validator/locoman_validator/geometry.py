@@ -104,8 +104,7 @@ class GeometryContext:
     def __init__(self, robot: RobotGeometry, scene: Scene, fixed: dict[str, pin.SE3],
                  carried: dict[str, tuple[str, pin.SE3]]) -> None:
         """``fixed``: world poses of the objects that do not move; ``carried``: object ->
-        (holding end effector, object pose in its SI frame). The clearance leaves out the
-        end effectors' bodies and carried objects: they touch what they latch to."""
+        (holding end effector, object pose in its SI frame)."""
         plant = robot.plant
         geometry = pin.GeometryModel()
         self.names: list[str] = []
@@ -149,10 +148,11 @@ class GeometryContext:
             geometry.addCollisionPair(pin.CollisionPair(i, j))
         self.pairs = pairs
         end_effector_links = {ee.link for ee in scene.robot.end_effectors.values()}
-        touching = {k for k, name in enumerate(self.names)
-                    if name in end_effector_links or self.kinds[k] == "carried"}
+        arm = {k for k, name in enumerate(self.names)
+               if self.kinds[k] == "robot" and name not in end_effector_links}
         self._clearance_pairs = [k for k, (i, j) in enumerate(pairs)
-                                 if i not in touching and j not in touching]
+                                 if (i in arm and self.kinds[j] == "static")
+                                 or (j in arm and self.kinds[i] == "static")]
         self.geometry = geometry
         self.model = plant.model
         self.data = plant.model.createData()
@@ -178,8 +178,9 @@ class GeometryContext:
         return found
 
     def clearance(self, q: np.ndarray) -> tuple[float, str]:
-        """The arm's clearance at ``q``: the smallest distance (m) between robot links other
-        than the end effectors and the structure, the objects and each other; and the pair."""
+        """The arm's clearance at ``q``: the smallest distance (m) between the robot's links
+        other than its end effectors (which touch what they latch to) and the structure or
+        the objects that are not carried; and the pair."""
         if not self._clearance_pairs:
             return float("inf"), ""
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
