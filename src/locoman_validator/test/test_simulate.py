@@ -5,9 +5,10 @@ import copy
 
 import numpy as np
 import pytest
-from validator_hand_plans import command, standing, swing
+from validator_hand_plans import MAR_SCENE, command, standing, swing
 
 import locoman_validator.simulate as simulate
+from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import ContactState, Grasp
 from locoman_validator.checks import (ACCELERATION_LIMIT, GROUNDING_LOST, LATCH_STATE,
                                       NOT_AT_REST, OBJECT_UNSUPPORTED, POSITION_LIMIT,
@@ -37,6 +38,15 @@ def test_standing_still_is_valid_and_its_si_carries_the_robots_weight(scene, val
     # A weight balance: the structure holds the robot up with its weight, whatever the pose.
     for _, w in samples:
         assert np.linalg.norm(w[:3]) == pytest.approx(WM_MASS * G, rel=1e-9)
+
+
+def test_the_mar_stands_on_its_torso_si_with_its_weight():
+    scene = load_scene(MAR_SCENE)
+    report = run(Validator(scene, ValidationOptions()), standing(scene), profiles=True)
+    assert report.valid, report.violations[:3]
+    weight = 50.0 * np.linalg.norm(scene.gravity)  # 50 kg in the scene's gravity
+    assert {s for _, s, _ in report.wrenches} == {scene.initial.grounded_end_effector}
+    assert np.linalg.norm(report.wrenches[0][2][:3]) == pytest.approx(weight, rel=1e-9)
 
 
 def test_a_held_module_hangs_its_weight_on_the_grasp_si(scene, validator):
