@@ -159,8 +159,9 @@ def test_locomotion_options_are_validated(bad):
         LocomotionOptions(**bad)
 
 
-def _fake_validator(accept_after: int):
-    """A validator that rejects the first ``accept_after`` plans it sees."""
+def _fake_validator(accept_after: int, violation="broken"):
+    """A validator that rejects the first ``accept_after`` plans it sees with
+    ``violation``."""
     seen = []
 
     def check(plan):
@@ -169,7 +170,7 @@ def _fake_validator(accept_after: int):
 
         seen.append(plan)
         valid = len(seen) > accept_after
-        return Outcome.success(Verdict(valid, [] if valid else ["broken"],
+        return Outcome.success(Verdict(valid, [] if valid else [violation],
                                        "valid" if valid else "1 violation"))
     return check, seen
 
@@ -197,6 +198,16 @@ def test_validation_that_never_passes_is_validation_failed(planner, wm_scene):
     assert result.code == ErrorCode.VALIDATION_FAILED
     assert result.value.violations == ["broken"] and len(result.value.attempts) == len(seen)
     assert "plan as planned" in result.message
+
+
+def test_validation_that_only_ever_finds_an_si_overload_is_a_wrench_limit(planner, wm_scene):
+    class Overload:  # a violation as the validator reports it: WRENCH_LIMIT is 7
+        code = 7
+
+    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
+    check, _ = _fake_validator(accept_after=10**6, violation=Overload())
+    result = plan_validated(planner, goal, Progress(120), check)
+    assert result.code == ErrorCode.WRENCH_LIMIT and "overloads an SI" in result.message
 
 
 def test_manipulation_cost_sits_on_the_segment_of_the_largest_torque(mar_scene):

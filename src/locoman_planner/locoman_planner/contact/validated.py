@@ -99,12 +99,27 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
         return Outcome.success(TaskResult(outcome.value, unchecked, result.graph_nodes,
                                           result.candidates, attempts, [], spent,
                                           [False] * len(unchecked)))
+    code, reason = _failure_code(last)
     failure = Outcome.failure(
-        ErrorCode.VALIDATION_FAILED,
-        f"No plan passed validation after {len(attempts)} tries ("
+        code, f"No plan passed validation after {len(attempts)} tries{reason} ("
         + "; ".join(attempts) + ").")
-    return failure if last is None else Outcome(ErrorCode.VALIDATION_FAILED, failure.message,
+    return failure if last is None else Outcome(code, failure.message,
                                                 TaskResult(first.value.plan, [],
                                                            first.value.graph_nodes,
                                                            first.value.candidates, attempts,
                                                            last.violations, spent))
+
+
+# Violation codes (locoman_msgs/Violation) of the limits that a failure is named after.
+_TORQUE_VIOLATION, _WRENCH_VIOLATION = 6, 7
+
+
+def _failure_code(last: Verdict | None) -> tuple[ErrorCode, str]:
+    """The failure's code: TORQUE_LIMIT or WRENCH_LIMIT when the last plan tried broke
+    nothing but that limit (slower timing did not bring it within), else VALIDATION_FAILED."""
+    codes = {getattr(v, "code", None) for v in last.violations} if last is not None else set()
+    if codes == {_WRENCH_VIOLATION}:
+        return ErrorCode.WRENCH_LIMIT, ": every plan tried overloads an SI"
+    if codes == {_TORQUE_VIOLATION}:
+        return ErrorCode.TORQUE_LIMIT, ": every plan tried needs more torque than a drive gives"
+    return ErrorCode.VALIDATION_FAILED, ""
