@@ -79,6 +79,16 @@ def test_result_error_codes_are_the_cores(result_type):
     assert in_message == {code.name: int(code) for code in ErrorCode}
 
 
+def test_violation_codes_are_the_validators():
+    from locoman_validator import checks
+
+    in_message = {name: getattr(Violation, name) for name in dir(Violation)
+                  if name.isupper() and isinstance(getattr(Violation, name), int)}
+    in_validator = {name: value for name, value in vars(checks).items()
+                    if name.isupper() and isinstance(value, int) and name in in_message}
+    assert in_validator == in_message and len(in_message) == 16
+
+
 def test_constants_are_distinct():
     for owner, names in [(Violation, ["COLLISION", "SELF_COLLISION", "POSITION_LIMIT",
                                       "VELOCITY_LIMIT", "ACCELERATION_LIMIT", "TORQUE_LIMIT",
