@@ -8,6 +8,11 @@ the ratio. Not like for like: the paper's figure is a CoppeliaSim run of the pla
 a forward-dynamics replay without rendering or contact simulation; the paper gives none for
 D4 and D5.
 
+A second table plans each task as a goal with ``validate`` does (the planner retries slower
+timing, paths planned again, then the next candidate until the validator passes a plan) and
+prints what was tried and the margins of the plan returned: torque and SI load as ratios of
+their limits, the arm's clearance to the structure and objects in metres.
+
 Usage:  source scripts/env.sh && python bench/validation.py [--runs 3]
 """
 
@@ -26,11 +31,47 @@ from tasks import ROOT, goal_of  # noqa: E402
 
 from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner  # noqa: E402
+from locoman_planner.contact.validated import Verdict, plan_validated  # noqa: E402
+from locoman_planner.errors import Outcome  # noqa: E402
 from locoman_planner.model.scene import load_scene  # noqa: E402
 from locoman_validator.simulate import (LatchCommand, PlanInput, ValidationOptions,  # noqa: E402
                                         Validator)
 
 PAPER = {"D1": 107.9, "D2": 91.4, "D3": 85.6, "D4": None, "D5": None}
+
+
+def as_input(scene, plan) -> PlanInput:
+    t = plan.trajectory
+    return PlanInput(list(scene.robot.joint_names), t.t, t.q, t.v, t.a,
+                     [LatchCommand(e.time, e.interface_a, e.interface_b, e.rotation_index,
+                                   e.latch) for e in plan.latches],
+                     plan.start, scene.robot.name, scene.name)
+
+
+def validated(scene, planner, validator) -> None:
+    """Each task as a goal with validate: what was tried, and the returned plan's margins."""
+    print(f"\n{'task':5} {'result':18} {'tries':>5} {'torque':>7} {'SI load':>8} "
+          f"{'clearance':>10}  returned")
+    reports = {}
+
+    def check(plan):
+        report = validator.validate(as_input(scene, plan)).value
+        reports[id(plan)] = report
+        first = report.violations[0].message if report.violations else ""
+        return Outcome.success(Verdict(report.valid, report.violations,
+                                       "valid" if report.valid else first))
+
+    for name in PAPER:
+        goal = goal_of(scene, ROOT / "config" / "tasks" / f"{name}.yaml", 1)
+        outcome = plan_validated(planner, goal, Progress(120.0), check)
+        tried = len(outcome.value.attempts) if outcome.value is not None else 0
+        if not outcome.ok:
+            print(f"{name:5} {outcome.code.name:18} {tried:5d}  {outcome.message}")
+            continue
+        report = reports[id(outcome.value.plan)]
+        print(f"{name:5} {'valid':18} {tried:5d} {report.max_torque_ratio:7.3f} "
+              f"{report.max_wrench_ratio:8.3f} {report.min_clearance:9.3f}m  "
+              f"{outcome.value.attempts[-1].split(':')[0]}")
 
 
 def main() -> int:
@@ -53,10 +94,7 @@ def main() -> int:
             continue
         plan = outcome.value.plan
         t = plan.trajectory
-        plan_input = PlanInput(list(scene.robot.joint_names), t.t, t.q, t.v, t.a,
-                               [LatchCommand(e.time, e.interface_a, e.interface_b,
-                                             e.rotation_index, e.latch) for e in plan.latches],
-                               plan.start, scene.robot.name, scene.name)
+        plan_input = as_input(scene, plan)
         times, report = [], None
         for _ in range(args.runs):
             began = time.perf_counter()
@@ -67,6 +105,7 @@ def main() -> int:
         print(f"{name:5} {t.duration:9.1f} {median:12.2f} {paper or float('nan'):10.1f} {ratio} "
               f"{str(report.valid):>6} {report.max_torque_ratio:7.3f} "
               f"{report.max_wrench_ratio:8.3f} {report.min_clearance:9.3f}m")
+    validated(scene, TaskPlanner(scene, TaskOptions()), validator)
     return 0
 
 

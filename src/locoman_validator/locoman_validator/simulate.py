@@ -186,11 +186,14 @@ class _Run:
         for object_id, latch in scene.object_latches.items():
             if object_id == held:
                 continue
-            if start.object_latches.get(object_id) != latch:
+            planned = start.object_latches.get(object_id)
+            if planned != latch:
+                where = (f"{planned.interface} on {planned.support} (rotation index "
+                         f"{planned.rotation_index})" if planned else "on no support")
                 recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
-                             f"The plan starts with {object_id} latched as "
-                             f"{start.object_latches.get(object_id)}; in the scene it is "
-                             f"{latch}.")
+                             f"The plan starts with {object_id} {where}; in the scene it has "
+                             f"{latch.interface} on {latch.support} (rotation index "
+                             f"{latch.rotation_index}).")
         graph = LatchGraph(scene)
         base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
         anchor = Anchor(start.grounded_end_effector, base)

@@ -188,3 +188,13 @@ def test_the_held_model_and_the_free_floating_plant_agree(scene, validator, grou
     assert free.max_torque_ratio == pytest.approx(held.max_torque_ratio, rel=1e-6)
     assert free.max_wrench_ratio == pytest.approx(held.max_wrench_ratio, rel=1e-6)
     assert np.allclose(free.positions, held.positions, atol=1e-7)
+
+
+def test_a_start_with_a_module_elsewhere_than_the_scene(scene, validator):
+    start = ContactState.initial(scene)
+    module, latch = next(iter(scene.object_latches.items()))
+    free = next(s for s in scene.supports if not scene.occupant(s))
+    start.object_latches[module] = type(latch)(latch.interface, free, latch.rotation_index)
+    violation = next(v for v in found(run(validator, standing(scene, start=start)), START_MISMATCH)
+                     if v.subject == module)
+    assert free in violation.message and latch.support in violation.message
