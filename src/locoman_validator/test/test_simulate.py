@@ -12,7 +12,8 @@ from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import ContactState, Grasp
 from locoman_validator.checks import (ACCELERATION_LIMIT, GROUNDING_LOST, LATCH_STATE,
                                       NOT_AT_REST, OBJECT_UNSUPPORTED, POSITION_LIMIT,
-                                      START_MISMATCH, TORQUE_LIMIT, TRACKING_ERROR)
+                                      SELF_COLLISION, START_MISMATCH, TORQUE_LIMIT,
+                                      TRACKING_ERROR, WRENCH_LIMIT)
 from locoman_validator.simulate import ValidationOptions, Validator
 
 G = 9.81
@@ -198,3 +199,22 @@ def test_a_start_with_a_module_elsewhere_than_the_scene(scene, validator):
     violation = next(v for v in found(run(validator, standing(scene, start=start)), START_MISMATCH)
                      if v.subject == module)
     assert free in violation.message and latch.support in violation.message
+
+
+def test_a_wrist_folded_onto_its_own_link_is_a_self_collision(scene, validator):
+    q = scene.initial.q.copy()
+    q[scene.robot.joint_index("wm_j6")] = 2.5  # ee_b folded back onto wm_l5
+    subjects = {v.subject for v in found(run(validator, standing(scene, q)), SELF_COLLISION)}
+    assert "wm_l5|ee_b" in subjects
+
+
+def test_twice_the_gravity_overloads_the_grounded_si(scene):
+    # The robot's weight along the SI's axis: 14 kg x 9.81 m/s^2 = 137 N, 274 N in 2 g,
+    # past HOTDOCK's 250 N axial limit.
+    heavy = copy.copy(scene)
+    heavy.gravity = scene.gravity * 2
+    report = run(Validator(heavy, ValidationOptions()), standing(heavy))
+    violation = next(v for v in found(report, WRENCH_LIMIT)
+                     if v.subject == f"{scene.initial.grounded_end_effector} (axial)")
+    assert violation.time == 0.0 and violation.limit == 250.0
+    assert violation.value <= 2 * WM_MASS * G + 1e-9 and violation.value > 250.0
