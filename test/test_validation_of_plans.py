@@ -8,13 +8,20 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import yaml
+from locoman_msgs.action import PlanTask
+from ros_harness import ROOT
 from validator_plans import as_input
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.contact.validated import Verdict, plan_validated
+from locoman_planner.errors import Outcome
 from locoman_planner.model import scene as scene_module
 from locoman_planner.model.collision import excluded_self_pairs
 from locoman_planner.model.state import ContactState
+from locoman_planner.ros.conversions import task_goal_from_msg
+from locoman_planner.ros.fields import set_fields
 from locoman_validator.checks import (CLOSED_CHAIN_MOTION, COLLISION, DISCONTINUITY,
                                       LATCH_MISMATCH, OBJECT_UNSUPPORTED, TORQUE_LIMIT,
                                       VELOCITY_LIMIT, WRENCH_LIMIT)
@@ -159,3 +166,22 @@ def test_planner_and_validator_leave_out_the_same_self_collision_pairs(scene, va
                 for i in range(n) for j in range(i + 1, n)} - {
         tuple(sorted((geometry.links[i], geometry.links[j]))) for i, j in geometry.self_pairs}
     assert planner == left_out
+
+
+@pytest.mark.parametrize("task", ["D1", "D2", "D3", "D4", "D5"])
+def test_each_paper_task_planned_with_validate_passes_the_strict_validator(scene, validator,
+                                                                            task):
+    # The task file as the node reads it (its own seed).
+    message = PlanTask.Goal()
+    set_fields(message, yaml.safe_load((ROOT / "config" / "tasks" / f"{task}.yaml").read_text()))
+    goal = task_goal_from_msg(scene, message)
+    assert goal.ok, goal.message
+
+    def check(plan):
+        report = run(validator, as_input(scene, plan))
+        return Outcome.success(Verdict(report.valid, report.violations, "checked"))
+
+    outcome = plan_validated(TaskPlanner(scene, TaskOptions()), goal.value, Progress(120), check)
+    assert outcome.ok, outcome.message
+    report = run(validator, as_input(scene, outcome.value.plan))
+    assert report.valid and report.max_torque_ratio < 1 and report.max_wrench_ratio < 1
