@@ -6,7 +6,8 @@ they are this project's assumptions, each marked ASSUMPTION. Edit them here and 
 (`python urdf/generate.py`); a test checks that the committed URDFs match this script.
 
 Conventions: every link frame sits on its parent joint's axis; in the zero configuration
-each arm is straight along its own z axis. An SI frame has z out of the mating face.
+each arm is straight along its own z axis, except that the WM's elbow shifts the B half of
+the arm sideways along the elbow axis (``WM_ELBOW_OFFSET``), so the two halves are parallel. An SI frame has z out of the mating face.
 Inertias are computed from solid primitives (cylinders, spheres, boxes) with the parallel
 axis theorem, so each link's mass, centre of mass and inertia are consistent.
 """
@@ -32,10 +33,19 @@ HOTDOCK_MASS = 1.3  # active HOTDOCK (ASSUMPTION)
 EFFORT = {"roll": 60.0, "yaw": 150.0, "pitch": 200.0}
 VELOCITY = 0.35  # rad/s (20 deg/s), ASSUMPTION
 # Joint position limits (rad), ASSUMPTION: rolls +-270 deg, yaw and pitch +-150 deg,
-# elbow +-165 deg (the booms' capsules collide before that).
+# elbow +-165 deg (without an elbow offset, as on the MAR, the booms collide before that).
 POSITION = {"roll": math.radians(270), "yaw": math.radians(150), "pitch": math.radians(150),
             "elbow": math.radians(165)}
 AXIS = {"roll": (0, 0, 1), "yaw": (1, 0, 0), "pitch": (0, 1, 0), "elbow": (0, 1, 0)}
+# Lateral offset (m) of the WM's elbow along the elbow axis (+y of wm_l3), ASSUMPTION (not
+# published): in the SSRMS/ERA pattern the two booms sit side by side at the elbow so that
+# they fold past each other. Without it the in-line booms (radius 0.04 m) meet at an elbow of
+# about 131 deg, short of the ~137 deg a 0.4 m step on one plane needs. At 0.10 m the booms'
+# axes lie in parallel planes 0.10 m apart, so they clear by 0.02 m at every elbow angle up
+# to the 165 deg limit; the B wrist housing (radius 0.05 m) clears the A boom by 0.01 m, and
+# the elbow housing on wm_l4 (radius 0.055 m, on the elbow axis) clears the end of wm_l3's
+# boom by 0.037 m.
+WM_ELBOW_OFFSET = 0.10
 
 
 @dataclass
@@ -94,12 +104,14 @@ def combined_inertia(masses: list[Mass]) -> tuple[float, np.ndarray, np.ndarray]
 
 def arm(prefix: str, base: str, scale: float, joint_kg: float, boom_kg: float, tip: str,
         base_offset: float, base_xyz=(0.0, 0.0, 0.0),
-        base_rpy=(0.0, 0.0, 0.0)) -> tuple[list[Link], list[Joint]]:
+        base_rpy=(0.0, 0.0, 0.0), elbow_offset: float = 0.0) -> tuple[list[Link], list[Joint]]:
     """A 7-DoF roll-yaw-pitch, elbow pitch, pitch-yaw-roll arm (the SSRMS/ERA pattern).
 
     Lengths are the WM's times ``scale``: wrist joints 0.05 m apart, booms of 0.55 m, and
     0.15 m (HOTDOCK + wrist offset) from the last roll joint to the tip SI face. The first
-    joint sits ``base_offset`` along z from the base link's mounting frame.
+    joint sits ``base_offset`` along z from the base link's mounting frame. The elbow joint
+    sits ``elbow_offset`` (m, not scaled) along its own axis (+y) from the end of the first
+    boom, so the second half of the arm runs beside the first; 0 keeps the arm in line.
     """
     s = scale
     wrist, boom, tip_offset = 0.05 * s, 0.55 * s, 0.15 * s
@@ -147,7 +159,9 @@ def arm(prefix: str, base: str, scale: float, joint_kg: float, boom_kg: float, t
             origin = tuple(np.add(base_xyz, _rotate(base_rpy, (0, 0, base_offset))))
             rpy = base_rpy
         else:
-            origin, rpy = (0.0, 0.0, gaps[i - 1]), (0.0, 0.0, 0.0)
+            # Only the elbow (i == 3) is shifted sideways; its axis is y.
+            side = elbow_offset if kinds[i] == "elbow" else 0.0
+            origin, rpy = (0.0, side, gaps[i - 1]), (0.0, 0.0, 0.0)
         joints.append(Joint(f"{prefix}_j{i + 1}", kind, parent, names[i], origin, rpy))
         parent = names[i]
     joints.append(Joint(f"{tip}_si_joint", "fixed", tip, f"{tip}_si", (0, 0, tip_offset)))
@@ -188,7 +202,9 @@ def mosar_wm() -> tuple[str, list[Link], list[Joint]]:
     """MOSAR walking manipulator: 7 DoF, 1.6 m SI face to SI face, 14 kg, HOTDOCK at each end.
 
     Masses (ASSUMPTION, published total 14 kg): HOTDOCKs 1.3 kg each, joint housings
-    0.85 kg each, booms 2.725 kg each. The URDF root is ee_a; the planner re-roots it.
+    0.85 kg each, booms 2.725 kg each. The elbow is offset 0.10 m along its axis
+    (``WM_ELBOW_OFFSET``): in the zero configuration ee_b's SI is at (0, 0.10, 1.6) m from
+    ee_a's. The URDF root is ee_a; the planner re-roots it.
     """
     joint_kg, boom_kg = 0.85, 2.725
     base = Link("ee_a", visual_color="orange")
@@ -200,7 +216,8 @@ def mosar_wm() -> tuple[str, list[Link], list[Joint]]:
         (("cylinder", HOTDOCK_RADIUS, HOTDOCK_HEIGHT), (0, 0, HOTDOCK_HEIGHT / 2), (0, 0, 0)),
         (("cylinder", 0.05, offset), (0, 0, HOTDOCK_HEIGHT + offset / 2), (0, 0, 0)),
     ]
-    links, joints = arm("wm", "ee_a", 1.0, joint_kg, boom_kg, "ee_b", base_offset=0.15)
+    links, joints = arm("wm", "ee_a", 1.0, joint_kg, boom_kg, "ee_b", base_offset=0.15,
+                        elbow_offset=WM_ELBOW_OFFSET)
     # ee_a's SI: at the base face, z out of the face, i.e. opposite to the arm.
     joints.append(Joint("ee_a_si_joint", "fixed", "ee_a", "ee_a_si", (0, 0, 0), (math.pi, 0, 0)))
     return "mosar_wm", [base, *links, Link("ee_a_si"), Link("ee_b_si")], joints

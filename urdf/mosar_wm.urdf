@@ -184,7 +184,7 @@
   <joint name="wm_j4" type="revolute">
     <parent link="wm_l3"/>
     <child link="wm_l4"/>
-    <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+    <origin xyz="0.0 0.1 0.55" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 1.0 0.0"/>
     <limit lower="-2.8797932657906435" upper="2.8797932657906435" effort="200.0" velocity="0.35"/>
   </joint>
