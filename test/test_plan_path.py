@@ -117,7 +117,8 @@ ERRORS = {
         ErrorCode.START_STATE_INVALID, "collision"),
     "TARGET_OCCUPIED": (PlanPath.Request(goal_interface="servicer/s2"),
                         ErrorCode.TARGET_OCCUPIED, "module_1"),
-    "NO_IK_SOLUTION": (PlanPath.Request(goal_interface="client/c3", cartesian_approach=True),
+    # client/c5: 2.0 m from servicer/s1, beyond the WM's 1.609 m bound on its reach.
+    "NO_IK_SOLUTION": (PlanPath.Request(goal_interface="client/c5", cartesian_approach=True),
                        ErrorCode.NO_IK_SOLUTION, "beyond"),
     "NO_PATH": (PlanPath.Request(goal_interface="servicer/s3", max_planning_time=1e-6),
                 ErrorCode.NO_PATH, "max_planning_time"),

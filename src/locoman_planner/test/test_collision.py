@@ -35,10 +35,17 @@ def test_the_scenes_start_states_are_collision_free(any_scene):
 
 
 def test_arm_swung_flat_hits_the_modules_in_its_way(wm_scene, wm_start):
+    """By hand: from s1 (x -1.0, y -0.2), wm_j3 = 1.5 lays the arm out towards +x about
+    0.45 m above the servicer's top (the modules' tops are at 0.55 m). Turned by wm_j1 = phi,
+    the B half runs 0.10 m (the elbow offset) to the +y side of the A half's line, so over
+    x its axis is at y = -0.2 + 0.10 / cos(phi) + dx tan(phi), dx from s1. With phi = 0.15,
+    over module_4 and module_3 (s5, s6: dx from 0.625 to 0.975) y goes from -0.005 to 0.048
+    m, so wm_l4's boom (r 0.04 m, dx about 0.61 to 1.02) reaches into both rows (module_4:
+    y <= -0.025, module_3: y >= 0.025)."""
     rooted, base, objects, model = wm_start
     q = np.zeros(7)
     q[2] = 1.5  # wm_j3: the arm swings down towards +x, 0.45 m above the servicer's top
-    q[0] = 0.3  # ... turned a little towards +y, over both rows of modules
+    q[0] = 0.15  # ... turned a little towards +y: the B half lies over both rows of modules
     found = model.context(base, objects).colliding_pairs(rooted.to_model(q))
     hit = {b for _, a, b in found}
     # module_4 (on s5, 0.8 m ahead) and module_3 (on s6, beside it) stand 0.55 m high.
@@ -49,11 +56,20 @@ def test_arm_swung_flat_hits_the_modules_in_its_way(wm_scene, wm_start):
 
 
 def test_arm_folded_on_itself_is_a_self_collision(wm_scene, wm_start):
+    """By hand, in the x-z plane of wm_l3 at wm_j3 = 0 (origin on wm_j3, u(a) = (sin a,
+    cos a)): the elbow is at (0, 0.55), 0.10 m to the side (+y). Folded to wm_j4 = 2.88 rad,
+    wm_j5 is at (0.55 sin 2.88, 0.55 + 0.55 cos 2.88) = (0.142, 0.019); ee_b's HOTDOCK
+    centre is 0.22 m further along u(2.88 + q5). With q5 = 0.4625, 0.22 u(3.3425) =
+    (-0.044, -0.216), so the centre is at (0.098, -0.197) from wm_j3: 0.220 m, at angle
+    atan2(0.098, -0.197) = 2.678 rad. wm_j3 = pi - 2.678 = 0.464 turns it straight down,
+    onto ee_a's HOTDOCK centre (0, -0.22): ee_a_si is 0.25 m below wm_j3, the HOTDOCK 0.06 high.
+    The two HOTDOCKs (r 0.06 m, axes across y) are then 0.10 m apart sideways: they overlap.
+    """
     rooted, _, _, model = wm_start
-    q = np.array([0.0, 0.0, 0.0, 2.88, 1.5, 0.0, 0.0])  # elbow at 165 deg, wm_j5 folds back
+    q = np.array([0.0, 0.0, 0.464, 2.88, 0.4625, 0.0, 0.0])
     context = model.context(pose((0, 0, 3.0)), {})  # in free space, far from everything
     found = context.colliding_pairs(rooted.to_model(q))
-    assert ("self", "ee_a#1", "ee_b#10") in found  # the two HOTDOCKs meet
+    assert ("self", "ee_a#0", "ee_b#10") in found  # the two HOTDOCKs meet
     assert context.in_collision(rooted.to_model(q))
     assert not context.in_collision(rooted.to_model(np.zeros(7)))
 
@@ -76,15 +92,25 @@ def test_wrist_folded_onto_wm_l5_is_a_self_collision(wm_start):
     assert not context.in_collision(rooted.to_model(q))
 
 
-def test_elbow_folded_shut_is_a_self_collision(wm_start):
-    """The booms' cylinders (r 0.04, from 0.07 m to 0.48 m off the elbow axis) are checked:
-    apart when straight, and at wm_j4 = 2.88 rad (15 deg between them) their axes are
-    0.07 sin 15 deg = 0.018 m apart where they begin, less than 0.08."""
+def test_elbow_folds_to_its_limit_without_the_booms_meeting(wm_scene, wm_start):
+    """The elbow is offset 0.10 m along its axis, so the booms' cylinders (r 0.04) turn in
+    parallel planes 0.10 m apart and clear by 0.02 m at every elbow angle; in line (no
+    offset) they met from about 131 deg. The elbow housing on wm_l4 (r 0.055, on the axis)
+    and the B wrist housings (r 0.05, 0.10 m aside) clear wm_l3's boom whatever the elbow.
+    So the elbow folds over its whole range, both ways, with nothing else moved, and the
+    booms' pair is still checked (it is not excluded)."""
     rooted, _, _, model = wm_start
-    context = model.context(pose((0, 0, 3.0)), {})
-    q = np.zeros(7)
-    q[3] = 2.88
-    assert ("self", "wm_l3#4", "wm_l4#6") in context.colliding_pairs(rooted.to_model(q))
+    names = [name for name, _ in model.robot_geometry]
+    assert (names.index("wm_l3#4"), names.index("wm_l4#6")) in model.self_pairs
+    assert (names.index("wm_l3#4"), names.index("wm_l4#5")) in model.self_pairs
+    context = model.context(pose((0, 0, 3.0)), {})  # in free space
+    j4 = wm_scene.robot.joint_index("wm_j4")
+    limit = wm_scene.robot.upper[j4]
+    assert limit == pytest.approx(np.radians(165))
+    for elbow in np.linspace(-limit, limit, 67):  # every 5 deg, both limits included
+        q = np.zeros(7)
+        q[j4] = elbow
+        assert context.colliding_pairs(rooted.to_model(q)) == [], f"elbow {elbow:.3f} rad"
 
 
 def test_only_pairs_touching_in_every_configuration_are_excluded(wm_scene, wm_start):
@@ -98,7 +124,7 @@ def test_only_pairs_touching_in_every_configuration_are_excluded(wm_scene, wm_st
     assert (index["wm_l1#2"], index["wm_l2#3"]) in excluded
     assert (index["ee_a#0"], index["ee_a#1"]) in excluded
     # Adjacent links whose shapes merely touch (ee_a's top face and wm_l1's sphere) or that
-    # only meet when folded far (the booms) are checked.
+    # never meet (the booms, side by side) are checked.
     assert (index["ee_a#1"], index["wm_l1#2"]) not in excluded
     assert (index["wm_l3#4"], index["wm_l4#6"]) not in excluded
     n = len(names)
@@ -153,9 +179,7 @@ def test_initial_states_and_home_poses_are_free_of_self_collision(scene_file):
 
 def test_end_effector_latched_ready_on_a_free_support_is_allowed_contact(wm_scene, wm_start):
     rooted, base, objects, model = wm_start
-    # servicer/s5, 0.8 m ahead, with its module taken away. (servicer/s3, 0.4 m ahead, cannot
-    # be reached on the same plane: the elbow would have to fold to 2.4 rad, where the
-    # booms' cylinders meet.)
+    # servicer/s5, 0.8 m ahead, with its module taken away.
     context = model.context(base, {k: v for k, v in objects.items() if k != "module_4"})
     target = latched_ready_target(base, wm_scene.supports["servicer/s5"].pose, 1)
     outcome = solve_ik(rooted, "ee_b_si", target, rooted.to_model(wm_scene.initial.q),

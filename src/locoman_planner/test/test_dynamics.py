@@ -100,7 +100,8 @@ def test_torque_ratio_is_torque_over_limit(wm_scene):
 
 def test_dynamic_torque_adds_inertia_times_acceleration(wm_scene):
     """Accelerating wm_j1 alone, the arm straight up and no gravity torque on it: the
-    torque is the moment of inertia about the vertical axis times the acceleration."""
+    torque is the moment of inertia about the vertical axis times the acceleration. The links
+    beyond the elbow ride 0.10 m off that axis (the elbow offset, +y)."""
     robot = wm_scene.robot
     rooted = robot.rooted("ee_a")
     dynamics = GroundedDynamics(rooted, wm_scene, mating_frame(pose(), 1))
@@ -110,9 +111,12 @@ def test_dynamic_torque_adds_inertia_times_acceleration(wm_scene):
     axis_inertia = 0.0
     for link in ["wm_l1", "wm_l2", "wm_l3", "wm_l4", "wm_l5", "wm_l6", "ee_b"]:
         inertia = robot.tree.links[link].inertia
-        # Everything beyond wm_j1 lies on the vertical axis when straight: Izz about the
-        # link's COM plus m d^2 for any offset from the axis (none here).
-        axis_inertia += inertia.inertia[2, 2] + inertia.mass * float(np.sum(inertia.lever[:2] ** 2))
+        # When straight, every link frame beyond wm_j1 is parallel to ee_a's; those beyond
+        # the elbow sit 0.10 m along y from the axis. Izz about the link's COM plus m d^2,
+        # d the COM's distance from the axis (parallel axis theorem).
+        side = 0.1 if link in ("wm_l4", "wm_l5", "wm_l6", "ee_b") else 0.0
+        d2 = inertia.lever[0] ** 2 + (inertia.lever[1] + side) ** 2
+        axis_inertia += inertia.inertia[2, 2] + inertia.mass * float(d2)
     assert tau[0] == pytest.approx(axis_inertia * 0.5, rel=1e-9)
 
 

@@ -192,7 +192,9 @@ def test_unknown_end_effector(wm, wm_scene):
 
 
 def test_out_of_reach_is_no_ik_solution(wm, wm_scene):
-    outcome = wm.plan(PathRequest(_start(wm_scene), goal_interface="client/c3"))
+    # client/c5 is 2.0 m along x and 0.1 m up from servicer/s1, beyond the chain's bound of
+    # 0.15 + 0.05 + 0.05 + sqrt(0.55^2 + 0.10^2) + 0.55 + 0.05 + 0.05 + 0.15 = 1.609 m.
+    outcome = wm.plan(PathRequest(_start(wm_scene), goal_interface="client/c5"))
     assert outcome.code == ErrorCode.NO_IK_SOLUTION and "beyond" in outcome.message
 
 

@@ -80,6 +80,10 @@ def test_joint_vectors_map_between_physical_and_model_order(any_scene):
 
 
 def test_straight_wm_is_1_6_m_from_face_to_face(wm_scene):
+    """1.6 m along the arm, and 0.10 m aside: the elbow offset along the elbow axis (+y of
+    ee_a). Each root SI's frame is its end effector's turned by pi about x (y and z flip),
+    and the far SI is +0.10 m along y of the root end effector (ee_b is ee_a seen from the
+    other end), so both read (0, -0.10, -1.6)."""
     robot = wm_scene.robot
     for ee, other in (("ee_a", "ee_b_si"), ("ee_b", "ee_a_si")):
         rooted = robot.rooted(ee)
@@ -87,13 +91,14 @@ def test_straight_wm_is_1_6_m_from_face_to_face(wm_scene):
         pin.framesForwardKinematics(rooted.model, data, np.zeros(robot.nq))
         far = data.oMf[rooted.frame_id(other)]
         # The root SI's z points into the support, so the arm extends along -z.
-        assert np.allclose(far.translation, [0, 0, -1.6], atol=1e-12)
+        assert np.allclose(far.translation, [0, -0.1, -1.6], atol=1e-12)
         assert np.allclose(far.rotation[:, 2], [0, 0, -1], atol=1e-12)
 
 
 def test_shoulder_pitch_of_90_degrees_lays_the_arm_flat(wm_scene):
     """By hand: ee_a on a floor support, wm_j3 (0.25 m above the face) pitched +90 deg about
-    y turns the remaining 1.35 m of arm from +z to +x."""
+    y turns the remaining 1.35 m of arm from +z to +x; the elbow offset lies along the pitch
+    axis, so it stays 0.10 m along +y."""
     robot = wm_scene.robot
     rooted = robot.rooted("ee_a")
     base = mating_frame(pose(), 1)
@@ -102,7 +107,7 @@ def test_shoulder_pitch_of_90_degrees_lays_the_arm_flat(wm_scene):
     data = rooted.model.createData()
     pin.framesForwardKinematics(rooted.model, data, rooted.to_model(q))
     tip = base * data.oMf[rooted.frame_id("ee_b_si")]
-    assert np.allclose(tip.translation, [1.35, 0.0, 0.25], atol=1e-12)
+    assert np.allclose(tip.translation, [1.35, 0.1, 0.25], atol=1e-12)
     assert np.allclose(tip.rotation[:, 2], [1.0, 0.0, 0.0], atol=1e-12)
 
 
