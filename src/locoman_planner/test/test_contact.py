@@ -38,9 +38,7 @@ def test_locomotion_cost_is_the_papers_sum(planner, wm_scene):
     """cost_v = cost_parent + w_v |b_i - b_t| / |b_parent - b_t| + w_e max torque ratio, the
     step's c_e being the largest torque ratio over its retreat, transfer and approach; the
     steps' costs add up to the plan's exactly."""
-    # servicer/v1, the vertical face behind s1: the only free support the WM can step to
-    # from its start (servicer/s3, 0.4 m ahead on the same plane, needs the elbow folded to
-    # 2.4 rad, where its booms collide).
+    # servicer/v1, the vertical face behind s1: a step off the plane the WM starts on.
     goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/v1", seed=1)
     result = planner.plan(goal, Progress(60))
     assert result.ok, result.message

@@ -70,8 +70,15 @@ def test_shoulder_torque_of_the_flat_arm_is_the_sum_of_weights_times_lever_arms(
     # The weight's moment about +y is r x F = (x, 0, 0) x (0, 0, -m g) = +x m g (a turn
     # about +y takes +x down to -z), so the drive holds the arm with the opposite torque.
     assert tau[robot.joint_index("wm_j3")] == pytest.approx(-by_hand, rel=1e-12)
-    # wm_j1 (roll, vertical axis) carries no gravity torque.
+    # wm_j1 (roll, vertical axis) carries no gravity torque. (The elbow offset lies along y,
+    # the pitch axis, so it changes none of the lever arms above.)
     assert tau[robot.joint_index("wm_j1")] == pytest.approx(0.0, abs=1e-9)
+    # wm_j2 (yaw, axis +x) carries the B half's weight 0.10 m off its axis (the elbow offset
+    # along +y): the elbow housing's half 0.425 kg, the boom 2.725 kg, J5, J6 and J7 housings
+    # 0.85 kg each and the HOTDOCK 1.3 kg, 7.0 kg in all. Their moment about +x is
+    # (x, 0.1, z) x (0, 0, -m g) = -0.1 m g, so the drive holds +0.1 m g.
+    b_half = 0.425 + 2.725 + 3 * 0.85 + 1.3
+    assert tau[robot.joint_index("wm_j2")] == pytest.approx(G * 0.1 * b_half, rel=1e-12)
 
 
 def test_a_held_module_adds_its_weight_times_its_lever_arm(wm_scene):
