@@ -113,6 +113,26 @@ def test_elbow_folds_to_its_limit_without_the_booms_meeting(wm_scene, wm_start):
         assert context.colliding_pairs(rooted.to_model(q)) == [], f"elbow {elbow:.3f} rad"
 
 
+def test_a_step_of_0_4_m_on_one_plane_folds_the_elbow_without_collision(wm_scene, wm_start):
+    """The paper's D3 step: from servicer/s1 onto servicer/s3, 0.4 m ahead on the same plane
+    (free). Both SIs face down, so wm_j3 and wm_j5 sit 0.25 m above them, 0.4 m apart; that
+    span is 0.55 (z3 + z4) + 0.10 y3 with both booms across the elbow axis y3, so
+    |z3 + z4|^2 = (0.4^2 - 0.1^2) / 0.55^2 = 2 (1 + cos q4): |q4| = acos(-0.75207) =
+    2.4214 rad (138.7 deg), past the ~131 deg where in-line booms met, and free."""
+    rooted, base, objects, model = wm_start
+    context = model.context(base, objects)
+    target = latched_ready_target(base, wm_scene.supports["servicer/s3"].pose, 1)
+    outcome = solve_ik(rooted, "ee_b_si", target, rooted.to_model(wm_scene.initial.q),
+                       IkOptions(), np.random.default_rng(0),
+                       accept=lambda q: not context.in_collision(q))
+    assert outcome.ok, outcome.message
+    assert context.colliding_pairs(outcome.value) == []
+    elbow = rooted.to_physical(outcome.value)[wm_scene.robot.joint_index("wm_j4")]
+    assert abs(elbow) == pytest.approx(np.arccos((0.4 ** 2 - 0.1 ** 2) / (2 * 0.55 ** 2) - 1),
+                                       abs=1e-3)
+    assert abs(elbow) == pytest.approx(2.4214, abs=1e-3)
+
+
 def test_only_pairs_touching_in_every_configuration_are_excluded(wm_scene, wm_start):
     """wm_l1's sphere (r 0.05) is centred on wm_j2's axis and wm_l2's (r 0.05) 0.05 m from
     it: 0.05 m of overlap whatever wm_j2 does, so the pair is excluded. Two primitives of
