@@ -42,9 +42,11 @@ AXIS = {"roll": (0, 0, 1), "yaw": (1, 0, 0), "pitch": (0, 1, 0), "elbow": (0, 1,
 # they fold past each other. Without it the in-line booms (radius 0.04 m) meet at an elbow of
 # about 131 deg, short of the ~137 deg a 0.4 m step on one plane needs. At 0.10 m the booms'
 # axes lie in parallel planes 0.10 m apart, so they clear by 0.02 m at every elbow angle up
-# to the 165 deg limit; the B wrist housing (radius 0.05 m) clears the A boom by 0.01 m, and
-# the elbow housing on wm_l4 (radius 0.055 m, on the elbow axis) clears the end of wm_l3's
-# boom by 0.037 m.
+# to the 165 deg limit. The elbow housing's halves: wm_l4's sphere (radius 0.055 m, on the
+# elbow axis) clears the end of wm_l3's boom by 0.037 m, wm_l3's (radius 0.05 m, 0.10 m
+# beside it) clears wm_l4's boom by 0.01 m at every elbow angle (the two spheres always
+# overlap, so that pair is not checked); the B wrist housing (radius 0.05 m) clears the A
+# boom by 0.01 m.
 WM_ELBOW_OFFSET = 0.10
 
 
@@ -143,6 +145,10 @@ def arm(prefix: str, base: str, scale: float, joint_kg: float, boom_kg: float, t
     links[2].collisions = [(("cylinder", boom_r, boom - 0.14 * s), (0, 0, boom / 2), (0, 0, 0))]
     links[3].collisions = [(("sphere", 1.1 * ball_r), (0, 0, 0), (0, 0, 0)),
                            (("cylinder", boom_r, boom - 0.14 * s), (0, 0, boom / 2), (0, 0, 0))]
+    if elbow_offset:
+        # Side by side, the first boom's half of the elbow housing no longer lies inside
+        # the sphere on the elbow axis (wm_l4's), so it gets its own sphere.
+        links[2].collisions.append((("sphere", ball_r), (0, 0, boom), (0, 0, 0)))
     links[4].collisions = [(("sphere", ball_r), (0, 0, 0), (0, 0, 0))]
     links[5].collisions = [(("sphere", ball_r), (0, 0, 0), (0, 0, 0))]
     offset = tip_offset - HOTDOCK_HEIGHT

@@ -73,6 +73,15 @@
       <origin xyz="0.0 0.0 0.275" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.04" length="0.41000000000000003"/></geometry>
     </collision>
+    <visual>
+      <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="grey"/>
+    </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
   </link>
   <link name="wm_l4">
     <inertial>

@@ -69,7 +69,7 @@ def test_arm_folded_on_itself_is_a_self_collision(wm_scene, wm_start):
     q = np.array([0.0, 0.0, 0.464, 2.88, 0.4625, 0.0, 0.0])
     context = model.context(pose((0, 0, 3.0)), {})  # in free space, far from everything
     found = context.colliding_pairs(rooted.to_model(q))
-    assert ("self", "ee_a#0", "ee_b#10") in found  # the two HOTDOCKs meet
+    assert ("self", "ee_a#0", "ee_b#11") in found  # the two HOTDOCKs meet
     assert context.in_collision(rooted.to_model(q))
     assert not context.in_collision(rooted.to_model(np.zeros(7)))
 
@@ -81,12 +81,12 @@ def test_wrist_folded_onto_wm_l5_is_a_self_collision(wm_start):
     = (0, -0.030, -0.040) from the axis: 0.032 m from the sphere's centre, deep inside."""
     rooted, _, _, model = wm_start
     names = [name for name, _ in model.robot_geometry]
-    pair = (names.index("wm_l5#7"), names.index("ee_b#9"))
+    pair = (names.index("wm_l5#8"), names.index("ee_b#10"))
     assert pair in model.self_pairs
     context = model.context(pose((0, 0, 3.0)), {})  # in free space
     q = np.zeros(7)
     q[5] = 2.5  # wm_j6
-    assert ("self", "wm_l5#7", "ee_b#9") in context.colliding_pairs(rooted.to_model(q))
+    assert ("self", "wm_l5#8", "ee_b#10") in context.colliding_pairs(rooted.to_model(q))
     assert context.in_collision(rooted.to_model(q))
     q[5] = 0.0  # straight: 0.1 m between the centre and the cylinder's base, apart
     assert not context.in_collision(rooted.to_model(q))
@@ -96,13 +96,18 @@ def test_elbow_folds_to_its_limit_without_the_booms_meeting(wm_scene, wm_start):
     """The elbow is offset 0.10 m along its axis, so the booms' cylinders (r 0.04) turn in
     parallel planes 0.10 m apart and clear by 0.02 m at every elbow angle; in line (no
     offset) they met from about 131 deg. The elbow housing on wm_l4 (r 0.055, on the axis)
-    and the B wrist housings (r 0.05, 0.10 m aside) clear wm_l3's boom whatever the elbow.
-    So the elbow folds over its whole range, both ways, with nothing else moved, and the
-    booms' pair is still checked (it is not excluded)."""
+    and the B wrist housings (r 0.05, 0.10 m aside) clear wm_l3's boom whatever the elbow,
+    as wm_l3's half of the housing (r 0.05, at the end of its boom) clears wm_l4's boom by
+    0.01 m. So the elbow folds over its whole range, both ways, with nothing else moved,
+    and the pairs across the elbow are still checked, but for the housing's two halves
+    (0.10 m apart, radii 0.05 + 0.055: they always overlap)."""
     rooted, _, _, model = wm_start
     names = [name for name, _ in model.robot_geometry]
-    assert (names.index("wm_l3#4"), names.index("wm_l4#6")) in model.self_pairs
-    assert (names.index("wm_l3#4"), names.index("wm_l4#5")) in model.self_pairs
+    assert names[4:8] == ["wm_l3#4", "wm_l3#5", "wm_l4#6", "wm_l4#7"]
+    for a, b in (("wm_l3#4", "wm_l4#7"), ("wm_l3#4", "wm_l4#6"), ("wm_l3#5", "wm_l4#7"),
+                 ("wm_l3#5", "wm_l5#8")):
+        assert (names.index(a), names.index(b)) in model.self_pairs, (a, b)
+    assert (names.index("wm_l3#5"), names.index("wm_l4#6")) not in model.self_pairs
     context = model.context(pose((0, 0, 3.0)), {})  # in free space
     j4 = wm_scene.robot.joint_index("wm_j4")
     limit = wm_scene.robot.upper[j4]
@@ -146,7 +151,7 @@ def test_only_pairs_touching_in_every_configuration_are_excluded(wm_scene, wm_st
     # Adjacent links whose shapes merely touch (ee_a's top face and wm_l1's sphere) or that
     # never meet (the booms, side by side) are checked.
     assert (index["ee_a#1"], index["wm_l1#2"]) not in excluded
-    assert (index["wm_l3#4"], index["wm_l4#6"]) not in excluded
+    assert (index["wm_l3#4"], index["wm_l4#7"]) not in excluded
     n = len(names)
     assert set(model.self_pairs) == {(i, j) for i in range(n) for j in range(i + 1, n)} - excluded
     # Each excluded pair across a joint does collide at the home pose and at other random
@@ -212,7 +217,7 @@ def test_end_effector_latched_ready_on_a_free_support_is_allowed_contact(wm_scen
     inside = solve_ik(rooted, "ee_b_si", sunk, outcome.value, IkOptions(starts=1),
                       np.random.default_rng(0))
     assert inside.ok
-    assert ("collision", "ee_b#10", "body:servicer") in context.colliding_pairs(inside.value)
+    assert ("collision", "ee_b#11", "body:servicer") in context.colliding_pairs(inside.value)
 
 
 def test_a_held_module_collides_where_the_arm_alone_does_not(wm_scene, wm_start):
@@ -232,7 +237,7 @@ def test_a_held_module_collides_where_the_arm_alone_does_not(wm_scene, wm_start)
     found = holding.colliding_pairs(outcome.value)
     assert ("collision", "body:servicer", "object:module_2") in found, found
     # The held module never counts as colliding with the end effector that holds it.
-    assert not any("ee_b#10" in (a, b) for _, a, b in found)
+    assert not any("ee_b#11" in (a, b) for _, a, b in found)
     # 0.4 m above s5, there is room for the module under the end effector.
     higher = solve_ik(rooted, "ee_b_si",
                       latched_ready_target(base, hover * pose((0, 0, 0.2)), 1), outcome.value,
