@@ -7,7 +7,8 @@ they are this project's assumptions, each marked ASSUMPTION. Edit them here and 
 
 Conventions: every link frame sits on its parent joint's axis; in the zero configuration
 each arm is straight along its own z axis, except that the WM's elbow shifts the B half of
-the arm sideways along the elbow axis (``WM_ELBOW_OFFSET``), so the two halves are parallel. An SI frame has z out of the mating face.
+the arm sideways along the elbow axis (``WM_ELBOW_OFFSET``): the two halves are parallel.
+An SI frame has z out of the mating face.
 Inertias are computed from solid primitives (cylinders, spheres, boxes) with the parallel
 axis theorem, so each link's mass, centre of mass and inertia are consistent.
 """
