@@ -73,6 +73,15 @@
       <origin xyz="0.0 0.0 0.275" rpy="0.0 0.0 0.0"/>
       <geometry><cylinder radius="0.04" length="0.41000000000000003"/></geometry>
     </collision>
+    <visual>
+      <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="grey"/>
+    </visual>
+    <collision>
+      <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
   </link>
   <link name="wm_l4">
     <inertial>
@@ -184,7 +193,7 @@
   <joint name="wm_j4" type="revolute">
     <parent link="wm_l3"/>
     <child link="wm_l4"/>
-    <origin xyz="0.0 0.0 0.55" rpy="0.0 0.0 0.0"/>
+    <origin xyz="0.0 0.1 0.55" rpy="0.0 0.0 0.0"/>
     <axis xyz="0.0 1.0 0.0"/>
     <limit lower="-2.8797932657906435" upper="2.8797932657906435" effort="200.0" velocity="0.35"/>
   </joint>

@@ -70,8 +70,15 @@ def test_shoulder_torque_of_the_flat_arm_is_the_sum_of_weights_times_lever_arms(
     # The weight's moment about +y is r x F = (x, 0, 0) x (0, 0, -m g) = +x m g (a turn
     # about +y takes +x down to -z), so the drive holds the arm with the opposite torque.
     assert tau[robot.joint_index("wm_j3")] == pytest.approx(-by_hand, rel=1e-12)
-    # wm_j1 (roll, vertical axis) carries no gravity torque.
+    # wm_j1 (roll, vertical axis) carries no gravity torque. (The elbow offset lies along y,
+    # the pitch axis, so it changes none of the lever arms above.)
     assert tau[robot.joint_index("wm_j1")] == pytest.approx(0.0, abs=1e-9)
+    # wm_j2 (yaw, axis +x) carries the B half's weight 0.10 m off its axis (the elbow offset
+    # along +y): the elbow housing's half 0.425 kg, the boom 2.725 kg, J5, J6 and J7 housings
+    # 0.85 kg each and the HOTDOCK 1.3 kg, 7.0 kg in all. Their moment about +x is
+    # (x, 0.1, z) x (0, 0, -m g) = -0.1 m g, so the drive holds +0.1 m g.
+    b_half = 0.425 + 2.725 + 3 * 0.85 + 1.3
+    assert tau[robot.joint_index("wm_j2")] == pytest.approx(G * 0.1 * b_half, rel=1e-12)
 
 
 def test_a_held_module_adds_its_weight_times_its_lever_arm(wm_scene):
@@ -100,7 +107,8 @@ def test_torque_ratio_is_torque_over_limit(wm_scene):
 
 def test_dynamic_torque_adds_inertia_times_acceleration(wm_scene):
     """Accelerating wm_j1 alone, the arm straight up and no gravity torque on it: the
-    torque is the moment of inertia about the vertical axis times the acceleration."""
+    torque is the moment of inertia about the vertical axis times the acceleration. The links
+    beyond the elbow ride 0.10 m off that axis (the elbow offset, +y)."""
     robot = wm_scene.robot
     rooted = robot.rooted("ee_a")
     dynamics = GroundedDynamics(rooted, wm_scene, mating_frame(pose(), 1))
@@ -110,9 +118,12 @@ def test_dynamic_torque_adds_inertia_times_acceleration(wm_scene):
     axis_inertia = 0.0
     for link in ["wm_l1", "wm_l2", "wm_l3", "wm_l4", "wm_l5", "wm_l6", "ee_b"]:
         inertia = robot.tree.links[link].inertia
-        # Everything beyond wm_j1 lies on the vertical axis when straight: Izz about the
-        # link's COM plus m d^2 for any offset from the axis (none here).
-        axis_inertia += inertia.inertia[2, 2] + inertia.mass * float(np.sum(inertia.lever[:2] ** 2))
+        # When straight, every link frame beyond wm_j1 is parallel to ee_a's; those beyond
+        # the elbow sit 0.10 m along y from the axis. Izz about the link's COM plus m d^2,
+        # d the COM's distance from the axis (parallel axis theorem).
+        side = 0.1 if link in ("wm_l4", "wm_l5", "wm_l6", "ee_b") else 0.0
+        d2 = inertia.lever[0] ** 2 + (inertia.lever[1] + side) ** 2
+        axis_inertia += inertia.inertia[2, 2] + inertia.mass * float(d2)
     assert tau[0] == pytest.approx(axis_inertia * 0.5, rel=1e-9)
 
 
