@@ -156,16 +156,27 @@ def test_joints_in_another_order_are_read_by_name(scene, validator, d4):
     assert run(validator, shuffled).valid
 
 
+def _primitive_names(links):
+    """Each collision primitive named by its link and its place among that link's."""
+    seen = {}
+    names = []
+    for link in links:
+        names.append((link, seen.get(link, 0)))
+        seen[link] = seen.get(link, 0) + 1
+    return names
+
+
 def test_planner_and_validator_leave_out_the_same_self_collision_pairs(scene, validator):
     rooted = scene.robot.rooted(scene.initial.grounded_end_effector)
-    planner = {tuple(sorted((rooted.geometry[i].link, rooted.geometry[j].link)))
-               for i, j in excluded_self_pairs(scene.robot)}
+    ours = _primitive_names([g.link for g in rooted.geometry])
+    planner = {tuple(sorted((ours[i], ours[j]))) for i, j in excluded_self_pairs(scene.robot)}
     geometry = validator.geometry
-    n = len(geometry.links)
-    left_out = {tuple(sorted((geometry.links[i], geometry.links[j])))
-                for i in range(n) for j in range(i + 1, n)} - {
-        tuple(sorted((geometry.links[i], geometry.links[j]))) for i, j in geometry.self_pairs}
-    assert planner == left_out
+    theirs = _primitive_names(geometry.links)
+    n = len(theirs)
+    checked = {tuple(sorted((theirs[i], theirs[j]))) for i, j in geometry.self_pairs}
+    left_out = {tuple(sorted((theirs[i], theirs[j])))
+                for i in range(n) for j in range(i + 1, n)} - checked
+    assert planner == left_out and len(left_out) >= 5
 
 
 @pytest.mark.parametrize("task", ["D1", "D2", "D3", "D4", "D5"])

@@ -23,14 +23,12 @@ def test_only_pairs_in_contact_in_every_configuration_are_left_out(validator):
     # ...and a pair across joints only if it collides wherever the joints are.
     context = GeometryContext(geometry, validator.scene, {}, {})
     plant, rng = validator.nominal, np.random.default_rng(5)
-    across = [(geometry.links[i], geometry.links[j]) for i, j in left_out
-              if geometry.links[i] != geometry.links[j]]
+    across = [(i, j) for i, j in left_out if geometry.links[i] != geometry.links[j]]
     probe = pin.GeometryData(geometry.model)
     for _ in range(10):
         q = plant.state(rng.uniform(plant.lower, plant.upper), pin.SE3.Identity())
         pin.updateGeometryPlacements(plant.model, context.data, geometry.model, probe, q)
-        for a, b in across:
-            i, j = geometry.links.index(a), geometry.links.index(b)
+        for i, j in across:
             request = coal.CollisionRequest()
             request.security_margin = -geometry.penetration
             result = coal.CollisionResult()
@@ -38,7 +36,7 @@ def test_only_pairs_in_contact_in_every_configuration_are_left_out(validator):
                                 coal.Transform3s(probe.oMg[i].rotation, probe.oMg[i].translation),
                                 geometry.model.geometryObjects[j].geometry,
                                 coal.Transform3s(probe.oMg[j].rotation, probe.oMg[j].translation),
-                                request, result), (a, b)
+                                request, result), (geometry.links[i], geometry.links[j])
     # The pairs a joint count used to hide are checked: the booms at the elbow, and the
     # end effector against the link two joints away.
     checked = names(geometry, geometry.self_pairs)

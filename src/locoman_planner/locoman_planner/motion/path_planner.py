@@ -262,12 +262,16 @@ class PathPlanner:
         if not checked.ok:
             return checked
         rooted = context.rooted
-        transfer = self._transfer(context, rooted.to_model(request.start.q), rooted.to_model(goal),
-                                  request.seed, deadline, stop)
-        if not transfer.ok:
-            return transfer
-        return self._finish(context, request.start, [("transfer", transfer.value, "", "")],
-                            moving, 0)
+        for seed in _seeds(request.seed):
+            transfer = self._transfer(context, rooted.to_model(request.start.q),
+                                      rooted.to_model(goal), seed, deadline, stop)
+            if not transfer.ok:
+                return transfer
+            planned = self._finish(context, request.start, [("transfer", transfer.value, "", "")],
+                                   moving, 0)
+            if planned.code != ErrorCode.NO_PATH:
+                return planned
+        return planned
 
     def _plan_to_interface(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
         scene, state = self.scene, request.start
@@ -311,21 +315,24 @@ class PathPlanner:
             return goals
         failures = []
         for r, q_pre, approach in goals.value:
-            if stop():
-                return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
-            transfer = self._transfer(context, q0, q_pre, request.seed, deadline, stop)
-            if not transfer.ok:
-                if transfer.code == ErrorCode.CANCELED:
-                    return transfer
-                failures.append(transfer)
-                continue
-            steps = pieces + [("transfer", transfer.value, leaving, target)]
-            if approach is not None:
-                steps.append(("approach", approach, "", target))
-            planned = self._finish(context, state, steps, moving, r)
-            if planned.ok:
-                return planned
-            failures.append(planned)
+            for seed in _seeds(request.seed):
+                if stop():
+                    return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
+                transfer = self._transfer(context, q0, q_pre, seed, deadline, stop)
+                if not transfer.ok:
+                    if transfer.code == ErrorCode.CANCELED:
+                        return transfer
+                    failures.append(transfer)
+                    break
+                steps = pieces + [("transfer", transfer.value, leaving, target)]
+                if approach is not None:
+                    steps.append(("approach", approach, "", target))
+                planned = self._finish(context, state, steps, moving, r)
+                if planned.ok:
+                    return planned
+                failures.append(planned)
+                if planned.code != ErrorCode.NO_PATH:
+                    break  # a limit, not the path: another path of the same goal will not do
         worst = failures[0] if failures else Outcome.failure(ErrorCode.NO_PATH, "No path found.")
         return Outcome.failure(worst.code, worst.message)
 
@@ -420,6 +427,11 @@ class PathPlanner:
                 # The blends cut a corner into an obstacle: keep to the checked polyline.
                 piece = time_path(waypoints, context.max_velocity, context.max_acceleration,
                                   timing, stop_at_waypoints=True)
+            if not all(context.is_valid(q) for q in piece.q):
+                # A sample between the path's checked states collides: never return it.
+                return Outcome.failure(ErrorCode.NO_PATH,
+                                       f"The timed {kind} collides between the states its "
+                                       "path was checked at; plan it again with another seed.")
             begin = 0.0 if trajectory is None else trajectory.duration
             trajectory = piece if trajectory is None else trajectory.then(piece)
             segments.append(Segment(kind, begin, trajectory.duration, source, target))
@@ -458,6 +470,14 @@ class PathPlanner:
             context, rooted.to_model(trajectory.q[window].T).T,
             rooted.to_model(trajectory.v[window].T).T, rooted.to_model(trajectory.a[window].T).T)
         return Loads(float(torques.max()), float(wrenches.max()))
+
+
+def _seeds(seed: int, tries: int = 3):
+    """The request's seed, then seeds derived from it: the paths to try, in order, when a
+    timed path collides between the states it was checked at."""
+    yield seed
+    for k in range(1, tries):
+        yield int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
 
 
 def _window(t: np.ndarray, start_time: float, end_time: float) -> np.ndarray:
