@@ -305,6 +305,8 @@ class _Run:
         plan, options, report = self.plan, self.options, self.report
         world, q = self.start()
         v = np.zeros(self.v.nominal.model.nv)
+        if self.v.actual is not self.v.nominal:
+            q, v = self.settle_start(world, q, v)
         events = sorted(plan.latches, key=lambda e: e.time)
         boundaries = sorted({e.time for e in events} | {float(plan.t[-1])})
         begin = 0.0
@@ -322,6 +324,31 @@ class _Run:
             for event in [e for e in events if e.time == boundary]:
                 world = self.apply(world, q, v, event)
         return Outcome.success(None)
+
+    def settle_start(self, world: _World, q: np.ndarray, v: np.ndarray, longest: float = 10.0
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """A plant that differs from the controller's model does not stand still where the
+        model would: before the plan starts, let it settle under the controller holding the
+        first point (up to ``longest`` s, unrecorded), as the real robot has settled before
+        it is sent a plan."""
+        stage, _ = self.stage(world)
+        options, dt = self.options, 1.0 / self.options.rate
+        to_rooted, to_plant = stage.plant_of_rooted, stage.rooted_of_plant
+        target = q[7:][to_rooted].copy()
+        effort = self.v.limits.effort[stage.rooted.physical_of_model]
+        for k in range(int(longest * options.rate)):
+            if k % 100 == 0:
+                project_on_anchor(stage.plant_model, stage.plant_data, q, v,
+                                  stage.si_frames[0], stage.anchors[0].pose)
+            qr, vr = q[7:][to_rooted], v[6:][to_rooted]
+            tau, _ = stage.control(qr, vr, options.kp * (target - qr) - options.kd * vr)
+            acceleration, _ = stage.forward(q, v, np.clip(tau, -effort, effort)[to_plant])
+            if np.abs(v).max() < STILL_VELOCITY and np.abs(acceleration).max() < STILL_ACCELERATION:
+                break
+            v_next = v + acceleration * dt
+            q = pin.integrate(stage.plant_model, q, (v + v_next) * dt / 2)
+            v = v_next
+        return q, v
 
     def check_closed_chain(self, world: _World, begin: float, end: float) -> None:
         """Joint motion while two or more SIs tie the robot to the structure is allowed only
