@@ -5,8 +5,8 @@ commands replayed against the latch graph and every constraint checked.
 The controller tracks the reference with PD plus inverse-dynamics feed-forward (computed
 torque, on the validator's nominal model, taking the first SI latched to the structure as
 its fixed base); its torques are saturated at the drives' limits. The plant integrates the
-constrained forward dynamics at ``rate`` (semi-implicit Euler), and its constraint forces
-are the SI loads. Where the controller's torques are within the limits, the models are
+constrained forward dynamics at ``rate`` (velocities by Euler, positions by the trapezoidal
+rule: exact for a step's constant acceleration), and its constraint forces are the SI loads. Where the controller's torques are within the limits, the models are
 equal and one SI holds the robot, forward dynamics of those torques gives back the
 controller's accelerations exactly, so it is not run again. A stretch where the reference
 stands still and the simulated robot is stationary (joint and base velocities below 1e-9,
@@ -27,20 +27,16 @@ import pinocchio as pin
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.scene import Scene
-from locoman_planner.model.spatial import mating_frame, rotation_index_of
-from locoman_validator.checks import (CLOSED_CHAIN_MOTION, COLLISION, GROUNDING_LOST,
-                                      LATCH_MISMATCH, LATCH_STATE, NOT_AT_REST,
-                                      OBJECT_UNSUPPORTED, SELF_COLLISION, START_MISMATCH,
-                                      TRACKING_ERROR, JointLimits, Recorder, Violation,
-                                      check_joints, check_loads, check_torques, check_tracking,
-                                      check_trajectory)
+from locoman_validator.checks import (COLLISION, SELF_COLLISION, TRACKING_ERROR, JointLimits,
+                                      Recorder, Violation, check_joints, check_loads,
+                                      check_torques, check_tracking, check_trajectory)
 from locoman_validator.geometry import GeometryContext, RobotGeometry
 from locoman_validator.inputs import LatchCommand, PlanInput, ValidationOptions, check_plan
-from locoman_validator.latches import LatchGraph
-from locoman_validator.plant import Anchor, Payload, RobotPlant, Stage, project_on_anchor
+from locoman_validator.plant import Payload, RobotPlant, Stage, project_on_anchor
+from locoman_validator.reference import tracked_reference
+from locoman_validator.world import Replay, World
 
-__all__ = ["LatchCommand", "PlanInput", "Report", "ValidationOptions", "Validator", "Violation",
-           "validate"]
+__all__ = ["LatchCommand", "PlanInput", "Report", "ValidationOptions", "Validator", "Violation"]
 
 CHUNK = 20000  # simulation steps checked at once (bounds the memory of a long plan)
 STILL_VELOCITY, STILL_ACCELERATION = 1e-9, 1e-6  # a stationary robot, for the fixed point
@@ -67,17 +63,6 @@ class Report:
     @property
     def valid(self) -> bool:
         return not self.violations
-
-
-@dataclass
-class _World:
-    """The latch state between two commands, with where everything is."""
-    graph: LatchGraph
-    anchors: list[Anchor]
-    fixed: dict[str, pin.SE3]  # world poses of objects that do not move
-    carried: dict[str, tuple[str, pin.SE3]]  # object -> (end effector, pose in its SI frame)
-    controller: Anchor  # the SI the controller takes as its fixed base
-    grounded: bool = True
 
 
 class Validator:
@@ -146,153 +131,11 @@ class _Run:
         self.plan, self.v_ref, self.a_ref = plan, v_ref, a_ref
         self.recorder, self.report = recorder, report
         self.profiles, self.should_stop = profiles, should_stop
-        self.data = validator.nominal.model.createData()
-
-    # --- world poses ------------------------------------------------------------------
-
-    def si_pose(self, q: np.ndarray, interface: str) -> pin.SE3:
-        model = self.v.nominal.model
-        frame = self.v.nominal.si_frame[interface]
-        pin.framesForwardKinematics(model, self.data, q)
-        return pin.SE3(self.data.oMf[frame])
-
-    def object_pose(self, world: _World, q: np.ndarray, object_id: str) -> pin.SE3:
-        if object_id in world.carried:
-            ee, in_si = world.carried[object_id]
-            return self.si_pose(q, ee) * in_si
-        return world.fixed[object_id]
-
-    def interface_pose(self, world: _World, q: np.ndarray, interface: str) -> pin.SE3:
-        scene = self.scene
-        if interface in scene.robot.end_effectors:
-            return self.si_pose(q, interface)
-        if interface in scene.supports:
-            return scene.supports[interface].pose
-        owner = scene.interface_owner[interface]
-        return self.object_pose(world, q, owner) * scene.objects[owner].interfaces[interface].pose
-
-    # --- the start ----------------------------------------------------------------------
-
-    def start(self) -> tuple[_World, np.ndarray]:
-        scene, start, recorder = self.scene, self.plan.start, self.recorder
-        if np.max(np.abs(self.plan.q[0] - start.q)) > 1e-9:
-            j = int(np.argmax(np.abs(self.plan.q[0] - start.q)))
-            recorder.add(START_MISMATCH, 0.0, self.v.limits.names[j],
-                         float(self.plan.q[0, j]), float(start.q[j]),
-                         f"The first trajectory point puts {self.v.limits.names[j]} at "
-                         f"{self.plan.q[0, j]:.6f} rad; the plan's start state has "
-                         f"{start.q[j]:.6f} rad.")
-        held = start.grasp.object_id if start.grasp else None
-        for object_id, latch in scene.object_latches.items():
-            if object_id == held:
-                continue
-            planned = start.object_latches.get(object_id)
-            if planned != latch:
-                where = (f"{planned.interface} on {planned.support} (rotation index "
-                         f"{planned.rotation_index})" if planned else "on no support")
-                recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
-                             f"The plan starts with {object_id} {where}; in the scene it has "
-                             f"{latch.interface} on {latch.support} (rotation index "
-                             f"{latch.rotation_index}).")
-        graph = LatchGraph(scene)
-        base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
-        anchor = Anchor(start.grounded_end_effector, base)
-        q, _ = self.v.nominal.held_state(self.plan.q[0], np.zeros(len(start.q)), anchor)
-        latches = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
-        latches += [(latch.interface, latch.support, latch.rotation_index)
-                    for object_id, latch in start.object_latches.items() if object_id != held]
-        if start.grasp is not None:
-            latches.append((start.grasp.end_effector, start.grasp.interface,
-                            start.grasp.rotation_index))
-        for a, b, r in latches:
-            problem = graph.latch(a, b, r)
-            if problem:
-                recorder.add(START_MISMATCH, 0.0, f"{a}|{b}", 0.0, 0.0,
-                             f"The plan's start state cannot hold: {problem}")
-        fixed = {object_id: scene.object_pose(object_id, latch)
-                 for object_id, latch in start.object_latches.items() if object_id != held}
-        carried = {}
-        if start.grasp is not None:
-            obj = scene.objects[held]
-            in_si = mating_frame(obj.interfaces[start.grasp.interface].pose,
-                                 start.grasp.rotation_index).inverse()
-            carried[held] = (start.grasp.end_effector, in_si)
-        world = _World(graph, [anchor], fixed, carried, anchor)
-        return world, q
-
-    # --- latch commands -----------------------------------------------------------------
-
-    def apply(self, world: _World, q: np.ndarray, v: np.ndarray, event: LatchCommand) -> _World:
-        """The world after one latch command, every rule it breaks recorded."""
-        recorder, options, scene = self.recorder, self.options, self.scene
-        a, b, r, t = event.interface_a, event.interface_b, event.rotation_index, event.time
-        subject = f"{a}|{b}"
-        moving = float(np.max(np.abs(v[6:])))
-        commanded = float(np.max(np.abs(_interpolate(self.plan.t, self.v_ref, np.array([t]))[0])))
-        if max(moving, commanded) > options.rest_velocity_tolerance:
-            recorder.add(NOT_AT_REST, t, subject, max(moving, commanded),
-                         options.rest_velocity_tolerance,
-                         f"{'Latching' if event.latch else 'Unlatching'} {a} and {b} while the "
-                         f"robot moves ({max(moving, commanded):.4f} rad/s).")
-        if event.latch:
-            pose_a = self.interface_pose(world, q, a)
-            pose_b = self.interface_pose(world, q, b)
-            problem = world.graph.latch(a, b, r)
-            if problem is None:
-                error = mating_frame(pose_b, r).actInv(pose_a)
-                distance = float(np.linalg.norm(error.translation))
-                angle = float(np.linalg.norm(pin.log3(error.rotation)))
-                if distance > options.latch_position_tolerance \
-                        or angle > options.latch_angle_tolerance:
-                    found = rotation_index_of(pose_b, pose_a)[0]
-                    recorder.add(LATCH_MISMATCH, t, subject, distance,
-                                 options.latch_position_tolerance,
-                                 f"{a} is not latched-ready on {b} with rotation index {r}: it "
-                                 f"is {distance * 1000:.1f} mm and {np.degrees(angle):.1f} deg "
-                                 f"away (nearest index {found}).")
-        else:
-            problem = world.graph.unlatch(a, b, r)
-        if problem:
-            recorder.add(LATCH_STATE, t, subject, 0.0, 0.0,
-                         f"{'Latch' if event.latch else 'Unlatch'} of {a} and {b} does not "
-                         f"match the latch state: {problem}")
-            return world
-        return self.settle(world, q, t, a)
-
-    def settle(self, world: _World, q: np.ndarray, t: float, cause: str) -> _World:
-        """What the latch graph now implies: anchors, fixed and carried objects; new ones
-        are taken where they actually are."""
-        graph, scene, recorder = world.graph, self.scene, self.recorder
-        fixed_ids, carried_ids = graph.fixed_objects(), graph.carried()
-        poses = {o: self.object_pose(world, q, o) for o in scene.objects
-                 if o in world.fixed or o in world.carried}
-        fixed = {o: poses[o] for o in fixed_ids}
-        carried = {}
-        for o in carried_ids:
-            ee = graph.holder(o)
-            if o in world.carried and world.carried[o][0] == ee:
-                carried[o] = world.carried[o]
-            else:
-                carried[o] = (ee, self.si_pose(q, ee).actInv(poses[o]))
-        for o in graph.unsupported():
-            recorder.add(OBJECT_UNSUPPORTED, t, o, 0.0, 0.0,
-                         f"{o} is left with neither a support nor a grasp (in gravity it "
-                         "falls, in microgravity it drifts).")
-            fixed[o] = poses[o]  # where it was let go, for the collision checks
-        kept = {anchor.interface: anchor for anchor in world.anchors}
-        anchors = [kept.get(ee) or Anchor(ee, self.si_pose(q, ee))
-                   for ee in graph.anchored_end_effectors()]
-        grounded = graph.grounded()
-        if not grounded:
-            recorder.add(GROUNDING_LOST, t, cause, 0.0, 0.0,
-                         f"After {cause} lets go, no SI ties the robot to the structure: it "
-                         "floats away.")
-        controller = anchors[0] if anchors else world.controller
-        return _World(graph, anchors, fixed, carried, controller, grounded)
+        self.replay = Replay(self.scene, validator.nominal, plan, v_ref, self.options, recorder)
 
     # --- the simulation -----------------------------------------------------------------
 
-    def stage(self, world: _World) -> tuple[Stage, GeometryContext]:
+    def stage(self, world: World) -> tuple[Stage, GeometryContext]:
         scene = self.scene
         payloads = tuple(Payload(ee, o, pin.Inertia(scene.objects[o].mass, np.zeros(3),
                                                     scene.objects[o].inertia), in_si)
@@ -302,8 +145,8 @@ class _Run:
         return stage, GeometryContext(self.v.geometry, scene, world.fixed, world.carried)
 
     def simulate(self) -> Outcome[None]:
-        plan, options, report = self.plan, self.options, self.report
-        world, q = self.start()
+        plan, report = self.plan, self.report
+        world, q = self.replay.start()
         v = np.zeros(self.v.nominal.model.nv)
         if self.v.actual is not self.v.nominal:
             q, v = self.settle_start(world, q, v)
@@ -314,7 +157,7 @@ class _Run:
             if self.should_stop is not None and self.should_stop():
                 return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
             if boundary > begin:
-                self.check_closed_chain(world, begin, boundary)
+                self.replay.check_closed_chain(world, begin, boundary)
                 stage, geometry = self.stage(world)
                 q, v, ok = self.segment(stage, geometry, world, q, v, begin, boundary)
                 report.simulated_duration = boundary
@@ -322,10 +165,10 @@ class _Run:
                     return Outcome.success(None)
             begin = boundary
             for event in [e for e in events if e.time == boundary]:
-                world = self.apply(world, q, v, event)
+                world = self.replay.apply(world, q, v, event)
         return Outcome.success(None)
 
-    def settle_start(self, world: _World, q: np.ndarray, v: np.ndarray, longest: float = 10.0
+    def settle_start(self, world: World, q: np.ndarray, v: np.ndarray, longest: float = 10.0
                      ) -> tuple[np.ndarray, np.ndarray]:
         """A plant that differs from the controller's model does not stand still where the
         model would: before the plan starts, let it settle under the controller holding the
@@ -350,29 +193,7 @@ class _Run:
             v = v_next
         return q, v
 
-    def check_closed_chain(self, world: _World, begin: float, end: float) -> None:
-        """Joint motion while two or more SIs tie the robot to the structure is allowed only
-        if the reference keeps every anchored SI on its pose (within the latch tolerance)."""
-        if len(world.anchors) < 2:
-            return
-        plan, options = self.plan, self.options
-        inside = np.nonzero((plan.t >= begin) & (plan.t <= end))[0]
-        primary = world.anchors[0]
-        for k in inside:
-            q, _ = self.v.nominal.held_state(plan.q[k], np.zeros(len(plan.q[k])), primary)
-            for anchor in world.anchors[1:]:
-                distance, angle = _distance(self.si_pose(q, anchor.interface), anchor.pose)
-                if distance > options.latch_position_tolerance \
-                        or angle > options.latch_angle_tolerance:
-                    self.recorder.add(CLOSED_CHAIN_MOTION, float(plan.t[k]), anchor.interface,
-                                      distance, options.latch_position_tolerance,
-                                      f"The joints move while {primary.interface} and "
-                                      f"{anchor.interface} are both latched to the structure, "
-                                      f"pulling {anchor.interface} {distance * 1000:.1f} mm off "
-                                      "its support.")
-                    return
-
-    def segment(self, stage: Stage, geometry: GeometryContext, world: _World, q: np.ndarray,
+    def segment(self, stage: Stage, geometry: GeometryContext, world: World, q: np.ndarray,
                 v: np.ndarray, begin: float, end: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """Simulate from ``begin`` to ``end`` (plan time) in one latch state."""
         options = self.options
@@ -384,17 +205,17 @@ class _Run:
                 return q, v, False
         return q, v, True
 
-    def chunk(self, stage: Stage, geometry: GeometryContext, world: _World, q: np.ndarray,
+    def chunk(self, stage: Stage, geometry: GeometryContext, world: World, q: np.ndarray,
               v: np.ndarray, times: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """Simulate the steps at ``times`` from the plant state q, v, then check them."""
-        options, plant = self.options, self.v.nominal
+        options = self.options
         count = len(times)
         # The reference at each step and one step on: the controller asks for the step's
         # average acceleration, which meets the reference velocity at the step's end even
         # where the plan's acceleration switches inside the step.
         ahead = np.append(times, times[-1] + dt)
-        q_refs, v_refs, _, still = _reference(self.plan.t, self.plan.q, self.v_ref, self.a_ref,
-                                              np.minimum(ahead, self.plan.t[-1]))
+        q_refs, v_refs, _, still = tracked_reference(self.plan.t, self.plan.q, self.v_ref,
+                                                     self.a_ref, np.minimum(ahead, self.plan.t[-1]))
         to_rooted = stage.rooted.physical_of_model
         q_refs, v_refs = q_refs[:, to_rooted], v_refs[:, to_rooted]
         a_refs = np.diff(v_refs, axis=0) / dt
@@ -522,7 +343,7 @@ class _Run:
             k += 1
         return count, q, v
 
-    def record(self, stage: Stage, geometry: GeometryContext, world: _World,
+    def record(self, stage: Stage, geometry: GeometryContext, world: World,
                times: np.ndarray, steps: _Steps, count: int, effort: np.ndarray) -> None:
         """Collisions, clearance, profiles and limits over the simulated steps."""
         options, plant = self.options, self.v.nominal
@@ -552,7 +373,7 @@ class _Run:
     def check(self, stage, world, times, qs, vs, accs, taus, anchor_loads, grasp_loads) -> None:
         """Every limit over a simulated stretch (joint vectors in physical order)."""
         options, report, recorder, limits = self.options, self.report, self.recorder, self.v.limits
-        q_refs = _reference(self.plan.t, self.plan.q, self.v_ref, self.a_ref, times)[0]
+        q_refs = tracked_reference(self.plan.t, self.plan.q, self.v_ref, self.a_ref, times)[0]
         velocity, acceleration = check_joints(recorder, limits, times, qs, vs, accs, options,
                                               commanded=False)
         report.max_velocity_ratio = max(report.max_velocity_ratio, velocity)
@@ -569,11 +390,11 @@ class _Run:
             worst = check_loads(recorder, times, loads, limits_si, subject, options.wrench_tolerance)
             report.max_wrench_ratio = max(report.max_wrench_ratio, worst)
 
-    def load_subject(self, world: _World, ee: str) -> str:
+    def load_subject(self, world: World, ee: str) -> str:
         mate = world.graph.mate.get(ee, ("",))[0]
         return ee if mate in self.scene.supports or not mate else f"{ee}|{mate}"
 
-    def grasp_interface(self, world: _World, payload: Payload) -> str:
+    def grasp_interface(self, world: World, payload: Payload) -> str:
         return world.graph.mate.get(payload.end_effector, (payload.object_id,))[0]
 
     def collisions(self, geometry: GeometryContext, q: np.ndarray, time: float) -> None:
@@ -586,7 +407,7 @@ class _Run:
         if distance < self.report.min_clearance:
             self.report.min_clearance, self.report.clearance_pair = distance, pair
 
-    def profile(self, stage: Stage, world: _World, time: float, steps: _Steps, k: int,
+    def profile(self, stage: Stage, world: World, time: float, steps: _Steps, k: int,
                 effort: np.ndarray) -> None:
         report, to_physical = self.report, stage.rooted.model_of_physical
         report.profile_times.append(time)
@@ -616,51 +437,3 @@ class _Steps:
         self.held = count  # steps before this one ran on the held model
 
 
-def validate(scene: Scene, plan: PlanInput, options: ValidationOptions, profiles: bool = False,
-             should_stop=None) -> Outcome[Report]:
-    """One plan in ``scene`` (builds the scene's plant; a node keeps a ``Validator``)."""
-    return Validator(scene, options).validate(plan, profiles, should_stop)
-
-
-def _reference(t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray, at: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The reference the controller tracks at the times ``at``: the plan's samples joined by
-    their own accelerations. Within an interval the acceleration is the first sample's, then
-    the second's, switching when that meets the second sample's velocity (exact for the
-    constant-acceleration pieces of lines-and-parabolas timing); what an inconsistent plan
-    leaves over is spread evenly (as a constant acceleration for the velocity, linearly for
-    the position), so that every sample is met. Also whether the reference stands still
-    from each time to the next."""
-    k = np.clip(np.searchsorted(t, at, side="right") - 1, 0, len(t) - 2)
-    h = (t[k + 1] - t[k])[:, None]
-    s = np.clip(at[:, None] - t[k][:, None], 0.0, h)
-    a0, a1, dv = a[k], a[k + 1], v[k + 1] - v[k]
-    differ = np.abs(a0 - a1) > 1e-12
-    switch = np.where(differ, (dv - a1 * h) / np.where(differ, a0 - a1, 1.0), h)
-    switch = np.clip(switch, 0.0, h)
-    extra = (dv - a0 * switch - a1 * (h - switch)) / h  # 0 for a consistent plan
-    before, after = np.minimum(s, switch), np.maximum(s - switch, 0.0)
-    velocity = v[k] + a0 * before + a1 * after + extra * s
-    position = (q[k] + v[k] * s + a0 * before * before / 2 + a0 * switch * after
-                + a1 * after * after / 2 + extra * s * s / 2)
-    end = (q[k] + v[k] * h + a0 * switch * switch / 2 + a0 * switch * (h - switch)
-           + a1 * (h - switch) ** 2 / 2 + extra * h * h / 2)
-    position += (q[k + 1] - end) * (s / h)
-    acceleration = np.where(s < switch, a0, a1) + extra
-    resting = ~(np.any(q[k + 1] != q[k], axis=1) | np.any(v[k] != 0, axis=1)
-                | np.any(v[k + 1] != 0, axis=1) | np.any(a0 != 0, axis=1)
-                | np.any(a1 != 0, axis=1))
-    still = resting[:-1] & resting[1:]
-    return position, velocity, acceleration, still
-
-
-def _interpolate(times: np.ndarray, values: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """Linear interpolation of the rows of ``values`` (samples at ``times``) at ``at``."""
-    k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
-    s = np.clip((at - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0)[:, None]
-    return values[k] + (values[k + 1] - values[k]) * s
-
-
-def _distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
-    error = a.actInv(b)
-    return float(np.linalg.norm(error.translation)), float(np.linalg.norm(pin.log3(error.rotation)))

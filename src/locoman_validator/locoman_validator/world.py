@@ -1,0 +1,214 @@
+"""The latch state along a plan: the latch commands replayed against the latch graph and
+the plant's geometry, and every rule they break recorded (latches that do not match the
+geometry or the graph, lost grounding, unsupported objects, joint motion in a closed chain,
+latching while moving, a start that does not match).
+
+An SI becomes an anchor, and a carried object takes its place in the hand, where it
+actually is when the latch happens: the simulated robot's pose, not the plan's ideal one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from locoman_planner.model.scene import Scene
+from locoman_planner.model.spatial import mating_frame, rotation_index_of
+from locoman_validator.checks import (CLOSED_CHAIN_MOTION, GROUNDING_LOST, LATCH_MISMATCH,
+                                      LATCH_STATE, NOT_AT_REST, OBJECT_UNSUPPORTED,
+                                      START_MISMATCH, Recorder)
+from locoman_validator.inputs import LatchCommand, PlanInput, ValidationOptions
+from locoman_validator.latches import LatchGraph
+from locoman_validator.plant import Anchor, RobotPlant
+from locoman_validator.reference import interpolate
+
+
+@dataclass
+class World:
+    """The latch state between two commands, with where everything is."""
+    graph: LatchGraph
+    anchors: list[Anchor]
+    fixed: dict[str, pin.SE3]  # world poses of objects that do not move
+    carried: dict[str, tuple[str, pin.SE3]]  # object -> (end effector, pose in its SI frame)
+    controller: Anchor  # the SI the controller takes as its fixed base
+    grounded: bool = True
+
+
+class Replay:
+    """Replays one plan's latch commands; positions ``q`` are the plant's (free-flyer)."""
+
+    def __init__(self, scene: Scene, plant: RobotPlant, plan: PlanInput, v_ref: np.ndarray,
+                 options: ValidationOptions, recorder: Recorder) -> None:
+        self.scene, self.plant, self.plan, self.v_ref = scene, plant, plan, v_ref
+        self.options, self.recorder = options, recorder
+        self.names = plant.joint_names
+        self.data = plant.model.createData()
+
+    def si_pose(self, q: np.ndarray, interface: str) -> pin.SE3:
+        model = self.plant.model
+        frame = self.plant.si_frame[interface]
+        pin.framesForwardKinematics(model, self.data, q)
+        return pin.SE3(self.data.oMf[frame])
+
+    def object_pose(self, world: World, q: np.ndarray, object_id: str) -> pin.SE3:
+        if object_id in world.carried:
+            ee, in_si = world.carried[object_id]
+            return self.si_pose(q, ee) * in_si
+        return world.fixed[object_id]
+
+    def interface_pose(self, world: World, q: np.ndarray, interface: str) -> pin.SE3:
+        scene = self.scene
+        if interface in scene.robot.end_effectors:
+            return self.si_pose(q, interface)
+        if interface in scene.supports:
+            return scene.supports[interface].pose
+        owner = scene.interface_owner[interface]
+        return self.object_pose(world, q, owner) * scene.objects[owner].interfaces[interface].pose
+
+    # --- the start ----------------------------------------------------------------------
+
+    def start(self) -> tuple[World, np.ndarray]:
+        scene, start, recorder = self.scene, self.plan.start, self.recorder
+        if np.max(np.abs(self.plan.q[0] - start.q)) > 1e-9:
+            j = int(np.argmax(np.abs(self.plan.q[0] - start.q)))
+            recorder.add(START_MISMATCH, 0.0, self.names[j],
+                         float(self.plan.q[0, j]), float(start.q[j]),
+                         f"The first trajectory point puts {self.names[j]} at "
+                         f"{self.plan.q[0, j]:.6f} rad; the plan's start state has "
+                         f"{start.q[j]:.6f} rad.")
+        held = start.grasp.object_id if start.grasp else None
+        for object_id, latch in scene.object_latches.items():
+            if object_id == held:
+                continue
+            planned = start.object_latches.get(object_id)
+            if planned != latch:
+                where = (f"{planned.interface} on {planned.support} (rotation index "
+                         f"{planned.rotation_index})" if planned else "on no support")
+                recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
+                             f"The plan starts with {object_id} {where}; in the scene it has "
+                             f"{latch.interface} on {latch.support} (rotation index "
+                             f"{latch.rotation_index}).")
+        graph = LatchGraph(scene)
+        base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
+        anchor = Anchor(start.grounded_end_effector, base)
+        q, _ = self.plant.held_state(self.plan.q[0], np.zeros(len(start.q)), anchor)
+        latches = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
+        latches += [(latch.interface, latch.support, latch.rotation_index)
+                    for object_id, latch in start.object_latches.items() if object_id != held]
+        if start.grasp is not None:
+            latches.append((start.grasp.end_effector, start.grasp.interface,
+                            start.grasp.rotation_index))
+        for a, b, r in latches:
+            problem = graph.latch(a, b, r)
+            if problem:
+                recorder.add(START_MISMATCH, 0.0, f"{a}|{b}", 0.0, 0.0,
+                             f"The plan's start state cannot hold: {problem}")
+        fixed = {object_id: scene.object_pose(object_id, latch)
+                 for object_id, latch in start.object_latches.items() if object_id != held}
+        carried = {}
+        if start.grasp is not None:
+            obj = scene.objects[held]
+            in_si = mating_frame(obj.interfaces[start.grasp.interface].pose,
+                                 start.grasp.rotation_index).inverse()
+            carried[held] = (start.grasp.end_effector, in_si)
+        world = World(graph, [anchor], fixed, carried, anchor)
+        return world, q
+
+    # --- latch commands -----------------------------------------------------------------
+
+    def apply(self, world: World, q: np.ndarray, v: np.ndarray, event: LatchCommand) -> World:
+        """The world after one latch command, every rule it breaks recorded."""
+        recorder, options = self.recorder, self.options
+        a, b, r, t = event.interface_a, event.interface_b, event.rotation_index, event.time
+        subject = f"{a}|{b}"
+        moving = float(np.max(np.abs(v[6:])))
+        commanded = float(np.max(np.abs(interpolate(self.plan.t, self.v_ref, np.array([t]))[0])))
+        if max(moving, commanded) > options.rest_velocity_tolerance:
+            recorder.add(NOT_AT_REST, t, subject, max(moving, commanded),
+                         options.rest_velocity_tolerance,
+                         f"{'Latching' if event.latch else 'Unlatching'} {a} and {b} while the "
+                         f"robot moves ({max(moving, commanded):.4f} rad/s).")
+        if event.latch:
+            pose_a = self.interface_pose(world, q, a)
+            pose_b = self.interface_pose(world, q, b)
+            problem = world.graph.latch(a, b, r)
+            if problem is None:
+                error = mating_frame(pose_b, r).actInv(pose_a)
+                distance = float(np.linalg.norm(error.translation))
+                angle = float(np.linalg.norm(pin.log3(error.rotation)))
+                if distance > options.latch_position_tolerance \
+                        or angle > options.latch_angle_tolerance:
+                    found = rotation_index_of(pose_b, pose_a)[0]
+                    recorder.add(LATCH_MISMATCH, t, subject, distance,
+                                 options.latch_position_tolerance,
+                                 f"{a} is not latched-ready on {b} with rotation index {r}: it "
+                                 f"is {distance * 1000:.1f} mm and {np.degrees(angle):.1f} deg "
+                                 f"away (nearest index {found}).")
+        else:
+            problem = world.graph.unlatch(a, b, r)
+        if problem:
+            recorder.add(LATCH_STATE, t, subject, 0.0, 0.0,
+                         f"{'Latch' if event.latch else 'Unlatch'} of {a} and {b} does not "
+                         f"match the latch state: {problem}")
+            return world
+        return self.settle(world, q, t, a)
+
+    def settle(self, world: World, q: np.ndarray, t: float, cause: str) -> World:
+        """What the latch graph now implies: anchors, fixed and carried objects; new ones
+        are taken where they actually are."""
+        graph, scene, recorder = world.graph, self.scene, self.recorder
+        fixed_ids, carried_ids = graph.fixed_objects(), graph.carried()
+        poses = {o: self.object_pose(world, q, o) for o in scene.objects
+                 if o in world.fixed or o in world.carried}
+        fixed = {o: poses[o] for o in fixed_ids}
+        carried = {}
+        for o in carried_ids:
+            ee = graph.holder(o)
+            if o in world.carried and world.carried[o][0] == ee:
+                carried[o] = world.carried[o]
+            else:
+                carried[o] = (ee, self.si_pose(q, ee).actInv(poses[o]))
+        for o in graph.unsupported():
+            recorder.add(OBJECT_UNSUPPORTED, t, o, 0.0, 0.0,
+                         f"{o} is left with neither a support nor a grasp (in gravity it "
+                         "falls, in microgravity it drifts).")
+            fixed[o] = poses[o]  # where it was let go, for the collision checks
+        kept = {anchor.interface: anchor for anchor in world.anchors}
+        anchors = [kept.get(ee) or Anchor(ee, self.si_pose(q, ee))
+                   for ee in graph.anchored_end_effectors()]
+        grounded = graph.grounded()
+        if not grounded:
+            recorder.add(GROUNDING_LOST, t, cause, 0.0, 0.0,
+                         f"After {cause} lets go, no SI ties the robot to the structure: it "
+                         "floats away.")
+        controller = anchors[0] if anchors else world.controller
+        return World(graph, anchors, fixed, carried, controller, grounded)
+
+    def check_closed_chain(self, world: World, begin: float, end: float) -> None:
+        """Joint motion while two or more SIs tie the robot to the structure is allowed only
+        if the reference keeps every anchored SI on its pose (within the latch tolerance)."""
+        if len(world.anchors) < 2:
+            return
+        plan, options = self.plan, self.options
+        inside = np.nonzero((plan.t >= begin) & (plan.t <= end))[0]
+        primary = world.anchors[0]
+        for k in inside:
+            q, _ = self.plant.held_state(plan.q[k], np.zeros(len(plan.q[k])), primary)
+            for anchor in world.anchors[1:]:
+                distance, angle = _distance(self.si_pose(q, anchor.interface), anchor.pose)
+                if distance > options.latch_position_tolerance \
+                        or angle > options.latch_angle_tolerance:
+                    self.recorder.add(CLOSED_CHAIN_MOTION, float(plan.t[k]), anchor.interface,
+                                      distance, options.latch_position_tolerance,
+                                      f"The joints move while {primary.interface} and "
+                                      f"{anchor.interface} are both latched to the structure, "
+                                      f"pulling {anchor.interface} {distance * 1000:.1f} mm off "
+                                      "its support.")
+                    return
+
+
+def _distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
+    error = a.actInv(b)
+    return float(np.linalg.norm(error.translation)), float(np.linalg.norm(pin.log3(error.rotation)))
