@@ -5,7 +5,7 @@
 # (0.3, -0.52), 1.04 m away; ee_r latches there.
 # ASSUMED: Fig. 9a's supports are not published; any support one step away recreates it.
 # The YAML syntax of `ros2 action send_goal`:  locoman plan --goal-file config/tasks/L6.yaml
-# (with the nodes started on the telescope scene).
+# (with the nodes on this scene: scripts/launch.sh -p scene_file:=config/scenes/mirror_telescope.yaml).
 task: 1  # LOCOMOTION
 target_support: backplane/pp1m1
 seed: 1
