@@ -1,0 +1,218 @@
+"""The paper's MAR tasks (config/tasks/L6..L10, M6..M10, LM6..LM10) planned through the core
+planner (no DDS): each succeeds, and its plan has the paper's shape (walking steps that
+alternate the arms, the latch commands of a pick and place, no closed chain moved).
+
+Planned with a budget of 120 s, not the default 30 s, so that a loaded machine does not
+turn a success into TIMED_OUT: these tests check plans, not times (bench/tasks.py times
+them). Tests that take more than about 10 s are marked ``slow``. To keep this file near 2
+minutes on a 2-core machine, the costliest (L9, LM8: 30 to 50 s each) and those that cannot
+be planned today (strict xfails, each spending its whole budget) run only with
+LOCOMAN_MAR_ALL=1; an XPASS then says that an xfail mark must go.
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+import yaml
+from ros_harness import ROOT
+
+from locoman_planner.contact.plan import MANIPULATION, TaskPlan
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.model.scene import load_scene
+from locoman_planner.model.state import build_contact_state
+
+TASKS = ROOT / "config" / "tasks"
+BUDGET = 120.0  # s; generous on purpose (see the module's docstring)
+ALL = bool(os.environ.get("LOCOMAN_MAR_ALL"))
+slow = pytest.mark.slow
+costly = pytest.mark.skipif(not ALL, reason="30 to 50 s: run with LOCOMAN_MAR_ALL=1")
+
+
+def cannot_plan_today(reason: str):
+    """A strict xfail, run only with LOCOMAN_MAR_ALL=1."""
+    return pytest.mark.xfail(strict=True, run=ALL, reason=reason)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene(ROOT / "config" / "scenes" / "mirror_telescope.yaml")
+
+
+def task_file(name: str) -> dict:
+    return yaml.safe_load((TASKS / f"{name}.yaml").read_text())
+
+
+def plan_task(scene, name: str):
+    """Plan the task file ``name`` as the contact_planner node would (a fresh planner)."""
+    data = task_file(name)
+    start = data.pop("start", {})
+    joints = start.get("joint_state", {})
+    state = build_contact_state(scene, start.get("grounded_end_effector", ""),
+                                start.get("base_support", ""), start.get("base_rotation_index", 0),
+                                joints.get("name", []), joints.get("position", []))
+    assert state.ok, state.message
+    goal = TaskGoal(start=state.value, **data)
+    goal.max_planning_time = BUDGET
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(BUDGET))
+    assert outcome.ok, f"{name}: {outcome.code.name}: {outcome.message}"
+    return goal, outcome.value
+
+
+def check_timeline(plan: TaskPlan) -> None:
+    """Times increase, latches happen at rest, in order, with a rotation index 1..4."""
+    t = plan.trajectory.t
+    assert t[0] == 0.0 and all(b > a for a, b in zip(t, t[1:]))
+    times = [e.time for e in plan.latches]
+    assert times == sorted(times)
+    assert all(1 <= e.rotation_index <= 4 for e in plan.latches)
+    assert abs(plan.trajectory.v[-1]).max() == 0.0
+
+
+def walk_latches(scene, plan: TaskPlan):
+    """The latch commands of end effectors on supports, in order."""
+    return [e for e in plan.latches if e.interface_b in scene.supports
+            and e.interface_a in scene.robot.end_effectors]
+
+
+def check_walk(scene, goal: TaskGoal, plan: TaskPlan) -> None:
+    """Each step latches the other arm on a new support; the trailing arm unlatches from
+    its support before it moves (both latched to supports at most between steps)."""
+    steps = plan.walking_steps()
+    latches = walk_latches(scene, plan)
+    landed = [e.interface_a for e in latches if e.latch]
+    assert len(landed) == steps
+    assert landed[0] != goal.start.grounded_end_effector
+    assert all(a != b for a, b in zip(landed, landed[1:]))  # the arms alternate
+    assert set(landed) <= {"ee_l", "ee_r"}  # the torso never stands
+    unlatched = [e for e in latches if not e.latch]
+    # The start's free arm is in the air: every step but the first unlatches one first.
+    assert len(unlatched) == steps - 1
+    assert all(e.rotation_index in (1, 2, 3, 4) for e in latches)
+
+
+def supports_latched_at(scene, plan: TaskPlan, when: float) -> set[str]:
+    """End effectors latched to a support at time ``when`` (latch events before it)."""
+    latched = {plan.start.grounded_end_effector}
+    for event in plan.latches:
+        if event.time >= when:
+            break
+        if event.interface_a in scene.robot.end_effectors and event.interface_b in scene.supports:
+            (latched.add if event.latch else latched.discard)(event.interface_a)
+    return latched
+
+
+def check_pick_and_place(scene, goal: TaskGoal, plan: TaskPlan) -> None:
+    """The four latch commands of a pick and place, in order, and no closed chain: when the
+    manipulating end effector grasps, only the grounded end effector is on a support."""
+    obj = goal.object_id
+    manipulation = [e for e in plan.latches
+                    if e.interface_a.startswith(obj) or e.interface_b.startswith(obj)]
+    assert len(manipulation) == 4, [(e.interface_a, e.interface_b, e.latch) for e in manipulation]
+    grasp, lift, place, release = manipulation
+    ee = grasp.interface_a
+    assert ee in scene.robot.end_effectors and grasp.interface_b == f"{obj}/grasp" and grasp.latch
+    if goal.end_effector:
+        assert ee == goal.end_effector
+    start_support = scene.object_latches[obj].support
+    assert (lift.interface_a, lift.interface_b, lift.latch) == (f"{obj}/mount", start_support, False)
+    assert (place.interface_a, place.interface_b, place.latch) == (f"{obj}/mount",
+                                                                  goal.place_support, True)
+    if goal.place_rotation_index:
+        assert place.rotation_index == goal.place_rotation_index
+    assert (release.interface_a, release.interface_b, release.latch) == (ee, f"{obj}/grasp", False)
+    assert plan.end.object_latches[obj].support == goal.place_support
+    # No closed chain: when the grasp latches (and through the carry), the robot stands on
+    # its grounded end effector alone.
+    assert supports_latched_at(scene, plan, grasp.time + 1e-9) == {plan.end.grounded_end_effector}
+    grounded = {s.grounded_end_effector for s in plan.steps if s.phase == MANIPULATION}
+    assert grounded == {plan.end.grounded_end_effector} and ee not in grounded
+
+
+# --- locomotion: L6..L10 --------------------------------------------------------------------
+
+@pytest.mark.parametrize("name, steps", [
+    ("L6", 1),  # the paper's L6 is one step (a graph of 2 nodes)
+    ("L7", None),
+    pytest.param("L8", None, marks=slow),
+    pytest.param("L9", None, marks=[slow, costly]),
+    pytest.param("L10", None, marks=[slow, cannot_plan_today(
+        "issue 10 defect 3: the locomotion search stops at max_nodes = 400 states "
+        "(NO_CONTACT_SEQUENCE after about 180 s; TIMED_OUT in the default 30 s)")]),
+])
+def test_mar_locomotion_task_walks_to_its_target(scene, name, steps):
+    goal, result = plan_task(scene, name)
+    plan = result.plan
+    check_timeline(plan)
+    assert plan.end.base_support == goal.target_support
+    assert plan.walking_steps() >= 1 and (steps is None or plan.walking_steps() == steps)
+    check_walk(scene, goal, plan)
+    assert result.graph_nodes >= plan.walking_steps() + 1
+    assert plan.notes["steps"] == plan.walking_steps()
+
+
+def test_l6_is_the_papers_single_step_graph(scene):
+    """The paper's L6 graph has 2 nodes: the first candidate step is the target."""
+    _, result = plan_task(scene, "L6")
+    assert result.graph_nodes == 2
+
+
+# --- manipulation: M6..M10 ------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["M6", "M7", "M8", "M9", "M10"])
+def test_mar_manipulation_task_moves_the_tile_without_walking(scene, name):
+    goal, result = plan_task(scene, name)
+    plan = result.plan
+    check_timeline(plan)
+    assert plan.walking_steps() == 0
+    assert plan.end.base_support == goal.start.base_support
+    assert plan.end.grounded_end_effector == goal.start.grounded_end_effector
+    check_pick_and_place(scene, goal, plan)
+    assert len(plan.latches) == 4  # nothing latched or unlatched but the pick and place
+    # Up to max_alternatives + 1 plans (the paper's 3 or 4 candidates), cheapest first.
+    assert 1 <= 1 + len(result.alternatives) <= goal.max_alternatives + 1
+    costs = [plan.cost] + [p.cost for p in result.alternatives]
+    assert costs == sorted(costs)
+    for alternative in result.alternatives:
+        check_pick_and_place(scene, goal, alternative)
+
+
+def test_torso_manipulation_plans_use_the_torso_and_keep_both_arms_off_the_tile(scene):
+    """M7 and M9 manipulate with torso_ee; neither arm touches the tile."""
+    for name in ("M7", "M9"):
+        _, result = plan_task(scene, name)
+        touching = {e.interface_a for e in result.plan.latches
+                    if e.interface_b.startswith("tile_19/grasp")}
+        assert touching == {"torso_ee"}
+
+
+# --- loco-manipulation: LM6..LM10 -----------------------------------------------------------
+
+DEFECT_2 = ("issue 10 defect 2: after the walk both arms are latched and only the "
+            "manipulating end effector is unlatched, so the torso moves a closed chain")
+TIMES_OUT = ("issue 10 defects 3-4: the base candidates (IK for every support x end effector x "
+             "rotation index) and a locomotion search per candidate base use up the budget: "
+             "TIMED_OUT (about 230 s needed)")
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param("LM6", marks=slow),
+    pytest.param("LM7", marks=[slow, pytest.mark.xfail(strict=True, reason=DEFECT_2)]),
+    pytest.param("LM8", marks=[slow, costly]),  # TIMED_OUT in the default 30 s (defect 4)
+    pytest.param("LM9", marks=slow),
+    pytest.param("LM10", marks=[slow, cannot_plan_today(TIMES_OUT)]),
+])
+def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, name):
+    goal, result = plan_task(scene, name)
+    plan = result.plan
+    check_timeline(plan)
+    # The paper's LM plans all relocate first; the walk comes before any manipulation.
+    assert plan.walking_steps() >= 1
+    assert plan.notes["steps"] == plan.walking_steps() and plan.notes["base"] == plan.end.base_support
+    walk = [s for s in plan.steps if s.phase != MANIPULATION]
+    first_manipulation = min(s.start_time for s in plan.steps if s.phase == MANIPULATION)
+    assert max(s.end_time for s in walk) <= first_manipulation + 1e-9
+    check_pick_and_place(scene, goal, plan)
+    assert result.graph_nodes >= plan.walking_steps() + 1 and result.candidates >= 1

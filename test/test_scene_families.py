@@ -1,0 +1,75 @@
+"""bench/scenes.py's scene families: each writes a scene that loads under the checked schema,
+has the supports asked for, starts in a valid state, and (for a short beam) plans the walk
+one step per support pitch."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from ros_harness import ROOT
+
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.model.scene import load_scene
+from locoman_planner.model.state import ContactState
+from locoman_planner.motion.path_planner import PathOptions, PathPlanner
+
+sys.path.insert(0, str(ROOT / "bench"))
+import scenes  # noqa: E402  (bench/scenes.py)
+
+FAMILIES = {
+    "beam": lambda: scenes.beam(8),
+    "u_benches": lambda: scenes.u_benches(3),
+    "wall_gap": lambda: scenes.wall_gap(2),
+    "lattice_20": lambda: scenes.lattice(20),
+    "lattice_50": lambda: scenes.lattice(50, seed=3),
+    "lattice_100": lambda: scenes.lattice(100),
+    "beam_mar": lambda: scenes.beam(5, pitch=1.2, robot="mar"),
+}
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_family_writes_a_scene_that_loads_and_starts_valid(tmp_path, family):
+    generated = FAMILIES[family]()
+    path = generated.write(tmp_path)
+    assert path.parent == tmp_path and path.name == f"{generated.name}.yaml"
+    scene = load_scene(path)
+    for support in (generated.start, generated.target, generated.place):
+        assert not support or support in scene.supports
+    assert generated.start == scene.initial.base_support
+    if generated.object_id:
+        assert generated.object_id in scene.objects
+    state = ContactState.initial(scene)
+    checked = PathPlanner(scene, PathOptions()).check_state(state)
+    assert checked.ok, checked.message
+
+
+@pytest.mark.parametrize("n", [20, 50, 100])
+def test_lattice_has_the_supports_asked_for(tmp_path, n):
+    generated = scenes.lattice(n)
+    scene = load_scene(generated.write(tmp_path))
+    assert len(scene.supports) == n
+    # The module's place is two pitches from it, along its row.
+    module = scene.supports[scene.object_latches["module_1"].support].pose.translation
+    place = scene.supports[generated.place].pose.translation
+    assert np.isclose(np.linalg.norm(module - place), 2 * 0.6)
+
+
+def test_beam_supports_are_one_pitch_apart(tmp_path):
+    scene = load_scene(scenes.beam(6).write(tmp_path))
+    xs = sorted(s.pose.translation[0] for s in scene.supports.values())
+    assert np.allclose(np.diff(xs), 0.6)
+
+
+def test_a_five_step_beam_walk_takes_one_step_per_support(tmp_path):
+    generated = scenes.beam(6)
+    scene = load_scene(generated.write(tmp_path))
+    goal = TaskGoal(1, ContactState.initial(scene), target_support=generated.target, seed=1)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(120))
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    assert plan.walking_steps() == 5 and plan.end.base_support == generated.target
+    landed = [e.interface_b for e in plan.latches if e.latch]
+    assert landed == [f"beam/s{k:03d}" for k in range(1, 6)]
