@@ -105,7 +105,8 @@ def main() -> int:
                  f"{last.plan.max_torque_ratio:7.3f} {last.graph_nodes:6} {expanded:6} "
                  f"{last.candidates:6} {1 + len(last.alternatives):6}"
                  if last else " ".join(f"{'-':>{w}}" for w in (6, 8, 7, 7, 6, 6, 6, 6)))
-        print(f"{name:5} {t:12.2f} {PAPER[name]:10.1f} {PAPER[name] / t:9.0f}x "
+        ratio = f"{PAPER[name] / t:9.0f}x" if solved else f"{'-':>10}"  # no plan: no speed-up
+        print(f"{name:5} {t:12.2f} {PAPER[name]:10.1f} {ratio} "
               f"{TARGET[name]:11.1f} {shape} {PAPER_SHAPE.get(name, ''):>10}  "
               f"{solved}/{args.seeds}", flush=True)
     for failure in failures:

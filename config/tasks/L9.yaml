@@ -5,7 +5,7 @@
 # ASSUMED: Fig. 9d's supports are not published; distances grow from L6 to L10. The start
 # pose is the robot's home (standing on ee_l), as in the scene's initial state.
 # Today (core planner, seed 1, bench/tasks.py): 2 steps in about 27 s, at the edge of the
-# default 30 s budget (190 candidate steps evaluated).
+# default 30 s budget (190 candidate steps evaluated): TIMED_OUT when the machine is busy.
 task: 1  # LOCOMOTION
 start: {grounded_end_effector: ee_l, base_support: backplane/pm5p0, base_rotation_index: 1}
 target_support: backplane/pp3p1
