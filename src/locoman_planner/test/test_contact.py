@@ -224,3 +224,100 @@ def test_manipulation_cost_sits_on_the_segment_of_the_largest_torque(mar_scene):
     assert carrying[0].cost == pytest.approx(2.0 * max(s.max_torque_ratio for s in motions))
     assert carrying[0].max_torque_ratio == max(s.max_torque_ratio for s in motions)
     _check_step_figures(planner, plan)
+
+
+def _robot_latches_over_time(scene, plan, also_latched):
+    """(time, {end effector: support}) after each latch command, from the plan's start
+    (where the grounded end effector and those in ``also_latched`` are latched)."""
+    robot = scene.robot
+    latched = {plan.start.grounded_end_effector: plan.start.base_support, **also_latched}
+    history = [(-1.0, dict(latched))]
+    for event in plan.latches:
+        if event.interface_a in robot.end_effectors and event.interface_b in scene.supports:
+            if event.latch:
+                latched[event.interface_a] = event.interface_b
+            else:
+                assert latched.pop(event.interface_a) == event.interface_b
+        history.append((event.time, dict(latched)))
+    return history
+
+
+def _assert_no_closed_chain_motion(scene, plan, also_latched=None):
+    """Independently of the planner: along every motion, every end effector latched to a
+    support (by the plan's latch commands, from ``also_latched`` at the start) keeps its
+    SI where it is, seen from the grounded one."""
+    import pinocchio as pin
+
+    robot = scene.robot
+    history = _robot_latches_over_time(scene, plan, also_latched or {})
+    t = plan.trajectory.t
+    for step in plan.steps:
+        if step.state is None:
+            continue
+        latched = [h for time, h in history if time <= step.start_time + 1e-9][-1]
+        grounded = step.grounded_end_effector
+        assert grounded in latched
+        rooted = robot.rooted(grounded)
+        data = rooted.model.createData()
+        inside = np.flatnonzero((t >= step.start_time - 1e-9) & (t <= step.end_time + 1e-9))
+        for ee in latched:
+            if ee == grounded:
+                continue
+            frame = rooted.frame_id(robot.end_effectors[ee].interface_link)
+            positions = []
+            for k in inside:
+                pin.framesForwardKinematics(rooted.model, data, rooted.to_model(plan.trajectory.q[k]))
+                positions.append(data.oMf[frame].translation.copy())
+            drift = np.max(np.linalg.norm(np.array(positions) - positions[0], axis=1))
+            assert drift < 1e-9, (f"{step.kind} of {step.moving_end_effector} drags {ee}, latched "
+                                  f"on {latched[ee]}, by {drift * 1000:.1f} mm")
+
+
+def test_torso_manipulation_after_a_walk_unlatches_the_trailing_arm_first(mar_scene):
+    """A walk leaves both MAR arms latched. A torso manipulation then moves arm joints,
+    so the trailing arm is unlatched (and retreated) before any motion: never a closed
+    chain (issue 10, item 2)."""
+    planner = TaskPlanner(mar_scene, TaskOptions())
+    start = ContactState.initial(mar_scene)
+    start.base_support, start.q = "backplane/pp3m1", mar_scene.robot.home.copy()
+    walked = planner.plan(TaskGoal(1, start, target_support="backplane/pp3m2", seed=1),
+                          Progress(60))
+    assert walked.ok, walked.message
+    after = walked.value.plan.end
+    assert after.grounded_end_effector == "ee_r" and after.base_support == "backplane/pp3m2"
+    # Both arms are latched now: ee_l on the support it started on.
+    assert planner.paths.leaving(after, "ee_l", after.q)[0] == "backplane/pp3m1"
+    result = planner.plan(TaskGoal(2, after, object_id="tile_19", place_support="backplane/pp4m2",
+                                   end_effector="torso_ee", seed=1), Progress(60))
+    assert result.ok, result.message
+    plan = result.value.plan
+    first = plan.latches[0]
+    assert (first.interface_a, first.interface_b, first.latch) == ("ee_l", "backplane/pp3m1", False)
+    assert plan.steps[1].kind == "retreat" and plan.steps[1].moving_end_effector == "ee_l"
+    _assert_no_closed_chain_motion(mar_scene, walked.value.plan)
+    _assert_no_closed_chain_motion(mar_scene, plan, {"ee_l": "backplane/pp3m1"})
+    _check_step_figures(planner, plan)
+
+
+def test_a_motion_that_drags_a_latched_end_effector_is_refused(mar_scene):
+    """The plan builder itself refuses a closed-chain motion, and the decision is per SI
+    from the joints: an SI whose joints the motion may not move can stay latched."""
+    from locoman_planner.contact.latches import RobotLatch, stays_latched
+    from locoman_planner.motion.path_planner import PathRequest
+
+    planner = TaskPlanner(mar_scene, TaskOptions())
+    start = ContactState.initial(mar_scene)
+    start.base_support, start.q = "backplane/pp3m1", mar_scene.robot.home.copy()
+    walked = planner.plan(TaskGoal(1, start, target_support="backplane/pp3m2", seed=1),
+                          Progress(60)).value.plan.end
+    pick = planner.paths.plan(PathRequest(walked, goal_interface="tile_19/grasp",
+                                          moving_end_effector="torso_ee", seed=1))
+    assert pick.ok, pick.message
+    builder = planner._builder(walked)
+    with pytest.raises(ValueError, match="closed chain"):
+        builder.motion(pick.value, 2, 0, "ee_r")
+    robot = mar_scene.robot
+    latch = RobotLatch("ee_l", "backplane/pp3m1", 1)
+    assert not stays_latched(robot, "ee_r", latch, np.arange(robot.nq))
+    torso_only = np.array([robot.joint_index("torso_j1")])
+    assert stays_latched(robot, "ee_r", latch, torso_only)

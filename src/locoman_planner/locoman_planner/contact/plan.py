@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from locoman_planner.contact.latches import moving_joints
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 from locoman_planner.motion.timing import Trajectory
@@ -79,11 +80,21 @@ class TaskPlan:
 
 
 class PlanBuilder:
-    """Appends motions and latch rests to one timeline, starting from a contact state."""
+    """Appends motions and latch rests to one timeline, starting from a contact state.
+
+    Given the robot (``kinematics``), it keeps track of the end effectors latched to
+    supports (``latched``: those at the start besides the grounded one) and refuses a
+    motion that moves a joint between the grounded SI and another latched one: a plan
+    never moves a closed chain."""
 
     def __init__(self, robot: str, scene: str, start: ContactState, period: float,
-                 latch_duration: float) -> None:
+                 latch_duration: float, kinematics=None, latched=(),
+                 supports: frozenset[str] = frozenset()) -> None:
         self.robot, self.scene = robot, scene
+        self.kinematics, self.supports = kinematics, supports
+        # end effector -> support, for every end effector latched to a support
+        self.anchored: dict[str, str] = {start.grounded_end_effector: start.base_support}
+        self.anchored.update({latch.end_effector: latch.support for latch in latched})
         self.start = copy.deepcopy(start)
         self.period, self.latch_duration = period, latch_duration
         self.trajectory = Trajectory(np.array([0.0]), start.q[None, :].copy(),
@@ -101,6 +112,7 @@ class PlanBuilder:
                cost: float = 0.0, cost_segment: int | None = None) -> None:
         """Append a motion; ``cost`` goes on its segment number ``cost_segment`` (default:
         its transfer, else its first segment)."""
+        self._check_open_chain(planned, grounded)
         if cost_segment is None:
             kinds = [segment.kind for segment in planned.segments]
             cost_segment = kinds.index("transfer") if "transfer" in kinds else 0
@@ -125,6 +137,11 @@ class PlanBuilder:
         """A latch command now, then a rest while it executes. Until a latch completes the
         robot is carried as in the motion before it; after an unlatch, as in the next."""
         begin = self.now
+        if interface_b in self.supports and interface_a in self.anchored_candidates():
+            if latch:
+                self.anchored[interface_a] = interface_b
+            elif self.anchored.get(interface_a) == interface_b:
+                del self.anchored[interface_a]
         self.latches.append(LatchEvent(begin, interface_a, interface_b, rotation_index, latch))
         rest = Trajectory.rest(self.trajectory.q[-1], self.latch_duration, self.period)
         self.trajectory = self.trajectory.then(rest)
@@ -138,6 +155,24 @@ class PlanBuilder:
         else:
             self._waiting.append(step)
         self.steps.append(step)
+
+    def anchored_candidates(self) -> tuple[str, ...]:
+        """The robot's end effectors (whose latches to supports are tracked)."""
+        return tuple(self.kinematics.end_effectors) if self.kinematics is not None else ()
+
+    def _check_open_chain(self, planned: PlannedPath, grounded: str) -> None:
+        """ValueError if the motion moves a joint that moves a latched SI (other than the
+        grounded one) relative to the grounded SI."""
+        if self.kinematics is None:
+            return
+        q = planned.trajectory.q
+        for ee, support in self.anchored.items():
+            if ee == grounded:
+                continue
+            joints = moving_joints(self.kinematics, grounded, ee)
+            if joints.size and np.ptp(q[:, joints], axis=0).max() > 1e-12:
+                raise ValueError(f"a motion of {planned.moving_end_effector} moves a closed "
+                                 f"chain: {ee} is still latched on {support}")
 
     def build(self, end: ContactState, cost: float, notes: dict) -> TaskPlan:
         """The plan. ``cost`` is what the planner computed; the plan's cost is the sum of

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from locoman_planner.contact.latches import Release, latched_end_effectors, release_latches
 from locoman_planner.contact.locomotion import (LocomotionOptions, LocomotionPlanner,
                                                 LocomotionResult, seed_for)
 from locoman_planner.contact.manipulation import (Candidate, ManipulationPlanner,
@@ -172,25 +173,39 @@ class TaskPlanner:
         return LocomotionPlanner(self.paths, options)
 
     def _free_end_effector_latch(self, state: ContactState) -> tuple[str, str, int]:
-        """(end effector, support, rotation index) of the non-grounded walker latched at an
-        SI in ``state``, or ("", "", 0)."""
-        for ee in self.robot.end_effectors.values():
-            if ee.id == state.grounded_end_effector or not ee.groundable:
-                continue
-            interface, _, r = self.paths.leaving(state, ee.id, state.q)
-            if interface in self.scene.supports:
-                return ee.id, interface, r
-        return "", "", 0
+        """(end effector, support, rotation index) of the walker that steps first from
+        ``state`` (the first groundable one not grounded, as the locomotion search takes
+        it), with where it is latched ("", 0 if free); ("", "", 0) if there is none."""
+        walker = next((e.id for e in self.robot.end_effectors.values()
+                       if e.groundable and e.id != state.grounded_end_effector), "")
+        if not walker:
+            return "", "", 0
+        interface, _, r = self.paths.leaving(state, walker, state.q)
+        if interface in self.scene.supports:
+            return walker, interface, r
+        return walker, "", 0
+
+    def _freed(self, state: ContactState, moving: str
+               ) -> Outcome[tuple[ContactState, list[Release]]]:
+        """``state`` once every latched SI that a motion of ``moving`` would drag is
+        unlatched and retreated (contact/latches.py), and those releases."""
+        return release_latches(self.paths, state, moving)
 
     def _locomotion(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
         progress.stage = "locomotion search"
-        _, support, r = self._free_end_effector_latch(goal.start)
+        walker, _, _ = self._free_end_effector_latch(goal.start)
+        freed = self._freed(goal.start, walker)
+        if not freed.ok:
+            return freed
+        start, releases = freed.value
+        _, support, r = self._free_end_effector_latch(start)
         walked = self._locomotion_planner(goal).plan(
-            goal.start, goal.target_support, goal.target_rotation_index, goal.target_end_effector,
+            start, goal.target_support, goal.target_rotation_index, goal.target_end_effector,
             goal.seed, progress, support, r)
         if not walked.ok:
             return walked
         builder = self._builder(goal.start)
+        self._add_releases(builder, releases, LOCOMOTION, 0, goal.start.grounded_end_effector)
         self._add_walk(builder, walked.value, 0)
         plan = builder.build(walked.value.end, walked.value.cost,
                              {"steps": len(walked.value.steps)})
@@ -201,14 +216,22 @@ class TaskPlanner:
         progress.stage = "manipulation candidates"
         task = Task(goal.object_id, goal.place_support, goal.grasp_interface,
                     goal.place_rotation_index, goal.end_effector)
-        results = self._manipulate(goal.start, task, goal, progress, goal.max_alternatives + 1)
+        moving = self.manipulation.check(goal.start, task)
+        if not moving.ok:
+            return moving
+        freed = self._freed(goal.start, moving.value)
+        if not freed.ok:
+            return freed
+        start, releases = freed.value
+        results = self._manipulate(start, task, goal, progress, goal.max_alternatives + 1)
         if not results.ok:
             return results
         plans = []
         for result in results.value:
             builder = self._builder(goal.start)
             cost = goal.w_manipulation * result.cost
-            self._add_manipulation(builder, goal.start, result, 0, cost)
+            self._add_releases(builder, releases, MANIPULATION, 0, start.grounded_end_effector)
+            self._add_manipulation(builder, start, result, 0, cost)
             plans.append(builder.build(result.end, cost, self._notes(result)))
         return Outcome.success(TaskResult(plans[0], plans[1:], 0, progress.candidates_evaluated))
 
@@ -281,10 +304,21 @@ class TaskPlanner:
                     start = walked.value.end
                 groundings.discard((start.grounded_end_effector, start.base_rotation_index))
                 progress.stage = "manipulation planning"
+                # A walk leaves its trailing end effector latched: unlatch whatever the
+                # manipulation would drag before it starts.
+                moving = self.manipulation.check(start, task)
+                freed = self._freed(start, moving.value) if moving.ok else moving
+                if not freed.ok:
+                    failures.append(freed)
+                    if walked is None:
+                        break
+                    continue
+                start, releases = freed.value
                 moved = self._manipulate(start, task, goal, progress, goal.max_alternatives + 1)
                 if moved.ok:
                     return Outcome.success(self._loco_manipulation_result(
-                        goal, task, base, start, walked, moved.value, graph_nodes, progress))
+                        goal, task, base, start, walked, moved.value, graph_nodes, progress,
+                        releases))
                 if moved.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
                     return moved
                 failures.append(moved)
@@ -293,7 +327,7 @@ class TaskPlanner:
         return _explain(failures, task, scene)
 
     def _loco_manipulation_result(self, goal, task, base, start, walked, results, graph_nodes,
-                                  progress) -> TaskResult:
+                                  progress, releases=()) -> TaskResult:
         plans = []
         b_start = self.scene.supports[goal.start.base_support].pose.translation
         c_l = self._c_l(goal, task, base, b_start)
@@ -307,6 +341,7 @@ class TaskPlanner:
                 costs[-1] = goal.w_locomotion * c_l
                 index = self._add_walk(builder, walked.value, 0, costs)
             manipulation_cost = goal.w_manipulation * result.cost
+            self._add_releases(builder, releases, MANIPULATION, index, start.grounded_end_effector)
             self._add_manipulation(builder, start, result, index, manipulation_cost)
             notes = self._notes(result)
             notes.update(steps=len(walked.value.steps) if walked else 0, base=base,
@@ -388,7 +423,20 @@ class TaskPlanner:
 
     def _builder(self, start: ContactState) -> PlanBuilder:
         return PlanBuilder(self.robot.name, self.scene.name, start,
-                           self.options.path.timing.sample_period, self.options.latch_duration)
+                           self.options.path.timing.sample_period, self.options.latch_duration,
+                           self.robot, latched_end_effectors(self.paths, start),
+                           frozenset(self.scene.supports))
+
+    @staticmethod
+    def _add_releases(builder: PlanBuilder, releases: list[Release], phase: int, index: int,
+                      grounded: str) -> None:
+        """Unlatch every released SI, then retreat each end effector from its support."""
+        for release in releases:
+            latch = release.latch
+            builder.latch(latch.end_effector, latch.support, latch.rotation_index, False, phase,
+                          index, grounded, latch.end_effector)
+        for release in releases:
+            builder.motion(release.retreat, phase, index, grounded)
 
     def _add_walk(self, builder: PlanBuilder, walked: LocomotionResult, index: int,
                   costs: list[float] | None = None) -> int:

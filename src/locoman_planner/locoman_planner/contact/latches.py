@@ -1,0 +1,96 @@
+"""Every latched end effector accounted for: which of the robot's SIs tie it to the
+structure besides the grounded one, and, before a motion, whether each stays latched or
+is unlatched (and retreated) first.
+
+A motion may only move a joint that does not move a latched SI relative to the grounded
+one: otherwise the robot moves a closed chain, which no plan may contain. The path-planning
+layer plans in every joint of the robot (the unused arm is free, as the paper's section 5.2
+says), so today an SI that shares no joint with the motion is the only one that can stay;
+the decision is made per SI from the joints, so a path planner that freezes joints keeps
+more SIs latched without a change here.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.state import ContactState
+from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
+
+
+@dataclass(frozen=True)
+class RobotLatch:
+    """An end effector latched to a support (other than the grounded one)."""
+    end_effector: str
+    support: str
+    rotation_index: int
+
+
+@dataclass
+class Release:
+    """An SI unlatched before a motion, and the Cartesian retreat that frees it."""
+    latch: RobotLatch
+    retreat: PlannedPath
+
+
+def moving_joints(robot, grounded: str, end_effector: str) -> np.ndarray:
+    """Physical indices of the joints that move ``end_effector``'s SI relative to the SI
+    of ``grounded`` (the joints on the tree path between them)."""
+    rooted = robot.rooted(grounded)
+    link = robot.end_effectors[end_effector].interface_link
+    return np.sort(rooted.physical_of_model[rooted.chain_q_indices(link)])
+
+
+def latched_end_effectors(paths: PathPlanner, state: ContactState,
+                          exclude: tuple[str, ...] = ()) -> list[RobotLatch]:
+    """The end effectors, besides the grounded one, the holder of the grasp and those in
+    ``exclude``, that are latched-ready on a support at ``state.q`` (taken as latched: a
+    walk leaves its trailing end effector latched so), in the robot's order."""
+    found = []
+    for ee in paths.robot.end_effectors:
+        if ee == state.grounded_end_effector or ee in exclude:
+            continue
+        if state.grasp is not None and state.grasp.end_effector == ee:
+            continue
+        interface, _, r = paths.leaving(state, ee, state.q)
+        if interface in paths.scene.supports:
+            found.append(RobotLatch(ee, interface, r))
+    return found
+
+
+def stays_latched(robot, grounded: str, latch: RobotLatch, movable: np.ndarray) -> bool:
+    """Whether ``latch`` can stay latched through a motion that may move the joints
+    ``movable`` (physical indices): only if none of them moves its SI."""
+    return not np.intersect1d(moving_joints(robot, grounded, latch.end_effector),
+                              movable).size
+
+
+def release_latches(paths: PathPlanner, state: ContactState, moving: str
+                    ) -> Outcome[tuple[ContactState, list[Release]]]:
+    """Before a motion of ``moving`` from ``state``: every other latched end effector that
+    the motion would drag is unlatched and retreated along its support's axis (all
+    unlatched first, so that no retreat moves a closed chain). ``moving``'s own SI is left
+    to the motion (it retreats first). The state after the retreats, and what was done."""
+    robot = paths.robot
+    movable = np.arange(robot.nq)  # the path planner plans in every joint
+    latched = latched_end_effectors(paths, state, exclude=(moving,))
+    released = [latch for latch in latched
+                if not stays_latched(robot, state.grounded_end_effector, latch, movable)]
+    releases = []
+    current = state
+    for latch in released:
+        retreat = paths.retreat(current, latch.end_effector)
+        if not retreat.ok:
+            return Outcome.failure(retreat.code if retreat.code != ErrorCode.INVALID_GOAL
+                                   else ErrorCode.NO_PATH,
+                                   f"{latch.end_effector} is latched on {latch.support} and must "
+                                   f"be unlatched before {moving} moves, but it cannot retreat: "
+                                   f"{retreat.message}")
+        releases.append(Release(latch, retreat.value))
+        current = copy.copy(current)
+        current.q = retreat.value.trajectory.q[-1].copy()
+    return Outcome.success((current, releases))
