@@ -12,6 +12,13 @@
     w_edge: 1.0
     w_locomotion: 1.0
     w_manipulation: 1.0
+    # Limits of the locomotion search. The search is bounded by the goal's time budget and
+    # by the scene (one state per end effector and support); these optional limits are off
+    # (0). A search that stops on one answers TIMED_OUT naming it, never NO_CONTACT_SEQUENCE.
+    max_nodes: 0          # states reached before the search stops
+    max_branch_cost: 0.0  # a branch costing more than this is not explored
+    # The most time one walking step's motion may take to plan, s (at most what is left).
+    step_planning_time: 3.0
     # Rest while an SI latches or unlatches, s (ASSUMPTION: HOTDOCK's time is not published).
     latch_duration: 2.0
     # Period of the plan's trajectory samples, s.

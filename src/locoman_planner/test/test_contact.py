@@ -151,7 +151,7 @@ def test_canceled_and_timed_out_searches(planner, wm_scene):
     assert planner.plan(goal, Progress(0.01)).code == ErrorCode.TIMED_OUT
 
 
-@pytest.mark.parametrize("bad", [{"w_vertex": -1.0}, {"max_nodes": 0}])
+@pytest.mark.parametrize("bad", [{"w_vertex": -1.0}, {"max_nodes": -1}])
 def test_locomotion_options_are_validated(bad):
     with pytest.raises(ValueError):
         LocomotionOptions(**bad)

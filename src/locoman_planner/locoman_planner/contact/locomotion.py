@@ -11,6 +11,13 @@ and c_e the step's largest torque saturation. Edges are evaluated lazily (archit
 unknown (0, an optimistic bound); only when it comes out first is its motion planned (IK,
 collision-free path, torque and SI-load checks), and the resulting node goes back into the
 queue with its true cost. The first goal node out of the queue ends the search.
+
+No fixed caps: the graph is finite (a state per end effector and support), so the search
+ends when the goal comes out of the queue, when the queue is empty (then no sequence
+exists within the constraints: NO_CONTACT_SEQUENCE), or when the goal's time budget runs
+out (TIMED_OUT). ``max_nodes`` and ``max_branch_cost`` are optional limits (0 = none); a
+search that stops on one says which (TIMED_OUT: no plan was found within the search budget
+it was given; NO_CONTACT_SEQUENCE would claim that none exists).
 """
 
 from __future__ import annotations
@@ -31,18 +38,22 @@ from locoman_planner.contact.progress import Progress
 
 @dataclass
 class LocomotionOptions:
-    """Weights and limits of the locomotion search."""
+    """Weights and limits of the locomotion search (the contact_planner node's parameters
+    of the same names). The search is bounded by the goal's time budget and the scene's
+    size; the two optional limits are off (0) by default."""
     w_vertex: float = 1.0
     w_edge: float = 1.0
-    max_nodes: int = 400  # graph nodes (states reached) before giving up
-    max_branch_cost: float = 20.0  # a branch whose cost passes this is not explored further
-    step_planning_time: float = 3.0  # s for one step's motion
+    max_nodes: int = 0  # graph nodes (states reached) before stopping; 0 = no limit
+    max_branch_cost: float = 0.0  # a branch whose cost passes this is not explored; 0 = none
+    step_planning_time: float = 3.0  # s for one step's motion (at most what the goal has left)
 
     def __post_init__(self) -> None:
         if self.w_vertex < 0 or self.w_edge < 0 or self.w_vertex + self.w_edge == 0:
             raise ValueError("w_vertex and w_edge must be >= 0, not both 0")
-        if self.max_nodes < 1 or self.max_branch_cost <= 0 or self.step_planning_time <= 0:
-            raise ValueError("max_nodes, max_branch_cost and step_planning_time must be > 0")
+        if self.max_nodes < 0 or self.max_branch_cost < 0:
+            raise ValueError("max_nodes and max_branch_cost must be >= 0 (0 = no limit)")
+        if self.step_planning_time <= 0:
+            raise ValueError("step_planning_time must be > 0")
 
 
 @dataclass
@@ -171,6 +182,8 @@ class LocomotionPlanner:
                 for r in final_indices(node.other) if support.id == target else [0]:
                     heapq.heappush(queue, _Entry(key, next(counter), node, (support.id, c_v, r)))
 
+        options = self.options
+        pruned = 0  # nodes not expanded because their cost passed max_branch_cost
         expand(root)
         while queue:
             if progress.should_stop():
@@ -181,7 +194,10 @@ class LocomotionPlanner:
                 if is_goal(node):
                     return Outcome.success(self._result(node, graph_nodes))
                 key = (node.state.grounded_end_effector, node.state.base_support)
-                if key in closed or node.cost > self.options.max_branch_cost:
+                if key in closed:
+                    continue
+                if options.max_branch_cost and node.cost > options.max_branch_cost:
+                    pruned += 1
                     continue
                 expand(node)
                 continue
@@ -195,15 +211,26 @@ class LocomotionPlanner:
             graph_nodes += 1
             progress.best_cost = child.cost if not progress.best_cost else min(progress.best_cost, child.cost)
             heapq.heappush(queue, _Entry(child.cost, next(counter), child))
-            if graph_nodes >= self.options.max_nodes:
-                break
+            if options.max_nodes and graph_nodes >= options.max_nodes and queue:
+                return Outcome.failure(
+                    ErrorCode.TIMED_OUT,
+                    f"The locomotion search stopped on its limit max_nodes ({options.max_nodes} "
+                    f"states reached) before reaching {target}: no plan was found within that "
+                    "budget. Raise max_nodes (0 = no limit).")
+        if pruned:
+            return Outcome.failure(
+                ErrorCode.TIMED_OUT,
+                f"The locomotion search stopped on its limit max_branch_cost "
+                f"({options.max_branch_cost:g}) before reaching {target}: {pruned} states "
+                "cost more and were not explored, so no plan was found within that budget. "
+                "Raise max_branch_cost (0 = no limit).")
         return Outcome.failure(
             ErrorCode.NO_CONTACT_SEQUENCE,
             f"No sequence of steps reaches {target}"
             + (f" with {target_end_effector}" if target_end_effector else "")
             + (f" at rotation index {target_rotation_index}" if target_rotation_index else "")
             + f" within the torque, SI-load and collision constraints ({graph_nodes} states "
-            "explored).")
+            "explored, every one reachable).")
 
     def _step(self, parent: _Node, support_id: str, c_v: float, r: int, seed: int,
               progress: Progress) -> _Node | None:

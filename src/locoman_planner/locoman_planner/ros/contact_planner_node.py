@@ -16,6 +16,7 @@ import time
 
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, ValidatePlan
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
@@ -54,9 +55,22 @@ class ContactPlannerNode(Node):
         self.validation_timeout = declare_float(
             self, "validation_timeout", 60.0,
             "How long to wait for the validator's answer on one plan, s.", 1.0, 3600.0)
+        # Limits of the locomotion search: off (0) by default, the goal's time budget bounds it.
+        max_nodes = int(self.declare_parameter("max_nodes", 0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER,
+            description="Locomotion search: states reached before it stops; 0 = no limit.",
+            integer_range=[IntegerRange(from_value=0, to_value=10**9, step=1)])).value)
+        max_branch_cost = declare_float(
+            self, "max_branch_cost", 0.0,
+            "Locomotion search: a branch costing more is not explored; 0 = no limit.", 0.0, 1e9)
+        step_planning_time = declare_float(
+            self, "step_planning_time", 3.0,
+            "Locomotion search: the most time one step's motion may take to plan, s.", 0.01, 600.0)
         options = TaskOptions(
             path=PathOptions(timing=TimingOptions(sample_period=sample_period)),
-            locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"]),
+            locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"],
+                                         max_nodes=max_nodes, max_branch_cost=max_branch_cost,
+                                         step_planning_time=step_planning_time),
             w_locomotion=weights["w_locomotion"], w_manipulation=weights["w_manipulation"],
             max_planning_time=max_planning_time, latch_duration=latch_duration)
         self.planner = TaskPlanner(self.scene, options)
