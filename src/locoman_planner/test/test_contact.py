@@ -321,3 +321,31 @@ def test_a_motion_that_drags_a_latched_end_effector_is_refused(mar_scene):
     assert not stays_latched(robot, "ee_r", latch, np.arange(robot.nq))
     torso_only = np.array([robot.joint_index("torso_j1")])
     assert stays_latched(robot, "ee_r", latch, torso_only)
+
+
+def test_a_plan_found_but_not_validated_in_time_says_so(planner, wm_scene):
+    """TIMED_OUT is "no plan found in time" only: when the budget runs out during
+    validation of a plan already found, the answer says a plan was found."""
+    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
+    progress = Progress(120)
+
+    def out_of_budget(plan):  # the budget runs out while this plan is being validated
+        from locoman_planner.contact.validated import Verdict
+        from locoman_planner.errors import Outcome
+
+        progress.deadline = progress.started - 1.0
+        return Outcome.success(Verdict(False, ["broken"], "1 violation"))
+    result = plan_validated(planner, goal, progress, out_of_budget)
+    assert result.code == ErrorCode.TIMED_OUT
+    assert "A plan was found" in result.message and "before a plan passed validation" in result.message
+    assert result.value.attempts and result.value.violations == ["broken"]
+
+    def validator_too_slow(plan):
+        from locoman_planner.errors import Outcome
+        return Outcome.failure(ErrorCode.TIMED_OUT, "The validator did not answer within 60 s.")
+    result = plan_validated(planner, goal, Progress(120), validator_too_slow)
+    assert result.code == ErrorCode.TIMED_OUT
+    assert "A plan was found" in result.message and "did not answer" in result.message
+    # Nothing found in time is still the plain TIMED_OUT.
+    nothing = plan_validated(planner, goal, Progress(0.0001), validator_too_slow)
+    assert nothing.code == ErrorCode.TIMED_OUT and "A plan was found" not in nothing.message

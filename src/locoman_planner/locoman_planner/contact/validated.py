@@ -35,7 +35,9 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
     """Plan, then have ``validator`` check the plan; when it fails, try as the paper's
     conclusion says: (i) the same plan with slower timing, (ii) the paths planned again
     (another seed), (iii) the next candidate contact plan. The result lists what was
-    tried; VALIDATION_FAILED when nothing passed.
+    tried; VALIDATION_FAILED when nothing passed. TIMED_OUT only in two ways: no plan was
+    found in time (the planner's own answer), or a plan was found but the budget ran out
+    before one passed validation, which the message says (with the record of the tries).
 
     The alternatives returned are the first search's other candidates that were not
     checked: the one that passed (it is the plan) and those that failed are left out, so
@@ -45,6 +47,7 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
     first = planner.plan(wanted, progress)
     if not first.ok:
         return first
+    found_after = progress.elapsed
     attempts, spent, last = [], 0.0, None
     checked: set[int] = set()  # ids of the alternatives the loop took up
 
@@ -60,6 +63,19 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
         last = verdict.value
         return Outcome.success(plan) if verdict.value.valid else None
 
+    def out_of_time(reason: str) -> Outcome:
+        done = "; ".join(attempts) if attempts else "none finished"
+        return Outcome(ErrorCode.TIMED_OUT,
+                       f"A plan was found after {found_after:.1f} s, but {reason} before a plan "
+                       f"passed validation (tries: {done}). Allow more time (max_planning_time) "
+                       "or plan without validate.",
+                       TaskResult(first.value.plan, [], first.value.graph_nodes,
+                                  first.value.candidates, attempts,
+                                  last.violations if last is not None else [], spent))
+
+    def budget_reason() -> str:
+        return f"max_planning_time ({progress.max_planning_time:g} s) ran out"
+
     def tries(result: TaskResult, label: str):
         yield label, result.plan
         yield f"{label}, timing slowed {slow_factor:g}x", slowed(result.plan, slow_factor,
@@ -72,7 +88,8 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
     alternatives = first.value.alternatives
     while queue or queue_more or alternatives:
         if progress.should_stop():
-            return progress.stopped()
+            stopped = progress.stopped()
+            return stopped if stopped.code == ErrorCode.CANCELED else out_of_time(budget_reason())
         if not queue and queue_more:
             label, again = queue_more.pop(0)
             other = planner.plan(again, progress)
@@ -91,6 +108,9 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
         outcome = check(label, plan)
         if outcome is None:
             continue
+        if outcome.code == ErrorCode.TIMED_OUT:  # the validator ran out of time
+            return out_of_time(budget_reason() if progress.should_stop()
+                               else f"validation ran out of time ({outcome.message})")
         if not outcome.ok:
             return outcome
         result = first.value
