@@ -19,6 +19,10 @@
     max_branch_cost: 0.0  # a branch costing more than this is not explored
     # The most time one walking step's motion may take to plan, s (at most what is left).
     step_planning_time: 3.0
+    # Loco-manipulation: once a plan of eq. 2 cost C is found, go on only with groundings
+    # whose lower bound (w_l c_l + w_m static bound of c_m) is below C / (1 + optimality_gap);
+    # 0 = until no grounding left can beat C.
+    optimality_gap: 1.0
     # Rest while an SI latches or unlatches, s (ASSUMPTION: HOTDOCK's time is not published).
     latch_duration: 2.0
     # Period of the plan's trajectory samples, s.

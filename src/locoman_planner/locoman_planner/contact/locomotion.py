@@ -103,11 +103,17 @@ def seed_for(seed: int, *parts: str) -> int:
 
 
 class LocomotionPlanner:
-    def __init__(self, paths: PathPlanner, options: LocomotionOptions) -> None:
+    """One search at a time. ``step_cache``, shared by the searches of one goal, keeps the
+    outcome of every step planned with its full time budget: a step from the same state
+    with the same seed plans the same, so later searches reuse it."""
+
+    def __init__(self, paths: PathPlanner, options: LocomotionOptions,
+                 step_cache: dict | None = None) -> None:
         self.paths = paths
         self.scene = paths.scene
         self.robot = paths.robot
         self.options = options
+        self.step_cache = step_cache
 
     def _walkers(self) -> list[str]:
         return [e.id for e in self.robot.end_effectors.values() if e.groundable]
@@ -237,12 +243,20 @@ class LocomotionPlanner:
         state = parent.state
         moving = parent.other
         budget = min(self.options.step_planning_time, progress.remaining())
-        outcome = self.paths.plan(PathRequest(
-            state, goal_interface=support_id, goal_rotation_index=r, moving_end_effector=moving,
-            cartesian_approach=True, max_planning_time=budget,
-            seed=seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
-                          str(r))),
-            should_stop=progress.should_stop)
+        step_seed = seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
+                             str(r))
+        key = (state.grounded_end_effector, state.base_support, state.base_rotation_index,
+               state.q.tobytes(), state.grasp, tuple(sorted(state.object_latches.items())),
+               moving, support_id, r, step_seed)
+        outcome = self.step_cache.get(key) if self.step_cache is not None else None
+        if outcome is None:
+            outcome = self.paths.plan(PathRequest(
+                state, goal_interface=support_id, goal_rotation_index=r,
+                moving_end_effector=moving, cartesian_approach=True, max_planning_time=budget,
+                seed=step_seed), should_stop=progress.should_stop)
+            full = budget >= self.options.step_planning_time and not progress.should_stop()
+            if self.step_cache is not None and full:
+                self.step_cache[key] = outcome
         if not outcome.ok:
             return None
         planned = outcome.value

@@ -10,6 +10,8 @@ manipulation on one timeline.
 from __future__ import annotations
 
 import copy
+import dataclasses
+import heapq
 import math
 from dataclasses import dataclass, field
 
@@ -29,6 +31,22 @@ from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 
 LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK = 1, 2, 3
+
+
+@dataclass(order=True, frozen=True)
+class _Grounding:
+    """A way to stand for a loco-manipulation, in the queue of eq. 2: ``key`` is a lower
+    bound of its w_l c_l + w_m c_m (``bound``: the static bound of c_m, None until IK has
+    costed it); ties go to the base nearer the object and the place (``distance``)."""
+    key: float
+    distance: float
+    support: str
+    rotation_index: int
+    end_effector: str
+    manipulator: str = field(compare=False)
+    c_l: float = field(compare=False)
+    is_start: bool = field(compare=False)
+    bound: float | None = field(compare=False, default=None)
 
 
 @dataclass
@@ -62,11 +80,19 @@ class TaskOptions:
     w_manipulation: float = 1.0
     max_planning_time: float = 30.0  # s, for a goal that gives 0
     latch_duration: float = 2.0  # s the robot rests while an SI latches or unlatches
+    # Loco-manipulation: once a plan of eq. 2 cost C is found, the search goes on only with
+    # groundings whose lower bound is below C / (1 + optimality_gap): 0 = until nothing left
+    # can beat the best plan at all; inf = the first plan found (the paper's loop). The
+    # default, 1, goes on while a grounding could halve the cost: the static bound of c_m
+    # is well below the planned c_m, so 0 tries many groundings that cannot win.
+    optimality_gap: float = 1.0
 
     def __post_init__(self) -> None:
         if min(self.w_locomotion, self.w_manipulation) < 0 or self.max_planning_time <= 0 \
                 or self.latch_duration <= 0:
             raise ValueError("weights must be >= 0, max_planning_time and latch_duration > 0")
+        if not self.optimality_gap >= 0:
+            raise ValueError("optimality_gap must be >= 0 (inf: the first plan found)")
 
 
 @dataclass
@@ -167,10 +193,11 @@ class TaskPlanner:
             return self._manipulation(goal, progress)
         return self._loco_manipulation(goal, progress)
 
-    def _locomotion_planner(self, goal: TaskGoal) -> LocomotionPlanner:
-        options = copy.copy(self.options.locomotion)
-        options.w_vertex, options.w_edge = goal.w_vertex, goal.w_edge
-        return LocomotionPlanner(self.paths, options)
+    def _locomotion_planner(self, goal: TaskGoal, step_cache: dict | None = None
+                            ) -> LocomotionPlanner:
+        options = dataclasses.replace(self.options.locomotion, w_vertex=goal.w_vertex,
+                                      w_edge=goal.w_edge)
+        return LocomotionPlanner(self.paths, options, step_cache)
 
     def _free_end_effector_latch(self, state: ContactState) -> tuple[str, str, int]:
         """(end effector, support, rotation index) of the walker that steps first from
@@ -236,8 +263,9 @@ class TaskPlanner:
         return Outcome.success(TaskResult(plans[0], plans[1:], 0, progress.candidates_evaluated))
 
     def _manipulate(self, state: ContactState, task: Task, goal: TaskGoal, progress: Progress,
-                    wanted: int) -> Outcome[list[ManipulationResult]]:
-        """Up to ``wanted`` full manipulation plans from ``state``, cheapest first."""
+                    wanted: int, below: float | None = None) -> Outcome[list[ManipulationResult]]:
+        """Up to ``wanted`` full manipulation plans from ``state``, cheapest first; with
+        ``below``, only candidates whose bound of c_m is below it are planned."""
         moving = self.manipulation.check(state, task)
         if not moving.ok:
             return moving
@@ -249,6 +277,8 @@ class TaskPlanner:
             if progress.should_stop():
                 break
             if results and len(results) >= wanted and candidate.bound >= results[-1].cost:
+                break
+            if below is not None and candidate.bound >= below:
                 break
             outcome = self.manipulation.plan(state, task, moving.value, candidate, goal.seed,
                                              progress)
@@ -267,67 +297,115 @@ class TaskPlanner:
         return Outcome.success(results[:wanted])
 
     def _loco_manipulation(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
-        scene = self.scene
+        """Best first over the groundings (b, r_b, end effector) of eq. 2, lazily: each
+        enters the queue with the bound w_l c_l(b) (c_m >= 0), and only when it comes out
+        first is its manipulation costed by IK (the bound becomes w_l c_l + w_m times the
+        static bound of its best candidate); an evaluated grounding that comes out first is
+        tried: one walk towards any of its base's feasible groundings not tried yet (the
+        walk's cheapest), then the manipulation as it stands. The search goes on until no
+        grounding left can beat the best plan found; if the budget runs out after a plan
+        was found, the best found is returned."""
         task = Task(goal.object_id, goal.place_support, goal.grasp_interface,
                     goal.place_rotation_index, goal.end_effector)
         checked = self.manipulation.check(goal.start, task)
         if not checked.ok and checked.code not in (ErrorCode.INVALID_GOAL,):
             return checked
         progress.stage = "manipulation candidates"
-        bases = self._base_candidates(goal, task, progress)
-        if progress.should_stop():
-            return progress.stopped()
-        if not bases:
+        queue = self._base_candidates(goal, task)
+        if not queue:
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
                                    f"No support lets {self.robot.name} reach both "
                                    f"{goal.object_id} and {goal.place_support} within the limits.")
-        failures = []
-        graph_nodes = 0
-        for base, groundings in bases:
-            groundings = set(groundings)
-            while groundings:  # each way of standing on this base that the bound allows
-                if progress.should_stop():
-                    return progress.stopped()
-                start, walked = goal.start, None
-                if base != start.base_support:
-                    progress.stage = "locomotion search"
-                    _, support, r = self._free_end_effector_latch(start)
-                    walked = self._locomotion_planner(goal).plan(
-                        start, base, 0, "", seed_for(goal.seed, "walk", base), progress, support,
-                        r, groundings=groundings)
-                    if not walked.ok:
-                        if walked.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
-                            return walked
-                        failures.append(walked)
-                        break
-                    graph_nodes += walked.value.graph_nodes
-                    start = walked.value.end
-                groundings.discard((start.grounded_end_effector, start.base_rotation_index))
-                progress.stage = "manipulation planning"
-                # A walk leaves its trailing end effector latched: unlatch whatever the
-                # manipulation would drag before it starts.
-                moving = self.manipulation.check(start, task)
-                freed = self._freed(start, moving.value) if moving.ok else moving
-                if not freed.ok:
-                    failures.append(freed)
-                    if walked is None:
-                        break
+        failures: list[Outcome] = []
+        graph_nodes, best, feasible = 0, None, 0
+        walk_start: Outcome | None = None  # the start freed for walking, once needed
+        groundings: dict[str, set] = {}  # base -> its feasible (end effector, r_b)
+        tried: dict[str, set] = {}  # base -> groundings stood on or found unreachable
+        steps: dict = {}  # the walks' planned steps, shared (one walk seed for all bases)
+        while queue:
+            if progress.should_stop():
+                if best is not None:
+                    break
+                return progress.stopped()
+            entry = heapq.heappop(queue)
+            if best is not None and entry.key >= best[0] / (1.0 + self.options.optimality_gap):
+                break  # nothing left can beat the best plan found (by more than the gap)
+            if entry.bound is None:  # cost its manipulation: IK at grasp and place
+                progress.stage = "manipulation candidates"
+                bound = self._grounding_bound(goal, task, entry, progress)
+                if bound is not None:
+                    feasible += 1
+                    groundings.setdefault(entry.support, set()).add(
+                        (entry.end_effector, entry.rotation_index))
+                    heapq.heappush(queue, dataclasses.replace(
+                        entry, key=entry.key + goal.w_manipulation * bound, bound=bound))
+                continue
+            done = tried.setdefault(entry.support, set())
+            if (entry.end_effector, entry.rotation_index) in done:
+                continue
+            start, walked, pre_releases = goal.start, None, []
+            if entry.support != start.base_support:
+                if walk_start is None:
+                    walker, _, _ = self._free_end_effector_latch(goal.start)
+                    walk_start = self._freed(goal.start, walker)
+                if not walk_start.ok:
+                    failures.append(walk_start)
                     continue
-                start, releases = freed.value
-                moved = self._manipulate(start, task, goal, progress, goal.max_alternatives + 1)
-                if moved.ok:
-                    return Outcome.success(self._loco_manipulation_result(
-                        goal, task, base, start, walked, moved.value, graph_nodes, progress,
-                        releases))
+                start, pre_releases = walk_start.value
+                progress.stage = "locomotion search"
+                _, support, r = self._free_end_effector_latch(start)
+                wanted = groundings[entry.support] - done
+                walked = self._locomotion_planner(goal, steps).plan(
+                    start, entry.support, 0, "", seed_for(goal.seed, "walk"),
+                    progress, support, r, groundings=wanted)
+                if not walked.ok:
+                    if walked.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                        if best is not None:
+                            break
+                        return walked
+                    failures.append(walked)
+                    done |= wanted
+                    continue
+                graph_nodes += walked.value.graph_nodes
+                start = walked.value.end
+            done.add((start.grounded_end_effector, start.base_rotation_index))
+            progress.stage = "manipulation planning"
+            # A walk leaves its trailing end effector latched: unlatch whatever the
+            # manipulation would drag before it starts.
+            moving = self.manipulation.check(start, task)
+            freed = self._freed(start, moving.value) if moving.ok else moving
+            if not freed.ok:
+                failures.append(freed)
+                continue
+            start, releases = freed.value
+            below = None if best is None or not goal.w_manipulation else \
+                (best[0] / (1.0 + self.options.optimality_gap)
+                 - goal.w_locomotion * entry.c_l) / goal.w_manipulation
+            moved = self._manipulate(start, task, goal, progress, goal.max_alternatives + 1, below)
+            if not moved.ok:
                 if moved.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                    if best is not None:
+                        break
                     return moved
                 failures.append(moved)
-                if walked is None:
-                    break
-        return _explain(failures, task, scene)
+                continue
+            cost = goal.w_locomotion * entry.c_l + goal.w_manipulation * moved.value[0].cost
+            if best is None or cost < best[0]:
+                best = (cost, entry.support, start, walked, moved.value, pre_releases, releases)
+                progress.best_cost = cost
+        if best is not None:
+            _, base, start, walked, results, pre_releases, releases = best
+            return Outcome.success(self._loco_manipulation_result(
+                goal, task, base, start, walked, results, graph_nodes, progress,
+                pre_releases, releases))
+        if not feasible and not failures:
+            return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                                   f"No support lets {self.robot.name} reach both "
+                                   f"{goal.object_id} and {goal.place_support} within the limits.")
+        return _explain(failures, task, self.scene)
 
     def _loco_manipulation_result(self, goal, task, base, start, walked, results, graph_nodes,
-                                  progress, releases=()) -> TaskResult:
+                                  progress, pre_releases=(), releases=()) -> TaskResult:
         plans = []
         b_start = self.scene.supports[goal.start.base_support].pose.translation
         c_l = self._c_l(goal, task, base, b_start)
@@ -335,6 +413,8 @@ class TaskPlanner:
             builder = self._builder(goal.start)
             index = 0
             if walked is not None:
+                self._add_releases(builder, pre_releases, LOCOMOTION, 0,
+                                   goal.start.grounded_end_effector)
                 # Eq. 2 costs the relocation as a whole: w_l c_l(b) goes on the step that
                 # arrives on b; the search's own step costs are not part of this plan's cost.
                 costs = [0.0] * len(walked.value.steps)
@@ -359,9 +439,10 @@ class TaskPlanner:
         b = scene.supports[base].pose.translation
         return float(np.linalg.norm(b - b_start) / max(np.linalg.norm(sigma - b_start), 1e-9))
 
-    def _base_candidates(self, goal: TaskGoal, task: Task, progress: Progress):
-        """(base support, {(grounded end effector, r_b)} that can do the manipulation),
-        cheapest eq. 2 bound first."""
+    def _base_candidates(self, goal: TaskGoal, task: Task) -> list[_Grounding]:
+        """A heap of the groundings (base support, r_b, grounded end effector) whose
+        manipulator reaches both the object and the place, each with the cheap bound
+        w_l c_l(b) of eq. 2; ties go to the base nearer the object and the place. No IK."""
         scene = self.scene
         start = goal.start
         latch = start.object_latches.get(task.object_id)
@@ -371,7 +452,8 @@ class TaskPlanner:
         place = scene.supports[task.place_support].pose.translation
         b_start = scene.supports[start.base_support].pose.translation
         walkers = [e.id for e in self.robot.end_effectors.values() if e.groundable]
-        found = []
+        reach: dict[tuple[str, str], float] = {}
+        queue = []
         for support in scene.supports.values():
             if support.id in (task.place_support, latch.support):
                 continue
@@ -383,41 +465,41 @@ class TaskPlanner:
                     (e for e in walkers if e != ee), "")
                 if not manipulator or manipulator == ee:
                     continue
-                reach = chain_reach(self.robot.rooted(ee),
-                                    self.robot.end_effectors[manipulator].interface_link)
-                if np.linalg.norm(pick - position) > reach or np.linalg.norm(place - position) > reach:
+                if (ee, manipulator) not in reach:
+                    reach[ee, manipulator] = chain_reach(
+                        self.robot.rooted(ee), self.robot.end_effectors[manipulator].interface_link)
+                distance = max(np.linalg.norm(pick - position), np.linalg.norm(place - position))
+                if distance > reach[ee, manipulator]:
                     continue
                 c_l = self._c_l(goal, task, support.id, b_start)
                 for r_b in ROTATION_INDICES:
-                    if progress.should_stop():
-                        return []
                     is_start = support.id == start.base_support and ee == start.grounded_end_effector
                     if support.id == start.base_support and not is_start:
                         continue
                     if is_start and r_b != start.base_rotation_index:
                         continue
-                    state = copy.copy(start)
-                    state.grounded_end_effector, state.base_support = ee, support.id
-                    state.base_rotation_index = r_b
-                    if not is_start:
-                        state.q = self.robot.home.copy()
-                        if not self.paths.check_state(state).ok:
-                            continue
-                    sub = Task(task.object_id, task.place_support, task.grasp_interface,
-                               task.place_rotation_index, manipulator)
-                    if not self.manipulation.check(state, sub).ok:
-                        continue
-                    candidates, _ = self.manipulation.candidates(state, sub, manipulator, progress)
-                    if candidates:
-                        bound = (goal.w_locomotion * c_l
-                                 + goal.w_manipulation * candidates[0].bound)
-                        found.append((bound, support.id, r_b, ee))
-        found.sort(key=lambda item: (item[0], item[1], item[2], item[3]))
-        # One locomotion search per base, towards any of its groundings that can do the task.
-        bases: dict[str, set] = {}
-        for _, support_id, r_b, ee in found:
-            bases.setdefault(support_id, set()).add((ee, r_b))
-        return list(bases.items())
+                    queue.append(_Grounding(goal.w_locomotion * c_l, float(distance), support.id,
+                                            r_b, ee, manipulator, c_l, is_start))
+        heapq.heapify(queue)
+        return queue
+
+    def _grounding_bound(self, goal: TaskGoal, task: Task, entry: _Grounding,
+                         progress: Progress) -> float | None:
+        """The static bound of the best manipulation candidate standing as ``entry`` says
+        (the robot at home there, or as it starts on its own base), None if there is none."""
+        state = copy.copy(goal.start)
+        if not entry.is_start:
+            state.grounded_end_effector, state.base_support = entry.end_effector, entry.support
+            state.base_rotation_index = entry.rotation_index
+            state.q = self.robot.home.copy()
+            if not self.paths.check_state(state).ok:
+                return None
+        sub = Task(task.object_id, task.place_support, task.grasp_interface,
+                   task.place_rotation_index, entry.manipulator)
+        if not self.manipulation.check(state, sub).ok:
+            return None
+        candidates, _ = self.manipulation.candidates(state, sub, entry.manipulator, progress)
+        return candidates[0].bound if candidates else None
 
     # --- assembling plans ------------------------------------------------------------------
 

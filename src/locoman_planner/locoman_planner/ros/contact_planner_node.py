@@ -66,13 +66,18 @@ class ContactPlannerNode(Node):
         step_planning_time = declare_float(
             self, "step_planning_time", 3.0,
             "Locomotion search: the most time one step's motion may take to plan, s.", 0.01, 600.0)
+        optimality_gap = declare_float(
+            self, "optimality_gap", 1.0,
+            "Loco-manipulation: after a plan of cost C, try only groundings whose bound is below "
+            "C / (1 + gap); 0 = until none can beat C.", 0.0, 1e9)
         options = TaskOptions(
             path=PathOptions(timing=TimingOptions(sample_period=sample_period)),
             locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"],
                                          max_nodes=max_nodes, max_branch_cost=max_branch_cost,
                                          step_planning_time=step_planning_time),
             w_locomotion=weights["w_locomotion"], w_manipulation=weights["w_manipulation"],
-            max_planning_time=max_planning_time, latch_duration=latch_duration)
+            max_planning_time=max_planning_time, latch_duration=latch_duration,
+            optimality_gap=optimality_gap)
         self.planner = TaskPlanner(self.scene, options)
         self._busy = threading.Lock()
         self._active: tuple | None = None  # (goal handle, Progress) of the goal being planned
