@@ -349,3 +349,22 @@ def test_a_plan_found_but_not_validated_in_time_says_so(planner, wm_scene):
     # Nothing found in time is still the plain TIMED_OUT.
     nothing = plan_validated(planner, goal, Progress(0.0001), validator_too_slow)
     assert nothing.code == ErrorCode.TIMED_OUT and "A plan was found" not in nothing.message
+
+
+@pytest.mark.parametrize("bad", [{"optimality_gap": -0.1}, {"optimality_gap": float("nan")}])
+def test_task_options_are_validated(bad):
+    with pytest.raises(ValueError):
+        TaskOptions(**bad)
+
+
+def test_a_smaller_optimality_gap_never_gives_a_costlier_loco_manipulation(wm_scene):
+    """gap inf is the paper's loop (the first plan found, bases in bound order); gap 0
+    goes on until no grounding left can beat the best plan."""
+    goal = TaskGoal(3, ContactState.initial(wm_scene), object_id="module_4",
+                    place_support="client/c1", seed=1)
+    costs = {}
+    for gap in (float("inf"), 1.0, 0.0):
+        result = TaskPlanner(wm_scene, TaskOptions(optimality_gap=gap)).plan(goal, Progress(600))
+        assert result.ok, result.message
+        costs[gap] = result.value.plan.cost
+    assert costs[0.0] <= costs[1.0] + 1e-12 and costs[1.0] <= costs[float("inf")] + 1e-12
