@@ -16,6 +16,7 @@ import time
 
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, ValidatePlan
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
@@ -54,11 +55,29 @@ class ContactPlannerNode(Node):
         self.validation_timeout = declare_float(
             self, "validation_timeout", 60.0,
             "How long to wait for the validator's answer on one plan, s.", 1.0, 3600.0)
+        # Limits of the locomotion search: off (0) by default, the goal's time budget bounds it.
+        max_nodes = int(self.declare_parameter("max_nodes", 0, ParameterDescriptor(
+            type=ParameterType.PARAMETER_INTEGER,
+            description="Locomotion search: states reached before it stops; 0 = no limit.",
+            integer_range=[IntegerRange(from_value=0, to_value=10**9, step=1)])).value)
+        max_branch_cost = declare_float(
+            self, "max_branch_cost", 0.0,
+            "Locomotion search: a branch costing more is not explored; 0 = no limit.", 0.0, 1e9)
+        step_planning_time = declare_float(
+            self, "step_planning_time", 3.0,
+            "Locomotion search: the most time one step's motion may take to plan, s.", 0.01, 600.0)
+        optimality_gap = declare_float(
+            self, "optimality_gap", 1.0,
+            "Loco-manipulation: after a plan of cost C, try only groundings whose bound is below "
+            "C / (1 + gap); 0 = until none can beat C.", 0.0, 1e9)
         options = TaskOptions(
             path=PathOptions(timing=TimingOptions(sample_period=sample_period)),
-            locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"]),
+            locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"],
+                                         max_nodes=max_nodes, max_branch_cost=max_branch_cost,
+                                         step_planning_time=step_planning_time),
             w_locomotion=weights["w_locomotion"], w_manipulation=weights["w_manipulation"],
-            max_planning_time=max_planning_time, latch_duration=latch_duration)
+            max_planning_time=max_planning_time, latch_duration=latch_duration,
+            optimality_gap=optimality_gap)
         self.planner = TaskPlanner(self.scene, options)
         self._busy = threading.Lock()
         self._active: tuple | None = None  # (goal handle, Progress) of the goal being planned
