@@ -139,8 +139,8 @@ def check_pick_and_place(scene, goal: TaskGoal, plan: TaskPlan) -> None:
     pytest.param("L8", None, marks=slow),
     pytest.param("L9", None, marks=[slow, costly]),
     pytest.param("L10", None, marks=[slow, cannot_plan_today(
-        "issue 10 defect 3: the locomotion search stops at max_nodes = 400 states "
-        "(NO_CONTACT_SEQUENCE after about 180 s; TIMED_OUT in the default 30 s)")]),
+        "issue 10: the locomotion search plans most one-step candidates in full before it "
+        "goes deeper (126 for L8's two steps); L10 needs more than the default 30 s")]),
 ])
 def test_mar_locomotion_task_walks_to_its_target(scene, name, steps):
     goal, result = plan_task(scene, name)
@@ -190,17 +190,14 @@ def test_torso_manipulation_plans_use_the_torso_and_keep_both_arms_off_the_tile(
 
 # --- loco-manipulation: LM6..LM10 -----------------------------------------------------------
 
-DEFECT_2 = ("issue 10 defect 2: after the walk both arms are latched and only the "
-            "manipulating end effector is unlatched, so the torso moves a closed chain")
-TIMES_OUT = ("issue 10 defects 3-4: the base candidates (IK for every support x end effector x "
-             "rotation index) and a locomotion search per candidate base use up the budget: "
-             "TIMED_OUT (about 230 s needed)")
+TIMES_OUT = ("issue 10: the walk to the farthest bases plans most one-step candidates in "
+             "full before it goes deeper: TIMED_OUT in the default 30 s")
 
 
 @pytest.mark.parametrize("name", [
     pytest.param("LM6", marks=slow),
-    pytest.param("LM7", marks=[slow, pytest.mark.xfail(strict=True, reason=DEFECT_2)]),
-    pytest.param("LM8", marks=[slow, costly]),  # TIMED_OUT in the default 30 s (defect 4)
+    pytest.param("LM7", marks=slow),
+    pytest.param("LM8", marks=[slow, costly]),  # 22 s of the default 30 s
     pytest.param("LM9", marks=slow),
     pytest.param("LM10", marks=[slow, cannot_plan_today(TIMES_OUT)]),
 ])
