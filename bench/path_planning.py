@@ -75,6 +75,16 @@ def path_length(waypoints: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(waypoints, axis=0), axis=1)))
 
 
+def peer_pairs(context) -> list[tuple[str, str]]:
+    """The checked pairs, less those no motion changes (both sides fixed, or collars that
+    only turn about their joint's axis: ``CollisionContext.moving_pairs``). They keep
+    their verdict at the start, which locoman accepts (touching within 1 mm); pin 4.0 in
+    the peers' environment counts some (collars touching at 1e-17 m) as colliding, which
+    made every peer query fail at its start state."""
+    moving = set(context.collision.moving_pairs)
+    return [pair for k, pair in enumerate(collision_pairs(context)) if k in moving]
+
+
 def our_problems(seeds: int):
     scenes, planners, rows, peer_jobs = {}, {}, [], []
     for name, scene_name, target, r in PROBLEMS:
@@ -101,7 +111,8 @@ def our_problems(seeds: int):
         for seed in range(seeds):
             began = time.perf_counter()
             path = plan_joint_path(rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit,
-                                   start, goal, context.is_valid, options, seed)
+                                   start, goal, context.is_valid, options, seed,
+                                   motion_is_valid=context.motion_is_valid)
             elapsed = time.perf_counter() - began
             if not path.ok:
                 raise SystemExit(f"{name}: {path.message}")
@@ -119,7 +130,7 @@ def our_problems(seeds: int):
         placements = {geometry_link(n): context.collision.geometry_data.oMg[k].homogeneous.tolist()
                       for k, n in enumerate(context.collision.names)}
         peer_jobs.append({"name": name, "urdf": rooted_urdf(context), "placements": placements,
-                          "pairs": collision_pairs(context), "start": start.tolist(),
+                          "pairs": peer_pairs(context), "start": start.tolist(),
                           "goal": goal.tolist(), "seeds": seeds,
                           "max_velocity": context.max_velocity.tolist(),
                           "max_acceleration": context.max_acceleration.tolist(),

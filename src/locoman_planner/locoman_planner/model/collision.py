@@ -45,6 +45,77 @@ def coal_shape(shape: Shape):
     raise ValueError(f"unsupported shape {shape.kind}")
 
 
+def bounding_radius_of(geometry) -> float:
+    """``bounding_radius`` of a coal primitive (Box, Cylinder or Sphere)."""
+    if isinstance(geometry, coal.Box):
+        return float(np.linalg.norm(geometry.halfSide))
+    if isinstance(geometry, coal.Cylinder):
+        return float(np.hypot(geometry.radius, geometry.halfLength))
+    if isinstance(geometry, coal.Sphere):
+        return float(geometry.radius)
+    raise ValueError(f"unsupported geometry {type(geometry).__name__}")
+
+
+def _axis_distance(point: np.ndarray, axis: np.ndarray) -> float:
+    """Distance (m) of ``point`` from the line through the origin along the unit ``axis``."""
+    return float(np.linalg.norm(point - (point @ axis) * axis))
+
+
+def symmetric_about(geometry, placement: pin.SE3, point: np.ndarray, axis: np.ndarray) -> bool:
+    """True if the coal primitive at ``placement`` occupies the same space when turned about
+    the line through ``point`` along the unit ``axis`` (all in one frame): a sphere centred
+    on the line, or a cylinder whose axis is the line."""
+    offset = np.asarray(placement.translation) - point
+    on_line = _axis_distance(offset, axis) < 1e-9
+    if isinstance(geometry, coal.Sphere):
+        return on_line
+    if isinstance(geometry, coal.Cylinder):
+        return on_line and float(np.linalg.norm(np.cross(placement.rotation[:, 2], axis))) < 1e-9
+    return False
+
+
+def joint_axis(model: pin.Model, joint_id: int) -> np.ndarray:
+    """Unit axis of a revolute model joint, in its own frame."""
+    joint = model.joints[joint_id]
+    data = joint.createData()
+    joint.calc(data, np.zeros(model.nq))
+    axis = np.asarray(data.S).reshape(6, -1)[3:, 0]
+    return axis / np.linalg.norm(axis)
+
+
+def sweep_radii(model: pin.Model, joint_id: int, placement: pin.SE3, geometry) -> np.ndarray:
+    """A bound (m/rad), per model q index, on how fast any point of a primitive moves per
+    radian of each joint: the largest distance from that joint's axis that a point of
+    ``geometry`` at ``placement`` (in the frame of model joint ``joint_id``) can reach, in
+    any configuration. 0 for the joints that do not move it, and for the joint it rides on
+    when it is symmetric about that joint's axis (turning it there moves no surface). Every
+    joint is revolute (1 dof).
+
+    Along the chain j = k0 -> k1 -> ... -> km = ``joint_id``, a point p is at most
+    dist(o_k1, axis_j) + |o_k2 - o_k1| + ... + |p - o_km| from axis j: each term is the
+    length of a rigid link, so the bound holds in every configuration."""
+    radii = np.zeros(model.nq)
+    radius = bounding_radius_of(geometry)
+    chain = [j for j in model.supports[joint_id].tolist() if j != 0]
+    centre = np.asarray(placement.translation, dtype=float)
+    for position, j in enumerate(chain):
+        axis = joint_axis(model, j)
+        after = chain[position + 1:]
+        if not after:
+            symmetric = symmetric_about(geometry, placement, np.zeros(3), axis)
+            reach = 0.0 if symmetric else _axis_distance(centre, axis) + radius
+        else:
+            reach = _axis_distance(np.asarray(model.jointPlacements[after[0]].translation), axis)
+            reach += sum(float(np.linalg.norm(model.jointPlacements[k].translation))
+                         for k in after[1:])
+            reach += float(np.linalg.norm(centre)) + radius
+        radii[model.joints[j].idx_q] = reach
+    return radii
+
+
+# m: what coal's distances may be off by (GJK's tolerance; seen up to 1e-6 m at 0.7 m), taken
+# off every clearance so that a certificate never rests on rounding.
+DISTANCE_TOLERANCE = 1e-5
 SINGLE_JOINT_SAMPLES = 33  # grid over the range of a pair's only path joint
 MULTI_JOINT_SAMPLES = 64  # seeded random samples when several joints are on the path
 
@@ -216,6 +287,75 @@ class CollisionContext:
             request.enable_contact = False
         self._broad_phase = pin.BroadPhaseManager_NaiveCollisionManager(
             rooted.model, geometry, self._broad_phase_data)
+        self._build_clearance(geometry)
+
+    # --- clearance, for certifying motions between configurations (motion/certified.py) --
+
+    def _build_clearance(self, geometry: pin.GeometryModel) -> None:
+        """The pairs a motion can change (at least one side rides on a joint; a pair fixed
+        on both sides keeps the verdict of any sample), and for each a bound (m per rad of
+        each joint, model q order) on how fast the distance between its two sides can
+        change: the sweep radii of both sides over the joints between them."""
+        model = self.owner.rooted.model
+        objects = geometry.geometryObjects
+        radii = [sweep_radii(model, g.parentJoint, g.placement, g.geometry) for g in objects]
+        supports = [frozenset(model.supports[g.parentJoint].tolist()) - {0} for g in objects]
+        moving, rows = [], []
+        for k, (i, j) in enumerate(self.pairs):
+            between = supports[i] ^ supports[j]  # joints above both move the pair rigidly
+            if not between or self._turns_in_place(objects, i, j, between):
+                continue
+            mask = np.zeros(model.nq, dtype=bool)
+            mask[[model.joints[jid].idx_q for jid in between]] = True
+            moving.append(k)
+            rows.append(np.where(mask, radii[i] + radii[j], 0.0))
+        self.moving_pairs = moving
+        self.pair_radii = np.array(rows).reshape(len(rows), model.nq)  # (pairs, nq), m/rad
+        clearance = pin.GeometryModel()
+        for g in objects:
+            clearance.addGeometryObject(g)
+        for k in moving:
+            clearance.addCollisionPair(pin.CollisionPair(*self.pairs[k]))
+        self._clearance_geometry = clearance
+        self._distance_data = pin.GeometryData(clearance)
+
+    def _turns_in_place(self, objects, i: int, j: int, between: frozenset[int]) -> bool:
+        """True if one joint alone lies between primitives i and j and one of them is
+        symmetric about its axis: the pair then only turns about that axis, and its
+        distance never changes (e.g. a link's collar against the next link's collar)."""
+        if len(between) != 1:
+            return False
+        model = self.owner.rooted.model
+        (joint,) = between
+        child, parent = (i, j) if objects[i].parentJoint == joint else (j, i)
+        axis = joint_axis(model, joint)
+        if symmetric_about(objects[child].geometry, objects[child].placement, np.zeros(3), axis):
+            return True
+        above = model.jointPlacements[joint]  # the joint's frame in its parent's
+        return symmetric_about(objects[parent].geometry, objects[parent].placement,
+                               np.asarray(above.translation), above.rotation @ axis)
+
+    def clearances(self, q_model: np.ndarray) -> np.ndarray:
+        """Per pair of ``moving_pairs``: how far (m) it is from counting as a collision at
+        ``q_model``: its signed distance (coal's GJK/EPA on the primitives) plus the allowed
+        penetration, less ``DISTANCE_TOLERANCE`` for GJK's accuracy. Negative: in collision."""
+        pin.computeDistances(self.owner.rooted.model, self.data, self._clearance_geometry,
+                             self._distance_data, q_model)
+        distances = [result.min_distance for result in self._distance_data.distanceResults]
+        return np.array(distances) + (self.owner.allowed_penetration - DISTANCE_TOLERANCE)
+
+    def place(self, q_model: np.ndarray) -> None:
+        """Put the geometry at ``q_model`` for ``pair_clearances``."""
+        pin.updateGeometryPlacements(self.owner.rooted.model, self.data,
+                                     self._clearance_geometry, self._distance_data, q_model)
+
+    def pair_clearances(self, indices: np.ndarray) -> np.ndarray:
+        """``clearances`` of the pairs ``indices`` (into ``moving_pairs``) where ``place``
+        last put the geometry: one coal query per pair, for when only a few are needed."""
+        geometry, data = self._clearance_geometry, self._distance_data
+        offset = self.owner.allowed_penetration - DISTANCE_TOLERANCE
+        return np.array([pin.computeDistance(geometry, data, int(k)).min_distance
+                         for k in indices]) + offset
 
     def in_collision(self, q_model: np.ndarray) -> bool:
         """True if any checked pair collides at ``q_model`` (model joint order)."""

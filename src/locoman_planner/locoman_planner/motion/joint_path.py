@@ -1,9 +1,12 @@
 """Collision-free joint-space paths with OMPL's RRTConnect (ompl 2.x, nanobind bindings).
 
-A small adapter: the state space is a box of joint limits, validity is any Python callable,
-planning stops at a time limit or when the caller's ``should_stop`` says so, and the path
-is simplified and shortcut. OMPL's random generator is process-wide, so queries are
-serialised by a lock and seeded each time: the same query and seed give the same path.
+A small adapter: the state space is a box of joint limits, validity is any Python callable
+(and, optionally, the validity of a straight motion between two states, used as OMPL's
+motion validator for every edge and shortcut; else OMPL checks edges every
+``resolution`` rad), planning stops at a time limit or when the caller's ``should_stop``
+says so, and the path is simplified and shortcut. OMPL's random generator is
+process-wide, so queries are serialised by a lock and seeded each time: the same query
+and seed give the same path.
 """
 
 from __future__ import annotations
@@ -62,22 +65,30 @@ def segment_is_valid(a: np.ndarray, b: np.ndarray, is_valid: Callable[[np.ndarra
     return all(is_valid(a + (b - a) * (k / steps)) for k in range(1, steps + 1))
 
 
+MotionCheck = Callable[[np.ndarray, np.ndarray], bool]
+
+
 def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goal: np.ndarray,
                     is_valid: Callable[[np.ndarray], bool], options: RrtOptions, seed: int,
-                    should_stop: Callable[[], bool] | None = None) -> Outcome[np.ndarray]:
+                    should_stop: Callable[[], bool] | None = None,
+                    motion_is_valid: MotionCheck | None = None) -> Outcome[np.ndarray]:
     """Waypoints (K, joints) of a collision-free path from ``start`` to ``goal``.
 
-    ``is_valid(q)`` says whether a configuration is allowed (collision-free). Start and goal
-    must be valid. Fails with NO_PATH when none is found within the time limit, CANCELED
-    when ``should_stop`` turned true first.
+    ``is_valid(q)`` says whether a configuration is allowed (collision-free);
+    ``motion_is_valid(a, b)``, when given, whether the straight line from valid ``a`` to
+    valid ``b`` is, and then every edge of the path has passed it. Start and goal must be
+    valid. Fails with NO_PATH when none is found within the time limit, CANCELED when
+    ``should_stop`` turned true first.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
-    if segment_is_valid(start, goal, is_valid, options.resolution):
+    straight = (motion_is_valid(start, goal) if motion_is_valid is not None
+                else segment_is_valid(start, goal, is_valid, options.resolution))
+    if straight:
         return Outcome.success(np.array([start, goal]))  # the straight line is free
     with _OMPL_LOCK:
         _seed(seed)  # before any OMPL object exists, so that all their generators follow it
         exact, waypoints = _solve(lower, upper, start, goal, is_valid, options,
-                                  should_stop or (lambda: False))
+                                  should_stop or (lambda: False), motion_is_valid)
     if should_stop is not None and should_stop():
         return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
     if not exact:
@@ -98,7 +109,22 @@ def _seed(seed: int) -> None:
     ou.setLogLevel(level)
 
 
-def _solve(lower, upper, start, goal, is_valid, options, stop):
+class _MotionValidator(ob.MotionValidator):
+    """OMPL's edge check, delegated to a Python callable on joint vectors."""
+
+    def __init__(self, info, n: int, motion_is_valid: MotionCheck) -> None:
+        super().__init__(info)
+        self._n, self._check = n, motion_is_valid
+
+    def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
+        if last_valid:
+            raise NotImplementedError("this planner needs the last valid state of a motion")
+        n = self._n
+        return bool(self._check(np.array([s1[i] for i in range(n)]),
+                                np.array([s2[i] for i in range(n)])))
+
+
+def _solve(lower, upper, start, goal, is_valid, options, stop, motion_is_valid=None):
     n = len(start)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
@@ -117,6 +143,9 @@ def _solve(lower, upper, start, goal, is_valid, options, stop):
     info.setStateValidityChecker(checker)
     # OMPL's resolution is a fraction of the space's largest extent.
     info.setStateValidityCheckingResolution(options.resolution / space.getMaximumExtent())
+    if motion_is_valid is not None:
+        validator = _MotionValidator(info, n, motion_is_valid)
+        info.setMotionValidator(validator)
     info.setup()
     begin, end = space.allocState(), space.allocState()
     for i in range(n):

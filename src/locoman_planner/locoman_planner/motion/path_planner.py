@@ -5,13 +5,19 @@ A motion to an SI is: a Cartesian retreat from the SI the moving end effector is
 any), a joint-space transfer (RRTConnect, shortcut), and a Cartesian approach of
 ``approach_distance`` along the target SI's axis. Each piece starts and ends at rest.
 Joint vectors are in physical order at this module's boundary.
+
+Every motion returned is certified collision-free between its samples, not only at them
+(``motion.certified``): every edge the RRT and the shortcutting keep, and every timed
+piece, chord by chord with the timing's deviation from the chords reserved. No robot or
+held-object point penetrates anything by more than the 1 mm contact tolerance at any
+instant.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
@@ -24,6 +30,8 @@ from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import ROTATION_INDICES, rotation_index_of
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.cartesian import cartesian_line
+from locoman_planner.motion.certified import (CertifyOptions, certify_polyline,
+                                              trajectory_reserve)
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
 from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
 from locoman_planner.motion.timing import TimingOptions, Trajectory, time_path
@@ -35,6 +43,7 @@ class PathOptions:
     rrt: RrtOptions = field(default_factory=RrtOptions)
     ik: IkOptions = field(default_factory=IkOptions)
     timing: TimingOptions = field(default_factory=TimingOptions)
+    certify: CertifyOptions = field(default_factory=CertifyOptions)
     approach_distance: float = 0.05  # m, Cartesian approach and retreat along the SI axis
     cartesian_step: float = 0.005  # m between IK solutions on a Cartesian line
     at_si_tolerance: float = 2e-3  # m (and 10x that in rad): an end effector this close to
@@ -103,9 +112,24 @@ class StateContext:
     dynamics: GroundedDynamics
     max_velocity: np.ndarray  # model order
     max_acceleration: np.ndarray
+    certify: CertifyOptions = field(default_factory=CertifyOptions)
 
     def is_valid(self, q: np.ndarray) -> bool:
+        """The sample check at ``q`` (model order, rad)."""
         return not self.collision.in_collision(q)
+
+    def motion_is_valid(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """The straight joint-space line from ``a`` to ``b`` (model order, both passed
+        ``is_valid``) is certified free at every point (``motion.certified``)."""
+        return certify_polyline(self.collision, np.array([a, b]), self.certify).free
+
+    def trajectory_is_free(self, q: np.ndarray, period: float) -> bool:
+        """Every sample of a timed trajectory (samples, joints; model order) ``period`` s
+        apart passes the sample check, and the motion between them is certified free."""
+        if not all(self.is_valid(x) for x in q):
+            return False
+        reserve = trajectory_reserve(self.collision, self.max_acceleration, period)
+        return certify_polyline(self.collision, q, self.certify, reserve).free
 
     def static_loads(self, q: np.ndarray) -> Loads:
         """Loads of holding still at ``q`` (model order, rad) in this contact state."""
@@ -142,7 +166,7 @@ class PathPlanner:
                                                      state.grasp),
                 GroundedDynamics(rooted, self.scene, base, state.grasp),
                 rooted.to_model(self.robot.velocity_limit),
-                rooted.to_model(self.robot.acceleration_limit))
+                rooted.to_model(self.robot.acceleration_limit), self.options.certify)
         return self._contexts[key]
 
     def check_state(self, state: ContactState, what: str = "start") -> Outcome[StateContext]:
@@ -409,29 +433,32 @@ class PathPlanner:
         if remaining <= 0:
             return Outcome.failure(ErrorCode.NO_PATH,
                                    "max_planning_time ran out before the joint path was planned.")
-        options = RrtOptions(max_planning_time=min(remaining, self.options.rrt.max_planning_time),
-                             range=self.options.rrt.range, resolution=self.options.rrt.resolution,
-                             simplify=self.options.rrt.simplify)
+        options = replace(self.options.rrt,
+                          max_planning_time=min(remaining, self.options.rrt.max_planning_time))
         rooted = context.rooted
         return plan_joint_path(rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit,
-                               q_from, q_to, context.is_valid, options, seed, stop)
+                               q_from, q_to, context.is_valid, options, seed, stop,
+                               motion_is_valid=context.motion_is_valid)
 
     def _finish(self, context, state, steps, moving, r) -> Outcome[PlannedPath]:
-        """Time each piece, check the timed motion for collisions, and cost it: loads per
-        segment, over the segment's own samples."""
+        """Time each piece, certify the timed motion collision-free between its samples,
+        and cost it: loads per segment, over the segment's own samples."""
         timing = self.options.timing
+        period = timing.sample_period
         trajectory, segments = None, []
         for kind, waypoints, source, target in steps:
             piece = time_path(waypoints, context.max_velocity, context.max_acceleration, timing)
-            if kind == "transfer" and not all(context.is_valid(q) for q in piece.q):
-                # The blends cut a corner into an obstacle: keep to the checked polyline.
+            free = context.trajectory_is_free(piece.q, period)
+            if not free and kind == "transfer":
+                # The blends cut a corner into an obstacle: keep to the certified polyline.
                 piece = time_path(waypoints, context.max_velocity, context.max_acceleration,
                                   timing, stop_at_waypoints=True)
-            if not all(context.is_valid(q) for q in piece.q):
-                # A sample between the path's checked states collides: never return it.
+                free = context.trajectory_is_free(piece.q, period)
+            if not free:
+                # Never return a motion that is not certified free.
                 return Outcome.failure(ErrorCode.NO_PATH,
-                                       f"The timed {kind} collides between the states its "
-                                       "path was checked at; plan it again with another seed.")
+                                       f"The timed {kind} could not be certified collision-free "
+                                       "between its samples; plan it again with another seed.")
             begin = 0.0 if trajectory is None else trajectory.duration
             trajectory = piece if trajectory is None else trajectory.then(piece)
             segments.append(Segment(kind, begin, trajectory.duration, source, target))

@@ -1,0 +1,158 @@
+"""Certified collision-free motion between configurations: conservative advancement.
+
+The guarantee. A joint-space polyline (an RRT edge, a shortcut, or a timed trajectory's
+samples joined by straight chords) is certified when, at every point of it, not only at
+its vertices, every checked pair (robot links against each other, robot and held object
+against the structure, the other objects and each other) keeps a signed distance of at
+least ``-allowed_penetration`` (1 mm): no robot or held-object point enters an obstacle
+or another link by more than 1 mm, anywhere between samples. The 1 mm is the contact
+tolerance the sample checks use everywhere (SI faces mate face to face), not a margin
+added on top; it applies to every pair, as it does at the samples.
+
+How. At a configuration q, coal gives each pair's clearance c = distance + 1 mm. The
+distance of a pair changes by at most sum_j |dq_j| (r_j(a) + r_j(b)) for a joint step dq,
+where r_j is a bound, computed once per rooted model from the collision primitives'
+extents, on the distance from joint j's axis of any point of that side that joint j
+moves (``model.collision.sweep_radii``; joints above both sides move the pair rigidly and
+count for nothing; a collar symmetric about the joint it turns on counts for nothing for
+that joint). So the polyline is free as far as every pair's accumulated bound stays below
+its clearance; advance that far, measure again, repeat. Only the pairs whose bound has used
+up most of their last measured clearance are measured again. A point where some pair that
+still moves has less than ``min_clearance`` left (0.1 mm) fails the certificate, as does
+running out of ``max_evaluations``: failure is always on the safe side. A cheap sample
+check every ``precheck_resolution`` rad first makes motions through obstacles fail fast;
+it decides nothing on its own.
+
+Timed trajectories. Between two samples h apart, a joint whose acceleration stays within
+A_j leaves the chord between them by at most A_j h^2 / 8; that deviation, weighted by the
+sweep radii, is reserved from every clearance, so both the timing law's own curve and a
+controller's straight interpolation of the samples are covered.
+
+Approach and retreat end (or start) with the end effector's SI, or the placed object's,
+touching its support at distance about 0, clearance 1 mm: they are certified by the same
+rule, the certified steps shrinking near contact but not below a floor, since touching
+leaves 1 mm. A pair fixed on both sides (the grounded end effector on its support) never
+changes and keeps the verdict of the sample checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from locoman_planner.model.collision import CollisionContext
+
+
+@dataclass
+class CertifyOptions:
+    """Options of the certified motion check."""
+    # rad: before certifying, sample the polyline this far apart (Euclidean norm) with the
+    # cheap sample check, so that a motion through an obstacle fails fast; 0 = do not.
+    precheck_resolution: float = 0.1
+    refresh_fraction: float = 0.5  # re-measure a pair once its budget falls below this
+    # fraction of its last measured clearance
+    min_clearance: float = 1e-4  # m; a moving pair with less left fails the certificate
+    max_evaluations: int = 20000  # configurations measured per polyline before giving up
+
+    def __post_init__(self) -> None:
+        if self.precheck_resolution < 0 or not 0 < self.refresh_fraction < 1:
+            raise ValueError("precheck_resolution must be >= 0 and refresh_fraction in (0, 1)")
+        if self.min_clearance <= 0 or self.max_evaluations < 1:
+            raise ValueError("min_clearance must be > 0 and max_evaluations >= 1")
+
+
+@dataclass
+class Certificate:
+    """What ``certify_polyline`` found: ``free``, how many configurations it measured
+    and how many pair distances it computed; when not free, the polyline position where it
+    stopped (segment index and fraction) and the clearance (m) left there."""
+    free: bool
+    evaluations: int
+    distances: int
+    segment: int = 0
+    fraction: float = 0.0
+    clearance: float = 0.0
+
+
+def trajectory_reserve(collision: CollisionContext, max_acceleration: np.ndarray,
+                       period: float) -> np.ndarray:
+    """Per pair of ``collision.moving_pairs``, the clearance (m) to keep between samples
+    ``period`` s apart of a trajectory whose joint accelerations stay within
+    ``max_acceleration`` (rad/s^2, model order): the most it can leave the chord."""
+    deviation = np.asarray(max_acceleration, float) * period * period / 8.0
+    return collision.pair_radii @ deviation
+
+
+def certify_polyline(collision: CollisionContext, points: np.ndarray, options: CertifyOptions,
+                     reserve: np.ndarray | None = None) -> Certificate:
+    """Certify the joint-space polyline through ``points`` (K, joints; model order, rad),
+    straight between them; see the module docstring. ``reserve`` (m per moving pair) is
+    kept from every clearance. Every vertex is assumed to have passed the sample check.
+
+    Each pair's clearance is measured once at the start; a pair is measured again only
+    when the motion since its last measurement has used up most of it (the bound left is
+    ``refresh_fraction`` of it), so pairs far away cost nothing along the way."""
+    points = np.asarray(points, dtype=float)
+    radii = collision.pair_radii
+    if len(points) < 2 or radii.shape[0] == 0:
+        return Certificate(True, 0, 0)
+    steps = np.diff(points, axis=0)
+    if options.precheck_resolution > 0:
+        for a, step in zip(points[:-1], steps):
+            count = int(np.ceil(np.linalg.norm(step) / options.precheck_resolution))
+            for k in range(1, count):
+                if collision.in_collision(a + step * (k / count)):
+                    return Certificate(False, k, 0, 0, k / count, -1.0)
+    rates = np.abs(steps) @ radii.T  # (segments, pairs): m each pair may move per segment
+    cumulative = np.vstack([np.zeros(radii.shape[0]), np.cumsum(rates, axis=0)])
+    total = cumulative[-1]
+    kept = np.zeros(radii.shape[0]) if reserve is None else np.asarray(reserve, float)
+    segments = len(steps)
+    # Per pair: the clearance measured last, and the accumulated bound where it was.
+    measured = collision.clearances(points[0]) - kept
+    measured_at = np.zeros(radii.shape[0])
+    i, f = 0, 0.0
+    evaluations, distances = 1, radii.shape[0]
+    while True:
+        here = cumulative[i] + f * rates[i]
+        budget = measured - (here - measured_at)
+        moving = total - here > 1e-15
+        stale = moving & (budget < np.maximum(options.refresh_fraction * measured,
+                                              options.min_clearance))
+        if stale.any():
+            if evaluations >= options.max_evaluations:
+                return Certificate(False, evaluations, distances, i, f, float("nan"))
+            evaluations += 1
+            indices = np.flatnonzero(stale)
+            collision.place(points[i] + f * steps[i])
+            measured[indices] = collision.pair_clearances(indices) - kept[indices]
+            measured_at[indices] = here[indices]
+            budget[indices] = measured[indices]
+            distances += len(indices)
+        if moving.any() and budget[moving].min() < options.min_clearance:
+            return Certificate(False, evaluations, distances, i, f,
+                               float(budget[moving].min()))
+        limit = here + np.maximum(budget, 0.0)
+        i, f, done = _advance(cumulative, rates, i, limit, segments)
+        if done:
+            return Certificate(True, evaluations, distances)
+
+
+def _advance(cumulative: np.ndarray, rates: np.ndarray, i: int, limit: np.ndarray,
+             segments: int) -> tuple[int, float, bool]:
+    """The furthest polyline position (segment, fraction) at or after segment ``i`` that
+    every pair reaches within its ``limit`` of accumulated motion; done if the end is."""
+    start, window = i + 1, 16
+    while start <= segments:
+        stop = min(segments + 1, start + window)
+        over = np.any(cumulative[start:stop] > limit, axis=1)
+        if over.any():
+            vertex = start + int(np.argmax(over))  # the first vertex some pair cannot reach
+            segment = vertex - 1
+            rate = rates[segment]
+            room = np.where(rate > 0, (limit - cumulative[segment]) / np.where(rate > 0, rate, 1.0),
+                            np.inf)
+            return segment, float(np.clip(room.min(), 0.0, 1.0)), False
+        start, window = stop, window * 2
+    return segments, 0.0, True
