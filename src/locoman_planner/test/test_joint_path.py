@@ -17,6 +17,18 @@ def wall_with_gap(q: np.ndarray) -> bool:
     return not (abs(q[0]) < 0.2 and not (1.2 < q[1] < 1.6))
 
 
+def wall_motion(a: np.ndarray, b: np.ndarray) -> bool:
+    """Exactly: the straight line a -> b stays out of the wall (|x| < 0.2 outside the gap)."""
+    if abs(b[0] - a[0]) < 1e-12:
+        inside = [0.0, 1.0] if abs(a[0]) < 0.2 else []
+    else:
+        ends = sorted(((-0.2 - a[0]) / (b[0] - a[0]), (0.2 - a[0]) / (b[0] - a[0])))
+        inside = [max(ends[0], 0.0), min(ends[1], 1.0)]
+        inside = inside if inside[0] < inside[1] else []
+    # y is linear along the line: within the wall it must stay inside the gap throughout.
+    return all(1.2 < a[1] + t * (b[1] - a[1]) < 1.6 for t in inside)
+
+
 def closed_wall(q: np.ndarray) -> bool:
     return abs(q[0]) >= 0.2
 
@@ -25,13 +37,34 @@ START, GOAL = np.array([-1.5, -1.0]), np.array([1.5, -1.0])
 
 
 def test_the_path_goes_through_the_gap_and_every_edge_is_free():
-    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(), seed=3)
+    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(), seed=3,
+                              motion_is_valid=wall_motion)
     assert outcome.ok, outcome.message
     path = outcome.value
     assert np.array_equal(path[0], START) and np.array_equal(path[-1], GOAL)
     # Start and goal lie on either side of the wall: free edges can only cross at the gap.
     for a, b in zip(path[:-1], path[1:]):
-        assert segment_is_valid(a, b, wall_with_gap, 0.005)
+        assert wall_motion(a, b)
+
+
+def test_shortcutting_pulls_the_path_tight_through_the_gap():
+    """The shortest way turns at the gap's corners (-0.2, 1.2) and (0.2, 1.2): 2 x
+    sqrt(1.3^2 + 2.2^2) + 0.4 = 5.51 rad. Shortcut until no round helps, the path comes
+    within 3 % of it (one round of rope shortcutting left it 15 % longer)."""
+    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(), seed=3,
+                              motion_is_valid=wall_motion)
+    length = np.sum(np.linalg.norm(np.diff(outcome.value, axis=0), axis=1))
+    shortest = np.hypot(1.3, 2.2) * 2 + 0.4
+    assert shortest - 1e-9 <= length < 1.03 * shortest
+
+
+def test_with_only_sample_checks_a_shortcut_may_cut_the_walls_corner():
+    """Why motions need their own check: without it, OMPL checks edges every
+    ``resolution`` rad, and a shortcut can clip the wall between two samples."""
+    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(), seed=3)
+    assert outcome.ok
+    assert all(segment_is_valid(a, b, wall_with_gap, 0.02)
+               for a, b in zip(outcome.value[:-1], outcome.value[1:]))
 
 
 def test_same_seed_same_path_and_another_seed_may_differ():
@@ -71,7 +104,8 @@ def test_users_never_see_the_bindings_leak_report():
     assert "leak" not in done.stderr and done.stderr.strip() == ""
 
 
-@pytest.mark.parametrize("bad", [{"max_planning_time": 0}, {"resolution": 0}, {"range": -1}])
+@pytest.mark.parametrize("bad", [{"max_planning_time": 0}, {"resolution": 0}, {"range": -1},
+                                 {"simplify_rounds": 0}, {"simplify_tolerance": 1.0}])
 def test_options_are_validated(bad):
     with pytest.raises(ValueError):
         RrtOptions(**bad)

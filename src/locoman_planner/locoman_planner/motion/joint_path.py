@@ -49,12 +49,17 @@ class RrtOptions:
     range: float = 0.0  # rad, RRTConnect's step; 0 = OMPL's default (a fifth of the extent)
     resolution: float = 0.02  # rad between collision checks along an edge (norm of the step)
     simplify: bool = True  # shortcut and simplify the solution (deterministic)
+    simplify_rounds: int = 5  # shortcutting rounds at most (a count, not a time: the same
+    # seed gives the same path on any machine)
+    simplify_tolerance: float = 1e-3  # stop once a round shortens the path by less (fraction)
 
     def __post_init__(self) -> None:
         if self.max_planning_time <= 0:
             raise ValueError("max_planning_time must be > 0")
         if self.range < 0 or self.resolution <= 0:
             raise ValueError("range must be >= 0 and resolution > 0")
+        if self.simplify_rounds < 1 or not 0 <= self.simplify_tolerance < 1:
+            raise ValueError("simplify_rounds must be >= 1 and simplify_tolerance in [0, 1)")
 
 
 def segment_is_valid(a: np.ndarray, b: np.ndarray, is_valid: Callable[[np.ndarray], bool],
@@ -107,6 +112,27 @@ def _seed(seed: int) -> None:
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(int(seed) % 2_147_483_647 + 1)  # OMPL ignores a seed of 0
     ou.setLogLevel(level)
+
+
+def _shorten(simplifier, path, options: RrtOptions, stop: Callable[[], bool]) -> None:
+    """Shortcut ``path`` until a round shortens it by less than ``simplify_tolerance`` (a
+    fraction of its length), for ``simplify_rounds`` at most. A round: subdividing every
+    edge gives the shortcuts vertices to slide along, rope shortcutting pulls the path
+    tight around obstacles, partial shortcuts straighten some joints at a
+    time (what one whole-vector shortcut cannot), vertex reduction drops waypoints no
+    longer needed. Deterministic: OMPL's generator is seeded per query."""
+    length = path.length()
+    for _ in range(options.simplify_rounds):
+        if stop():
+            break
+        path.subdivide()  # midpoints to slide: corners move towards the obstacles' edges
+        simplifier.ropeShortcutPath(path)
+        simplifier.partialShortcutPath(path)
+        simplifier.reduceVertices(path)
+        shorter = path.length()
+        if shorter > length * (1.0 - options.simplify_tolerance):
+            break
+        length = shorter
 
 
 class _MotionValidator(ob.MotionValidator):
@@ -165,11 +191,6 @@ def _solve(lower, upper, start, goal, is_valid, options, stop, motion_is_valid=N
         return False, None
     path = problem.getSolutionPath()
     if options.simplify:
-        # Rope shortcutting pulls the path tight around obstacles, then vertex reduction
-        # drops the waypoints it no longer needs: shorter paths than OMPL's simplifyMax here,
-        # in a third of the time, and deterministic.
-        simplifier = og.PathSimplifier(info)
-        simplifier.ropeShortcutPath(path)
-        simplifier.reduceVertices(path)
+        _shorten(og.PathSimplifier(info), path, options, stop)
     return True, np.array([[path.getState(k)[i] for i in range(n)]
                            for k in range(path.getStateCount())])
