@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from locoman_planner.errors import ErrorCode
-from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path, segment_is_valid
+from locoman_planner.motion.joint_path import (PLANNERS, RrtOptions, plan_joint_path,
+                                               segment_is_valid)
 
 LOWER, UPPER = np.array([-2.0, -2.0]), np.array([2.0, 2.0])
 
@@ -65,6 +66,21 @@ def test_with_only_sample_checks_a_shortcut_may_cut_the_walls_corner():
     assert outcome.ok
     assert all(segment_is_valid(a, b, wall_with_gap, 0.02)
                for a, b in zip(outcome.value[:-1], outcome.value[1:]))
+
+
+@pytest.mark.parametrize("name", sorted(PLANNERS))
+def test_every_planner_offered_goes_through_the_gap(name):
+    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap,
+                              RrtOptions(planner=name, max_planning_time=0.3), seed=3,
+                              motion_is_valid=wall_motion)
+    assert outcome.ok, f"{name}: {outcome.message}"
+    assert all(wall_motion(a, b) for a, b in zip(outcome.value[:-1], outcome.value[1:]))
+
+
+def test_an_unknown_planner_is_refused_with_the_known_ones():
+    with pytest.raises(ValueError, match="RRTConnect, RRT, RRTstar"):
+        RrtOptions(planner="RRTsharp")
+    assert RrtOptions().planner == "RRTConnect"
 
 
 def test_same_seed_same_path_and_another_seed_may_differ():

@@ -1,9 +1,12 @@
 """Lines and parabolas, and Ruckig: limits, rest at the ends, and durations by hand."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from locoman_planner.motion.timing import LinesAndParabolas, TimingOptions, Trajectory, time_path
+from locoman_planner.motion.timing import (LinesAndParabolas, TimingLaw, TimingOptions, Trajectory,
+                                           time_path)
 
 VMAX = np.array([0.35, 0.35, 0.35])
 AMAX = np.array([0.5, 0.5, 0.5])
@@ -80,7 +83,7 @@ def test_scaled_limits_slow_the_motion_down():
 
 def test_jerk_limited_segments_respect_every_limit_and_keep_to_the_line():
     waypoints = np.array([[0, 0, 0], [1.0, 0.5, -0.5], [0.2, 0.8, 0.0]])
-    options = TimingOptions(sample_period=0.002, jerk_limited=True, jerk_limit=2.0)
+    options = TimingOptions(sample_period=0.002, law=TimingLaw.RUCKIG, jerk_limit=2.0)
     trajectory = time_path(waypoints, VMAX, AMAX, options)
     _check(trajectory, waypoints, VMAX, AMAX, 0.002)
     jerk = np.diff(trajectory.a, axis=0) / np.diff(trajectory.t)[:, None]
@@ -110,3 +113,24 @@ def test_rest_and_then():
 def test_options_are_validated(bad):
     with pytest.raises(ValueError):
         TimingOptions(**bad)
+
+
+def test_the_timing_law_is_an_enum_and_the_old_bool_still_works():
+    assert TimingOptions().law is TimingLaw.LINES_AND_PARABOLAS
+    assert TimingOptions(law="ruckig").law is TimingLaw.RUCKIG
+    old = TimingOptions(jerk_limited=True)
+    assert old.law is TimingLaw.RUCKIG
+    assert TimingOptions(jerk_limited=False, law="ruckig").law is TimingLaw.LINES_AND_PARABOLAS
+    # Copies keep the law, and change it when asked (the bool is not carried along).
+    assert dataclasses.replace(old, sample_period=0.02).law is TimingLaw.RUCKIG
+    plain = dataclasses.replace(old, law=TimingLaw.LINES_AND_PARABOLAS)
+    assert plain.law is TimingLaw.LINES_AND_PARABOLAS
+    waypoints = np.array([[0.0, 0.0], [0.4, -0.2]])
+    by_bool = time_path(waypoints, VMAX[:2], AMAX[:2], TimingOptions(jerk_limited=True))
+    by_law = time_path(waypoints, VMAX[:2], AMAX[:2], TimingOptions(law=TimingLaw.RUCKIG))
+    assert np.array_equal(by_bool.q, by_law.q)
+
+
+def test_an_unknown_timing_law_is_refused_with_the_known_ones():
+    with pytest.raises(ValueError, match="lines_and_parabolas, ruckig"):
+        TimingOptions(law="trapezoid")

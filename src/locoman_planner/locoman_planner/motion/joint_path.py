@@ -1,4 +1,5 @@
-"""Collision-free joint-space paths with OMPL's RRTConnect (ompl 2.x, nanobind bindings).
+"""Collision-free joint-space paths with OMPL (ompl 2.x, nanobind bindings): RRTConnect by
+default, or another of the wheel's geometric planners by name (``PLANNERS``).
 
 A small adapter: the state space is a box of joint limits, validity is any Python callable
 (and, optionally, the validity of a straight motion between two states, used as OMPL's
@@ -42,11 +43,24 @@ def _silence_binding_leak_report() -> None:
 atexit.register(_silence_binding_leak_report)
 
 
+# The ompl 2.0.1 wheel's geometric planners that work with this adapter (a Python motion
+# validator answering checkMotion(s1, s2)). Left out: the KPIECE family, which asks for the
+# last valid state of a motion, and PRM and PRMstar, which check motions from a thread of
+# their own while solve() holds the interpreter (a deadlock). The asymptotically optimal
+# ones (RRTstar, InformedRRTstar, SORRTstar, BITstar, AORRTC) improve their path until
+# max_planning_time runs out; the others stop at the first path.
+PLANNERS: dict[str, type] = {name: getattr(og, name) for name in (
+    "RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "SORRTstar", "BITstar", "FMT", "BFMT",
+    "AORRTC")}
+
+
 @dataclass
 class RrtOptions:
     """Options of ``plan_joint_path``."""
-    max_planning_time: float = 5.0  # s of wall clock for RRTConnect
-    range: float = 0.0  # rad, RRTConnect's step; 0 = OMPL's default (a fifth of the extent)
+    max_planning_time: float = 5.0  # s of wall clock for the planner
+    range: float = 0.0  # rad, the planner's step where it has one (setRange); 0 = OMPL's
+    # default (a fifth of the extent)
+    planner: str = "RRTConnect"  # a name in PLANNERS
     resolution: float = 0.02  # rad between collision checks along an edge (norm of the step)
     simplify: bool = True  # shortcut and simplify the solution (deterministic)
     simplify_rounds: int = 5  # shortcutting rounds at most (a count, not a time: the same
@@ -58,6 +72,9 @@ class RrtOptions:
             raise ValueError("max_planning_time must be > 0")
         if self.range < 0 or self.resolution <= 0:
             raise ValueError("range must be >= 0 and resolution > 0")
+        if self.planner not in PLANNERS:
+            raise ValueError(f"unknown planner {self.planner!r}; the ones available are "
+                             f"{', '.join(PLANNERS)}")
         if self.simplify_rounds < 1 or not 0 <= self.simplify_tolerance < 1:
             raise ValueError("simplify_rounds must be >= 1 and simplify_tolerance in [0, 1)")
 
@@ -100,7 +117,7 @@ def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goa
         return Outcome.failure(
             ErrorCode.NO_PATH,
             f"No collision-free joint path found within {options.max_planning_time:.2f} s "
-            "(RRTConnect); allow more time, or choose another goal configuration.")
+            f"({options.planner}); allow more time, or choose another goal configuration.")
     waypoints[0], waypoints[-1] = start, goal
     return Outcome.success(waypoints)
 
@@ -178,8 +195,8 @@ def _solve(lower, upper, start, goal, is_valid, options, stop, motion_is_valid=N
         begin[i], end[i] = float(start[i]), float(goal[i])
     problem = ob.ProblemDefinition(info)
     problem.setStartAndGoalStates(begin, end)
-    planner = og.RRTConnect(info)
-    if options.range > 0:
+    planner = PLANNERS[options.planner](info)
+    if options.range > 0 and hasattr(planner, "setRange"):
         planner.setRange(options.range)
     planner.setProblemDefinition(problem)
     planner.setup()

@@ -18,9 +18,16 @@ Units: rad, rad/s, rad/s^2, rad/s^3, s. Arrays are (samples, joints).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import InitVar, dataclass
+from enum import Enum
 
 import numpy as np
+
+
+class TimingLaw(Enum):
+    """How a joint path is timed."""
+    LINES_AND_PARABOLAS = "lines_and_parabolas"  # blends through the waypoints (section 4.3)
+    RUCKIG = "ruckig"  # jerk-limited, rest to rest on each straight piece
 
 
 @dataclass
@@ -33,10 +40,22 @@ class TimingOptions:
     # with no slack.
     velocity_scale: float = 0.99
     acceleration_scale: float = 0.99
-    jerk_limited: bool = False  # Ruckig segments instead of lines and parabolas
+    law: TimingLaw = TimingLaw.LINES_AND_PARABOLAS  # or its value, e.g. "ruckig"
     jerk_limit: float = 2.0  # rad/s^3, every joint, for Ruckig
+    # The former bool, for its callers: True means law=RUCKIG, False LINES_AND_PARABOLAS,
+    # None leaves ``law`` as given. Init-only (not stored, so copies made with
+    # dataclasses.replace keep ``law``): read ``law``.
+    jerk_limited: InitVar[bool | None] = None
 
-    def __post_init__(self) -> None:
+    def __post_init__(self, jerk_limited: bool | None) -> None:
+        if jerk_limited is not None:
+            self.law = TimingLaw.RUCKIG if jerk_limited else TimingLaw.LINES_AND_PARABOLAS
+        if not isinstance(self.law, TimingLaw):
+            try:
+                self.law = TimingLaw(self.law)
+            except ValueError:
+                raise ValueError(f"unknown timing law {self.law!r}; the laws are "
+                                 f"{', '.join(law.value for law in TimingLaw)}") from None
         if not 0 < self.sample_period <= 1.0:
             raise ValueError("sample_period must be in (0, 1] s")
         for name in ("velocity_scale", "acceleration_scale"):
@@ -172,7 +191,7 @@ def time_path(waypoints: np.ndarray, max_velocity: np.ndarray, max_acceleration:
     vmax = np.asarray(max_velocity, float) * options.velocity_scale
     amax = np.asarray(max_acceleration, float) * options.acceleration_scale
     waypoints = _distinct(np.asarray(waypoints, dtype=float))
-    if options.jerk_limited:
+    if options.law is TimingLaw.RUCKIG:
         return _ruckig_segments(waypoints, vmax, amax, options)
     if stop_at_waypoints and len(waypoints) > 2:
         trajectory = None
