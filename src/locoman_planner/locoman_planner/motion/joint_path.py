@@ -1,9 +1,13 @@
-"""Collision-free joint-space paths with OMPL's RRTConnect (ompl 2.x, nanobind bindings).
+"""Collision-free joint-space paths with OMPL (ompl 2.x, nanobind bindings): RRTConnect by
+default, or another of the wheel's geometric planners by name (``PLANNERS``).
 
-A small adapter: the state space is a box of joint limits, validity is any Python callable,
-planning stops at a time limit or when the caller's ``should_stop`` says so, and the path
-is simplified and shortcut. OMPL's random generator is process-wide, so queries are
-serialised by a lock and seeded each time: the same query and seed give the same path.
+A small adapter: the state space is a box of joint limits, validity is any Python callable
+(and, optionally, the validity of a straight motion between two states, used as OMPL's
+motion validator for every edge and shortcut; else OMPL checks edges every
+``resolution`` rad), planning stops at a time limit or when the caller's ``should_stop``
+says so, and the path is simplified and shortcut. OMPL's random generator is
+process-wide, so queries are serialised by a lock and seeded each time: the same query
+and seed give the same path.
 """
 
 from __future__ import annotations
@@ -39,19 +43,40 @@ def _silence_binding_leak_report() -> None:
 atexit.register(_silence_binding_leak_report)
 
 
+# The ompl 2.0.1 wheel's geometric planners that work with this adapter (a Python motion
+# validator answering checkMotion(s1, s2)). Left out: the KPIECE family, which asks for the
+# last valid state of a motion, and PRM and PRMstar, which check motions from a thread of
+# their own while solve() holds the interpreter (a deadlock). The asymptotically optimal
+# ones (RRTstar, InformedRRTstar, SORRTstar, BITstar, AORRTC) improve their path until
+# max_planning_time runs out; the others stop at the first path.
+PLANNERS: dict[str, type] = {name: getattr(og, name) for name in (
+    "RRTConnect", "RRT", "RRTstar", "InformedRRTstar", "SORRTstar", "BITstar", "FMT", "BFMT",
+    "AORRTC")}
+
+
 @dataclass
 class RrtOptions:
     """Options of ``plan_joint_path``."""
-    max_planning_time: float = 5.0  # s of wall clock for RRTConnect
-    range: float = 0.0  # rad, RRTConnect's step; 0 = OMPL's default (a fifth of the extent)
+    max_planning_time: float = 5.0  # s of wall clock for the planner
+    range: float = 0.0  # rad, the planner's step where it has one (setRange); 0 = OMPL's
+    # default (a fifth of the extent)
+    planner: str = "RRTConnect"  # a name in PLANNERS
     resolution: float = 0.02  # rad between collision checks along an edge (norm of the step)
     simplify: bool = True  # shortcut and simplify the solution (deterministic)
+    simplify_rounds: int = 5  # shortcutting rounds at most (a count, not a time: the same
+    # seed gives the same path on any machine)
+    simplify_tolerance: float = 1e-3  # stop once a round shortens the path by less (fraction)
 
     def __post_init__(self) -> None:
         if self.max_planning_time <= 0:
             raise ValueError("max_planning_time must be > 0")
         if self.range < 0 or self.resolution <= 0:
             raise ValueError("range must be >= 0 and resolution > 0")
+        if self.planner not in PLANNERS:
+            raise ValueError(f"unknown planner {self.planner!r}; the ones available are "
+                             f"{', '.join(PLANNERS)}")
+        if self.simplify_rounds < 1 or not 0 <= self.simplify_tolerance < 1:
+            raise ValueError("simplify_rounds must be >= 1 and simplify_tolerance in [0, 1)")
 
 
 def segment_is_valid(a: np.ndarray, b: np.ndarray, is_valid: Callable[[np.ndarray], bool],
@@ -62,29 +87,37 @@ def segment_is_valid(a: np.ndarray, b: np.ndarray, is_valid: Callable[[np.ndarra
     return all(is_valid(a + (b - a) * (k / steps)) for k in range(1, steps + 1))
 
 
+MotionCheck = Callable[[np.ndarray, np.ndarray], bool]
+
+
 def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goal: np.ndarray,
                     is_valid: Callable[[np.ndarray], bool], options: RrtOptions, seed: int,
-                    should_stop: Callable[[], bool] | None = None) -> Outcome[np.ndarray]:
+                    should_stop: Callable[[], bool] | None = None,
+                    motion_is_valid: MotionCheck | None = None) -> Outcome[np.ndarray]:
     """Waypoints (K, joints) of a collision-free path from ``start`` to ``goal``.
 
-    ``is_valid(q)`` says whether a configuration is allowed (collision-free). Start and goal
-    must be valid. Fails with NO_PATH when none is found within the time limit, CANCELED
-    when ``should_stop`` turned true first.
+    ``is_valid(q)`` says whether a configuration is allowed (collision-free);
+    ``motion_is_valid(a, b)``, when given, whether the straight line from valid ``a`` to
+    valid ``b`` is, and then every edge of the path has passed it. Start and goal must be
+    valid. Fails with NO_PATH when none is found within the time limit, CANCELED when
+    ``should_stop`` turned true first.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
-    if segment_is_valid(start, goal, is_valid, options.resolution):
+    straight = (motion_is_valid(start, goal) if motion_is_valid is not None
+                else segment_is_valid(start, goal, is_valid, options.resolution))
+    if straight:
         return Outcome.success(np.array([start, goal]))  # the straight line is free
     with _OMPL_LOCK:
         _seed(seed)  # before any OMPL object exists, so that all their generators follow it
         exact, waypoints = _solve(lower, upper, start, goal, is_valid, options,
-                                  should_stop or (lambda: False))
+                                  should_stop or (lambda: False), motion_is_valid)
     if should_stop is not None and should_stop():
         return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
     if not exact:
         return Outcome.failure(
             ErrorCode.NO_PATH,
             f"No collision-free joint path found within {options.max_planning_time:.2f} s "
-            "(RRTConnect); allow more time, or choose another goal configuration.")
+            f"({options.planner}); allow more time, or choose another goal configuration.")
     waypoints[0], waypoints[-1] = start, goal
     return Outcome.success(waypoints)
 
@@ -98,7 +131,43 @@ def _seed(seed: int) -> None:
     ou.setLogLevel(level)
 
 
-def _solve(lower, upper, start, goal, is_valid, options, stop):
+def _shorten(simplifier, path, options: RrtOptions, stop: Callable[[], bool]) -> None:
+    """Shortcut ``path`` until a round shortens it by less than ``simplify_tolerance`` (a
+    fraction of its length), for ``simplify_rounds`` at most. A round: subdividing every
+    edge gives the shortcuts vertices to slide along, rope shortcutting pulls the path
+    tight around obstacles, partial shortcuts straighten some joints at a
+    time (what one whole-vector shortcut cannot), vertex reduction drops waypoints no
+    longer needed. Deterministic: OMPL's generator is seeded per query."""
+    length = path.length()
+    for _ in range(options.simplify_rounds):
+        if stop():
+            break
+        path.subdivide()  # midpoints to slide: corners move towards the obstacles' edges
+        simplifier.ropeShortcutPath(path)
+        simplifier.partialShortcutPath(path)
+        simplifier.reduceVertices(path)
+        shorter = path.length()
+        if shorter > length * (1.0 - options.simplify_tolerance):
+            break
+        length = shorter
+
+
+class _MotionValidator(ob.MotionValidator):
+    """OMPL's edge check, delegated to a Python callable on joint vectors."""
+
+    def __init__(self, info, n: int, motion_is_valid: MotionCheck) -> None:
+        super().__init__(info)
+        self._n, self._check = n, motion_is_valid
+
+    def checkMotion(self, s1, s2, *last_valid) -> bool:  # noqa: N802 (OMPL's name)
+        if last_valid:
+            raise NotImplementedError("this planner needs the last valid state of a motion")
+        n = self._n
+        return bool(self._check(np.array([s1[i] for i in range(n)]),
+                                np.array([s2[i] for i in range(n)])))
+
+
+def _solve(lower, upper, start, goal, is_valid, options, stop, motion_is_valid=None):
     n = len(start)
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
@@ -117,14 +186,17 @@ def _solve(lower, upper, start, goal, is_valid, options, stop):
     info.setStateValidityChecker(checker)
     # OMPL's resolution is a fraction of the space's largest extent.
     info.setStateValidityCheckingResolution(options.resolution / space.getMaximumExtent())
+    if motion_is_valid is not None:
+        validator = _MotionValidator(info, n, motion_is_valid)
+        info.setMotionValidator(validator)
     info.setup()
     begin, end = space.allocState(), space.allocState()
     for i in range(n):
         begin[i], end[i] = float(start[i]), float(goal[i])
     problem = ob.ProblemDefinition(info)
     problem.setStartAndGoalStates(begin, end)
-    planner = og.RRTConnect(info)
-    if options.range > 0:
+    planner = PLANNERS[options.planner](info)
+    if options.range > 0 and hasattr(planner, "setRange"):
         planner.setRange(options.range)
     planner.setProblemDefinition(problem)
     planner.setup()
@@ -136,11 +208,6 @@ def _solve(lower, upper, start, goal, is_valid, options, stop):
         return False, None
     path = problem.getSolutionPath()
     if options.simplify:
-        # Rope shortcutting pulls the path tight around obstacles, then vertex reduction
-        # drops the waypoints it no longer needs: shorter paths than OMPL's simplifyMax here,
-        # in a third of the time, and deterministic.
-        simplifier = og.PathSimplifier(info)
-        simplifier.ropeShortcutPath(path)
-        simplifier.reduceVertices(path)
+        _shorten(og.PathSimplifier(info), path, options, stop)
     return True, np.array([[path.getState(k)[i] for i in range(n)]
                            for k in range(path.getStateCount())])
