@@ -136,7 +136,7 @@ def check_pick_and_place(scene, goal: TaskGoal, plan: TaskPlan) -> None:
 @pytest.mark.parametrize("name, steps", [
     ("L6", 1),  # the paper's L6 is one step (a graph of 2 nodes)
     ("L7", None),
-    pytest.param("L8", None, marks=slow),
+    pytest.param("L8", None, marks=[slow, costly]),  # 17 s before the certified checks, > 30 s now
     pytest.param("L9", None, marks=[slow, costly]),
     pytest.param("L10", None, marks=[slow, cannot_plan_today(
         "issue 10: the locomotion search plans most one-step candidates in full before it "

@@ -123,6 +123,10 @@ class StateContext:
         ``is_valid``) is certified free at every point (``motion.certified``)."""
         return certify_polyline(self.collision, np.array([a, b]), self.certify).free
 
+    def path_is_free(self, waypoints: np.ndarray) -> bool:
+        """The joint-space polyline through ``waypoints`` (model order) is certified free."""
+        return certify_polyline(self.collision, waypoints, self.certify).free
+
     def trajectory_is_free(self, q: np.ndarray, period: float) -> bool:
         """Every sample of a timed trajectory (samples, joints; model order) ``period`` s
         apart passes the sample check, and the motion between them is certified free."""
@@ -436,8 +440,15 @@ class PathPlanner:
         options = replace(self.options.rrt,
                           max_planning_time=min(remaining, self.options.rrt.max_planning_time))
         rooted = context.rooted
-        return plan_joint_path(rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit,
-                               q_from, q_to, context.is_valid, options, seed, stop,
+        lower, upper = rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit
+        # Fast first: a path whose edges are checked at the joint resolution, then certified
+        # as a whole; only if that fails, a path whose every edge is certified as it is made.
+        quick = plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed, stop)
+        if not quick.ok or context.path_is_free(quick.value):
+            return quick
+        options = replace(options, max_planning_time=max(
+            1e-3, min(deadline - time.monotonic(), self.options.rrt.max_planning_time)))
+        return plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed, stop,
                                motion_is_valid=context.motion_is_valid)
 
     def _finish(self, context, state, steps, moving, r) -> Outcome[PlannedPath]:
