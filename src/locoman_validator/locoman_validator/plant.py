@@ -22,7 +22,6 @@ quaternion xyzw, joints), v = (base twist in the base frame, joints).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -102,10 +101,6 @@ class RobotPlant:
             return inertia
         return pin.Inertia(inertia.mass * self.mass_scale, inertia.lever,
                            inertia.inertia * self.mass_scale)
-
-    @cached_property
-    def mass(self) -> float:
-        return sum(self.model.inertias[i].mass for i in range(1, self.model.njoints))
 
     def rooted(self, interface: str) -> _Tree:
         """The tree re-rooted at ``interface``'s SI frame (the free-flyer's body is there)."""

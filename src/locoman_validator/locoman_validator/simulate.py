@@ -229,7 +229,7 @@ class _Run:
         steps = _Steps(count, stage)
         effort = self.v.limits.effort[to_rooted]
         to_physical = stage.rooted.model_of_physical
-        first = 0  # the first step on the free-floating plant
+        first, free = 0, not stage.exact  # the first step on the free-floating plant
         if stage.exact:
             # The plant is the controller's tree held at its base SI: integrate its joints.
             # If a drive turns out to saturate, the steps from there are simulated again on
@@ -237,15 +237,14 @@ class _Run:
             qr, vr = q[7:][stage.plant_of_rooted], v[6:][stage.plant_of_rooted]
             done, qr, vr = self.held_steps(stage, steps, qr, vr, reference, still_until, dt)
             saturated = np.nonzero((np.abs(steps.tau[:done]) > effort).any(axis=1))[0]
-            first = int(saturated[0]) if len(saturated) else count
-            if first < count:
+            if len(saturated):
+                first, free = int(saturated[0]), True
                 qr, vr = steps.q[first], steps.v[first]
+            else:
+                first = done  # all of them, or up to where it ran away
             q, v = self.v.nominal.held_state(qr[to_physical], vr[to_physical], stage.anchors[0])
-            if first == count and done < count:
-                first = done  # it ran away: no more steps
-        steps.held = first
-        done = first
-        if first < count and (not stage.exact or len(saturated)):
+        steps.held = done = first
+        if free:
             done, q, v = self.free_steps(stage, steps, q, v, reference, still_until, effort, dt,
                                          first)
         ok = done == count
@@ -308,12 +307,12 @@ class _Run:
         project_every = max(1, int(round(options.clearance_period * options.rate)))
         primary = stage.anchors[0] if stage.anchors else None
         Q, V, A, T, L, G = steps.q, steps.v, steps.a, steps.tau, steps.anchor, steps.grasp
-        F, FV = steps.free_q, steps.free_v
+        F = steps.free_q
         count = len(reference)
         k = first
         while k < count:
             qr, vr = q[7:][to_rooted], v[6:][to_rooted]
-            Q[k], V[k], F[k], FV[k] = qr, vr, q, v
+            Q[k], V[k], F[k] = qr, vr, q
             tau, _ = control(qr, vr, reference[k] - kp * qr - kd * vr)
             T[k] = tau
             acceleration, wrenches = forward(q, v, np.clip(tau, -effort, effort)[to_plant])
@@ -329,7 +328,7 @@ class _Run:
                 rows = slice(k + 1, end + 1)
                 Q[rows], V[rows], A[rows], T[rows], L[rows], G[rows] = \
                     qr, vr, A[k], tau, L[k], G[k]
-                F[rows], FV[rows] = q, v
+                F[rows] = q
                 k = end + 1
                 continue
             v_next = v + acceleration * dt
@@ -433,7 +432,6 @@ class _Steps:
         self.anchor = np.zeros((count, len(stage.anchors), 6))
         self.grasp = np.zeros((count, len(stage.payloads), 6))
         self.free_q = np.empty((count, stage.plant_model.nq))
-        self.free_v = np.empty((count, stage.plant_model.nv))
         self.held = count  # steps before this one ran on the held model
 
 
