@@ -288,6 +288,7 @@ class CollisionContext:
         self._broad_phase = pin.BroadPhaseManager_NaiveCollisionManager(
             rooted.model, geometry, self._broad_phase_data)
         self._build_clearance(geometry)
+        self._margin_data = self._margin_manager = None  # built by the first ``keeping``
 
     # --- clearance, for certifying motions between configurations (motion/certified.py) --
 
@@ -356,6 +357,27 @@ class CollisionContext:
         offset = self.owner.allowed_penetration - DISTANCE_TOLERANCE
         return np.array([pin.computeDistance(geometry, data, int(k)).min_distance
                          for k in indices]) + offset
+
+    def keeping(self, margins: np.ndarray):
+        """A sample check that also fails where a pair of ``moving_pairs`` comes closer
+        than its margin (m, one per moving pair; 0 = the plain check): ``check(q_model)`` is
+        True if in collision with the margins. Planning with it keeps paths off obstacles
+        so that their certificates (motion/certified.py) take few steps; it guarantees
+        nothing itself. The margins hold until the next call."""
+        if self._margin_manager is None:
+            self._margin_data = pin.GeometryData(self.geometry)
+            for request in self._margin_data.collisionRequests:
+                request.enable_contact = False
+            self._margin_manager = pin.BroadPhaseManager_NaiveCollisionManager(
+                self.owner.rooted.model, self.geometry, self._margin_data)
+        requests = self._margin_data.collisionRequests
+        base = -self.owner.allowed_penetration
+        for request in requests:
+            request.security_margin = base
+        for k, margin in zip(self.moving_pairs, np.asarray(margins, float)):
+            requests[k].security_margin = base + max(float(margin), 0.0)
+        model, data, manager = self.owner.rooted.model, self.data, self._margin_manager
+        return lambda q_model: bool(pin.computeCollisions(model, data, manager, q_model, True))
 
     def in_collision(self, q_model: np.ndarray) -> bool:
         """True if any checked pair collides at ``q_model`` (model joint order)."""

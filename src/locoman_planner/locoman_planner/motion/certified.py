@@ -105,15 +105,22 @@ def certify_polyline(collision: CollisionContext, points: np.ndarray, options: C
                 if collision.in_collision(a + step * (k / count)):
                     return Certificate(False, k, 0, 0, k / count, -1.0)
     rates = np.abs(steps) @ radii.T  # (segments, pairs): m each pair may move per segment
-    cumulative = np.vstack([np.zeros(radii.shape[0]), np.cumsum(rates, axis=0)])
-    total = cumulative[-1]
+    total = rates.sum(axis=0)
     kept = np.zeros(radii.shape[0]) if reserve is None else np.asarray(reserve, float)
+    measured = collision.clearances(points[0]) - kept
+    evaluations, distances = 1, radii.shape[0]
+    # A pair whose bound over the whole polyline leaves most of its first clearance never
+    # needs measuring again: only the others take part in the advancement below.
+    floor = np.maximum(options.refresh_fraction * measured, options.min_clearance)
+    active = np.flatnonzero((total > 1e-15) & (measured - total < floor))
+    if len(active) == 0:
+        return Certificate(True, evaluations, distances)
+    rates, total, kept, measured = rates[:, active], total[active], kept[active], measured[active]
+    cumulative = np.vstack([np.zeros(len(active)), np.cumsum(rates, axis=0)])
     segments = len(steps)
     # Per pair: the clearance measured last, and the accumulated bound where it was.
-    measured = collision.clearances(points[0]) - kept
-    measured_at = np.zeros(radii.shape[0])
+    measured_at = np.zeros(len(active))
     i, f = 0, 0.0
-    evaluations, distances = 1, radii.shape[0]
     while True:
         here = cumulative[i] + f * rates[i]
         budget = measured - (here - measured_at)
@@ -126,7 +133,7 @@ def certify_polyline(collision: CollisionContext, points: np.ndarray, options: C
             evaluations += 1
             indices = np.flatnonzero(stale)
             collision.place(points[i] + f * steps[i])
-            measured[indices] = collision.pair_clearances(indices) - kept[indices]
+            measured[indices] = collision.pair_clearances(active[indices]) - kept[indices]
             measured_at[indices] = here[indices]
             budget[indices] = measured[indices]
             distances += len(indices)

@@ -48,10 +48,16 @@ class PathOptions:
     cartesian_step: float = 0.005  # m between IK solutions on a Cartesian line
     at_si_tolerance: float = 2e-3  # m (and 10x that in rad): an end effector this close to
     # an SI's mating pose is taken to be at that SI
+    planning_clearance: float = 0.01  # m: a transfer is first planned keeping every moving
+    # pair this far apart (less where its start or goal is closer), so that its certificate
+    # is quick; a preference, not a limit: if that fails, the transfer is planned without
+    # it. 0 = plan without it straight away.
 
     def __post_init__(self) -> None:
         if self.approach_distance <= 0 or self.cartesian_step <= 0 or self.at_si_tolerance <= 0:
             raise ValueError("approach_distance, cartesian_step and at_si_tolerance must be > 0")
+        if self.planning_clearance < 0:
+            raise ValueError("planning_clearance must be >= 0")
 
 
 @dataclass
@@ -441,11 +447,22 @@ class PathPlanner:
                           max_planning_time=min(remaining, self.options.rrt.max_planning_time))
         rooted = context.rooted
         lower, upper = rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit
-        # Fast first: a path whose edges are checked at the joint resolution, then certified
-        # as a whole; only if that fails, a path whose every edge is certified as it is made.
-        quick = plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed, stop)
-        if not quick.ok or context.path_is_free(quick.value):
-            return quick
+        # Fast first: a path kept planning_clearance off everything (less where its ends are
+        # closer), its edges checked at the joint resolution, then certified as a whole:
+        # with room to spare the certificate takes few steps. Only if that fails, a path
+        # whose every edge is certified as it is made.
+        if self.options.planning_clearance > 0:
+            collision = context.collision
+            ends = np.minimum(collision.clearances(q_from), collision.clearances(q_to))
+            margins = np.minimum(self.options.planning_clearance, 0.5 * np.maximum(ends, 0.0))
+            collides = collision.keeping(margins)
+            # Half the time at most: where the clearance closes a passage, the rest is for
+            # planning without it.
+            quick = plan_joint_path(lower, upper, q_from, q_to, lambda q: not collides(q),
+                                    replace(options, max_planning_time=0.5 * options.max_planning_time),
+                                    seed, stop)
+            if quick.code == ErrorCode.CANCELED or (quick.ok and context.path_is_free(quick.value)):
+                return quick
         options = replace(options, max_planning_time=max(
             1e-3, min(deadline - time.monotonic(), self.options.rrt.max_planning_time)))
         return plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed, stop,
