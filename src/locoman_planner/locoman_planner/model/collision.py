@@ -83,19 +83,27 @@ def joint_axis(model: pin.Model, joint_id: int) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
+def motion_radius(geometry) -> float:
+    """How far (m) a point of the coal primitive can be from its centre, for bounding how
+    far its points move: the bounding radius of a box or cylinder, 0 for a sphere. A sphere
+    is placed by its centre alone (turned about its centre it fills the same space), so its
+    surface moves exactly as its centre does: a translation."""
+    return 0.0 if isinstance(geometry, coal.Sphere) else bounding_radius_of(geometry)
+
+
 def sweep_radii(model: pin.Model, joint_id: int, placement: pin.SE3, geometry) -> np.ndarray:
     """A bound (m/rad), per model q index, on how fast any point of a primitive moves per
     radian of each joint: the largest distance from that joint's axis that a point of
     ``geometry`` at ``placement`` (in the frame of model joint ``joint_id``) can reach, in
-    any configuration. 0 for the joints that do not move it, and for the joint it rides on
-    when it is symmetric about that joint's axis (turning it there moves no surface). Every
-    joint is revolute (1 dof).
+    any configuration (a sphere's centre standing for it, ``motion_radius``). 0 for the
+    joints that do not move it, and for the joint it rides on when it is symmetric about
+    that joint's axis (turning it there moves no surface). Every joint is revolute (1 dof).
 
     Along the chain j = k0 -> k1 -> ... -> km = ``joint_id``, a point p is at most
     dist(o_k1, axis_j) + |o_k2 - o_k1| + ... + |p - o_km| from axis j: each term is the
     length of a rigid link, so the bound holds in every configuration."""
     radii = np.zeros(model.nq)
-    radius = bounding_radius_of(geometry)
+    radius = motion_radius(geometry)
     chain = [j for j in model.supports[joint_id].tolist() if j != 0]
     centre = np.asarray(placement.translation, dtype=float)
     for position, j in enumerate(chain):
@@ -112,6 +120,25 @@ def sweep_radii(model: pin.Model, joint_id: int, placement: pin.SE3, geometry) -
         radii[model.joints[j].idx_q] = reach
     return radii
 
+
+def chain_spread(model: pin.Model, joint_id: int, radii: np.ndarray) -> np.ndarray:
+    """(nq,) sqrt(m/rad), per model q index, for a primitive on model joint ``joint_id``
+    with ``sweep_radii`` ``radii``: sqrt of the largest of those radii at or after each
+    joint of its chain (root to ``joint_id``), 0 off the chain. For joints j, k of the
+    chain, the later one's radius is at most spread_j * spread_k: the bound on how fast
+    the motion of joint j turns or stretches (``motion.certified``)."""
+    chain = [model.joints[j].idx_q for j in model.supports[joint_id].tolist() if j != 0]
+    spread, largest = np.zeros(model.nq), 0.0
+    for j in reversed(chain):
+        largest = max(largest, float(radii[j]))
+        spread[j] = np.sqrt(largest)
+    return spread
+
+
+# eps_ijk as a (k, 3 * i + j) matrix: c @ it is the matrix of w -> w x c, row-major.
+_LEVI_CIVITA = np.zeros((3, 9))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[_k, 3 * _i + _j], _LEVI_CIVITA[_j, 3 * _i + _k] = 1.0, -1.0
 
 # m: what coal's distances may be off by (GJK's tolerance; seen up to 1e-6 m at 0.7 m), taken
 # off every clearance so that a certificate never rests on rounding.
@@ -296,12 +323,17 @@ class CollisionContext:
         """The pairs a motion can change (at least one side rides on a joint; a pair fixed
         on both sides keeps the verdict of any sample), and for each a bound (m per rad of
         each joint, model q order) on how fast the distance between its two sides can
-        change: the sweep radii of both sides over the joints between them."""
+        change: the sweep radii of both sides over the joints between them. Also what
+        the local bounds of ``motion.certified`` need: the pairs' sides, and per side its
+        radii over the joints that move it, their ``chain_spread`` and its motion radius."""
         model = self.owner.rooted.model
         objects = geometry.geometryObjects
-        radii = [sweep_radii(model, g.parentJoint, g.placement, g.geometry) for g in objects]
+        if model.nq != model.nv:
+            raise ValueError("certified motion needs 1-dof joints (nq == nv)")
+        radii = np.array([sweep_radii(model, g.parentJoint, g.placement, g.geometry)
+                          for g in objects]).reshape(len(objects), model.nq)
         supports = [frozenset(model.supports[g.parentJoint].tolist()) - {0} for g in objects]
-        moving, rows = [], []
+        moving, masks = [], []
         for k, (i, j) in enumerate(self.pairs):
             between = supports[i] ^ supports[j]  # joints above both move the pair rigidly
             if not between or self._turns_in_place(objects, i, j, between):
@@ -309,9 +341,44 @@ class CollisionContext:
             mask = np.zeros(model.nq, dtype=bool)
             mask[[model.joints[jid].idx_q for jid in between]] = True
             moving.append(k)
-            rows.append(np.where(mask, radii[i] + radii[j], 0.0))
+            masks.append(mask)
         self.moving_pairs = moving
-        self.pair_radii = np.array(rows).reshape(len(rows), model.nq)  # (pairs, nq), m/rad
+        # The sides of the moving pairs: a primitive with the joints between it and the
+        # pair's other primitive that move it (a joint it is symmetric about moves no
+        # surface of it: radius 0). Many pairs share a side (a link against every body),
+        # so bounds are computed per side. Side 0 is one that nothing moves.
+        spread = np.array([chain_spread(model, g.parentJoint, r)
+                           for g, r in zip(objects, radii)]).reshape(len(objects), model.nq)
+        table: dict[tuple[int, bytes], int] = {}
+        side_geometry, side_masks = [0], [np.zeros(model.nq, dtype=bool)]
+        pair_sides = []
+        for k, mask in zip(moving, masks):
+            row = []
+            for g in self.pairs[k]:
+                side_mask = mask & (radii[g] > 0)
+                if not side_mask.any():
+                    row.append(0)
+                    continue
+                key = (g, side_mask.tobytes())
+                if key not in table:
+                    table[key] = len(side_geometry)
+                    side_geometry.append(g)
+                    side_masks.append(side_mask)
+                row.append(table[key])
+            pair_sides.append(row)
+        self.pair_sides = np.array(pair_sides, dtype=int).reshape(len(moving), 2)
+        self._side_geometry = np.array(side_geometry, dtype=int)
+        self._side_mask = np.array(side_masks, dtype=bool)  # (sides, nq)
+        self.side_radii = np.where(self._side_mask, radii[self._side_geometry], 0.0)  # m/rad
+        self.side_spread = np.where(self._side_mask, spread[self._side_geometry], 0.0)
+        self.pair_radii = (self.side_radii[self.pair_sides[:, 0]]
+                           + self.side_radii[self.pair_sides[:, 1]])  # (pairs, nq), m/rad
+        # Per side, what ``side_jacobians`` weighs its rows by: 1 for the centre's velocity
+        # and the motion radius for the angular velocity, over the joints that move it.
+        turn = np.array([motion_radius(objects[int(g)].geometry) for g in side_geometry])
+        self._side_weight = (self._side_mask[:, None, None, :]
+                             * np.stack([np.ones(len(turn)), turn], axis=1)[:, :, None, None])
+        self._placed_q: np.ndarray | None = None
         clearance = pin.GeometryModel()
         for g in objects:
             clearance.addGeometryObject(g)
@@ -319,6 +386,28 @@ class CollisionContext:
             clearance.addCollisionPair(pin.CollisionPair(*self.pairs[k]))
         self._clearance_geometry = clearance
         self._distance_data = pin.GeometryData(clearance)
+
+    def side_jacobians(self, sides: np.ndarray) -> np.ndarray:
+        """(len(sides), 2, 3, nq) m/rad, per side of ``pair_sides`` (``_build_clearance``)
+        where ``place`` or ``clearances`` last put the geometry (q0), in the base frame:
+        the velocity of the side's centre per rad of each joint that moves it, and its
+        angular velocity times its motion radius (0 for the other joints). For a joint
+        step dq, no point of the side moves faster than |J_centre dq| + |J_turn dq| at
+        q0 (``motion.certified``)."""
+        if self._placed_q is None:
+            raise RuntimeError("side_jacobians needs place() or clearances() first")
+        # World-frame joint Jacobian: column j is (v_j, w_j), v_j = o_j x w_j, so a point c
+        # moves at v_j + w_j x c per rad of joint j.
+        jacobian = pin.computeJointJacobians(self.owner.rooted.model, self.data, self._placed_q)
+        placements = self._distance_data.oMg
+        centres = np.array([placements[g].translation
+                            for g in self._side_geometry[sides].tolist()]).reshape(-1, 3)
+        out = np.empty((len(centres), 2, 3, jacobian.shape[1]))
+        # w x c = K(c) w, K(c)_ij = sum_k eps_ijk c_k
+        out[:, 0] = jacobian[:3] + (centres @ _LEVI_CIVITA).reshape(-1, 3, 3) @ jacobian[3:]
+        out[:, 1] = jacobian[3:]
+        out *= self._side_weight[sides]
+        return out
 
     def _turns_in_place(self, objects, i: int, j: int, between: frozenset[int]) -> bool:
         """True if one joint alone lies between primitives i and j and one of them is
@@ -340,13 +429,15 @@ class CollisionContext:
         """Per pair of ``moving_pairs``: how far (m) it is from counting as a collision at
         ``q_model``: its signed distance (coal's GJK/EPA on the primitives) plus the allowed
         penetration, less ``DISTANCE_TOLERANCE`` for GJK's accuracy. Negative: in collision."""
+        self._placed_q = np.array(q_model, dtype=float)
         pin.computeDistances(self.owner.rooted.model, self.data, self._clearance_geometry,
                              self._distance_data, q_model)
         distances = [result.min_distance for result in self._distance_data.distanceResults]
         return np.array(distances) + (self.owner.allowed_penetration - DISTANCE_TOLERANCE)
 
     def place(self, q_model: np.ndarray) -> None:
-        """Put the geometry at ``q_model`` for ``pair_clearances``."""
+        """Put the geometry at ``q_model`` for ``pair_clearances`` and ``side_jacobians``."""
+        self._placed_q = np.array(q_model, dtype=float)
         pin.updateGeometryPlacements(self.owner.rooted.model, self.data,
                                      self._clearance_geometry, self._distance_data, q_model)
 
