@@ -43,7 +43,8 @@ def _subdivided(points):
 def test_no_pair_clearance_changes_by_more_than_the_local_bound(scene_name, request):
     """From random valid configurations, along random polylines of one to four segments
     (steps from 1 mrad to 0.3 rad per joint, turning at every vertex): at every measured
-    point, |clearance - clearance at the start| <= the bound there, for every pair."""
+    point, |clearance - clearance at the start| <= the bound there, and the clearance is at
+    least the clearance along the start's normal less the bound along it, for every pair."""
     context = _context(request.getfixturevalue(scene_name))
     collision, nq = context.collision, context.rooted.model.nq
     rng = np.random.default_rng(11)
@@ -58,6 +59,12 @@ def test_no_pair_clearance_changes_by_more_than_the_local_bound(scene_name, requ
         change = np.abs(np.array([collision.clearances(x) for x in path]).T - start[:, None])
         # coal's distances are good to DISTANCE_TOLERANCE, which clearances() allow for.
         assert np.all(change <= bound + DISTANCE_TOLERANCE), "a pair moved more than its bound"
+        # Along the normals of the start's distance queries: the clearance along n less
+        # the bound on the motion along n never exceeds the real clearance.
+        along, bound_n = motion_bound(collision, path, along_normals=True)
+        assert np.all(along <= start + 1e-9)
+        real = np.array([collision.clearances(x) for x in path]).T
+        assert np.all(real >= along[:, None] - bound_n - DISTANCE_TOLERANCE)
         travel = np.cumsum(np.abs(np.diff(path, axis=0)), axis=0)
         glob = collision.pair_radii @ np.vstack([np.zeros(nq), travel]).T
         assert np.all(bound <= glob + 1e-12)  # never looser than the global bound
@@ -121,11 +128,19 @@ def test_a_sphere_on_the_first_joints_axis_moves_only_second_order(wm_context):
         assert np.all(change <= 2 * DISTANCE_TOLERANCE)  # it does not move
 
 
+def _path_to(points, steps, i, f, j, g):
+    """The polyline from segment i, fraction f to segment j, fraction g (j >= i)."""
+    start = points[i] + f * steps[i]
+    return np.vstack([start, points[i + 1:j + 1], points[j] + g * steps[j]])
+
+
 @pytest.mark.parametrize("scene_name", ["wm_scene", "mar_scene"])
-def test_certification_advances_to_where_the_bound_meets_the_clearance(scene_name, request):
-    """The positions certify_polyline advances to (``_Polyline.reach``) are where the
-    bound from the measurement reaches the pair's clearance: the bound there, measured
-    by ``motion_bound`` on the polyline from the measurement, equals the clearance."""
+def test_certification_advances_to_where_a_bound_meets_its_clearance(scene_name, request):
+    """The positions certify_polyline advances to (``_Polyline.reach``, local bounds, and
+    ``reach_global``) are where a bound from the measurement reaches the pair's clearance:
+    there, measured by ``motion_bound`` on the polyline from the measurement, the bound
+    that holds longer (isotropic against the clearance, or along the normal against the
+    clearance along it) is at its clearance; the global one, at the clearance."""
     context = _context(request.getfixturevalue(scene_name))
     collision, nq = context.collision, context.rooted.model.nq
     options = CertifyOptions()
@@ -139,18 +154,33 @@ def test_certification_advances_to_where_the_bound_meets_the_clearance(scene_nam
         i, f = int(rng.integers(0, 5)), float(rng.uniform(0, 1))
         start = points[i] + f * steps[i]
         clearance = collision.clearances(start)
-        pairs = np.flatnonzero(clearance > options.min_clearance)
-        collision.place(start)
-        full, stale_at = polyline.reach(pairs, i, f, clearance[pairs], options)
+        pairs = np.flatnonzero(clearance > options.min_clearance)[:40]
+        normals = collision.pair_normals(pairs)
+        separation = collision.pair_separations(pairs, normals)
+        full, stale_at = polyline.reach(pairs, i, f, clearance[pairs], separation, normals,
+                                        options)
         assert np.all(stale_at <= full)
-        for k in np.flatnonzero(np.isfinite(full)):
-            j, g = polyline.split(full[k])
-            path = np.vstack([start, points[i + 1:j + 1], points[j] + g * steps[j]])
-            if j == i:
-                path = np.vstack([start, points[i] + g * steps[i]])
-            bound = motion_bound(collision, path)[pairs[k], -1]
-            assert bound == pytest.approx(clearance[pairs[k]], rel=1e-9, abs=1e-12)
-            checked += 1
+        accumulated = travel @ collision.pair_radii[pairs].T
+        global_full, _ = polyline.reach_global(accumulated, np.arange(len(pairs)), i, f,
+                                               np.stack([clearance[pairs]] * 2))
+        assert np.all(global_full <= full + 1e-12)  # the local bounds reach further
+        for k in range(len(pairs)):
+            for position, local in ((full[k], True), (global_full[k], False)):
+                if not np.isfinite(position):
+                    continue
+                path = _path_to(points, steps, i, f, *polyline.split(position))
+                if local:
+                    isotropic = motion_bound(collision, path)[pairs[k], -1]
+                    every = np.tile([1.0, 0.0, 0.0], (len(collision.moving_pairs), 1))
+                    every[pairs] = normals  # the normals reach was given
+                    along, bound_n = motion_bound(collision, path, True, every)
+                    gap = min(isotropic - clearance[pairs[k]],
+                              bound_n[pairs[k], -1] - along[pairs[k]])
+                else:
+                    travelled = np.abs(np.diff(path, axis=0)).sum(axis=0)
+                    gap = collision.pair_radii[pairs[k]] @ travelled - clearance[pairs[k]]
+                assert abs(gap) <= 1e-6 * clearance[pairs[k]] + 1e-9
+                checked += 1
     assert checked > 20
 
 

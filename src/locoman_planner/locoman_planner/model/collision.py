@@ -135,6 +135,28 @@ def chain_spread(model: pin.Model, joint_id: int, radii: np.ndarray) -> np.ndarr
     return spread
 
 
+_SHAPE_KINDS = {coal.Sphere: 0, coal.Cylinder: 1, coal.Box: 2}
+
+
+def _shape_dims(geometry) -> tuple[float, float, float]:
+    """What a support function needs of a coal primitive (m): a box's half sides, a
+    cylinder's (radius, half length, 0), a sphere's (radius, 0, 0)."""
+    if isinstance(geometry, coal.Box):
+        return tuple(float(x) for x in geometry.halfSide)
+    if isinstance(geometry, coal.Cylinder):
+        return float(geometry.radius), float(geometry.halfLength), 0.0
+    return float(geometry.radius), 0.0, 0.0
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    """``vectors`` (n, 3) scaled to unit length; a zero one becomes (1, 0, 0), which is as
+    valid a direction for ``pair_separations`` as any (only less telling)."""
+    norms = np.linalg.norm(vectors, axis=1, keepdims=True)
+    fallback = np.zeros_like(vectors)
+    fallback[:, 0] = 1.0
+    return np.where(norms > 1e-12, vectors / np.maximum(norms, 1e-300), fallback)
+
+
 # eps_ijk as a (k, 3 * i + j) matrix: c @ it is the matrix of w -> w x c, row-major.
 _LEVI_CIVITA = np.zeros((3, 9))
 for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
@@ -379,6 +401,19 @@ class CollisionContext:
         self._side_weight = (self._side_mask[:, None, None, :]
                              * np.stack([np.ones(len(turn)), turn], axis=1)[:, :, None, None])
         self._placed_q: np.ndarray | None = None
+        self._last_results: dict = {}  # pair_clearances' coal results, by pair
+        # For support functions (``pair_separations``): each primitive's shape, and its
+        # placement in the base frame, fixed for the structure and the objects not held,
+        # fetched from the placed geometry for the others when first needed.
+        self._pair_geometry = np.array([self.pairs[k] for k in moving], dtype=int).reshape(-1, 2)
+        self._shape_kind = np.array([_SHAPE_KINDS[type(g.geometry)] for g in objects], dtype=int)
+        self._shape_dims = np.array([_shape_dims(g.geometry) for g in objects]).reshape(-1, 3)
+        self._frame_static = np.array([g.parentJoint == 0 for g in objects], dtype=bool)
+        self._frame_rotation = np.array([np.asarray(g.placement.rotation) for g in objects]
+                                        ).reshape(-1, 3, 3)
+        self._frame_translation = np.array([np.asarray(g.placement.translation)
+                                            for g in objects]).reshape(-1, 3)
+        self._frame_fetched = self._frame_static.copy()
         clearance = pin.GeometryModel()
         for g in objects:
             clearance.addGeometryObject(g)
@@ -399,9 +434,7 @@ class CollisionContext:
         # World-frame joint Jacobian: column j is (v_j, w_j), v_j = o_j x w_j, so a point c
         # moves at v_j + w_j x c per rad of joint j.
         jacobian = pin.computeJointJacobians(self.owner.rooted.model, self.data, self._placed_q)
-        placements = self._distance_data.oMg
-        centres = np.array([placements[g].translation
-                            for g in self._side_geometry[sides].tolist()]).reshape(-1, 3)
+        centres = self._frames(self._side_geometry[sides])[1]
         out = np.empty((len(centres), 2, 3, jacobian.shape[1]))
         # w x c = K(c) w, K(c)_ij = sum_k eps_ijk c_k
         out[:, 0] = jacobian[:3] + (centres @ _LEVI_CIVITA).reshape(-1, 3, 3) @ jacobian[3:]
@@ -430,6 +463,8 @@ class CollisionContext:
         ``q_model``: its signed distance (coal's GJK/EPA on the primitives) plus the allowed
         penetration, less ``DISTANCE_TOLERANCE`` for GJK's accuracy. Negative: in collision."""
         self._placed_q = np.array(q_model, dtype=float)
+        self._frame_fetched = self._frame_static.copy()
+        self._last_results = {}
         pin.computeDistances(self.owner.rooted.model, self.data, self._clearance_geometry,
                              self._distance_data, q_model)
         distances = [result.min_distance for result in self._distance_data.distanceResults]
@@ -438,6 +473,8 @@ class CollisionContext:
     def place(self, q_model: np.ndarray) -> None:
         """Put the geometry at ``q_model`` for ``pair_clearances`` and ``side_jacobians``."""
         self._placed_q = np.array(q_model, dtype=float)
+        self._frame_fetched = self._frame_static.copy()
+        self._last_results = {}
         pin.updateGeometryPlacements(self.owner.rooted.model, self.data,
                                      self._clearance_geometry, self._distance_data, q_model)
 
@@ -446,8 +483,56 @@ class CollisionContext:
         last put the geometry: one coal query per pair, for when only a few are needed."""
         geometry, data = self._clearance_geometry, self._distance_data
         offset = self.owner.allowed_penetration - DISTANCE_TOLERANCE
-        return np.array([pin.computeDistance(geometry, data, int(k)).min_distance
-                         for k in indices]) + offset
+        results = [pin.computeDistance(geometry, data, k) for k in np.asarray(indices).tolist()]
+        self._last_results = dict(zip(np.asarray(indices).tolist(), results))
+        return np.array([result.min_distance for result in results]) + offset
+
+    def pair_normals(self, indices: np.ndarray) -> np.ndarray:
+        """(len(indices), 3): per pair of ``moving_pairs`` ``indices``, the unit normal of
+        its last distance query (``clearances`` or ``pair_clearances``), in the base frame,
+        from its first primitive towards its second."""
+        last, results = self._last_results, self._distance_data.distanceResults
+        found = [last[k] if k in last else results[k] for k in np.asarray(indices).tolist()]
+        return _unit(np.array([result.normal for result in found]).reshape(-1, 3))
+
+    def pair_separations(self, indices: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """Per pair of ``moving_pairs`` ``indices`` where the geometry was last placed: its
+        clearance along the unit ``normals`` (len(indices), 3; from its first primitive
+        towards its second), from the primitives' support functions h(n) = max n . x:
+        -h_second(-n) - h_first(n), plus the allowed penetration, less
+        ``DISTANCE_TOLERANCE``. For any unit n it is at most the pair's clearance: the
+        two lie on either side of planes across n that far apart (overlap along n is at
+        least the penetration depth), which is what ``motion.certified`` keeps."""
+        geometries = self._pair_geometry[np.asarray(indices, dtype=int)]
+        rotation, translation = self._frames(geometries.ravel())
+        rotation = rotation.reshape(len(geometries), 2, 3, 3)
+        translation = translation.reshape(len(geometries), 2, 3)
+        kind, dims = self._shape_kind[geometries], self._shape_dims[geometries]
+        # Per side the direction its support is taken along: n for the first, -n for the
+        # second; in the primitive's own frame.
+        along = np.stack([normals, -normals], axis=1)  # (pairs, 2, 3)
+        local = np.einsum("psji,psj->psi", rotation, along)
+        extent = np.where(kind == 2, (np.abs(local) * dims).sum(axis=2),
+                          np.where(kind == 1, dims[..., 1] * np.abs(local[..., 2])
+                                   + dims[..., 0] * np.sqrt(np.maximum(
+                                       1.0 - local[..., 2] ** 2, 0.0)),
+                                   dims[..., 0]))
+        support = np.einsum("psj,psj->ps", along, translation) + extent  # h(n), h(-n)
+        return (-support[:, 1] - support[:, 0]
+                + (self.owner.allowed_penetration - DISTANCE_TOLERANCE))
+
+    def _frames(self, geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rotations (len, 3, 3) and translations (len, 3) of ``geometries`` where the
+        geometry was last placed, in the base frame."""
+        missing = geometries[~self._frame_fetched[geometries]]
+        if len(missing):
+            placements = self._distance_data.oMg
+            for g in set(missing.tolist()):
+                placement = placements[g]
+                self._frame_rotation[g] = placement.rotation
+                self._frame_translation[g] = placement.translation
+            self._frame_fetched[missing] = True
+        return self._frame_rotation[geometries], self._frame_translation[geometries]
 
     def keeping(self, margins: np.ndarray):
         """A sample check that also fails where a pair of ``moving_pairs`` comes closer

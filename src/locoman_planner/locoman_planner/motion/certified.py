@@ -71,7 +71,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from locoman_planner.model.collision import CollisionContext
+from locoman_planner.model.collision import _LEVI_CIVITA, CollisionContext
 
 
 @dataclass
@@ -149,10 +149,13 @@ def certify_polyline(collision: CollisionContext, points: np.ndarray, options: C
     if measured[active].min() < options.min_clearance:
         return Certificate(False, evaluations, distances, 0, 0.0, float(measured[active].min()))
     polyline = _Polyline(steps, travel, collision)
+    # m: per vertex and active pair, its global bound accumulated from the first vertex
+    accumulated = _product(travel, radii[active].T)
     # Per active pair: the polyline position (segment + fraction) up to which its bound
     # stays within its whole last measured clearance, and the one past which it is worth
     # measuring again when some pair needs a measurement.
-    full, stale_at = polyline.reach(active, 0, 0.0, measured[active], options)
+    full, stale_at = _reach(polyline, accumulated, active, np.arange(len(active)), 0, 0.0,
+                            measured[active], kept, options)
     end = float(len(steps))
     while True:
         here = float(full.min())
@@ -175,24 +178,74 @@ def certify_polyline(collision: CollisionContext, points: np.ndarray, options: C
             if low.any():
                 return Certificate(False, evaluations, distances, i, f,
                                    float(clearance[low].min()))
-        full[stale], stale_at[stale] = polyline.reach(pairs, i, f, clearance, options)
+        full[stale], stale_at[stale] = _reach(polyline, accumulated, active, stale, i, f,
+                                              clearance, kept, options)
 
 
-def motion_bound(collision: CollisionContext, points: np.ndarray) -> np.ndarray:
+# Pairs per measurement whose reach is worked out with the local bounds: those the global
+# bound lets go least far, which set where the next measurement is. The others keep the
+# global bound's reach, found at little cost (a measurement costs more for each pair it
+# follows locally than the few it would save: L7, 5000 evaluations either way from 8 on).
+LOCAL_PAIRS = 8
+
+
+def _reach(polyline: _Polyline, accumulated: np.ndarray, active: np.ndarray, rows: np.ndarray,
+           i: int, f: float, clearance: np.ndarray, kept: np.ndarray,
+           options: CertifyOptions) -> tuple[np.ndarray, np.ndarray]:
+    """For the active pairs ``rows`` (into ``active``, indices into ``moving_pairs``)
+    measured at segment ``i``, fraction ``f`` with ``clearance`` (m, less the reserve
+    ``kept``): the polyline positions up to which their bound stays within it, and within
+    the part of it past which they are measured again if some pair is (inf: the end comes
+    first). The global bound (``accumulated``, per vertex and active pair) for all; the
+    local ones, isotropic and along the pair's normal, for the ``LOCAL_PAIRS`` the global
+    bound lets go least far."""
+    spare = np.maximum(options.refresh_fraction * clearance, options.min_clearance)
+    full, stale_at = polyline.reach_global(accumulated, rows, i, f,
+                                           np.stack([clearance, clearance - spare]))
+    chosen = np.argsort(full)[:LOCAL_PAIRS]
+    chosen = chosen[full[chosen] < polyline.segments]
+    if len(chosen):
+        pairs = active[rows[chosen]]
+        normals = polyline.collision.pair_normals(pairs)
+        separation = polyline.collision.pair_separations(pairs, normals) - kept[pairs]
+        local_full, local_stale = polyline.reach(pairs, i, f, clearance[chosen], separation,
+                                                 normals, options)
+        # The local bounds are never above the global one, but may stop at the horizon.
+        full[chosen] = np.maximum(full[chosen], local_full)
+        stale_at[chosen] = np.maximum(stale_at[chosen], local_stale)
+    return full, stale_at
+
+
+def motion_bound(collision: CollisionContext, points: np.ndarray,
+                 along_normals: bool = False, normals: np.ndarray | None = None):
     """(moving pairs, K) m: per pair of ``collision.moving_pairs``, the bound (module
-    docstring) on how much its distance can have changed from ``points[0]`` to each vertex
-    of the polyline through ``points`` (K, nq; model order, rad), from the configuration
-    measured at ``points[0]``: the sum over the pair's sides of min(global, local)."""
+    docstring) on how far the points of its two sides can have moved towards each other
+    from ``points[0]`` to each vertex of the polyline through ``points`` (K, nq; model
+    order, rad), from the configuration measured at ``points[0]``: the sum over the pair's
+    sides of min(global, local). With ``along_normals``: (separations, bounds), the
+    pairs' clearances along ``normals`` (moving pairs, 3; default: those of their distance
+    queries at ``points[0]``; ``pair_separations``), and the bounds along them."""
     points = np.asarray(points, dtype=float)
     steps = np.diff(points, axis=0)
     travel = np.vstack([np.zeros(points.shape[1]), np.cumsum(np.abs(steps), axis=0)])
     polyline = _Polyline(steps, travel, collision)
-    collision.place(points[0])
+    collision.clearances(points[0])
     sides = np.arange(len(collision.side_radii))
-    values = polyline.values(sides, collision.side_jacobians(sides), 0, 0.0, len(steps),
-                             np.zeros((len(sides), 1)))
-    least = np.minimum(values[:, 0], values[:, 1])
-    return least[collision.pair_sides[:, 0]] + least[collision.pair_sides[:, 1]]
+    jacobians = collision.side_jacobians(sides)
+    pairs = np.arange(len(collision.moving_pairs))
+    first, second = collision.pair_sides[:, 0], collision.pair_sides[:, 1]
+    if not along_normals:
+        (values,) = polyline.values(jacobians, 0, 0.0, len(steps), np.zeros((len(sides), 1)))
+        least = np.minimum(values[:, 0], values[:, 1])
+        return least[first] + least[second]
+    if normals is None:
+        normals = collision.pair_normals(pairs)
+    separation = collision.pair_separations(pairs, normals)
+    rows = _directional(jacobians[collision.pair_sides], normals).reshape(-1, polyline.nq)
+    values, along = polyline.values(jacobians, 0, 0.0, len(steps), np.zeros((len(sides), 1)),
+                                    directional=rows, carried_directional=np.zeros((len(pairs), 1)))
+    summed = values[first] + values[second]
+    return separation, np.minimum(summed[:, 0], along + summed[:, 3])
 
 
 class _Polyline:
@@ -207,9 +260,9 @@ class _Polyline:
     not one per sample."""
 
     RUN_TOLERANCE = 1e-9  # 1 - cos of the angle between neighbours that stay in one run
-    WINDOW = 64  # segments: a bound is followed this far from a measurement, then ...
-    GROWTH = 4  # ... this many times further, at most; a pair that has not used up its
-    # clearance by then is measured again there.
+    WINDOW = 64  # segments: a local bound is followed this far from a measurement, then
+    GROWTH = 4  # this many times further, at most; a pair that has not used up its
+    HORIZON = 2  # clearance by then is measured again there (windows: HORIZON).
 
     def __init__(self, steps: np.ndarray, travel: np.ndarray,
                  collision: CollisionContext) -> None:
@@ -236,6 +289,7 @@ class _Polyline:
                                                     np.cumsum(off, axis=0)])])
         self.rates = np.hstack([np.abs(steps), off])  # (K - 1, 2 nq): their rates
         self.linear = _side_linear(collision)
+        self.sides = None  # the sides ``values`` works on, set by ``reach``
 
     def split(self, position: float) -> tuple[int, float]:
         """(segment, fraction) of a polyline position (segment + fraction)."""
@@ -246,16 +300,52 @@ class _Polyline:
         """The joint travel (nq) at segment ``i``, fraction ``f``."""
         return self.travel[i, :self.nq] + f * self.rates[i, :self.nq]
 
-    def values(self, sides: np.ndarray, jacobians: np.ndarray, i: int, f: float, stop: int,
-               carried: np.ndarray, offset: int | None = None) -> np.ndarray:
-        """(sides, 3, W + 1): per side of ``sides`` (indices into the context's sides),
-        measured at segment ``i``, fraction ``f`` (the geometry placed there), at the
-        vertices of segments ``offset`` (default i, from f) to ``stop``: the global bound,
-        the local bound, and (but at the last vertex) the square of the spread's growth
-        over the next segment, m. ``carried``: (sides, 1), the local bound's first-order
-        sum over the runs at vertex ``offset`` (0 for offset i), updated to ``stop``."""
+    def reach_global(self, accumulated: np.ndarray, columns: np.ndarray, i: int, f: float,
+                     targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For pairs measured at segment ``i``, fraction ``f``, whose global bound
+        accumulated from the first vertex is ``accumulated[:, columns]`` (m): the positions
+        where it has grown by ``targets`` (2, pairs; the whole clearance, the stale part)
+        since, inf past the end."""
+        here = accumulated[i:i + 2, columns]
+        limit = here[0] + f * (here[1] - here[0]) + targets  # (2, pairs)
+        found = np.full(limit.shape, np.inf)
+        first, window = i + 1, 16
+        pending = np.arange(limit.shape[1])
+        while True:
+            stop = min(self.segments + 1, first + window)
+            ahead = accumulated[first - 1:stop, columns[pending]]  # (W + 1, pending)
+            over = ahead[None, 1:] > limit[:, None, pending]  # (2, W, pending)
+            which, column = np.nonzero(over.any(axis=1))
+            if len(which):
+                step = over[which, :, column].argmax(axis=1)  # the window step it crosses
+                low, high = ahead[step, column], ahead[step + 1, column]
+                p = pending[column]
+                found[which, p] = first - 1 + step + np.clip(
+                    (limit[which, p] - low) / np.maximum(high - low, 1e-300), 0.0, 1.0)
+            pending = pending[np.isinf(found[:, pending]).any(axis=0)]
+            if not len(pending) or stop > self.segments:
+                return found[0], found[1]
+            # A target already met is not looked for again.
+            limit[:, pending] = np.where(np.isinf(found[:, pending]), limit[:, pending], np.inf)
+            first, window = stop, 4 * window
+
+    def values(self, jacobians: np.ndarray, i: int, f: float, stop: int, carried: np.ndarray,
+               offset: int | None = None, directional: np.ndarray | None = None,
+               carried_directional: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """Per side of ``self.sides`` (all the context's if None), with their
+        ``side_jacobians`` at the measurement, at segment ``i``, fraction ``f``, at the
+        vertices of segments ``offset`` (default i, from f) to ``stop``, (sides, 4, W + 1)
+        m: the global bound, the local bound, the square of the spread's growth over the
+        next segment (0 at the last vertex), and the local bound's second-order part (with
+        e's). ``carried``: (sides, 1), the local bound's first-order sum over the runs at
+        vertex ``offset`` (0 for offset i), updated to ``stop``. With ``directional``
+        (pairs * 8, nq), the first-order rows of pairs along their normals, also
+        (pairs, W + 1): that first order summed over each pair's two sides, from
+        ``carried_directional`` (pairs, 1), updated likewise."""
         offset = i if offset is None else offset
-        nsides, nq = len(sides), self.nq
+        nq = self.nq
+        linear = self.linear if self.sides is None else self.linear[self.sides]
+        nsides = len(linear)
         origin = self.travel[i] + f * self.rates[i]
         vertices = self.travel[offset:stop + 1] - origin  # (W + 1, 2 nq)
         along = self.along[offset:stop]
@@ -267,56 +357,89 @@ class _Polyline:
         # First order: lambda |J d| summed over the steps, plus |e| . r (below).
         run_of = self.run[offset:stop]
         low = run_of[0]
-        speeds = _product(jacobians.reshape(-1, nq),
-                          self.direction[low:run_of[-1] + 1].T).reshape(nsides, 2, 3, -1)
+        directions = self.direction[low:run_of[-1] + 1].T  # (nq, runs)
+        speeds = _product(jacobians.reshape(-1, nq), directions).reshape(nsides, 2, 3, -1)
         per_run = np.sqrt((speeds * speeds).sum(axis=2)).sum(axis=1)  # (sides, runs)
-        out = np.empty((nsides, 3, width))
+        out = np.empty((nsides, 4, width))
         out[:, 1, 0] = carried[:, 0]
         np.cumsum(per_run[:, run_of - low] * along, axis=1, out=out[:, 1, 1:])
         out[:, 1, 1:] += carried
         carried[:] = out[:, 1, -1:]
         # The global bound R . V, the spread s . V, and the bound on e's motion.
-        functionals = _product(self.linear[sides].reshape(3 * nsides, 2 * nq),
-                               vertices.T).reshape(nsides, 3, width)
+        functionals = _product(linear.reshape(3 * nsides, 2 * nq), vertices.T).reshape(
+            nsides, 3, width)
         spread = functionals[:, 1]
         out[:, 0] = functionals[:, 0]
-        out[:, 1] += functionals[:, 2] + 0.5 * spread * spread
+        out[:, 3] = functionals[:, 2] + 0.5 * spread * spread
+        out[:, 1] += out[:, 3]
         out[:, 2, :-1] = spread[:, 1:] - spread[:, :-1]
         out[:, 2, :-1] *= out[:, 2, :-1]
         out[:, 2, -1] = 0.0
-        return out
+        if directional is None:
+            return (out,)
+        # Along a normal n: |n . J_c a| + |n x J_w a| per side, summed over the two.
+        normal = _product(directional, directions).reshape(-1, 2, 4, directions.shape[1])
+        per_run = (np.abs(normal[:, :, 0]).sum(axis=1)
+                   + np.sqrt((normal[:, :, 1:] ** 2).sum(axis=2)).sum(axis=1))  # (pairs, runs)
+        first = np.empty((len(per_run), width))
+        first[:, 0] = carried_directional[:, 0]
+        np.cumsum(per_run[:, run_of - low] * along, axis=1, out=first[:, 1:])
+        first[:, 1:] += carried_directional
+        carried_directional[:] = first[:, -1:]
+        return out, first
 
     def reach(self, pairs: np.ndarray, i: int, f: float, clearance: np.ndarray,
+              separation: np.ndarray, normals: np.ndarray,
               options: CertifyOptions) -> tuple[np.ndarray, np.ndarray]:
         """For ``pairs`` (indices into ``moving_pairs``) measured at segment ``i``, fraction
-        ``f`` (the geometry placed there) with ``clearance`` (m): the polyline positions up
-        to which their bound stays within the clearance, and within the part of it past
-        which they are measured again if some pair is (inf: the end comes first)."""
-        count = len(pairs)
+        ``f`` (the geometry placed there) with ``clearance`` (m), and ``separation`` (m)
+        along their unit ``normals`` (pairs, 3; ``pair_separations``): the polyline
+        positions up to which one of their two local bounds, isotropic or along the
+        normal, stays within its clearance, and within the part of it past which they are
+        measured again if some pair is (inf: the end comes first)."""
+        count, nq = len(pairs), self.nq
         # The pairs' sides, once each; a pair's bound is the sum of its two sides'.
-        marked = np.zeros(len(self.linear), dtype=bool)
         pair_sides = self.collision.pair_sides[pairs]
-        marked[pair_sides] = True
-        sides = np.flatnonzero(marked)
-        slot = (np.cumsum(marked) - 1)[pair_sides]  # (pairs, 2): rows of ``sides``
-        spare = np.maximum(options.refresh_fraction * clearance, options.min_clearance)
-        targets = np.stack([clearance, clearance - spare])  # (2, pairs): full, stale
+        # (a few pairs: plain Python is quicker than np.unique here)
+        listed = sorted(set(pair_sides.ravel().tolist()))
+        row_of = {side: row for row, side in enumerate(listed)}
+        self.sides = np.array(listed)
+        slot = np.array([row_of[side] for side in pair_sides.ravel().tolist()]).reshape(count, 2)
+        jacobians = self.collision.side_jacobians(self.sides)  # (sides, 2, 3, nq)
+        directional = _directional(jacobians[slot], normals)  # (pairs, 2, 4, nq)
+        # (2 bounds, 2 targets, pairs): isotropic, along n; whole clearance, then stale.
+        budget = np.stack([clearance, separation])
+        spare = np.maximum(options.refresh_fraction * budget, options.min_clearance)
+        targets = np.stack([budget, budget - spare], axis=1)
         found = np.full((2, count), np.inf)
         rows = np.arange(count)  # the pairs still looking for a crossing
-        carried = np.zeros((len(sides), 1))
-        jacobians = self.collision.side_jacobians(sides)  # (sides, 2, 3, nq)
+        carried = np.zeros((len(self.sides), 1))
+        carried_directional = np.zeros((count, 1))
         offset, stop = i, min(self.segments, i + self.WINDOW)
-        for window in range(_HORIZON):
-            values = self.values(sides, jacobians, i, f, stop, carried, offset)
-            least = np.minimum(values[:, 0], values[:, 1])
+        for _ in range(self.HORIZON):
+            carried_rows = carried_directional[rows]
+            values, along = self.values(jacobians, i, f, stop, carried, offset,
+                                        directional[rows].reshape(-1, nq), carried_rows)
+            carried_directional[rows] = carried_rows
             a, b = slot[rows, 0], slot[rows, 1]
-            over = (least[a] + least[b])[None, :, 1:] > targets[:, rows, None]  # (2, rows, W)
+            least = np.minimum(values[:, 0], values[:, 1])
+            summed = values[a] + values[b]  # (rows, 4, W + 1)
+            # Along n: the first order along it, the rest (global, second order) as is.
+            normal_bound = np.minimum(summed[:, 0], along + summed[:, 3])
+            over = (((least[a] + least[b])[None, :, 1:] > targets[0][:, rows, None])
+                    & (normal_bound[None, :, 1:] > targets[1][:, rows, None]))  # (2, rows, W)
             which, hit = np.nonzero(over.any(axis=2) & np.isinf(found[:, rows]))
             if len(which):
                 seg = over[which, hit].argmax(axis=1)  # the window step where it crosses
-                tau = _crossing(values[a[hit], :, seg], values[a[hit], :, seg + 1],
-                                values[b[hit], :, seg], values[b[hit], :, seg + 1],
-                                targets[which, rows[hit]])
+                start, end = summed[hit, :, seg], summed[hit, :, seg + 1]  # (hits, 4)
+                # Both bounds' crossings in one go: isotropic rows, then along n.
+                start_n, end_n = start.copy(), end.copy()
+                start_n[:, 1] = along[hit, seg] + start[:, 3]
+                end_n[:, 1] = along[hit, seg + 1] + end[:, 3]
+                tau = _crossing(np.vstack([start, start_n]), np.vstack([end, end_n]),
+                                np.concatenate([targets[0][which, rows[hit]],
+                                                targets[1][which, rows[hit]]]))
+                tau = np.maximum(tau[:len(hit)], tau[len(hit):])
                 if offset == i:
                     position = np.where(seg == 0, i + f + tau * (1.0 - f), i + seg + tau)
                 else:
@@ -331,11 +454,23 @@ class _Polyline:
             # Within its clearance up to here: measured again here at the latest.
             rest = found[:, rows]
             found[:, rows] = np.where(np.isinf(rest), float(offset), rest)
+        self.sides = None
         return found[0], found[1]
 
 
-# Windows of a reach: a pair not past its target within them is measured again there.
-_HORIZON = 2
+def _directional(jacobians: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(pairs, 2, 4, nq) m/rad: per pair and side, from its ``side_jacobians``
+    (pairs, 2, 2, 3, nq), the rows whose products with a step a bound how fast its points
+    move along the pair's unit normal n: n . J_c a, and n x (J_w a) (times the motion
+    radius): (w x r) . n = r . (n x w) <= rho |n x w|."""
+    out = np.empty(jacobians.shape[:2] + (4, jacobians.shape[-1]))
+    out[:, :, 0] = np.einsum("pk,pskn->psn", normals, jacobians[:, :, 0])
+    # n x w = -(w x n) = -K(n) w, K as in model.collision (w -> w x n).
+    cross = -(normals @ _LEVI_CIVITA).reshape(-1, 1, 3, 3)
+    out[:, :, 1:] = cross @ jacobians[:, :, 1]
+    return out
+
+
 # Multiply-adds up to which OpenBLAS runs a matrix product on the calling thread (65536 *
 # GEMM_MULTITHREAD_THRESHOLD, 4 by default). Above it, waking its threads costs more than
 # these small products, the more so on a busy 2-core machine (4x on certify_polyline).
@@ -371,28 +506,20 @@ def _side_linear(collision: CollisionContext) -> np.ndarray:
     return _LINEAR[collision]
 
 
-def _crossing(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray,
-              target: np.ndarray) -> np.ndarray:
-    """Per pair, the largest t in [0, 1] at which a step's bound, the sum over its two
-    sides of min(global, local), is still at most ``target``. ``a0``, ``a1`` (pairs, 3):
-    the first side's ``_Polyline.values`` at the step's two ends, ``b0``, ``b1`` the
-    second's. Along the step a side's global bound is g0 + (g1 - g0) t and its local one
-    l0 + (l1 - l0 - q) t + q t^2, q half the spread's growth squared; the sum of the mins
-    is the min of the four sums, so t is the largest of their four crossings."""
-    # Per side: global (constant, slope) and local (constant, slope, square).
-    a_square, b_square = 0.5 * a0[:, 2], 0.5 * b0[:, 2]
-    a_global, b_global = (a0[:, 0], a1[:, 0] - a0[:, 0]), (b0[:, 0], b1[:, 0] - b0[:, 0])
-    a_local = (a0[:, 1], a1[:, 1] - a0[:, 1] - a_square)
-    b_local = (b0[:, 1], b1[:, 1] - b0[:, 1] - b_square)
-    zero = np.zeros_like(a_square)
-    # The four sums (global or local on each side), as rows.
-    c0 = np.stack([a_global[0] + b_global[0], a_global[0] + b_local[0],
-                   a_local[0] + b_global[0], a_local[0] + b_local[0]])
-    c1 = np.stack([a_global[1] + b_global[1], a_global[1] + b_local[1],
-                   a_local[1] + b_global[1], a_local[1] + b_local[1]])
-    c2 = np.stack([zero, b_square, a_square, a_square + b_square])
+def _crossing(start: np.ndarray, end: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Per pair, a t in [0, 1] up to which, along a step, min(global, local) of the pair's
+    two sides' summed bounds stays within ``target``; ``start``, ``end`` (pairs, 3 or
+    more): the sums of the sides' ``_Polyline.values`` at the step's two ends. Along the
+    step the global sum is g0 + (g1 - g0) t and the local one l0 + (l1 - l0 - q) t + q t^2,
+    q half the summed squares of the spreads' growth. It is at most the sum over the
+    sides of their own mins, which the vertices are tested with, so t is conservative."""
+    square = 0.5 * start[:, 2]
+    c0 = start[:, :2].T  # (2, pairs): global, local
+    c1 = (end[:, :2] - start[:, :2]).T
+    c1[1] -= square
     room = target - c0
-    # The root of c2 t^2 + c1 t = room in its stable form; negative room gives t < 0.
-    root = np.sqrt(np.maximum(c1 * c1 + 4.0 * c2 * room, 0.0))
+    # The root of q t^2 + c1 t = room (q = 0 for the global sum) in its stable form;
+    # negative room gives t < 0.
+    root = np.sqrt(np.maximum(c1 * c1 + np.array([0.0, 4.0])[:, None] * square * room, 0.0))
     t = 2.0 * room / np.maximum(c1 + root, 1e-300)
     return np.clip(t.max(axis=0), 0.0, 1.0)
