@@ -148,22 +148,27 @@ def certify_polyline(collision: CollisionContext, points: np.ndarray, options: C
         return Certificate(True, evaluations, distances)
     if measured[active].min() < options.min_clearance:
         return Certificate(False, evaluations, distances, 0, 0.0, float(measured[active].min()))
-    polyline = _Polyline(steps, travel, collision)
+    polyline = _Polyline(steps, travel, collision, points)
     # m: per vertex and active pair, its global bound accumulated from the first vertex
     accumulated = _product(travel, radii[active].T)
     # Per active pair: the polyline position (segment + fraction) up to which its bound
     # stays within its whole last measured clearance, and the one past which it is worth
-    # measuring again when some pair needs a measurement.
-    full, stale_at = _reach(polyline, accumulated, active, np.arange(len(active)), 0, 0.0,
-                            measured[active], kept, options)
+    # measuring again when some pair needs a measurement: from the global bound, and for
+    # the closest pairs from the local ones (``_Lookahead``).
+    full, stale_at = polyline.reach_global(accumulated, np.arange(len(active)), 0, 0.0,
+                                           _targets(measured[active], options))
+    lookahead = _Lookahead(polyline, active, kept, options)
+    evaluations += lookahead.advance(full, stale_at, 0.0)
+    distances += lookahead.distances
     end = float(len(steps))
     while True:
         here = float(full.min())
         if here >= end:
-            return Certificate(True, evaluations, distances)
+            return Certificate(True, evaluations, distances + lookahead.distances)
         i, f = polyline.split(here)
         if evaluations >= options.max_evaluations:
-            return Certificate(False, evaluations, distances, i, f, float("nan"))
+            return Certificate(False, evaluations, distances + lookahead.distances, i, f,
+                               float("nan"))
         evaluations += 1
         stale = np.flatnonzero(stale_at <= here)
         pairs = active[stale]
@@ -176,44 +181,99 @@ def certify_polyline(collision: CollisionContext, points: np.ndarray, options: C
             still = _times(radii[pairs], travel[-1] - polyline.at(i, f)) > 1e-15
             low = (clearance < options.min_clearance) & still
             if low.any():
-                return Certificate(False, evaluations, distances, i, f,
+                return Certificate(False, evaluations, distances + lookahead.distances, i, f,
                                    float(clearance[low].min()))
-        full[stale], stale_at[stale] = _reach(polyline, accumulated, active, stale, i, f,
-                                              clearance, kept, options)
+        full[stale], stale_at[stale] = polyline.reach_global(accumulated, stale, i, f,
+                                                             _targets(clearance, options))
+        evaluations += lookahead.advance(full, stale_at, here)
 
 
-# Pairs per measurement whose reach is worked out with the local bounds: those the global
-# bound lets go least far, which set where the next measurement is. The others keep the
-# global bound's reach, found at little cost (a measurement costs more for each pair it
-# follows locally than the few it would save: L7, 5000 evaluations either way from 8 on).
-LOCAL_PAIRS = 8
-
-
-def _reach(polyline: _Polyline, accumulated: np.ndarray, active: np.ndarray, rows: np.ndarray,
-           i: int, f: float, clearance: np.ndarray, kept: np.ndarray,
-           options: CertifyOptions) -> tuple[np.ndarray, np.ndarray]:
-    """For the active pairs ``rows`` (into ``active``, indices into ``moving_pairs``)
-    measured at segment ``i``, fraction ``f`` with ``clearance`` (m, less the reserve
-    ``kept``): the polyline positions up to which their bound stays within it, and within
-    the part of it past which they are measured again if some pair is (inf: the end comes
-    first). The global bound (``accumulated``, per vertex and active pair) for all; the
-    local ones, isotropic and along the pair's normal, for the ``LOCAL_PAIRS`` the global
-    bound lets go least far."""
+def _targets(clearance: np.ndarray, options: CertifyOptions) -> np.ndarray:
+    """(2, pairs) m: how far a pair's bound may grow from a measurement with ``clearance``
+    before it is used up, and before it is worth measuring again if some pair is."""
     spare = np.maximum(options.refresh_fraction * clearance, options.min_clearance)
-    full, stale_at = polyline.reach_global(accumulated, rows, i, f,
-                                           np.stack([clearance, clearance - spare]))
-    chosen = np.argsort(full)[:LOCAL_PAIRS]
-    chosen = chosen[full[chosen] < polyline.segments]
-    if len(chosen):
-        pairs = active[rows[chosen]]
-        normals = polyline.collision.pair_normals(pairs)
-        separation = polyline.collision.pair_separations(pairs, normals) - kept[pairs]
-        local_full, local_stale = polyline.reach(pairs, i, f, clearance[chosen], separation,
-                                                 normals, options)
-        # The local bounds are never above the global one, but may stop at the horizon.
-        full[chosen] = np.maximum(full[chosen], local_full)
-        stale_at[chosen] = np.maximum(stale_at[chosen], local_stale)
-    return full, stale_at
+    return np.stack([clearance, clearance - spare])
+
+
+class _Lookahead:
+    """The local bounds, for the few pairs that set where measurements are.
+
+    After each measurement, the ``CLOSEST`` active pairs that the global bound lets go
+    least far are measured at the current position and at up to ``POINTS - 1`` positions
+    ahead, spaced by how far their local bounds reached last time, and not beyond where
+    some other pair needs measuring anyway. A pair is then certified from the current
+    position on as far as the chain of those measurements' reaches goes unbroken (each
+    measurement's reach at least up to the next one's position). Measuring several
+    positions at once lets one vectorised computation follow all of them: per position, a
+    handful of coal queries and Jacobians instead of a whole round of array work."""
+
+    CLOSEST = 8
+    POINTS = 6
+
+    def __init__(self, polyline: _Polyline, active: np.ndarray, kept: np.ndarray,
+                 options: CertifyOptions) -> None:
+        self.polyline = polyline
+        self.active = active
+        self.kept = kept
+        self.options = options
+        self.spacing: float | None = None  # polyline positions a local measurement reached
+        self.distances = 0
+
+    def advance(self, full: np.ndarray, stale_at: np.ndarray, here: float) -> int:
+        """Measure the closest pairs at ``here`` (where the geometry is placed) and ahead,
+        and raise their ``full`` and ``stale_at`` (per active pair) to what their local
+        bounds certify; the configurations measured beyond ``here``."""
+        polyline, collision = self.polyline, self.polyline.collision
+        end = float(polyline.segments)
+        chosen = np.argsort(full)[:self.CLOSEST]
+        chosen = chosen[full[chosen] < end]
+        if len(chosen) == 0:
+            return 0
+        others = np.delete(full, chosen)
+        limit = min(end, float(others.min()) if len(others) else end)
+        positions = [here]
+        if self.spacing is not None:
+            while len(positions) < self.POINTS and positions[-1] + self.spacing < limit:
+                positions.append(positions[-1] + self.spacing)
+        pairs = self.active[chosen]
+        sides, slot = _sides_of(collision.pair_sides[pairs])
+        measured = []
+        for k, position in enumerate(positions):
+            i, f = polyline.split(position)
+            if k:
+                collision.place(polyline.point(i, f))
+            clearance = collision.pair_clearances(pairs) - self.kept[pairs]
+            normals = collision.pair_normals(pairs)
+            separation = collision.pair_separations(pairs, normals) - self.kept[pairs]
+            measured.append((i, f, clearance, separation, normals,
+                             collision.side_jacobians(sides)))
+        self.distances += len(pairs) * len(positions)
+        found = polyline.reach_local(sides, slot, measured, self.options)  # (2, points, pairs)
+        # The chain: a measurement counts if the pair was certified up to its position.
+        reach = found[0]
+        best = np.maximum.accumulate(reach, axis=0)
+        before = np.vstack([full[chosen], np.maximum(full[chosen], best)])  # (points + 1, pairs)
+        at = np.array(positions)[:, None]
+        broken = np.vstack([at > before[:-1], np.ones((1, len(chosen)), dtype=bool)])
+        last = broken.argmax(axis=0)  # measurements 0 .. last - 1 count
+        full[chosen] = before[last, np.arange(len(chosen))]
+        counted = last > 0
+        stale = found[1][np.maximum(last - 1, 0), np.arange(len(chosen))]
+        stale_at[chosen] = np.where(counted, np.maximum(stale_at[chosen], stale), stale_at[chosen])
+        # Next time, space the measurements by how far the closest pair's bounds reached.
+        spans = reach - at
+        spans = spans[np.isfinite(spans)]
+        self.spacing = 0.9 * float(spans.min()) if len(spans) and spans.min() > 0 else None
+        return len(positions) - 1
+
+
+def _sides_of(pair_sides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The sides (indices into the context's) of pairs with ``pair_sides`` (pairs, 2),
+    once each, and each pair's two rows among them (pairs, 2). Plain Python: there are few."""
+    listed = sorted(set(pair_sides.ravel().tolist()))
+    row_of = {side: row for row, side in enumerate(listed)}
+    rows = [row_of[side] for side in pair_sides.ravel().tolist()]
+    return np.array(listed, dtype=int), np.array(rows, dtype=int).reshape(-1, 2)
 
 
 def motion_bound(collision: CollisionContext, points: np.ndarray,
@@ -230,22 +290,16 @@ def motion_bound(collision: CollisionContext, points: np.ndarray,
     travel = np.vstack([np.zeros(points.shape[1]), np.cumsum(np.abs(steps), axis=0)])
     polyline = _Polyline(steps, travel, collision)
     collision.clearances(points[0])
-    sides = np.arange(len(collision.side_radii))
-    jacobians = collision.side_jacobians(sides)
     pairs = np.arange(len(collision.moving_pairs))
-    first, second = collision.pair_sides[:, 0], collision.pair_sides[:, 1]
-    if not along_normals:
-        (values,) = polyline.values(jacobians, 0, 0.0, len(steps), np.zeros((len(sides), 1)))
-        least = np.minimum(values[:, 0], values[:, 1])
-        return least[first] + least[second]
+    sides, slot = _sides_of(collision.pair_sides)
     if normals is None:
         normals = collision.pair_normals(pairs)
     separation = collision.pair_separations(pairs, normals)
-    rows = _directional(jacobians[collision.pair_sides], normals).reshape(-1, polyline.nq)
-    values, along = polyline.values(jacobians, 0, 0.0, len(steps), np.zeros((len(sides), 1)),
-                                    directional=rows, carried_directional=np.zeros((len(pairs), 1)))
-    summed = values[first] + values[second]
-    return separation, np.minimum(summed[:, 0], along + summed[:, 3])
+    values = polyline.local_values(sides, slot,
+                                   [(0, 0.0, collision.side_jacobians(sides), normals)], len(steps))
+    if along_normals:
+        return separation, values["normal"][0]
+    return values["isotropic"][0]
 
 
 class _Polyline:
@@ -256,20 +310,19 @@ class _Polyline:
     direction d: each step is lambda d + e, lambda >= 0, so a side's first-order motion
     over it, |J (lambda d + e)|, is at most lambda |J d| + sum_j |e_j| r_j (|J_j| <= r_j,
     the sweep radius). That holds for any grouping; grouping the straight parts of a
-    timed trajectory's samples leaves e at rounding level and costs one |J d| per run,
-    not one per sample."""
+    timed trajectory's samples leaves e at rounding level."""
 
     RUN_TOLERANCE = 1e-9  # 1 - cos of the angle between neighbours that stay in one run
-    WINDOW = 64  # segments: a local bound is followed this far from a measurement, then
-    GROWTH = 4  # this many times further, at most; a pair that has not used up its
-    HORIZON = 2  # clearance by then is measured again there (windows: HORIZON).
+    WINDOW = 64  # segments: a local bound is followed this far from a measurement; a pair
+    # that has not used up its clearance by then is certified up to there
 
-    def __init__(self, steps: np.ndarray, travel: np.ndarray,
-                 collision: CollisionContext) -> None:
+    def __init__(self, steps: np.ndarray, travel: np.ndarray, collision: CollisionContext,
+                 points: np.ndarray | None = None) -> None:
         self.steps = steps  # (K - 1, nq) rad, signed
         self.collision = collision
         self.segments = len(steps)
         self.nq = steps.shape[1]
+        self.vertices = points  # (K, nq): the polyline's points, for ``point``
         length = np.linalg.norm(steps, axis=1)
         unit = steps / np.where(length > 0, length, 1.0)[:, None]
         turn = np.einsum("kj,kj->k", unit[1:], unit[:-1]) < 1.0 - self.RUN_TOLERANCE
@@ -289,7 +342,6 @@ class _Polyline:
                                                     np.cumsum(off, axis=0)])])
         self.rates = np.hstack([np.abs(steps), off])  # (K - 1, 2 nq): their rates
         self.linear = _side_linear(collision)
-        self.sides = None  # the sides ``values`` works on, set by ``reach``
 
     def split(self, position: float) -> tuple[int, float]:
         """(segment, fraction) of a polyline position (segment + fraction)."""
@@ -299,6 +351,10 @@ class _Polyline:
     def at(self, i: int, f: float) -> np.ndarray:
         """The joint travel (nq) at segment ``i``, fraction ``f``."""
         return self.travel[i, :self.nq] + f * self.rates[i, :self.nq]
+
+    def point(self, i: int, f: float) -> np.ndarray:
+        """The configuration (model order) at segment ``i``, fraction ``f``."""
+        return self.vertices[i] + f * self.steps[i]
 
     def reach_global(self, accumulated: np.ndarray, columns: np.ndarray, i: int, f: float,
                      targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -329,133 +385,104 @@ class _Polyline:
             limit[:, pending] = np.where(np.isinf(found[:, pending]), limit[:, pending], np.inf)
             first, window = stop, 4 * window
 
-    def values(self, jacobians: np.ndarray, i: int, f: float, stop: int, carried: np.ndarray,
-               offset: int | None = None, directional: np.ndarray | None = None,
-               carried_directional: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-        """Per side of ``self.sides`` (all the context's if None), with their
-        ``side_jacobians`` at the measurement, at segment ``i``, fraction ``f``, at the
-        vertices of segments ``offset`` (default i, from f) to ``stop``, (sides, 4, W + 1)
-        m: the global bound, the local bound, the square of the spread's growth over the
-        next segment (0 at the last vertex), and the local bound's second-order part (with
-        e's). ``carried``: (sides, 1), the local bound's first-order sum over the runs at
-        vertex ``offset`` (0 for offset i), updated to ``stop``. With ``directional``
-        (pairs * 8, nq), the first-order rows of pairs along their normals, also
-        (pairs, W + 1): that first order summed over each pair's two sides, from
-        ``carried_directional`` (pairs, 1), updated likewise."""
-        offset = i if offset is None else offset
-        nq = self.nq
-        linear = self.linear if self.sides is None else self.linear[self.sides]
-        nsides = len(linear)
-        origin = self.travel[i] + f * self.rates[i]
-        vertices = self.travel[offset:stop + 1] - origin  # (W + 1, 2 nq)
-        along = self.along[offset:stop]
-        if offset == i:
-            vertices[0] = 0.0
-            along = along.copy()
-            along[0] *= 1.0 - f
-        width = len(along) + 1
-        # First order: lambda |J d| summed over the steps, plus |e| . r (below).
-        run_of = self.run[offset:stop]
-        low = run_of[0]
-        directions = self.direction[low:run_of[-1] + 1].T  # (nq, runs)
-        speeds = _product(jacobians.reshape(-1, nq), directions).reshape(nsides, 2, 3, -1)
-        per_run = np.sqrt((speeds * speeds).sum(axis=2)).sum(axis=1)  # (sides, runs)
-        out = np.empty((nsides, 4, width))
-        out[:, 1, 0] = carried[:, 0]
-        np.cumsum(per_run[:, run_of - low] * along, axis=1, out=out[:, 1, 1:])
-        out[:, 1, 1:] += carried
-        carried[:] = out[:, 1, -1:]
-        # The global bound R . V, the spread s . V, and the bound on e's motion.
-        functionals = _product(linear.reshape(3 * nsides, 2 * nq), vertices.T).reshape(
-            nsides, 3, width)
-        spread = functionals[:, 1]
-        out[:, 0] = functionals[:, 0]
-        out[:, 3] = functionals[:, 2] + 0.5 * spread * spread
-        out[:, 1] += out[:, 3]
-        out[:, 2, :-1] = spread[:, 1:] - spread[:, :-1]
-        out[:, 2, :-1] *= out[:, 2, :-1]
-        out[:, 2, -1] = 0.0
-        if directional is None:
-            return (out,)
-        # Along a normal n: |n . J_c a| + |n x J_w a| per side, summed over the two.
-        normal = _product(directional, directions).reshape(-1, 2, 4, directions.shape[1])
-        per_run = (np.abs(normal[:, :, 0]).sum(axis=1)
-                   + np.sqrt((normal[:, :, 1:] ** 2).sum(axis=2)).sum(axis=1))  # (pairs, runs)
-        first = np.empty((len(per_run), width))
-        first[:, 0] = carried_directional[:, 0]
-        np.cumsum(per_run[:, run_of - low] * along, axis=1, out=first[:, 1:])
-        first[:, 1:] += carried_directional
-        carried_directional[:] = first[:, -1:]
-        return out, first
+    def local_values(self, sides: np.ndarray, slot: np.ndarray, measured: list,
+                     width: int) -> dict:
+        """The local bounds of pairs from measurements, at the vertices of ``width``
+        segments on from each (the first from the measurement's fraction; none past the
+        polyline's end). ``sides``: the pairs' sides (indices into the context's), once
+        each; ``slot``: (pairs, 2) the pairs' two rows among them; ``measured``: per
+        measurement (segment, fraction, side Jacobians (sides, 2, 3, nq), unit normals
+        (pairs, 3)). Arrays (measurements, pairs, width + 1), m: ``isotropic``, the sum of
+        the sides' min(global, local); ``normal``, the bound along the normal; and for
+        the steps' crossings ``sums`` (measurements, pairs, 4, width + 1) of the sides'
+        global bound, local bound, spread growth squared and second-order part, and
+        ``along`` the first order along the normal."""
+        nq, count = self.nq, len(measured)
+        i = np.array([m[0] for m in measured])
+        f = np.array([m[1] for m in measured])
+        jacobians = np.stack([m[2] for m in measured])  # (M, sides, 2, 3, nq)
+        normals = np.stack([m[3] for m in measured])  # (M, pairs, 3)
+        nsides, npairs = jacobians.shape[1], len(slot)
+        # Per measurement, its window's steps (none past the end: zero steps) and vertices.
+        step = np.minimum(i[:, None] + np.arange(width), self.segments - 1)  # (M, W)
+        inside = i[:, None] + np.arange(width) < self.segments
+        along = np.where(inside, self.along[step], 0.0)
+        along[:, 0] *= 1.0 - f
+        vertex = np.minimum(i[:, None] + np.arange(width + 1), self.segments)
+        origin = self.travel[i] + f[:, None] * self.rates[i]  # (M, 2 nq)
+        vertices = self.travel[vertex] - origin[:, None, :]  # (M, W + 1, 2 nq)
+        vertices[:, 0] = 0.0
+        directions = self.direction[self.run[step]].transpose(0, 2, 1)  # (M, nq, W)
+        # Per side and step: lambda |J d| (the first order), cumulated; R . V, s . V and
+        # the bound on e's motion, linear in the travel.
+        speeds = (jacobians.reshape(count, -1, nq) @ directions).reshape(
+            count, nsides, 2, 3, width)
+        first = np.zeros((count, nsides, width + 1))
+        np.cumsum(np.sqrt((speeds * speeds).sum(axis=3)).sum(axis=2) * along[:, None],
+                  axis=2, out=first[:, :, 1:])
+        functionals = _product(self.linear[sides].reshape(3 * nsides, 2 * nq),
+                               vertices.reshape(-1, 2 * nq).T).reshape(
+            nsides, 3, count, width + 1).transpose(2, 0, 1, 3)  # (M, sides, 3, W + 1)
+        spread = functionals[:, :, 1]
+        side = np.empty((count, nsides, 4, width + 1))
+        side[:, :, 0] = functionals[:, :, 0]
+        side[:, :, 3] = functionals[:, :, 2] + 0.5 * spread * spread
+        side[:, :, 1] = first + side[:, :, 3]
+        side[:, :, 2, :-1] = (spread[:, :, 1:] - spread[:, :, :-1]) ** 2
+        side[:, :, 2, -1] = 0.0
+        least = np.minimum(side[:, :, 0], side[:, :, 1])
+        a, b = slot[:, 0], slot[:, 1]
+        sums = side[:, a] + side[:, b]  # (M, pairs, 4, W + 1)
+        isotropic = least[:, a] + least[:, b]
+        # Along the normal: |n . J_c a| + |n x J_w a| per side, summed over the two.
+        rows = _directional(jacobians[:, slot].reshape(count * npairs, 2, 2, 3, nq),
+                            normals.reshape(-1, 3)).reshape(count, npairs * 8, nq)
+        normal = (rows @ directions).reshape(count, npairs, 2, 4, width)
+        rate = (np.abs(normal[:, :, :, 0]).sum(axis=2)
+                + np.sqrt((normal[:, :, :, 1:] ** 2).sum(axis=3)).sum(axis=2))  # (M, pairs, W)
+        along_normal = np.zeros((count, npairs, width + 1))
+        np.cumsum(rate * along[:, None], axis=2, out=along_normal[:, :, 1:])
+        return {"isotropic": isotropic, "sums": sums, "along": along_normal,
+                "normal": np.minimum(sums[:, :, 0], along_normal + sums[:, :, 3])}
 
-    def reach(self, pairs: np.ndarray, i: int, f: float, clearance: np.ndarray,
-              separation: np.ndarray, normals: np.ndarray,
-              options: CertifyOptions) -> tuple[np.ndarray, np.ndarray]:
-        """For ``pairs`` (indices into ``moving_pairs``) measured at segment ``i``, fraction
-        ``f`` (the geometry placed there) with ``clearance`` (m), and ``separation`` (m)
-        along their unit ``normals`` (pairs, 3; ``pair_separations``): the polyline
-        positions up to which one of their two local bounds, isotropic or along the
-        normal, stays within its clearance, and within the part of it past which they are
-        measured again if some pair is (inf: the end comes first)."""
-        count, nq = len(pairs), self.nq
-        # The pairs' sides, once each; a pair's bound is the sum of its two sides'.
-        pair_sides = self.collision.pair_sides[pairs]
-        # (a few pairs: plain Python is quicker than np.unique here)
-        listed = sorted(set(pair_sides.ravel().tolist()))
-        row_of = {side: row for row, side in enumerate(listed)}
-        self.sides = np.array(listed)
-        slot = np.array([row_of[side] for side in pair_sides.ravel().tolist()]).reshape(count, 2)
-        jacobians = self.collision.side_jacobians(self.sides)  # (sides, 2, 3, nq)
-        directional = _directional(jacobians[slot], normals)  # (pairs, 2, 4, nq)
-        # (2 bounds, 2 targets, pairs): isotropic, along n; whole clearance, then stale.
-        budget = np.stack([clearance, separation])
-        spare = np.maximum(options.refresh_fraction * budget, options.min_clearance)
-        targets = np.stack([budget, budget - spare], axis=1)
-        found = np.full((2, count), np.inf)
-        rows = np.arange(count)  # the pairs still looking for a crossing
-        carried = np.zeros((len(self.sides), 1))
-        carried_directional = np.zeros((count, 1))
-        offset, stop = i, min(self.segments, i + self.WINDOW)
-        for _ in range(self.HORIZON):
-            carried_rows = carried_directional[rows]
-            values, along = self.values(jacobians, i, f, stop, carried, offset,
-                                        directional[rows].reshape(-1, nq), carried_rows)
-            carried_directional[rows] = carried_rows
-            a, b = slot[rows, 0], slot[rows, 1]
-            least = np.minimum(values[:, 0], values[:, 1])
-            summed = values[a] + values[b]  # (rows, 4, W + 1)
-            # Along n: the first order along it, the rest (global, second order) as is.
-            normal_bound = np.minimum(summed[:, 0], along + summed[:, 3])
-            over = (((least[a] + least[b])[None, :, 1:] > targets[0][:, rows, None])
-                    & (normal_bound[None, :, 1:] > targets[1][:, rows, None]))  # (2, rows, W)
-            which, hit = np.nonzero(over.any(axis=2) & np.isinf(found[:, rows]))
-            if len(which):
-                seg = over[which, hit].argmax(axis=1)  # the window step where it crosses
-                start, end = summed[hit, :, seg], summed[hit, :, seg + 1]  # (hits, 4)
-                # Both bounds' crossings in one go: isotropic rows, then along n.
-                start_n, end_n = start.copy(), end.copy()
-                start_n[:, 1] = along[hit, seg] + start[:, 3]
-                end_n[:, 1] = along[hit, seg + 1] + end[:, 3]
-                tau = _crossing(np.vstack([start, start_n]), np.vstack([end, end_n]),
-                                np.concatenate([targets[0][which, rows[hit]],
-                                                targets[1][which, rows[hit]]]))
-                tau = np.maximum(tau[:len(hit)], tau[len(hit):])
-                if offset == i:
-                    position = np.where(seg == 0, i + f + tau * (1.0 - f), i + seg + tau)
-                else:
-                    position = offset + seg + tau
-                found[which, rows[hit]] = position
-            left = np.isinf(found[:, rows]).any(axis=0)
-            if stop >= self.segments or not left.any():
-                break
-            rows = rows[left]
-            offset, stop = stop, min(self.segments, stop + self.GROWTH * (stop - offset))
-        else:
-            # Within its clearance up to here: measured again here at the latest.
-            rest = found[:, rows]
-            found[:, rows] = np.where(np.isinf(rest), float(offset), rest)
-        self.sides = None
-        return found[0], found[1]
+    def reach_local(self, sides: np.ndarray, slot: np.ndarray, measured: list,
+                    options: CertifyOptions) -> np.ndarray:
+        """(2, measurements, pairs): per measurement (segment, fraction, clearance,
+        separation along the normal, normals, side Jacobians; ``_Lookahead.advance``) and
+        pair, the polyline positions up to which one of its local bounds, isotropic or
+        along the normal, stays within its clearance, and within the part of it past which
+        it is measured again if some pair is; at most ``WINDOW`` segments on (inf: the
+        end)."""
+        width = min(self.WINDOW, self.segments - min(m[0] for m in measured))
+        values = self.local_values(sides, slot, [(m[0], m[1], m[5], m[4]) for m in measured],
+                                   width)
+        i = np.array([m[0] for m in measured])[:, None]
+        f = np.array([m[1] for m in measured])[:, None]
+        # (2 bounds, 2 targets, M, pairs): isotropic, along n; whole clearance, then stale.
+        targets = np.stack([_targets(np.stack([m[2] for m in measured]), options),
+                            _targets(np.stack([m[3] for m in measured]), options)])
+        isotropic, normal = values["isotropic"], values["normal"]
+        over = ((isotropic[None, :, :, 1:] > targets[0][..., None])
+                & (normal[None, :, :, 1:] > targets[1][..., None]))  # (2, M, pairs, W)
+        # Not used up within the window: certified up to its end.
+        found = np.broadcast_to(np.where(i + width < self.segments, i + width, np.inf).astype(float),
+                                over.shape[:3]).copy()
+        which, k, p = np.nonzero(over.any(axis=3))
+        if len(which):
+            seg = over[which, k, p].argmax(axis=1)  # the step where it crosses
+            sums, along = values["sums"], values["along"]
+            start, end = sums[k, p, :, seg], sums[k, p, :, seg + 1]  # (hits, 4)
+            # Both bounds' crossings in one go: isotropic rows, then along n.
+            start_n, end_n = start.copy(), end.copy()
+            start_n[:, 1] = along[k, p, seg] + start[:, 3]
+            end_n[:, 1] = along[k, p, seg + 1] + end[:, 3]
+            tau = _crossing(np.vstack([start, start_n]), np.vstack([end, end_n]),
+                            np.concatenate([targets[0][which, k, p], targets[1][which, k, p]]))
+            tau = np.maximum(tau[:len(seg)], tau[len(seg):])
+            i_k, f_k = i[k, 0], f[k, 0]
+            found[which, k, p] = np.where(seg == 0, i_k + f_k + tau * (1.0 - f_k),
+                                          i_k + seg + tau)
+        return found
 
 
 def _directional(jacobians: np.ndarray, normals: np.ndarray) -> np.ndarray:
