@@ -133,3 +133,63 @@ def test_a_moving_pair_touching_closer_than_the_floor_fails(plate):
 def test_options_are_validated(bad):
     with pytest.raises(ValueError):
         CertifyOptions(**bad)
+
+
+def test_a_sphere_turned_by_its_own_joint_is_bounded_by_its_centre(wm_scene):
+    """By hand: wm_l2's sphere (r 0.05) is centred 0.05 m along wm_l2's z, and wm_j2 turns
+    it about x, so its centre is 0.05 m from the axis. A sphere's surface moves as its
+    centre (``motion_radius`` 0), so its pairs move at 0.05 m/rad per radian of wm_j2: the
+    bounding radius is not added on. The real change over dq is at most the centre's
+    chord, 2 * 0.05 * sin(dq / 2)."""
+    context = PathPlanner(wm_scene, PathOptions()).context(ContactState.initial(wm_scene))
+    collision, model = context.collision, context.rooted.model
+    j2 = model.joints[model.getJointId("wm_j2")].idx_q
+    pairs = [k for k, p in enumerate(collision.moving_pairs)
+             if collision.names[collision.pairs[p][0]] == "wm_l2#3"
+             and collision.kinds[collision.pairs[p][1]] in ("body", "object")]
+    assert pairs
+    assert np.allclose(collision.pair_radii[pairs, j2], 0.05, rtol=1e-12)
+    q = np.array([0.3, -0.2, 0.6, 1.2, 0.6, 0.1, 0.0])
+    for dq in (1e-3, 0.1, 0.7):
+        b = q.copy()
+        b[j2] += dq
+        change = np.abs(collision.clearances(b) - collision.clearances(q))[pairs]
+        assert np.all(change <= 2 * 0.05 * np.sin(dq / 2) + DISTANCE_TOLERANCE)
+        assert change.max() > 0.5 * 2 * 0.05 * np.sin(dq / 2)  # some pair nearly gets it
+
+
+@pytest.mark.parametrize("scene_name", ["wm_scene", "mar_scene"])
+def test_what_is_certified_free_is_free_when_sampled_densely(scene_name, request):
+    """Random polylines between valid configurations, long enough that some pass through
+    obstacles between their vertices, certified without the sample precheck: wherever
+    certify_polyline says free, samples 2 mrad apart (per joint) all pass the sample
+    check; and some such polylines are not free (caught by the certificate alone)."""
+    scene = request.getfixturevalue(scene_name)
+    context = PathPlanner(scene, PathOptions()).context(ContactState.initial(scene))
+    model = context.rooted.model
+    options = CertifyOptions(precheck_resolution=0.0)
+    rng = np.random.default_rng(3)
+    verdicts = []
+    while len(verdicts) < 40:
+        q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
+        points = np.vstack([q, q + np.cumsum(rng.normal(size=(2, model.nq)) * 0.3, axis=0)])
+        if not all(context.is_valid(x) for x in points):
+            continue
+        free = certify_polyline(context.collision, points, options).free
+        dense = all(context.is_valid(a + (b - a) * t) for a, b in zip(points[:-1], points[1:])
+                    for t in np.linspace(0, 1, int(np.ceil(np.abs(b - a).max() / 2e-3)) + 1))
+        assert dense or not free, "certified a polyline that collides between samples"
+        verdicts.append((free, dense))
+    assert any(free for free, _ in verdicts)
+    assert any(not dense for _, dense in verdicts)  # the case the certificate is for
+
+
+def test_blocked_products_equal_the_plain_ones():
+    """_product splits a product into row blocks small enough for one BLAS thread; the
+    result is the same product."""
+    from locoman_planner.motion.certified import _product, _times
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(1700, 15)), rng.normal(size=(15, 624))  # well over the threshold
+    assert np.allclose(_product(a, b), a @ b, rtol=1e-12, atol=1e-12)
+    assert np.allclose(_product(a[:3], b), a[:3] @ b)
+    assert np.allclose(_times(b.T, a[0]), b.T @ a[0])

@@ -87,7 +87,8 @@ def motion_radius(geometry) -> float:
     """How far (m) a point of the coal primitive can be from its centre, for bounding how
     far its points move: the bounding radius of a box or cylinder, 0 for a sphere. A sphere
     is placed by its centre alone (turned about its centre it fills the same space), so its
-    surface moves exactly as its centre does: a translation."""
+    surface moves exactly as its centre does, and its distance to anything changes no
+    faster than its centre moves."""
     return 0.0 if isinstance(geometry, coal.Sphere) else bounding_radius_of(geometry)
 
 
@@ -95,9 +96,10 @@ def sweep_radii(model: pin.Model, joint_id: int, placement: pin.SE3, geometry) -
     """A bound (m/rad), per model q index, on how fast any point of a primitive moves per
     radian of each joint: the largest distance from that joint's axis that a point of
     ``geometry`` at ``placement`` (in the frame of model joint ``joint_id``) can reach, in
-    any configuration (a sphere's centre standing for it, ``motion_radius``). 0 for the
-    joints that do not move it, and for the joint it rides on when it is symmetric about
-    that joint's axis (turning it there moves no surface). Every joint is revolute (1 dof).
+    any configuration, a sphere's centre standing for the sphere (``motion_radius``). 0 for
+    the joints that do not move it, and for the joint it rides on when it is symmetric
+    about that joint's axis (turning it there moves no surface). Every joint is revolute
+    (1 dof).
 
     Along the chain j = k0 -> k1 -> ... -> km = ``joint_id``, a point p is at most
     dist(o_k1, axis_j) + |o_k2 - o_k1| + ... + |p - o_km| from axis j: each term is the
@@ -120,47 +122,6 @@ def sweep_radii(model: pin.Model, joint_id: int, placement: pin.SE3, geometry) -
         radii[model.joints[j].idx_q] = reach
     return radii
 
-
-def chain_spread(model: pin.Model, joint_id: int, radii: np.ndarray) -> np.ndarray:
-    """(nq,) sqrt(m/rad), per model q index, for a primitive on model joint ``joint_id``
-    with ``sweep_radii`` ``radii``: sqrt of the largest of those radii at or after each
-    joint of its chain (root to ``joint_id``), 0 off the chain. For joints j, k of the
-    chain, the later one's radius is at most spread_j * spread_k: the bound on how fast
-    the motion of joint j turns or stretches (``motion.certified``)."""
-    chain = [model.joints[j].idx_q for j in model.supports[joint_id].tolist() if j != 0]
-    spread, largest = np.zeros(model.nq), 0.0
-    for j in reversed(chain):
-        largest = max(largest, float(radii[j]))
-        spread[j] = np.sqrt(largest)
-    return spread
-
-
-_SHAPE_KINDS = {coal.Sphere: 0, coal.Cylinder: 1, coal.Box: 2}
-
-
-def _shape_dims(geometry) -> tuple[float, float, float]:
-    """What a support function needs of a coal primitive (m): a box's half sides, a
-    cylinder's (radius, half length, 0), a sphere's (radius, 0, 0)."""
-    if isinstance(geometry, coal.Box):
-        return tuple(float(x) for x in geometry.halfSide)
-    if isinstance(geometry, coal.Cylinder):
-        return float(geometry.radius), float(geometry.halfLength), 0.0
-    return float(geometry.radius), 0.0, 0.0
-
-
-def _unit(vectors: np.ndarray) -> np.ndarray:
-    """``vectors`` (n, 3) scaled to unit length; a zero one becomes (1, 0, 0), which is as
-    valid a direction for ``pair_separations`` as any (only less telling)."""
-    norms = np.linalg.norm(vectors, axis=1, keepdims=True)
-    fallback = np.zeros_like(vectors)
-    fallback[:, 0] = 1.0
-    return np.where(norms > 1e-12, vectors / np.maximum(norms, 1e-300), fallback)
-
-
-# eps_ijk as a (k, 3 * i + j) matrix: c @ it is the matrix of w -> w x c, row-major.
-_LEVI_CIVITA = np.zeros((3, 9))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[_k, 3 * _i + _j], _LEVI_CIVITA[_j, 3 * _i + _k] = 1.0, -1.0
 
 # m: what coal's distances may be off by (GJK's tolerance; seen up to 1e-6 m at 0.7 m), taken
 # off every clearance so that a certificate never rests on rounding.
@@ -263,6 +224,10 @@ class CollisionModel:
         self.allowed_penetration = allowed_penetration
         self.robot_geometry = [(f"{g.link}#{i}", g) for i, g in enumerate(rooted.geometry)]
         self._robot_shapes = [coal_shape(g.shape) for _, g in self.robot_geometry]
+        # The robot's primitives come first in every context, and their sweep radii do not
+        # depend on the contact state: computed once here.
+        self.robot_radii = [sweep_radii(rooted.model, g.joint_id, g.placement, shape)
+                            for (_, g), shape in zip(self.robot_geometry, self._robot_shapes)]
         self._body_shapes = {b.id: coal_shape(b.shape) for b in scene.bodies.values()}
         self._object_shapes = {o.id: coal_shape(o.shape) for o in scene.objects.values()}
         excluded = excluded_self_pairs(scene.robot, allowed_penetration)
@@ -345,75 +310,29 @@ class CollisionContext:
         """The pairs a motion can change (at least one side rides on a joint; a pair fixed
         on both sides keeps the verdict of any sample), and for each a bound (m per rad of
         each joint, model q order) on how fast the distance between its two sides can
-        change: the sweep radii of both sides over the joints between them. Also what
-        the local bounds of ``motion.certified`` need: the pairs' sides, and per side its
-        radii over the joints that move it, their ``chain_spread`` and its motion radius."""
+        change: the sweep radii of both sides over the joints between them."""
         model = self.owner.rooted.model
         objects = geometry.geometryObjects
-        if model.nq != model.nv:
-            raise ValueError("certified motion needs 1-dof joints (nq == nv)")
-        radii = np.array([sweep_radii(model, g.parentJoint, g.placement, g.geometry)
-                          for g in objects]).reshape(len(objects), model.nq)
-        supports = [frozenset(model.supports[g.parentJoint].tolist()) - {0} for g in objects]
-        moving, masks = [], []
-        for k, (i, j) in enumerate(self.pairs):
-            between = supports[i] ^ supports[j]  # joints above both move the pair rigidly
-            if not between or self._turns_in_place(objects, i, j, between):
-                continue
-            mask = np.zeros(model.nq, dtype=bool)
-            mask[[model.joints[jid].idx_q for jid in between]] = True
-            moving.append(k)
-            masks.append(mask)
+        radii = [self.owner.robot_radii[k] if k < len(self.owner.robot_radii)
+                 else sweep_radii(model, g.parentJoint, g.placement, g.geometry)
+                 for k, g in enumerate(objects)]
+        # Per primitive, the joints (q indices) it rides on; per pair, the joints between its
+        # two sides: joints above both move the pair rigidly.
+        above = np.zeros((len(objects), model.nq), dtype=bool)
+        for k, g in enumerate(objects):
+            above[k, [model.joints[jid].idx_q for jid in model.supports[g.parentJoint] if jid]] = True
+        first, second = np.array(self.pairs, dtype=int).reshape(-1, 2).T
+        between = above[first] ^ above[second]
+        count = between.sum(axis=1)
+        joint_of = {model.joints[jid].idx_q: jid for jid in range(1, model.njoints)}
+        moving = [k for k in np.flatnonzero(count).tolist()
+                  if count[k] > 1 or not self._turns_in_place(
+                      objects, int(first[k]), int(second[k]),
+                      frozenset([joint_of[int(np.flatnonzero(between[k])[0])]]))]
+        radii = np.array(radii).reshape(len(objects), model.nq)
         self.moving_pairs = moving
-        # The sides of the moving pairs: a primitive with the joints between it and the
-        # pair's other primitive that move it (a joint it is symmetric about moves no
-        # surface of it: radius 0). Many pairs share a side (a link against every body),
-        # so bounds are computed per side. Side 0 is one that nothing moves.
-        spread = np.array([chain_spread(model, g.parentJoint, r)
-                           for g, r in zip(objects, radii)]).reshape(len(objects), model.nq)
-        table: dict[tuple[int, bytes], int] = {}
-        side_geometry, side_masks = [0], [np.zeros(model.nq, dtype=bool)]
-        pair_sides = []
-        for k, mask in zip(moving, masks):
-            row = []
-            for g in self.pairs[k]:
-                side_mask = mask & (radii[g] > 0)
-                if not side_mask.any():
-                    row.append(0)
-                    continue
-                key = (g, side_mask.tobytes())
-                if key not in table:
-                    table[key] = len(side_geometry)
-                    side_geometry.append(g)
-                    side_masks.append(side_mask)
-                row.append(table[key])
-            pair_sides.append(row)
-        self.pair_sides = np.array(pair_sides, dtype=int).reshape(len(moving), 2)
-        self._side_geometry = np.array(side_geometry, dtype=int)
-        self._side_mask = np.array(side_masks, dtype=bool)  # (sides, nq)
-        self.side_radii = np.where(self._side_mask, radii[self._side_geometry], 0.0)  # m/rad
-        self.side_spread = np.where(self._side_mask, spread[self._side_geometry], 0.0)
-        self.pair_radii = (self.side_radii[self.pair_sides[:, 0]]
-                           + self.side_radii[self.pair_sides[:, 1]])  # (pairs, nq), m/rad
-        # Per side, what ``side_jacobians`` weighs its rows by: 1 for the centre's velocity
-        # and the motion radius for the angular velocity, over the joints that move it.
-        turn = np.array([motion_radius(objects[int(g)].geometry) for g in side_geometry])
-        self._side_weight = (self._side_mask[:, None, None, :]
-                             * np.stack([np.ones(len(turn)), turn], axis=1)[:, :, None, None])
-        self._placed_q: np.ndarray | None = None
-        self._last_results: dict = {}  # pair_clearances' coal results, by pair
-        # For support functions (``pair_separations``): each primitive's shape, and its
-        # placement in the base frame, fixed for the structure and the objects not held,
-        # fetched from the placed geometry for the others when first needed.
-        self._pair_geometry = np.array([self.pairs[k] for k in moving], dtype=int).reshape(-1, 2)
-        self._shape_kind = np.array([_SHAPE_KINDS[type(g.geometry)] for g in objects], dtype=int)
-        self._shape_dims = np.array([_shape_dims(g.geometry) for g in objects]).reshape(-1, 3)
-        self._frame_static = np.array([g.parentJoint == 0 for g in objects], dtype=bool)
-        self._frame_rotation = np.array([np.asarray(g.placement.rotation) for g in objects]
-                                        ).reshape(-1, 3, 3)
-        self._frame_translation = np.array([np.asarray(g.placement.translation)
-                                            for g in objects]).reshape(-1, 3)
-        self._frame_fetched = self._frame_static.copy()
+        self.pair_radii = np.where(between[moving], radii[first[moving]] + radii[second[moving]],
+                                   0.0).reshape(len(moving), model.nq)  # (pairs, nq), m/rad
         clearance = pin.GeometryModel()
         for g in objects:
             clearance.addGeometryObject(g)
@@ -421,26 +340,6 @@ class CollisionContext:
             clearance.addCollisionPair(pin.CollisionPair(*self.pairs[k]))
         self._clearance_geometry = clearance
         self._distance_data = pin.GeometryData(clearance)
-
-    def side_jacobians(self, sides: np.ndarray) -> np.ndarray:
-        """(len(sides), 2, 3, nq) m/rad, per side of ``pair_sides`` (``_build_clearance``)
-        where ``place`` or ``clearances`` last put the geometry (q0), in the base frame:
-        the velocity of the side's centre per rad of each joint that moves it, and its
-        angular velocity times its motion radius (0 for the other joints). For a joint
-        step dq, no point of the side moves faster than |J_centre dq| + |J_turn dq| at
-        q0 (``motion.certified``)."""
-        if self._placed_q is None:
-            raise RuntimeError("side_jacobians needs place() or clearances() first")
-        # World-frame joint Jacobian: column j is (v_j, w_j), v_j = o_j x w_j, so a point c
-        # moves at v_j + w_j x c per rad of joint j.
-        jacobian = pin.computeJointJacobians(self.owner.rooted.model, self.data, self._placed_q)
-        centres = self._frames(self._side_geometry[sides])[1]
-        out = np.empty((len(centres), 2, 3, jacobian.shape[1]))
-        # w x c = K(c) w, K(c)_ij = sum_k eps_ijk c_k
-        out[:, 0] = jacobian[:3] + (centres @ _LEVI_CIVITA).reshape(-1, 3, 3) @ jacobian[3:]
-        out[:, 1] = jacobian[3:]
-        out *= self._side_weight[sides]
-        return out
 
     def _turns_in_place(self, objects, i: int, j: int, between: frozenset[int]) -> bool:
         """True if one joint alone lies between primitives i and j and one of them is
@@ -462,19 +361,13 @@ class CollisionContext:
         """Per pair of ``moving_pairs``: how far (m) it is from counting as a collision at
         ``q_model``: its signed distance (coal's GJK/EPA on the primitives) plus the allowed
         penetration, less ``DISTANCE_TOLERANCE`` for GJK's accuracy. Negative: in collision."""
-        self._placed_q = np.array(q_model, dtype=float)
-        self._frame_fetched = self._frame_static.copy()
-        self._last_results = {}
         pin.computeDistances(self.owner.rooted.model, self.data, self._clearance_geometry,
                              self._distance_data, q_model)
         distances = [result.min_distance for result in self._distance_data.distanceResults]
         return np.array(distances) + (self.owner.allowed_penetration - DISTANCE_TOLERANCE)
 
     def place(self, q_model: np.ndarray) -> None:
-        """Put the geometry at ``q_model`` for ``pair_clearances`` and ``side_jacobians``."""
-        self._placed_q = np.array(q_model, dtype=float)
-        self._frame_fetched = self._frame_static.copy()
-        self._last_results = {}
+        """Put the geometry at ``q_model`` for ``pair_clearances``."""
         pin.updateGeometryPlacements(self.owner.rooted.model, self.data,
                                      self._clearance_geometry, self._distance_data, q_model)
 
@@ -483,56 +376,8 @@ class CollisionContext:
         last put the geometry: one coal query per pair, for when only a few are needed."""
         geometry, data = self._clearance_geometry, self._distance_data
         offset = self.owner.allowed_penetration - DISTANCE_TOLERANCE
-        results = [pin.computeDistance(geometry, data, k) for k in np.asarray(indices).tolist()]
-        self._last_results = dict(zip(np.asarray(indices).tolist(), results))
-        return np.array([result.min_distance for result in results]) + offset
-
-    def pair_normals(self, indices: np.ndarray) -> np.ndarray:
-        """(len(indices), 3): per pair of ``moving_pairs`` ``indices``, the unit normal of
-        its last distance query (``clearances`` or ``pair_clearances``), in the base frame,
-        from its first primitive towards its second."""
-        last, results = self._last_results, self._distance_data.distanceResults
-        found = [last[k] if k in last else results[k] for k in np.asarray(indices).tolist()]
-        return _unit(np.array([result.normal for result in found]).reshape(-1, 3))
-
-    def pair_separations(self, indices: np.ndarray, normals: np.ndarray) -> np.ndarray:
-        """Per pair of ``moving_pairs`` ``indices`` where the geometry was last placed: its
-        clearance along the unit ``normals`` (len(indices), 3; from its first primitive
-        towards its second), from the primitives' support functions h(n) = max n . x:
-        -h_second(-n) - h_first(n), plus the allowed penetration, less
-        ``DISTANCE_TOLERANCE``. For any unit n it is at most the pair's clearance: the
-        two lie on either side of planes across n that far apart (overlap along n is at
-        least the penetration depth), which is what ``motion.certified`` keeps."""
-        geometries = self._pair_geometry[np.asarray(indices, dtype=int)]
-        rotation, translation = self._frames(geometries.ravel())
-        rotation = rotation.reshape(len(geometries), 2, 3, 3)
-        translation = translation.reshape(len(geometries), 2, 3)
-        kind, dims = self._shape_kind[geometries], self._shape_dims[geometries]
-        # Per side the direction its support is taken along: n for the first, -n for the
-        # second; in the primitive's own frame.
-        along = np.stack([normals, -normals], axis=1)  # (pairs, 2, 3)
-        local = np.einsum("psji,psj->psi", rotation, along)
-        extent = np.where(kind == 2, (np.abs(local) * dims).sum(axis=2),
-                          np.where(kind == 1, dims[..., 1] * np.abs(local[..., 2])
-                                   + dims[..., 0] * np.sqrt(np.maximum(
-                                       1.0 - local[..., 2] ** 2, 0.0)),
-                                   dims[..., 0]))
-        support = np.einsum("psj,psj->ps", along, translation) + extent  # h(n), h(-n)
-        return (-support[:, 1] - support[:, 0]
-                + (self.owner.allowed_penetration - DISTANCE_TOLERANCE))
-
-    def _frames(self, geometries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Rotations (len, 3, 3) and translations (len, 3) of ``geometries`` where the
-        geometry was last placed, in the base frame."""
-        missing = geometries[~self._frame_fetched[geometries]]
-        if len(missing):
-            placements = self._distance_data.oMg
-            for g in set(missing.tolist()):
-                placement = placements[g]
-                self._frame_rotation[g] = placement.rotation
-                self._frame_translation[g] = placement.translation
-            self._frame_fetched[missing] = True
-        return self._frame_rotation[geometries], self._frame_translation[geometries]
+        return np.array([pin.computeDistance(geometry, data, k).min_distance
+                         for k in np.asarray(indices).tolist()]) + offset
 
     def keeping(self, margins: np.ndarray):
         """A sample check that also fails where a pair of ``moving_pairs`` comes closer
