@@ -6,11 +6,16 @@ free end effector to another support and latches it there; that end effector bec
 fixed base (switching fixed-base), so walking alternates end effectors.
 
 Node cost: cost_parent + w_v c_v + w_e c_e, with c_v = |b_i - b_target| / |b_parent - b_target|
-and c_e the step's largest torque saturation. Edges are evaluated lazily (architecture idea
-3): a candidate step enters the queue after a reach test alone, with its edge cost still
-unknown (0, an optimistic bound); only when it comes out first is its motion planned (IK,
-collision-free path, torque and SI-load checks), and the resulting node goes back into the
-queue with its true cost. The first goal node out of the queue ends the search.
+and c_e the step's largest torque saturation, holding still before and after its motion
+included (the robot does, while it unlatches and latches). Edges are evaluated lazily
+(architecture idea 3), in two stages, each keyed by a lower bound of the cost: a candidate
+step enters the queue after a reach test alone, with c_e bounded by the static torque of
+holding still before it; when it comes out first, IK alone (``PathPlanner.rest_bound``)
+drops it if no goal configuration exists, or raises the bound to the static torque at its
+least loaded goal; when it comes out first again, its motion is planned (collision-free
+path, torque and SI-load checks), and the resulting node goes back into the queue with its
+true cost. Every key is a lower bound of the cost of the plans under it, so the first goal
+node out of the queue is the cheapest plan the graph holds.
 
 No fixed caps: the graph is finite (a state per end effector and support), so the search
 ends when the goal comes out of the queue, when the queue is empty (then no sequence
@@ -171,6 +176,8 @@ class LocomotionPlanner:
             base = scene.supports[node.state.base_support].pose.translation
             base_distance = float(np.linalg.norm(base - goal_position))
             grounded = node.state.grounded_end_effector
+            context = self.paths.context(node.state)
+            at_rest = context.static_loads(context.rooted.to_model(node.state.q)).torque
             for support in scene.supports.values():
                 if support.id in (node.state.base_support, node.other_support):
                     continue
@@ -182,11 +189,14 @@ class LocomotionPlanner:
                 if distance > reach[grounded] + 1e-9:
                     continue
                 c_v = float(np.linalg.norm(support.pose.translation - goal_position)) / max(base_distance, 1e-9)
-                key = node.cost + self.options.w_vertex * c_v  # edge cost unknown yet: 0
+                # The edge cost is not known yet; holding still before the step is a part of
+                # it, the same for every step from this node.
+                key = node.cost + self.options.w_vertex * c_v + self.options.w_edge * at_rest
                 # Onto the target, only the groundings that end the walk; elsewhere, the
                 # rotation index that needs the least torque (0).
                 for r in final_indices(node.other) if support.id == target else [0]:
-                    heapq.heappush(queue, _Entry(key, next(counter), node, (support.id, c_v, r)))
+                    heapq.heappush(queue, _Entry(key, next(counter), node,
+                                                 (support.id, c_v, r, False)))
 
         options = self.options
         pruned = 0  # nodes not expanded because their cost passed max_branch_cost
@@ -207,8 +217,17 @@ class LocomotionPlanner:
                     continue
                 expand(node)
                 continue
-            parent, (support_id, c_v, r) = entry.node, entry.edge
+            parent, (support_id, c_v, r, bounded) = entry.node, entry.edge
             if (parent.other, support_id) in closed:
+                continue
+            if not bounded:
+                # First a lower bound from IK alone: a step with no goal configuration is
+                # dropped, and one whose bound is worse waits for the better ones.
+                bound = self._bound(parent, support_id, r, seed, progress)
+                if bound is not None:
+                    key = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * bound
+                    heapq.heappush(queue, _Entry(key, next(counter), parent,
+                                                 (support_id, c_v, r, True)))
                 continue
             child = self._step(parent, support_id, c_v, r, seed, progress)
             progress.candidates_evaluated += 1
@@ -238,29 +257,45 @@ class LocomotionPlanner:
             + f" within the torque, SI-load and collision constraints ({graph_nodes} states "
             "explored, every one reachable).")
 
+    def _request(self, parent: _Node, support_id: str, r: int, seed: int,
+                 progress: Progress) -> PathRequest:
+        """The motion of the step from ``parent`` onto ``support_id``, seeded by the step."""
+        state = parent.state
+        return PathRequest(
+            state, goal_interface=support_id, goal_rotation_index=r,
+            moving_end_effector=parent.other, cartesian_approach=True,
+            max_planning_time=min(self.options.step_planning_time, progress.remaining()),
+            seed=seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
+                          str(r)))
+
+    def _bound(self, parent: _Node, support_id: str, r: int, seed: int,
+               progress: Progress) -> float | None:
+        """A lower bound on the step's edge cost c_e (``PathPlanner.rest_bound``), or None
+        if the step has no goal configuration."""
+        outcome = self.paths.rest_bound(self._request(parent, support_id, r, seed, progress))
+        return outcome.value if outcome.ok else None
+
     def _step(self, parent: _Node, support_id: str, c_v: float, r: int, seed: int,
               progress: Progress) -> _Node | None:
         state = parent.state
         moving = parent.other
-        budget = min(self.options.step_planning_time, progress.remaining())
-        step_seed = seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
-                             str(r))
+        request = self._request(parent, support_id, r, seed, progress)
         key = (state.grounded_end_effector, state.base_support, state.base_rotation_index,
                state.q.tobytes(), state.grasp, tuple(sorted(state.object_latches.items())),
-               moving, support_id, r, step_seed)
+               moving, support_id, r, request.seed)
         outcome = self.step_cache.get(key) if self.step_cache is not None else None
         if outcome is None:
-            outcome = self.paths.plan(PathRequest(
-                state, goal_interface=support_id, goal_rotation_index=r,
-                moving_end_effector=moving, cartesian_approach=True, max_planning_time=budget,
-                seed=step_seed), should_stop=progress.should_stop)
-            full = budget >= self.options.step_planning_time and not progress.should_stop()
+            outcome = self.paths.plan(request, should_stop=progress.should_stop)
+            full = (request.max_planning_time >= self.options.step_planning_time
+                    and not progress.should_stop())
             if self.step_cache is not None and full:
                 self.step_cache[key] = outcome
         if not outcome.ok:
             return None
         planned = outcome.value
-        edge = planned.max_torque_ratio
+        # The robot holds still before and after the motion (unlatching, latching): that is
+        # part of the step's torque too, and what makes the IK bound a bound.
+        edge = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
         cost = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * edge
         end = ContactState(moving, support_id, planned.goal_rotation_index,
                            planned.trajectory.q[-1].copy(), state.grasp, state.object_latches)

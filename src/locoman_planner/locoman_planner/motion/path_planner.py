@@ -7,10 +7,12 @@ any), a joint-space transfer (RRTConnect, shortcut), and a Cartesian approach of
 Joint vectors are in physical order at this module's boundary.
 
 Every motion returned is certified collision-free between its samples, not only at them
-(``motion.certified``): every edge the RRT and the shortcutting keep, and every timed
-piece, chord by chord with the timing's deviation from the chords reserved. No robot or
-held-object point penetrates anything by more than the 1 mm contact tolerance at any
-instant.
+(``motion.certified``): every timed piece, chord by chord with the timing's deviation from
+the chords reserved, or, for a transfer timed at rest at each waypoint, its polyline. No
+robot or held-object point penetrates anything by more than the 1 mm contact tolerance at
+any instant. A transfer is planned first kept ``planning_clearance`` off everything, its
+edges checked at the joint resolution, which makes its certificate quick; only if that
+fails, with every edge certified as the RRT and the shortcutting make it.
 """
 
 from __future__ import annotations
@@ -156,12 +158,12 @@ class PathPlanner:
         self.options = options
         self._collision_models: dict[str, CollisionModel] = {}
         self._contexts: dict[tuple, StateContext] = {}
+        self._goals: dict[tuple, Outcome[list]] = {}  # goal candidates per request
 
     # --- contact states ---------------------------------------------------------------
 
     def context(self, state: ContactState) -> StateContext:
-        key = (state.grounded_end_effector, state.base_support, state.base_rotation_index,
-               state.grasp, tuple(sorted((k, v) for k, v in state.object_latches.items())))
+        key = _state_key(state)
         if key not in self._contexts:
             if len(self._contexts) > 256:
                 self._contexts.clear()
@@ -296,18 +298,90 @@ class PathPlanner:
         if not checked.ok:
             return checked
         rooted = context.rooted
-        for seed in _seeds(request.seed):
-            transfer = self._transfer(context, rooted.to_model(request.start.q),
-                                      rooted.to_model(goal), seed, deadline, stop)
-            if not transfer.ok:
-                return transfer
-            planned = self._finish(context, request.start, [("transfer", transfer.value, "", "")],
-                                   moving, 0)
-            if planned.code != ErrorCode.NO_PATH:
-                return planned
-        return planned
+        return self._with_transfer(context, request.start, moving, 0,
+                                   rooted.to_model(request.start.q), rooted.to_model(goal),
+                                   [], ("", ""), [], request.seed, deadline, stop)
 
     def _plan_to_interface(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
+        state = request.start
+        goals = self._interface_goals(request, context, moving, deadline)
+        if not goals.ok:
+            return goals
+        rooted = context.rooted
+        link = self.robot.end_effectors[moving].interface_link
+        q0 = rooted.to_model(state.q)
+        pieces = []
+        leaving, way_out, _ = (self.leaving(state, moving, state.q) if request.cartesian_approach
+                               else ("", None, 0))
+        if leaving:
+            retreat = self._cartesian(context, link, q0, way_out * self.options.approach_distance)
+            if not retreat.ok:
+                return retreat
+            pieces.append(("retreat", retreat.value, leaving, ""))
+            q0 = retreat.value[-1]
+        target = request.goal_interface
+        failures = []
+        for _, r, q_pre, approach in goals.value:
+            after = [("approach", approach, "", target)] if approach is not None else []
+            planned = self._with_transfer(context, state, moving, r, q0, q_pre, pieces,
+                                          (leaving, target), after, request.seed, deadline, stop)
+            if planned.ok or planned.code == ErrorCode.CANCELED:
+                return planned
+            failures.append(planned)
+        worst = failures[0] if failures else Outcome.failure(ErrorCode.NO_PATH, "No path found.")
+        return Outcome.failure(worst.code, worst.message)
+
+    def _with_transfer(self, context, state, moving, r, q_from, q_to, before, ends, after,
+                       seed, deadline, stop) -> Outcome[PlannedPath]:
+        """The pieces ``before``, a transfer from ``q_from`` to ``q_to`` (model order;
+        ``ends``: the SIs it leaves and goes to) and the pieces ``after``, timed and
+        certified. For each seed of ``_seeds``: first a path kept planning_clearance off
+        everything, then, if its timed motion cannot be certified, a path whose every edge
+        is certified as it is made. A path that cannot be found in time ends the search;
+        one whose timed motion cannot be certified is tried again with the next seed."""
+        kinds = (False, True) if self.options.planning_clearance > 0 else (True,)
+        last = Outcome.failure(ErrorCode.NO_PATH, "No path found.")
+        for attempt in _seeds(seed):
+            for certified in kinds:
+                if stop():
+                    return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
+                transfer = self._transfer(context, q_from, q_to, attempt, deadline, stop,
+                                          certified)
+                if not transfer.ok:
+                    if transfer.code == ErrorCode.CANCELED or certified:
+                        return transfer
+                    last = transfer
+                    continue
+                steps = [*before, ("transfer", transfer.value, *ends), *after]
+                planned = self._finish(context, state, steps, moving, r, certified)
+                if planned.ok or planned.code != ErrorCode.NO_PATH:
+                    return planned  # a limit, not the path: another path will not do
+                last = planned
+        return last
+
+    def rest_bound(self, request: PathRequest) -> Outcome[float]:
+        """A lower bound, from IK alone, on the largest torque ratio the robot needs for the
+        motion ``request`` asks for (a goal SI), holding still at its two ends included:
+        the larger of the static torque ratio at the start and the least one over the goal
+        configurations of every rotation index asked for. Fails as ``plan`` would when the
+        start is unusable or no goal configuration exists; ``plan`` then reuses the IK."""
+        deadline = time.monotonic() + request.max_planning_time
+        checked = self.check_state(request.start)
+        if not checked.ok:
+            return checked
+        context = checked.value
+        moving = self.moving_end_effector(request.start, request.moving_end_effector)
+        if not moving.ok:
+            return moving
+        goals = self._interface_goals(request, context, moving.value, deadline)
+        if not goals.ok:
+            return goals
+        start = context.static_loads(context.rooted.to_model(request.start.q)).torque
+        return Outcome.success(max(start, goals.value[0][0]))
+
+    def _interface_goals(self, request, context, moving, deadline) -> Outcome[list]:
+        """The goal candidates of a motion to an SI (``_goal_candidates``), once the request
+        is checked; kept per request (IK is seeded, so the same request finds the same)."""
         scene, state = self.scene, request.start
         target = request.goal_interface
         if target not in scene.supports and target not in scene.interface_owner:
@@ -324,18 +398,6 @@ class PathPlanner:
         if request.goal_rotation_index not in (0, *ROTATION_INDICES):
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"goal_rotation_index must be 0..4, not {request.goal_rotation_index}.")
-        rooted = context.rooted
-        link = self.robot.end_effectors[moving].interface_link
-        q0 = rooted.to_model(state.q)
-        pieces = []
-        leaving, way_out, _ = (self.leaving(state, moving, state.q) if request.cartesian_approach
-                               else ("", None, 0))
-        if leaving:
-            retreat = self._cartesian(context, link, q0, way_out * self.options.approach_distance)
-            if not retreat.ok:
-                return retreat
-            pieces.append(("retreat", retreat.value, leaving, ""))
-            q0 = retreat.value[-1]
         placed = ""
         if state.grasp is not None and state.grasp.end_effector == moving:
             obj = scene.objects[state.grasp.object_id]
@@ -344,35 +406,22 @@ class PathPlanner:
             if placed not in obj.interfaces or placed == state.grasp.interface:
                 return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
                                        f"{obj.id} has no free SI {placed!r} to place it by.")
+        key = (_state_key(state), state.q.tobytes(), moving, target, placed, request.goal_rotation_index,
+               request.cartesian_approach, request.seed)
+        if key in self._goals:
+            return self._goals[key]
+        link = self.robot.end_effectors[moving].interface_link
         goals = self._goal_candidates(context, state, link, target, placed, request, deadline)
-        if not goals.ok:
-            return goals
-        failures = []
-        for r, q_pre, approach in goals.value:
-            for seed in _seeds(request.seed):
-                if stop():
-                    return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
-                transfer = self._transfer(context, q0, q_pre, seed, deadline, stop)
-                if not transfer.ok:
-                    if transfer.code == ErrorCode.CANCELED:
-                        return transfer
-                    failures.append(transfer)
-                    break
-                steps = pieces + [("transfer", transfer.value, leaving, target)]
-                if approach is not None:
-                    steps.append(("approach", approach, "", target))
-                planned = self._finish(context, state, steps, moving, r)
-                if planned.ok:
-                    return planned
-                failures.append(planned)
-                if planned.code != ErrorCode.NO_PATH:
-                    break  # a limit, not the path: another path of the same goal will not do
-        worst = failures[0] if failures else Outcome.failure(ErrorCode.NO_PATH, "No path found.")
-        return Outcome.failure(worst.code, worst.message)
+        if time.monotonic() <= deadline:  # complete: no rotation index was skipped for time
+            if len(self._goals) > 1024:
+                self._goals.clear()
+            self._goals[key] = goals
+        return goals
 
     def _goal_candidates(self, context, state, link, target, placed, request, deadline):
-        """(rotation index, joint goal of the transfer, approach waypoints or None) for each
-        rotation index that has a collision-free goal, least static torque first.
+        """(static torque ratio at the end, rotation index, joint goal of the transfer,
+        approach waypoints or None) for each rotation index that has a collision-free goal,
+        least static torque first.
 
         The end effector's SI goes latched-ready on ``target``, or, when ``placed`` names an
         SI of the held object, that SI does. The approach runs along the target's axis."""
@@ -427,7 +476,7 @@ class PathPlanner:
             which = f"rotation index {indices[0]}" if len(indices) == 1 else "any rotation index"
             return Outcome.failure(first.code, f"No way onto {target} with {which}: {first.message}")
         found.sort(key=lambda item: item[0])
-        return Outcome.success([(r, q, approach) for _, r, q, approach in found])
+        return Outcome.success(found)
 
     def _cartesian(self, context, link, q, shift_world):
         """A straight move of ``link`` by ``shift_world`` (m, world frame), orientation kept."""
@@ -438,7 +487,14 @@ class PathPlanner:
         goal = shift * data.oMf[rooted.frame_id(link)]
         return cartesian_line(rooted, link, q, goal, context.is_valid, self.options.cartesian_step)
 
-    def _transfer(self, context, q_from, q_to, seed, deadline, stop) -> Outcome[np.ndarray]:
+    def _transfer(self, context, q_from, q_to, seed, deadline, stop,
+                  certified: bool) -> Outcome[np.ndarray]:
+        """A joint path (model order). Not ``certified``: kept planning_clearance off every
+        moving pair (less where its ends are closer), its edges checked every
+        ``resolution`` rad only, for ``_finish`` to certify once timed; with room to spare
+        that certificate takes few steps, and the planning takes half the time left at most
+        (where the clearance closes a passage, the rest is for the other kind).
+        ``certified``: every edge certified as it is made."""
         remaining = deadline - time.monotonic()
         if remaining <= 0:
             return Outcome.failure(ErrorCode.NO_PATH,
@@ -447,41 +503,37 @@ class PathPlanner:
                           max_planning_time=min(remaining, self.options.rrt.max_planning_time))
         rooted = context.rooted
         lower, upper = rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit
-        # Fast first: a path kept planning_clearance off everything (less where its ends are
-        # closer), its edges checked at the joint resolution, then certified as a whole:
-        # with room to spare the certificate takes few steps. Only if that fails, a path
-        # whose every edge is certified as it is made.
-        if self.options.planning_clearance > 0:
-            collision = context.collision
-            ends = np.minimum(collision.clearances(q_from), collision.clearances(q_to))
-            margins = np.minimum(self.options.planning_clearance, 0.5 * np.maximum(ends, 0.0))
-            collides = collision.keeping(margins)
-            # Half the time at most: where the clearance closes a passage, the rest is for
-            # planning without it.
-            quick = plan_joint_path(lower, upper, q_from, q_to, lambda q: not collides(q),
-                                    replace(options, max_planning_time=0.5 * options.max_planning_time),
-                                    seed, stop)
-            if quick.code == ErrorCode.CANCELED or (quick.ok and context.path_is_free(quick.value)):
-                return quick
-        options = replace(options, max_planning_time=max(
-            1e-3, min(deadline - time.monotonic(), self.options.rrt.max_planning_time)))
-        return plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed, stop,
-                               motion_is_valid=context.motion_is_valid)
+        if certified:
+            return plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed,
+                                   stop, motion_is_valid=context.motion_is_valid)
+        collision = context.collision
+        ends = np.minimum(collision.clearances(q_from), collision.clearances(q_to))
+        margins = np.minimum(self.options.planning_clearance, 0.5 * np.maximum(ends, 0.0))
+        collides = collision.keeping(margins)
+        return plan_joint_path(lower, upper, q_from, q_to, lambda q: not collides(q),
+                               replace(options, max_planning_time=0.5 * options.max_planning_time),
+                               seed, stop)
 
-    def _finish(self, context, state, steps, moving, r) -> Outcome[PlannedPath]:
+    def _finish(self, context, state, steps, moving, r,
+                transfer_certified: bool = False) -> Outcome[PlannedPath]:
         """Time each piece, certify the timed motion collision-free between its samples,
-        and cost it: loads per segment, over the segment's own samples."""
+        and cost it: loads per segment, over the segment's own samples.
+        ``transfer_certified``: the transfer's polyline is certified free already."""
         timing = self.options.timing
         period = timing.sample_period
         trajectory, segments = None, []
         for kind, waypoints, source, target in steps:
             piece = time_path(waypoints, context.max_velocity, context.max_acceleration, timing)
             free = context.trajectory_is_free(piece.q, period)
-            if not free and kind == "transfer":
-                # The blends cut a corner into an obstacle: keep to the certified polyline.
+            if not free and kind == "transfer" and (transfer_certified
+                                                    or context.path_is_free(waypoints)):
+                # The blends cut a corner into an obstacle: keep to the certified polyline,
+                # at rest at each waypoint. That motion runs straight along each segment,
+                # and so do the chords between its samples (every waypoint is a sample):
+                # the polyline's certificate covers it.
                 piece = time_path(waypoints, context.max_velocity, context.max_acceleration,
                                   timing, stop_at_waypoints=True)
-                free = context.trajectory_is_free(piece.q, period)
+                free = True
             if not free:
                 # Never return a motion that is not certified free.
                 return Outcome.failure(ErrorCode.NO_PATH,
@@ -525,6 +577,12 @@ class PathPlanner:
             context, rooted.to_model(trajectory.q[window].T).T,
             rooted.to_model(trajectory.v[window].T).T, rooted.to_model(trajectory.a[window].T).T)
         return Loads(float(torques.max()), float(wrenches.max()))
+
+
+def _state_key(state: ContactState) -> tuple:
+    """What a contact state's planning context depends on (not its joint positions)."""
+    return (state.grounded_end_effector, state.base_support, state.base_rotation_index,
+            state.grasp, tuple(sorted(state.object_latches.items())))
 
 
 def _seeds(seed: int, tries: int = 3):
