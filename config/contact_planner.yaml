@@ -19,6 +19,9 @@
     max_branch_cost: 0.0  # a branch costing more than this is not explored
     # The most time one walking step's motion may take to plan, s (at most what is left).
     step_planning_time: 3.0
+    # Once a walk of cost C is found, the search stops when nothing left in its queue can
+    # cost less than C / (1 + walk_optimality_gap); 0 = until the cheapest walk is proven.
+    walk_optimality_gap: 1.0
     # Loco-manipulation: once a plan of eq. 2 cost C is found, go on only with groundings
     # whose lower bound (w_l c_l + w_m static bound of c_m) is below C / (1 + optimality_gap);
     # 0 = until no grounding left can beat C.

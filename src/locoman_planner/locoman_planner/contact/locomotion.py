@@ -14,8 +14,10 @@ holding still before it; when it comes out first, IK alone (``PathPlanner.rest_b
 drops it if no goal configuration exists, or raises the bound to the static torque at its
 least loaded goal; when it comes out first again, its motion is planned (collision-free
 path, torque and SI-load checks), and the resulting node goes back into the queue with its
-true cost. Every key is a lower bound of the cost of the plans under it, so the first goal
-node out of the queue is the cheapest plan the graph holds.
+true cost. Every key is a lower bound of the cost of the plans under it: once a walk to
+the goal is known, the search ends as soon as nothing left can be cheaper (by more than
+``optimality_gap``, 1 by default; with 0 that walk is the cheapest the graph holds). If time
+or ``max_nodes`` runs out after a walk was found, the best one found is returned.
 
 No fixed caps: the graph is finite (a state per end effector and support), so the search
 ends when the goal comes out of the queue, when the queue is empty (then no sequence
@@ -51,6 +53,12 @@ class LocomotionOptions:
     max_nodes: int = 0  # graph nodes (states reached) before stopping; 0 = no limit
     max_branch_cost: float = 0.0  # a branch whose cost passes this is not explored; 0 = none
     step_planning_time: float = 3.0  # s for one step's motion (at most what the goal has left)
+    # Once a walk of cost C to the goal is known, the search ends when nothing left in the
+    # queue can cost less than C / (1 + optimality_gap): 0 = the cheapest walk the graph
+    # holds; the returned walk costs at most (1 + optimality_gap) times that. The default,
+    # 1, as the loco-manipulation's: the IK bounds of c_e are well below the planned c_e,
+    # so 0 plans many steps that cannot win (on L8..L10, 1 costs at most 4 % more).
+    optimality_gap: float = 1.0
 
     def __post_init__(self) -> None:
         if self.w_vertex < 0 or self.w_edge < 0 or self.w_vertex + self.w_edge == 0:
@@ -59,6 +67,8 @@ class LocomotionOptions:
             raise ValueError("max_nodes and max_branch_cost must be >= 0 (0 = no limit)")
         if self.step_planning_time <= 0:
             raise ValueError("step_planning_time must be > 0")
+        if not self.optimality_gap >= 0:
+            raise ValueError("optimality_gap must be >= 0")
 
 
 @dataclass
@@ -200,15 +210,20 @@ class LocomotionPlanner:
 
         options = self.options
         pruned = 0  # nodes not expanded because their cost passed max_branch_cost
+        best: _Node | None = None  # the cheapest goal node reached so far
         expand(root)
         while queue:
             if progress.should_stop():
+                if best is not None and progress.stopped().code == ErrorCode.TIMED_OUT:
+                    return Outcome.success(self._result(best, graph_nodes))  # the best found
                 return progress.stopped()
             entry = heapq.heappop(queue)
-            if entry.edge is None:  # a node whose edge is known: expand it, or finish
+            if best is not None and entry.key * (1.0 + options.optimality_gap) >= best.cost:
+                return Outcome.success(self._result(best, graph_nodes))
+            if entry.edge is None:  # a node whose edge is known: expand it
                 node = entry.node
                 if is_goal(node):
-                    return Outcome.success(self._result(node, graph_nodes))
+                    continue  # kept in ``best`` when it was reached
                 key = (node.state.grounded_end_effector, node.state.base_support)
                 if key in closed:
                     continue
@@ -235,13 +250,19 @@ class LocomotionPlanner:
                 continue
             graph_nodes += 1
             progress.best_cost = child.cost if not progress.best_cost else min(progress.best_cost, child.cost)
+            if is_goal(child) and (best is None or child.cost < best.cost):
+                best = child
             heapq.heappush(queue, _Entry(child.cost, next(counter), child))
             if options.max_nodes and graph_nodes >= options.max_nodes and queue:
+                if best is not None:
+                    return Outcome.success(self._result(best, graph_nodes))
                 return Outcome.failure(
                     ErrorCode.TIMED_OUT,
                     f"The locomotion search stopped on its limit max_nodes ({options.max_nodes} "
                     f"states reached) before reaching {target}: no plan was found within that "
                     "budget. Raise max_nodes (0 = no limit).")
+        if best is not None:
+            return Outcome.success(self._result(best, graph_nodes))
         if pruned:
             return Outcome.failure(
                 ErrorCode.TIMED_OUT,

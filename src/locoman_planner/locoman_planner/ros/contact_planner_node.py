@@ -70,11 +70,16 @@ class ContactPlannerNode(Node):
             self, "optimality_gap", 1.0,
             "Loco-manipulation: after a plan of cost C, try only groundings whose bound is below "
             "C / (1 + gap); 0 = until none can beat C.", 0.0, 1e9)
+        walk_optimality_gap = declare_float(
+            self, "walk_optimality_gap", 1.0,
+            "Locomotion search: once a walk of cost C is found, stop when nothing left can cost "
+            "less than C / (1 + gap); 0 = the cheapest walk.", 0.0, 1e9)
         options = TaskOptions(
             path=PathOptions(timing=TimingOptions(sample_period=sample_period)),
             locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"],
                                          max_nodes=max_nodes, max_branch_cost=max_branch_cost,
-                                         step_planning_time=step_planning_time),
+                                         step_planning_time=step_planning_time,
+                                         optimality_gap=walk_optimality_gap),
             w_locomotion=weights["w_locomotion"], w_manipulation=weights["w_manipulation"],
             max_planning_time=max_planning_time, latch_duration=latch_duration,
             optimality_gap=optimality_gap)
