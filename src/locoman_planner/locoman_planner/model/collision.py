@@ -214,6 +214,10 @@ class CollisionModel:
         self.allowed_penetration = allowed_penetration
         self.robot_geometry = [(f"{g.link}#{i}", g) for i, g in enumerate(rooted.geometry)]
         self._robot_shapes = [coal_shape(g.shape) for _, g in self.robot_geometry]
+        # The robot's primitives come first in every context, and their sweep radii do not
+        # depend on the contact state: computed once here.
+        self.robot_radii = [sweep_radii(rooted.model, g.joint_id, g.placement, shape)
+                            for (_, g), shape in zip(self.robot_geometry, self._robot_shapes)]
         self._body_shapes = {b.id: coal_shape(b.shape) for b in scene.bodies.values()}
         self._object_shapes = {o.id: coal_shape(o.shape) for o in scene.objects.values()}
         excluded = excluded_self_pairs(scene.robot, allowed_penetration)
@@ -299,19 +303,26 @@ class CollisionContext:
         change: the sweep radii of both sides over the joints between them."""
         model = self.owner.rooted.model
         objects = geometry.geometryObjects
-        radii = [sweep_radii(model, g.parentJoint, g.placement, g.geometry) for g in objects]
-        supports = [frozenset(model.supports[g.parentJoint].tolist()) - {0} for g in objects]
-        moving, rows = [], []
-        for k, (i, j) in enumerate(self.pairs):
-            between = supports[i] ^ supports[j]  # joints above both move the pair rigidly
-            if not between or self._turns_in_place(objects, i, j, between):
-                continue
-            mask = np.zeros(model.nq, dtype=bool)
-            mask[[model.joints[jid].idx_q for jid in between]] = True
-            moving.append(k)
-            rows.append(np.where(mask, radii[i] + radii[j], 0.0))
+        radii = [self.owner.robot_radii[k] if k < len(self.owner.robot_radii)
+                 else sweep_radii(model, g.parentJoint, g.placement, g.geometry)
+                 for k, g in enumerate(objects)]
+        # Per primitive, the joints (q indices) it rides on; per pair, the joints between its
+        # two sides: joints above both move the pair rigidly.
+        above = np.zeros((len(objects), model.nq), dtype=bool)
+        for k, g in enumerate(objects):
+            above[k, [model.joints[jid].idx_q for jid in model.supports[g.parentJoint] if jid]] = True
+        first, second = np.array(self.pairs, dtype=int).reshape(-1, 2).T
+        between = above[first] ^ above[second]
+        count = between.sum(axis=1)
+        joint_of = {model.joints[jid].idx_q: jid for jid in range(1, model.njoints)}
+        moving = [k for k in np.flatnonzero(count).tolist()
+                  if count[k] > 1 or not self._turns_in_place(
+                      objects, int(first[k]), int(second[k]),
+                      frozenset([joint_of[int(np.flatnonzero(between[k])[0])]]))]
+        radii = np.array(radii).reshape(len(objects), model.nq)
         self.moving_pairs = moving
-        self.pair_radii = np.array(rows).reshape(len(rows), model.nq)  # (pairs, nq), m/rad
+        self.pair_radii = np.where(between[moving], radii[first[moving]] + radii[second[moving]],
+                                   0.0).reshape(len(moving), model.nq)  # (pairs, nq), m/rad
         clearance = pin.GeometryModel()
         for g in objects:
             clearance.addGeometryObject(g)
