@@ -297,3 +297,52 @@ def test_bad_start_states_from_plain_values(wm_scene):
     good = build_contact_state(wm_scene, "", "", 0, [], [])
     assert good.ok and good.value.base_support == "servicer/s1"
     assert isinstance(Grasp("m", "e", "i", 1), Grasp)
+
+
+def test_rnea_torques_are_affine_in_the_square_of_the_time_scale(wm, wm_scene, wm_step):
+    """What slowing a motion down rests on: at the same positions, with velocities v / s
+    and accelerations a / s^2, every torque is its static value plus 1/s^2 times the rest."""
+    state, planned = wm_step
+    context = wm.context(state)
+    rooted, dynamics = context.rooted, context.dynamics
+    k = int(np.argmax(np.abs(planned.trajectory.a).sum(axis=1)))  # a sample in full swing
+    q, v, a = (rooted.to_model(x[k]) for x in (planned.trajectory.q, planned.trajectory.v,
+                                                planned.trajectory.a))
+    full, still = dynamics.torques(q, v, a), dynamics.torques(q)
+    s = 3.0
+    assert np.allclose(dynamics.torques(q, v / s, a / s ** 2), still + (full - still) / s ** 2)
+    assert not np.allclose(full, still)  # the sample does move
+
+
+def test_a_motion_over_the_torque_limit_at_full_speed_is_slowed_down(mar_scene):
+    """Lower the effort limits until the nominal motion needs more than them while holding
+    still along it does not (the MAR at g/20: its torques are mostly dynamic): the same
+    request then comes back slower and within them."""
+    planner = PathPlanner(mar_scene, PathOptions())
+    state = ContactState.initial(mar_scene)
+    request = PathRequest(state, goal_interface="backplane/pm1p1", seed=1, max_planning_time=20.0)
+    nominal = planner.plan(request)
+    assert nominal.ok, nominal.message
+    context = planner.context(state)
+    rooted, dynamics = context.rooted, context.dynamics
+    samples = [tuple(rooted.to_model(x[k]) for x in (nominal.value.trajectory.q,
+                                                      nominal.value.trajectory.v,
+                                                      nominal.value.trajectory.a))
+               for k in range(len(nominal.value.trajectory.t))]
+    moving = max(np.max(np.abs(dynamics.torques(q, v, a)) / dynamics.effort_limit)
+                 for q, v, a in samples)
+    still = max(np.max(np.abs(dynamics.torques(q)) / dynamics.effort_limit) for q, _, _ in samples)
+    assert still < 0.8 * moving  # room between the two for a limit to fall in
+    factor = 0.9 * moving  # the limits scaled so that full speed needs 1/0.9 of them
+    dynamics.effort_limit = dynamics.effort_limit * factor
+    slowed = planner.plan(request)
+    assert slowed.ok, slowed.message
+    trajectory = slowed.value.trajectory
+    assert trajectory.duration > nominal.value.trajectory.duration
+    # Checked here sample by sample with RNEA, against the lowered limits.
+    worst = max(np.max(np.abs(dynamics.torques(*(rooted.to_model(x[k]) for x in
+                                                 (trajectory.q, trajectory.v, trajectory.a))))
+                       / dynamics.effort_limit) for k in range(len(trajectory.t)))
+    assert worst <= 1.0
+    assert slowed.value.max_torque_ratio == pytest.approx(worst)
+    assert np.array_equal(np.unique(np.round(np.diff(trajectory.t), 12)), [0.01])

@@ -51,6 +51,10 @@ class GroundedDynamics:
         # What holds up the bodies that ride on the root: constant for a contact state.
         self._root_force = self.root_inertia * (-self.model.gravity)
 
+    @property
+    def holds_object(self) -> bool:
+        return self._payload is not None
+
     def torques(self, q: np.ndarray, v: np.ndarray | None = None,
                 a: np.ndarray | None = None) -> np.ndarray:
         """Joint torques (N m, model order) for positions q (rad), velocities v (rad/s) and

@@ -37,6 +37,13 @@ class SiLimits:
         return max(abs(fz) / self.axial, math.hypot(fx, fy) / self.shear,
                    math.hypot(mx, my) / self.bending, abs(mz) / self.torsion)
 
+    def ratios(self, wrenches: np.ndarray) -> np.ndarray:
+        """``ratio`` of each row of ``wrenches`` (N, 6: force then moment, SI frame)."""
+        w = np.asarray(wrenches, dtype=float).reshape(-1, 6)
+        return np.max([np.abs(w[:, 2]) / self.axial, np.hypot(w[:, 0], w[:, 1]) / self.shear,
+                       np.hypot(w[:, 3], w[:, 4]) / self.bending, np.abs(w[:, 5]) / self.torsion],
+                      axis=0)
+
 
 @dataclass(frozen=True)
 class EndEffector:

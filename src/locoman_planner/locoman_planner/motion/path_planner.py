@@ -517,32 +517,28 @@ class PathPlanner:
     def _finish(self, context, state, steps, moving, r,
                 transfer_certified: bool = False) -> Outcome[PlannedPath]:
         """Time each piece, certify the timed motion collision-free between its samples,
-        and cost it: loads per segment, over the segment's own samples.
+        and cost it: loads per segment, over the segment's own samples. A motion whose
+        torques or SI loads pass a limit at full speed is slowed down (the same path, its
+        velocity limits scaled by s and its accelerations by s^2) until none does, if
+        holding still along it is within the limits.
         ``transfer_certified``: the transfer's polyline is certified free already."""
         timing = self.options.timing
-        period = timing.sample_period
-        trajectory, segments = None, []
-        for kind, waypoints, source, target in steps:
-            piece = time_path(waypoints, context.max_velocity, context.max_acceleration, timing)
-            free = context.trajectory_is_free(piece.q, period)
-            if not free and kind == "transfer" and (transfer_certified
-                                                    or context.path_is_free(waypoints)):
-                # The blends cut a corner into an obstacle: keep to the certified polyline,
-                # at rest at each waypoint. That motion runs straight along each segment,
-                # and so do the chords between its samples (every waypoint is a sample):
-                # the polyline's certificate covers it.
-                piece = time_path(waypoints, context.max_velocity, context.max_acceleration,
-                                  timing, stop_at_waypoints=True)
-                free = True
-            if not free:
-                # Never return a motion that is not certified free.
-                return Outcome.failure(ErrorCode.NO_PATH,
-                                       f"The timed {kind} could not be certified collision-free "
-                                       "between its samples; plan it again with another seed.")
-            begin = 0.0 if trajectory is None else trajectory.duration
-            trajectory = piece if trajectory is None else trajectory.then(piece)
-            segments.append(Segment(kind, begin, trajectory.duration, source, target))
-        torques, wrenches, joints = load_ratios(context, trajectory.q, trajectory.v, trajectory.a)
+        timed = self._time_pieces(context, steps, timing, transfer_certified)
+        for attempt in range(_SLOWDOWNS + 1):
+            if not timed.ok:
+                return timed
+            trajectory, segments, transfer_certified = timed.value
+            torques, wrenches, joints, scale = _loads_and_scale(context, trajectory)
+            if scale >= 1.0 or scale <= 0.0 or attempt == _SLOWDOWNS:
+                break  # within the limits, over them even at rest, or given up
+            # The torques and loads are affine in 1/s^2 (RNEA's velocity terms are quadratic
+            # in v): at ``scale`` every sample is within the limits. The samples of the
+            # slower motion fall elsewhere on the path: a little slower still, and checked.
+            scale *= 0.99
+            timing = replace(timing, velocity_scale=timing.velocity_scale * np.sqrt(scale),
+                             acceleration_scale=timing.acceleration_scale * scale,
+                             jerk_limit=timing.jerk_limit * scale ** 1.5)
+            timed = self._time_pieces(context, steps, timing, transfer_certified)
         for segment in segments:
             window = _window(trajectory.t, segment.start_time, segment.end_time)
             segment.max_torque_ratio = float(torques[window].max())
@@ -565,6 +561,35 @@ class PathPlanner:
             physical, segments, moving, r, torque, wrench, state=state,
             start_rest=context.static_loads(trajectory.q[0]),
             end_rest=context.static_loads(trajectory.q[-1])))
+
+    def _time_pieces(self, context, steps, timing: TimingOptions, transfer_certified: bool
+                     ) -> Outcome[tuple[Trajectory, list[Segment], bool]]:
+        """The pieces timed by ``timing`` one after the other, each certified free between
+        its samples; with the segments, and whether the transfer's polyline is certified."""
+        period = timing.sample_period
+        trajectory, segments = None, []
+        for kind, waypoints, source, target in steps:
+            piece = time_path(waypoints, context.max_velocity, context.max_acceleration, timing)
+            free = context.trajectory_is_free(piece.q, period)
+            if not free and kind == "transfer" and (transfer_certified
+                                                    or context.path_is_free(waypoints)):
+                # The blends cut a corner into an obstacle: keep to the certified polyline,
+                # at rest at each waypoint. That motion runs straight along each segment,
+                # and so do the chords between its samples (every waypoint is a sample):
+                # the polyline's certificate covers it.
+                transfer_certified = True
+                piece = time_path(waypoints, context.max_velocity, context.max_acceleration,
+                                  timing, stop_at_waypoints=True)
+                free = True
+            if not free:
+                # Never return a motion that is not certified free.
+                return Outcome.failure(ErrorCode.NO_PATH,
+                                       f"The timed {kind} could not be certified collision-free "
+                                       "between its samples; plan it again with another seed.")
+            begin = 0.0 if trajectory is None else trajectory.duration
+            trajectory = piece if trajectory is None else trajectory.then(piece)
+            segments.append(Segment(kind, begin, trajectory.duration, source, target))
+        return Outcome.success((trajectory, segments, transfer_certified))
 
     def window_loads(self, state: ContactState, trajectory: Trajectory, start_time: float,
                      end_time: float) -> Loads:
@@ -603,20 +628,69 @@ def _window(t: np.ndarray, start_time: float, end_time: float) -> np.ndarray:
     return window
 
 
+_SLOWDOWNS = 3  # times a motion over a load limit is slowed down before it is given up
+
+
+def _loads_and_scale(context: StateContext, trajectory: Trajectory
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """``load_ratios`` of a model-order trajectory, and the time scale x = 1/s^2 (velocity
+    limits times sqrt(x), accelerations times x) that brings every sample within the torque
+    and SI-load limits: 1 when they are within already, 0 when even holding still at some
+    sample is not. Exact at these samples: per sample, each torque and wrench is its
+    static value plus x times its dynamic part."""
+    full = _loads(context, trajectory.q, trajectory.v, trajectory.a)
+    torques, wrenches, joints = _ratios(context, full)
+    if max(torques.max(), wrenches.max()) <= 1.0:
+        return torques, wrenches, joints, 1.0
+    still = _loads(context, trajectory.q, np.zeros_like(trajectory.v), np.zeros_like(trajectory.a))
+
+    def worst(x: float) -> float:
+        torque, wrench, _ = _ratios(context, [s + x * (f - s) for f, s in zip(full, still)])
+        return max(torque.max(), wrench.max())
+
+    if worst(0.0) > 1.0:
+        return torques, wrenches, joints, 0.0
+    low, high = 0.0, 1.0  # worst(low) <= 1 < worst(high); worst is convex in x
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        low, high = (middle, high) if worst(middle) <= 1.0 else (low, middle)
+    return torques, wrenches, joints, low
+
+
 def load_ratios(context: StateContext, q: np.ndarray, v: np.ndarray,
                 a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per sample of a model-order trajectory (samples, joints): the largest torque ratio
     max_i |tau_i| / tau_limit_i, the largest SI load ratio over the latched SIs (the
     grounded one, and the grasp when an object is held), and the joint (model index) with
     the largest torque ratio."""
+    return _ratios(context, _loads(context, q, v, a))
+
+
+def _loads(context: StateContext, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list:
+    """Per sample (model order): joint torques (N m), the grounded SI's wrench and the
+    grasp's (N, N m, each in its SI frame; zeros when nothing is held)."""
     dynamics = context.dynamics
-    limits = dynamics.effort_limit
-    torques = np.empty(len(q))
-    wrenches = np.empty(len(q))
-    joints = np.empty(len(q), dtype=int)
+    tau = np.empty(q.shape)
+    si, grasp = np.zeros((len(q), 6)), np.zeros((len(q), 6))
     for k in range(len(q)):
-        ratios = np.abs(dynamics.torques(q[k], v[k], a[k])) / limits
-        joints[k] = int(np.argmax(ratios))
-        torques[k] = ratios[joints[k]]
-        wrenches[k] = dynamics.latched_si_ratio()
-    return torques, wrenches, joints
+        tau[k] = dynamics.torques(q[k], v[k], a[k])
+        si[k] = dynamics.si_wrench().vector
+        held = dynamics.grasp_wrench()
+        if held is not None:
+            grasp[k] = held.vector
+    return [tau, si, grasp]
+
+
+def _ratios(context: StateContext, loads: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per sample of ``_loads``' arrays: the largest torque ratio, the largest SI load
+    ratio, and the joint with the largest torque ratio."""
+    tau, si, grasp = loads
+    dynamics = context.dynamics
+    ratios = np.abs(tau) / dynamics.effort_limit
+    joints = np.argmax(ratios, axis=1)
+    wrenches = dynamics.si_limits.ratios(si)
+    if dynamics.holds_object:
+        wrenches = np.maximum(wrenches, dynamics.grasp_limits.ratios(grasp))
+    return ratios[np.arange(len(tau)), joints], wrenches, joints
+
+
