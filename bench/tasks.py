@@ -36,8 +36,8 @@ PAPER = {"D1": 229.1, "D2": 187.8, "D3": 63.4 + 6605.0 + 38.1, "D4": 2019.4, "D5
          "M6": 146.5, "M7": 161.9, "M8": 186.0, "M9": 204.3, "M10": 197.6,
          "LM6": 3355.6 + 55.5, "LM7": 1959.8 + 266.9, "LM8": 2184.1 + 206.9,
          "LM9": 2245.9 + 480.6, "LM10": 3070.6 + 5101.4}
-# Targets on this 2-core machine, s (MAR: issue 10's).
-TARGET = {"D1": 2.0, "D2": 2.0, "D3": 10.0, "D4": 3.0, "D5": 2.0,
+# Targets on this 2-core machine, s (issue 10's).
+TARGET = {"D1": 1.0, "D2": 1.0, "D3": 3.0, "D4": 3.0, "D5": 1.0,
           **{f"L{k}": 5.0 for k in range(6, 11)}, **{f"M{k}": 2.0 for k in range(6, 11)},
           **{f"LM{k}": 10.0 for k in range(6, 11)}}
 # The paper's shape: locomotion graph nodes (D4, D5, L, LM) and candidate plans (M).

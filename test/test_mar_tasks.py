@@ -4,15 +4,10 @@ alternate the arms, the latch commands of a pick and place, no closed chain move
 
 Planned with a budget of 120 s, not the default 30 s, so that a loaded machine does not
 turn a success into TIMED_OUT: these tests check plans, not times (bench/tasks.py times
-them). Tests that take more than about 10 s are marked ``slow``. To keep this file near 2
-minutes on a 2-core machine, the costliest (L9, LM8: 30 to 50 s each) and those that cannot
-be planned today (strict xfails, each spending its whole budget) run only with
-LOCOMAN_MAR_ALL=1; an XPASS then says that an xfail mark must go.
+them). Tests that take more than about 10 s are marked ``slow``.
 """
 
 from __future__ import annotations
-
-import os
 
 import pytest
 import yaml
@@ -26,14 +21,7 @@ from locoman_planner.model.state import build_contact_state
 
 TASKS = ROOT / "config" / "tasks"
 BUDGET = 120.0  # s; generous on purpose (see the module's docstring)
-ALL = bool(os.environ.get("LOCOMAN_MAR_ALL"))
 slow = pytest.mark.slow
-costly = pytest.mark.skipif(not ALL, reason="30 to 50 s: run with LOCOMAN_MAR_ALL=1")
-
-
-def cannot_plan_today(reason: str):
-    """A strict xfail, run only with LOCOMAN_MAR_ALL=1."""
-    return pytest.mark.xfail(strict=True, run=ALL, reason=reason)
 
 
 @pytest.fixture(scope="module")
@@ -136,11 +124,9 @@ def check_pick_and_place(scene, goal: TaskGoal, plan: TaskPlan) -> None:
 @pytest.mark.parametrize("name, steps", [
     ("L6", 1),  # the paper's L6 is one step (a graph of 2 nodes)
     ("L7", None),
-    pytest.param("L8", None, marks=[slow, costly]),  # 17 s before the certified checks, > 30 s now
-    pytest.param("L9", None, marks=[slow, costly]),
-    pytest.param("L10", None, marks=[slow, cannot_plan_today(
-        "issue 10: the locomotion search plans most one-step candidates in full before it "
-        "goes deeper (126 for L8's two steps); L10 needs more than the default 30 s")]),
+    pytest.param("L8", None, marks=slow),
+    pytest.param("L9", None, marks=slow),
+    pytest.param("L10", None, marks=slow),
 ])
 def test_mar_locomotion_task_walks_to_its_target(scene, name, steps):
     goal, result = plan_task(scene, name)
@@ -190,23 +176,24 @@ def test_torso_manipulation_plans_use_the_torso_and_keep_both_arms_off_the_tile(
 
 # --- loco-manipulation: LM6..LM10 -----------------------------------------------------------
 
-TIMES_OUT = ("issue 10: the walk to the farthest bases plans most one-step candidates in "
-             "full before it goes deeper: TIMED_OUT in the default 30 s")
-
-
-@pytest.mark.parametrize("name", [
-    pytest.param("LM6", marks=slow),
-    pytest.param("LM7", marks=slow),
-    pytest.param("LM8", marks=[slow, costly]),  # 22 s of the default 30 s
-    pytest.param("LM9", marks=slow),
-    pytest.param("LM10", marks=[slow, cannot_plan_today(TIMES_OUT)]),
+@pytest.mark.parametrize("name, relocates", [
+    # From LM6's start the tile is within reach if the carry is slowed down to the torque
+    # limits (the paper's fixed timing could not): eq. 2 then prefers not to walk.
+    pytest.param("LM6", None, marks=slow),
+    pytest.param("LM7", True, marks=slow),
+    pytest.param("LM8", True, marks=slow),
+    pytest.param("LM9", True, marks=slow),
+    pytest.param("LM10", True, marks=slow),
 ])
-def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, name):
+def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, name, relocates):
     goal, result = plan_task(scene, name)
     plan = result.plan
     check_timeline(plan)
-    # The paper's LM plans all relocate first; the walk comes before any manipulation.
-    assert plan.walking_steps() >= 1
+    # The paper's LM plans relocate first; the walk comes before any manipulation.
+    if relocates:
+        assert plan.walking_steps() >= 1
+    elif not plan.walking_steps():
+        assert plan.end.base_support == goal.start.base_support
     assert plan.notes["steps"] == plan.walking_steps() and plan.notes["base"] == plan.end.base_support
     walk = [s for s in plan.steps if s.phase != MANIPULATION]
     first_manipulation = min(s.start_time for s in plan.steps if s.phase == MANIPULATION)

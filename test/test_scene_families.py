@@ -73,3 +73,21 @@ def test_a_five_step_beam_walk_takes_one_step_per_support(tmp_path):
     assert plan.walking_steps() == 5 and plan.end.base_support == generated.target
     landed = [e.interface_b for e in plan.latches if e.latch]
     assert landed == [f"beam/s{k:03d}" for k in range(1, 6)]
+
+
+@pytest.mark.slow
+def test_a_loco_manipulation_on_a_lattice_of_50_supports(tmp_path):
+    """Issue 10's scaling defect: on a cluttered lattice of 50 supports, relocating and then
+    moving the module plans (it used to time out in the manipulation candidates)."""
+    generated = scenes.lattice(50)
+    scene = load_scene(generated.write(tmp_path))
+    start = ContactState.initial(scene)
+    goal = TaskGoal(3, start, object_id=generated.object_id, place_support=generated.place,
+                    seed=1, max_planning_time=180.0)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(180.0))
+    assert outcome.ok, f"{outcome.code.name}: {outcome.message}"
+    plan = outcome.value.plan
+    assert plan.walking_steps() >= 1  # the module is out of reach from the start
+    assert plan.end.object_latches[generated.object_id].support == generated.place
+    lift = [e for e in plan.latches if e.interface_a == f"{generated.object_id}/bottom"]
+    assert [e.latch for e in lift] == [False, True] and lift[-1].interface_b == generated.place
