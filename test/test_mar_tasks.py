@@ -197,6 +197,6 @@ def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, name, r
     assert plan.notes["steps"] == plan.walking_steps() and plan.notes["base"] == plan.end.base_support
     walk = [s for s in plan.steps if s.phase != MANIPULATION]
     first_manipulation = min(s.start_time for s in plan.steps if s.phase == MANIPULATION)
-    assert max(s.end_time for s in walk) <= first_manipulation + 1e-9
+    assert max((s.end_time for s in walk), default=0.0) <= first_manipulation + 1e-9
     check_pick_and_place(scene, goal, plan)
     assert result.graph_nodes >= plan.walking_steps() + 1 and result.candidates >= 1

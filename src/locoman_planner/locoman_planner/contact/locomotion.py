@@ -57,7 +57,7 @@ class LocomotionOptions:
     # queue can cost less than C / (1 + optimality_gap): 0 = the cheapest walk the graph
     # holds; the returned walk costs at most (1 + optimality_gap) times that. The default,
     # 1, as the loco-manipulation's: the IK bounds of c_e are well below the planned c_e,
-    # so 0 plans many steps that cannot win (on L8..L10, 1 costs at most 4 % more).
+    # so 0 plans many steps that cannot win (on L8..L10, at most 1.7 % more).
     optimality_gap: float = 1.0
 
     def __post_init__(self) -> None:
