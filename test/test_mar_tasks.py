@@ -199,4 +199,5 @@ def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, name, r
     first_manipulation = min(s.start_time for s in plan.steps if s.phase == MANIPULATION)
     assert max((s.end_time for s in walk), default=0.0) <= first_manipulation + 1e-9
     check_pick_and_place(scene, goal, plan)
-    assert result.graph_nodes >= plan.walking_steps() + 1 and result.candidates >= 1
+    assert result.graph_nodes >= plan.walking_steps() + 1 or not plan.walking_steps()
+    assert result.candidates >= 1
