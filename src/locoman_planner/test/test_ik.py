@@ -96,3 +96,55 @@ def test_same_seed_same_solution(wm_scene):
 def test_options_are_validated(bad):
     with pytest.raises(ValueError):
         IkOptions(**bad)
+
+
+def _self_motion_neighbours(rooted, link, target, q, options, spread=0.05, count=12):
+    """Configurations on ``target`` near ``q`` (IK from small random nudges of q): where
+    a redundant chain can go while it keeps its end effector's pose."""
+    rng = np.random.default_rng(5)
+    found = []
+    for _ in range(count):
+        seed = q + rng.uniform(-spread, spread, len(q))
+        outcome = solve_ik(rooted, link, target, seed, IkOptions(starts=1, null_space_steps=0), rng)
+        if outcome.ok:
+            found.append(outcome.value)
+    return found
+
+
+@pytest.mark.parametrize("name", ["wm", "mar"])
+@pytest.mark.parametrize("r", [1, 4])
+def test_least_loaded_keeps_the_pose_and_holds_still_with_less_torque(wm_scene, mar_scene,
+                                                                      name, r):
+    """The null-space descent: the end effector stays on its target, the configuration
+    stays collision-free, the static load never grows, and no nearby configuration on the
+    same target (found independently, by IK from nudged starts) holds still with
+    noticeably less torque: a local minimum of the largest torque ratio."""
+    from locoman_planner.model.dynamics import GroundedDynamics
+    from locoman_planner.motion.ik import least_loaded
+
+    scene = wm_scene if name == "wm" else mar_scene
+    link, reachable, _ = CASES[name]
+    rooted, base, context = _setup(scene)
+    dynamics = GroundedDynamics(rooted, scene, base)
+    target = latched_ready_target(base, scene.supports[reachable].pose, r)
+    valid = lambda q: not context.in_collision(q)  # noqa: E731
+    plain = solve_ik(rooted, link, target, rooted.to_model(scene.initial.q),
+                     IkOptions(null_space_steps=0), np.random.default_rng(r), accept=valid)
+    assert plain.ok, plain.message
+    settled = least_loaded(rooted, link, target, plain.value, dynamics, IkOptions(), valid)
+    data = rooted.model.createData()
+    pin.framesForwardKinematics(rooted.model, data, settled)
+    distance, angle = se3_distance(data.oMf[rooted.frame_id(link)], target)
+    assert distance < 1e-5 and angle < 1e-5 and valid(settled)
+
+    def torque(q):
+        return dynamics.torque_ratio(dynamics.torques(q))
+
+    assert torque(settled) < torque(plain.value) - 1e-3  # 7 joints or more: room to move
+    # Within 0.5 % of the limit of the best neighbour: the descent minimises a smooth
+    # stand-in for the largest ratio, not the largest ratio itself. (The plain IK solution
+    # is 0.7 % to 1.6 % above its best neighbour in these four cases.)
+    neighbours = [q for q in _self_motion_neighbours(rooted, link, target, settled, IkOptions(),
+                                                     spread=0.3, count=24) if valid(q)]
+    assert neighbours
+    assert min(torque(q) for q in neighbours) >= torque(settled) - 0.005

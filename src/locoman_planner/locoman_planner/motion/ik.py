@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.robot import RootedModel
 from locoman_planner.model.spatial import mating_frame
 
@@ -30,10 +31,17 @@ class IkOptions:
     starts: int = 32  # the seed, then ``local_starts`` near it, then random within the limits
     local_starts: int = 8  # solutions near the seed keep the posture (and are often free)
     local_spread: float = 0.5  # rad, the half-width of those starts around the seed
+    # Where the chain is redundant for the pose (a null space), a solution then moves within
+    # it towards the least static load (``least_loaded``): at most this many steps (0 = not
+    # at all), the first ``null_space_step`` rad long at most.
+    null_space_steps: int = 30
+    null_space_step: float = 0.2
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1 or self.starts < 1 or self.patience < 1:
             raise ValueError("max_iterations, starts and patience must be at least 1")
+        if self.null_space_steps < 0 or self.null_space_step <= 0:
+            raise ValueError("null_space_steps must be >= 0 and null_space_step > 0")
         if min(self.position_tolerance, self.rotation_tolerance, self.damping,
                self.max_step, self.local_spread) <= 0 or self.local_starts < 0:
             raise ValueError("tolerances, damping, max_step and local_spread must be > 0, "
@@ -127,6 +135,67 @@ def _descend(model, data, frame, chain, target, q, lower, upper, options) -> boo
             step *= options.max_step / largest
         q[chain] = np.clip(q[chain] + step, lower, upper)
     return False
+
+
+def least_loaded(rooted: RootedModel, link: str, target: pin.SE3, q: np.ndarray,
+                 dynamics: GroundedDynamics, options: IkOptions,
+                 valid: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
+    """An IK solution ``q`` (model order) moved within the null space of ``link``'s pose
+    task towards the least load of holding still there: the larger of the largest static
+    torque ratio max_i |g_i(q)| / limit_i and the latched SIs' load ratio. Each step follows
+    the gradient of a smooth stand-in for the largest torque ratio (the sum of the ratios
+    to the 8th power, by Pinocchio's gravity derivatives), projected on the null space of
+    the frame Jacobian, and is brought back onto ``target`` by the IK's own descent; it is
+    kept only if it passes ``valid`` (e.g. collision-free) and the exact load falls (or, where an SI load no posture changes is the
+    larger, the torque ratio does). ``q`` itself when nothing helps (no null space, or
+    already at a minimum)."""
+    model = rooted.model
+    data = model.createData()
+    frame = rooted.frame_id(link)
+    chain = rooted.chain_q_indices(link)
+    if len(chain) <= 6 or options.null_space_steps == 0:
+        return q
+    lower, upper = model.lowerPositionLimit[chain], model.upperPositionLimit[chain]
+    limit = dynamics.effort_limit
+    best, best_load = np.array(q, dtype=float), _rest_load(dynamics, q)
+    step = options.null_space_step
+    for _ in range(options.null_space_steps):
+        ratios = dynamics.torques(best) / limit
+        slope = pin.computeGeneralizedGravityDerivatives(dynamics.model, dynamics.data, best)
+        gradient = (slope.T @ (_POWER * ratios ** (_POWER - 1) / limit))[chain]
+        jacobian = pin.computeFrameJacobian(model, data, best, frame, pin.LOCAL)[:, chain]
+        inverse = jacobian.T @ np.linalg.inv(jacobian @ jacobian.T + options.damping * np.eye(6))
+        direction = -(gradient - inverse @ (jacobian @ gradient))  # in the null space
+        largest = float(np.max(np.abs(direction)))
+        if largest < 1e-12:
+            break
+        trial = best.copy()
+        trial[chain] = np.clip(best[chain] + direction * (step / largest), lower, upper)
+        if _descend(model, data, frame, chain, target, trial, lower, upper, options) \
+                and (valid is None or valid(trial)):
+            load = _rest_load(dynamics, trial)
+            if _lighter(load, best_load):
+                best, best_load = trial, load
+                continue
+        step *= 0.5
+        if step < 1e-3:
+            break
+    return best if _lighter(best_load, _rest_load(dynamics, q)) else q
+
+
+_POWER = 8  # of the torque ratios summed: a smooth stand-in for the largest
+
+
+def _rest_load(dynamics: GroundedDynamics, q: np.ndarray) -> tuple[float, float]:
+    """(the larger of the static torque ratio and the latched SIs' load ratio, the torque
+    ratio) at ``q``: the second decides where an SI load no posture changes (a weight)
+    is the larger."""
+    ratio = dynamics.torque_ratio(dynamics.torques(q))
+    return max(ratio, dynamics.latched_si_ratio()), ratio
+
+
+def _lighter(load: tuple[float, float], than: tuple[float, float]) -> bool:
+    return load[0] < than[0] - 1e-9 or (load[0] <= than[0] + 1e-12 and load[1] < than[1] - 1e-9)
 
 
 def latched_ready_target(base_pose: pin.SE3, interface_pose: pin.SE3,

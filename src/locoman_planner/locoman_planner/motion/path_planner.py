@@ -34,7 +34,7 @@ from locoman_planner.model.state import ContactState
 from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.certified import (CertifyOptions, certify_polyline,
                                               trajectory_reserve)
-from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
+from locoman_planner.motion.ik import IkOptions, latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
 from locoman_planner.motion.timing import TimingOptions, Trajectory, time_path
 
@@ -463,6 +463,20 @@ class PathPlanner:
                 reasons.append(line if line is not None and not line.ok and "collides" in ik.message
                                else ik)
                 continue
+            # A redundant chain: among the configurations on the goal, the one that holds
+            # still with the least load (the paper's "optimal kinetostatic configuration").
+            # It keeps the clearance the transfers keep (less where the IK's solution is
+            # closer): a posture folded against the structure would save torque at rest
+            # and cost far more to plan a way into.
+            collides = context.collision.keeping(self._margins(context, ik.value))
+            settled = least_loaded(rooted, link, goal, ik.value, context.dynamics, self.options.ik,
+                                   lambda q: not collides(q))
+            if settled is not ik.value:
+                kept = lines.get("last")
+                if reachable(settled):
+                    ik = Outcome.success(settled)
+                else:
+                    lines["last"] = kept
             approach = lines["last"].value if request.cartesian_approach else None
             end = approach[-1] if approach is not None else ik.value
             ratio = context.dynamics.torque_ratio(context.dynamics.torques(end))
@@ -506,13 +520,16 @@ class PathPlanner:
         if certified:
             return plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed,
                                    stop, motion_is_valid=context.motion_is_valid)
-        collision = context.collision
-        ends = np.minimum(collision.clearances(q_from), collision.clearances(q_to))
-        margins = np.minimum(self.options.planning_clearance, 0.5 * np.maximum(ends, 0.0))
-        collides = collision.keeping(margins)
+        collides = context.collision.keeping(self._margins(context, q_from, q_to))
         return plan_joint_path(lower, upper, q_from, q_to, lambda q: not collides(q),
                                replace(options, max_planning_time=0.5 * options.max_planning_time),
                                seed, stop)
+
+    def _margins(self, context, *ends: np.ndarray) -> np.ndarray:
+        """Per moving pair, the clearance to keep (m): ``planning_clearance``, or half the
+        pair's clearance at the closest of ``ends`` (model order) where that is less."""
+        clearances = np.min([context.collision.clearances(q) for q in ends], axis=0)
+        return np.minimum(self.options.planning_clearance, 0.5 * np.maximum(clearances, 0.0))
 
     def _finish(self, context, state, steps, moving, r,
                 transfer_certified: bool = False) -> Outcome[PlannedPath]:
