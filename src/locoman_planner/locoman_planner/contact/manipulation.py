@@ -21,7 +21,7 @@ from locoman_planner.model.collision import object_collides
 from locoman_planner.model.scene import Latch
 from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
 from locoman_planner.model.state import ContactState, Grasp
-from locoman_planner.motion.ik import latched_ready_target, solve_ik
+from locoman_planner.motion.ik import latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
 from locoman_planner.contact.locomotion import seed_for
 from locoman_planner.contact.progress import Progress
@@ -140,11 +140,16 @@ class ManipulationPlanner:
                 if progress.should_stop():
                     return found, failures
                 progress.candidates_evaluated += 1
-                reach = solve_ik(rooted, link, latched_ready_target(context.base_pose, grasp_pose, r_t),
-                                 q0, paths.options.ik, rng, accept=context.is_valid)
+                pick_target = latched_ready_target(context.base_pose, grasp_pose, r_t)
+                reach = solve_ik(rooted, link, pick_target, q0, paths.options.ik, rng,
+                                 accept=context.is_valid)
                 if not reach.ok:
                     failures.append(reach)
                     continue
+                # As the path planner settles its goals: the least loaded posture.
+                reach = Outcome.success(least_loaded(rooted, link, pick_target, reach.value,
+                                                     context.dynamics, paths.options.ik,
+                                                     context.is_valid))
                 grasp = Grasp(obj.id, moving, grasp_interface, r_t)
                 held = self._held(state, grasp)
                 held_context = paths.context(held)
@@ -162,6 +167,9 @@ class ManipulationPlanner:
                     if not place.ok:
                         failures.append(place)
                         continue
+                    place = Outcome.success(least_loaded(rooted, link, target, place.value,
+                                                         held_context.dynamics, paths.options.ik,
+                                                         held_context.is_valid))
                     dynamics = held_context.dynamics
                     torque = dynamics.torque_ratio(dynamics.torques(place.value))
                     wrench = dynamics.si_wrench_ratio()
