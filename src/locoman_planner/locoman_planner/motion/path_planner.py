@@ -36,6 +36,7 @@ from locoman_planner.motion.certified import (CertifyOptions, certify_polyline,
                                               trajectory_reserve)
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
+from locoman_planner.motion.loads import SLOWDOWNS, Loads, load_ratios, loads_and_scale
 from locoman_planner.motion.timing import TimingOptions, Trajectory, time_path
 
 
@@ -90,13 +91,6 @@ class Segment:
     max_wrench_ratio: float = 0.0  # max over the latched SIs and load components
 
 
-@dataclass(frozen=True)
-class Loads:
-    """Largest joint torque ratio and SI load ratio (dimensionless, 1.0 = at a limit)."""
-    torque: float
-    wrench: float
-
-
 @dataclass
 class PlannedPath:
     trajectory: Trajectory  # physical joint order
@@ -145,7 +139,7 @@ class StateContext:
 
     def static_loads(self, q: np.ndarray) -> Loads:
         """Loads of holding still at ``q`` (model order, rad) in this contact state."""
-        ratios = load_ratios(self, q[None, :], np.zeros((1, len(q))), np.zeros((1, len(q))))
+        ratios = load_ratios(self.dynamics, q[None, :], np.zeros((1, len(q))), np.zeros((1, len(q))))
         return Loads(float(ratios[0][0]), float(ratios[1][0]))
 
 
@@ -541,12 +535,12 @@ class PathPlanner:
         ``transfer_certified``: the transfer's polyline is certified free already."""
         timing = self.options.timing
         timed = self._time_pieces(context, steps, timing, transfer_certified)
-        for attempt in range(_SLOWDOWNS + 1):
+        for attempt in range(SLOWDOWNS + 1):
             if not timed.ok:
                 return timed
             trajectory, segments, transfer_certified = timed.value
-            torques, wrenches, joints, scale = _loads_and_scale(context, trajectory)
-            if scale >= 1.0 or scale <= 0.0 or attempt == _SLOWDOWNS:
+            torques, wrenches, joints, scale = loads_and_scale(context.dynamics, trajectory)
+            if scale >= 1.0 or scale <= 0.0 or attempt == SLOWDOWNS:
                 break  # within the limits, over them even at rest, or given up
             # The torques and loads are affine in 1/s^2 (RNEA's velocity terms are quadratic
             # in v): at ``scale`` every sample is within the limits. The samples of the
@@ -616,7 +610,7 @@ class PathPlanner:
         window = _window(trajectory.t, start_time, end_time)
         rooted = context.rooted
         torques, wrenches, _ = load_ratios(
-            context, rooted.to_model(trajectory.q[window].T).T,
+            context.dynamics, rooted.to_model(trajectory.q[window].T).T,
             rooted.to_model(trajectory.v[window].T).T, rooted.to_model(trajectory.a[window].T).T)
         return Loads(float(torques.max()), float(wrenches.max()))
 
@@ -643,71 +637,3 @@ def _window(t: np.ndarray, start_time: float, end_time: float) -> np.ndarray:
     if len(window) == 0:
         raise ValueError(f"no trajectory sample between {start_time} s and {end_time} s")
     return window
-
-
-_SLOWDOWNS = 3  # times a motion over a load limit is slowed down before it is given up
-
-
-def _loads_and_scale(context: StateContext, trajectory: Trajectory
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """``load_ratios`` of a model-order trajectory, and the time scale x = 1/s^2 (velocity
-    limits times sqrt(x), accelerations times x) that brings every sample within the torque
-    and SI-load limits: 1 when they are within already, 0 when even holding still at some
-    sample is not. Exact at these samples: per sample, each torque and wrench is its
-    static value plus x times its dynamic part."""
-    full = _loads(context, trajectory.q, trajectory.v, trajectory.a)
-    torques, wrenches, joints = _ratios(context, full)
-    if max(torques.max(), wrenches.max()) <= 1.0:
-        return torques, wrenches, joints, 1.0
-    still = _loads(context, trajectory.q, np.zeros_like(trajectory.v), np.zeros_like(trajectory.a))
-
-    def worst(x: float) -> float:
-        torque, wrench, _ = _ratios(context, [s + x * (f - s) for f, s in zip(full, still)])
-        return max(torque.max(), wrench.max())
-
-    if worst(0.0) > 1.0:
-        return torques, wrenches, joints, 0.0
-    low, high = 0.0, 1.0  # worst(low) <= 1 < worst(high); worst is convex in x
-    for _ in range(40):
-        middle = 0.5 * (low + high)
-        low, high = (middle, high) if worst(middle) <= 1.0 else (low, middle)
-    return torques, wrenches, joints, low
-
-
-def load_ratios(context: StateContext, q: np.ndarray, v: np.ndarray,
-                a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per sample of a model-order trajectory (samples, joints): the largest torque ratio
-    max_i |tau_i| / tau_limit_i, the largest SI load ratio over the latched SIs (the
-    grounded one, and the grasp when an object is held), and the joint (model index) with
-    the largest torque ratio."""
-    return _ratios(context, _loads(context, q, v, a))
-
-
-def _loads(context: StateContext, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list:
-    """Per sample (model order): joint torques (N m), the grounded SI's wrench and the
-    grasp's (N, N m, each in its SI frame; zeros when nothing is held)."""
-    dynamics = context.dynamics
-    tau = np.empty(q.shape)
-    si, grasp = np.zeros((len(q), 6)), np.zeros((len(q), 6))
-    for k in range(len(q)):
-        tau[k] = dynamics.torques(q[k], v[k], a[k])
-        si[k] = dynamics.si_wrench().vector
-        held = dynamics.grasp_wrench()
-        if held is not None:
-            grasp[k] = held.vector
-    return [tau, si, grasp]
-
-
-def _ratios(context: StateContext, loads: list) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per sample of ``_loads``' arrays: the largest torque ratio, the largest SI load
-    ratio, and the joint with the largest torque ratio."""
-    tau, si, grasp = loads
-    dynamics = context.dynamics
-    ratios = np.abs(tau) / dynamics.effort_limit
-    joints = np.argmax(ratios, axis=1)
-    wrenches = dynamics.si_limits.ratios(si)
-    if dynamics.holds_object:
-        wrenches = np.maximum(wrenches, dynamics.grasp_limits.ratios(grasp))
-    return ratios[np.arange(len(tau)), joints], wrenches, joints
-
-
