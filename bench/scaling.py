@@ -81,11 +81,17 @@ def print_header(title: str, size_name: str) -> None:
           f"{'cands':>6} {'steps':>6} {'latches':>7} {'cost':>7}  result")
 
 
+# Issue 10's targets on this 2-core machine, s: walks of 20 and 40 steps.
+TARGET = {("beam", 20): 20.0, ("beam", 40): 60.0}
+
+
 def print_run(r: Run) -> None:
     shape = (f"{r.graph_nodes:6} {r.candidates:6} {r.steps:6} {r.latches:7} {r.cost:7.3f}"
              if r.ok else f"{'-':>6} {r.candidates:6} {'-':>6} {'-':>7} {'-':>7}")
+    target = TARGET.get((r.label, r.size))
+    target = f"(target < {target:g} s) " if target else ""
     print(f"{r.size:8} {r.supports:8} {r.seconds:9.2f} {r.expanded:8} {shape}  "
-          f"{'ok' if r.ok else r.message}", flush=True)
+          f"{target}{'ok' if r.ok else r.message}", flush=True)
 
 
 def main() -> int:
