@@ -38,7 +38,7 @@ from rooted_urdf import collision_pairs, geometry_link, rooted_urdf  # noqa: E40
 
 from locoman_planner.model.scene import load_scene  # noqa: E402
 from locoman_planner.model.state import ContactState  # noqa: E402
-from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path  # noqa: E402
+from locoman_planner.motion.joint_path import RrtOptions  # noqa: E402
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest  # noqa: E402
 from locoman_planner.motion.timing import TimingOptions, time_path  # noqa: E402
 
@@ -110,9 +110,7 @@ def our_problems(seeds: int):
         options = RrtOptions(max_planning_time=30.0)
         for seed in range(seeds):
             began = time.perf_counter()
-            path = plan_joint_path(rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit,
-                                   start, goal, context.is_valid, options, seed,
-                                   motion_is_valid=context.motion_is_valid)
+            path = planner.joint_path(context, start, goal, seed, options.max_planning_time)
             elapsed = time.perf_counter() - began
             if not path.ok:
                 raise SystemExit(f"{name}: {path.message}")

@@ -495,6 +495,19 @@ class PathPlanner:
         goal = shift * data.oMf[rooted.frame_id(link)]
         return cartesian_line(rooted, link, q, goal, context.is_valid, self.options.cartesian_step)
 
+    def joint_path(self, context: StateContext, q_from: np.ndarray, q_to: np.ndarray,
+                   seed: int, max_planning_time: float) -> Outcome[np.ndarray]:
+        """A joint path from ``q_from`` to ``q_to`` (model order) whose polyline is
+        certified free, planned as a motion's transfer is (``_transfer``: kept
+        planning_clearance off everything first, else with every edge certified)."""
+        deadline = time.monotonic() + max_planning_time
+        kinds = (False, True) if self.options.planning_clearance > 0 else (True,)
+        for certified in kinds:
+            path = self._transfer(context, q_from, q_to, seed, deadline, lambda: False, certified)
+            if path.ok and (certified or context.path_is_free(path.value)):
+                return path
+        return path
+
     def _transfer(self, context, q_from, q_to, seed, deadline, stop,
                   certified: bool) -> Outcome[np.ndarray]:
         """A joint path (model order). Not ``certified``: kept planning_clearance off every
