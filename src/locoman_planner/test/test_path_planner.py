@@ -346,3 +346,17 @@ def test_a_motion_over_the_torque_limit_at_full_speed_is_slowed_down(mar_scene):
     assert worst <= 1.0
     assert slowed.value.max_torque_ratio == pytest.approx(worst)
     assert np.array_equal(np.unique(np.round(np.diff(trajectory.t), 12)), [0.01])
+
+
+def test_joint_path_is_certified_free_between_its_ends(wm, wm_scene, wm_step):
+    state, planned = wm_step
+    context = wm.context(state)
+    rooted = context.rooted
+    transfer = planned.segments[1] if planned.segments[0].kind == "retreat" else planned.segments[0]
+    k = int(np.argmin(np.abs(planned.trajectory.t - transfer.end_time)))
+    start, goal = rooted.to_model(state.q), rooted.to_model(planned.trajectory.q[k])
+    path = wm.joint_path(context, start, goal, seed=3, max_planning_time=10.0)
+    assert path.ok, path.message
+    assert np.array_equal(path.value[0], start) and np.array_equal(path.value[-1], goal)
+    assert context.path_is_free(path.value)
+    assert not segment_is_valid(start, goal, context.is_valid, 0.02)  # not a straight line
