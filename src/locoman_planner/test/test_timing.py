@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from locoman_planner.motion.timing import (LinesAndParabolas, TimingLaw, TimingOptions, Trajectory,
-                                           time_path)
+from locoman_planner.motion.timing import (BriefPhases, LinesAndParabolas, TimingLaw,
+                                           TimingOptions, Trajectory, time_path)
 
 VMAX = np.array([0.35, 0.35, 0.35])
 AMAX = np.array([0.5, 0.5, 0.5])
@@ -134,3 +134,38 @@ def test_the_timing_law_is_an_enum_and_the_old_bool_still_works():
 def test_an_unknown_timing_law_is_refused_with_the_known_ones():
     with pytest.raises(ValueError, match="lines_and_parabolas, ruckig"):
         TimingOptions(law="trapezoid")
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_every_acceleration_phase_is_zero_or_at_least_one_sample_period(seed):
+    """Dense, nearly collinear waypoints (a Cartesian approach) make blends of a fraction of
+    a millisecond: each blend then lasts a sample period, and each line none or one at
+    least, so that between two samples the acceleration switches at most once and every
+    acceleration is seen at a sample."""
+    rng = np.random.default_rng(seed)
+    joints = 4
+    direction = rng.normal(size=joints)
+    waypoints = np.cumsum(np.outer(np.ones(12), direction * 0.004) + rng.normal(size=(12, joints))
+                          * [1e-5, 1e-3][seed % 2], axis=0)
+    options = TimingOptions()
+    vmax, amax = np.array([0.35, 0.35, 0.35, 0.3]), np.array([0.5, 0.5, 0.5, 0.6])
+    try:
+        profile = LinesAndParabolas(waypoints, vmax * options.velocity_scale,
+                                    amax * options.acceleration_scale, options.sample_period)
+    except BriefPhases:
+        # time_path then stops at each waypoint: single segments, checked the same way.
+        profile = LinesAndParabolas(waypoints[:2], vmax * options.velocity_scale,
+                                    amax * options.acceleration_scale, options.sample_period)
+    lines = profile.durations - (profile.blends[:-1] + profile.blends[1:]) / 2
+    h = options.sample_period
+    assert np.all(profile.blends >= h - 1e-12)
+    assert np.all((np.abs(lines) < 1e-9) | (lines >= h - 1e-12))
+    # On a fine grid, the acceleration takes at most two values between two samples.
+    trajectory = profile.sample(h)
+    for k in range(len(trajectory.t) - 1):
+        inside = np.linspace(trajectory.t[k], trajectory.t[k + 1], 41)[1:-1]
+        _, _, a = profile.evaluate(inside)
+        assert len(np.unique(np.round(a, 9), axis=0)) <= 2
+    # And the limits hold.
+    assert np.all(np.abs(trajectory.a) <= amax + 1e-9)
+    assert np.all(np.abs(trajectory.v) <= vmax + 1e-9)

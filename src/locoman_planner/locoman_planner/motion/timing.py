@@ -106,6 +106,13 @@ def _sample_times(duration: float, period: float) -> np.ndarray:
     return np.arange(count + 1) * period
 
 
+_PHASE_ROUNDS = 50  # rounds of lengthening brief lines before giving up
+
+
+class BriefPhases(RuntimeError):
+    """Lines and parabolas that could not be given phases of at least the sample period."""
+
+
 def _distinct(waypoints: np.ndarray) -> np.ndarray:
     keep = [0] + [k for k in range(1, len(waypoints))
                   if np.max(np.abs(waypoints[k] - waypoints[k - 1])) > 1e-12]
@@ -113,42 +120,62 @@ def _distinct(waypoints: np.ndarray) -> np.ndarray:
 
 
 class LinesAndParabolas:
-    """The blended profile through ``waypoints`` (K, joints); see the module's docstring."""
+    """The blended profile through ``waypoints`` (K, joints); see the module's docstring.
+
+    With ``min_phase`` (s, the sample period), every blend lasts at least that long and
+    every line either not at all or at least that long: between two samples the
+    acceleration then switches at most once, so the samples show every acceleration the
+    motion has (the loads checked at them see each one) and a consumer that joins them by
+    their own accelerations recovers the motion exactly."""
 
     def __init__(self, waypoints: np.ndarray, max_velocity: np.ndarray,
-                 max_acceleration: np.ndarray) -> None:
+                 max_acceleration: np.ndarray, min_phase: float = 0.0) -> None:
         self.waypoints = _distinct(np.asarray(waypoints, dtype=float))
         vmax, amax = np.asarray(max_velocity, float), np.asarray(max_acceleration, float)
         if np.any(vmax <= 0) or np.any(amax <= 0):
             raise ValueError("velocity and acceleration limits must be > 0")
+        self.min_phase = min_phase
         steps = np.diff(self.waypoints, axis=0)  # (segments, joints)
         n = len(steps)
         durations = np.max(np.abs(steps) / vmax, axis=1) if n else np.zeros(0)
-        # Raise segment durations until neighbouring blends fit; the geometric-mean update
-        # converges to the least feasible durations (one step for a single segment).
-        for _ in range(1000):
+        for _ in range(_PHASE_ROUNDS):
+            # Raise segment durations until neighbouring blends fit; the geometric-mean
+            # update converges to the least feasible durations (one step for one segment).
+            for _ in range(1000):
+                blends = self._blend_durations(steps, durations, amax)
+                need = (blends[:-1] + blends[1:]) / 2
+                short = durations < need * (1 - 1e-12)
+                if not np.any(short):
+                    break
+                durations[short] = np.sqrt(durations[short] * need[short])
+            blends = self._blend_durations(steps, durations, amax)
+            durations = np.maximum(durations, (blends[:-1] + blends[1:]) / 2)
             blends = self._blend_durations(steps, durations, amax)
             need = (blends[:-1] + blends[1:]) / 2
-            short = durations < need * (1 - 1e-12)
-            if not np.any(short):
+            # A line shorter than min_phase (but there) is lengthened to min_phase; the
+            # slower segment changes its blends, hence the rounds.
+            line = durations - need
+            overlap = line < -1e-9 * np.maximum(need, 1.0)
+            brief = (line > 1e-9 * np.maximum(need, 1.0)) & (line < min_phase)
+            if not np.any(brief | overlap):
                 break
-            durations[short] = np.sqrt(durations[short] * need[short])
-        blends = self._blend_durations(steps, durations, amax)
-        durations = np.maximum(durations, (blends[:-1] + blends[1:]) / 2)
+            durations[brief] = need[brief] + min_phase
+        else:
+            raise BriefPhases(f"the lines and parabolas did not settle into phases of at "
+                              f"least {min_phase} s")
         self.durations = durations
         self.velocities = steps / durations[:, None] if n else np.zeros((0, len(vmax)))
         self.blends = self._blend_durations(steps, durations, amax)
-        self.via_times = blends[0] / 2 + np.concatenate([[0.0], np.cumsum(durations)])
+        self.via_times = self.blends[0] / 2 + np.concatenate([[0.0], np.cumsum(durations)])
         self.duration = float(self.via_times[-1] + self.blends[-1] / 2) if n else 0.0
 
-    @staticmethod
-    def _blend_durations(steps, durations, amax) -> np.ndarray:
+    def _blend_durations(self, steps, durations, amax) -> np.ndarray:
         if len(steps) == 0:
             return np.zeros(1)
         v = steps / durations[:, None]
         zero = np.zeros((1, steps.shape[1]))
         dv = np.diff(np.concatenate([zero, v, zero]), axis=0)  # at each waypoint
-        return np.max(np.abs(dv) / amax, axis=1)
+        return np.maximum(np.max(np.abs(dv) / amax, axis=1), self.min_phase)
 
     def evaluate(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities and accelerations at ``times`` (s)."""
@@ -193,13 +220,20 @@ def time_path(waypoints: np.ndarray, max_velocity: np.ndarray, max_acceleration:
     waypoints = _distinct(np.asarray(waypoints, dtype=float))
     if options.law is TimingLaw.RUCKIG:
         return _ruckig_segments(waypoints, vmax, amax, options)
+    period = options.sample_period
     if stop_at_waypoints and len(waypoints) > 2:
         trajectory = None
         for k in range(len(waypoints) - 1):
-            piece = LinesAndParabolas(waypoints[k:k + 2], vmax, amax).sample(options.sample_period)
+            piece = LinesAndParabolas(waypoints[k:k + 2], vmax, amax, period).sample(period)
             trajectory = piece if trajectory is None else trajectory.then(piece)
         return trajectory
-    return LinesAndParabolas(waypoints, vmax, amax).sample(options.sample_period)
+    try:
+        return LinesAndParabolas(waypoints, vmax, amax, period).sample(period)
+    except BriefPhases:
+        # Lengthening brief lines can cascade along dense waypoints without settling; at
+        # rest at each waypoint, every segment settles on its own.
+        return time_path(waypoints, max_velocity, max_acceleration, options,
+                         stop_at_waypoints=True)
 
 
 def _ruckig_segments(waypoints, vmax, amax, options) -> Trajectory:
