@@ -7,7 +7,9 @@ from one line to the next around each waypoint. The trajectory starts and ends a
 the first and last waypoints; it passes near, not through, the waypoints in between (it
 cuts the corners by at most |dv| t_b / 8), so a caller that needs the exact polyline asks
 for ``stop_at_waypoints``. Segment durations are the least that keep every joint within
-its velocity limit and every blend within the acceleration limits without overlapping.
+its velocity limit and every blend within the acceleration limits without overlapping, and
+every blend (and every line there is) at least a sample period long: between two samples
+the acceleration switches at most once, so the samples show every acceleration there is.
 
 Ruckig times each segment rest to rest with jerk limits and phase synchronisation (a
 straight line in joint space). Its intermediate waypoints are never used: in the pip
