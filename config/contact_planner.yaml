@@ -32,5 +32,9 @@
     sample_period: 0.01
     # Time between feedback messages while a goal is planned, s.
     feedback_period: 0.25
+    # A goal with validate: the fraction of its budget kept for validation once a plan is
+    # found; the search stops improving its plan then (it looks for a first plan until the
+    # deadline).
+    validation_reserve: 0.2
     # How long to wait for the validator's answer on one plan when a goal sets validate, s.
     validation_timeout: 60.0

@@ -368,3 +368,20 @@ def test_a_smaller_optimality_gap_never_gives_a_costlier_loco_manipulation(wm_sc
         assert result.ok, result.message
         costs[gap] = result.value.plan.cost
     assert costs[0.0] <= costs[1.0] + 1e-12 and costs[1.0] <= costs[float("inf")] + 1e-12
+
+
+def test_a_search_with_a_plan_stops_improving_it_when_time_is_kept_for_validation(
+        planner, wm_scene):
+    """improve_until: once a plan is found, the search returns it from then on (without a
+    plan it would go on to the deadline). D1's manipulation finds four plans; kept short,
+    the first one."""
+    goal = TaskGoal(2, _at(wm_scene, "servicer/s3"), object_id="module_2",
+                    place_support="client/c2", max_alternatives=3, seed=1)
+    full = planner.plan(goal, Progress(120))
+    assert full.ok, full.message
+    hurried = Progress(120)
+    hurried.improve_until = hurried.started
+    first = planner.plan(goal, hurried)
+    assert first.ok, first.message
+    assert 1 + len(full.value.alternatives) > 1 and first.value.alternatives == []
+    assert first.value.plan.cost >= full.value.plan.cost - 1e-9

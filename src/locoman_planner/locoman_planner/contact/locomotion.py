@@ -213,9 +213,10 @@ class LocomotionPlanner:
         best: _Node | None = None  # the cheapest goal node reached so far
         expand(root)
         while queue:
+            if best is not None and progress.done_improving() \
+                    and progress.stopped().code != ErrorCode.CANCELED:
+                return Outcome.success(self._result(best, graph_nodes))  # the best found
             if progress.should_stop():
-                if best is not None and progress.stopped().code == ErrorCode.TIMED_OUT:
-                    return Outcome.success(self._result(best, graph_nodes))  # the best found
                 return progress.stopped()
             entry = heapq.heappop(queue)
             if best is not None and entry.key * (1.0 + options.optimality_gap) >= best.cost:

@@ -20,6 +20,9 @@ class Progress:
         self.nodes_expanded = 0
         self.candidates_evaluated = 0
         self.best_cost = 0.0
+        # A search that has a plan already stops improving it from here on: the deadline,
+        # or earlier when time is kept for validating the plan (contact/validated.py).
+        self.improve_until = self.deadline
 
     @property
     def elapsed(self) -> float:
@@ -31,6 +34,10 @@ class Progress:
 
     def should_stop(self) -> bool:
         return self._canceled() or time.monotonic() > self.deadline
+
+    def done_improving(self) -> bool:
+        """True once a search that already has a plan should return it."""
+        return self.should_stop() or time.monotonic() > self.improve_until
 
     def stopped(self) -> Outcome:
         """The failure to return once ``should_stop`` said yes."""

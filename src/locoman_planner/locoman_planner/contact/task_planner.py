@@ -274,7 +274,7 @@ class TaskPlanner:
             return progress.stopped()
         results = []
         for candidate in candidates:
-            if progress.should_stop():
+            if progress.should_stop() or (results and progress.done_improving()):
                 break
             if results and len(results) >= wanted and candidate.bound >= results[-1].cost:
                 break
@@ -323,9 +323,9 @@ class TaskPlanner:
         tried: dict[str, set] = {}  # base -> groundings stood on or found unreachable
         steps: dict = {}  # the walks' planned steps, shared (one walk seed for all bases)
         while queue:
+            if best is not None and progress.done_improving():
+                break
             if progress.should_stop():
-                if best is not None:
-                    break
                 return progress.stopped()
             entry = heapq.heappop(queue)
             if best is not None and entry.key >= best[0] / (1.0 + self.options.optimality_gap):

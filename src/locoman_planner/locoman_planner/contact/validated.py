@@ -31,7 +31,8 @@ Validator = Callable[[TaskPlan], Outcome[Verdict]]
 
 
 def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Validator,
-                   slow_factor: float = 2.0) -> Outcome[TaskResult]:
+                   slow_factor: float = 2.0, validation_reserve: float = 0.2
+                   ) -> Outcome[TaskResult]:
     """Plan, then have ``validator`` check the plan; when it fails, try as the paper's
     conclusion says: (i) the same plan with slower timing, (ii) the paths planned again
     (another seed), (iii) the next candidate contact plan. The result lists what was
@@ -41,9 +42,16 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
 
     The alternatives returned are the first search's other candidates that were not
     checked: the one that passed (it is the plan) and those that failed are left out, so
-    none of them has been validated (``alternatives_validated`` all False)."""
+    none of them has been validated (``alternatives_validated`` all False).
+
+    ``validation_reserve``: the fraction of the budget kept for validation once a plan is
+    found: the search stops improving its plan then (it still looks for a first plan until
+    the deadline)."""
+    if not 0 <= validation_reserve < 1:
+        raise ValueError("validation_reserve must be in [0, 1)")
     wanted = copy.copy(goal)
     wanted.max_alternatives = max(goal.max_alternatives, 2)
+    progress.improve_until = progress.started + (1 - validation_reserve) * progress.max_planning_time
     first = planner.plan(wanted, progress)
     if not first.ok:
         return first

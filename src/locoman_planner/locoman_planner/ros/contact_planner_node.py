@@ -52,6 +52,10 @@ class ContactPlannerNode(Node):
             self, "sample_period", 0.01, "Period of the plan's trajectory samples, s.", 0.001, 1.0)
         self.feedback_period = declare_float(
             self, "feedback_period", 0.25, "Time between feedback messages, s.", 0.05, 0.5)
+        self.validation_reserve = declare_float(
+            self, "validation_reserve", 0.2,
+            "A goal with validate: the fraction of its budget kept for validation once a plan "
+            "is found (the search stops improving it then).", 0.0, 0.9)
         self.validation_timeout = declare_float(
             self, "validation_timeout", 60.0,
             "How long to wait for the validator's answer on one plan, s.", 1.0, 3600.0)
@@ -167,7 +171,8 @@ class ContactPlannerNode(Node):
             return task_goal
         if goal.validate:
             return plan_validated(self.planner, task_goal.value, progress,
-                                  lambda plan: self._validate_remote(plan, progress))
+                                  lambda plan: self._validate_remote(plan, progress),
+                                  validation_reserve=self.validation_reserve)
         return self.planner.plan(task_goal.value, progress)
 
     def _validate_remote(self, plan, progress: Progress) -> Outcome[Verdict]:
