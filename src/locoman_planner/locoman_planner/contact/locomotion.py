@@ -6,11 +6,18 @@ free end effector to another support and latches it there; that end effector bec
 fixed base (switching fixed-base), so walking alternates end effectors.
 
 Node cost: cost_parent + w_v c_v + w_e c_e, with c_v = |b_i - b_target| / |b_parent - b_target|
-and c_e the step's largest torque saturation. Edges are evaluated lazily (architecture idea
-3): a candidate step enters the queue after a reach test alone, with its edge cost still
-unknown (0, an optimistic bound); only when it comes out first is its motion planned (IK,
-collision-free path, torque and SI-load checks), and the resulting node goes back into the
-queue with its true cost. The first goal node out of the queue ends the search.
+and c_e the step's largest torque saturation, holding still before and after its motion
+included (the robot does, while it unlatches and latches). Edges are evaluated lazily
+(architecture idea 3), in two stages, each keyed by a lower bound of the cost: a candidate
+step enters the queue after a reach test alone, with c_e bounded by the static torque of
+holding still before it; when it comes out first, IK alone (``PathPlanner.rest_bound``)
+drops it if no goal configuration exists, or raises the bound to the static torque at its
+least loaded goal; when it comes out first again, its motion is planned (collision-free
+path, torque and SI-load checks), and the resulting node goes back into the queue with its
+true cost. Every key is a lower bound of the cost of the plans under it: once a walk to
+the goal is known, the search ends as soon as nothing left can be cheaper (by more than
+``optimality_gap``, 1 by default; with 0 that walk is the cheapest the graph holds). If time
+or ``max_nodes`` runs out after a walk was found, the best one found is returned.
 
 No fixed caps: the graph is finite (a state per end effector and support), so the search
 ends when the goal comes out of the queue, when the queue is empty (then no sequence
@@ -46,6 +53,12 @@ class LocomotionOptions:
     max_nodes: int = 0  # graph nodes (states reached) before stopping; 0 = no limit
     max_branch_cost: float = 0.0  # a branch whose cost passes this is not explored; 0 = none
     step_planning_time: float = 3.0  # s for one step's motion (at most what the goal has left)
+    # Once a walk of cost C to the goal is known, the search ends when nothing left in the
+    # queue can cost less than C / (1 + optimality_gap): 0 = the cheapest walk the graph
+    # holds; the returned walk costs at most (1 + optimality_gap) times that. The default,
+    # 1, as the loco-manipulation's: the IK bounds of c_e are well below the planned c_e,
+    # so 0 plans many steps that cannot win (on L8..L10, at most 1.7 % more).
+    optimality_gap: float = 1.0
 
     def __post_init__(self) -> None:
         if self.w_vertex < 0 or self.w_edge < 0 or self.w_vertex + self.w_edge == 0:
@@ -54,6 +67,8 @@ class LocomotionOptions:
             raise ValueError("max_nodes and max_branch_cost must be >= 0 (0 = no limit)")
         if self.step_planning_time <= 0:
             raise ValueError("step_planning_time must be > 0")
+        if not self.optimality_gap >= 0:
+            raise ValueError("optimality_gap must be >= 0")
 
 
 @dataclass
@@ -171,6 +186,8 @@ class LocomotionPlanner:
             base = scene.supports[node.state.base_support].pose.translation
             base_distance = float(np.linalg.norm(base - goal_position))
             grounded = node.state.grounded_end_effector
+            context = self.paths.context(node.state)
+            at_rest = context.static_loads(context.rooted.to_model(node.state.q)).torque
             for support in scene.supports.values():
                 if support.id in (node.state.base_support, node.other_support):
                     continue
@@ -182,23 +199,32 @@ class LocomotionPlanner:
                 if distance > reach[grounded] + 1e-9:
                     continue
                 c_v = float(np.linalg.norm(support.pose.translation - goal_position)) / max(base_distance, 1e-9)
-                key = node.cost + self.options.w_vertex * c_v  # edge cost unknown yet: 0
+                # The edge cost is not known yet; holding still before the step is a part of
+                # it, the same for every step from this node.
+                key = node.cost + self.options.w_vertex * c_v + self.options.w_edge * at_rest
                 # Onto the target, only the groundings that end the walk; elsewhere, the
                 # rotation index that needs the least torque (0).
                 for r in final_indices(node.other) if support.id == target else [0]:
-                    heapq.heappush(queue, _Entry(key, next(counter), node, (support.id, c_v, r)))
+                    heapq.heappush(queue, _Entry(key, next(counter), node,
+                                                 (support.id, c_v, r, False)))
 
         options = self.options
         pruned = 0  # nodes not expanded because their cost passed max_branch_cost
+        best: _Node | None = None  # the cheapest goal node reached so far
         expand(root)
         while queue:
+            if best is not None and progress.done_improving() \
+                    and progress.stopped().code != ErrorCode.CANCELED:
+                return Outcome.success(self._result(best, graph_nodes))  # the best found
             if progress.should_stop():
                 return progress.stopped()
             entry = heapq.heappop(queue)
-            if entry.edge is None:  # a node whose edge is known: expand it, or finish
+            if best is not None and entry.key * (1.0 + options.optimality_gap) >= best.cost:
+                return Outcome.success(self._result(best, graph_nodes))
+            if entry.edge is None:  # a node whose edge is known: expand it
                 node = entry.node
                 if is_goal(node):
-                    return Outcome.success(self._result(node, graph_nodes))
+                    continue  # kept in ``best`` when it was reached
                 key = (node.state.grounded_end_effector, node.state.base_support)
                 if key in closed:
                     continue
@@ -207,8 +233,17 @@ class LocomotionPlanner:
                     continue
                 expand(node)
                 continue
-            parent, (support_id, c_v, r) = entry.node, entry.edge
+            parent, (support_id, c_v, r, bounded) = entry.node, entry.edge
             if (parent.other, support_id) in closed:
+                continue
+            if not bounded:
+                # First a lower bound from IK alone: a step with no goal configuration is
+                # dropped, and one whose bound is worse waits for the better ones.
+                bound = self._bound(parent, support_id, r, seed, progress)
+                if bound is not None:
+                    key = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * bound
+                    heapq.heappush(queue, _Entry(key, next(counter), parent,
+                                                 (support_id, c_v, r, True)))
                 continue
             child = self._step(parent, support_id, c_v, r, seed, progress)
             progress.candidates_evaluated += 1
@@ -216,13 +251,19 @@ class LocomotionPlanner:
                 continue
             graph_nodes += 1
             progress.best_cost = child.cost if not progress.best_cost else min(progress.best_cost, child.cost)
+            if is_goal(child) and (best is None or child.cost < best.cost):
+                best = child
             heapq.heappush(queue, _Entry(child.cost, next(counter), child))
             if options.max_nodes and graph_nodes >= options.max_nodes and queue:
+                if best is not None:
+                    return Outcome.success(self._result(best, graph_nodes))
                 return Outcome.failure(
                     ErrorCode.TIMED_OUT,
                     f"The locomotion search stopped on its limit max_nodes ({options.max_nodes} "
                     f"states reached) before reaching {target}: no plan was found within that "
                     "budget. Raise max_nodes (0 = no limit).")
+        if best is not None:
+            return Outcome.success(self._result(best, graph_nodes))
         if pruned:
             return Outcome.failure(
                 ErrorCode.TIMED_OUT,
@@ -238,29 +279,45 @@ class LocomotionPlanner:
             + f" within the torque, SI-load and collision constraints ({graph_nodes} states "
             "explored, every one reachable).")
 
+    def _request(self, parent: _Node, support_id: str, r: int, seed: int,
+                 progress: Progress) -> PathRequest:
+        """The motion of the step from ``parent`` onto ``support_id``, seeded by the step."""
+        state = parent.state
+        return PathRequest(
+            state, goal_interface=support_id, goal_rotation_index=r,
+            moving_end_effector=parent.other, cartesian_approach=True,
+            max_planning_time=min(self.options.step_planning_time, progress.remaining()),
+            seed=seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
+                          str(r)))
+
+    def _bound(self, parent: _Node, support_id: str, r: int, seed: int,
+               progress: Progress) -> float | None:
+        """A lower bound on the step's edge cost c_e (``PathPlanner.rest_bound``), or None
+        if the step has no goal configuration."""
+        outcome = self.paths.rest_bound(self._request(parent, support_id, r, seed, progress))
+        return outcome.value if outcome.ok else None
+
     def _step(self, parent: _Node, support_id: str, c_v: float, r: int, seed: int,
               progress: Progress) -> _Node | None:
         state = parent.state
         moving = parent.other
-        budget = min(self.options.step_planning_time, progress.remaining())
-        step_seed = seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
-                             str(r))
+        request = self._request(parent, support_id, r, seed, progress)
         key = (state.grounded_end_effector, state.base_support, state.base_rotation_index,
                state.q.tobytes(), state.grasp, tuple(sorted(state.object_latches.items())),
-               moving, support_id, r, step_seed)
+               moving, support_id, r, request.seed)
         outcome = self.step_cache.get(key) if self.step_cache is not None else None
         if outcome is None:
-            outcome = self.paths.plan(PathRequest(
-                state, goal_interface=support_id, goal_rotation_index=r,
-                moving_end_effector=moving, cartesian_approach=True, max_planning_time=budget,
-                seed=step_seed), should_stop=progress.should_stop)
-            full = budget >= self.options.step_planning_time and not progress.should_stop()
+            outcome = self.paths.plan(request, should_stop=progress.should_stop)
+            full = (request.max_planning_time >= self.options.step_planning_time
+                    and not progress.should_stop())
             if self.step_cache is not None and full:
                 self.step_cache[key] = outcome
         if not outcome.ok:
             return None
         planned = outcome.value
-        edge = planned.max_torque_ratio
+        # The robot holds still before and after the motion (unlatching, latching): that is
+        # part of the step's torque too, and what makes the IK bound a bound.
+        edge = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
         cost = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * edge
         end = ContactState(moving, support_id, planned.goal_rotation_index,
                            planned.trajectory.q[-1].copy(), state.grasp, state.object_latches)

@@ -52,6 +52,10 @@ class ContactPlannerNode(Node):
             self, "sample_period", 0.01, "Period of the plan's trajectory samples, s.", 0.001, 1.0)
         self.feedback_period = declare_float(
             self, "feedback_period", 0.25, "Time between feedback messages, s.", 0.05, 0.5)
+        self.validation_reserve = declare_float(
+            self, "validation_reserve", 0.2,
+            "A goal with validate: the fraction of its budget kept for validation once a plan "
+            "is found (the search stops improving it then).", 0.0, 0.9)
         self.validation_timeout = declare_float(
             self, "validation_timeout", 60.0,
             "How long to wait for the validator's answer on one plan, s.", 1.0, 3600.0)
@@ -70,11 +74,16 @@ class ContactPlannerNode(Node):
             self, "optimality_gap", 1.0,
             "Loco-manipulation: after a plan of cost C, try only groundings whose bound is below "
             "C / (1 + gap); 0 = until none can beat C.", 0.0, 1e9)
+        walk_optimality_gap = declare_float(
+            self, "walk_optimality_gap", 1.0,
+            "Locomotion search: once a walk of cost C is found, stop when nothing left can cost "
+            "less than C / (1 + gap); 0 = the cheapest walk.", 0.0, 1e9)
         options = TaskOptions(
             path=PathOptions(timing=TimingOptions(sample_period=sample_period)),
             locomotion=LocomotionOptions(w_vertex=weights["w_vertex"], w_edge=weights["w_edge"],
                                          max_nodes=max_nodes, max_branch_cost=max_branch_cost,
-                                         step_planning_time=step_planning_time),
+                                         step_planning_time=step_planning_time,
+                                         optimality_gap=walk_optimality_gap),
             w_locomotion=weights["w_locomotion"], w_manipulation=weights["w_manipulation"],
             max_planning_time=max_planning_time, latch_duration=latch_duration,
             optimality_gap=optimality_gap)
@@ -162,7 +171,8 @@ class ContactPlannerNode(Node):
             return task_goal
         if goal.validate:
             return plan_validated(self.planner, task_goal.value, progress,
-                                  lambda plan: self._validate_remote(plan, progress))
+                                  lambda plan: self._validate_remote(plan, progress),
+                                  validation_reserve=self.validation_reserve)
         return self.planner.plan(task_goal.value, progress)
 
     def _validate_remote(self, plan, progress: Progress) -> Outcome[Verdict]:
