@@ -32,8 +32,9 @@ class RobotPose:
                          start.base_rotation_index, start.q.copy())
 
 
-def describe_scene(scene: Scene) -> str:
-    """Supports, objects, and what is latched to what in the initial state."""
+def describe_scene(scene: Scene, pose: RobotPose | None = None, drawn: bool = False) -> str:
+    """Supports, objects, and what is latched to what in the initial state; with ``pose``,
+    also that pose, labelled as the one drawn when ``drawn``."""
     robot = scene.robot
     lines = [f"scene {scene.name} ({scene.file.name}); robot {robot.name}; "
              f"gravity {np.round(scene.gravity, 4).tolist()} m/s^2",
@@ -56,11 +57,17 @@ def describe_scene(scene: Scene) -> str:
         latch = scene.object_latches[obj.id]
         lines.append(f"  {obj.id:14} {obj.mass:.1f} kg, SIs {', '.join(obj.interfaces)}; "
                      f"{latch.interface} latched to {latch.support} (r = {latch.rotation_index})")
-    start = scene.initial
-    lines.append(f"robot start: {start.grounded_end_effector} latched to {start.base_support} "
-                 f"(r = {start.base_rotation_index}); q = "
-                 + ", ".join(f"{n}={v:.3f}" for n, v in zip(robot.joint_names, start.q)))
+    lines.append("robot start: " + _pose_line(scene, RobotPose.initial(scene)))
+    if pose is not None:
+        label = "robot drawn" if drawn else "robot posed (not drawn)"
+        lines.append(f"{label}: " + _pose_line(scene, pose))
     return "\n".join(lines)
+
+
+def _pose_line(scene: Scene, pose: RobotPose) -> str:
+    return (f"{pose.grounded_end_effector} latched to {pose.base_support} "
+            f"(r = {pose.base_rotation_index}); q = "
+            + ", ".join(f"{n}={v:.3f}" for n, v in zip(scene.robot.joint_names, pose.q)))
 
 
 def _box_faces(size, placement: pin.SE3):

@@ -15,6 +15,10 @@ from rclpy.node import Node
 
 from locoman_planner.errors import ErrorCode, Outcome
 
+# Seconds a server may be missing from the ROS graph before a client stops waiting for it:
+# longer than a discovery hiccup on a loaded machine, short enough for a person waiting.
+GONE_AFTER = 5.0
+
 
 def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Outcome:
     client = node.create_client(srv_type, name)
@@ -23,7 +27,7 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Ou
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"No service {name} within {timeout:g} s; are the nodes running "
                                    "(scripts/launch.sh) on this ROS_DOMAIN_ID?")
-        # As for goals (see _send_goal), a request sent right after discovery can be lost:
+        # As for goals (see send_goal), a request sent right after discovery can be lost:
         # our services are pure (the same request, the same answer), so it is sent again
         # while nothing has come back; the first answer wins.
         deadline = time.monotonic() + timeout
@@ -54,25 +58,49 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"No action server {name} within {timeout:g} s; are the nodes "
                                    "running (scripts/launch.sh) on this ROS_DOMAIN_ID?")
-        handle = _send_goal(node, client, goal, feedback_callback, timeout)
+        handle = send_goal(node, client, goal, feedback_callback, timeout)
         if handle is None:
             return Outcome.failure(ErrorCode.TIMED_OUT,
                                    f"{name} did not accept or reject the goal within {timeout:g} s.")
         if not handle.accepted:
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"{name} rejected the goal (it plans one goal at a time).")
-        result = handle.get_result_async()
-        rclpy.spin_until_future_complete(node, result, timeout_sec=timeout)
-        if not result.done():
-            handle.cancel_goal_async()
-            return Outcome.failure(ErrorCode.TIMED_OUT,
-                                   f"{name} returned no result within {timeout:g} s.")
-        return Outcome.success(result.result())
+        return wait_for_result(node, client, handle, name, timeout)
     finally:
         client.destroy()
 
 
-def _send_goal(node: Node, client: ActionClient, goal, feedback_callback, timeout: float):
+def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout: float,
+                    gone_after: float = GONE_AFTER) -> Outcome:
+    """Spin until an accepted goal's result comes, the server is gone, or ``timeout`` (s).
+
+    The Outcome's value is the GetResult response. A server that has not been seen on the
+    ROS graph for ``gone_after`` s is gone (NOT_AVAILABLE): its goal will never end. On
+    TIMED_OUT the goal is canceled (without waiting for the server to agree).
+    """
+    result = handle.get_result_async()
+    deadline = time.monotonic() + timeout
+    last_seen = time.monotonic()
+    while not result.done():
+        now = time.monotonic()
+        if client.server_is_ready():
+            last_seen = now
+        elif now - last_seen > gone_after:
+            return Outcome.failure(ErrorCode.NOT_AVAILABLE,
+                                   f"the planner on {name} went away while planning (not seen "
+                                   f"for {gone_after:g} s); restart the nodes and send the "
+                                   "goal again.")
+        if now > deadline:
+            cancel = handle.cancel_goal_async()
+            rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
+            return Outcome.failure(ErrorCode.TIMED_OUT,
+                                   f"{name} returned no result within {timeout:g} s; the goal "
+                                   "was canceled.")
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return Outcome.success(result.result())
+
+
+def send_goal(node: Node, client: ActionClient, goal, feedback_callback, timeout: float):
     """Send a goal and wait for the server's accept or reject; None if neither came.
 
     Right after discovery, DDS may not yet have matched the goal service's reader and

@@ -13,12 +13,62 @@ Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from dataclasses import dataclass
 
 from locoman_planner.errors import ErrorCode
 from locoman_planner.ros.runtime import DEFAULT_NAMESPACE
+
+# Exit codes, distinct so that scripts can tell what happened.
+PLANNED = 0       # plan found (status: every endpoint answered; scene: done)
+NO_PLAN = 1       # the planner answered without a plan (its error code is printed), the
+#                   --result-timeout ran out, or the plan could not be written to --output
+BAD_INPUT = 2     # the command line, the goal or a file is wrong (nothing was sent)
+NO_SERVER = 3     # no server, busy (goal rejected), gone while planning, or NOT_AVAILABLE
+INTERRUPTED = 130  # Ctrl-C (the goal is canceled)
+BROKEN_PIPE = 141  # stdout closed by the reader (e.g. `| head`), as a writer killed by SIGPIPE
+EXIT_CODES = f"""exit codes:
+  {PLANNED}    plan found; status: every endpoint answered; scene: done
+  {NO_PLAN}    no plan: the planner's error code and sentence are printed (also: TIMED_OUT
+       after --result-timeout, the goal canceled; or the plan could not be written to
+       --output, then it is saved in the temporary directory and the line says where)
+  {BAD_INPUT}    bad input: an argument, a goal field (named), an unreadable or non-UTF-8
+       file, an --output that cannot be written; nothing was sent
+  {NO_SERVER}    no server within --timeout, busy (the goal was rejected: one goal at a time),
+       the server went away while planning, or it answered NOT_AVAILABLE (a node it needs
+       is missing, or it is shutting down): start the nodes or try again later
+  {INTERRUPTED}  interrupted (Ctrl-C); the goal is canceled
+  {BROKEN_PIPE}  the output's reader went away (e.g. `locoman scene FILE | head`)"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but its errors are one line (exit status 2 as usual)."""
+
+    def error(self, message: str):
+        self.exit(BAD_INPUT, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def _number(kind: type, low: float, high: float, what: str):
+    """An argparse type: a finite number of ``kind`` within [low, high]."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if not (math.isfinite(value) and low <= value <= high):
+            raise argparse.ArgumentTypeError(f"{text} is not {what}")
+        return value
+    parse.__name__ = what
+    return parse
+
+
+UINT32_MAX = (1 << 32) - 1
+SEED = _number(int, 0, UINT32_MAX, f"an integer 0..{UINT32_MAX}")
+COUNT = _number(int, 0, UINT32_MAX, "an integer >= 0")
+BUDGET = _number(float, 0.0, math.inf, "a finite number of seconds >= 0")
+WAIT = _number(float, 1e-3, math.inf, "a finite number of seconds > 0")
 
 
 @dataclass
@@ -40,17 +90,27 @@ class EndpointReport:
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="locoman", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--namespace", default=f"/{DEFAULT_NAMESPACE}",
-                        help="namespace of the locoman nodes (default: %(default)s)")
-    parser.add_argument("--timeout", type=float, default=10.0,
-                        help="seconds to wait for each endpoint (default: %(default)s)")
+    parser = _Parser(prog="locoman", description=__doc__, epilog=EXIT_CODES,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    # --namespace and --timeout may come before or after the command; after it, they are
+    # set only when given (SUPPRESS), so that they do not reset what came before it.
+    connection = _Parser(add_help=False)
+    for target, default in ((parser, True), (connection, False)):
+        target.add_argument("--namespace",
+                            default=f"/{DEFAULT_NAMESPACE}" if default else argparse.SUPPRESS,
+                            help=f"namespace of the locoman nodes (default: /{DEFAULT_NAMESPACE})")
+        target.add_argument("--timeout", type=WAIT, default=10.0 if default else argparse.SUPPRESS,
+                            help="seconds to wait for each endpoint to appear and to accept a "
+                            "goal or answer a call (default: 10)")
     commands = parser.add_subparsers(dest="command", required=True)
-    commands.add_parser("status", help="check that every endpoint is up and answers")
+    commands.add_parser("status", help="check that every endpoint is up and answers",
+                        parents=[connection])
     plan = commands.add_parser(
-        "plan", help="plan a task and print the plan's summary",
-        description="Send a PlanTask goal and show its progress on one line; Ctrl-C cancels it.")
+        "plan", parents=[connection], help="plan a task and print the plan's summary",
+        description="Send a PlanTask goal and show its progress on one line; Ctrl-C cancels it. "
+        "Every field is checked against its type before anything is sent. While it waits, "
+        "the server is watched: if it disappears, the command ends (exit 3).",
+        epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
     plan.add_argument("goal", nargs="?", default="",
                       help='the goal as YAML, e.g. "{task: 1, target_support: servicer/s3}"')
     plan.add_argument("--goal-file", help="a YAML file holding the goal (see config/tasks/)")
@@ -59,11 +119,15 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--object", dest="object_id", help="the object to move")
     plan.add_argument("--place", dest="place_support", help="the support to put it on")
     plan.add_argument("--end-effector", help="the end effector that manipulates")
-    plan.add_argument("--seed", type=int, help="seed of every random choice")
-    plan.add_argument("--max-time", type=float, dest="max_planning_time",
-                      help="planning budget, s")
-    plan.add_argument("--alternatives", type=int, dest="max_alternatives",
+    plan.add_argument("--seed", type=SEED, help=f"seed of every random choice, 0..{UINT32_MAX}")
+    plan.add_argument("--max-time", type=BUDGET, dest="max_planning_time",
+                      help="planning budget, s (0: the node's default)")
+    plan.add_argument("--alternatives", type=COUNT, dest="max_alternatives",
                       help="how many alternative plans to return")
+    plan.add_argument("--result-timeout", type=WAIT, metavar="S",
+                      help="wait at most S seconds for the result once the goal is accepted, "
+                      "then cancel it (exit 1, TIMED_OUT); default: as long as the server "
+                      "lives")
     plan.add_argument("--validate", action="store_true",
                       help="have the validation layer check the plan before it is returned")
     plan.add_argument("--output", help="write the plan to this file (.yaml, .yml or .json)")
@@ -80,46 +144,47 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def scene_command(args) -> int:
-    """Offline: load a scene, print its summary, and draw it when asked."""
+    """Offline: load a scene, print its summary (with the pose asked for, if any), and draw
+    it when asked."""
     from locoman_planner.model.config import ConfigError
     from locoman_planner.model.scene import load_scene
     from locoman_planner.view import RobotPose, describe_scene, render_png
 
     try:
+        read_text(args.file)  # one line naming the file, whatever the loader would say
         scene = load_scene(args.file)
-    except (ConfigError, ValueError) as error:
-        print(f"locoman scene: {error}", file=sys.stderr)
-        return 1
-    print(describe_scene(scene))
-    if not args.png:
-        return 0
+    except (ConfigError, ValueError, OSError) as error:
+        return _fail(str(error).splitlines()[0] if str(error) else repr(error), BAD_INPUT,
+                     "scene")
     pose = RobotPose.initial(scene)
     robot = scene.robot
     if args.grounded:
         if args.grounded not in robot.end_effectors:
-            print(f"locoman scene: {robot.name} has no end effector {args.grounded!r} "
-                  f"(it has {', '.join(robot.end_effectors)})", file=sys.stderr)
-            return 1
+            return _fail(f"{robot.name} has no end effector {args.grounded!r} (it has "
+                         f"{', '.join(robot.end_effectors)})", BAD_INPUT, "scene")
         pose.grounded_end_effector = args.grounded
     if args.base:
         if args.base not in scene.supports:
-            print(f"locoman scene: no support {args.base!r} in {scene.name}", file=sys.stderr)
-            return 1
+            return _fail(f"no support {args.base!r} in {scene.name}", BAD_INPUT, "scene")
         pose.base_support = args.base
     pose.base_rotation_index = args.rotation or pose.base_rotation_index
     for item in args.joint:
         name, _, value = item.partition("=")
         if name not in robot.joint_names:
-            print(f"locoman scene: {robot.name} has no joint {name!r}", file=sys.stderr)
-            return 1
+            return _fail(f"{robot.name} has no joint {name!r}", BAD_INPUT, "scene")
         try:
-            pose.q[robot.joint_index(name)] = float(value)
+            position = float(value)
         except ValueError:
-            print(f"locoman scene: --joint {item!r}: the position must be a number in rad",
-                  file=sys.stderr)
-            return 1
-    print(f"wrote {render_png(scene, pose, args.png)}")
-    return 0
+            position = math.nan
+        if not math.isfinite(position):
+            return _fail(f"--joint {item!r}: the position must be a finite number in "
+                         "rad", BAD_INPUT, "scene")
+        pose.q[robot.joint_index(name)] = position
+    posed = bool(args.grounded or args.base or args.rotation or args.joint)
+    print(describe_scene(scene, pose if posed else None, drawn=bool(args.png)))
+    if args.png:
+        print(f"wrote {render_png(scene, pose, args.png)}")
+    return PLANNED
 
 
 def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
@@ -161,35 +226,108 @@ TASKS = {"locomotion": 1, "manipulation": 2, "loco_manipulation": 3}
 
 
 def build_goal(args):
-    """A PlanTask goal from the command line: YAML first (string or file), flags on top."""
+    """A PlanTask goal from the command line: YAML first (string or file), flags on top.
+    Raises FieldError (ValueError) with one line that names the field or the file."""
     import yaml
     from locoman_msgs.action import PlanTask
 
     from locoman_planner.ros.fields import set_fields
 
     goal = PlanTask.Goal()
-    text = args.goal
+    source, text = "the goal", args.goal
     if args.goal_file:
-        try:
-            text = open(args.goal_file).read()
-        except OSError as error:
-            raise ValueError(f"cannot read {args.goal_file}: {error.strerror}") from error
+        source, text = args.goal_file, read_text(args.goal_file)
     if text:
         try:
             values = yaml.safe_load(text)
         except yaml.YAMLError as error:
-            raise ValueError(f"the goal is not valid YAML: {error}") from error
-        set_fields(goal, values or {})
+            raise ValueError(f"{source} is not valid YAML: {_yaml_problem(error)}") from error
+        set_fields(goal, {} if values is None else values)
+    flags = {name: getattr(args, name) for name in (
+        "target_support", "object_id", "place_support", "end_effector", "seed",
+        "max_planning_time", "max_alternatives") if getattr(args, name) is not None}
     if args.task:
-        goal.task = TASKS[args.task]
+        flags["task"] = TASKS[args.task]
     if args.validate:
-        goal.validate = True
-    for name in ("target_support", "object_id", "place_support", "end_effector", "seed",
-                 "max_planning_time", "max_alternatives"):
-        value = getattr(args, name)
-        if value is not None:
-            setattr(goal, name, value)
+        flags["validate"] = True
+    set_fields(goal, flags)
     return goal
+
+
+def read_text(path: str) -> str:
+    """A UTF-8 text file's content; ValueError with one line naming the file otherwise."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as error:
+        raise ValueError(f"cannot read {path}: {error.strerror or error}") from error
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ValueError(f"{path} is not UTF-8 text (byte 0x{data[error.start]:02x} at offset "
+                         f"{error.start})") from error
+
+
+def _yaml_problem(error) -> str:
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark else problem
+
+
+OUTPUT_SUFFIXES = (".yaml", ".yml", ".json")
+
+
+def check_output(path: str) -> str:
+    """Why the plan could not be written to ``path``, or "" if it can: checked before
+    planning, so that a plan is not lost after it."""
+    if not path.endswith(OUTPUT_SUFFIXES):
+        return f"--output {path}: the file name must end in .yaml, .yml or .json"
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        return f"--output {path}: no directory {directory}"
+    if os.path.isdir(path):
+        return f"--output {path} is a directory"
+    if os.path.exists(path):
+        if not os.access(path, os.W_OK):
+            return f"--output {path}: the file is not writable"
+    elif not os.access(directory, os.W_OK | os.X_OK):
+        return f"--output {path}: cannot create files in {directory}"
+    return ""
+
+
+def write_plan(data, path: str) -> None:
+    """Write plain data as JSON or YAML (libyaml's C emitter when present: a 3,000-point
+    plan takes seconds with the pure-Python one)."""
+    import json
+
+    import yaml
+
+    with open(path, "w") as f:
+        if path.endswith(".json"):
+            json.dump(data, f)
+        else:
+            yaml.dump(data, f, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper),
+                      sort_keys=False)
+
+
+def save_plan(data, path: str) -> tuple[str, str]:
+    """Write the plan to ``path``, or if that fails after all, to a file in the temporary
+    directory. Returns (the path written or "", why ``path`` failed or "")."""
+    import tempfile
+
+    try:
+        write_plan(data, path)
+        return path, ""
+    except OSError as error:
+        why = f"cannot write {path}: {error.strerror or error}"
+    descriptor, fallback = tempfile.mkstemp(prefix="locoman_plan_",
+                                            suffix=os.path.splitext(path)[1] or ".yaml")
+    os.close(descriptor)
+    try:
+        write_plan(data, fallback)
+    except OSError:
+        return "", why
+    return fallback, why
 
 
 def describe_result(result, planning_seconds: float) -> str:
@@ -234,27 +372,28 @@ def describe_result(result, planning_seconds: float) -> str:
 
 
 def plan_command(node, args) -> int:
-    import json
+    """Send the goal, show its feedback, wait for its result (watching the server) and print
+    it; the exit code is one of EXIT_CODES."""
     import time
 
-    import rclpy
-    import yaml
     from locoman_msgs.action import PlanTask
     from rclpy.action import ActionClient
 
-    from locoman_planner.ros.fields import FieldError, to_data
+    from locoman_planner.ros.calls import send_goal, wait_for_result
+    from locoman_planner.ros.fields import to_data
 
+    problem = check_output(args.output) if args.output else ""
+    if problem:
+        return _fail(problem, BAD_INPUT)
     try:
         goal = build_goal(args)
-    except (FieldError, ValueError) as error:
-        print(f"locoman plan: {error}", file=sys.stderr)
-        return 2
+    except ValueError as error:  # FieldError included
+        return _fail(str(error), BAD_INPUT)
     name = f"{args.namespace.rstrip('/')}/plan_task"
     client = ActionClient(node, PlanTask, name)
     if not client.wait_for_server(timeout_sec=args.timeout):
-        print(f"locoman plan: no action server {name}; are the nodes running "
-              "(scripts/launch.sh) on this ROS_DOMAIN_ID?", file=sys.stderr)
-        return 1
+        return _fail(f"no action server {name} within {args.timeout:g} s; are the nodes "
+                     "running (scripts/launch.sh) on this ROS_DOMAIN_ID?", NO_SERVER)
     live = sys.stderr.isatty()
     last = [0.0]
 
@@ -269,66 +408,119 @@ def plan_command(node, args) -> int:
             print(text, file=sys.stderr, flush=True)
 
     began = time.monotonic()
-    sent = client.send_goal_async(goal, feedback_callback=on_feedback)
     handle = None
     try:
-        rclpy.spin_until_future_complete(node, sent, timeout_sec=args.timeout)
-        handle = sent.result() if sent.done() else None
-        if handle is None or not handle.accepted:
-            print(f"locoman plan: {name} did not accept the goal (it plans one goal at a time)",
-                  file=sys.stderr)
-            return 1
-        result_future = handle.get_result_async()
-        while not result_future.done():
-            rclpy.spin_until_future_complete(node, result_future, timeout_sec=0.1)
+        handle = send_goal(node, client, goal, on_feedback, args.timeout)
+        if handle is None:
+            return _fail(f"{name} neither accepted nor rejected the goal within "
+                         f"{args.timeout:g} s; is the node overloaded or stuck?", NO_SERVER)
+        if not handle.accepted:
+            return _fail(f"{name} is busy: it rejected the goal because it plans one goal at "
+                         "a time; send it again when the running goal is done", NO_SERVER)
+        result_timeout = args.result_timeout if args.result_timeout is not None else math.inf
+        outcome = wait_for_result(node, client, handle, name, result_timeout)
     except KeyboardInterrupt:
-        if handle is not None:
-            print("\nlocoman plan: canceling the goal", file=sys.stderr)
-            cancel = handle.cancel_goal_async()
-            rclpy.spin_until_future_complete(node, cancel, timeout_sec=5.0)
-            result_future = handle.get_result_async()
-            rclpy.spin_until_future_complete(node, result_future, timeout_sec=5.0)
-        return 130
+        if handle is not None and handle.accepted:
+            _cancel(node, client, handle, name)
+        return INTERRUPTED
     if live:
         print(file=sys.stderr)
-    result = result_future.result().result
+    if not outcome.ok:
+        if outcome.code == ErrorCode.TIMED_OUT:
+            print(f"TIMED_OUT: no result within --result-timeout {args.result_timeout:g} s; "
+                  "the goal was canceled")
+            return NO_PLAN
+        return _fail(outcome.message, NO_SERVER)
+    result = outcome.value.result
     print(describe_result(result, time.monotonic() - began))
-    if args.output and result.error_code == ErrorCode.SUCCESS:
-        data = to_data(result.plan)
-        with open(args.output, "w") as f:
-            if args.output.endswith(".json"):
-                json.dump(data, f)
-            else:
-                yaml.safe_dump(data, f, sort_keys=False)
-        print(f"wrote {args.output}")
-    return 0 if result.error_code == ErrorCode.SUCCESS else 1
+    if result.error_code != ErrorCode.SUCCESS:
+        return NO_SERVER if result.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
+    if args.output:
+        written, why = save_plan(to_data(result.plan), args.output)
+        if why:
+            saved = f"; the plan is saved in {written}" if written else "; the plan is lost"
+            return _fail(f"{why}{saved}", NO_PLAN)
+        print(f"wrote {written}")
+    return PLANNED
+
+
+def _cancel(node, client, handle, name: str) -> None:
+    """After Ctrl-C: cancel the goal and wait a little for it to end (a second Ctrl-C stops
+    waiting)."""
+    import rclpy
+
+    from locoman_planner.ros.calls import wait_for_result
+
+    print(f"\nlocoman plan: canceling the goal on {name}", file=sys.stderr)
+    try:
+        cancel = handle.cancel_goal_async()
+        rclpy.spin_until_future_complete(node, cancel, timeout_sec=5.0)
+        outcome = wait_for_result(node, client, handle, name, 5.0)
+        if outcome.ok:
+            print(f"locoman plan: the goal ended: "
+                  f"{_code_name(outcome.value.result.error_code)}", file=sys.stderr)
+        else:
+            print(f"locoman plan: {outcome.message}", file=sys.stderr)
+    except KeyboardInterrupt:
+        pass
+
+
+def _code_name(code: int) -> str:
+    try:
+        return ErrorCode(code).name
+    except ValueError:
+        return str(code)
+
+
+def _fail(message: str, code: int, command: str = "plan") -> int:
+    print(f"locoman {command}: {message}", file=sys.stderr)
+    return code
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rclpy
-    from rclpy.node import Node
-    from rclpy.signals import SignalHandlerOptions
+    """Run the command line (``argv`` as sys.argv) and return the exit code; a closed
+    stdout (``locoman scene ... | head``) ends quietly with 141, as a killed writer would."""
+    try:
+        code = _main(sys.argv if argv is None else argv)
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        # Python flushes stdout again at exit; point it at /dev/null so that no second
+        # BrokenPipeError is printed.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return BROKEN_PIPE
+
+
+def _main(argv: list[str]) -> int:
     from rclpy.utilities import remove_ros_args
 
-    argv = sys.argv if argv is None else argv
     args = _parser().parse_args(remove_ros_args(argv)[1:])
     if args.command == "scene":
         return scene_command(args)
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+
     # Ctrl-C must reach us as KeyboardInterrupt with ROS still up, so that the goal can be
     # canceled: no rclpy signal handler.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as error:  # rclpy's errors for bad --ros-args have no common base
+        return _fail(f"cannot start ROS: {str(error).splitlines()[0]}", BAD_INPUT,
+                     args.command)
     try:
         node = Node(f"locoman_cli_{os.getpid()}")
         if args.command == "status":
             reports = status(node, args.namespace, args.timeout)
             for report in reports:
                 print(report.line())
-            return 0 if all(r.answered for r in reports) else 1
+            return PLANNED if all(r.answered for r in reports) else NO_SERVER
         if args.command == "plan":
             return plan_command(node, args)
-        return 2
+        return BAD_INPUT
     except KeyboardInterrupt:
-        return 130
+        return INTERRUPTED
     finally:
         rclpy.try_shutdown()
 
