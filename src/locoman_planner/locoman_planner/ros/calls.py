@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 import rclpy
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
@@ -18,9 +19,14 @@ from locoman_planner.errors import ErrorCode, Outcome
 # Seconds a server may be missing from the ROS graph before a client stops waiting for it:
 # longer than a discovery hiccup on a loaded machine, short enough for a person waiting.
 GONE_AFTER = 5.0
+# Seconds after the status topic says a goal ended before its result is asked for again.
+RESULT_RESEND = 3.0
+TERMINAL = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
 
 
 def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Outcome:
+    """Call a service and wait at most ``timeout`` s (discovery and answer each); the
+    Outcome's value is the response."""
     client = node.create_client(srv_type, name)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
@@ -47,7 +53,8 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Ou
 
 def call_action(node: Node, action_type, name: str, goal, timeout: float,
                 feedback_callback=None) -> Outcome:
-    """Send a goal and wait for its result.
+    """Send a goal and wait for its result (at most ``timeout`` s for the server, for
+    the goal's acceptance and for the result each; a server that goes away ends the wait).
 
     The Outcome's value is the GetResult response: ``.status`` (action_msgs GoalStatus) and
     ``.result`` (the action's Result).
@@ -74,30 +81,37 @@ def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout
                     gone_after: float = GONE_AFTER) -> Outcome:
     """Spin until an accepted goal's result comes, the server is gone, or ``timeout`` (s).
 
-    The Outcome's value is the GetResult response. A server that has not been seen on the
-    ROS graph for ``gone_after`` s is gone (NOT_AVAILABLE): its goal will never end. On
-    TIMED_OUT the goal is canceled (without waiting for the server to agree).
+    The Outcome's value is the GetResult response. A server that has been missing from the
+    ROS graph for ``gone_after`` s is gone (NOT_AVAILABLE): its goal will never end. DDS
+    notices a killed process only when its lease runs out (20 s with Fast DDS's defaults),
+    so that case ends about ``gone_after`` s after that. On TIMED_OUT the goal is canceled
+    (waiting at most 2 s for the server to agree).
     """
-    result = handle.get_result_async()
     deadline = time.monotonic() + timeout
-    last_seen = time.monotonic()
-    while not result.done():
+    futures = [handle.get_result_async()]
+    last_seen = asked_at = time.monotonic()
+    while not any(f.done() for f in futures):
         now = time.monotonic()
         if client.server_is_ready():
             last_seen = now
         elif now - last_seen > gone_after:
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
-                                   f"the planner on {name} went away while planning (not seen "
-                                   f"for {gone_after:g} s); restart the nodes and send the "
-                                   "goal again.")
+                                   f"the planner on {name} went away while planning (gone "
+                                   f"from the ROS graph for {gone_after:g} s); restart the "
+                                   "nodes and send the goal again.")
         if now > deadline:
             cancel = handle.cancel_goal_async()
             rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
             return Outcome.failure(ErrorCode.TIMED_OUT,
                                    f"{name} returned no result within {timeout:g} s; the goal "
                                    "was canceled.")
+        # The status topic says the goal ended but no result came: the result request may
+        # have been lost as a goal can be (see send_goal); ask again.
+        if handle.status in TERMINAL and now - asked_at > RESULT_RESEND:
+            futures.append(handle.get_result_async())
+            asked_at = now
         rclpy.spin_once(node, timeout_sec=0.1)
-    return Outcome.success(result.result())
+    return Outcome.success(next(f for f in futures if f.done()).result())
 
 
 def send_goal(node: Node, client: ActionClient, goal, feedback_callback, timeout: float):
