@@ -287,11 +287,18 @@ def check_output(path: str) -> str:
         return f"--output {path}: no directory {directory}"
     if os.path.isdir(path):
         return f"--output {path} is a directory"
-    if os.path.exists(path):
-        if not os.access(path, os.W_OK):
-            return f"--output {path}: the file is not writable"
-    elif not os.access(directory, os.W_OK | os.X_OK):
-        return f"--output {path}: cannot create files in {directory}"
+    # Try it rather than ask os.access: root passes every access check, yet cannot
+    # create files in /proc or on a read-only mount.
+    try:
+        if os.path.exists(path):
+            with open(path, "r+b"):
+                pass
+        else:
+            with open(path, "xb"):
+                pass
+            os.unlink(path)
+    except OSError as error:
+        return f"--output {path}: cannot write there ({error.strerror or error})"
     return ""
 
 
