@@ -15,7 +15,7 @@ import yaml
 from ros_harness import ROOT
 
 from locoman_planner.ros.cli import BAD_INPUT, BROKEN_PIPE, INTERRUPTED, NO_PLAN, NO_SERVER, \
-    PLANNED
+    PLANNED, TERMINATED
 
 BIN = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner"
 LOCOMAN = str(BIN / "locoman")
@@ -168,7 +168,7 @@ def test_no_server_is_3_quickly():
 def test_help_documents_the_exit_codes():
     run = locoman("plan", "--help")
     assert run.returncode == 0
-    for code in (PLANNED, NO_PLAN, BAD_INPUT, NO_SERVER, INTERRUPTED):
+    for code in (PLANNED, NO_PLAN, BAD_INPUT, NO_SERVER, INTERRUPTED, BROKEN_PIPE):
         assert f"\n  {code} " in run.stdout
 
 
@@ -250,17 +250,19 @@ def test_the_result_timeout_cancels_the_goal(node):
 
 
 @pytest.mark.ros
-def test_ctrl_c_cancels_the_goal_and_is_130(node):
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, INTERRUPTED),
+                                       (signal.SIGTERM, TERMINATED)])
+def test_ctrl_c_or_sigterm_cancels_the_goal(node, sig, code):
     client = start_locoman("plan", "--namespace", NAMESPACE, "--timeout", "60",
                            "--goal-file", LONG_TASK)
     try:
         wait_for_feedback(client)
-        client.send_signal(signal.SIGINT)
+        client.send_signal(sig)
         stdout, stderr = client.communicate(timeout=60)
     finally:
         if client.poll() is None:
             client.kill()
-    assert client.returncode == INTERRUPTED, (stdout, stderr)
+    assert client.returncode == code, (stdout, stderr)
     assert "canceling the goal" in stderr and "Traceback" not in stderr
     # The node is free again soon: the cancel reached it.
     run = plan_when_free("{task: 1, target_support: nowhere/s9}")

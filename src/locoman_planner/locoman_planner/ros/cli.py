@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 from dataclasses import dataclass
 
@@ -28,6 +29,7 @@ NO_PLAN = 1       # the planner answered without a plan (its error code is print
 BAD_INPUT = 2     # the command line, the goal or a file is wrong (nothing was sent)
 NO_SERVER = 3     # no server, busy (goal rejected), gone while planning, or NOT_AVAILABLE
 INTERRUPTED = 130  # Ctrl-C (the goal is canceled)
+TERMINATED = 143   # SIGTERM (the goal is canceled)
 BROKEN_PIPE = 141  # stdout closed by the reader (e.g. `| head`), as a writer killed by SIGPIPE
 EXIT_CODES = f"""exit codes:
   {PLANNED}    plan found; status: every endpoint answered; scene: done
@@ -38,9 +40,18 @@ EXIT_CODES = f"""exit codes:
        file, an --output that cannot be written; nothing was sent
   {NO_SERVER}    no server within --timeout, busy (the goal was rejected: one goal at a time),
        the server went away while planning, or it answered NOT_AVAILABLE (a node it needs
-       is missing, or it is shutting down): start the nodes or try again later
-  {INTERRUPTED}  interrupted (Ctrl-C); the goal is canceled
+       is missing, or it is shutting down); status: an endpoint did not answer.
+       Start the nodes, or try again later
+  {INTERRUPTED}  interrupted (Ctrl-C; {TERMINATED} for SIGTERM); the goal is canceled
   {BROKEN_PIPE}  the output's reader went away (e.g. `locoman scene FILE | head`)"""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled as Ctrl-C is (the goal is canceled), with its own exit code."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -119,10 +130,10 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--object", dest="object_id", help="the object to move")
     plan.add_argument("--place", dest="place_support", help="the support to put it on")
     plan.add_argument("--end-effector", help="the end effector that manipulates")
-    plan.add_argument("--seed", type=SEED, help=f"seed of every random choice, 0..{UINT32_MAX}")
-    plan.add_argument("--max-time", type=BUDGET, dest="max_planning_time",
+    plan.add_argument("--seed", type=SEED, metavar="N", help=f"seed of every random choice, 0..{UINT32_MAX}")
+    plan.add_argument("--max-time", type=BUDGET, dest="max_planning_time", metavar="S",
                       help="planning budget, s (0: the node's default)")
-    plan.add_argument("--alternatives", type=COUNT, dest="max_alternatives",
+    plan.add_argument("--alternatives", type=COUNT, dest="max_alternatives", metavar="N",
                       help="how many alternative plans to return")
     plan.add_argument("--result-timeout", type=WAIT, metavar="S",
                       help="wait at most S seconds for the result once the goal is accepted, "
@@ -130,7 +141,7 @@ def _parser() -> argparse.ArgumentParser:
                       "lives")
     plan.add_argument("--validate", action="store_true",
                       help="have the validation layer check the plan before it is returned")
-    plan.add_argument("--output", help="write the plan to this file (.yaml, .yml or .json)")
+    plan.add_argument("--output", metavar="FILE", help="write the plan to this file (.yaml, .yml or .json)")
     scene = commands.add_parser("scene", help="print a scene summary, optionally draw it (PNG)")
     scene.add_argument("file", help="scene YAML, e.g. config/scenes/mosar_demonstrator.yaml")
     scene.add_argument("--png", help="write a picture of the robot in the scene to this file")
@@ -426,10 +437,10 @@ def plan_command(node, args) -> int:
                          "a time; send it again when the running goal is done", NO_SERVER)
         result_timeout = args.result_timeout if args.result_timeout is not None else math.inf
         outcome = wait_for_result(node, client, handle, name, result_timeout)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         if handle is not None and handle.accepted:
             _cancel(node, client, handle, name)
-        return INTERRUPTED
+        return TERMINATED if isinstance(stop, Terminated) else INTERRUPTED
     if live:
         print(file=sys.stderr)
     if not outcome.ok:
@@ -491,6 +502,8 @@ def main(argv: list[str] | None = None) -> int:
         code = _main(sys.argv if argv is None else argv)
         sys.stdout.flush()
         return code
+    except KeyboardInterrupt as stop:  # before ROS was up (while importing it)
+        return TERMINATED if isinstance(stop, Terminated) else INTERRUPTED
     except BrokenPipeError:
         # Python flushes stdout again at exit; point it at /dev/null so that no second
         # BrokenPipeError is printed.
@@ -516,6 +529,7 @@ def _main(argv: list[str]) -> int:
     except Exception as error:  # rclpy's errors for bad --ros-args have no common base
         return _fail(f"cannot start ROS: {str(error).splitlines()[0]}", BAD_INPUT,
                      args.command)
+    signal.signal(signal.SIGTERM, _terminate)
     try:
         node = Node(f"locoman_cli_{os.getpid()}")
         if args.command == "status":
@@ -526,8 +540,8 @@ def _main(argv: list[str]) -> int:
         if args.command == "plan":
             return plan_command(node, args)
         return BAD_INPUT
-    except KeyboardInterrupt:
-        return INTERRUPTED
+    except KeyboardInterrupt as stop:
+        return TERMINATED if isinstance(stop, Terminated) else INTERRUPTED
     finally:
         rclpy.try_shutdown()
 

@@ -99,8 +99,9 @@ def _basic(typename: str, value: Any, where: str) -> Any:
     if typename in INTEGER_RANGES:
         low, high = INTEGER_RANGES[typename]
         if isinstance(value, bool) or not isinstance(value, int):
-            kind = "not an integer" if isinstance(value, float) else f"{_kind(value)}, not an integer"
-            raise FieldError(f"{where}: {_shown(value)} is {kind} ({typename}, {low}..{high})")
+            kind = "not" if isinstance(value, float) else f"{_kind(value)}, not"
+            raise FieldError(f"{where}: {_shown(value)} is {kind} an integer ({typename}, "
+                             f"{low}..{high})")
         if not low <= value <= high:
             raise FieldError(f"{where}: {value} is out of range for {typename} "
                              f"({low}..{high})")
