@@ -67,8 +67,8 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
                                    "running (scripts/launch.sh) on this ROS_DOMAIN_ID?")
         handle = send_goal(node, client, goal, feedback_callback, timeout)
         if handle is None:
-            return Outcome.failure(ErrorCode.TIMED_OUT,
-                                   f"{name} did not accept or reject the goal within {timeout:g} s.")
+            return Outcome.failure(ErrorCode.TIMED_OUT, f"{name} did not accept or reject the "
+                                   f"goal within {timeout:g} s.")
         if not handle.accepted:
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"{name} rejected the goal (it plans one goal at a time).")

@@ -130,7 +130,8 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--object", dest="object_id", help="the object to move")
     plan.add_argument("--place", dest="place_support", help="the support to put it on")
     plan.add_argument("--end-effector", help="the end effector that manipulates")
-    plan.add_argument("--seed", type=SEED, metavar="N", help=f"seed of every random choice, 0..{UINT32_MAX}")
+    plan.add_argument("--seed", type=SEED, metavar="N",
+                      help=f"seed of every random choice, 0..{UINT32_MAX}")
     plan.add_argument("--max-time", type=BUDGET, dest="max_planning_time", metavar="S",
                       help="planning budget, s (0: the node's default)")
     plan.add_argument("--alternatives", type=COUNT, dest="max_alternatives", metavar="N",
@@ -141,7 +142,9 @@ def _parser() -> argparse.ArgumentParser:
                       "lives")
     plan.add_argument("--validate", action="store_true",
                       help="have the validation layer check the plan before it is returned")
-    plan.add_argument("--output", metavar="FILE", help="write the plan to this file (.yaml, .yml or .json)")
+    plan.add_argument("--output", metavar="FILE",
+                      help="write the plan to this file (.yaml, .yml or .json); checked "
+                      "before planning")
     scene = commands.add_parser("scene", help="print a scene summary, optionally draw it (PNG)")
     scene.add_argument("file", help="scene YAML, e.g. config/scenes/mosar_demonstrator.yaml")
     scene.add_argument("--png", help="write a picture of the robot in the scene to this file")
@@ -356,7 +359,8 @@ def describe_result(result, planning_seconds: float) -> str:
         str(result.error_code)
     tried = [f"  validation: {a}" for a in result.validation_attempts]
     if result.error_code != ErrorCode.SUCCESS:
-        violations = [f"    {v.time:7.2f} s {v.subject}: {v.message}" for v in result.violations[:10]]
+        violations = [f"    {v.time:7.2f} s {v.subject}: {v.message}"
+                      for v in result.violations[:10]]
         return "\n".join([f"{code}: {result.error_message}", *tried, *violations])
     plan = result.plan
     walking = {s.contact_index for s in plan.steps if s.phase == 1}
@@ -378,9 +382,10 @@ def describe_result(result, planning_seconds: float) -> str:
                      f"{'latch  ' if command.latch else 'unlatch'} {command.interface_a} "
                      f"<-> {command.interface_b} (r = {command.rotation_index})")
     points = plan.trajectory.points
+    motion = seconds(points[-1].time_from_start) if points else 0.0
     lines += [f"  cost {plan.cost:.3f}; max torque ratio {plan.max_torque_ratio:.3f}; "
               f"max SI load ratio {plan.max_wrench_ratio:.3f}",
-              f"  trajectory: {len(points)} points, {seconds(points[-1].time_from_start):.2f} s "
+              f"  trajectory: {len(points)} points, {motion:.2f} s "
               f"of motion; planned in {result.planning_time:.2f} s (round trip "
               f"{planning_seconds:.2f} s); graph nodes {result.graph_nodes}, candidates "
               f"{result.candidates}, alternatives {len(result.alternatives)}"]
