@@ -108,6 +108,11 @@ def test_bad_flags_are_bad_input(flags):
     assert flags[0] in line
 
 
+@pytest.mark.parametrize("ros_args", [["-r"], ["--bogus"], ["-p", "x"]])
+def test_bad_ros_arguments_are_bad_input(ros_args):
+    one_line_error(locoman("status", "--timeout", "1", "--ros-args", *ros_args), BAD_INPUT)
+
+
 def test_bad_goal_files_are_named(tmp_path):
     latin1 = tmp_path / "latin1.yaml"
     latin1.write_bytes("task: 1\ntarget_support: \"sérvicer/s3\"\n".encode("latin-1"))

@@ -520,7 +520,12 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str]) -> int:
     from rclpy.utilities import remove_ros_args
 
-    args = _parser().parse_args(remove_ros_args(argv)[1:])
+    try:
+        ours = remove_ros_args(argv)[1:]
+    except Exception as error:  # rclpy's argument errors have no common base
+        print(f"locoman: bad ROS arguments: {str(error).splitlines()[0]}", file=sys.stderr)
+        return BAD_INPUT
+    args = _parser().parse_args(ours)
     if args.command == "scene":
         return scene_command(args)
     import rclpy
