@@ -317,18 +317,32 @@ def check_output(path: str) -> str:
 
 
 def write_plan(data, path: str) -> None:
-    """Write plain data as JSON or YAML (libyaml's C emitter when present: a 3,000-point
-    plan takes seconds with the pure-Python one)."""
+    """Write plain data as JSON or YAML (libyaml's C emitter when present: the pure-Python
+    one takes several times as long on a 3,000-point plan). The file appears whole or not
+    at all: it is written beside ``path`` and renamed, so that a full disk leaves no
+    truncated plan for a controller to read."""
     import json
+    import tempfile
 
     import yaml
 
-    with open(path, "w") as f:
-        if path.endswith(".json"):
-            json.dump(data, f)
-        else:
-            yaml.dump(data, f, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper),
-                      sort_keys=False)
+    directory = os.path.dirname(os.path.abspath(path))
+    descriptor, partial = tempfile.mkstemp(prefix=".locoman_plan_", dir=directory)
+    try:
+        with os.fdopen(descriptor, "w") as f:
+            if path.endswith(".json"):
+                json.dump(data, f)
+            else:
+                yaml.dump(data, f, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper),
+                          sort_keys=False)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(partial, 0o666 & ~umask)  # as open() would have made it, not mkstemp's 0600
+        os.replace(partial, path)
+    except BaseException:
+        if os.path.exists(partial):
+            os.unlink(partial)
+        raise
 
 
 def save_plan(data, path: str) -> tuple[str, str]:
