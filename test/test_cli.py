@@ -177,6 +177,106 @@ def test_help_documents_the_exit_codes():
         assert f"\n  {code} " in run.stdout
 
 
+# The result wait itself, on a fake server and clock (no ROS traffic).
+
+class FakeFuture:
+    def __init__(self, value=None):
+        self.value = value
+
+    def done(self) -> bool:
+        return self.value is not None
+
+    def result(self):
+        return self.value
+
+
+class FakeServer:
+    """An action client and goal handle whose server is on the graph until ``gone_at``,
+    ends the goal at ``ends_at`` and answers the result requests made from ``answers_from``
+    on (earlier ones are lost), on a clock that spin_once advances by 0.1 s."""
+
+    def __init__(self, gone_at=1e9, ends_at=1e9, answers_from=0.0):
+        self.now, self.gone_at, self.ends_at, self.answers_from = 0.0, gone_at, ends_at, \
+            answers_from
+        self.requests, self.canceled = [], False
+
+    # the clock and spinning
+    def monotonic(self) -> float:
+        return self.now
+
+    def spin_once(self, node, timeout_sec):
+        self.now += 0.1
+        for asked_at, future in self.requests:
+            if self.now >= self.ends_at and asked_at >= self.answers_from:
+                future.value = "the result"
+
+    def spin_until_future_complete(self, node, future, timeout_sec):
+        self.now += 0.1
+
+    # the client and the goal handle
+    def server_is_ready(self) -> bool:
+        return self.now < self.gone_at
+
+    @property
+    def status(self) -> int:
+        from action_msgs.msg import GoalStatus
+        return GoalStatus.STATUS_SUCCEEDED if self.now >= self.ends_at else \
+            GoalStatus.STATUS_EXECUTING
+
+    def get_result_async(self):
+        future = FakeFuture()
+        self.requests.append((self.now, future))
+        return future
+
+    def cancel_goal_async(self):
+        self.canceled = True
+        return FakeFuture("canceling")
+
+
+def wait_on(monkeypatch, server, timeout=100.0):  # fake seconds: a broken wait fails
+    from types import SimpleNamespace
+
+    from locoman_planner.ros import calls
+
+    monkeypatch.setattr(calls, "time", SimpleNamespace(monotonic=server.monotonic))
+    monkeypatch.setattr(calls, "rclpy", SimpleNamespace(
+        spin_once=server.spin_once, spin_until_future_complete=server.spin_until_future_complete))
+    return calls.wait_for_result(None, server, server, "/x/plan_task", timeout)
+
+
+def test_the_result_wait_ends_when_the_server_is_gone(monkeypatch):
+    from locoman_planner.errors import ErrorCode
+    from locoman_planner.ros.calls import GONE_AFTER
+
+    server = FakeServer(gone_at=30.0)
+    outcome = wait_on(monkeypatch, server)
+    assert outcome.code == ErrorCode.NOT_AVAILABLE and "went away" in outcome.message
+    assert 30.0 + GONE_AFTER - 0.2 <= server.now < 30.0 + GONE_AFTER + 1.0  # seen at 29.9 s
+
+
+def test_the_result_wait_cancels_at_its_timeout(monkeypatch):
+    from locoman_planner.errors import ErrorCode
+
+    server = FakeServer()
+    outcome = wait_on(monkeypatch, server, timeout=12.0)
+    assert outcome.code == ErrorCode.TIMED_OUT and server.canceled
+    assert 12.0 <= server.now < 13.0
+
+
+def test_a_lost_result_request_is_made_again(monkeypatch):
+    from locoman_planner.ros.calls import RESULT_RESEND
+
+    # The first request (at 0 s) is lost; the goal ends at 20 s.
+    server = FakeServer(ends_at=20.0, answers_from=0.05)
+    outcome = wait_on(monkeypatch, server)
+    assert outcome.ok and outcome.value == "the result"
+    assert len(server.requests) == 2 and 20.0 + RESULT_RESEND <= server.now < 20.0 + \
+        RESULT_RESEND + 1.0
+    # A result that comes is not asked for twice.
+    server = FakeServer(ends_at=20.0)
+    assert wait_on(monkeypatch, server).ok and len(server.requests) == 1
+
+
 # With a node: one contact_planner for the module, one more for the test that kills it.
 
 @pytest.fixture(scope="module")

@@ -90,6 +90,7 @@ def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout
     deadline = time.monotonic() + timeout
     futures = [handle.get_result_async()]
     last_seen = asked_at = time.monotonic()
+    ended_at = None  # when the status topic first said that the goal ended
     while not any(f.done() for f in futures):
         now = time.monotonic()
         if client.server_is_ready():
@@ -107,9 +108,11 @@ def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout
                                    "was canceled.")
         # The status topic says the goal ended but no result came: the result request may
         # have been lost as a goal can be (see send_goal); ask again.
-        if handle.status in TERMINAL and now - asked_at > RESULT_RESEND:
-            futures.append(handle.get_result_async())
-            asked_at = now
+        if handle.status in TERMINAL:
+            ended_at = ended_at or now
+            if now - max(ended_at, asked_at) > RESULT_RESEND:
+                futures.append(handle.get_result_async())
+                asked_at = now
         rclpy.spin_once(node, timeout_sec=0.1)
     return Outcome.success(next(f for f in futures if f.done()).result())
 
