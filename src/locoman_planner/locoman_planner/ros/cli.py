@@ -168,8 +168,9 @@ def scene_command(args) -> int:
         read_text(args.file)  # one line naming the file, whatever the loader would say
         scene = load_scene(args.file)
     except (ConfigError, ValueError, OSError) as error:
-        return _fail(str(error).splitlines()[0] if str(error) else repr(error), BAD_INPUT,
-                     "scene")
+        # One line, whatever the loader's message spans (YAML errors span several).
+        text = " ".join(line.strip() for line in str(error).splitlines() if line.strip())
+        return _fail(text or repr(error), BAD_INPUT, "scene")
     pose = RobotPose.initial(scene)
     robot = scene.robot
     if args.grounded:
