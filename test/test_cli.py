@@ -125,7 +125,7 @@ def test_bad_goal_files_are_named(tmp_path):
 
 
 def test_an_output_that_cannot_be_written_is_refused_before_planning(tmp_path):
-    # Also with a server that would plan (the module's node): the check comes first.
+    # Exit 2, not 3 (no server): the output is checked before a server is looked for.
     for output in (tmp_path / "no" / "such" / "dir" / "plan.yaml", tmp_path / "plan.txt",
                    tmp_path, Path("/proc/locoman_plan.yaml")):
         run = locoman("plan", "--namespace", "/nobody", "--goal-file", SHORT_TASK,
