@@ -10,20 +10,30 @@ from __future__ import annotations
 import time
 
 import rclpy
+from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
 from locoman_planner.errors import ErrorCode, Outcome
 
+# Seconds a server may be missing from the ROS graph before a client stops waiting for it:
+# longer than a discovery hiccup on a loaded machine, short enough for a person waiting.
+GONE_AFTER = 5.0
+# Seconds after the status topic says a goal ended before its result is asked for again.
+RESULT_RESEND = 3.0
+TERMINAL = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
+
 
 def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Outcome:
+    """Call a service and wait at most ``timeout`` s (discovery and answer each); the
+    Outcome's value is the response."""
     client = node.create_client(srv_type, name)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"No service {name} within {timeout:g} s; are the nodes running "
                                    "(scripts/launch.sh) on this ROS_DOMAIN_ID?")
-        # As for goals (see _send_goal), a request sent right after discovery can be lost:
+        # As for goals (see send_goal), a request sent right after discovery can be lost:
         # our services are pure (the same request, the same answer), so it is sent again
         # while nothing has come back; the first answer wins.
         deadline = time.monotonic() + timeout
@@ -43,7 +53,8 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Ou
 
 def call_action(node: Node, action_type, name: str, goal, timeout: float,
                 feedback_callback=None) -> Outcome:
-    """Send a goal and wait for its result.
+    """Send a goal and wait for its result (at most ``timeout`` s for the server, for
+    the goal's acceptance and for the result each; a server that goes away ends the wait).
 
     The Outcome's value is the GetResult response: ``.status`` (action_msgs GoalStatus) and
     ``.result`` (the action's Result).
@@ -54,25 +65,59 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"No action server {name} within {timeout:g} s; are the nodes "
                                    "running (scripts/launch.sh) on this ROS_DOMAIN_ID?")
-        handle = _send_goal(node, client, goal, feedback_callback, timeout)
+        handle = send_goal(node, client, goal, feedback_callback, timeout)
         if handle is None:
-            return Outcome.failure(ErrorCode.TIMED_OUT,
-                                   f"{name} did not accept or reject the goal within {timeout:g} s.")
+            return Outcome.failure(ErrorCode.TIMED_OUT, f"{name} did not accept or reject the "
+                                   f"goal within {timeout:g} s.")
         if not handle.accepted:
             return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                    f"{name} rejected the goal (it plans one goal at a time).")
-        result = handle.get_result_async()
-        rclpy.spin_until_future_complete(node, result, timeout_sec=timeout)
-        if not result.done():
-            handle.cancel_goal_async()
-            return Outcome.failure(ErrorCode.TIMED_OUT,
-                                   f"{name} returned no result within {timeout:g} s.")
-        return Outcome.success(result.result())
+        return wait_for_result(node, client, handle, name, timeout)
     finally:
         client.destroy()
 
 
-def _send_goal(node: Node, client: ActionClient, goal, feedback_callback, timeout: float):
+def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout: float,
+                    gone_after: float = GONE_AFTER) -> Outcome:
+    """Spin until an accepted goal's result comes, the server is gone, or ``timeout`` (s).
+
+    The Outcome's value is the GetResult response. A server that has been missing from the
+    ROS graph for ``gone_after`` s is gone (NOT_AVAILABLE): its goal will never end. DDS
+    notices a killed process only when its lease runs out (20 s with Fast DDS's defaults),
+    so that case ends about ``gone_after`` s after that. On TIMED_OUT the goal is canceled
+    (waiting at most 2 s for the server to agree).
+    """
+    deadline = time.monotonic() + timeout
+    futures = [handle.get_result_async()]
+    last_seen = asked_at = time.monotonic()
+    ended_at = None  # when the status topic first said that the goal ended
+    while not any(f.done() for f in futures):
+        now = time.monotonic()
+        if client.server_is_ready():
+            last_seen = now
+        elif now - last_seen > gone_after:
+            return Outcome.failure(ErrorCode.NOT_AVAILABLE,
+                                   f"the planner on {name} went away while planning (gone "
+                                   f"from the ROS graph for {gone_after:g} s); restart the "
+                                   "nodes and send the goal again.")
+        if now > deadline:
+            cancel = handle.cancel_goal_async()
+            rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
+            return Outcome.failure(ErrorCode.TIMED_OUT,
+                                   f"{name} returned no result within {timeout:g} s; the goal "
+                                   "was canceled.")
+        # The status topic says the goal ended but no result came: the result request may
+        # have been lost as a goal can be (see send_goal); ask again.
+        if handle.status in TERMINAL:
+            ended_at = ended_at or now
+            if now - max(ended_at, asked_at) > RESULT_RESEND:
+                futures.append(handle.get_result_async())
+                asked_at = now
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return Outcome.success(next(f for f in futures if f.done()).result())
+
+
+def send_goal(node: Node, client: ActionClient, goal, feedback_callback, timeout: float):
     """Send a goal and wait for the server's accept or reject; None if neither came.
 
     Right after discovery, DDS may not yet have matched the goal service's reader and
