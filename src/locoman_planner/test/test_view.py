@@ -37,7 +37,7 @@ def test_cli_scene_prints_and_draws(tmp_path):
 
 def test_cli_scene_explains_bad_input():
     done = _locoman("scene", str(MAR_SCENE), "--png", "/tmp/x.png", "--joint", "wm_j1=0")
-    assert done.returncode == 1 and "mirror_mar has no joint 'wm_j1'" in done.stderr
+    assert done.returncode == 2 and "mirror_mar has no joint 'wm_j1'" in done.stderr
     done = _locoman("scene", "/nonexistent/scene.yaml")
-    assert done.returncode == 1 and "cannot read" in done.stderr
+    assert done.returncode == 2 and "cannot read" in done.stderr
     assert "Traceback" not in done.stderr
