@@ -2,6 +2,11 @@
 
 Thin: it reads the Plan message into the validator's PlanInput, runs the simulation, and
 turns the report into response fields. It builds its plant once, at start.
+
+Its parameters can be set at run time (the next request uses them), except scene_file,
+model_uncertainty and contact_penetration, which the plant and its collision model are
+built with (read-only). When the node is asked to stop, a simulation in progress is cut
+short and answered NOT_AVAILABLE "shutting down", as are requests that arrive meanwhile.
 """
 
 from __future__ import annotations
@@ -14,13 +19,13 @@ from geometry_msgs.msg import Wrench
 from locoman_msgs.msg import Violation, WrenchProfile
 from locoman_msgs.srv import ValidatePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.state import build_contact_state
 from locoman_planner.ros.durations import duration_msg, seconds
-from locoman_planner.ros.runtime import (ConfigurationError, DEFAULT_NAMESPACE, declare_float,
+from locoman_planner.ros.runtime import (ConfigurationError, LocomanNode,
+                                         apply_parameter_changes, declare_float,
                                          declare_string, guarded, load_scene_parameter,
                                          run_node)
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
@@ -47,11 +52,13 @@ _DESCRIPTIONS = {
     "max_points": "Most trajectory points accepted.",
 }
 _RANGES = {"rate": (100.0, 100000.0), "max_points": (2.0, 1e8)}
+# What the plant and its collision model are built with, once.
+_READ_ONLY = ("model_uncertainty", "contact_penetration")
 
 
-class ValidatorNode(Node):
+class ValidatorNode(LocomanNode):
     def __init__(self) -> None:
-        super().__init__("validator", namespace=DEFAULT_NAMESPACE)
+        super().__init__("validator")
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); it names its robot.")
@@ -61,25 +68,43 @@ class ValidatorNode(Node):
         for f in fields(ValidationOptions):
             low, high = _RANGES.get(f.name, (0.0, 1e9))
             value = declare_float(self, f.name, float(getattr(defaults, f.name)),
-                                  _DESCRIPTIONS[f.name], low, high)
-            values[f.name] = int(value) if isinstance(getattr(defaults, f.name), int) else value
+                                  _DESCRIPTIONS[f.name], low, high,
+                                  read_only=f.name in _READ_ONLY)
+            values[f.name] = value
         try:
-            self.options = ValidationOptions(**values)
+            self._apply(values)
         except ValueError as error:
             raise ConfigurationError(f"validator parameters: {error}") from error
         self.validator = Validator(self.scene, self.options)
+        apply_parameter_changes(self, self._apply)
         self._service = self.create_service(
             ValidatePlan, "validate_plan", self._validate,
             callback_group=MutuallyExclusiveCallbackGroup())
         self.get_logger().info(f"ready: validate_plan ({self.scene.name}, {self.scene.robot.name})")
 
+    def _apply(self, values: dict) -> None:
+        """The options of the next requests; ValueError when they do not go together."""
+        defaults = ValidationOptions()
+        self.options = ValidationOptions(**{
+            f.name: (int(values[f.name]) if isinstance(getattr(defaults, f.name), int)
+                     else float(values[f.name])) for f in fields(ValidationOptions)})
+
     def _validate(self, request: ValidatePlan.Request, response: ValidatePlan.Response):
+        with self.working():
+            return self._answer(request, response)
+
+    def _answer(self, request: ValidatePlan.Request, response: ValidatePlan.Response):
         began = time.monotonic()
-        outcome = guarded(self, lambda: self._run(request))
+        # Read once: a parameter set during this request applies from the next one.
+        self.validator.options = self.options
+        outcome = (self.shutting_down("validator") if self.stopping.is_set()
+                   else guarded(self, lambda: self._run(request)))
+        if self.stopping.is_set() and not outcome.ok:  # cut short: not the request's answer
+            outcome = self.shutting_down("validator")
         response.error_code = int(outcome.code)
         response.error_message = outcome.message
         response.validation_time = time.monotonic() - began
-        tolerances = self.options.tolerances()
+        tolerances = self.validator.options.tolerances()
         response.tolerance_names = list(tolerances)
         response.tolerance_values = [float(v) for v in tolerances.values()]
         if not outcome.ok:
@@ -128,10 +153,11 @@ class ValidatorNode(Node):
         points = plan.trajectory.points
         if not points:
             return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan has no trajectory points.")
-        if len(points) > self.options.max_points:
+        if len(points) > self.validator.options.max_points:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"The trajectory has {len(points)} points; this validator "
-                                   f"takes at most {self.options.max_points} (max_points).")
+                                   f"takes at most {self.validator.options.max_points} "
+                                   "(max_points).")
         joints = len(plan.trajectory.joint_names)
 
         def column(name):
@@ -149,7 +175,8 @@ class ValidatorNode(Node):
             [LatchCommand(seconds(c.time_from_start), c.interface_a, c.interface_b,
                           int(c.rotation_index), bool(c.latch)) for c in plan.latch_commands],
             state.value, plan.robot, plan.scene)
-        return self.validator.validate(plan_input, profiles=request.include_profiles)
+        return self.validator.validate(plan_input, profiles=request.include_profiles,
+                                       should_stop=self.stopping.is_set)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -1,7 +1,10 @@
 """The path_planner node: /locoman/plan_path (service), the path-planning layer.
 
 Thin: it turns the request into the core's PathRequest, runs the core's PathPlanner, and
-turns the outcome into response fields.
+turns the outcome into response fields. When the node is asked to stop, a request being
+planned is cut short and answered NOT_AVAILABLE "shutting down", as are those that arrive
+meanwhile (see ros/runtime.py). max_planning_time can be set at run time; the others are
+read-only.
 """
 
 from __future__ import annotations
@@ -10,19 +13,18 @@ import math
 
 from locoman_msgs.srv import PlanPath
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.node import Node
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import contact_state_from_msg, trajectory_msg
-from locoman_planner.ros.runtime import (DEFAULT_NAMESPACE, declare_float, declare_string,
-                                         guarded, load_scene_parameter, run_node)
+from locoman_planner.ros.runtime import (LocomanNode, apply_parameter_changes, declare_float,
+                                         declare_string, guarded, load_scene_parameter, run_node)
 
 
-class PathPlannerNode(Node):
+class PathPlannerNode(LocomanNode):
     def __init__(self) -> None:
-        super().__init__("path_planner", namespace=DEFAULT_NAMESPACE)
+        super().__init__("path_planner")
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); it names its robot.")
@@ -34,15 +36,20 @@ class PathPlannerNode(Node):
             self, "sample_period", 0.01, "Period of the trajectory's samples, s.", 0.001, 1.0)
         self.jerk_limit = declare_float(
             self, "jerk_limit", 2.0, "Joint jerk limit for jerk_limited requests, rad/s^3.",
-            0.01, 1000.0)
+            0.01, 1000.0, read_only=True)
         self.approach_distance = declare_float(
             self, "approach_distance", 0.05,
-            "Length of the Cartesian approach and retreat along the SI axis, m.", 0.001, 0.5)
+            "Length of the Cartesian approach and retreat along the SI axis, m.", 0.001, 0.5,
+            read_only=True)
         self._planners: dict[bool, PathPlanner] = {}
+        apply_parameter_changes(self, self._apply)
         self._service = self.create_service(
             PlanPath, "plan_path", self._plan_path,
             callback_group=MutuallyExclusiveCallbackGroup())
         self.get_logger().info(f"ready: plan_path ({self.scene.name}, {self.scene.robot.name})")
+
+    def _apply(self, values: dict) -> None:
+        self.max_planning_time = float(values["max_planning_time"])
 
     def _planner(self, jerk_limited: bool) -> PathPlanner:
         if jerk_limited not in self._planners:
@@ -53,7 +60,14 @@ class PathPlannerNode(Node):
         return self._planners[jerk_limited]
 
     def _plan_path(self, request: PlanPath.Request, response: PlanPath.Response):
-        outcome = guarded(self, lambda: self._plan(request))
+        with self.working():
+            return self._answer(request, response)
+
+    def _answer(self, request: PlanPath.Request, response: PlanPath.Response):
+        outcome = (self.shutting_down("path planner") if self.stopping.is_set()
+                   else guarded(self, lambda: self._plan(request)))
+        if self.stopping.is_set() and not outcome.ok:  # cut short: not the request's answer
+            outcome = self.shutting_down("path planner")
         response.error_code = int(outcome.code)
         response.error_message = outcome.message
         if outcome.ok:
@@ -99,7 +113,8 @@ class PathPlannerNode(Node):
             moving_end_effector=request.moving_end_effector,
             cartesian_approach=bool(request.cartesian_approach), max_planning_time=budget,
             seed=int(request.seed))
-        return self._planner(bool(request.jerk_limited)).plan(core_request)
+        return self._planner(bool(request.jerk_limited)).plan(
+            core_request, should_stop=self.stopping.is_set)
 
 
 def main(args: list[str] | None = None) -> int:

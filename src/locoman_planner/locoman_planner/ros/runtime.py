@@ -1,17 +1,34 @@
-"""What every locoman node shares: start-up, spinning, shutdown and parameter helpers."""
+"""What every locoman node shares: start-up, spinning, a bounded shutdown, parameter helpers,
+and the launcher's check that no other set of nodes serves the endpoints.
+
+Shutdown: SIGINT or SIGTERM (or the launcher's death, when scripts/launch.sh started the
+node) sets the node's ``stopping`` event. Work in progress sees it (a goal's Progress, the
+path planner's and the validator's stop callbacks) and ends with NOT_AVAILABLE "shutting
+down"; requests that arrive meanwhile are answered the same way. Once nothing is running,
+or after ``SHUTDOWN_GRACE`` s at most, the answers are given a moment to reach their
+clients, the executor stops and the process exits 0: within 2 s of the signal.
+"""
 
 from __future__ import annotations
 
+import ctypes
 import os
+import signal
 import sys
+import tempfile
+import threading
+import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.config import ConfigError
@@ -19,51 +36,225 @@ from locoman_planner.model.scene import Scene, load_scene
 
 DEFAULT_NAMESPACE = "locoman"
 
+# s from the stop request until the executor stops, whatever is still running; then
+# SHUTDOWN_LINGER s for the last answers to reach their clients. Together under 2 s.
+SHUTDOWN_GRACE = 1.2
+SHUTDOWN_LINGER = 0.3
 
-def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Create the node, spin it on a multi-threaded executor until SIGINT/SIGTERM, clean up.
+SHUTTING_DOWN = ("the {what} is shutting down; send the request again when it is back "
+                 "(scripts/launch.sh restarts it).")
 
-    Returns the process exit code: 0 on a requested stop, 1 when the node failed to start.
-    """
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = make_node()
-        # Enough threads for a long action, its feedback timer, cancels and a service
-        # client's answers at once, whatever the number of cores.
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigurationError as error:
-        print(f"{error}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+# Set by scripts/launch.sh to its own pid: the node exits when that process dies.
+LAUNCHER_PID_VARIABLE = "LOCOMAN_LAUNCHER_PID"
+
+# A participant's liveliness lease: how long after a node is killed (SIGKILL, no goodbye)
+# the others see its endpoints gone. Fast DDS's default is 20 s, so that a client waiting
+# on a dead validator would wait that long; 5 s with a 1 s announcement still allows for a
+# loaded machine. Used only when the caller set no Fast DDS profile of their own.
+_FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<dds xmlns="http://www.eprosima.com"><profiles>
+  <participant profile_name="locoman_participant" is_default_profile="true"><rtps><builtin>
+    <discovery_config>
+      <leaseDuration><sec>5</sec></leaseDuration>
+      <leaseAnnouncement><sec>1</sec></leaseAnnouncement>
+    </discovery_config>
+  </builtin></rtps></participant>
+</profiles></dds>
+"""
 
 
 class ConfigurationError(RuntimeError):
     """A node's parameters are unusable; the message says which and why."""
 
 
+class _StopRequested(Exception):
+    """A signal arrived while the node was still being built."""
+
+
+class LocomanNode(Node):
+    """A node that can be asked to stop while it works, and knows when it is idle."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(name, namespace=DEFAULT_NAMESPACE)
+        self.stopping = threading.Event()
+        self._work_lock = threading.Lock()
+        self._work = 0
+
+    @contextmanager
+    def working(self) -> Iterator[None]:
+        """Marks a callback's work, so that shutdown waits for it (up to its grace)."""
+        with self._work_lock:
+            self._work += 1
+        try:
+            yield
+        finally:
+            with self._work_lock:
+                self._work -= 1
+
+    def busy(self) -> bool:
+        with self._work_lock:
+            return self._work > 0
+
+    def shutting_down(self, what: str) -> Outcome:
+        return Outcome.failure(ErrorCode.NOT_AVAILABLE, SHUTTING_DOWN.format(what=what))
+
+
+def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None) -> int:
+    """Create the node and spin it on a multi-threaded executor until SIGINT/SIGTERM (or the
+    launcher's death), then stop within 2 s, answering the work in progress.
+
+    Returns the process exit code: 0 on a requested stop, 1 when the node failed to start
+    (bad parameters; the message says why), 70 on an unexpected error.
+    """
+    stop = threading.Event()
+    started = threading.Event()
+
+    def on_signal(_number, _frame) -> None:
+        stop.set()
+        if not started.is_set():
+            raise _StopRequested  # interrupt the construction; there is nothing to answer yet
+
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, on_signal)
+    profile = _use_short_dds_lease()
+    launcher = _die_with_launcher()
+    node, executor, spinner = None, None, None
+    try:
+        # Our handlers, not rclpy's: rclpy's would shut the context down at once, and no
+        # goal in flight could be answered.
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        node = make_node()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        # The main thread only waits, so that the signal handlers run at once.
+        spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
+        spinner.start()
+        started.set()
+        while not stop.wait(0.1):
+            if not spinner.is_alive():
+                return 70
+            if launcher is not None and os.getppid() != launcher:
+                node.get_logger().warning("the launcher is gone; stopping")
+                stop.set()
+        return _stop(node, executor)
+    except (_StopRequested, KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    except ConfigurationError as error:
+        print(f"{error}", file=sys.stderr)
+        return 1
+    finally:
+        started.set()  # a late signal must not raise inside the clean-up
+        if executor is not None:
+            executor.shutdown(timeout_sec=0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        if profile is not None:
+            profile.unlink(missing_ok=True)
+
+
+def _spin(executor: MultiThreadedExecutor) -> None:
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+
+
+def _stop(node: LocomanNode, executor: MultiThreadedExecutor) -> int:
+    began = time.monotonic()
+    node.get_logger().info("stopping: answering the work in progress")
+    node.stopping.set()
+    while node.busy() and time.monotonic() - began < SHUTDOWN_GRACE:
+        time.sleep(0.02)
+    still_busy = node.busy()
+    # The answers were handed to DDS; give them a moment on the wire before the node goes.
+    time.sleep(SHUTDOWN_LINGER)
+    if still_busy:
+        # A callback that did not see the stop in time: exit without it (its thread would
+        # hold the interpreter's exit until it ends).
+        node.get_logger().warning("stopped with a request unanswered (it did not end within "
+                                  f"{SHUTDOWN_GRACE:g} s)")
+        executor.shutdown(timeout_sec=0)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+    node.get_logger().info("stopped")
+    return 0
+
+
+def _die_with_launcher() -> int | None:
+    """When scripts/launch.sh started this node, have the kernel send SIGTERM when the
+    launcher dies, even by SIGKILL. Returns the launcher's pid (also polled, since the
+    kernel's request is lost if the launcher died before it was made)."""
+    value = os.environ.pop(LAUNCHER_PID_VARIABLE, "")  # not for our own children
+    if not value.isdigit():
+        return None
+    try:
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass  # not Linux: the poll in run_node still stops the node
+    return int(value)
+
+
+def _use_short_dds_lease() -> Path | None:
+    """Point Fast DDS at a profile with a short liveliness lease, unless the caller chose
+    a profile or another middleware. Returns the temporary file to remove at exit."""
+    if os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
+        return None
+    if os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE") or \
+            os.environ.get("FASTDDS_DEFAULT_PROFILES_FILE"):
+        return None
+    handle, name = tempfile.mkstemp(prefix="locoman-fastdds-", suffix=".xml")
+    with os.fdopen(handle, "w") as file:
+        file.write(_FASTDDS_PROFILE)
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = name
+    return Path(name)
+
+
+# --- parameters --------------------------------------------------------------------------
+
 def declare_float(node: Node, name: str, default: float, description: str,
-                  low: float = 0.0, high: float = 1e9) -> float:
+                  low: float = 0.0, high: float = 1e9, read_only: bool = False) -> float:
     descriptor = ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE,
-        description=description,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
-    )
+        type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
+        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
     return float(node.declare_parameter(name, default, descriptor).value)
+
+
+def declare_int(node: Node, name: str, default: int, description: str,
+                low: int = 0, high: int = 10**9, read_only: bool = False) -> int:
+    descriptor = ParameterDescriptor(
+        type=ParameterType.PARAMETER_INTEGER, description=description, read_only=read_only,
+        integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
+    return int(node.declare_parameter(name, default, descriptor).value)
 
 
 def declare_string(node: Node, name: str, default: str, description: str) -> str:
     descriptor = ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=description,
                                      read_only=True)
     return str(node.declare_parameter(name, default, descriptor).value)
+
+
+def apply_parameter_changes(node: Node, apply: Callable[[dict], None]) -> None:
+    """Apply ``ros2 param set`` changes of the node's writable parameters at run time.
+
+    The descriptors have already refused read-only parameters and values out of range;
+    ``apply`` gets every parameter's value with the changes in, builds what uses them and
+    raises ValueError (the reason) if the combination is not valid, which refuses the change.
+    """
+    def on_set(parameters) -> SetParametersResult:
+        values = {name: p.value for name, p in node.get_parameters_by_prefix("").items()}
+        values.update({p.name: p.value for p in parameters})
+        try:
+            apply(values)
+        except ValueError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        changed = ", ".join(f"{p.name}={p.value}" for p in parameters)
+        node.get_logger().info(f"parameters changed: {changed} (used from the next request)")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
 
 
 def resolve_config_path(value: str) -> Path:
@@ -97,3 +288,63 @@ def guarded(node: Node, work: Callable[[], Outcome]) -> Outcome:
         return Outcome.failure(ErrorCode.INTERNAL_ERROR,
                                f"locoman failed on this request ({type(error).__name__}: "
                                f"{error}); please report it with the node's log.")
+
+
+# --- the launcher's check -------------------------------------------------------------------
+
+# Every endpoint a launch starts, relative to the nodes' namespace.
+SERVICES = {"plan_path": "locoman_msgs.srv.PlanPath",
+            "validate_plan": "locoman_msgs.srv.ValidatePlan",
+            "get_scene": "locoman_msgs.srv.GetScene"}
+ACTIONS = {"plan_task": "locoman_msgs.action.PlanTask"}
+
+
+def served_endpoints(ros_args: list[str], wait: float = 2.5) -> list[str]:
+    """The endpoints (resolved with ``ros_args``' remaps, e.g. ``-r __ns:=/other``) that
+    already have a server on this domain, after ``wait`` s of discovery."""
+    import importlib
+
+    from rclpy.action import ActionClient
+
+    def load(path: str):
+        module, name = path.rsplit(".", 1)
+        return getattr(importlib.import_module(module), name)
+
+    rclpy.init(args=["--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = Node("locoman_launch_check", namespace=DEFAULT_NAMESPACE,
+                    start_parameter_services=False)
+        clients = {node.resolve_service_name(name): node.create_client(load(t), name)
+                   for name, t in SERVICES.items()}
+        actions = {node.resolve_service_name(name): ActionClient(node, load(t), name)
+                   for name, t in ACTIONS.items()}
+        found: set[str] = set()
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and len(found) < len(clients) + len(actions):
+            rclpy.spin_once(node, timeout_sec=0.1)
+            found |= {n for n, c in clients.items() if c.service_is_ready()}
+            found |= {n for n, c in actions.items() if c.server_is_ready()}
+        node.destroy_node()
+        return sorted(found)
+    finally:
+        rclpy.try_shutdown()
+
+
+def check_free_main(argv: list[str] | None = None) -> int:
+    """``python -m locoman_planner.ros.runtime [ROS arguments]``: exit 3, naming them, when
+    locoman's endpoints already have servers on this domain; else 0."""
+    args = sys.argv[1:] if argv is None else argv
+    if args[:1] == ["--ros-args"]:
+        args = args[1:]
+    found = served_endpoints(args)
+    if found:
+        domain = os.environ.get("ROS_DOMAIN_ID", "0")
+        print(f"locoman launch: {', '.join(found)} already served on ROS_DOMAIN_ID={domain} "
+              "(another launch?); stop it first, or start this one on another ROS_DOMAIN_ID or "
+              "namespace (-r __ns:=/other)", file=sys.stderr)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(check_free_main())
