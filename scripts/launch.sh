@@ -1,29 +1,19 @@
 #!/usr/bin/env bash
 # Starts locoman's nodes (contact_planner, path_planner, validator), each with its parameter
 # file from config/, and stops them all on Ctrl-C or SIGTERM, leaving no process behind.
-# Arguments are passed to every node as ROS arguments, e.g.:  scripts/launch.sh -r __ns:=/other
-# If one node exits by itself, the others are stopped too and its exit status is returned.
+#
+#   scripts/launch.sh [--no-respawn] [ROS arguments...]     e.g.  scripts/launch.sh -r __ns:=/other
+#
+# ROS arguments are passed to every node. A node that dies is started again after 1 s, at
+# most 3 times within 60 s (then everything stops, with its status); with --no-respawn the
+# first node that exits stops the others. Nodes stop when this script dies, even by SIGKILL.
+# Exit status: 130 after SIGINT, 143 after SIGTERM (every node stopped, given 5 s each before
+# SIGKILL); 3 when locoman's endpoints already have servers on this ROS_DOMAIN_ID (a second
+# launch: nothing started); 1 when set-up is missing or a node could not start (its message
+# says why); else the status of the node that ended the launch.
 set -uo pipefail
-root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-# shellcheck source=env.sh
-source "$root/scripts/env.sh" || exit 1
-cd "$root"
-# Keep discovery on this machine unless the caller chose otherwise.
-export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
-
+# Traps first: a signal that arrives while the script starts must still end it cleanly.
 pids=()
-start() {  # package executable [ROS arguments...]
-  local pkg=$1 exe=$2
-  shift 2
-  local path=$root/install/$pkg/lib/$pkg/$exe
-  if [ ! -x "$path" ]; then
-    echo "locoman launch: $path is missing; run scripts/setup.sh first" >&2
-    exit 1
-  fi
-  "$path" --ros-args --params-file "$root/config/$exe.yaml" "$@" &
-  pids+=($!)
-}
-
 stopping=0
 stop() {
   [ "$stopping" = 1 ] && return
@@ -31,7 +21,7 @@ stop() {
   local pid
   # SIGTERM, not SIGINT: a node started in the background of a script ignores SIGINT.
   for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null; done
-  # Give each node 5 s to shut down cleanly, then make sure.
+  # A node answers its work in progress and exits within 2 s; give it 5, then make sure.
   for _ in $(seq 50); do
     local alive=0
     for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
@@ -41,18 +31,94 @@ stop() {
   for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null; done
   wait 2>/dev/null
 }
-
 trap 'stop; exit 130' INT
 trap 'stop; exit 143' TERM
 trap 'stop' EXIT
 
-start locoman_planner contact_planner "$@"
-start locoman_planner path_planner "$@"
-start locoman_validator validator "$@"
+respawn=1
+if [ "${1:-}" = --no-respawn ]; then respawn=0; shift; fi
+max_restarts=3 restart_window=60 restart_delay=1
 
-# Wait until any node exits (or a signal arrives and the trap runs).
-wait -n "${pids[@]}"
-status=$?
-echo "locoman launch: a node exited (status $status); stopping the others" >&2
-stop
-exit "$status"
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+# shellcheck source=env.sh
+source "$root/scripts/env.sh" || exit 1
+cd "$root"
+# Keep discovery on this machine unless the caller chose otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+
+# Foreground commands hold back the traps until they end: run them in the background and
+# wait, which a signal interrupts.
+in_background() {
+  "$@" &
+  pids+=($!)
+  wait $!
+  local status=$?
+  unset 'pids[-1]'
+  return $status
+}
+
+# A second set of nodes on the same endpoints would answer every request twice.
+in_background python -m locoman_planner.ros.runtime "$@"
+case $? in
+  0) ;;
+  3) exit 3 ;;
+  *) echo "locoman launch: could not check the ROS graph for other servers" >&2; exit 1 ;;
+esac
+
+declare -A node_pid package_of restarts
+names=(contact_planner path_planner validator)
+package_of=([contact_planner]=locoman_planner [path_planner]=locoman_planner
+            [validator]=locoman_validator)
+start() {  # node name; the ROS arguments are the script's
+  local exe=$1
+  local pkg=${package_of[$exe]}
+  local path=$root/install/$pkg/lib/$pkg/$exe
+  if [ ! -x "$path" ]; then
+    echo "locoman launch: $path is missing; run scripts/setup.sh first" >&2
+    exit 1
+  fi
+  # The node watches this script's pid and stops when it dies (ros/runtime.py).
+  LOCOMAN_LAUNCHER_PID=$$ "$path" --ros-args --params-file "$root/config/$exe.yaml" \
+    "${ros_args[@]}" &
+  node_pid[$exe]=$!
+  pids=("${node_pid[@]}")
+}
+ros_args=("$@")
+for name in "${names[@]}"; do start "$name"; done
+
+while true; do
+  # Wait until a node exits (or a signal arrives and its trap runs).
+  dead_pid=
+  wait -n -p dead_pid "${pids[@]}"
+  status=$?
+  [ -z "$dead_pid" ] && continue
+  dead=
+  for name in "${names[@]}"; do [ "${node_pid[$name]}" = "$dead_pid" ] && dead=$name; done
+  if [ "$respawn" = 0 ]; then
+    echo "locoman launch: $dead exited (status $status); stopping the others" >&2
+    stop
+    exit "$status"
+  fi
+  if [ "$status" = 1 ]; then  # could not start (bad parameters): starting it again won't help
+    echo "locoman launch: $dead could not start (status 1, see its message); stopping" >&2
+    stop
+    exit 1
+  fi
+  now=$(date +%s)
+  recent=()
+  for t in ${restarts[$dead]:-}; do [ $((now - t)) -lt $restart_window ] && recent+=("$t"); done
+  if [ "${#recent[@]}" -ge $max_restarts ]; then
+    echo "locoman launch: $dead exited (status $status) after $max_restarts restarts within" \
+         "${restart_window} s; stopping the others" >&2
+    stop
+    exit "$status"
+  fi
+  recent+=("$now")
+  restarts[$dead]="${recent[*]}"
+  echo "locoman launch: $dead exited (status $status); restarting it in ${restart_delay} s" \
+       "(restart ${#recent[@]} of at most $max_restarts within ${restart_window} s)" >&2
+  unset "node_pid[$dead]"
+  pids=("${node_pid[@]}")
+  in_background sleep "$restart_delay"
+  start "$dead"
+done

@@ -146,6 +146,10 @@ def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None
         started.set()  # a late signal must not raise inside the clean-up
         if executor is not None:
             executor.shutdown(timeout_sec=0)
+        if spinner is not None:
+            # Its wait must end before the node and the context go, or the process aborts
+            # ("terminate called without an active exception") as it exits.
+            spinner.join(timeout=0.5)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
