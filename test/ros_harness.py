@@ -47,6 +47,45 @@ class Launched:
     def output(self) -> str:
         return self.log_path.read_text(errors="replace")
 
+    def nodes(self) -> dict[str, int]:
+        """The launch script's nodes now running: executable name -> pid."""
+        return node_children(self.proc.pid)
+
+    def ready_count(self, namespace: str, node: str) -> int:
+        """How many times ``node`` said it is ready (once more after each restart)."""
+        return self.output().count(f"[{namespace}.{node}]: ready")
+
+
+def node_children(pid: int) -> dict[str, int]:
+    """The locoman nodes among a process's children: executable name -> pid."""
+    found = {}
+    try:
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return found
+    for child in children:
+        try:
+            argv = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        for arg in argv[:2]:
+            name = Path(arg.decode(errors="replace")).name
+            if name in ("contact_planner", "path_planner", "validator"):
+                found[name] = int(child)
+    return found
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie (exited, not yet reaped by its parent) is not running.
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split(") ")[1][0] != "Z"
+    except OSError:
+        return False
+
 
 def wait_for(predicate, timeout: float, period: float = 0.2):
     deadline = time.monotonic() + timeout

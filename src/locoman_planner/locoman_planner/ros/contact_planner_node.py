@@ -243,6 +243,7 @@ class ContactPlannerNode(LocomanNode):
                 ErrorCode.NOT_AVAILABLE,
                 f"validate was requested, but the validator on {name} is gone; start it "
                 "(scripts/launch.sh does) or send the goal with validate false.")
+        asked = self._validator_servers(name)
         future = self._validator.call_async(ValidatePlan.Request(plan=plan_msg(self.scene, plan)))
         answered = threading.Event()
         future.add_done_callback(lambda _: answered.set())
@@ -251,8 +252,10 @@ class ContactPlannerNode(LocomanNode):
             if progress.should_stop():
                 future.cancel()
                 return progress.stopped()
-            if not self._validator.service_is_ready():
-                # Killed while it checked the plan: DDS drops its endpoints within its lease.
+            # Killed while it checked the plan: DDS drops its endpoints when its lease ends
+            # (ros/runtime.py), even if scripts/launch.sh has started another meanwhile.
+            if not self._validator.service_is_ready() or (
+                    asked and not asked & self._validator_servers(name)):
                 future.cancel()
                 return Outcome.failure(
                     ErrorCode.NOT_AVAILABLE,
@@ -276,6 +279,12 @@ class ContactPlannerNode(LocomanNode):
             summary = (f"{len(response.violations)} violations, first {first.subject} at "
                        f"{first.time:.2f} s: {first.message}")
         return Outcome.success(Verdict(response.valid, list(response.violations), summary))
+
+    def _validator_servers(self, name: str) -> set[bytes]:
+        """The ids of the validator servers on the graph now (the writers of the service's
+        replies, in the DDS middlewares' naming; empty if it is another's)."""
+        infos = self.get_publishers_info_by_topic(f"rr{name}Reply", no_mangle=True)
+        return {bytes(info.endpoint_gid) for info in infos}
 
     def _get_scene(self, _request: GetScene.Request, response: GetScene.Response):
         fill_scene_response(self.scene, response)

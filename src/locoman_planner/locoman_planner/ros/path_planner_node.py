@@ -33,7 +33,8 @@ class PathPlannerNode(LocomanNode):
             self, "max_planning_time", 5.0,
             "Planning budget in s for a request whose max_planning_time is 0.", 0.01, 600.0)
         self.sample_period = declare_float(
-            self, "sample_period", 0.01, "Period of the trajectory's samples, s.", 0.001, 1.0)
+            self, "sample_period", 0.01, "Period of the trajectory's samples, s.", 0.001, 1.0,
+            read_only=True)
         self.jerk_limit = declare_float(
             self, "jerk_limit", 2.0, "Joint jerk limit for jerk_limited requests, rad/s^3.",
             0.01, 1000.0, read_only=True)
