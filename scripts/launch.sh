@@ -12,7 +12,12 @@
 # launch: nothing started); 1 when set-up is missing or a node could not start (its message
 # says why); else the status of the node that ended the launch.
 set -uo pipefail
-# Traps first: a signal that arrives while the script starts must still end it cleanly.
+# Traps first: a signal that arrives while the script starts must still end it cleanly
+# (with its status, not killed by the signal). While the environment is sourced they only
+# note the signal, so that its commands finish (a pipe cut short there prints a traceback).
+early=
+trap 'early=130' INT
+trap 'early=143' TERM
 pids=()
 stopping=0
 stop() {
@@ -31,9 +36,6 @@ stop() {
   for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null; done
   wait 2>/dev/null
 }
-trap 'stop; exit 130' INT
-trap 'stop; exit 143' TERM
-trap 'stop' EXIT
 
 respawn=1
 if [ "${1:-}" = --no-respawn ]; then respawn=0; shift; fi
@@ -45,6 +47,10 @@ source "$root/scripts/env.sh" || exit 1
 cd "$root"
 # Keep discovery on this machine unless the caller chose otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+[ -n "$early" ] && exit "$early"
+trap 'stop; exit 130' INT
+trap 'stop; exit 143' TERM
+trap 'stop' EXIT
 
 # Foreground commands hold back the traps until they end: run them in the background and
 # wait, which a signal interrupts.

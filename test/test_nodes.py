@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import time
 
 import pytest
 from action_msgs.msg import GoalStatus
@@ -93,15 +94,47 @@ def _expect_clean_stop(nodes: Launched, sig: int, expected_status: int, ns: str)
         assert f"[{ns}.{node}]: ready" in log, log
 
 
+def _all_ready(nodes: Launched, ns: str) -> bool:
+    return all(nodes.ready_count(ns, node) for node in ("contact_planner", "path_planner",
+                                                         "validator"))
+
+
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=["SIGINT", "SIGTERM"])
-def test_launch_script_stops_every_node(tmp_path, ros_node, sig, status):
-    nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/stoptest")
+def test_launch_script_stops_every_node(tmp_path, sig, status):
+    # Readiness from this launch's own log, in a namespace of its own: the graph may still
+    # list the endpoints of the previous parametrization's nodes, and a signal sent on that
+    # evidence once reached the script before it had started (exit -15, not 143).
+    ns = f"stoptest_{signal.Signals(sig).name.lower()}"
+    nodes = Launched(tmp_path / "nodes.log", "-r", f"__ns:=/{ns}")
     try:
-        services = {name.replace("/locoman/", "/stoptest/"): t for name, t in SERVICES.items()}
-        assert wait_for(lambda: _all_discovered(ros_node, services, {}), timeout=30), nodes.output()
+        assert wait_for(lambda: _all_ready(nodes, ns), timeout=60), nodes.output()
     finally:
-        _expect_clean_stop(nodes, sig, status, "stoptest")
+        _expect_clean_stop(nodes, sig, status, ns)
+
+
+def _catches(pid: int, sig: int) -> bool:
+    """True once the process has a handler for ``sig`` (a bash trap)."""
+    try:
+        for line in open(f"/proc/{pid}/status"):
+            if line.startswith("SigCgt:"):
+                return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+    except OSError:
+        pass
+    return False
+
+
+def test_launch_script_signaled_while_it_starts_exits_143_and_leaves_nothing(tmp_path):
+    """The traps are the script's first commands: a SIGTERM while it sets up, checks the
+    graph or starts the nodes ends it with 143 and every process it started."""
+    nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/earlystop")
+    assert wait_for(lambda: _catches(nodes.proc.pid, signal.SIGTERM), timeout=10, period=0.005)
+    began = time.monotonic()
+    status = nodes.stop(signal.SIGTERM)
+    assert status == 143, nodes.output()
+    assert time.monotonic() - began < 10, "the trap waited for a command to finish"
+    assert not nodes.group_alive()
+    assert "]: ready" not in nodes.output()  # it stopped before any node was up
 
 
 def test_namespace_remap_moves_every_endpoint(tmp_path, ros_node):
@@ -117,19 +150,17 @@ def test_namespace_remap_moves_every_endpoint(tmp_path, ros_node):
         _expect_clean_stop(nodes, signal.SIGTERM, 143, "other")
 
 
-def test_launch_script_stops_the_others_when_one_node_dies(tmp_path, ros_node):
-    nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/dietest")
+def test_launch_script_without_respawn_stops_the_others_when_one_node_dies(tmp_path):
+    nodes = Launched(tmp_path / "nodes.log", "--no-respawn", "-r", "__ns:=/dietest")
     try:
-        services = {name.replace("/locoman/", "/dietest/"): t for name, t in SERVICES.items()}
-        assert wait_for(lambda: _all_discovered(ros_node, services, {}), timeout=30), nodes.output()
-        pid = nodes.proc.pid
-        children = open(f"/proc/{pid}/task/{pid}/children").read().split()
+        assert wait_for(lambda: _all_ready(nodes, "dietest"), timeout=60), nodes.output()
+        children = nodes.nodes()
         assert len(children) == 3, children
-        os.kill(int(children[0]), signal.SIGKILL)
+        os.kill(children["path_planner"], signal.SIGKILL)
         status = nodes.proc.wait(timeout=15)
         assert status == 128 + signal.SIGKILL, nodes.output()  # the dead node's status
-        assert wait_for(lambda: not nodes.group_alive(), timeout=5), "nodes left running"
-        assert "a node exited" in nodes.output()
+        assert wait_for(lambda: not nodes.group_alive(), timeout=10), "nodes left running"
+        assert "path_planner exited (status 137); stopping the others" in nodes.output()
     finally:
         nodes.stop()
 
