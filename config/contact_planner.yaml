@@ -1,5 +1,8 @@
 # Parameters of the contact_planner node (/locoman/plan_task, /locoman/get_scene).
 # "/**/contact_planner" matches the node in any namespace, so a remap of __ns keeps them.
+# Read-only (`ros2 param set` is refused; restart the node to change them): scene_file,
+# sample_period, feedback_period, result_keep_time. The others can be set at run time and
+# apply from the next goal on (a goal in flight keeps the values it started with).
 /**/contact_planner:
   ros__parameters:
     # Scene to plan in (absolute, or relative to the project root). The scene names its robot.
@@ -38,3 +41,6 @@
     validation_reserve: 0.2
     # How long to wait for the validator's answer on one plan when a goal sets validate, s.
     validation_timeout: 60.0
+    # How long a finished goal's result is kept for clients that ask for it, s (rclpy's
+    # default is 900 s; a D1 result is about 8 MB).
+    result_keep_time: 60.0

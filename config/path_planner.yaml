@@ -1,4 +1,6 @@
 # Parameters of the path_planner node (/locoman/plan_path).
+# max_planning_time can be set at run time (`ros2 param set`, from the next request on);
+# the others (scene_file, sample_period, jerk_limit, approach_distance) are read-only.
 /**/path_planner:
   ros__parameters:
     # Scene to plan in (absolute, or relative to the project root). The scene names its robot.

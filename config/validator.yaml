@@ -1,6 +1,8 @@
 # Parameters of the validator node (/locoman/validate_plan). Every hard limit (joint
 # position, velocity, acceleration, torque, SI load) is compared with no slack unless one of
 # the *_tolerance parameters below is set; the result reports the tolerances in force.
+# Every parameter can be set at run time (`ros2 param set`, from the next request on) but
+# scene_file, model_uncertainty and contact_penetration, which the plant is built with.
 /**/validator:
   ros__parameters:
     # Scene the plans are checked in (absolute, or relative to the project root).

@@ -17,7 +17,7 @@ import rclpy
 import yaml
 from action_msgs.msg import GoalStatus
 from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import PlanPath
+from locoman_msgs.srv import PlanPath, ValidatePlan
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter, parameter_value_to_python
@@ -25,6 +25,7 @@ from ros_harness import ROOT, Launched, pid_alive, wait_for
 
 from locoman_planner.errors import ErrorCode
 from locoman_planner.ros.calls import call_action, call_service
+from locoman_planner.ros.conversions import plan_msg
 
 pytestmark = pytest.mark.ros
 
@@ -267,6 +268,34 @@ def test_a_validator_killed_mid_check_gives_not_available_naming_it(life, ros_no
     # DDS sees a killed process go when its 5 s lease ends (ros/runtime.py).
     assert answered - killed[0] < 20.0
     assert wait_for(lambda: life.ready_count(NS, "validator") > ready, timeout=60), life.output()
+
+
+def test_a_validation_in_progress_is_answered_when_the_validator_stops(life, ros_node,
+                                                                      scene, d4):
+    assert wait_for(lambda: "validator" in life.nodes(), timeout=60), life.output()
+    assert _set(ros_node, "validator", "rate", 20000.0).successful  # a check of seconds
+    victim = life.nodes()["validator"]
+    ready = life.ready_count(NS, "validator")
+    client = ros_node.create_client(ValidatePlan, f"/{NS}/validate_plan")
+    try:
+        assert client.wait_for_service(timeout_sec=30)
+        time.sleep(1.0)  # a request sent at the moment of discovery can be lost
+        future = client.call_async(ValidatePlan.Request(plan=plan_msg(scene, d4)))
+        rclpy.spin_until_future_complete(ros_node, future, timeout_sec=1.0)
+        assert not future.done(), "the check ended before the validator was stopped"
+        os.kill(victim, signal.SIGTERM)
+        stopped = time.monotonic()
+        rclpy.spin_until_future_complete(ros_node, future, timeout_sec=15)
+        assert future.done(), life.output()
+        assert time.monotonic() - stopped < 5.0
+        response = future.result()
+        assert response.error_code == ErrorCode.NOT_AVAILABLE and not response.valid
+        assert "validator is shutting down" in response.error_message
+    finally:
+        ros_node.destroy_client(client)
+    # It exited 0 and, as any node that ends, was started again.
+    assert wait_for(lambda: life.ready_count(NS, "validator") > ready, timeout=60), life.output()
+    assert "validator exited (status 0); restarting it" in life.output()
 
 
 def test_the_nodes_exit_when_the_launcher_is_killed(life):

@@ -11,6 +11,7 @@ short and answered NOT_AVAILABLE "shutting down", as are requests that arrive me
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import fields
 
@@ -98,7 +99,7 @@ class ValidatorNode(LocomanNode):
         # Read once: a parameter set during this request applies from the next one.
         self.validator.options = self.options
         outcome = (self.shutting_down("validator") if self.stopping.is_set()
-                   else guarded(self, lambda: self._run(request)))
+                   else self._stoppable(lambda: self._run(request)))
         if self.stopping.is_set() and not outcome.ok:  # cut short: not the request's answer
             outcome = self.shutting_down("validator")
         response.error_code = int(outcome.code)
@@ -139,6 +140,23 @@ class ValidatorNode(LocomanNode):
                 entry.wrench.append(message)
             response.wrench_profiles = list(wrenches.values())
         return response
+
+    def _stoppable(self, work) -> Outcome:
+        """Run ``work`` in a thread of its own, so that a stop is answered at once: the
+        simulation looks for it only between latch segments, which can take seconds."""
+        box: dict[str, Outcome] = {}
+        done = threading.Event()
+
+        def run() -> None:
+            box["outcome"] = guarded(self, work)
+            done.set()
+
+        # A daemon: left behind at shutdown, it ends with the process.
+        threading.Thread(target=run, name="validation", daemon=True).start()
+        while not done.wait(0.05):
+            if self.stopping.is_set():
+                return self.shutting_down("validator")
+        return box["outcome"]
 
     def _run(self, request: ValidatePlan.Request) -> Outcome:
         plan = request.plan
