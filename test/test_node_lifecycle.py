@@ -31,7 +31,8 @@ pytestmark = pytest.mark.ros
 
 NS = "life"
 KEEP = 3.0  # result_keep_time of the shared set, s
-CONTACT_PLANNER = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "contact_planner"
+CONTACT_PLANNER = (ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner"
+                   / "contact_planner")
 
 
 def _goal(task_file: str, **fields) -> PlanTask.Goal:

@@ -116,10 +116,10 @@ def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None
 
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, on_signal)
-    profile = _use_short_dds_lease()
-    launcher = _die_with_launcher()
-    node, executor, spinner = None, None, None
+    node, executor, spinner, profile = None, None, None, None
     try:
+        profile = _use_short_dds_lease()
+        launcher = _die_with_launcher()
         # Our handlers, not rclpy's: rclpy's would shut the context down at once, and no
         # goal in flight could be answered.
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
