@@ -12,6 +12,7 @@ clients, the executor stops and the process exits 0: within 2 s of the signal.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 import signal
 import sys
@@ -116,9 +117,9 @@ def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None
 
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, on_signal)
-    node, executor, spinner, profile = None, None, None, None
+    node, executor, spinner = None, None, None
     try:
-        profile = _use_short_dds_lease()
+        _use_short_dds_lease()
         launcher = _die_with_launcher()
         # Our handlers, not rclpy's: rclpy's would shut the context down at once, and no
         # goal in flight could be answered.
@@ -153,8 +154,6 @@ def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-        if profile is not None:
-            profile.unlink(missing_ok=True)
 
 
 def _spin(executor: MultiThreadedExecutor) -> None:
@@ -201,19 +200,23 @@ def _die_with_launcher() -> int | None:
     return int(value)
 
 
-def _use_short_dds_lease() -> Path | None:
+def _use_short_dds_lease() -> None:
     """Point Fast DDS at a profile with a short liveliness lease, unless the caller chose
-    a profile or another middleware. Returns the temporary file to remove at exit."""
+    a profile or another middleware. The file is shared by every node of this user (one
+    per content; a killed node leaves nothing behind)."""
     if os.environ.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp") != "rmw_fastrtps_cpp":
-        return None
+        return
     if os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE") or \
             os.environ.get("FASTDDS_DEFAULT_PROFILES_FILE"):
-        return None
-    handle, name = tempfile.mkstemp(prefix="locoman-fastdds-", suffix=".xml")
-    with os.fdopen(handle, "w") as file:
-        file.write(_FASTDDS_PROFILE)
-    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = name
-    return Path(name)
+        return
+    digest = hashlib.sha256(_FASTDDS_PROFILE.encode()).hexdigest()[:12]
+    path = Path(tempfile.gettempdir()) / f"locoman-fastdds-{os.getuid()}-{digest}.xml"
+    if not path.exists():
+        handle, name = tempfile.mkstemp(prefix="locoman-fastdds-", suffix=".tmp")
+        with os.fdopen(handle, "w") as file:
+            file.write(_FASTDDS_PROFILE)
+        os.replace(name, path)  # whole, even with another node writing it at once
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
 
 
 # --- parameters --------------------------------------------------------------------------
