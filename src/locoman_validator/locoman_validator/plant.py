@@ -70,7 +70,7 @@ class RobotPlant:
     def __init__(self, urdf: Path, joint_names: list[str], interface_links: dict[str, str],
                  gravity: np.ndarray, mass_scale: float = 1.0) -> None:
         self.urdf = Path(urdf)
-        self.text = self.urdf.read_text()
+        self.text = self.urdf.read_text(encoding="utf-8")  # as the planner reads it
         self.joint_names = list(joint_names)
         self.interface_links = dict(interface_links)
         self.gravity = np.asarray(gravity, dtype=float)

@@ -1,7 +1,10 @@
 """Reading YAML configuration with errors that name the file, the key and the problem.
 
-A ``Section`` wraps one mapping of a file; each accessor checks a value's type and range,
-and ``done()`` rejects the keys nobody asked for (an unknown key is usually a typo).
+Every configuration file (scene, robot, URDF) is read by ``read_text``: a missing file, a
+directory, an unreadable, empty, oversized or non-UTF-8 file is a ``ConfigError`` of one
+line that names the file. A ``Section`` wraps one mapping of a file; each accessor checks
+a value's type and range, and ``done()`` rejects the keys nobody asked for (an unknown key
+is usually a typo).
 """
 
 from __future__ import annotations
@@ -13,15 +16,55 @@ from typing import Any
 import yaml
 
 
+MAX_FILE_BYTES = 16 * 1024 * 1024  # the committed scenes are 5-17 kB; a generated lattice
+# of 100 supports about 60 kB: a file this large is a mistake (a log, a mesh), not a scene
+
+
 class ConfigError(ValueError):
     """A configuration file is unusable; the message names the file, the key and the problem."""
+
+
+def read_text(path: Path, what: str = "file") -> str:
+    """The text of a configuration file (``what`` names it in messages: "scene file"...),
+    or a one-line ConfigError naming the file: missing, a directory, unreadable, empty,
+    larger than ``MAX_FILE_BYTES``, or not UTF-8."""
+    path = Path(path)
+    try:
+        if path.is_dir():
+            raise ConfigError(f"{path}: is a directory, not a {what}")
+        if not path.exists():
+            raise ConfigError(f"{path}: no such {what}")
+        if not path.is_file():  # a pipe or a device: reading it could block or never end
+            raise ConfigError(f"{path}: is not a regular file; a {what} must be one")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ConfigError(f"{path}: is {size / 1e6:.1f} MB; a {what} is at most "
+                              f"{MAX_FILE_BYTES / 1e6:.1f} MB")
+        with path.open("rb") as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)  # the file may grow after stat
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read the {what}: "
+                          f"{error.strerror or error}") from error
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(f"{path}: is larger than {MAX_FILE_BYTES / 1e6:.1f} MB; a {what} is "
+                          "not that large")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data.count(b"\n", 0, error.start) + 1
+        raise ConfigError(f"{path}: is not UTF-8 text (byte 0x{data[error.start]:02x} at "
+                          f"line {line}); save the {what} as UTF-8") from error
+    if not text.strip():
+        raise ConfigError(f"{path}: the {what} is empty")
+    return text
 
 
 class Section:
     def __init__(self, data: Any, file: Path, key: str = "") -> None:
         self.file, self.key = file, key
         if not isinstance(data, dict):
-            self.fail(f"must be a mapping, not {type(data).__name__}")
+            self.fail(f"must be a mapping of keys to values, not {_kind(data)}")
+        _check_keys(self, data)
         self.data = data
         self._used: set[str] = set()
 
@@ -95,12 +138,15 @@ class Section:
         value = self._get(key, {}, required)
         if not isinstance(value, dict):
             self.fail(f"must be a mapping, not {type(value).__name__}", key)
+        _check_keys(self, value, key)
         return value
 
     def path(self, key: str) -> Path:
         """A file path, relative to the directory of this file; it must exist."""
         value = Path(self.string(key))
         resolved = value if value.is_absolute() else (self.file.parent / value).resolve()
+        if resolved.is_dir():
+            self.fail(f"{resolved} is a directory, not a file", key)
         if not resolved.is_file():
             self.fail(f"file {resolved} does not exist", key)
         return resolved
@@ -115,15 +161,40 @@ class Section:
                       unknown[0])
 
 
-def load_yaml(path: Path) -> Section:
+def _kind(data: Any) -> str:
+    if data is None:
+        return "nothing (null)"
+    return {list: "a list", str: "a string", bool: "a boolean", int: "a number",
+            float: "a number"}.get(type(data), type(data).__name__)
+
+
+def _check_keys(section: Section, data: dict, key: str | None = None) -> None:
+    # YAML allows numbers, booleans and null as keys; every key here is a name.
+    for name in data:
+        if not isinstance(name, str):
+            section.fail(f"key {name!r} must be a string (quote it)", key)
+
+
+def load_yaml(path: Path, what: str = "file") -> Section:
+    """The top-level mapping of a YAML file (``what`` names it in messages)."""
     path = Path(path)
+    text = read_text(path, what)
     try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read: {error.strerror}") from error
+        data = yaml.safe_load(text)
     except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML: {error}") from error
+        raise ConfigError(f"{path}: not valid YAML: {_one_line(error)}") from error
+    except RecursionError as error:
+        raise ConfigError(f"{path}: not valid YAML: nested too deeply") from error
     return Section(data, path)
+
+
+def _one_line(error: yaml.YAMLError) -> str:
+    """PyYAML's message (several lines, with a snippet) as one line: the problem, where."""
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    context = getattr(error, "context", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return f"{problem}{where}" + (f" ({context})" if context else "")
 
 
 def unique_ids(items, what: str, where: Section, key: str) -> None:

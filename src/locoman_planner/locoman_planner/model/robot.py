@@ -66,7 +66,7 @@ class RobotConfig:
 
 
 def load_robot_config(path: Path) -> RobotConfig:
-    top = load_yaml(path)
+    top = load_yaml(path, "robot file")
     name = top.string("name")
     urdf = top.path("urdf")
     end_effectors = []
@@ -99,8 +99,8 @@ def load_robot_config(path: Path) -> RobotConfig:
                          {}, Path(path))
     config.acceleration_limits["*"] = default_acceleration
     for joint, value in home.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            top.fail(f"home position of {joint!r} must be a number, not {value!r}", "home")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            top.fail(f"home position of {joint!r} must be a finite number, not {value!r}", "home")
         config.home[joint] = float(value)
     return config
 

@@ -151,7 +151,7 @@ def solid_inertia(shape: Shape, mass: float) -> np.ndarray:
 def load_scene(path: Path | str) -> Scene:
     """Read and check a scene file, and the robot configuration it names."""
     path = Path(path)
-    top = load_yaml(path)
+    top = load_yaml(path, "scene file")
     name = top.string("name")
     robot_file = top.path("robot")
     gravity = np.array(top.vector("gravity", 3))

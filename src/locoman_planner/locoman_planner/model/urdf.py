@@ -6,6 +6,7 @@ the single-rooted model a URDF parser builds.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from locoman_planner.model.config import ConfigError, read_text
 from locoman_planner.model.spatial import pose
 
 
@@ -54,15 +56,33 @@ class RobotTree:
         return [j for j in self.joints if j.kind == "revolute"]
 
 
-class UrdfError(ValueError):
-    pass
+class UrdfError(ConfigError):
+    """A URDF the planner cannot use; the message names the file, the element and the problem."""
 
 
 def _floats(text: str | None, count: int, where: str) -> tuple[float, ...]:
-    values = tuple(float(v) for v in (text or "").split())
-    if len(values) != count:
-        raise UrdfError(f"{where}: expected {count} numbers, got {text!r}")
+    try:
+        values = tuple(float(v) for v in (text or "").split())
+    except ValueError:
+        values = ()
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise UrdfError(f"{where}: expected {count} finite numbers, got {text!r}")
     return values
+
+
+def _number(element, attribute: str, where: str, default: str | None = None) -> float:
+    """A finite number from ``element``'s ``attribute`` (required unless ``default``)."""
+    text = element.get(attribute, default)
+    if text is None:
+        raise UrdfError(f"{where}: <{element.tag}> needs the attribute {attribute}")
+    return _floats(text, 1, f"{where}: <{element.tag} {attribute}>")[0]
+
+
+def _child(element, tag: str, where: str):
+    child = element.find(tag)
+    if child is None:
+        raise UrdfError(f"{where}: <{element.tag}> needs a <{tag}>")
+    return child
 
 
 def _origin(element, where: str) -> pin.SE3:
@@ -79,27 +99,40 @@ def _shape(geometry, where: str) -> Shape:
         element = geometry.find(kind)
         if element is not None:
             if kind == "box":
-                return Shape("box", _floats(element.get("size"), 3, where))
-            return Shape(kind, tuple(float(element.get(a)) for a in attributes))
+                dims = _floats(element.get("size"), 3, f"{where}: <box size>")
+            else:
+                dims = tuple(_number(element, a, where) for a in attributes)
+            if min(dims) <= 0:
+                raise UrdfError(f"{where}: <{kind}> dimensions must be > 0, not {list(dims)}")
+            return Shape(kind, dims)
     raise UrdfError(f"{where}: only box, cylinder and sphere collision geometry is supported")
 
 
 def read_urdf(path: Path) -> RobotTree:
+    """The URDF at ``path`` as a tree; UrdfError (a ConfigError) for a file that cannot be
+    read (``read_text``'s checks), is not XML, or lacks what the planner needs."""
+    path = Path(path)
     try:
-        root = ET.parse(path).getroot()
-    except (OSError, ET.ParseError) as error:
-        raise UrdfError(f"{path}: cannot read the URDF: {error}") from error
+        root = ET.fromstring(read_text(path, "URDF"))
+    except ET.ParseError as error:
+        raise UrdfError(f"{path}: not valid XML: {error}") from error
+    if root.tag != "robot":
+        raise UrdfError(f"{path}: the top element must be <robot>, not <{root.tag}>")
     links: dict[str, LinkSpec] = {}
     for element in root.findall("link"):
         name = element.get("name")
         where = f"{path}: link {name}"
+        if not name or name in links:
+            raise UrdfError(f"{where}: every link needs a name of its own")
         link = LinkSpec(name)
         inertial = element.find("inertial")
         if inertial is not None:
             com = _origin(inertial, where)
-            mass = float(inertial.find("mass").get("value"))
-            i = inertial.find("inertia")
-            get = lambda k: float(i.get(k, "0"))  # noqa: E731
+            mass = _number(_child(inertial, "mass", where), "value", where)
+            if mass < 0:
+                raise UrdfError(f"{where}: the mass must be >= 0, not {mass:g}")
+            i = _child(inertial, "inertia", where)
+            get = lambda k: _number(i, k, where, "0")  # noqa: E731
             rotational = np.array([[get("ixx"), get("ixy"), get("ixz")],
                                    [get("ixy"), get("iyy"), get("iyz")],
                                    [get("ixz"), get("iyz"), get("izz")]])
@@ -107,30 +140,40 @@ def read_urdf(path: Path) -> RobotTree:
             rotational = com.rotation @ rotational @ com.rotation.T
             link.inertia = pin.Inertia(mass, com.translation, rotational)
         for collision in element.findall("collision"):
-            link.collisions.append((_shape(collision.find("geometry"), where),
+            link.collisions.append((_shape(_child(collision, "geometry", where), where),
                                     _origin(collision, where)))
         links[name] = link
     joints = []
     for element in root.findall("joint"):
         name, kind = element.get("name"), element.get("type")
         where = f"{path}: joint {name}"
+        if not name or any(j.name == name for j in joints):
+            raise UrdfError(f"{where}: every joint needs a name of its own")
         if kind not in ("revolute", "fixed"):
             raise UrdfError(f"{where}: joint type {kind!r} is not supported (revolute, fixed)")
-        joint = JointSpec(name, kind, element.find("parent").get("link"),
-                          element.find("child").get("link"), _origin(element, where),
+        ends = []
+        for tag in ("parent", "child"):
+            end = _child(element, tag, where).get("link")
+            if end not in links:
+                raise UrdfError(f"{where}: {tag} link {end!r} is not defined")
+            ends.append(end)
+        joint = JointSpec(name, kind, ends[0], ends[1], _origin(element, where),
                           np.array([1.0, 0.0, 0.0]))
         if kind == "revolute":
             axis = element.find("axis")
             joint.axis = np.array(_floats(axis.get("xyz") if axis is not None else "1 0 0", 3,
                                           where))
+            if np.linalg.norm(joint.axis) < 1e-9:
+                raise UrdfError(f"{where}: the axis must not be zero")
             joint.axis /= np.linalg.norm(joint.axis)
             limit = element.find("limit")
             if limit is None:
                 raise UrdfError(f"{where}: a revolute joint needs <limit>")
-            joint.lower, joint.upper = float(limit.get("lower")), float(limit.get("upper"))
-            joint.effort, joint.velocity = float(limit.get("effort")), float(limit.get("velocity"))
-        for end in (joint.parent, joint.child):
-            if end not in links:
-                raise UrdfError(f"{where}: link {end!r} is not defined")
+            joint.lower, joint.upper = _number(limit, "lower", where), _number(limit, "upper", where)
+            joint.effort = _number(limit, "effort", where)
+            joint.velocity = _number(limit, "velocity", where)
+            if joint.lower > joint.upper or joint.effort <= 0 or joint.velocity <= 0:
+                raise UrdfError(f"{where}: <limit> needs lower <= upper, effort > 0 and "
+                                "velocity > 0")
         joints.append(joint)
     return RobotTree(root.get("name"), links, joints)
