@@ -31,6 +31,7 @@ import pinocchio as pin
 
 from locoman_planner.model.robot import Robot, RootedModel
 from locoman_planner.model.scene import Scene
+from locoman_planner.model.spatial import mating_frame
 from locoman_planner.model.state import Grasp
 from locoman_planner.model.urdf import RobotTree, Shape
 
@@ -422,16 +423,46 @@ def object_collides(scene: Scene, object_id: str, pose: pin.SE3,
                     others: dict[str, pin.SE3], allowed_penetration: float = 1e-3) -> bool:
     """Would ``object_id`` at ``pose`` (world) collide with the structure or with the other
     objects at ``others`` (world poses)? Touching is allowed, as for the robot."""
+    return bool(_object_hits(scene, object_id, pose, others, allowed_penetration))
+
+
+def _object_hits(scene: Scene, object_id: str, pose: pin.SE3, others: dict[str, pin.SE3],
+                 allowed_penetration: float) -> list[str]:
+    """What ``object_collides`` finds it in collision with: "body:id" or "object:id"."""
     shape = coal_shape(scene.objects[object_id].shape)
     request = coal.CollisionRequest()
     request.security_margin = -allowed_penetration
     placed = coal.Transform3s(pose.rotation, pose.translation)
-    obstacles = [(coal_shape(b.shape), b.pose) for b in scene.bodies.values()]
-    obstacles += [(coal_shape(scene.objects[k].shape), v) for k, v in others.items()
-                  if k != object_id]
-    for obstacle, where in obstacles:
+    obstacles = [(f"body:{b.id}", coal_shape(b.shape), b.pose) for b in scene.bodies.values()]
+    obstacles += [(f"object:{k}", coal_shape(scene.objects[k].shape), v)
+                  for k, v in others.items() if k != object_id]
+    hits = []
+    for name, obstacle, where in obstacles:
         result = coal.CollisionResult()
         if coal.collide(shape, placed, obstacle, coal.Transform3s(where.rotation, where.translation),
                         request, result):
-            return True
-    return False
+            hits.append(name)
+    return hits
+
+
+def start_collisions(scene: Scene, allowed_penetration: float = 1e-3) -> list[tuple[str, str]]:
+    """The pairs in collision in the scene's initial state, by the rules planning uses:
+    the robot (self-collision, and against the structure and the objects) as a
+    ``CollisionContext`` checks every goal's start, then each object against the
+    structure and the objects after it (``object_collides``). Contact is allowed, so the
+    grounded end effector on its support and objects latched to theirs are not collisions.
+    Names as in a context ("wm_l5", "body:servicer", "object:module_1"). One collision
+    query for the robot; the self-pair exclusions are computed once per robot."""
+    start = scene.initial
+    rooted = scene.robot.rooted(start.grounded_end_effector)
+    base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
+    poses = {object_id: scene.object_pose(object_id) for object_id in scene.objects}
+    context = CollisionModel(rooted, scene, allowed_penetration).context(base, poses)
+    found = [(a.split("#")[0], b.split("#")[0])
+             for _, a, b in context.colliding_pairs(rooted.to_model(start.q))]
+    ids = list(scene.objects)
+    for k, object_id in enumerate(ids):
+        later = {other: poses[other] for other in ids[k + 1:]}
+        found += [(f"object:{object_id}", hit) for hit in
+                  _object_hits(scene, object_id, poses[object_id], later, allowed_penetration)]
+    return found

@@ -240,9 +240,13 @@ def load_scene(path: Path | str) -> Scene:
     start.done()
     top.done()
     q = robot.physical_vector({k: float(v) for k, v in positions.items()})
-    if np.any(q < robot.lower) or np.any(q > robot.upper):
-        bad = robot.joint_names[int(np.argmax((q < robot.lower) | (q > robot.upper)))]
-        raise ConfigError(f"{path}: initial_state.joint_positions: {bad} is outside its limits")
+    outside = (q < robot.lower) | (q > robot.upper)
+    if np.any(outside):
+        j = int(np.argmax(outside))
+        given = "" if robot.joint_names[j] in positions else " (its home position)"
+        raise ConfigError(f"{path}: initial_state.joint_positions: {robot.joint_names[j]} at "
+                          f"{q[j]:.4f} rad{given} is outside its limits [{robot.lower[j]:.4f}, "
+                          f"{robot.upper[j]:.4f}]")
 
     taken: dict[str, str] = {base: ee}
     for object_id, latch in latches.items():
@@ -250,6 +254,25 @@ def load_scene(path: Path | str) -> Scene:
             raise ConfigError(f"{path}: objects: {object_id} is latched to {latch.support}, "
                               f"which {taken[latch.support]} already occupies")
         taken[latch.support] = object_id
-    return Scene(name, path, robot, gravity, body_ids, support_ids,
-                 {o.id: o for o in objects}, latches, InitialState(ee, base, rotation, q),
-                 frame_id, owner)
+    scene = Scene(name, path, robot, gravity, body_ids, support_ids,
+                  {o.id: o for o in objects}, latches, InitialState(ee, base, rotation, q),
+                  frame_id, owner)
+    _check_start_is_free(scene)
+    return scene
+
+
+def _check_start_is_free(scene: Scene) -> None:
+    """ConfigError naming the first colliding pair if the initial state is in collision
+    (the check every goal's start gets, made once at load: a node loads its scene once,
+    and a scene that cannot start would fail every goal)."""
+    # collision.py builds on this module's Scene, hence the import here.
+    from locoman_planner.model.collision import start_collisions
+
+    hits = start_collisions(scene)
+    if hits:
+        (a, b), more = hits[0], len(hits) - 1
+        kind = "self-collision" if ":" not in a and ":" not in b else "collision"
+        raise ConfigError(
+            f"{scene.file}: initial_state: the start is in {kind}: {a} with {b}"
+            + (f" (and {more} more pair{'s' if more > 1 else ''})" if more else "")
+            + "; change initial_state.joint_positions, the base, or the objects' latches")
