@@ -6,6 +6,7 @@ import sys
 import numpy as np
 import pytest
 
+import locoman_planner.motion.joint_path as joint_path
 from locoman_planner.errors import ErrorCode
 from locoman_planner.motion.joint_path import (PLANNERS, RrtOptions, plan_joint_path,
                                                segment_is_valid)
@@ -125,3 +126,61 @@ def test_users_never_see_the_bindings_leak_report():
 def test_options_are_validated(bad):
     with pytest.raises(ValueError):
         RrtOptions(**bad)
+
+
+# Request seeds at the edges of uint32 and of OMPL's seed streams (2147483562 of them).
+EDGE_SEEDS = [0, 1, 2, 3, 2147483561, 2147483562, 2147483563, 2147483564, 2147483646,
+              2147483647, 2147483648, 4294967124, 4294967125, 4294967126, 4294967127,
+              4294967294, 4294967295]
+
+
+def test_the_wheels_seed_streams_repeat_modulo_2147483563():
+    """The premise of ``ompl_seed``, measured on the installed wheel: setSeed keeps its
+    value modulo 2147483563, so the old map (seed % (2^31 - 1) + 1) and seed + 1 alike
+    would give two request seeds one stream."""
+    from ompl import util as ou
+
+    def first_seeds(value: int) -> tuple[int, ...]:
+        with joint_path._OMPL_LOCK:
+            level = ou.getLogLevel()
+            ou.setLogLevel(ou.LOG_NONE)
+            ou.RNG.setSeed(value)
+            ou.setLogLevel(level)
+            return tuple(ou.RNG().getLocalSeed() for _ in range(3))
+
+    assert first_seeds(5) == first_seeds(5 + 2147483563) == first_seeds(5 + 2 * 2147483563)
+    assert first_seeds(1) == first_seeds(2147483563)  # 0 modulo the LCG counts as 1
+    assert first_seeds(5) != first_seeds(6)
+
+
+def test_every_seed_has_its_own_ompl_start():
+    seeds = EDGE_SEEDS + [s + k * 2 ** 32 for s in EDGE_SEEDS for k in (1, 2)]  # retries
+    starts = [joint_path.ompl_seed(s) for s in seeds]
+    assert len(set(starts)) == len(seeds)
+    assert all(1 <= value <= joint_path.OMPL_SEED_STREAMS for value, _ in starts)
+    # What OMPL's generators receive: the seeds of the first ones made after seeding.
+    from ompl import util as ou
+
+    received = set()
+    for s in seeds:
+        with joint_path._OMPL_LOCK:
+            joint_path._seed(s)
+            received.add(tuple(ou.RNG().getLocalSeed() for _ in range(4)))
+    assert len(received) == len(seeds)
+
+
+def test_seeds_1_and_4294967295_plan_different_paths():
+    """Issue 11: these two gave the same path (both became OMPL seed 2)."""
+    paths = {s: plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(),
+                                seed=s).value for s in (1, 4294967295, 0, 2147483562)}
+    assert not np.array_equal(paths[1], paths[4294967295])
+    assert not np.array_equal(paths[0], paths[2147483562])  # one stream, two starts on it
+    again = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(),
+                            seed=4294967295).value
+    assert np.array_equal(again, paths[4294967295])
+
+
+def test_a_seed_out_of_range_is_refused():
+    for seed in (-1, 2 ** 40):
+        with pytest.raises(ValueError, match="seed"):
+            joint_path.ompl_seed(seed)

@@ -7,7 +7,8 @@ motion validator for every edge and shortcut; else OMPL checks edges every
 ``resolution`` rad), planning stops at a time limit or when the caller's ``should_stop``
 says so, and the path is simplified and shortcut. OMPL's random generator is
 process-wide, so queries are serialised by a lock and seeded each time: the same query
-and seed give the same path.
+and seed give the same path, and distinct seeds start OMPL's generators at distinct points
+(``ompl_seed``).
 """
 
 from __future__ import annotations
@@ -122,12 +123,37 @@ def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goa
     return Outcome.success(waypoints)
 
 
+# OMPL's generators are seeded from one stream of seeds, which RNG.setSeed restarts. The
+# ompl 2.0.1 wheel takes any 64-bit unsigned value there, but its stream (a ranlux24_base
+# seeded by libstdc++'s linear congruential engine) keeps only the value modulo
+# 2147483563, 0 counting as 1: 2147483562 distinct streams, fewer than the 2^32 seeds of a
+# request (measured: setSeed(1), setSeed(2147483564) and setSeed(4294967127) give the
+# same generators). Each generator made after setSeed takes the next seed of the stream,
+# so skipping generators starts the planner's elsewhere on it.
+OMPL_SEED_STREAMS = 2_147_483_562
+MAX_SEED = 2 ** 40  # seeds above would skip more than 512 generators per query
+
+
+def ompl_seed(seed: int) -> tuple[int, int]:
+    """Where a seed starts OMPL's generators: (the value for RNG.setSeed, how many
+    generator seeds to skip after it). One-to-one over 0 <= seed < MAX_SEED: the uint32
+    seeds of requests and the retry seeds ``PathPlanner`` derives (seed + k 2^32)."""
+    seed = int(seed)
+    if not 0 <= seed < MAX_SEED:
+        raise ValueError(f"a seed must be in [0, 2^40), not {seed}")
+    skip, offset = divmod(seed, OMPL_SEED_STREAMS)
+    return offset + 1, skip
+
+
 def _seed(seed: int) -> None:
     # OMPL logs an error when the seed changes after its first use, although the generators
     # made afterwards do follow the new seed (which is all this adapter relies on).
+    value, skip = ompl_seed(seed)
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)
-    ou.RNG.setSeed(int(seed) % 2_147_483_647 + 1)  # OMPL ignores a seed of 0
+    ou.RNG.setSeed(value)
+    for _ in range(skip):
+        ou.RNG()  # takes the stream's next seed
     ou.setLogLevel(level)
 
 

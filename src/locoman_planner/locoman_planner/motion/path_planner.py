@@ -253,6 +253,10 @@ class PathPlanner:
         began = time.monotonic()
         deadline = began + request.max_planning_time
         stop = should_stop or (lambda: False)
+        if not 0 <= request.seed < REQUEST_SEEDS:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"seed must be an integer in 0..{REQUEST_SEEDS - 1}, not "
+                                   f"{request.seed}.")
         checked = self.check_state(request.start)
         if not checked.ok:
             return checked
@@ -428,6 +432,7 @@ class PathPlanner:
             carried = obj.interfaces[placed].pose.inverse() * state.grasp.object_in_ee_si(
                 self.scene).inverse()
         indices = [request.goal_rotation_index] if request.goal_rotation_index else list(ROTATION_INDICES)
+        # The whole seed is the generator's entropy (no reduction), so distinct seeds differ.
         rng = np.random.default_rng(request.seed)
         found, reasons = [], []
         for r in indices:
@@ -634,12 +639,15 @@ def _state_key(state: ContactState) -> tuple:
             state.grasp, tuple(sorted(state.object_latches.items())))
 
 
+REQUEST_SEEDS = 2 ** 32  # a request's seed is a uint32 (the messages' type)
+
+
 def _seeds(seed: int, tries: int = 3):
-    """The request's seed, then seeds derived from it: the paths to try, in order, when a
-    timed path collides between the states it was checked at."""
-    yield seed
-    for k in range(1, tries):
-        yield int(np.random.SeedSequence([seed, k]).generate_state(1)[0])
+    """The request's seed, then seed + k 2^32: the paths to try, in order, when a timed
+    path collides between the states it was checked at. Distinct for every (seed, k), and
+    never another request's own seed, so no two requests share a path attempt."""
+    for k in range(tries):
+        yield seed + k * REQUEST_SEEDS
 
 
 def _window(t: np.ndarray, start_time: float, end_time: float) -> np.ndarray:
