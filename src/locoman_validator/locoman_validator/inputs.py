@@ -121,8 +121,8 @@ def check_plan(scene: Scene, plan: PlanInput, options: ValidationOptions) -> Out
         return invalid(f"The trajectory's joints ({', '.join(plan.joint_names) or 'none'}) "
                        f"are not {robot.name}'s ({', '.join(robot.joint_names)}).")
     n = len(plan.t)
-    if n < 2 or np.shape(plan.q) != (n, robot.nq):
-        return invalid("The trajectory needs at least two points, each with every joint's "
+    if n < 1 or np.shape(plan.q) != (n, robot.nq):
+        return invalid("The trajectory needs at least one point, each with every joint's "
                        "position.")
     if n > options.max_points:
         return invalid(f"The trajectory has {n} points; this validator takes at most "

@@ -96,6 +96,8 @@ class Validator:
         checked = check_plan(self.scene, plan, options)
         if not checked.ok:
             return checked
+        if len(plan.t) == 1:
+            plan = held_one_period(plan, 1.0 / options.rate)
         order = [plan.joint_names.index(n) for n in self.limits.names]
         plan = copy.copy(plan)
         plan.q = np.asarray(plan.q, dtype=float)[:, order]
@@ -118,6 +120,20 @@ class Validator:
             return outcome
         report.violations = recorder.violations()
         return Outcome.success(report)
+
+
+def held_one_period(plan: PlanInput, period: float) -> PlanInput:
+    """A plan of one point (the empty plan of a goal already met: its start at 0 s) as
+    that point held for one control ``period`` (s): what the robot does while it runs, so
+    every check of a rest applies to it (limits, collisions, torques and SI loads of
+    holding still, grounding, the start). Velocities and accelerations given are kept: a
+    point that claims to move is not at rest, and the checks say so."""
+    held = copy.copy(plan)
+    held.t = np.array([0.0, period])
+    held.q = np.repeat(np.asarray(plan.q, dtype=float), 2, axis=0)
+    held.v = None if plan.v is None else np.repeat(np.asarray(plan.v, dtype=float), 2, axis=0)
+    held.a = None if plan.a is None else np.repeat(np.asarray(plan.a, dtype=float), 2, axis=0)
+    return held
 
 
 class _Run:

@@ -29,6 +29,7 @@ from locoman_planner.model.spatial import ROTATION_INDICES
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
+from locoman_planner.motion.timing import Trajectory
 
 LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK = 1, 2, 3
 
@@ -187,11 +188,54 @@ class TaskPlanner:
         if not checked.ok:
             return checked
         goal = checked.value
+        done = self._already_done(goal)
+        if done:
+            return Outcome(ErrorCode.SUCCESS, done, self._empty_result(goal))
         if goal.task == LOCOMOTION_TASK:
             return self._locomotion(goal, progress)
         if goal.task == MANIPULATION_TASK:
             return self._manipulation(goal, progress)
         return self._loco_manipulation(goal, progress)
+
+    # --- a goal the start already meets ------------------------------------------------
+
+    def _already_done(self, goal: TaskGoal) -> str:
+        """Why the (checked) start already meets the goal, or "" if it does not: a
+        locomotion to the support it stands on, with the grounded end effector (or any)
+        and the rotation index it stands with (or any); a manipulation or
+        loco-manipulation of an object already latched to its place support with the
+        place rotation index (or any). The answer is then SUCCESS with an empty plan
+        (``_empty_result``), not INVALID_GOAL: a campaign runner that sends one task after
+        another can go on, and the empty plan validates (the validator simulates its one
+        point held still). Anything else to do, such as turning an object on its support
+        or standing there on the other end effector, is planned as usual."""
+        start = goal.start
+        if goal.task == LOCOMOTION_TASK:
+            if start.base_support == goal.target_support \
+                    and goal.target_end_effector in ("", start.grounded_end_effector) \
+                    and goal.target_rotation_index in (0, start.base_rotation_index):
+                return (f"Nothing to do: {start.grounded_end_effector} already stands on "
+                        f"{goal.target_support} (rotation index {start.base_rotation_index}); "
+                        "the plan is empty.")
+            return ""
+        latch = start.object_latches.get(goal.object_id)
+        obj = self.scene.objects.get(goal.object_id)
+        if latch is None or obj is None or latch.support != goal.place_support \
+                or goal.place_rotation_index not in (0, latch.rotation_index) \
+                or (goal.grasp_interface and goal.grasp_interface not in obj.interfaces):
+            return ""  # (an unknown grasp SI is reported as usual)
+        return (f"Nothing to do: {goal.object_id} is already on {goal.place_support} "
+                f"(rotation index {latch.rotation_index}); the plan is empty.")
+
+    def _empty_result(self, goal: TaskGoal) -> TaskResult:
+        """The plan of doing nothing: no steps, no latch commands, and a trajectory of one
+        point, the start at rest at 0 s; cost and load ratios 0 (no step carries any)."""
+        start = copy.deepcopy(goal.start)
+        rest = np.zeros((1, self.robot.nq))
+        trajectory = Trajectory(np.array([0.0]), start.q[None, :].copy(), rest, rest.copy())
+        plan = TaskPlan(self.robot.name, self.scene.name, trajectory, [], [], start,
+                        copy.deepcopy(start), 0.0, 0.0, 0.0, {"steps": 0, "empty": True})
+        return TaskResult(plan, [], 1 if goal.task == LOCOMOTION_TASK else 0, 0)
 
     def _locomotion_planner(self, goal: TaskGoal, step_cache: dict | None = None
                             ) -> LocomotionPlanner:
