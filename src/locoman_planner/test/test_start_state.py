@@ -83,6 +83,13 @@ def test_an_object_latched_into_the_structure(tmp_path, wm_data):
     assert "object:module_1 with body:servicer" in message
 
 
+def test_a_colliding_scene_loads_when_asked_not_to_check(tmp_path, wm_data):
+    data = _joints(wm_data, wm_j6=2.5)
+    _rejected(tmp_path, data)
+    scene = load_scene(tmp_path / "scene.yaml", check_start=False)
+    assert start_collisions(scene)
+
+
 def test_a_joint_out_of_its_limits_names_its_value_and_limits(tmp_path, wm_data, wm_scene):
     robot = wm_scene.robot
     j = robot.joint_index("wm_j4")

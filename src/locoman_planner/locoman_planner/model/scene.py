@@ -148,8 +148,10 @@ def solid_inertia(shape: Shape, mass: float) -> np.ndarray:
     return np.eye(3) * 0.4 * mass * shape.dims[0] ** 2
 
 
-def load_scene(path: Path | str) -> Scene:
-    """Read and check a scene file, and the robot configuration it names."""
+def load_scene(path: Path | str, check_start: bool = True) -> Scene:
+    """Read and check a scene file, and the robot configuration it names. The initial
+    state must be within the joint limits and, unless ``check_start`` is False (to draw a
+    broken scene, say), free of collisions."""
     path = Path(path)
     top = load_yaml(path, "scene file")
     name = top.string("name")
@@ -257,7 +259,8 @@ def load_scene(path: Path | str) -> Scene:
     scene = Scene(name, path, robot, gravity, body_ids, support_ids,
                   {o.id: o for o in objects}, latches, InitialState(ee, base, rotation, q),
                   frame_id, owner)
-    _check_start_is_free(scene)
+    if check_start:
+        _check_start_is_free(scene)
     return scene
 
 
