@@ -41,6 +41,10 @@ BAD_FILES = {
     "bad indentation": (b"name: x\n  robot: y\n", ["not valid YAML", "line 2"]),
     "nested too deeply": (b"[" * 20000 + b"]" * 20000, ["not valid YAML"]),
     "a Python tag": (b"name: !!python/object:os.system x\n", ["not valid YAML"]),
+    "a key given twice": (b"name: x\ngravity: [0, 0, -9.81]\nname: y\n",
+                          ["not valid YAML", "key 'name' appears twice", "line 3"]),
+    "a nested key given twice": (b"name: x\ninitial_state: {base_support: a, base_support: b}\n",
+                                 ["key 'base_support' appears twice", "line 2"]),
 }
 
 
@@ -174,3 +178,13 @@ def test_a_broken_urdf_is_one_line_naming_it(tmp_path, case):
 def test_the_committed_files_still_load():
     for scene in ("mosar_demonstrator.yaml", "mirror_telescope.yaml"):
         assert load_scene(ROOT / "config" / "scenes" / scene).file.name == scene
+
+
+def test_anchors_and_merge_keys_still_load(tmp_path):
+    path = tmp_path / "merged.yaml"
+    path.write_text("base: &base {si_type: hotdock, body: bench}\n"
+                    "one: {<<: *base, id: s1}\n"
+                    "two: {<<: *base, body: other, id: s2}\n")  # an override of a merged key
+    data = config.load_yaml(path).data
+    assert data["one"] == {"si_type": "hotdock", "body": "bench", "id": "s1"}
+    assert data["two"]["body"] == "other"

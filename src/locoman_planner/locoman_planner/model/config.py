@@ -175,12 +175,33 @@ def _check_keys(section: Section, data: dict, key: str | None = None) -> None:
             section.fail(f"key {name!r} must be a string (quote it)", key)
 
 
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, except that a key given twice in one mapping is an error (the
+    plain loader keeps the last value silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # "<<: *defaults": merged keys may be overridden, by design
+            key = self.construct_object(key_node, deep=True)
+            try:
+                repeated = key in seen
+                seen.add(key)
+            except TypeError:  # an unhashable key: the constructor below says so
+                continue
+            if repeated:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} appears twice in one mapping", key_node.start_mark)
+        return super().construct_mapping(node, deep)
+
+
 def load_yaml(path: Path, what: str = "file") -> Section:
     """The top-level mapping of a YAML file (``what`` names it in messages)."""
     path = Path(path)
     text = read_text(path, what)
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML: {_one_line(error)}") from error
     except RecursionError as error:
@@ -191,7 +212,8 @@ def load_yaml(path: Path, what: str = "file") -> Section:
 def _one_line(error: yaml.YAMLError) -> str:
     """PyYAML's message (several lines, with a snippet) as one line: the problem, where."""
     mark = getattr(error, "problem_mark", None)
-    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    problem = getattr(error, "problem", None) or (str(error).splitlines()
+                                                  or [type(error).__name__])[0]
     context = getattr(error, "context", None)
     where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
     return f"{problem}{where}" + (f" ({context})" if context else "")
