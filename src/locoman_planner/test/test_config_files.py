@@ -57,14 +57,14 @@ def test_an_unusable_scene_file_is_one_line_naming_it(tmp_path, case):
 
 
 def test_a_missing_file_and_a_directory(tmp_path):
-    _rejected(tmp_path / "nowhere.yaml", "no such scene file")
-    _rejected(tmp_path, "is a directory")
+    _rejected(tmp_path / "nowhere.yaml", "cannot read the scene file: no such file")
+    _rejected(tmp_path, "cannot read the scene file: it is a directory")
 
 
 def test_a_pipe_is_refused_without_reading_it(tmp_path):
     pipe = tmp_path / "scene.yaml"
     os.mkfifo(pipe)  # opening it to read would block until a writer comes
-    _rejected(pipe, "not a regular file")
+    _rejected(pipe, "cannot read the scene file: it is not a regular file")
 
 
 def test_a_huge_file_is_refused_before_it_is_parsed(tmp_path, monkeypatch):

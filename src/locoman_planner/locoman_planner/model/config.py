@@ -31,11 +31,11 @@ def read_text(path: Path, what: str = "file") -> str:
     path = Path(path)
     try:
         if path.is_dir():
-            raise ConfigError(f"{path}: is a directory, not a {what}")
+            raise ConfigError(f"{path}: cannot read the {what}: it is a directory")
         if not path.exists():
-            raise ConfigError(f"{path}: no such {what}")
+            raise ConfigError(f"{path}: cannot read the {what}: no such file")
         if not path.is_file():  # a pipe or a device: reading it could block or never end
-            raise ConfigError(f"{path}: is not a regular file; a {what} must be one")
+            raise ConfigError(f"{path}: cannot read the {what}: it is not a regular file")
         size = path.stat().st_size
         if size > MAX_FILE_BYTES:
             raise ConfigError(f"{path}: is {size / 1e6:.1f} MB; a {what} is at most "
