@@ -148,10 +148,12 @@ def solid_inertia(shape: Shape, mass: float) -> np.ndarray:
     return np.eye(3) * 0.4 * mass * shape.dims[0] ** 2
 
 
-def load_scene(path: Path | str) -> Scene:
-    """Read and check a scene file, and the robot configuration it names."""
+def load_scene(path: Path | str, check_start: bool = True) -> Scene:
+    """Read and check a scene file, and the robot configuration it names. The initial
+    state must be within the joint limits and, unless ``check_start`` is False (to draw a
+    broken scene, say), free of collisions."""
     path = Path(path)
-    top = load_yaml(path)
+    top = load_yaml(path, "scene file")
     name = top.string("name")
     robot_file = top.path("robot")
     gravity = np.array(top.vector("gravity", 3))
@@ -240,9 +242,13 @@ def load_scene(path: Path | str) -> Scene:
     start.done()
     top.done()
     q = robot.physical_vector({k: float(v) for k, v in positions.items()})
-    if np.any(q < robot.lower) or np.any(q > robot.upper):
-        bad = robot.joint_names[int(np.argmax((q < robot.lower) | (q > robot.upper)))]
-        raise ConfigError(f"{path}: initial_state.joint_positions: {bad} is outside its limits")
+    outside = (q < robot.lower) | (q > robot.upper)
+    if np.any(outside):
+        j = int(np.argmax(outside))
+        given = "" if robot.joint_names[j] in positions else " (its home position)"
+        raise ConfigError(f"{path}: initial_state.joint_positions: {robot.joint_names[j]} at "
+                          f"{q[j]:.4f} rad{given} is outside its limits [{robot.lower[j]:.4f}, "
+                          f"{robot.upper[j]:.4f}]")
 
     taken: dict[str, str] = {base: ee}
     for object_id, latch in latches.items():
@@ -250,6 +256,26 @@ def load_scene(path: Path | str) -> Scene:
             raise ConfigError(f"{path}: objects: {object_id} is latched to {latch.support}, "
                               f"which {taken[latch.support]} already occupies")
         taken[latch.support] = object_id
-    return Scene(name, path, robot, gravity, body_ids, support_ids,
-                 {o.id: o for o in objects}, latches, InitialState(ee, base, rotation, q),
-                 frame_id, owner)
+    scene = Scene(name, path, robot, gravity, body_ids, support_ids,
+                  {o.id: o for o in objects}, latches, InitialState(ee, base, rotation, q),
+                  frame_id, owner)
+    if check_start:
+        _check_start_is_free(scene)
+    return scene
+
+
+def _check_start_is_free(scene: Scene) -> None:
+    """ConfigError naming the first colliding pair if the initial state is in collision
+    (the check every goal's start gets, made once at load: a node loads its scene once,
+    and a scene that cannot start would fail every goal)."""
+    # collision.py builds on this module's Scene, hence the import here.
+    from locoman_planner.model.collision import start_collisions
+
+    hits = start_collisions(scene)
+    if hits:
+        (a, b), more = hits[0], len(hits) - 1
+        kind = "self-collision" if ":" not in a and ":" not in b else "collision"
+        raise ConfigError(
+            f"{scene.file}: initial_state: the start is in {kind}: {a} with {b}"
+            + (f" (and {more} more pair{'s' if more > 1 else ''})" if more else "")
+            + "; change initial_state.joint_positions, the base, or the objects' latches")
