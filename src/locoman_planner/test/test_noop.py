@@ -58,10 +58,6 @@ def test_locomotion_to_the_support_it_stands_on(planners, any_scene, fields):
     assert start.grounded_end_effector in outcome.message
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="contact/plan.py slowed() takes max() over the steps, and an empty "
-                          "plan has none (plan_validated builds the slowed try up front): "
-                          "max(..., default=0.0) there makes this pass (not this part's file)")
 def test_with_validate_the_empty_plan_passes_first_time(planners, wm_scene):
     planner, validator = planners[wm_scene.name]
     start = ContactState.initial(wm_scene)

@@ -41,3 +41,20 @@ def test_cli_scene_explains_bad_input():
     done = _locoman("scene", "/nonexistent/scene.yaml")
     assert done.returncode == 2 and "cannot read" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_cli_scene_draws_a_colliding_start_and_says_the_nodes_refuse_it(tmp_path):
+    import yaml
+
+    from project_paths import ROOT
+
+    data = yaml.safe_load(WM_SCENE.read_text())
+    data["robot"] = str(ROOT / "config" / "robots" / "mosar_wm.yaml")
+    # wm_j3 at 90 deg lays the arm flat 0.25 m above the bench, into the 0.35 m modules.
+    data["initial_state"]["joint_positions"].update(wm_j3=1.57, wm_j4=0.0, wm_j5=0.0)
+    scene = tmp_path / "scene.yaml"
+    scene.write_text(yaml.safe_dump(data))
+    done = _locoman("scene", str(scene), "--png", str(tmp_path / "x.png"))
+    assert done.returncode == 2, done.stderr
+    assert "the start is in collision" in done.stderr and "refuse" in done.stderr
+    assert (tmp_path / "x.png").stat().st_size > 20_000 and "Traceback" not in done.stderr

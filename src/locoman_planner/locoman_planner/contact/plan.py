@@ -184,8 +184,8 @@ class PlanBuilder:
             raise ValueError(f"the steps' costs add up to {total}, not to the plan's {cost}")
         return TaskPlan(self.robot, self.scene, self.trajectory, list(self.latches),
                         list(self.steps), self.start, copy.deepcopy(end), total,
-                        max(s.max_torque_ratio for s in self.steps),
-                        max(s.max_wrench_ratio for s in self.steps), dict(notes))
+                        max((s.max_torque_ratio for s in self.steps), default=0.0),
+                        max((s.max_wrench_ratio for s in self.steps), default=0.0), dict(notes))
 
 
 def slowed(plan: TaskPlan, factor: float, paths: PathPlanner) -> TaskPlan:
@@ -209,7 +209,8 @@ def slowed(plan: TaskPlan, factor: float, paths: PathPlanner) -> TaskPlan:
             loads = paths.window_loads(s.state, slow.trajectory, step.start_time, step.end_time)
             step.max_torque_ratio, step.max_wrench_ratio = loads.torque, loads.wrench
         slow.steps.append(step)
-    slow.max_torque_ratio = max(s.max_torque_ratio for s in slow.steps)
-    slow.max_wrench_ratio = max(s.max_wrench_ratio for s in slow.steps)
+    # An empty plan (a goal already met) has no steps, and no load.
+    slow.max_torque_ratio = max((s.max_torque_ratio for s in slow.steps), default=0.0)
+    slow.max_wrench_ratio = max((s.max_wrench_ratio for s in slow.steps), default=0.0)
     slow.notes = dict(plan.notes, slowed=factor)
     return slow

@@ -265,17 +265,24 @@ def load_scene(path: Path | str, check_start: bool = True) -> Scene:
 
 
 def _check_start_is_free(scene: Scene) -> None:
-    """ConfigError naming the first colliding pair if the initial state is in collision
-    (the check every goal's start gets, made once at load: a node loads its scene once,
-    and a scene that cannot start would fail every goal)."""
+    """The check every goal's start gets, made once at load: a node loads its scene once,
+    and a scene that cannot start would fail every goal."""
+    problem = start_problem(scene)
+    if problem:
+        raise ConfigError(f"{scene.file}: {problem}")
+
+
+def start_problem(scene: Scene) -> str:
+    """What is wrong with the initial state, naming the first colliding pair; "" if it is
+    free."""
     # collision.py builds on this module's Scene, hence the import here.
     from locoman_planner.model.collision import start_collisions
 
     hits = start_collisions(scene)
-    if hits:
-        (a, b), more = hits[0], len(hits) - 1
-        kind = "self-collision" if ":" not in a and ":" not in b else "collision"
-        raise ConfigError(
-            f"{scene.file}: initial_state: the start is in {kind}: {a} with {b}"
+    if not hits:
+        return ""
+    (a, b), more = hits[0], len(hits) - 1
+    kind = "self-collision" if ":" not in a and ":" not in b else "collision"
+    return (f"initial_state: the start is in {kind}: {a} with {b}"
             + (f" (and {more} more pair{'s' if more > 1 else ''})" if more else "")
             + "; change initial_state.joint_positions, the base, or the objects' latches")

@@ -161,16 +161,19 @@ def scene_command(args) -> int:
     """Offline: load a scene, print its summary (with the pose asked for, if any), and draw
     it when asked."""
     from locoman_planner.model.config import ConfigError
-    from locoman_planner.model.scene import load_scene
+    from locoman_planner.model.scene import load_scene, start_problem
     from locoman_planner.view import RobotPose, describe_scene, render_png
 
     try:
-        read_text(args.file)  # one line naming the file, whatever the loader would say
-        scene = load_scene(args.file)
+        # A start in collision is drawn (to see it) but still reported, as the nodes refuse it.
+        scene = load_scene(args.file, check_start=False)
     except (ConfigError, ValueError, OSError) as error:
         # One line, whatever the loader's message spans (YAML errors span several).
         text = " ".join(line.strip() for line in str(error).splitlines() if line.strip())
         return _fail(text or repr(error), BAD_INPUT, "scene")
+    problem = start_problem(scene)
+    if problem:
+        print(f"locoman scene: {problem} (the nodes refuse this scene)", file=sys.stderr)
     pose = RobotPose.initial(scene)
     robot = scene.robot
     if args.grounded:
@@ -199,7 +202,7 @@ def scene_command(args) -> int:
     print(describe_scene(scene, pose if posed else None, drawn=bool(args.png)))
     if args.png:
         print(f"wrote {render_png(scene, pose, args.png)}")
-    return PLANNED
+    return BAD_INPUT if problem else PLANNED
 
 
 def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
@@ -246,12 +249,13 @@ def build_goal(args):
     import yaml
     from locoman_msgs.action import PlanTask
 
+    from locoman_planner.model.config import read_text
     from locoman_planner.ros.fields import set_fields
 
     goal = PlanTask.Goal()
     source, text = "the goal", args.goal
     if args.goal_file:
-        source, text = args.goal_file, read_text(args.goal_file)
+        source, text = args.goal_file, read_text(args.goal_file, "goal file")
     if text:
         try:
             values = yaml.safe_load(text)
@@ -267,20 +271,6 @@ def build_goal(args):
         flags["validate"] = True
     set_fields(goal, flags)
     return goal
-
-
-def read_text(path: str) -> str:
-    """A UTF-8 text file's content; ValueError with one line naming the file otherwise."""
-    try:
-        with open(path, "rb") as f:
-            data = f.read()
-    except OSError as error:
-        raise ValueError(f"cannot read {path}: {error.strerror or error}") from error
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise ValueError(f"{path} is not UTF-8 text (byte 0x{data[error.start]:02x} at offset "
-                         f"{error.start})") from error
 
 
 def _yaml_problem(error) -> str:
