@@ -176,6 +176,8 @@ class _Run:
                 self.replay.check_closed_chain(world, begin, boundary)
                 stage, geometry = self.stage(world)
                 q, v, ok = self.segment(stage, geometry, world, q, v, begin, boundary)
+                if self.should_stop is not None and self.should_stop():
+                    return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
                 report.simulated_duration = boundary
                 if not ok or not world.grounded:
                     return Outcome.success(None)
@@ -216,6 +218,8 @@ class _Run:
         dt = 1.0 / options.rate
         times = np.arange(begin, end - 1e-12, dt)
         for start in range(0, len(times), CHUNK):
+            if start and self.should_stop is not None and self.should_stop():
+                return q, v, False  # simulate() sees the stop and answers CANCELED
             q, v, ok = self.chunk(stage, geometry, world, q, v, times[start:start + CHUNK], dt)
             if not ok:
                 return q, v, False

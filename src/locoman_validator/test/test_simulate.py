@@ -218,3 +218,20 @@ def test_twice_the_gravity_overloads_the_grounded_si(scene):
                      if v.subject == f"{scene.initial.grounded_end_effector} (axial)")
     assert violation.time == 0.0 and violation.limit == 250.0
     assert violation.value <= 2 * WM_MASS * G + 1e-9 and violation.value > 250.0
+
+
+def test_a_stop_asked_for_mid_segment_ends_the_simulation_canceled(scene, validator,
+                                                                   monkeypatch):
+    # Chunks of 100 steps: a 1 s segment is 10 chunks; the stop comes after the first.
+    monkeypatch.setattr(simulate, "CHUNK", 100)
+    calls = []
+
+    def should_stop() -> bool:
+        calls.append(1)
+        return len(calls) > 1
+
+    outcome = validator.validate(standing(scene, seconds=1.0), should_stop=should_stop)
+    assert outcome.code == simulate.ErrorCode.CANCELED, outcome.message
+    # Asked before the segment, at its second chunk (which ends it), and once after it: the
+    # other eight chunks are not simulated.
+    assert len(calls) == 3
