@@ -135,6 +135,11 @@ class Strategies:
         'locoman_msgs/ContactState', 'double[36]')."""
         if name == "max_planning_time":
             return budgets(zero_allowed=True)
+        if name == "start" and kind == "locoman_msgs/ContactState":
+            # Half the time the scene's initial state, so that the rest of the request is
+            # checked too (a random start is refused first).
+            from locoman_msgs.msg import ContactState
+            return st.one_of(st.builds(ContactState), self.message(ContactState))
         if kind == "boolean":
             return st.booleans()
         if kind in ("double", "float"):
@@ -589,6 +594,39 @@ class Answer:
     seconds: float = 0.0
 
 
+def locked_action_client(base):
+    """An ActionClient class whose requests are registered before their answers are handled.
+
+    rclpy 7.1's ActionClient sends a goal (or result) request and only then records its
+    sequence number; with the executor spinning in another thread the answer can be handled
+    in between, and is dropped ("Ignoring unexpected goal response"), which would look like
+    a hang of the server. Sending and handling answers under one lock closes that window.
+    """
+
+    class Locked(base):
+        def __init__(self, *args, **kwargs) -> None:
+            self._answer_lock = threading.RLock()
+            super().__init__(*args, **kwargs)
+
+        async def execute(self, taken_data):
+            with self._answer_lock:
+                return await super().execute(taken_data)
+
+        def send_goal_async(self, *args, **kwargs):
+            with self._answer_lock:
+                return super().send_goal_async(*args, **kwargs)
+
+        def _get_result_async(self, goal_handle):
+            with self._answer_lock:
+                return super()._get_result_async(goal_handle)
+
+        def _cancel_goal_async(self, goal_handle):
+            with self._answer_lock:
+                return super()._cancel_goal_async(goal_handle)
+
+    return Locked
+
+
 class Client:
     """One rclpy node, spun by its own executor thread, with a client per endpoint."""
 
@@ -612,7 +650,8 @@ class Client:
                                                      callback_group=group),
             "get_scene": self.node.create_client(GetScene, f"{ns}/get_scene", callback_group=group),
         }
-        self.action = ActionClient(self.node, PlanTask, f"{ns}/plan_task", callback_group=group)
+        self.action = locked_action_client(ActionClient)(self.node, PlanTask, f"{ns}/plan_task",
+                                                         callback_group=group)
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.executor.add_node(self.node)
         self._spinner = threading.Thread(target=self.executor.spin, daemon=True)
@@ -749,6 +788,7 @@ class Tally:
     codes: dict[str, Counter] = field(default_factory=lambda: defaultdict(Counter))
     outcomes: dict[str, Counter] = field(default_factory=lambda: defaultdict(Counter))
     events: list[Event] = field(default_factory=list)
+    busy: Counter = field(default_factory=Counter)  # seconds waiting on answers, by endpoint
     crashes: int = 0
     tracebacks: int = 0
     sent: int = 0
@@ -885,17 +925,20 @@ def run(n: int, seed: int, namespace: str | None = None, log_file: Path | None =
                 else:
                     answer = client.call(endpoint, message, request.bound(message),
                                          node_died(endpoint))
-                    del message
+                detail = request.recipe if request.family == "mutated" else \
+                    f"random {short(message, 1500)}"
+                message = None
                 code = CODE_NAMES.get(answer.code, f"code {answer.code}") \
                     if answer.outcome == "answer" else None
                 with tally_lock:
                     tally.outcomes[endpoint][answer.outcome] += 1
+                    tally.busy[endpoint] += answer.seconds
                     if code:
                         tally.codes[endpoint][code] += 1
                     if answer.outcome in ("hang", "crash", "client_error") or \
                             answer.code == INTERNAL_ERROR and answer.outcome == "answer":
                         kind = "internal_error" if answer.outcome == "answer" else answer.outcome
-                        tally.events.append(Event(kind, f"#{request.index} {request.recipe}",
+                        tally.events.append(Event(kind, f"#{request.index} {detail}",
                                                   f"{code or answer.outcome}: {answer.message} "
                                                   f"({answer.seconds:.2f} s)"))
                 if answer.outcome in ("hang", "crash") or nodes is None and \
@@ -945,11 +988,12 @@ def table(tally: Tally) -> str:
     codes = sorted({c for e in tally.codes.values() for c in e},
                    key=lambda c: [k for k, v in CODE_NAMES.items() if v == c] or [99])
     extra = ["rejected", "hang", "crash", "client_error"]
-    head = ["endpoint", *codes, *extra]
+    head = ["endpoint", *codes, *extra, "requests", "time [s]"]
     rows = [head]
     for e in ENDPOINTS:
         rows.append([e, *[str(tally.codes[e][c]) for c in codes],
-                     *[str(tally.outcomes[e][x]) for x in extra]])
+                     *[str(tally.outcomes[e][x]) for x in extra],
+                     str(sum(tally.outcomes[e].values())), f"{tally.busy[e]:.1f}"])
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(v.rjust(w) if i else v.ljust(w) for i, (v, w) in enumerate(zip(r, widths)))
              for r in rows]
