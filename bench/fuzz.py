@@ -28,7 +28,6 @@ Usage:  source scripts/env.sh && python bench/fuzz.py -n 10000 --seed 1
 from __future__ import annotations
 
 import argparse
-import array
 import copy
 import hashlib
 import importlib
@@ -254,7 +253,7 @@ class Goods:
     ids: list[str]
 
 
-def field_mutations(strategies: Strategies, good, family: str):
+def field_mutations(strategies: Strategies, good):
     """Strategy: (recipe, apply) where apply sets 1..3 scalar fields of a copy of ``good``."""
     paths = scalar_paths(good)
 
@@ -432,7 +431,7 @@ def request_strategy(strategies: Strategies, goods: Goods):
                 return message
             return (endpoint, "mutated", f"{endpoint} good request with {text} "
                     f"(budget {budget!r})", build)
-        return st.tuples(field_mutations(strategies, good, "mutated"),
+        return st.tuples(field_mutations(strategies, good),
                          budgets(zero_allowed)).map(wrap)
 
     def mutated_plan(args):
@@ -456,7 +455,7 @@ def request_strategy(strategies: Strategies, goods: Goods):
                                        f"{'.'.join(map(str, p))}={short(v)}" for p, v in changes),
                                    lambda: _with_fields(ValidatePlan.Request(plan=goods.plan),
                                                         changes, prefix=("plan",))),
-                  field_mutations(strategies, goods.plan, "mutated")))
+                  field_mutations(strategies, goods.plan)))
     # Weights by repetition: get_scene (a request with no fields) gets about 1 in 13.
     return st.one_of(
         random_of("plan_path", PlanPath.Request), random_of("plan_path", PlanPath.Request),
@@ -789,6 +788,7 @@ class Tally:
     outcomes: dict[str, Counter] = field(default_factory=lambda: defaultdict(Counter))
     events: list[Event] = field(default_factory=list)
     busy: Counter = field(default_factory=Counter)  # seconds waiting on answers, by endpoint
+    warnings: Counter = field(default_factory=Counter)  # Python warnings in the nodes' output
     crashes: int = 0
     tracebacks: int = 0
     sent: int = 0
@@ -827,6 +827,21 @@ class LogWatch:
             text = f.read().decode(errors="replace")
             self.offset += len(text.encode(errors="replace"))
         return text
+
+
+WARNING = re.compile(r"^(\S+?):(\d+): (\w+Warning): (.*)$")
+
+
+def warnings_in(text: str) -> Counter:
+    """Python warnings in ``text`` (e.g. numpy's RuntimeWarning on a non-finite value), by
+    place and kind: not failures, but values that got further than they should."""
+    found: Counter = Counter()
+    for line in text.splitlines():
+        match = WARNING.match(line.strip())
+        if match:
+            path, number, kind, what = match.groups()
+            found[f"{kind} at {Path(path).name}:{number}: {what}"] += 1
+    return found
 
 
 def tracebacks_in(text: str) -> list[str]:
@@ -975,6 +990,7 @@ def run(n: int, seed: int, namespace: str | None = None, log_file: Path | None =
         text = watch.new_text()
         found = tracebacks_in(text)
         tally.tracebacks = len(found)
+        tally.warnings = warnings_in(text)
         for excerpt in found[:20]:
             tally.events.append(Event("traceback", "(see the log excerpt)", "", excerpt))
     finally:
@@ -1004,6 +1020,9 @@ def table(tally: Tally) -> str:
               f"crashes {tally.crashes}   hangs {tally.hangs}   tracebacks {tally.tracebacks}   "
               f"INTERNAL_ERROR {tally.internal_errors}   (target 0 each)   client errors "
               f"{tally.client_errors}"]
+    if tally.warnings:
+        lines += ["", f"Python warnings in the nodes' output ({sum(tally.warnings.values())}):"]
+        lines += [f"  {count:6d}  {what}" for what, count in tally.warnings.most_common(10)]
     return "\n".join(lines)
 
 

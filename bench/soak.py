@@ -77,6 +77,9 @@ def main() -> int:
     parser.add_argument("--validate", action="store_true",
                         help="send the D1 goals with validate (the validator is exercised too)")
     parser.add_argument("--every", type=int, default=100, help="sample RSS every N (default 100)")
+    parser.add_argument("--warm-up", type=int, default=WARM_UP,
+                        help=f"growth is measured from the sample after this many of a node's "
+                        f"stream (default {WARM_UP})")
     parser.add_argument("--max-rss", type=float, default=4000.0,
                         help="stop when a node's RSS passes this many MB (default 4000)")
     parser.add_argument("--ros-args", nargs=argparse.REMAINDER, default=[],
@@ -163,7 +166,7 @@ def main() -> int:
         print(f"  {line}")
     serves = {"contact_planner": "goals", "path_planner": "requests",
               "validator": "goals" if args.validate else None}
-    print(f"\nRSS growth after warm-up (from the sample after {WARM_UP} of the node's stream to "
+    print(f"\nRSS growth after warm-up (from the sample after {args.warm_up} of the node's stream to "
           f"the end; target < {TARGET:g} %):")
     ok = True
     end = samples.rows[-1][3]
@@ -171,11 +174,11 @@ def main() -> int:
     for name in NODES:
         stream_name = serves[name]
         warm = next((row for label, s, count, row in samples.rows
-                     if s == stream_name and count >= WARM_UP), None)
+                     if s == stream_name and count >= args.warm_up), None)
         base = warm[name] if warm else None
         if base is None or end[name] is None:
             print(f"  {name:16} start {_mb(start[name])}  end {_mb(end[name])}  "
-                  f"(no warm-up sample: its stream was shorter than {WARM_UP} or idle)")
+                  f"(no warm-up sample: its stream was shorter than {args.warm_up} or idle)")
             continue
         growth = 100.0 * (end[name] - base) / base
         ok &= growth < TARGET

@@ -117,3 +117,12 @@ def test_200_fuzz_requests_get_answers_and_no_failure(tmp_path):
     assert tally.hangs == 0, report
     assert tally.tracebacks == 0, report
     assert tally.internal_errors == 0, report
+
+
+def test_warnings_in_the_nodes_output_are_counted_by_place():
+    text = ("/x/reference.py:31: RuntimeWarning: invalid value encountered in add\n"
+            "  position += (q[k + 1] - end) * (s / h)\n"
+            "/x/reference.py:31: RuntimeWarning: invalid value encountered in add\n"
+            "[INFO] ready\n")
+    found = fuzz.warnings_in(text)
+    assert found == {"RuntimeWarning at reference.py:31: invalid value encountered in add": 2}
