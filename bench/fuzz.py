@@ -405,8 +405,9 @@ def plan_mutations(plan):
     return st.lists(st.one_of(options), min_size=1, max_size=3)
 
 
-def request_strategy(strategies: Strategies, goods: Goods):
-    """Strategy: (endpoint, family, recipe, build) for one request."""
+def request_strategies(strategies: Strategies, goods: Goods) -> list[st.SearchStrategy]:
+    """Strategies of (endpoint, family, recipe, build), one request each, to be picked from
+    uniformly (as near as Hypothesis draws: a wide integer mod their number)."""
     from locoman_msgs.action import PlanTask
     from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 
@@ -456,20 +457,15 @@ def request_strategy(strategies: Strategies, goods: Goods):
                                    lambda: _with_fields(ValidatePlan.Request(plan=goods.plan),
                                                         changes, prefix=("plan",))),
                   field_mutations(strategies, goods.plan)))
-    # Weights by repetition: get_scene (a request with no fields) gets about 1 in 13.
-    return st.one_of(
-        random_of("plan_path", PlanPath.Request), random_of("plan_path", PlanPath.Request),
-        mutated_fields("plan_path", goods.path_request, True),
-        mutated_fields("plan_path", goods.path_request, True),
-        random_of("plan_task", PlanTask.Goal), random_of("plan_task", PlanTask.Goal),
-        mutated_fields("plan_task", goods.goal, False),
-        mutated_fields("plan_task", goods.goal, False),
-        random_of("validate_plan", ValidatePlan.Request),
-        random_of("validate_plan", ValidatePlan.Request),
-        plan_mutated, plan_mutated,
-        st.one_of(random_of("get_scene", GetScene.Request),
-                  st.just(("get_scene", "mutated", "get_scene", GetScene.Request))),
-    )
+    # Each planning endpoint a random and a mutated request, equally often. (get_scene's
+    # request has no fields: requests() adds one every 13th, since Hypothesis, which never
+    # draws the same choices twice, runs dry on it: a one_of with it gave it 2 in 10,000.)
+    return [random_of("plan_path", PlanPath.Request),
+            mutated_fields("plan_path", goods.path_request, True),
+            random_of("plan_task", PlanTask.Goal),
+            mutated_fields("plan_task", goods.goal, False),
+            random_of("validate_plan", ValidatePlan.Request),
+            plan_mutated]
 
 
 def _with_fields(request, changes, prefix: tuple):
@@ -483,7 +479,9 @@ def requests(strategies: Strategies, goods: Goods, n: int, seed: int):
     """The n requests of a seed, in order (a generator; Hypothesis draws them one by one)."""
     out: queue.Queue = queue.Queue(maxsize=64)
     done = object()
-    strategy = request_strategy(strategies, goods)
+    from locoman_msgs.srv import GetScene
+
+    cycle = request_strategies(strategies, goods)
     count = [0]
 
     def produce():
@@ -494,13 +492,18 @@ def requests(strategies: Strategies, goods: Goods, n: int, seed: int):
                 @settings(max_examples=n - count[0], database=None, deadline=None,
                           phases=[Phase.generate], suppress_health_check=list(HealthCheck),
                           derandomize=False)
-                @given(strategy)
-                def one(drawn):
+                @given(st.data())
+                def one(data):
+                    slot = data.draw(st.integers(0, 2**32 - 1), label="strategy") % len(cycle)
+                    endpoint, family, recipe, build = data.draw(cycle[slot], label="request")
                     if count[0] >= n:
-                        return
-                    endpoint, family, recipe, build = drawn
+                        return  # drawn all the same: Hypothesis checks that draws repeat
                     out.put(Request(count[0], endpoint, family, recipe, build))
                     count[0] += 1
+                    if count[0] % 13 == 12 and count[0] < n:
+                        out.put(Request(count[0], "get_scene", "random", "get_scene",
+                                        GetScene.Request))
+                        count[0] += 1
                 one()
                 attempt += 1
         except BaseException as error:  # noqa: BLE001 - handed to the consumer, raised there

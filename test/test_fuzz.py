@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import itertools
+from collections import Counter
 import sys
 
 import pytest
@@ -68,7 +69,11 @@ def test_the_request_sequence_is_seeded_and_mixed(goods):
     assert len(first) == 120 and first == again and first != other
     assert {(e, f) for e, f, _ in first} >= set(itertools.product(
         ("plan_path", "plan_task", "validate_plan"), ("random", "mutated")))
-    assert {e for e, _, _ in first} == set(fuzz.ENDPOINTS)
+    # About 4 in 13 for each planning endpoint, 1 in 13 for get_scene.
+    counts = Counter(e for e, _, _ in first)
+    assert set(counts) == set(fuzz.ENDPOINTS), counts
+    assert min(counts[e] for e in ("plan_path", "plan_task", "validate_plan")) >= 20, counts
+    assert counts["get_scene"] == 120 // 13, counts
 
 
 def test_mutated_requests_build_and_serialize(goods):
