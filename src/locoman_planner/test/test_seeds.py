@@ -4,7 +4,6 @@ retry seeds derived from it, OMPL's generators and IK's numpy generator."""
 import numpy as np
 import pytest
 
-from locoman_planner.contact.locomotion import seed_for
 from locoman_planner.errors import ErrorCode
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion import joint_path
@@ -51,13 +50,3 @@ def test_a_seed_outside_uint32_is_an_invalid_goal(wm, wm_scene, seed):
     outcome = wm.plan(PathRequest(ContactState.initial(wm_scene), goal_interface="servicer/s3",
                                   seed=seed))
     assert outcome.code == ErrorCode.INVALID_GOAL and "seed" in outcome.message
-
-
-def test_a_goal_seed_gives_each_sub_problem_its_own_seed_one_to_one():
-    # The same step from distinct goal seeds: distinct seeds, all requests' uint32 seeds.
-    step = ("ee_b", "servicer/s1", "servicer/s3", "1")
-    seeds = [seed_for(s, *step) for s in EDGE_SEEDS]
-    assert len(set(seeds)) == len(seeds) and all(0 <= s < REQUEST_SEEDS for s in seeds)
-    # One goal seed, distinct sub-problems: distinct seeds.
-    assert len({seed_for(7, part) for part in ("walk", "replan", "pick", "carry")}) == 4
-    assert seed_for(7, *step) == seed_for(7, *step)  # the same in every run

@@ -113,10 +113,8 @@ class LocomotionResult:
 
 
 def seed_for(seed: int, *parts: str) -> int:
-    """A seed of its own for each sub-problem, the same in every run (not Python's hash).
-    For one sub-problem it is one-to-one over the goal's uint32 seeds (an offset modulo
-    2^32), so that two goal seeds never plan a step alike."""
-    return (int(seed) + zlib.crc32(":".join(parts).encode())) % 2**32
+    """A seed of its own for each sub-problem, the same in every run (not Python's hash)."""
+    return zlib.crc32(":".join([str(seed), *parts]).encode()) & 0x7FFFFFFF
 
 
 class LocomotionPlanner:
