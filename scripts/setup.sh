@@ -35,7 +35,8 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   # untouched files keep their timestamps and CMake does not re-run for nothing).
   py_inc=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
   np_inc=$("$venv/bin/python" -c 'import numpy; print(numpy.get_include())')
-  grep -rlF /opt/python/cp311-cp311 "$venv/share" --include='*.cmake' | while read -r f; do
+  # (None left is fine: a .venv set up before has them rewritten already; grep then exits 1.)
+  { grep -rlF /opt/python/cp311-cp311 "$venv/share" --include='*.cmake' || true; } | while read -r f; do
     sed -i -e "s#/opt/python/cp311-cp311/include/python3.11#$py_inc#g" \
            -e "s#/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include#$np_inc#g" "$f"
   done

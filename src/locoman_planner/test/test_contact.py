@@ -121,6 +121,32 @@ def test_a_slowed_plan_is_evaluated_again(planner, wm_scene):
     assert slow.cost == plan.cost
 
 
+def test_a_motions_first_and_last_segments_carry_the_rests_at_its_ends(planner, wm_scene):
+    """The plan's samples at a motion's ends hold the robot still, so the segments there
+    count the static load of those rests (the whole window a step reports)."""
+    import dataclasses
+
+    from locoman_planner.contact.plan import PlanBuilder
+    from locoman_planner.motion.loads import Loads
+    from locoman_planner.motion.path_planner import PathRequest
+
+    start = ContactState.initial(wm_scene)
+    planned = planner.paths.plan(PathRequest(start, goal_interface="servicer/s3", seed=1))
+    assert planned.ok, planned.message
+    segments = planned.value.segments
+    assert len(segments) >= 2
+    heavy = dataclasses.replace(planned.value, start_rest=Loads(0.9, 0.8), end_rest=Loads(0.7, 0.6))
+    builder = PlanBuilder(wm_scene.robot.name, wm_scene.name, start, 0.01, 2.0)
+    builder.motion(heavy, 1, 0, start.grounded_end_effector)
+    first, *middle, last = builder.steps
+    assert (first.max_torque_ratio, first.max_wrench_ratio) == (
+        max(segments[0].max_torque_ratio, 0.9), max(segments[0].max_wrench_ratio, 0.8))
+    assert (last.max_torque_ratio, last.max_wrench_ratio) == (
+        max(segments[-1].max_torque_ratio, 0.7), max(segments[-1].max_wrench_ratio, 0.6))
+    for step, segment in zip(middle, segments[1:-1]):
+        assert step.max_torque_ratio == segment.max_torque_ratio
+
+
 def test_static_bound_never_exceeds_the_planned_cost(planner, wm_scene):
     start = _at(wm_scene, "servicer/s3")
     task = Task("module_2", "client/c2", place_rotation_index=1)

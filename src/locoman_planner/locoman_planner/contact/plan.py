@@ -32,7 +32,7 @@ class LatchEvent:
 class Step:
     """One segment of the plan, on its timeline (s). ``max_torque_ratio`` and
     ``max_wrench_ratio`` are over this step's own samples: a motion segment's own part of
-    the motion, a latch or unlatch rest the static load of holding still in the contact
+    the motion (with the rest it starts or ends at, for a motion's first and last), a latch or unlatch rest the static load of holding still in the contact
     state that carries the robot meanwhile (before a latch completes, after an unlatch)."""
     kind: str  # a key of KINDS
     phase: int
@@ -118,12 +118,18 @@ class PlanBuilder:
             cost_segment = kinds.index("transfer") if "transfer" in kinds else 0
         offset = self.now
         self.trajectory = self.trajectory.then(planned.trajectory)
+        last = len(planned.segments) - 1
         for k, segment in enumerate(planned.segments):
+            # A motion starts and ends at rest: its first and last samples hold the robot
+            # still there, so those segments carry the static load too.
+            rests = [planned.start_rest] * (k == 0) + [planned.end_rest] * (k == last)
             self.steps.append(Step(segment.kind, phase, contact_index, offset + segment.start_time,
                                    offset + segment.end_time, grounded,
                                    planned.moving_end_effector, segment.from_interface,
-                                   segment.to_interface, segment.max_torque_ratio,
-                                   cost if k == cost_segment else 0.0, segment.max_wrench_ratio,
+                                   segment.to_interface,
+                                   max([segment.max_torque_ratio] + [r.torque for r in rests]),
+                                   cost if k == cost_segment else 0.0,
+                                   max([segment.max_wrench_ratio] + [r.wrench for r in rests]),
                                    planned.state))
         for rest in self._waiting:
             rest.max_torque_ratio, rest.max_wrench_ratio = (planned.start_rest.torque,
