@@ -1,7 +1,7 @@
 """What the validator reads: a plan, the options of the check, and the plan's well-formedness.
 
-A plan that cannot be simulated at all (another robot or scene, NaN or infinite values, a
-latch command with an unknown SI, a rotation index outside 1..4, a latch time outside the
+A plan that cannot be simulated at all (another robot or scene, NaN or infinite values or
+values beyond MAX_MAGNITUDE, a latch command with an unknown SI, a rotation index outside 1..4, a latch time outside the
 trajectory, more points or seconds than configured) is refused as INVALID_GOAL with a
 sentence; a plan that can be simulated but breaks a rule is reported by violations.
 Units: s, rad, rad/s, rad/s^2, m. Joint vectors are in the plan's own joint order.
@@ -18,6 +18,11 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import ROTATION_INDICES
 from locoman_planner.model.state import ContactState
+
+# Largest magnitude of a trajectory value (s, rad, rad/s, rad/s^2) taken for simulation:
+# far beyond any robot's limits (so a plan within it breaks them as violations), and far
+# enough below float overflow that the dynamics stay finite.
+MAX_MAGNITUDE = 1e6
 
 
 @dataclass
@@ -131,10 +136,16 @@ def check_plan(scene: Scene, plan: PlanInput, options: ValidationOptions) -> Out
                          ("velocities", plan.v), ("accelerations", plan.a)):
         if values is None or len(values) != n:
             continue  # missing fields are reported as violations
-        bad = ~np.isfinite(np.asarray(values, dtype=float).reshape(n, -1)).all(axis=1)
+        rows = np.asarray(values, dtype=float).reshape(n, -1)
+        bad = ~np.isfinite(rows).all(axis=1)
         if bad.any():
             return invalid(f"Trajectory point {int(np.argmax(bad))} has a NaN or infinite "
                            f"{name} value.")
+        huge = (np.abs(rows) > MAX_MAGNITUDE).any(axis=1)
+        if huge.any():
+            return invalid(f"Trajectory point {int(np.argmax(huge))} has a {name} value "
+                           f"beyond {MAX_MAGNITUDE:g} (s, rad, rad/s or rad/s^2): no robot "
+                           "moves so, and its simulation would overflow.")
     duration = float(plan.t[-1] - plan.t[0])
     if plan.t[0] != 0.0:
         return invalid(f"The trajectory must start at time 0, not {plan.t[0]:g} s.")

@@ -33,6 +33,26 @@ def test_nan_or_infinite_values(scene, validator, field, value):
     refused(validator, plan, "Trajectory point 7 has a NaN or infinite")
 
 
+@pytest.mark.parametrize("field", ["q", "v", "a"])
+def test_values_beyond_any_robot_are_refused_and_large_ones_simulated(scene, validator,
+                                                                       field):
+    import warnings
+
+    from locoman_validator.inputs import MAX_MAGNITUDE
+
+    plan = standing(scene)
+    array = getattr(plan, field).copy()
+    array[7, 0] = 1e308  # the fuzzer's: it overflowed the dynamics (numpy warnings)
+    setattr(plan, field, array)
+    refused(validator, plan, "Trajectory point 7 has a")
+    # Within the bound, the plan is simulated and its broken limit reported, warning-free.
+    array[7, 0] = MAX_MAGNITUDE
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        outcome = validator.validate(plan)
+    assert outcome.ok and not outcome.value.valid
+
+
 def test_unknown_sis_and_latch_times_outside_the_trajectory(scene, validator):
     refused(validator, standing(scene, latches=[command(0.5, "ee_c", "servicer/s1", 1, True)]),
             "'ee_c'")
