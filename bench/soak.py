@@ -3,14 +3,15 @@
 
 Starts the nodes with scripts/launch.sh (a ROS domain and a namespace of their own), then
 sends ``--goals`` D1 goals (config/tasks/D1.yaml) through /locoman/plan_task, one after the
-other, and at the same time ``--requests`` plan_path requests (the WM to latched-ready on
+other, then ``--requests`` plan_path requests (the WM to latched-ready on
 servicer/s3 with a Cartesian approach, seeds 1..10 in turn). It prints the resident memory
 (VmRSS of /proc/PID/status) of every node at the start, after every 100 goals or requests,
 and at the end, then each node's growth after warm-up (from the sample after the first 100
 of the stream it serves to the end) beside the target (< 10 %).
 
-Today rclpy keeps every finished goal's result for the action's result_timeout (900 s
-unless the node sets it), so the contact planner grows by a D1 result per goal until then.
+The contact planner keeps every finished goal's result for result_keep_time (60 s by
+default; rclpy's own default is 900 s), so its memory grows by a D1 result per goal until
+the first results expire: the default warm-up (100 goals, about 2 minutes) covers that.
 
 Usage:  source scripts/env.sh && python bench/soak.py [--goals 500] [--requests 2000]
 """
@@ -150,9 +151,11 @@ def main() -> int:
             threading.Thread(target=stream, args=("requests", args.requests, "plan_path",
                                                   path_request, 60.0)),
         ]
+        # One stream after the other: each node's load is steady while it is measured (the
+        # contact_planner keeps each result result_keep_time s, so its memory follows the
+        # goal rate, which a parallel stream would change halfway).
         for t in threads:
             t.start()
-        for t in threads:
             t.join()
         elapsed = time.monotonic() - began
         samples.take("end", "-", counts["goals"] + counts["requests"])

@@ -64,7 +64,7 @@ in_background() {
 }
 
 # A second set of nodes on the same endpoints would answer every request twice.
-in_background python -m locoman_planner.ros.runtime "$@"
+in_background python -m locoman_planner.ros.served "$@"
 case $? in
   0) ;;
   3) exit 3 ;;

@@ -25,10 +25,9 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.state import build_contact_state
 from locoman_planner.ros.durations import duration_msg, seconds
-from locoman_planner.ros.runtime import (ConfigurationError, LocomanNode,
-                                         apply_parameter_changes, declare_float,
-                                         declare_string, guarded, load_scene_parameter,
-                                         run_node)
+from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
+                                            declare_float, declare_string, load_scene_parameter)
+from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
 
 # Parameter descriptions; every ValidationOptions field is a parameter of the same name.

@@ -35,9 +35,10 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import fill_scene_response, plan_msg, task_goal_from_msg
-from locoman_planner.ros.runtime import (ConfigurationError, LocomanNode,
-                                         apply_parameter_changes, declare_float, declare_int,
-                                         declare_string, guarded, load_scene_parameter, run_node)
+from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
+                                            declare_float, declare_int, declare_string,
+                                            load_scene_parameter)
+from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
 
 
 # s to wait for the validator's service to be discovered before a goal with validate fails.

@@ -18,8 +18,9 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import contact_state_from_msg, trajectory_msg
-from locoman_planner.ros.runtime import (LocomanNode, apply_parameter_changes, declare_float,
-                                         declare_string, guarded, load_scene_parameter, run_node)
+from locoman_planner.ros.parameters import (apply_parameter_changes, declare_float,
+                                            declare_string, load_scene_parameter)
+from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
 
 
 class PathPlannerNode(LocomanNode):

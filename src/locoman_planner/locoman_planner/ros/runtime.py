@@ -1,5 +1,5 @@
-"""What every locoman node shares: start-up, spinning, a bounded shutdown, parameter helpers,
-and the launcher's check that no other set of nodes serves the endpoints.
+"""What every locoman node shares: start-up, spinning, a bounded shutdown, and an answer
+for every request (parameters: ros/parameters.py).
 
 Shutdown: SIGINT or SIGTERM (or the launcher's death, when scripts/launch.sh started the
 node) sets the node's ``stopping`` event. Work in progress sees it (a goal's Progress, the
@@ -25,15 +25,12 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import rclpy
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.config import ConfigError
-from locoman_planner.model.scene import Scene, load_scene
+from locoman_planner.ros.parameters import ConfigurationError
 
 DEFAULT_NAMESPACE = "locoman"
 
@@ -62,10 +59,6 @@ _FASTDDS_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
   </builtin></rtps></participant>
 </profiles></dds>
 """
-
-
-class ConfigurationError(RuntimeError):
-    """A node's parameters are unusable; the message says which and why."""
 
 
 class _StopRequested(Exception):
@@ -219,73 +212,6 @@ def _use_short_dds_lease() -> None:
     os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(path)
 
 
-# --- parameters --------------------------------------------------------------------------
-
-def declare_float(node: Node, name: str, default: float, description: str,
-                  low: float = 0.0, high: float = 1e9, read_only: bool = False) -> float:
-    descriptor = ParameterDescriptor(
-        type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
-        floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-    return float(node.declare_parameter(name, default, descriptor).value)
-
-
-def declare_int(node: Node, name: str, default: int, description: str,
-                low: int = 0, high: int = 10**9, read_only: bool = False) -> int:
-    descriptor = ParameterDescriptor(
-        type=ParameterType.PARAMETER_INTEGER, description=description, read_only=read_only,
-        integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-    return int(node.declare_parameter(name, default, descriptor).value)
-
-
-def declare_string(node: Node, name: str, default: str, description: str) -> str:
-    descriptor = ParameterDescriptor(type=ParameterType.PARAMETER_STRING, description=description,
-                                     read_only=True)
-    return str(node.declare_parameter(name, default, descriptor).value)
-
-
-def apply_parameter_changes(node: Node, apply: Callable[[dict], None]) -> None:
-    """Apply ``ros2 param set`` changes of the node's writable parameters at run time.
-
-    The descriptors have already refused read-only parameters and values out of range;
-    ``apply`` gets every parameter's value with the changes in, builds what uses them and
-    raises ValueError (the reason) if the combination is not valid, which refuses the change.
-    """
-    def on_set(parameters) -> SetParametersResult:
-        values = {name: p.value for name, p in node.get_parameters_by_prefix("").items()}
-        values.update({p.name: p.value for p in parameters})
-        try:
-            apply(values)
-        except ValueError as error:
-            return SetParametersResult(successful=False, reason=str(error))
-        changed = ", ".join(f"{p.name}={p.value}" for p in parameters)
-        node.get_logger().info(f"parameters changed: {changed} (used from the next request)")
-        return SetParametersResult(successful=True)
-
-    node.add_on_set_parameters_callback(on_set)
-
-
-def resolve_config_path(value: str) -> Path:
-    """A configuration path as given in a parameter: absolute, or relative to the project root.
-
-    The project root is LOCOMAN_ROOT (set by scripts/env.sh), else the current directory.
-    """
-    path = Path(value)
-    if not path.is_absolute():
-        path = Path(os.environ.get("LOCOMAN_ROOT", os.getcwd())) / path
-    return path
-
-
-def load_scene_parameter(node: Node, value: str) -> Scene:
-    """Load the scene a node's ``scene_file`` parameter names, or stop the node with the
-    loader's message (file, key and problem)."""
-    path = resolve_config_path(value)
-    try:
-        return load_scene(path)
-    except ConfigError as error:
-        raise ConfigurationError(f"{node.get_fully_qualified_name()}: parameter scene_file: "
-                                 f"{error}") from error
-
-
 def guarded(node: Node, work: Callable[[], Outcome]) -> Outcome:
     """Run a request's work; a bug becomes an INTERNAL_ERROR answer, not a dead callback."""
     try:
@@ -295,63 +221,3 @@ def guarded(node: Node, work: Callable[[], Outcome]) -> Outcome:
         return Outcome.failure(ErrorCode.INTERNAL_ERROR,
                                f"locoman failed on this request ({type(error).__name__}: "
                                f"{error}); please report it with the node's log.")
-
-
-# --- the launcher's check -------------------------------------------------------------------
-
-# Every endpoint a launch starts, relative to the nodes' namespace.
-SERVICES = {"plan_path": "locoman_msgs.srv.PlanPath",
-            "validate_plan": "locoman_msgs.srv.ValidatePlan",
-            "get_scene": "locoman_msgs.srv.GetScene"}
-ACTIONS = {"plan_task": "locoman_msgs.action.PlanTask"}
-
-
-def served_endpoints(ros_args: list[str], wait: float = 2.5) -> list[str]:
-    """The endpoints (resolved with ``ros_args``' remaps, e.g. ``-r __ns:=/other``) that
-    already have a server on this domain, after ``wait`` s of discovery."""
-    import importlib
-
-    from rclpy.action import ActionClient
-
-    def load(path: str):
-        module, name = path.rsplit(".", 1)
-        return getattr(importlib.import_module(module), name)
-
-    rclpy.init(args=["--ros-args", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        node = Node("locoman_launch_check", namespace=DEFAULT_NAMESPACE,
-                    start_parameter_services=False)
-        clients = {node.resolve_service_name(name): node.create_client(load(t), name)
-                   for name, t in SERVICES.items()}
-        actions = {node.resolve_service_name(name): ActionClient(node, load(t), name)
-                   for name, t in ACTIONS.items()}
-        found: set[str] = set()
-        deadline = time.monotonic() + wait
-        while time.monotonic() < deadline and len(found) < len(clients) + len(actions):
-            rclpy.spin_once(node, timeout_sec=0.1)
-            found |= {n for n, c in clients.items() if c.service_is_ready()}
-            found |= {n for n, c in actions.items() if c.server_is_ready()}
-        node.destroy_node()
-        return sorted(found)
-    finally:
-        rclpy.try_shutdown()
-
-
-def check_free_main(argv: list[str] | None = None) -> int:
-    """``python -m locoman_planner.ros.runtime [ROS arguments]``: exit 3, naming them, when
-    locoman's endpoints already have servers on this domain; else 0."""
-    args = sys.argv[1:] if argv is None else argv
-    if args[:1] == ["--ros-args"]:
-        args = args[1:]
-    found = served_endpoints(args)
-    if found:
-        domain = os.environ.get("ROS_DOMAIN_ID", "0")
-        print(f"locoman launch: {', '.join(found)} already served on ROS_DOMAIN_ID={domain} "
-              "(another launch?); stop it first, or start this one on another ROS_DOMAIN_ID or "
-              "namespace (-r __ns:=/other)", file=sys.stderr)
-        return 3
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(check_free_main())
