@@ -140,6 +140,9 @@ def test_launch_script_signaled_while_it_starts_exits_143_and_leaves_nothing(tmp
 def test_namespace_remap_moves_every_endpoint(tmp_path, ros_node):
     nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/other")
     try:
+        # Ready by the log first: the graph alone can show a service that only has clients
+        # (the launcher's own check for servers makes some, for a moment).
+        assert wait_for(lambda: _all_ready(nodes, "other"), timeout=60), nodes.output()
         services = {name.replace("/locoman/", "/other/"): t for name, t in SERVICES.items()}
         actions = {"/other/plan_task": ACTIONS["/locoman/plan_task"]}
         assert wait_for(lambda: _all_discovered(ros_node, services, actions), timeout=30), (
