@@ -120,13 +120,12 @@ def test_what_touches_by_design_is_touching_and_allowed(any_scene):
         assert not object_collides(only_body, object_id, poses[object_id], {}), object_id
 
 
-def test_the_load_check_is_the_start_check_of_every_goal(tmp_path, wm_data, monkeypatch):
+def test_the_load_check_is_the_start_check_of_every_goal(tmp_path, wm_data):
     """Bypassing the load check, the planner's own start check rejects the same start,
     naming the same pair."""
     data = _joints(wm_data, wm_j3=1.57, wm_j4=0.0, wm_j5=0.0)
     message = _rejected(tmp_path, data)
-    monkeypatch.setattr("locoman_planner.model.scene._check_start_is_free", lambda scene: None)
-    scene = _load(tmp_path, data)
+    scene = load_scene(tmp_path / "scene.yaml", check_start=False)
     checked = PathPlanner(scene, PathOptions()).check_state(ContactState.initial(scene))
     assert not checked.ok and "collision" in checked.message
     pair = message.split("collision: ")[1].split(" (and")[0].split(";")[0]

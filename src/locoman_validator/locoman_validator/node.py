@@ -142,7 +142,7 @@ class ValidatorNode(LocomanNode):
 
     def _stoppable(self, work) -> Outcome:
         """Run ``work`` in a thread of its own, so that a stop is answered at once: the
-        simulation looks for it only between latch segments, which can take seconds."""
+        simulation looks for it only between chunks of its steps, which can take seconds."""
         box: dict[str, Outcome] = {}
         done = threading.Event()
 

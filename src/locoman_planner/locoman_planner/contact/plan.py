@@ -32,8 +32,9 @@ class LatchEvent:
 class Step:
     """One segment of the plan, on its timeline (s). ``max_torque_ratio`` and
     ``max_wrench_ratio`` are over this step's own samples: a motion segment's own part of
-    the motion (with the rest it starts or ends at, for a motion's first and last), a latch or unlatch rest the static load of holding still in the contact
-    state that carries the robot meanwhile (before a latch completes, after an unlatch)."""
+    the motion (with the rest it starts or ends at, for a motion's first and last), a
+    latch or unlatch rest the static load of holding still in the contact state that
+    carries the robot meanwhile (before a latch completes, after an unlatch)."""
     kind: str  # a key of KINDS
     phase: int
     contact_index: int

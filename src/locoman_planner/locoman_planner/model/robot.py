@@ -99,7 +99,8 @@ def load_robot_config(path: Path) -> RobotConfig:
                          {}, Path(path))
     config.acceleration_limits["*"] = default_acceleration
     for joint, value in home.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value):
             top.fail(f"home position of {joint!r} must be a finite number, not {value!r}", "home")
         config.home[joint] = float(value)
     return config

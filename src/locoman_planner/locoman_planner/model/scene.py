@@ -259,17 +259,12 @@ def load_scene(path: Path | str, check_start: bool = True) -> Scene:
     scene = Scene(name, path, robot, gravity, body_ids, support_ids,
                   {o.id: o for o in objects}, latches, InitialState(ee, base, rotation, q),
                   frame_id, owner)
-    if check_start:
-        _check_start_is_free(scene)
-    return scene
-
-
-def _check_start_is_free(scene: Scene) -> None:
-    """The check every goal's start gets, made once at load: a node loads its scene once,
-    and a scene that cannot start would fail every goal."""
-    problem = start_problem(scene)
+    # The check every goal's start gets, made once at load: a scene that cannot start
+    # would fail every goal.
+    problem = start_problem(scene) if check_start else ""
     if problem:
-        raise ConfigError(f"{scene.file}: {problem}")
+        raise ConfigError(f"{path}: {problem}")
+    return scene
 
 
 def start_problem(scene: Scene) -> str:

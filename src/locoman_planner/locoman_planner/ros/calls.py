@@ -83,8 +83,9 @@ def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout
 
     The Outcome's value is the GetResult response. A server that has been missing from the
     ROS graph for ``gone_after`` s is gone (NOT_AVAILABLE): its goal will never end. DDS
-    notices a killed process only when its lease runs out (20 s with Fast DDS's defaults),
-    so that case ends about ``gone_after`` s after that. On TIMED_OUT the goal is canceled
+    notices a killed process only when its lease runs out (5 s for locoman's nodes, see
+    ros/runtime.py; 20 s with Fast DDS's defaults), so that case ends about ``gone_after`` s
+    after that. On TIMED_OUT the goal is canceled
     (waiting at most 2 s for the server to agree).
     """
     deadline = time.monotonic() + timeout

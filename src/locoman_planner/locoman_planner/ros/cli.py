@@ -249,7 +249,7 @@ def build_goal(args):
     import yaml
     from locoman_msgs.action import PlanTask
 
-    from locoman_planner.model.config import read_text
+    from locoman_planner.model.config import read_text, yaml_problem
     from locoman_planner.ros.fields import set_fields
 
     goal = PlanTask.Goal()
@@ -260,7 +260,7 @@ def build_goal(args):
         try:
             values = yaml.safe_load(text)
         except yaml.YAMLError as error:
-            raise ValueError(f"{source} is not valid YAML: {_yaml_problem(error)}") from error
+            raise ValueError(f"{source} is not valid YAML: {yaml_problem(error)}") from error
         set_fields(goal, {} if values is None else values)
     flags = {name: getattr(args, name) for name in (
         "target_support", "object_id", "place_support", "end_effector", "seed",
@@ -271,12 +271,6 @@ def build_goal(args):
         flags["validate"] = True
     set_fields(goal, flags)
     return goal
-
-
-def _yaml_problem(error) -> str:
-    mark = getattr(error, "problem_mark", None)
-    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-    return f"{problem} at line {mark.line + 1}, column {mark.column + 1}" if mark else problem
 
 
 OUTPUT_SUFFIXES = (".yaml", ".yml", ".json")
