@@ -44,6 +44,20 @@ if [ "$(cat "$stamp" 2>/dev/null || true)" != "$want" ]; then
   echo "$want" >"$stamp"
 fi
 
+# The report's test opens the HTML in headless Chromium (Debian's package). Install it when it
+# is missing and we may (root, apt-get present); otherwise that test says what to install.
+if ! command -v chromium >/dev/null && [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+  say "installing Debian's chromium (for the HTML report's test)"
+  log=$root/log/setup-chromium.log
+  mkdir -p "$root/log"
+  if ! { apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y \
+         --no-install-recommends chromium fonts-dejavu-core; } >"$log" 2>&1; then
+    tail -n 20 "$log" >&2
+    echo "locoman setup: installing chromium failed (the whole log is $log); the report's" \
+         "test will be skipped with that reason" >&2
+  fi
+fi
+
 # shellcheck source=env.sh
 source "$root/scripts/env.sh"
 say "building the workspace (colcon)"
