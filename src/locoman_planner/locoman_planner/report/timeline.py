@@ -1,0 +1,366 @@
+"""A plan replayed on its own timeline: at every trajectory point, the contact state (which
+end effector is grounded where, what is held, where every object is), the world pose of
+every link and object, and the planned joint torques and grounded-SI load.
+
+Input is a plan file as `locoman plan --output` writes it (the Plan message as plain data).
+The latch commands are replayed in time order: a command at time T holds from the first
+point at or after T. The grounded end effector at a time is the one of the plan step that
+covers it; its support and rotation index are what it is latched to then.
+
+Loads are the planner's own model (model.dynamics.GroundedDynamics: inverse dynamics of the
+tree rooted at the grounded SI, a held object as a payload). While both end effectors are
+latched (the rests of a walking step) the robot is a closed chain whose load split the tree
+cannot know: the whole load is given to the grounded SI, as the planner costs it.
+Units: s, rad, rad/s, rad/s^2, N, N m; poses in the scene's world frame as
+(x, y, z, qx, qy, qz, qw).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.config import ConfigError, read_text, yaml_problem
+from locoman_planner.model.dynamics import GroundedDynamics
+from locoman_planner.model.scene import Latch, Scene
+from locoman_planner.model.spatial import mating_frame
+from locoman_planner.model.state import Grasp, build_contact_state
+
+MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
+
+
+@dataclass(frozen=True)
+class LatchEvent:
+    time: float  # s from the plan's start
+    interface_a: str
+    interface_b: str
+    rotation_index: int
+    latch: bool
+
+
+@dataclass(frozen=True)
+class SampleState:
+    """The contact state at one trajectory point."""
+    grounded_end_effector: str
+    base_support: str
+    base_rotation_index: int
+    grasp: Grasp | None
+    object_latches: tuple[tuple[str, Latch], ...]  # objects on supports: (object id, latch)
+
+
+@dataclass(frozen=True)
+class Chain:
+    """Joints that move one end effector relative to the robot's URDF root (shared joints
+    are in the chain of the first end effector that needs them)."""
+    name: str
+    joints: list[str]
+
+
+@dataclass
+class Timeline:
+    scene: Scene
+    plan: dict
+    t: np.ndarray  # (N,)
+    joint_names: list[str]  # physical order
+    q: np.ndarray  # (N, nq)
+    v: np.ndarray
+    a: np.ndarray
+    latch_events: list[LatchEvent]
+    states: list[SampleState]
+    link_names: list[str]
+    link_poses: np.ndarray  # (N, L, 7)
+    object_ids: list[str]
+    object_poses: np.ndarray  # (N, O, 7)
+    grounded_si_poses: np.ndarray  # (N, 7)
+    tau: np.ndarray  # (N, nq), N m, physical order
+    si_wrench: np.ndarray  # (N, 6), the structure's wrench on the robot, grounded SI frame
+    grasp_wrench: np.ndarray  # (N, 6), the hand's wrench on a held object, hand SI frame; 0 if none
+    chains: list[Chain]
+    urdf_text: str
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1])
+
+    @staticmethod
+    def build(scene: Scene, plan: dict) -> Outcome[Timeline]:
+        """Replay ``plan`` (plain data of a Plan message) in ``scene``; INVALID_GOAL with the
+        reason when the plan does not fit the scene or is inconsistent."""
+        try:
+            return Outcome.success(_build(scene, plan))
+        except _PlanError as error:
+            return Outcome.failure(ErrorCode.INVALID_GOAL, str(error))
+
+
+def load_plan_file(path: Path | str) -> Outcome[dict]:
+    """A plan file (YAML or JSON, as `locoman plan --output` writes it) as plain data."""
+    import yaml
+
+    try:
+        text = read_text(Path(path), "plan file")
+    except ConfigError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, str(error))
+    if len(text) > MAX_PLAN_BYTES:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{path}: the plan file is too large.")
+    try:
+        data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    except yaml.YAMLError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{path}: not a plan file: "
+                                                        f"{yaml_problem(error)}")
+    if not isinstance(data, dict) or "trajectory" not in data:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"{path}: not a plan file (no 'trajectory'); write one with "
+                               "`locoman plan --output FILE`.")
+    return Outcome.success(data)
+
+
+def pose7(homogeneous: np.ndarray) -> np.ndarray:
+    """(..., 4, 4) homogeneous transforms as (..., 7): x, y, z, qx, qy, qz, qw (qw >= 0)."""
+    h = np.asarray(homogeneous, dtype=float)
+    r = h[..., :3, :3]
+    flat = r.reshape(-1, 3, 3)
+    quats = np.array([pin.Quaternion(m).coeffs() for m in flat]).reshape(r.shape[:-2] + (4,))
+    quats *= np.where(quats[..., 3:4] < 0, -1.0, 1.0)
+    return np.concatenate([h[..., :3, 3], quats], axis=-1)
+
+
+class _PlanError(ValueError):
+    pass
+
+
+def _seconds(value: Any, where: str) -> float:
+    if isinstance(value, dict):
+        seconds = float(value.get("sec", 0)) + float(value.get("nanosec", 0)) * 1e-9
+    elif isinstance(value, (int, float)):
+        seconds = float(value)
+    else:
+        raise _PlanError(f"{where}: a time must be {{sec, nanosec}} or a number of seconds")
+    if not np.isfinite(seconds):
+        raise _PlanError(f"{where}: the time is not finite")
+    return seconds
+
+
+def _get(data: Any, key: str, where: str, kind: type | tuple = dict) -> Any:
+    if not isinstance(data, dict) or key not in data:
+        raise _PlanError(f"the plan has no {where}")
+    value = data[key]
+    if not isinstance(value, kind):
+        raise _PlanError(f"the plan's {where} has the wrong type")
+    return value
+
+
+def _build(scene: Scene, plan: dict) -> Timeline:
+    robot = scene.robot
+    if plan.get("robot") and plan["robot"] != robot.name:
+        raise _PlanError(f"the plan is for the robot {plan['robot']!r}, the scene "
+                         f"{scene.name} has {robot.name!r}")
+    if plan.get("scene") and plan["scene"] != scene.name:
+        raise _PlanError(f"the plan is for the scene {plan['scene']!r}, not {scene.name!r}; "
+                         "give its scene file")
+    trajectory = _get(plan, "trajectory", "trajectory")
+    names = _get(trajectory, "joint_names", "trajectory.joint_names", list)
+    if sorted(names) != sorted(robot.joint_names):
+        raise _PlanError(f"the trajectory's joints {names} are not {robot.name}'s "
+                         f"{robot.joint_names}")
+    points = _get(trajectory, "points", "trajectory.points", list)
+    if not points:
+        raise _PlanError("the plan's trajectory has no points")
+    order = [names.index(n) for n in robot.joint_names]
+
+    def column(key: str, required: bool) -> np.ndarray | None:
+        rows = [p.get(key) if isinstance(p, dict) else None for p in points]
+        if not all(isinstance(r, list) and len(r) == len(names) for r in rows):
+            if required:
+                raise _PlanError(f"every trajectory point needs {len(names)} {key}")
+            return None
+        values = np.array(rows, dtype=float)[:, order]
+        if not np.all(np.isfinite(values)):
+            raise _PlanError(f"the trajectory's {key} hold a NaN or an infinite value")
+        return values
+
+    t = np.array([_seconds(p.get("time_from_start"), f"trajectory point {i}")
+                  for i, p in enumerate(points)])
+    if len(t) > 1 and not np.all(np.diff(t) > 0):
+        raise _PlanError("the trajectory's times do not strictly increase")
+    q = column("positions", True)
+    v = column("velocities", False)
+    a = column("accelerations", False)
+    if v is None:
+        v = np.gradient(q, t, axis=0) if len(t) > 1 else np.zeros_like(q)
+    if a is None:
+        a = np.gradient(v, t, axis=0) if len(t) > 1 else np.zeros_like(q)
+
+    start = _get(plan, "start", "start")
+    joint_state = start.get("joint_state") or {}
+    built = build_contact_state(
+        scene, str(start.get("grounded_end_effector", "")), str(start.get("base_support", "")),
+        int(start.get("base_rotation_index", 0) or 0), list(joint_state.get("name", [])),
+        list(joint_state.get("position", [])), str(start.get("held_object", "")),
+        str(start.get("holding_end_effector", "")), str(start.get("grasp_interface", "")),
+        int(start.get("tip_rotation_index", 0) or 0))
+    if not built.ok:
+        raise _PlanError(f"the plan's start: {built.message}")
+    events = sorted((LatchEvent(_seconds(c.get("time_from_start"), f"latch command {i}"),
+                                str(c.get("interface_a", "")), str(c.get("interface_b", "")),
+                                int(c.get("rotation_index", 0)), bool(c.get("latch")))
+                     for i, c in enumerate(plan.get("latch_commands") or [])),
+                    key=lambda e: e.time)
+    steps = [(_seconds(s.get("start_time"), "a step's start"), str(s.get("grounded_end_effector")))
+             for s in plan.get("steps") or []]
+    states = _replay(scene, built.value, events, steps, t)
+    return _kinematics(scene, plan, t, q, v, a, events, states)
+
+
+def _replay(scene: Scene, start, events: list[LatchEvent], steps: list[tuple[float, str]],
+            t: np.ndarray) -> list[SampleState]:
+    """The contact state at every time of ``t``."""
+    ees = scene.robot.end_effectors
+    owner = scene.interface_owner
+    pairs: dict[frozenset, tuple[str, str, int]] = {}  # latched pairs, as (a, b, r)
+
+    def add(a: str, b: str, r: int) -> None:
+        pairs[frozenset((a, b))] = (a, b, r)
+
+    add(start.grounded_end_effector, start.base_support, start.base_rotation_index)
+    for latch in start.object_latches.values():
+        add(latch.interface, latch.support, latch.rotation_index)
+    if start.grasp is not None:
+        add(start.grasp.end_effector, start.grasp.interface, start.grasp.rotation_index)
+    for event in events:
+        for name in (event.interface_a, event.interface_b):
+            if name not in ees and name not in owner and name not in scene.supports:
+                raise _PlanError(f"the latch command at {event.time:.3f} s names {name!r}, "
+                                 f"which is no SI of {scene.name} or of the robot")
+    grounded = start.grounded_end_effector
+    states: list[SampleState] = []
+    next_event, next_step, memo = 0, 0, None
+    for k, time in enumerate(t):
+        changed = memo is None
+        while next_event < len(events) and events[next_event].time <= time + 1e-9:
+            e = events[next_event]
+            if e.latch:
+                add(e.interface_a, e.interface_b, e.rotation_index)
+            else:
+                pairs.pop(frozenset((e.interface_a, e.interface_b)), None)
+            next_event += 1
+            changed = True
+        while next_step < len(steps) and steps[next_step][0] <= time + 1e-9:
+            if steps[next_step][1] != grounded:
+                grounded, changed = steps[next_step][1], True
+            next_step += 1
+        if changed:
+            memo = _state(scene, grounded, pairs.values(), time)
+        states.append(memo)
+    return states
+
+
+def _state(scene: Scene, grounded: str, pairs, time: float) -> SampleState:
+    ees = scene.robot.end_effectors
+    if grounded not in ees:
+        raise _PlanError(f"at {time:.3f} s the plan grounds {grounded!r}, which is not an end "
+                         f"effector of {scene.robot.name}")
+    base = None
+    on_support: dict[str, Latch] = {}
+    held: dict[str, Grasp] = {}
+    for a, b, r in pairs:
+        ee, other = (a, b) if a in ees else (b, a) if b in ees else (None, None)
+        if ee is not None:
+            if other in scene.supports:
+                if ee == grounded:
+                    base = (other, r)
+            else:
+                obj = scene.interface_owner[other]
+                held[obj] = Grasp(obj, ee, other, r)
+            continue
+        interface, support = (a, b) if b in scene.supports else (b, a)
+        if support in scene.supports and interface in scene.interface_owner:
+            on_support[scene.interface_owner[interface]] = Latch(interface, support, r)
+    if base is None:
+        raise _PlanError(f"at {time:.3f} s the grounded end effector {grounded} is latched to "
+                         "no support")
+    grasp = next((g for obj, g in held.items() if obj not in on_support), None)
+    return SampleState(grounded, base[0], base[1], grasp, tuple(sorted(on_support.items())))
+
+
+def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timeline:
+    robot = scene.robot
+    links = list(robot.tree.links)
+    object_ids = list(scene.objects)
+    n = len(t)
+    link_h = np.zeros((n, len(links), 4, 4))
+    object_h = np.tile(np.eye(4), (n, len(object_ids), 1, 1))
+    base_h = np.zeros((n, 4, 4))
+    tau = np.zeros_like(q)
+    si_wrench = np.zeros((n, 6))
+    grasp_wrench = np.zeros((n, 6))
+    dynamics: dict[SampleState, GroundedDynamics] = {}
+    last_object_pose = {o: scene.object_pose(o) for o in object_ids}
+    for k, state in enumerate(states):
+        rooted = robot.rooted(state.grounded_end_effector)
+        base = mating_frame(scene.supports[state.base_support].pose, state.base_rotation_index)
+        model_state = dynamics.get(state)
+        if model_state is None:
+            model_state = dynamics[state] = GroundedDynamics(rooted, scene, base, state.grasp)
+        qm = rooted.to_model(q[k])
+        tau[k] = rooted.to_physical(model_state.torques(qm, rooted.to_model(v[k]),
+                                                        rooted.to_model(a[k])))
+        si_wrench[k] = model_state.si_wrench().vector
+        held = model_state.grasp_wrench()
+        if held is not None:
+            grasp_wrench[k] = held.vector
+        data = model_state.data  # RNEA filled oMi; frames need their own pass
+        pin.framesForwardKinematics(model_state.model, data, qm)
+        base_h[k] = base.homogeneous
+        for i, link in enumerate(links):
+            link_h[k, i] = (base * data.oMf[rooted.frame_id(link)]).homogeneous
+        for latch_object, latch in state.object_latches:
+            last_object_pose[latch_object] = scene.object_pose(latch_object, latch)
+        if state.grasp is not None:
+            hand = scene.robot.end_effectors[state.grasp.end_effector].interface_link
+            last_object_pose[state.grasp.object_id] = (
+                base * data.oMf[rooted.frame_id(hand)] * state.grasp.object_in_ee_si(scene))
+        for i, object_id in enumerate(object_ids):
+            object_h[k, i] = last_object_pose[object_id].homogeneous
+    return Timeline(scene, plan, t, list(robot.joint_names), q, v, a, events, states, links,
+                    pose7(link_h), object_ids, pose7(object_h), pose7(base_h), tau, si_wrench,
+                    grasp_wrench, _chains(robot), read_text(robot.config.urdf, "URDF"))
+
+
+def _chains(robot) -> list[Chain]:
+    """Joints grouped by the end effector they move, from the URDF's root; a chain is named
+    by its joints' common prefix (``arm_l_j1``.. -> ``arm_l``, ``torso_j1`` -> ``torso``),
+    else by its end effector."""
+    parent_joint = {j.child: j for j in robot.tree.joints}
+    taken: set[str] = set()
+    chains = []
+    for ee in robot.end_effectors.values():
+        joints, link = [], ee.link
+        while link in parent_joint:
+            joint = parent_joint[link]
+            if joint.kind == "revolute" and joint.name not in taken:
+                joints.append(joint.name)
+            link = joint.parent
+        if not joints:
+            continue
+        joints = [n for n in robot.joint_names if n in joints]
+        taken.update(joints)
+        prefix = re.sub(r"_?j?\d*$", "", _common_prefix(joints))
+        chains.append(Chain(prefix or ee.id, joints))
+    rest = [n for n in robot.joint_names if n not in taken]
+    if rest:
+        chains.append(Chain("other", rest))
+    return chains
+
+
+def _common_prefix(names: list[str]) -> str:
+    prefix = names[0]
+    for name in names[1:]:
+        while not name.startswith(prefix):
+            prefix = prefix[:-1]
+    return prefix
