@@ -1,0 +1,372 @@
+"""A plan as a ROS 2 bag in MCAP: written from a real plan (the paper's D3, planned here
+offline), read back with the mcap reader and the ROS 2 decoder, and checked against the
+plan file's data, the Timeline, and ROS 2's own serialization."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.errors import ErrorCode
+from locoman_planner.model.state import ContactState
+from locoman_planner.report import bag_schemas
+from locoman_planner.report.bag import BagOptions, write_mcap
+from locoman_planner.report.timeline import Timeline
+
+START_NS = 1_765_000_000_123_456_789  # an arbitrary bag time for the plan's t = 0
+TOPICS = {
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/robot_description": "std_msgs/msg/String",
+    "/locoman/latch_events": "locoman_msgs/msg/LatchCommand",
+    "/locoman/scene": "visualization_msgs/msg/MarkerArray",
+}
+
+
+def _ns(duration: dict) -> int:
+    return duration["sec"] * 10 ** 9 + duration["nanosec"]
+
+
+@pytest.fixture(scope="module")
+def d3(wm_scene):
+    """The paper's D3 (one walking step, then module_4 carried to client/c1) as plan data,
+    as `locoman plan --output` writes it, and its Timeline."""
+    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.fields import to_data
+
+    goal = TaskGoal(3, ContactState.initial(wm_scene), object_id="module_4",
+                    place_support="client/c1", place_rotation_index=1, seed=1)
+    result = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(120))
+    assert result.ok, result.message
+    data = to_data(plan_msg(wm_scene, result.value.plan))
+    timeline = Timeline.build(wm_scene, data)
+    assert timeline.ok, timeline.message
+    return data, timeline.value
+
+
+class Bag:
+    """A bag read back: its summary and every message in file order, decoded."""
+
+    def __init__(self, path):
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            self.header = reader.get_header()
+            self.summary = reader.get_summary()
+            self.messages = [(channel.topic, message, decoded) for _, channel, message, decoded
+                             in reader.iter_decoded_messages(log_time_order=False)]
+
+    def on(self, topic):
+        return [(m, d) for t, m, d in self.messages if t == topic]
+
+
+@pytest.fixture(scope="module")
+def written(d3, tmp_path_factory):
+    path = tmp_path_factory.mktemp("bag") / "D3.mcap"
+    outcome = write_mcap(d3[1], path, BagOptions(start_time_ns=START_NS))
+    assert outcome.ok, outcome.message
+    return outcome.value, Bag(path)
+
+
+def test_topics_schemas_and_profile_are_rosbag2s(written):
+    summary, bag = written
+    assert bag.header.profile == "ros2"
+    channels = {c.topic: c for c in bag.summary.channels.values()}
+    assert set(channels) == set(TOPICS)
+    for topic, channel in channels.items():
+        schema = bag.summary.schemas[channel.schema_id]
+        assert (schema.name, schema.encoding, channel.message_encoding) == (
+            TOPICS[topic], "ros2msg", "cdr")
+        (qos,) = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+        # latched as their publishers are: a viewer joining late still gets them
+        latched = topic not in ("/joint_states", "/tf")
+        assert qos["durability"] == ("transient_local" if latched else "volatile"), topic
+        assert qos["reliability"] == "reliable" and qos["history"] == "keep_last"
+        assert qos["depth"] >= 1 and qos["deadline"] == {"sec": 9223372036, "nsec": 854775807}
+        assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+    assert summary.message_counts == {c.topic: bag.summary.statistics.channel_message_counts[i]
+                                      for i, c in bag.summary.channels.items()}
+
+
+def test_schemas_are_the_installed_definitions_with_their_dependencies(written):
+    """Each schema is its .msg file, then each dependency once after a separator line and a
+    `MSG: pkg/Type` line, as `ros2 bag record` writes it."""
+    _, bag = written
+    from ament_index_python.packages import get_package_share_directory
+
+    for schema in bag.summary.schemas.values():
+        text = schema.data.decode()
+        blocks = text.split("\n" + "=" * 80 + "\n")
+        package, _, name = schema.name.split("/")
+        if schema.name != "tf2_msgs/msg/TFMessage":
+            with open(os.path.join(get_package_share_directory(package), "msg",
+                                   f"{name}.msg")) as f:
+                assert blocks[0] == f.read()
+        names = []
+        for block in blocks[1:]:
+            first, _, body = block.partition("\n")
+            assert first.startswith("MSG: ")
+            dep_package, dep_name = first[5:].split("/")
+            with open(os.path.join(get_package_share_directory(dep_package), "msg",
+                                   f"{dep_name}.msg")) as f:
+                assert body == f.read()
+            names.append(first[5:])
+        assert len(names) == len(set(names))
+    tf = next(s for s in bag.summary.schemas.values() if s.name == "tf2_msgs/msg/TFMessage")
+    assert tf.data.decode().startswith("geometry_msgs/TransformStamped[] transforms\n")
+    assert "MSG: geometry_msgs/TransformStamped\n" in tf.data.decode()
+
+
+def test_ros2_reads_the_messages_with_its_own_types(written, d3):
+    """rclpy's typesupport deserializes the bag's CDR into the installed message classes,
+    with the plan's values and the same size as its own serialization: the schemas are
+    the types ROS 2 publishes."""
+    from locoman_msgs.msg import LatchCommand
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from visualization_msgs.msg import MarkerArray
+
+    data, timeline = d3
+    _, bag = written
+    k = len(timeline.t) // 2
+    message, _ = bag.on("/joint_states")[k]
+    state = deserialize_message(message.data, JointState)
+    point = data["trajectory"]["points"][k]
+    assert state.header.stamp.sec * 10 ** 9 + state.header.stamp.nanosec == \
+        START_NS + _ns(point["time_from_start"])
+    order = [list(state.name).index(n) for n in data["trajectory"]["joint_names"]]
+    assert [state.position[i] for i in order] == point["positions"]
+    assert [state.velocity[i] for i in order] == point["velocities"]
+    assert list(state.effort) == timeline.tau[k].tolist()
+    assert len(serialize_message(state)) == len(message.data)
+    message, _ = bag.on("/robot_description")[0]
+    assert deserialize_message(message.data, String).data == timeline.urdf_text
+    for (message, _), command in zip(bag.on("/locoman/latch_events"), data["latch_commands"]):
+        event = deserialize_message(message.data, LatchCommand)
+        assert (event.time_from_start.sec, event.time_from_start.nanosec,
+                event.interface_a, event.interface_b, event.rotation_index, event.latch) == (
+            command["time_from_start"]["sec"], command["time_from_start"]["nanosec"],
+            command["interface_a"], command["interface_b"], command["rotation_index"],
+            command["latch"])
+        assert len(serialize_message(event)) == len(message.data)
+    message, decoded = bag.on("/locoman/scene")[0]
+    markers = deserialize_message(message.data, MarkerArray).markers
+    assert [(m.ns, m.id, m.type, m.header.frame_id, m.text) for m in markers] == [
+        (m.ns, m.id, m.type, m.header.frame_id, m.text) for m in decoded.markers]
+    assert len(serialize_message(MarkerArray(markers=markers))) == len(message.data)
+
+
+def test_counts_and_time_range(written, d3):
+    data, timeline = d3
+    summary, bag = written
+    points = data["trajectory"]["points"]
+    counts = summary.message_counts
+    assert counts["/joint_states"] == counts["/tf"] == len(points) > 1000
+    assert counts["/locoman/latch_events"] == len(data["latch_commands"]) >= 4
+    assert counts["/locoman/scene"] == 1 + len(data["latch_commands"])
+    end = START_NS + _ns(points[-1]["time_from_start"])
+    stats = bag.summary.statistics
+    assert (stats.message_start_time, stats.message_end_time) == (START_NS, end)
+    assert (summary.start_ns, summary.end_ns) == (START_NS, end)
+    stamps = [m.log_time for m, _ in bag.on("/joint_states")]
+    assert stamps[0] == START_NS and stamps[-1] == end
+    assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    log_times = [m.log_time for _, m, _ in bag.messages]
+    assert log_times == sorted(log_times)  # written in time order, as a recorder does
+
+
+def test_every_joint_state_is_the_plans_trajectory_point(written, d3):
+    data, timeline = d3
+    _, bag = written
+    trajectory = data["trajectory"]
+    names = trajectory["joint_names"]
+    states = bag.on("/joint_states")
+    assert len(states) == len(trajectory["points"])
+    for k, ((message, state), point) in enumerate(zip(states, trajectory["points"])):
+        ns = START_NS + _ns(point["time_from_start"])
+        assert message.log_time == message.publish_time == ns
+        assert state.header.stamp.sec * 10 ** 9 + state.header.stamp.nanosec == ns
+        order = [state.name.index(n) for n in names]
+        assert len(state.name) == len(names)
+        assert [state.position[i] for i in order] == point["positions"]
+        assert [state.velocity[i] for i in order] == point["velocities"]
+        assert list(state.effort) == timeline.tau[k].tolist()
+
+
+def _matrix(transform) -> np.ndarray:
+    r, t = transform.rotation, transform.translation
+    h = np.eye(4)
+    h[:3, :3] = pin.Quaternion(r.w, r.x, r.y, r.z).normalized().toRotationMatrix()
+    h[:3, 3] = [t.x, t.y, t.z]
+    return h
+
+
+def _parents(bag):
+    static = {t.child_frame_id: (t.header.frame_id, _matrix(t.transform))
+              for _, d in bag.on("/tf_static") for t in d.transforms}
+    return static, [(m, {t.child_frame_id: (t.header.frame_id, _matrix(t.transform))
+                         for t in d.transforms}, d) for m, d in bag.on("/tf")]
+
+
+def test_tf_is_one_tree_at_every_time(written, d3):
+    """Every frame has one parent (the same one all along) and reaches world."""
+    _, bag = written
+    static, dynamic = _parents(bag)
+    parent_of = {child: parent for child, (parent, _) in static.items()}
+    for _, frames, decoded in dynamic:
+        assert len(frames) == len(decoded.transforms)  # no child twice in a message
+        for child, (parent, _) in frames.items():
+            assert child not in static
+            assert parent_of.setdefault(child, parent) == parent
+    for frame in parent_of:
+        seen = set()
+        while frame != "world":
+            assert frame not in seen
+            seen.add(frame)
+            frame = parent_of[frame]
+    timeline = d3[1]
+    assert set(timeline.link_names) | {f"object/{o}" for o in timeline.object_ids} \
+        | {f"support/{s}" for s in timeline.scene.supports} | {"grounded_si"} == set(parent_of)
+
+
+def test_chaining_tf_from_world_puts_every_link_where_the_timeline_says(written, d3):
+    _, timeline = d3
+    _, bag = written
+    static, dynamic = _parents(bag)
+    grounded = [s.grounded_end_effector for s in timeline.states]
+    switches = [k for k in range(1, len(grounded)) if grounded[k] != grounded[k - 1]]
+    held = [k for k, s in enumerate(timeline.states) if s.grasp is not None]
+    assert switches and held  # D3 walks, then carries module_4
+    samples = sorted(set(range(0, len(dynamic), 40)) | {len(dynamic) - 1, held[len(held) // 2]}
+                     | {k + d for k in switches for d in (-1, 0, 1)})
+    for k in samples:
+        message, frames, _ = dynamic[k]
+        assert message.log_time == START_NS + int(round(timeline.t[k] * 1e9))
+        frames = {**frames, **static}
+
+        def world(frame):
+            h = np.eye(4)
+            while frame != "world":
+                parent, local = frames[frame]
+                h = local @ h
+                frame = parent
+            return h
+
+        for i, link in enumerate(timeline.link_names):
+            expected = timeline.link_poses[k, i]
+            h = world(link)
+            assert np.abs(h[:3, 3] - expected[:3]).max() < 1e-9, (k, link)
+            rotation = pin.Quaternion(expected[6], *expected[3:6]).toRotationMatrix()
+            assert np.abs(h[:3, :3] - rotation).max() < 1e-9, (k, link)
+        for i, object_id in enumerate(timeline.object_ids):
+            h = world(f"object/{object_id}")
+            assert np.abs(h[:3, 3] - timeline.object_poses[k, i, :3]).max() < 1e-9
+
+
+def test_static_parts_and_the_urdf_come_first_and_once(written, d3):
+    _, timeline = d3
+    _, bag = written
+    topics = [t for t, _, _ in bag.messages]
+    assert topics.count("/tf_static") == topics.count("/robot_description") == 1
+    assert set(topics[:2]) == {"/tf_static", "/robot_description"}
+    (message, description), = bag.on("/robot_description")
+    assert description.data == timeline.urdf_text and message.log_time == START_NS
+    (message, tf_static), = bag.on("/tf_static")
+    assert message.log_time == START_NS
+    supports = {t.child_frame_id: t for t in tf_static.transforms if t.header.frame_id == "world"}
+    for support in timeline.scene.supports.values():
+        h = _matrix(supports[f"support/{support.id}"].transform)
+        assert np.abs(h - support.pose.homogeneous).max() < 1e-12
+
+
+def test_latch_events_and_the_scene_markers(written, d3, wm_scene):
+    data, _ = d3
+    _, bag = written
+    events = bag.on("/locoman/latch_events")
+    for (message, event), command in zip(events, data["latch_commands"]):
+        assert message.log_time == START_NS + _ns(command["time_from_start"])
+        assert (event.interface_a, event.interface_b, event.rotation_index, event.latch) == (
+            command["interface_a"], command["interface_b"], command["rotation_index"],
+            command["latch"])
+    scenes = bag.on("/locoman/scene")
+    assert [m.log_time for m, _ in scenes] == [START_NS] + [m.log_time for m, _ in events]
+    markers = scenes[0][1].markers
+    by_ns = {}
+    for marker in markers:
+        by_ns.setdefault(marker.ns, []).append(marker)
+    assert len(by_ns["bodies"]) == len(wm_scene.bodies)
+    assert len(by_ns["supports"]) == len(by_ns["support_labels"]) == len(wm_scene.supports)
+    assert len(by_ns["rotation_marks"]) == 4 * len(wm_scene.supports)
+    assert {m.text for m in by_ns["support_labels"]} == set(wm_scene.supports)
+    objects = by_ns["objects"]
+    assert {m.header.frame_id for m in objects} == {f"object/{o}" for o in wm_scene.objects}
+    assert all(m.frame_locked for m in objects)
+    assert len({(m.ns, m.id) for m in markers}) == len(markers)  # ids unique per namespace
+    # the marks sit on the support's face around its centre, mark 1 on its x axis
+    support = next(iter(wm_scene.supports.values()))
+    mark = by_ns["rotation_marks"][0].pose.position
+    local = support.pose.actInv(np.array([mark.x, mark.y, mark.z]))
+    assert local[0] > 0 and abs(local[1]) < 1e-12 and abs(local[2]) < 1e-12
+
+
+def test_the_same_plan_gives_the_same_bytes_and_tf_can_be_thinned(d3, tmp_path):
+    _, timeline = d3
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    assert write_mcap(timeline, a, BagOptions(start_time_ns=5)).ok
+    assert write_mcap(timeline, b, BagOptions(start_time_ns=5)).ok
+    assert a.read_bytes() == b.read_bytes()
+    thin = write_mcap(timeline, tmp_path / "thin.mcap", BagOptions(tf_rate=10.0))
+    assert thin.ok, thin.message
+    count = thin.value.message_counts["/tf"]
+    stamps = [m.log_time for m, _ in Bag(tmp_path / "thin.mcap").on("/tf")]
+    assert stamps[0] == 0 and stamps[-1] == int(round(timeline.duration * 1e9))
+    assert timeline.duration * 10 <= count <= timeline.duration * 10 + 20
+    assert np.diff(stamps).min() > 0
+
+
+def test_a_path_that_cannot_be_written_fails_clearly_and_leaves_no_file(d3, tmp_path):
+    _, timeline = d3
+    missing = tmp_path / "no_such_dir" / "plan.mcap"
+    outcome = write_mcap(timeline, missing)
+    assert not outcome.ok and outcome.code == ErrorCode.INVALID_GOAL
+    assert str(missing.parent) in outcome.message and "no directory" in outcome.message
+    assert not missing.parent.exists()
+    outcome = write_mcap(timeline, tmp_path)
+    assert not outcome.ok and "directory" in outcome.message
+    read_only = tmp_path / "ro"
+    read_only.mkdir()
+    read_only.chmod(0o500)
+    try:
+        outcome = write_mcap(timeline, read_only / "plan.mcap")
+        if os.geteuid() != 0:  # root writes anywhere
+            assert not outcome.ok and "cannot write the bag" in outcome.message
+            assert list(read_only.iterdir()) == []
+    finally:
+        read_only.chmod(0o700)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ro"]
+
+
+def test_options_are_validated():
+    for bad in ({"start_time_ns": -1}, {"start_time_ns": 1.5}, {"tf_rate": -1.0},
+                {"tf_rate": float("nan")}, {"compression": "gzip"}, {"support_radius": 0.0}):
+        with pytest.raises(ValueError):
+            BagOptions(**bad)
+
+
+def test_tf_messages_hash_is_computed_as_rosidl_does():
+    """TFMessage has no installed description here: its hash is built from its field's
+    type, the way that reproduces an installed message of the same shape exactly."""
+    made = bag_schemas.sequence_of("visualization_msgs/msg/MarkerArray",
+                                   "visualization_msgs/msg/Marker", "markers")
+    assert bag_schemas._rihs01(made) == bag_schemas.type_hash(
+        "visualization_msgs/msg/MarkerArray")
+    assert bag_schemas.type_hash("tf2_msgs/msg/TFMessage").startswith("RIHS01_")
