@@ -370,3 +370,39 @@ def test_tf_messages_hash_is_computed_as_rosidl_does():
     assert bag_schemas._rihs01(made) == bag_schemas.type_hash(
         "visualization_msgs/msg/MarkerArray")
     assert bag_schemas.type_hash("tf2_msgs/msg/TFMessage").startswith("RIHS01_")
+
+
+def test_the_fast_encoders_write_what_the_generic_one_writes(d3):
+    """/joint_states and /tf are encoded by report.bag_cdr; mcap_ros2's encoder, driven by
+    the schema text, writes the same bytes."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from locoman_planner.report import bag_cdr
+    from locoman_planner.report.bag_tf import build_tree
+
+    _, timeline = d3
+    def encoder(name):
+        return serialize_dynamic(name, bag_schemas.full_text(name))[name]
+
+    joint_state = encoder("sensor_msgs/msg/JointState")
+    tf = encoder("tf2_msgs/msg/TFMessage")
+    rows = np.array([0, len(timeline.t) // 3, len(timeline.t) - 1])
+    tree = build_tree(timeline, rows)
+    for i, k in enumerate(rows):
+        ns = START_NS + 10 ** 9 * i + 7
+        stamp = {"sec": ns // 10 ** 9, "nanosec": ns % 10 ** 9}
+        expected = joint_state({"header": {"stamp": stamp, "frame_id": ""},
+                                "name": timeline.joint_names, "position": timeline.q[k].tolist(),
+                                "velocity": timeline.v[k].tolist(),
+                                "effort": timeline.tau[k].tolist()})
+        assert bag_cdr.joint_state(ns, [n.encode() for n in timeline.joint_names],
+                                   timeline.q[k], timeline.v[k], timeline.tau[k]) == expected
+        transforms = [{"header": {"stamp": stamp, "frame_id": e.parent},
+                       "child_frame_id": e.child,
+                       "transform": {"translation": dict(zip("xyz", e.poses[i, :3].tolist())),
+                                     "rotation": dict(zip("xyzw", e.poses[i, 3:].tolist()))}}
+                      for e in tree.dynamic]
+        assert bag_cdr.tf_message(ns, [(e.parent.encode(), e.child.encode())
+                                       for e in tree.dynamic],
+                                  np.stack([e.poses[i] for e in tree.dynamic])) == tf(
+            {"transforms": transforms})

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.report import bag_schemas
+from locoman_planner.report import bag_cdr, bag_schemas
 from locoman_planner.report.bag_scene import scene_markers
 from locoman_planner.report.bag_tf import TfTree, TreeError, build_tree
 
@@ -173,11 +173,11 @@ def stamp(ns: int) -> dict:
     return {"sec": ns // 10 ** 9, "nanosec": ns % 10 ** 9}
 
 
-def _transforms(edges, i: int | None, header_stamp: dict) -> list[dict]:
+def _transforms(edges, header_stamp: dict) -> list[dict]:
+    """The fixed ``edges`` as TransformStamped data."""
     result = []
     for edge in edges:
-        pose = edge.poses if i is None else edge.poses[i]
-        x, y, z, qx, qy, qz, qw = pose.tolist()
+        x, y, z, qx, qy, qz, qw = edge.poses.tolist()
         result.append({"header": {"stamp": header_stamp, "frame_id": edge.parent},
                        "child_frame_id": edge.child,
                        "transform": {"translation": {"x": x, "y": y, "z": z},
@@ -208,15 +208,15 @@ def _write(stream, timeline, options: BagOptions, tree: TfTree, rows: np.ndarray
              "topic_type_hash": bag_schemas.type_hash(type_name)})
     counts = {topic: 0 for topic in TOPICS}
 
-    def put(topic: str, ns: int, message: dict) -> None:
-        data = encoders[TOPICS[topic][0]](message)
+    def put(topic: str, ns: int, message: dict | bytes) -> None:
+        data = message if isinstance(message, bytes) else encoders[TOPICS[topic][0]](message)
         writer.add_message(channels[topic], log_time=ns, data=data, publish_time=ns,
                            sequence=counts[topic])
         counts[topic] += 1
 
     start = options.start_time_ns
     put("/robot_description", start, {"data": timeline.urdf_text})
-    put("/tf_static", start, {"transforms": _transforms(tree.static, None, stamp(start))})
+    put("/tf_static", start, {"transforms": _transforms(tree.static, stamp(start))})
     markers = [(start, scene_markers(timeline.scene, stamp(start), options.support_radius,
                                      options.support_thickness))]
     events = [(bag_time(options, e.time), e) for e in timeline.latch_events]
@@ -224,7 +224,9 @@ def _write(stream, timeline, options: BagOptions, tree: TfTree, rows: np.ndarray
         markers.append((ns, scene_markers(timeline.scene, stamp(ns), options.support_radius,
                                           options.support_thickness)))
     tf_at = {int(k): i for i, k in enumerate(rows)}
-    names = list(timeline.joint_names)
+    names = [name.encode() for name in timeline.joint_names]
+    tf_frames = [(e.parent.encode(), e.child.encode()) for e in tree.dynamic]
+    tf_poses = np.stack([e.poses for e in tree.dynamic], axis=1)  # (rows, edges, 7)
     marker_next, event_next = 0, 0
     for k, t in enumerate(timeline.t):
         ns = bag_time(options, float(t))
@@ -236,13 +238,10 @@ def _write(stream, timeline, options: BagOptions, tree: TfTree, rows: np.ndarray
             put("/locoman/latch_events", events[event_next][0],
                 _latch_message(events[event_next][1]))
             event_next += 1
-        header = {"stamp": stamp(ns), "frame_id": ""}
-        put("/joint_states", ns, {"header": header, "name": names,
-                                  "position": timeline.q[k].tolist(),
-                                  "velocity": timeline.v[k].tolist(),
-                                  "effort": timeline.tau[k].tolist()})
+        put("/joint_states", ns, bag_cdr.joint_state(ns, names, timeline.q[k], timeline.v[k],
+                                                     timeline.tau[k]))
         if k in tf_at:
-            put("/tf", ns, {"transforms": _transforms(tree.dynamic, tf_at[k], stamp(ns))})
+            put("/tf", ns, bag_cdr.tf_message(ns, tf_frames, tf_poses[tf_at[k]]))
     for ns, message in markers[marker_next:]:  # events after the last point
         put("/locoman/scene", ns, message)
     for ns, event in events[event_next:]:

@@ -176,12 +176,12 @@ def check_tree(root: str, edges: list[tuple[str, str]]) -> None:
         if b == root:
             raise TreeError(f"the root frame {root} has a parent, {a}")
         parent[b] = a
-    for frame in parent:
-        seen = {frame}
+    for start in parent:
+        frame, seen = start, {start}
         while frame != root:
             frame = parent.get(frame)
             if frame is None:
-                raise TreeError(f"a frame does not reach {root}")
+                raise TreeError(f"the frame {start} does not hang from {root}")
             if frame in seen:
                 raise TreeError(f"the frames around {frame} form a cycle")
             seen.add(frame)
