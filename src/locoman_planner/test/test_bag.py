@@ -238,16 +238,10 @@ def test_tf_is_one_tree_at_every_time(written, d3):
         | {f"support/{s}" for s in timeline.scene.supports} | {"grounded_si"} == set(parent_of)
 
 
-def test_chaining_tf_from_world_puts_every_link_where_the_timeline_says(written, d3):
-    _, timeline = d3
-    _, bag = written
+def _check_chained_poses(bag, timeline, samples):
+    """Chaining /tf and /tf_static from world to each link and object at the /tf messages
+    ``samples`` gives the Timeline's world poses, to 1e-9 m and 1e-9 (rotation matrices)."""
     static, dynamic = _parents(bag)
-    grounded = [s.grounded_end_effector for s in timeline.states]
-    switches = [k for k in range(1, len(grounded)) if grounded[k] != grounded[k - 1]]
-    held = [k for k, s in enumerate(timeline.states) if s.grasp is not None]
-    assert switches and held  # D3 walks, then carries module_4
-    samples = sorted(set(range(0, len(dynamic), 40)) | {len(dynamic) - 1, held[len(held) // 2]}
-                     | {k + d for k in switches for d in (-1, 0, 1)})
     for k in samples:
         message, frames, _ = dynamic[k]
         assert message.log_time == START_NS + int(round(timeline.t[k] * 1e9))
@@ -270,6 +264,46 @@ def test_chaining_tf_from_world_puts_every_link_where_the_timeline_says(written,
         for i, object_id in enumerate(timeline.object_ids):
             h = world(f"object/{object_id}")
             assert np.abs(h[:3, 3] - timeline.object_poses[k, i, :3]).max() < 1e-9
+
+
+def test_chaining_tf_from_world_puts_every_link_where_the_timeline_says(written, d3):
+    _, timeline = d3
+    _, bag = written
+    grounded = [s.grounded_end_effector for s in timeline.states]
+    switches = [k for k in range(1, len(grounded)) if grounded[k] != grounded[k - 1]]
+    held = [k for k, s in enumerate(timeline.states) if s.grasp is not None]
+    assert switches and held  # D3 walks, then carries module_4
+    samples = sorted(set(range(0, len(timeline.t), 40)) | {len(timeline.t) - 1}
+                     | {held[len(held) // 2]} | {k + d for k in switches for d in (-1, 0, 1)})
+    _check_chained_poses(bag, timeline, samples)
+
+
+def test_the_multi_arm_robots_bag_is_one_tree_too(mar_scene, tmp_path):
+    """MIRROR's MAR (two arms and a torso, its URDF rooted at the torso) walking one step
+    (the task L6): the tree and the chained poses, as for the WM."""
+    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.fields import to_data
+
+    goal = TaskGoal(1, ContactState.initial(mar_scene), target_support="backplane/pp1m1",
+                    seed=1)
+    result = TaskPlanner(mar_scene, TaskOptions()).plan(goal, Progress(60))
+    assert result.ok, result.message
+    timeline = Timeline.build(mar_scene, to_data(plan_msg(mar_scene, result.value.plan)))
+    assert timeline.ok, timeline.message
+    timeline = timeline.value
+    outcome = write_mcap(timeline, tmp_path / "L6.mcap", BagOptions(start_time_ns=START_NS))
+    assert outcome.ok, outcome.message
+    bag = Bag(tmp_path / "L6.mcap")
+    static, dynamic = _parents(bag)
+    parent_of = {child: parent for child, (parent, _) in static.items()}
+    for _, frames, _ in dynamic:
+        for child, (parent, _) in frames.items():
+            assert parent_of.setdefault(child, parent) == parent
+    assert parent_of["grounded_si"] == "world"
+    tree = timeline.scene.robot.tree
+    (root,) = set(tree.links) - {j.child for j in tree.joints}
+    assert root == "torso" and parent_of[root] == "grounded_si"
+    _check_chained_poses(bag, timeline, range(0, len(timeline.t), 25))
 
 
 def test_static_parts_and_the_urdf_come_first_and_once(written, d3):
@@ -406,3 +440,15 @@ def test_the_fast_encoders_write_what_the_generic_one_writes(d3):
                                        for e in tree.dynamic],
                                   np.stack([e.poses[i] for e in tree.dynamic])) == tf(
             {"transforms": transforms})
+
+
+def test_check_tree_refuses_two_parents_cycles_and_loose_frames():
+    from locoman_planner.report.bag_tf import TreeError, check_tree
+
+    check_tree("world", [("world", "a"), ("a", "b"), ("world", "c")])
+    for edges, words in (([("world", "a"), ("b", "a")], "two parents"),
+                         ([("world", "a"), ("b", "c"), ("c", "b")], "cycle"),
+                         ([("world", "a"), ("x", "b")], "does not hang from world"),
+                         ([("a", "world")], "root frame")):
+        with pytest.raises(TreeError, match=words):
+            check_tree("world", edges)
