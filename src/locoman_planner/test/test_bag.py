@@ -58,7 +58,7 @@ class Bag:
 
     def __init__(self, path):
         with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            reader = make_reader(f, validate_crcs=True, decoder_factories=[DecoderFactory()])
             self.header = reader.get_header()
             self.summary = reader.get_summary()
             self.messages = [(channel.topic, message, decoded) for _, channel, message, decoded
@@ -92,6 +92,12 @@ def test_topics_schemas_and_profile_are_rosbag2s(written):
         assert qos["reliability"] == "reliable" and qos["history"] == "keep_last"
         assert qos["depth"] >= 1 and qos["deadline"] == {"sec": 9223372036, "nsec": 854775807}
         assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+    # read once more as a stream, the whole file with every CRC checked, as a player does
+    from mcap.reader import NonSeekingReader
+
+    with open(summary.path, "rb") as f:
+        streamed = sum(1 for _ in NonSeekingReader(f, validate_crcs=True).iter_messages())
+    assert streamed == len(bag.messages) == bag.summary.statistics.message_count
     assert summary.message_counts == {c.topic: bag.summary.statistics.channel_message_counts[i]
                                       for i, c in bag.summary.channels.items()}
 

@@ -194,7 +194,8 @@ def _write(stream, timeline, options: BagOptions, tree: TfTree, rows: np.ndarray
 
     compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                    "none": CompressionType.NONE}[options.compression]
-    writer = Writer(stream, chunk_size=options.chunk_size, compression=compression)
+    writer = Writer(stream, chunk_size=options.chunk_size, compression=compression,
+                    enable_data_crcs=True)  # as rosbag2's writer: a CRC for the data section too
     writer.start(profile="ros2", library=f"locoman mcap-ros2-support/{ros2_version}")
     encoders, schema_ids, channels = {}, {}, {}
     for topic, (type_name, latched, depth) in TOPICS.items():
