@@ -26,6 +26,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +34,9 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.report import bag_cdr, bag_schemas
 from locoman_planner.report.bag_scene import scene_markers
 from locoman_planner.report.bag_tf import TfTree, TreeError, build_tree
+
+if TYPE_CHECKING:
+    from locoman_planner.report.timeline import LatchEvent, Timeline
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STRING = "std_msgs/msg/String"
@@ -93,7 +97,7 @@ class BagSummary:
     write_seconds: float = 0.0  # wall time
 
 
-def write_mcap(timeline, path: Path | str, options: BagOptions | None = None
+def write_mcap(timeline: Timeline, path: Path | str, options: BagOptions | None = None
                ) -> Outcome[BagSummary]:
     """Write ``timeline`` (report.timeline.Timeline) as a ROS 2 bag to ``path`` (.mcap).
     INVALID_GOAL when the path cannot be written, INTERNAL_ERROR when a definition is
@@ -104,7 +108,8 @@ def write_mcap(timeline, path: Path | str, options: BagOptions | None = None
     directory = path.parent if str(path.parent) else Path(".")
     if not directory.is_dir():
         return Outcome.failure(ErrorCode.INVALID_GOAL,
-                               f"cannot write the bag {path}: there is no directory {directory}")
+                               f"cannot write the bag {path}: there is no directory {directory} "
+                               "(create it first)")
     if path.is_dir():
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"cannot write the bag {path}: it is a directory")
@@ -146,9 +151,9 @@ def _remove(partial: str) -> None:
         pass
 
 
-def tf_rows(timeline, rate: float) -> np.ndarray:
-    """The trajectory points that get a /tf message: all, or at most ``rate`` per second of
-    plan time, with the first, the last and each point where the grounding changes."""
+def tf_rows(timeline: Timeline, rate: float) -> np.ndarray:
+    """The trajectory points that get a /tf message: all, or about ``rate`` per second of
+    plan time plus the first, the last and each point where the grounding changes."""
     n = len(timeline.t)
     if rate <= 0 or n <= 2:
         return np.arange(n)
@@ -185,7 +190,7 @@ def _transforms(edges, header_stamp: dict) -> list[dict]:
     return result
 
 
-def _write(stream, timeline, options: BagOptions, tree: TfTree, rows: np.ndarray,
+def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: np.ndarray,
            schemas: dict[str, str]) -> tuple[dict[str, int], int, int]:
     from mcap.well_known import MessageEncoding, SchemaEncoding
     from mcap.writer import CompressionType, Writer
@@ -252,7 +257,7 @@ def _write(stream, timeline, options: BagOptions, tree: TfTree, rows: np.ndarray
     return counts, start, last
 
 
-def _latch_message(event) -> dict:
+def _latch_message(event: LatchEvent) -> dict:
     whole = int(round(event.time * 1e9))
     return {"time_from_start": stamp(whole), "interface_a": event.interface_a,
             "interface_b": event.interface_b, "rotation_index": event.rotation_index,

@@ -6,11 +6,17 @@ the message's field layout, for the bag's CDR encoder. Sizes in m; colours RGBA 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from locoman_planner.model.spatial import mating_frame
 from locoman_planner.report.bag_tf import object_frame, pose7
 from locoman_planner.report.data import MARK_RADIUS
+
+if TYPE_CHECKING:
+    from locoman_planner.model.scene import Scene, Support
+    from locoman_planner.model.urdf import Shape
 
 CUBE, SPHERE, CYLINDER, TEXT_VIEW_FACING = 1, 2, 3, 9
 
@@ -32,7 +38,7 @@ def _colour(rgba) -> dict:
     return dict(zip("rgba", (float(c) for c in rgba)))
 
 
-def _shape_marker(shape) -> tuple[int, dict]:
+def _shape_marker(shape: Shape) -> tuple[int, dict]:
     """Marker type and scale of a scene shape (boxes full sizes, cylinders along z)."""
     if shape.kind == "box":
         return CUBE, dict(zip("xyz", (float(d) for d in shape.dims)))
@@ -56,7 +62,7 @@ def _at(h: np.ndarray, offset) -> np.ndarray:
     return pose7(moved)
 
 
-def rotation_marks(support) -> list[np.ndarray]:
+def rotation_marks(support: Support) -> list[np.ndarray]:
     """The world positions (m) of a support's four rotation-index marks, where the HTML
     report draws them: mark r where an SI latched with rotation index r has its x axis,
     MARK_RADIUS from the centre."""
@@ -64,7 +70,7 @@ def rotation_marks(support) -> list[np.ndarray]:
             for r in (1, 2, 3, 4)]
 
 
-def scene_markers(scene, stamp: dict, disc_radius: float, disc_thickness: float) -> dict:
+def scene_markers(scene: Scene, stamp: dict, disc_radius: float, disc_thickness: float) -> dict:
     """The MarkerArray of ``scene`` at ``stamp`` ({sec, nanosec})."""
     world = scene.frame_id
     markers = []

@@ -12,8 +12,13 @@ switches. Poses are (x, y, z, qx, qy, qz, qw), m; rotations as unit quaternions 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from locoman_planner.model.urdf import RobotTree
+    from locoman_planner.report.timeline import Timeline
 
 GROUNDED_SI = "grounded_si"
 
@@ -42,25 +47,6 @@ class TfTree:
 
 class TreeError(ValueError):
     """The transforms do not form one tree."""
-
-
-def homogeneous(pose: np.ndarray) -> np.ndarray:
-    """(..., 7) poses as (..., 4, 4) transforms."""
-    pose = np.asarray(pose, dtype=float)
-    x, y, z, w = (pose[..., i] for i in range(3, 7))
-    h = np.zeros(pose.shape[:-1] + (4, 4))
-    h[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    h[..., 0, 1] = 2 * (x * y - z * w)
-    h[..., 0, 2] = 2 * (x * z + y * w)
-    h[..., 1, 0] = 2 * (x * y + z * w)
-    h[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    h[..., 1, 2] = 2 * (y * z - x * w)
-    h[..., 2, 0] = 2 * (x * z - y * w)
-    h[..., 2, 1] = 2 * (y * z + x * w)
-    h[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    h[..., :3, 3] = pose[..., :3]
-    h[..., 3, 3] = 1.0
-    return h
 
 
 def pose7(h: np.ndarray) -> np.ndarray:
@@ -104,7 +90,8 @@ def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return h
 
 
-def joint_transforms(tree, joint_names: list[str], q: np.ndarray) -> dict[str, np.ndarray]:
+def joint_transforms(tree: RobotTree, joint_names: list[str], q: np.ndarray
+                     ) -> dict[str, np.ndarray]:
     """Each URDF joint's child frame in its parent's at every point of ``q`` (N, nq, physical
     order of ``joint_names``): (N, 4, 4), fixed joints too."""
     result = {}
@@ -118,7 +105,7 @@ def joint_transforms(tree, joint_names: list[str], q: np.ndarray) -> dict[str, n
     return result
 
 
-def root_link(tree) -> str:
+def root_link(tree: RobotTree) -> str:
     children = {j.child for j in tree.joints}
     roots = [name for name in tree.links if name not in children]
     if len(roots) != 1:
@@ -126,7 +113,7 @@ def root_link(tree) -> str:
     return roots[0]
 
 
-def build_tree(timeline, rows: np.ndarray) -> TfTree:
+def build_tree(timeline: Timeline, rows: np.ndarray) -> TfTree:
     """The tree at the trajectory points ``rows`` (indices into ``timeline.t``)."""
     robot = timeline.scene.robot
     tree = robot.tree
