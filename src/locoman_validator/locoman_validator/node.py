@@ -110,35 +110,8 @@ class ValidatorNode(LocomanNode):
         if not outcome.ok:
             response.valid = False
             return response
-        report = outcome.value
-        response.valid = report.valid
-        response.violations = [Violation(code=v.code, time=float(v.time), subject=v.subject,
-                                         value=float(v.value), limit=float(v.limit),
-                                         message=v.message) for v in report.violations]
-        response.max_torque_ratio = float(report.max_torque_ratio)
-        response.max_wrench_ratio = float(report.max_wrench_ratio)
-        response.max_velocity_ratio = float(report.max_velocity_ratio)
-        response.max_acceleration_ratio = float(report.max_acceleration_ratio)
-        response.min_clearance = float(report.min_clearance)
-        response.clearance_pair = report.clearance_pair
-        response.simulated_duration = float(report.simulated_duration)
-        if request.include_profiles:
-            profile = JointTrajectory(joint_names=list(self.scene.robot.joint_names))
-            profile.points = [JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist(),
-                                                   effort=tau.tolist(), time_from_start=duration_msg(t))
-                              for t, q, v, tau in zip(report.profile_times, report.positions,
-                                                      report.velocities, report.torques)]
-            response.torque_profile = profile
-            wrenches: dict[str, WrenchProfile] = {}
-            for t, interface, w in report.wrenches:
-                entry = wrenches.setdefault(interface, WrenchProfile(interface=interface))
-                entry.time.append(float(t))
-                message = Wrench()
-                message.force.x, message.force.y, message.force.z = map(float, w[:3])
-                message.torque.x, message.torque.y, message.torque.z = map(float, w[3:])
-                entry.wrench.append(message)
-            response.wrench_profiles = list(wrenches.values())
-        return response
+        return fill_response(response, outcome.value, self.scene.robot.joint_names,
+                             request.include_profiles)
 
     def _stoppable(self, work) -> Outcome:
         """Run ``work`` in a thread of its own, so that a stop is answered at once: the
@@ -158,42 +131,81 @@ class ValidatorNode(LocomanNode):
         return box["outcome"]
 
     def _run(self, request: ValidatePlan.Request) -> Outcome:
-        plan = request.plan
-        start = plan.start
-        state = build_contact_state(
-            self.scene, start.grounded_end_effector, start.base_support,
-            int(start.base_rotation_index), list(start.joint_state.name),
-            list(start.joint_state.position), start.held_object, start.holding_end_effector,
-            start.grasp_interface, int(start.tip_rotation_index))
-        if not state.ok:
-            return state
-        points = plan.trajectory.points
-        if not points:
-            return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan has no trajectory points.")
-        if len(points) > self.validator.options.max_points:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"The trajectory has {len(points)} points; this validator "
-                                   f"takes at most {self.validator.options.max_points} "
-                                   "(max_points).")
-        joints = len(plan.trajectory.joint_names)
-
-        def column(name):
-            rows = [list(getattr(p, name)) for p in points]
-            return np.array(rows, dtype=float) if all(len(r) == joints for r in rows) else None
-
-        q = column("positions")
-        if q is None:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   "Every trajectory point needs one position per joint.")
-        plan_input = PlanInput(
-            list(plan.trajectory.joint_names),
-            np.array([seconds(p.time_from_start) for p in points]), q, column("velocities"),
-            column("accelerations"),
-            [LatchCommand(seconds(c.time_from_start), c.interface_a, c.interface_b,
-                          int(c.rotation_index), bool(c.latch)) for c in plan.latch_commands],
-            state.value, plan.robot, plan.scene)
-        return self.validator.validate(plan_input, profiles=request.include_profiles,
+        plan_input = plan_input_from_msg(self.scene, request.plan,
+                                         self.validator.options.max_points)
+        if not plan_input.ok:
+            return plan_input
+        return self.validator.validate(plan_input.value, profiles=request.include_profiles,
                                        should_stop=self.stopping.is_set)
+
+
+def plan_input_from_msg(scene, plan, max_points: int) -> Outcome[PlanInput]:
+    """A Plan message as the validator reads it, or INVALID_GOAL with the reason."""
+    start = plan.start
+    state = build_contact_state(
+        scene, start.grounded_end_effector, start.base_support,
+        int(start.base_rotation_index), list(start.joint_state.name),
+        list(start.joint_state.position), start.held_object, start.holding_end_effector,
+        start.grasp_interface, int(start.tip_rotation_index))
+    if not state.ok:
+        return state
+    points = plan.trajectory.points
+    if not points:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan has no trajectory points.")
+    if len(points) > max_points:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"The trajectory has {len(points)} points; this validator "
+                               f"takes at most {max_points} (max_points).")
+    joints = len(plan.trajectory.joint_names)
+
+    def column(name):
+        rows = [list(getattr(p, name)) for p in points]
+        return np.array(rows, dtype=float) if all(len(r) == joints for r in rows) else None
+
+    q = column("positions")
+    if q is None:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               "Every trajectory point needs one position per joint.")
+    return Outcome.success(PlanInput(
+        list(plan.trajectory.joint_names),
+        np.array([seconds(p.time_from_start) for p in points]), q, column("velocities"),
+        column("accelerations"),
+        [LatchCommand(seconds(c.time_from_start), c.interface_a, c.interface_b,
+                      int(c.rotation_index), bool(c.latch)) for c in plan.latch_commands],
+        state.value, plan.robot, plan.scene))
+
+
+def fill_response(response: ValidatePlan.Response, report, joint_names: list[str],
+                  include_profiles: bool) -> ValidatePlan.Response:
+    """The report's verdict, figures and (when asked) profiles, in ``response``."""
+    response.valid = report.valid
+    response.violations = [Violation(code=v.code, time=float(v.time), subject=v.subject,
+                                     value=float(v.value), limit=float(v.limit),
+                                     message=v.message) for v in report.violations]
+    response.max_torque_ratio = float(report.max_torque_ratio)
+    response.max_wrench_ratio = float(report.max_wrench_ratio)
+    response.max_velocity_ratio = float(report.max_velocity_ratio)
+    response.max_acceleration_ratio = float(report.max_acceleration_ratio)
+    response.min_clearance = float(report.min_clearance)
+    response.clearance_pair = report.clearance_pair
+    response.simulated_duration = float(report.simulated_duration)
+    if include_profiles:
+        profile = JointTrajectory(joint_names=list(joint_names))
+        profile.points = [JointTrajectoryPoint(positions=q.tolist(), velocities=v.tolist(),
+                                               effort=tau.tolist(), time_from_start=duration_msg(t))
+                          for t, q, v, tau in zip(report.profile_times, report.positions,
+                                                  report.velocities, report.torques)]
+        response.torque_profile = profile
+        wrenches: dict[str, WrenchProfile] = {}
+        for t, interface, w in report.wrenches:
+            entry = wrenches.setdefault(interface, WrenchProfile(interface=interface))
+            entry.time.append(float(t))
+            message = Wrench()
+            message.force.x, message.force.y, message.force.z = map(float, w[:3])
+            message.torque.x, message.torque.y, message.torque.z = map(float, w[3:])
+            entry.wrench.append(message)
+        response.wrench_profiles = list(wrenches.values())
+    return response
 
 
 def main(args: list[str] | None = None) -> int:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from locoman_planner.contact.graph import FAILED, NO_IK, NOT_TRIED, PLANNED, SearchGraph
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.ik import chain_reach
@@ -102,6 +103,7 @@ class _Node:
     cost: float
     parent: _Node | None = None
     step: WalkStep | None = None
+    index: int = -1  # in the recorded SearchGraph, if any
 
 
 @dataclass
@@ -136,11 +138,13 @@ class LocomotionPlanner:
     def plan(self, start: ContactState, target: str, target_rotation_index: int,
              target_end_effector: str, seed: int, progress: Progress,
              other_support: str = "", other_rotation_index: int = 0,
-             groundings: set[tuple[str, int]] | None = None) -> Outcome[LocomotionResult]:
+             groundings: set[tuple[str, int]] | None = None,
+             graph: SearchGraph | None = None) -> Outcome[LocomotionResult]:
         """Steps from ``start`` until ``target_end_effector`` ("" = any) is latched on
         ``target`` with ``target_rotation_index`` (0 = any), or, when ``groundings`` is
         given, with one of those (end effector, rotation index) pairs. ``other_support``:
-        where the free end effector is latched at the start ("" = nowhere)."""
+        where the free end effector is latched at the start ("" = nowhere). ``graph``, when
+        given, records the states reached and the steps tried (contact/graph.py)."""
         scene = self.scene
         walkers = self._walkers()
         if len(walkers) < 2:
@@ -169,6 +173,9 @@ class LocomotionPlanner:
 
         other = next(e for e in walkers if e != start.grounded_end_effector)
         root = _Node(start, other, other_support, other_rotation_index, 0.0)
+        if graph is not None:
+            root.index = graph.node(start.grounded_end_effector, start.base_support,
+                                    start.base_rotation_index, 0.0, start=True)
         if is_goal(root):
             return Outcome.success(LocomotionResult([], start, 0.0, 1))
         if groundings is not None and not groundings:
@@ -180,8 +187,20 @@ class LocomotionPlanner:
         reach = {ee: chain_reach(self.robot.rooted(ee), self.robot.end_effectors[o].interface_link)
                  for ee in walkers for o in walkers if o != ee}
 
+        def done(outcome: Outcome) -> Outcome:
+            """``outcome``, once the steps left in the queue are recorded as not tried."""
+            if graph is not None:
+                for entry in queue:
+                    if entry.edge is not None:
+                        node, (support_id, _, r, _) = entry.node, entry.edge
+                        graph.edge(node.index, node.other, support_id, r, NOT_TRIED,
+                                   entry.key - node.cost)
+            return outcome
+
         def expand(node: _Node) -> None:
             closed.add((node.state.grounded_end_effector, node.state.base_support))
+            if graph is not None:
+                graph.expanded(node.index)
             progress.nodes_expanded += 1
             base = scene.supports[node.state.base_support].pose.translation
             base_distance = float(np.linalg.norm(base - goal_position))
@@ -215,12 +234,12 @@ class LocomotionPlanner:
         while queue:
             if best is not None and progress.done_improving() \
                     and progress.stopped().code != ErrorCode.CANCELED:
-                return Outcome.success(self._result(best, graph_nodes))  # the best found
+                return done(Outcome.success(self._result(best, graph_nodes)))  # the best found
             if progress.should_stop():
-                return progress.stopped()
+                return done(progress.stopped())
             entry = heapq.heappop(queue)
             if best is not None and entry.key * (1.0 + options.optimality_gap) >= best.cost:
-                return Outcome.success(self._result(best, graph_nodes))
+                return done(Outcome.success(self._result(best, graph_nodes)))
             if entry.edge is None:  # a node whose edge is known: expand it
                 node = entry.node
                 if is_goal(node):
@@ -240,6 +259,8 @@ class LocomotionPlanner:
                 # First a lower bound from IK alone: a step with no goal configuration is
                 # dropped, and one whose bound is worse waits for the better ones.
                 bound = self._bound(parent, support_id, r, seed, progress)
+                if bound is None and graph is not None:
+                    graph.edge(parent.index, parent.other, support_id, r, NO_IK, 0.0)
                 if bound is not None:
                     key = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * bound
                     heapq.heappush(queue, _Entry(key, next(counter), parent,
@@ -248,36 +269,45 @@ class LocomotionPlanner:
             child = self._step(parent, support_id, c_v, r, seed, progress)
             progress.candidates_evaluated += 1
             if child is None:
+                if graph is not None:
+                    graph.edge(parent.index, parent.other, support_id, r, FAILED,
+                               entry.key - parent.cost)
                 continue
             graph_nodes += 1
+            if graph is not None:
+                s = child.state
+                child.index = graph.node(s.grounded_end_effector, s.base_support,
+                                         s.base_rotation_index, child.cost)
+                graph.edge(parent.index, parent.other, support_id, s.base_rotation_index,
+                           PLANNED, child.cost - parent.cost, child.index)
             progress.best_cost = child.cost if not progress.best_cost else min(progress.best_cost, child.cost)
             if is_goal(child) and (best is None or child.cost < best.cost):
                 best = child
             heapq.heappush(queue, _Entry(child.cost, next(counter), child))
             if options.max_nodes and graph_nodes >= options.max_nodes and queue:
                 if best is not None:
-                    return Outcome.success(self._result(best, graph_nodes))
-                return Outcome.failure(
+                    return done(Outcome.success(self._result(best, graph_nodes)))
+                return done(Outcome.failure(
                     ErrorCode.TIMED_OUT,
                     f"The locomotion search stopped on its limit max_nodes ({options.max_nodes} "
                     f"states reached) before reaching {target}: no plan was found within that "
-                    "budget. Raise max_nodes (0 = no limit).")
+                    "budget. Raise max_nodes (0 = no limit)."))
         if best is not None:
-            return Outcome.success(self._result(best, graph_nodes))
+            return done(Outcome.success(self._result(best, graph_nodes)))
         if pruned:
-            return Outcome.failure(
+            return done(Outcome.failure(
                 ErrorCode.TIMED_OUT,
                 f"The locomotion search stopped on its limit max_branch_cost "
                 f"({options.max_branch_cost:g}) before reaching {target}: {pruned} states "
                 "cost more and were not explored, so no plan was found within that budget. "
-                "Raise max_branch_cost (0 = no limit).")
-        return Outcome.failure(
+                "Raise max_branch_cost (0 = no limit)."))
+        return done(Outcome.failure(
             ErrorCode.NO_CONTACT_SEQUENCE,
             f"No sequence of steps reaches {target}"
             + (f" with {target_end_effector}" if target_end_effector else "")
             + (f" at rotation index {target_rotation_index}" if target_rotation_index else "")
             + f" within the torque, SI-load and collision constraints ({graph_nodes} states "
-            "explored, every one reachable).")
+            "explored, every one reachable)."))
 
     def _request(self, parent: _Node, support_id: str, r: int, seed: int,
                  progress: Progress) -> PathRequest:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.latches import Release, latched_end_effectors, release_latches
 from locoman_planner.contact.locomotion import (LocomotionOptions, LocomotionPlanner,
                                                 LocomotionResult, seed_for)
@@ -70,6 +71,7 @@ class TaskGoal:
     max_planning_time: float = 0.0
     seed: int = 0
     max_alternatives: int = 0
+    include_graph: bool = False  # record the locomotion graph (TaskResult.graph)
 
 
 @dataclass
@@ -108,6 +110,7 @@ class TaskResult:
     # One per alternative: True only where the validator passed that plan. Empty = none
     # of them was validated.
     alternatives_validated: list[bool] = field(default_factory=list)
+    graph: SearchGraph | None = None  # when the goal's include_graph: the locomotion graph
 
     def alternative_flags(self) -> list[bool]:
         """``alternatives_validated`` with one entry per alternative."""
@@ -270,18 +273,21 @@ class TaskPlanner:
             return freed
         start, releases = freed.value
         _, support, r = self._free_end_effector_latch(start)
+        graph = SearchGraph() if goal.include_graph else None
         walked = self._locomotion_planner(goal).plan(
             start, goal.target_support, goal.target_rotation_index, goal.target_end_effector,
-            goal.seed, progress, support, r)
+            goal.seed, progress, support, r, graph=graph)
         if not walked.ok:
             return walked
+        if graph is not None:
+            graph.mark_walk(_grounding_of(start), walked.value.steps)
         builder = self._builder(goal.start)
         self._add_releases(builder, releases, LOCOMOTION, 0, goal.start.grounded_end_effector)
         self._add_walk(builder, walked.value, 0)
         plan = builder.build(walked.value.end, walked.value.cost,
                              {"steps": len(walked.value.steps)})
         return Outcome.success(TaskResult(plan, [], walked.value.graph_nodes,
-                                          progress.candidates_evaluated))
+                                          progress.candidates_evaluated, graph=graph))
 
     def _manipulation(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
         progress.stage = "manipulation candidates"
@@ -366,6 +372,7 @@ class TaskPlanner:
         groundings: dict[str, set] = {}  # base -> its feasible (end effector, r_b)
         tried: dict[str, set] = {}  # base -> groundings stood on or found unreachable
         steps: dict = {}  # the walks' planned steps, shared (one walk seed for all bases)
+        graph = SearchGraph() if goal.include_graph else None  # shared by every walk
         while queue:
             if best is not None and progress.done_improving():
                 break
@@ -401,7 +408,7 @@ class TaskPlanner:
                 wanted = groundings[entry.support] - done
                 walked = self._locomotion_planner(goal, steps).plan(
                     start, entry.support, 0, "", seed_for(goal.seed, "walk"),
-                    progress, support, r, groundings=wanted)
+                    progress, support, r, groundings=wanted, graph=graph)
                 if not walked.ok:
                     if walked.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
                         if best is not None:
@@ -439,9 +446,12 @@ class TaskPlanner:
                 progress.best_cost = cost
         if best is not None:
             _, base, start, walked, results, pre_releases, releases = best
-            return Outcome.success(self._loco_manipulation_result(
-                goal, task, base, start, walked, results, graph_nodes, progress,
-                pre_releases, releases))
+            result = self._loco_manipulation_result(goal, task, base, start, walked, results,
+                                                    graph_nodes, progress, pre_releases, releases)
+            if graph is not None and walked is not None:
+                graph.mark_walk(_grounding_of(walk_start.value[0]), walked.value.steps)
+            result.graph = graph
+            return Outcome.success(result)
         if not feasible and not failures:
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
                                    f"No support lets {self.robot.name} reach both "
@@ -616,6 +626,10 @@ class TaskPlanner:
         return {"grasp_interface": c.grasp_interface, "tip_rotation_index": c.tip_rotation_index,
                 "place_interface": c.place_interface, "place_rotation_index": c.place_rotation_index,
                 "manipulation_cost": result.cost}
+
+
+def _grounding_of(state: ContactState) -> tuple[str, str, int]:
+    return state.grounded_end_effector, state.base_support, state.base_rotation_index
 
 
 def _explain(failures: list[Outcome], task: Task, scene) -> Outcome:

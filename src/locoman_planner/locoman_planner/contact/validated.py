@@ -126,7 +126,7 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
         unchecked = unchecked[:goal.max_alternatives]
         return Outcome.success(TaskResult(outcome.value, unchecked, result.graph_nodes,
                                           result.candidates, attempts, [], spent,
-                                          [False] * len(unchecked)))
+                                          [False] * len(unchecked), result.graph))
     code, reason = _failure_code(last)
     failure = Outcome.failure(
         code, f"No plan passed validation after {len(attempts)} tries{reason} ("

@@ -24,11 +24,12 @@ class ConfigError(ValueError):
     """A configuration file is unusable; the message names the file, the key and the problem."""
 
 
-def read_text(path: Path, what: str = "file") -> str:
+def read_text(path: Path, what: str = "file", max_bytes: int | None = None) -> str:
     """The text of a configuration file (``what`` names it in messages: "scene file"...),
     or a one-line ConfigError naming the file: missing, a directory, unreadable, empty,
-    larger than ``MAX_FILE_BYTES``, or not UTF-8."""
+    larger than ``max_bytes`` (default ``MAX_FILE_BYTES``), or not UTF-8."""
     path = Path(path)
+    max_bytes = MAX_FILE_BYTES if max_bytes is None else max_bytes
     try:
         if path.is_dir():
             raise ConfigError(f"{path}: cannot read the {what}: it is a directory")
@@ -37,16 +38,16 @@ def read_text(path: Path, what: str = "file") -> str:
         if not path.is_file():  # a pipe or a device: reading it could block or never end
             raise ConfigError(f"{path}: cannot read the {what}: it is not a regular file")
         size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
+        if size > max_bytes:
             raise ConfigError(f"{path}: is {size / 1e6:.1f} MB; a {what} is at most "
-                              f"{MAX_FILE_BYTES / 1e6:.1f} MB")
+                              f"{max_bytes / 1e6:.1f} MB")
         with path.open("rb") as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)  # the file may grow after stat
+            data = stream.read(max_bytes + 1)  # the file may grow after stat
     except OSError as error:
         raise ConfigError(f"{path}: cannot read the {what}: "
                           f"{error.strerror or error}") from error
-    if len(data) > MAX_FILE_BYTES:
-        raise ConfigError(f"{path}: is larger than {MAX_FILE_BYTES / 1e6:.1f} MB; a {what} is "
+    if len(data) > max_bytes:
+        raise ConfigError(f"{path}: is larger than {max_bytes / 1e6:.1f} MB; a {what} is "
                           "not that large")
     try:
         text = data.decode("utf-8")

@@ -100,23 +100,27 @@ class Timeline:
 
 def load_plan_file(path: Path | str) -> Outcome[dict]:
     """A plan file (YAML or JSON, as `locoman plan --output` writes it) as plain data."""
+    return load_data_file(path, "plan file", "trajectory", "locoman plan --output FILE")
+
+
+def load_data_file(path: Path | str, what: str, required: str, made_by: str) -> Outcome[dict]:
+    """A YAML or JSON file of a message as plain data (a mapping with key ``required``);
+    INVALID_GOAL naming the file and the problem otherwise."""
     import yaml
 
     try:
-        text = read_text(Path(path), "plan file")
+        text = read_text(Path(path), what, MAX_PLAN_BYTES)
     except ConfigError as error:
         return Outcome.failure(ErrorCode.INVALID_GOAL, str(error))
-    if len(text) > MAX_PLAN_BYTES:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{path}: the plan file is too large.")
     try:
         data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as error:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{path}: not a plan file: "
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{path}: not a {what}: "
                                                         f"{yaml_problem(error)}")
-    if not isinstance(data, dict) or "trajectory" not in data:
+    if not isinstance(data, dict) or required not in data:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
-                               f"{path}: not a plan file (no 'trajectory'); write one with "
-                               "`locoman plan --output FILE`.")
+                               f"{path}: not a {what} (no {required!r}); write one with "
+                               f"`{made_by}`.")
     return Outcome.success(data)
 
 

@@ -4,8 +4,12 @@
     locoman plan [GOAL] plan a task: GOAL in the YAML syntax of `ros2 action send_goal`,
                         or --goal-file, or flags; --output writes the plan (YAML or JSON)
     locoman scene FILE  print a scene summary; with --png, draw the robot standing in it
+    locoman report PLAN --html OUT.html   a plan file's report: 3D replay, plots, graph;
+                        --png-dir DIR for the plots as PNG figures
+    locoman export PLAN --mcap OUT.mcap   a plan file as a ROS 2 bag (Foxglove, ros2 bag)
 
-"scene" works offline; the other commands talk to the nodes over ROS 2.
+"scene", "report" and "export" work offline ("report --validate" asks the validator node);
+"status" and "plan" talk to the nodes over ROS 2.
 
 Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2 program.
 """
@@ -145,6 +149,9 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--output", metavar="FILE",
                       help="write the plan to this file (.yaml, .yml or .json); checked "
                       "before planning")
+    plan.add_argument("--graph", metavar="FILE",
+                      help="ask for the locomotion graph and write it to this file (.yaml, "
+                      ".yml or .json), for `locoman report --graph`")
     scene = commands.add_parser("scene", help="print a scene summary, optionally draw it (PNG)")
     scene.add_argument("file", help="scene YAML, e.g. config/scenes/mosar_demonstrator.yaml")
     scene.add_argument("--png", help="write a picture of the robot in the scene to this file")
@@ -154,6 +161,9 @@ def _parser() -> argparse.ArgumentParser:
                        help="rotation index on the base support (default: the scene's start)")
     scene.add_argument("--joint", action="append", default=[], metavar="NAME=RAD",
                        help="a joint position in rad; repeat for several (others: the start's)")
+    from locoman_planner.ros.report_command import add_parsers
+
+    add_parsers(commands, connection)
     return parser
 
 
@@ -269,6 +279,8 @@ def build_goal(args):
         flags["task"] = TASKS[args.task]
     if args.validate:
         flags["validate"] = True
+    if args.graph:
+        flags["include_graph"] = True
     set_fields(goal, flags)
     return goal
 
@@ -276,16 +288,16 @@ def build_goal(args):
 OUTPUT_SUFFIXES = (".yaml", ".yml", ".json")
 
 
-def check_output(path: str) -> str:
+def check_output(path: str, flag: str = "--output") -> str:
     """Why the plan could not be written to ``path``, or "" if it can: checked before
     planning, so that a plan is not lost after it."""
     if not path.endswith(OUTPUT_SUFFIXES):
-        return f"--output {path}: the file name must end in .yaml, .yml or .json"
+        return f"{flag} {path}: the file name must end in .yaml, .yml or .json"
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
-        return f"--output {path}: no directory {directory}"
+        return f"{flag} {path}: no directory {directory}"
     if os.path.isdir(path):
-        return f"--output {path} is a directory"
+        return f"{flag} {path} is a directory"
     # Try it rather than ask os.access: root passes every access check, yet cannot
     # create files in /proc or on a read-only mount.
     try:
@@ -297,7 +309,7 @@ def check_output(path: str) -> str:
                 pass
             os.unlink(path)
     except OSError as error:
-        return f"--output {path}: cannot write there ({error.strerror or error})"
+        return f"{flag} {path}: cannot write there ({error.strerror or error})"
     return ""
 
 
@@ -404,7 +416,11 @@ def plan_command(node, args) -> int:
     from locoman_planner.ros.calls import send_goal, wait_for_result
     from locoman_planner.ros.fields import to_data
 
-    problem = check_output(args.output) if args.output else ""
+    problems = [check_output(path, flag) for flag, path in (("--output", args.output),
+                                                            ("--graph", args.graph)) if path]
+    if args.output and args.graph and os.path.abspath(args.output) == os.path.abspath(args.graph):
+        problems.append("--graph and --output name the same file")
+    problem = next((p for p in problems if p), "")
     if problem:
         return _fail(problem, BAD_INPUT)
     try:
@@ -457,10 +473,13 @@ def plan_command(node, args) -> int:
     print(describe_result(result, time.monotonic() - began))
     if result.error_code != ErrorCode.SUCCESS:
         return NO_SERVER if result.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
-    if args.output:
-        written, why = save_plan(to_data(result.plan), args.output)
+    for path, value, what in ((args.output, result.plan, "plan"),
+                              (args.graph, result.graph, "graph")):
+        if not path:
+            continue
+        written, why = save_plan(to_data(value), path)
         if why:
-            saved = f"; the plan is saved in {written}" if written else "; the plan is lost"
+            saved = f"; the {what} is saved in {written}" if written else f"; the {what} is lost"
             return _fail(f"{why}{saved}", NO_PLAN)
         print(f"wrote {written}")
     return PLANNED
@@ -527,6 +546,14 @@ def _main(argv: list[str]) -> int:
     args = _parser().parse_args(ours)
     if args.command == "scene":
         return scene_command(args)
+    if args.command == "export":
+        from locoman_planner.ros.report_command import export_command
+
+        return export_command(args)
+    if args.command == "report" and args.validate != "node":
+        from locoman_planner.ros.report_command import report_command
+
+        return report_command(args, node_factory=None)
     import rclpy
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
@@ -548,6 +575,10 @@ def _main(argv: list[str]) -> int:
             return PLANNED if all(r.answered for r in reports) else NO_SERVER
         if args.command == "plan":
             return plan_command(node, args)
+        if args.command == "report":
+            from locoman_planner.ros.report_command import report_command
+
+            return report_command(args, node_factory=lambda: node)
         return BAD_INPUT
     except KeyboardInterrupt as stop:
         return TERMINATED if isinstance(stop, Terminated) else INTERRUPTED

@@ -34,7 +34,8 @@ from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
-from locoman_planner.ros.conversions import fill_scene_response, plan_msg, task_goal_from_msg
+from locoman_planner.ros.conversions import (fill_scene_response, graph_msg, plan_msg,
+                                             task_goal_from_msg)
 from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
                                             declare_float, declare_int, declare_string,
                                             load_scene_parameter)
@@ -195,12 +196,15 @@ class ContactPlannerNode(LocomanNode):
             result.plan = plan_msg(self.scene, planned.plan)
             result.alternatives = [plan_msg(self.scene, p) for p in planned.alternatives]
             result.alternatives_validated = planned.alternative_flags()
+            if planned.graph is not None:
+                result.graph = graph_msg(planned.graph)
         if handle.is_cancel_requested or self.stopping.is_set():
             # Whatever the search returned when it was cut short is not the answer to the
             # goal (a validate goal's plan may not have been checked): no plan.
             result.plan = type(result.plan)()
             result.alternatives = []
             result.alternatives_validated = []
+            result.graph = type(result.graph)()
         if handle.is_cancel_requested:
             result.error_code = int(ErrorCode.CANCELED)
             result.error_message = "The goal was canceled."

@@ -5,10 +5,12 @@ from __future__ import annotations
 import pinocchio as pin
 from geometry_msgs.msg import Pose, Vector3
 from locoman_msgs.action import PlanTask
-from locoman_msgs.msg import ContactState, Latch, LatchCommand, Plan, PlanStep, SceneObject, Support
+from locoman_msgs.msg import (ContactState, GraphEdge, GraphNode, Latch, LatchCommand,
+                              LocomotionGraph, Plan, PlanStep, SceneObject, Support)
 from locoman_msgs.srv import GetScene
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, TaskPlan
 from locoman_planner.contact.task_planner import TaskGoal
 from locoman_planner.errors import Outcome
@@ -135,4 +137,16 @@ def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal) -> Outcome[TaskGoal]:
         w_vertex=float(goal.w_vertex), w_edge=float(goal.w_edge),
         w_locomotion=float(goal.w_locomotion), w_manipulation=float(goal.w_manipulation),
         max_planning_time=float(goal.max_planning_time), seed=int(goal.seed),
-        max_alternatives=int(goal.max_alternatives)))
+        max_alternatives=int(goal.max_alternatives), include_graph=bool(goal.include_graph)))
+
+
+def graph_msg(graph: SearchGraph) -> LocomotionGraph:
+    return LocomotionGraph(
+        nodes=[GraphNode(grounded_end_effector=n.grounded_end_effector,
+                         base_support=n.base_support, base_rotation_index=n.base_rotation_index,
+                         cost=float(n.cost), expanded=n.expanded, on_path=n.on_path,
+                         start=n.start, goal=n.goal) for n in graph.nodes],
+        edges=[GraphEdge(parent=e.parent, child=e.child, moving_end_effector=e.moving_end_effector,
+                         to_support=e.to_support, rotation_index=e.rotation_index,
+                         status=e.status, cost=float(e.cost), on_path=e.on_path)
+               for e in graph.edges])

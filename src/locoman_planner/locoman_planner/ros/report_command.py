@@ -1,0 +1,252 @@
+"""`locoman report` and `locoman export`: look at a plan file.
+
+    locoman report PLAN --html OUT.html [--png-dir DIR] [--graph GRAPH] [--validate]
+    locoman export PLAN --mcap OUT.mcap
+
+Both work offline on a plan file written by `locoman plan --output` (and the graph file of
+`locoman plan --graph`). `report --validate` asks the validator node for its verdict and
+profiles; `--validate offline` runs the validator in this process, with the parameters of
+config/validator.yaml.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from locoman_planner.errors import ErrorCode, Outcome
+
+VALIDATOR_PARAMETERS = "config/validator.yaml"
+
+
+def add_parsers(commands, connection) -> None:
+    """The `report` and `export` subcommands; ``connection``: the parser of --namespace and
+    --timeout (for --validate)."""
+    report = commands.add_parser(
+        "report", parents=[connection], help="an HTML report of a plan file (3D replay, plots, graph), PNG figures",
+        description="Write a self-contained HTML report of a plan file (opens offline in any "
+                    "browser): a 3D replay, joint torque/velocity/acceleration and SI-load "
+                    "plots, the locomotion graph and the summary; --png-dir writes the plots "
+                    "as PNG figures.")
+    report.add_argument("plan_file", metavar="PLAN", help="a plan file (locoman plan --output)")
+    report.add_argument("--html", metavar="OUT.html", help="write the HTML report here")
+    report.add_argument("--png-dir", metavar="DIR", help="write the plots as PNG files here")
+    report.add_argument("--graph", metavar="FILE",
+                        help="the locomotion graph (locoman plan --graph FILE)")
+    report.add_argument("--scene", metavar="FILE",
+                        help="the plan's scene file (default: config/scenes/<plan's scene>.yaml)")
+    report.add_argument("--validate", nargs="?", const="node", choices=("node", "offline"),
+                        help="include the validator's verdict and profiles: from the "
+                             "validator node (default), or offline in this process")
+    export = commands.add_parser(
+        "export", help="a plan file as a ROS 2 bag (MCAP) for Foxglove and ros2 bag",
+        description="Write a plan file as a ROS 2 bag in MCAP: /joint_states, /tf, "
+                    "/tf_static, /robot_description, /locoman/latch_events, /locoman/scene.")
+    export.add_argument("plan_file", metavar="PLAN", help="a plan file (locoman plan --output)")
+    export.add_argument("--mcap", metavar="OUT.mcap", required=True, help="the bag to write")
+    export.add_argument("--scene", metavar="FILE",
+                        help="the plan's scene file (default: config/scenes/<plan's scene>.yaml)")
+
+
+def _load(args) -> Outcome:
+    """(scene, timeline) of the plan file, or why not."""
+    from locoman_planner.model.config import ConfigError
+    from locoman_planner.model.scene import load_scene
+    from locoman_planner.report.timeline import Timeline, load_plan_file
+    from locoman_planner.ros.parameters import resolve_config_path
+
+    plan = load_plan_file(args.plan_file)
+    if not plan.ok:
+        return plan
+    name = plan.value.get("scene") or ""
+    if args.scene:
+        path = Path(args.scene)
+    elif name and "/" not in name:
+        path = resolve_config_path(f"config/scenes/{name}.yaml")
+    else:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{args.plan_file} names no scene; give "
+                                                       "its scene file with --scene")
+    try:
+        scene = load_scene(path, check_start=False)  # the plan's start is checked, not the scene's
+    except ConfigError as error:
+        hint = "" if args.scene else " (give the plan's scene file with --scene)"
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{error}{hint}")
+    timeline = Timeline.build(scene, plan.value)
+    if not timeline.ok:
+        return Outcome.failure(timeline.code, f"{args.plan_file}: {timeline.message}")
+    return Outcome.success((scene, timeline.value))
+
+
+def report_command(args, node_factory) -> int:
+    """Write the report; ``node_factory()`` gives a ROS node (for --validate node)."""
+    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, _fail
+
+    if not args.html and not args.png_dir:
+        return _fail("give --html OUT.html, --png-dir DIR or both", BAD_INPUT, "report")
+    problem = _check_html(args.html) if args.html else ""
+    if not problem and args.png_dir and os.path.exists(args.png_dir) \
+            and not os.path.isdir(args.png_dir):
+        problem = f"--png-dir {args.png_dir} is not a directory"
+    if problem:
+        return _fail(problem, BAD_INPUT, "report")
+    loaded = _load(args)
+    if not loaded.ok:
+        return _fail(loaded.message, BAD_INPUT, "report")
+    scene, timeline = loaded.value
+    graph = None
+    if args.graph:
+        graph = _read_graph(args.graph)
+        if not graph.ok:
+            return _fail(graph.message, BAD_INPUT, "report")
+        graph = graph.value
+    validation = None
+    if args.validate:
+        verdict = (_validate_offline(scene, timeline.plan) if args.validate == "offline"
+                   else _validate_by_node(node_factory(), args, timeline.plan))
+        if not verdict.ok:
+            code = NO_SERVER if verdict.code in (ErrorCode.NOT_AVAILABLE, ErrorCode.TIMED_OUT) \
+                else NO_PLAN
+            return _fail(f"validation: {verdict.message}", code, "report")
+        validation = verdict.value
+    from locoman_planner.report.data import ReportOptions, report_data
+
+    data = report_data(timeline, ReportOptions(), graph, validation, _task_of(timeline.plan))
+    written = []
+    try:
+        if args.html:
+            from locoman_planner.report.html import write_html
+
+            write_html(data, args.html)
+            written.append(args.html)
+        if args.png_dir:
+            from locoman_planner.report.figures import write_figures
+
+            os.makedirs(args.png_dir, exist_ok=True)
+            written += [str(p) for p in write_figures(data, args.png_dir)]
+    except OSError as error:
+        return _fail(f"cannot write the report: {error.strerror or error}", NO_PLAN, "report")
+    if validation is not None:
+        verdict = "valid" if validation.get("valid") else \
+            f"{len(validation.get('violations') or [])} violations"
+        print(f"validation ({args.validate}): {verdict}")
+    for path in written:
+        print(f"wrote {path}")
+    return PLANNED
+
+
+def export_command(args) -> int:
+    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, PLANNED, _fail
+
+    if not args.mcap.endswith(".mcap"):
+        return _fail(f"--mcap {args.mcap}: the file name must end in .mcap", BAD_INPUT, "export")
+    directory = os.path.dirname(os.path.abspath(args.mcap))
+    if not os.path.isdir(directory):
+        return _fail(f"--mcap {args.mcap}: no directory {directory}", BAD_INPUT, "export")
+    loaded = _load(args)
+    if not loaded.ok:
+        return _fail(loaded.message, BAD_INPUT, "export")
+    _, timeline = loaded.value
+    from locoman_planner.report.bag import BagOptions, write_mcap
+
+    written = write_mcap(timeline, args.mcap, BagOptions())
+    if not written.ok:
+        return _fail(written.message, NO_PLAN, "export")
+    print(f"wrote {args.mcap}: {written.value}")
+    return PLANNED
+
+
+def _check_html(path: str) -> str:
+    if not path.endswith((".html", ".htm")):
+        return f"--html {path}: the file name must end in .html"
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        return f"--html {path}: no directory {directory}"
+    if os.path.isdir(path):
+        return f"--html {path} is a directory"
+    return ""
+
+
+def _read_graph(path: str) -> Outcome[dict]:
+    from locoman_planner.report.timeline import load_data_file
+
+    return load_data_file(path, "graph file", "nodes", "locoman plan --graph FILE")
+
+
+def _task_of(plan: dict) -> int:
+    """The kind of task from the plan's segments: a walk, a manipulation, or both."""
+    phases = {int(s.get("phase", 0)) for s in plan.get("steps") or []}
+    return {frozenset({1}): 1, frozenset({2}): 2, frozenset({1, 2}): 3}.get(frozenset(phases), 0)
+
+
+def _plan_message(plan: dict) -> Outcome:
+    from locoman_msgs.msg import Plan
+
+    from locoman_planner.ros.fields import FieldError, set_fields
+
+    message = Plan()
+    try:
+        set_fields(message, plan)
+    except FieldError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"the plan file: {error}")
+    return Outcome.success(message)
+
+
+def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
+    from locoman_msgs.srv import ValidatePlan
+
+    from locoman_planner.ros.calls import call_service
+    from locoman_planner.ros.fields import to_data
+
+    message = _plan_message(plan)
+    if not message.ok:
+        return message
+    name = f"{args.namespace.rstrip('/')}/validate_plan"
+    # A long plan takes the validator seconds per minute of plan: wait for that too.
+    answer = call_service(node, ValidatePlan,  name,
+                          ValidatePlan.Request(plan=message.value, include_profiles=True),
+                          max(args.timeout, 120.0))
+    if not answer.ok:
+        return answer
+    response = answer.value
+    if response.error_code != ErrorCode.SUCCESS:
+        return Outcome.failure(ErrorCode(response.error_code), response.error_message)
+    return Outcome.success(to_data(response))
+
+
+def _validate_offline(scene, plan: dict) -> Outcome[dict]:
+    """The validator run in this process with the parameters of config/validator.yaml; its
+    answer as the node gives it (plain data of a ValidatePlan response)."""
+    import dataclasses
+
+    import yaml
+    from locoman_msgs.srv import ValidatePlan
+
+    from locoman_planner.ros.fields import to_data
+    from locoman_planner.ros.parameters import resolve_config_path
+    from locoman_validator.node import fill_response, plan_input_from_msg
+    from locoman_validator.simulate import ValidationOptions, Validator
+
+    names = {f.name for f in dataclasses.fields(ValidationOptions)}
+    try:
+        with open(resolve_config_path(VALIDATOR_PARAMETERS)) as f:
+            sections = yaml.safe_load(f) or {}
+        parameters = next(iter(sections.values()))["ros__parameters"]
+        options = ValidationOptions(**{k: v for k, v in parameters.items() if k in names})
+    except (OSError, yaml.YAMLError, KeyError, StopIteration, TypeError, ValueError) as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"cannot read the validator's parameters {VALIDATOR_PARAMETERS}: "
+                               f"{error}")
+    message = _plan_message(plan)
+    if not message.ok:
+        return message
+    plan_input = plan_input_from_msg(scene, message.value, options.max_points)
+    if not plan_input.ok:
+        return plan_input
+    outcome = Validator(scene, options).validate(plan_input.value, profiles=True)
+    if not outcome.ok:
+        return outcome
+    tolerances = options.tolerances()
+    response = ValidatePlan.Response(tolerance_names=list(tolerances),
+                                     tolerance_values=[float(v) for v in tolerances.values()])
+    fill_response(response, outcome.value, scene.robot.joint_names, True)
+    return Outcome.success(to_data(response))
