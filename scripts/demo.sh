@@ -2,7 +2,8 @@
 # locoman's main job, from a fresh clone: set up, start the nodes, and use them.
 # It draws both robots in their scenes, checks that every endpoint answers over DDS, then
 # plans the paper's D3 loco-manipulation through the action, has the validation layer check
-# it by simulation, and prints the plan's summary.
+# it by simulation, and prints the plan's summary; then writes the plan's HTML report (3D
+# replay, plots, locomotion graph, the validator's profiles) and its ROS 2 bag (MCAP).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$root/scripts/setup.sh"
@@ -30,4 +31,10 @@ echo
 echo "locoman demo: planning D3 (config/tasks/D3.yaml): relocate one step, then move module_4"
 echo "              from the servicer to the client; then validate it by simulation"
 locoman --timeout 30 plan --validate --goal-file "$root/config/tasks/D3.yaml" \
-  --output "$root/out/D3_plan.yaml"
+  --output "$root/out/D3_plan.yaml" --graph "$root/out/D3_graph.yaml"
+
+echo
+echo "locoman demo: the plan's report (open it in a browser) and its bag (open it in Foxglove)"
+locoman --timeout 30 report "$root/out/D3_plan.yaml" --graph "$root/out/D3_graph.yaml" \
+  --validate --html "$root/out/D3_report.html"
+locoman export "$root/out/D3_plan.yaml" --mcap "$root/out/D3_plan.mcap"

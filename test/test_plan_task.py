@@ -74,9 +74,19 @@ def contact_planner(launched, ros_node):
 @pytest.mark.parametrize("name, steps", [("D1", 0), ("D2", 0), ("D3", 1), ("D4", 3), ("D5", 3)])
 def test_paper_task_succeeds_end_to_end_and_validates_clean(contact_planner, ros_node, name,
                                                            steps):
-    status, result = plan(ros_node, goal_from_file(name, validate=True), timeout=120)
+    walks = name in ("D4", "D5")
+    status, result = plan(ros_node, goal_from_file(name, validate=True, include_graph=walks),
+                          timeout=120)
     assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
     assert result.error_code == ErrorCode.SUCCESS
+    # The graph comes only when asked for; its path is the plan's walk.
+    graph = result.graph
+    assert bool(graph.nodes) == walks
+    if walks:
+        path = [e for e in graph.edges if e.on_path]
+        assert len(path) == steps and graph.nodes[path[0].parent].start
+        assert graph.nodes[path[-1].child].goal
+        assert graph.nodes[path[-1].child].base_support == result.plan.end.base_support
     # The plan as planned passes the validation layer: no retry was needed.
     assert [a.split(":")[0] for a in result.validation_attempts] == ["plan as planned"]
     check_plan(result.plan)
