@@ -96,6 +96,15 @@ class BagSummary:
     end_ns: int = 0
     write_seconds: float = 0.0  # wall time
 
+    def __str__(self) -> str:
+        total = sum(self.message_counts.values())
+        return (f"{self.size_bytes / 1e6:.2f} MB, {total} messages on "
+                f"{len(self.message_counts)} topics "
+                f"({self.message_counts.get('/joint_states', 0)} joint states, "
+                f"{self.message_counts.get('/locoman/latch_events', 0)} latch events), "
+                f"{(self.end_ns - self.start_ns) / 1e9:.2f} s of plan, "
+                f"written in {self.write_seconds:.1f} s")
+
 
 def write_mcap(timeline: Timeline, path: Path | str, options: BagOptions | None = None
                ) -> Outcome[BagSummary]:
