@@ -428,6 +428,8 @@ def test_the_fast_encoders_write_what_the_generic_one_writes(d3):
     tf = encoder("tf2_msgs/msg/TFMessage")
     rows = np.array([0, len(timeline.t) // 3, len(timeline.t) - 1])
     tree = build_tree(timeline, rows)
+    encoder_of_tf = bag_cdr.TfEncoder([(e.parent.encode(), e.child.encode())
+                                       for e in tree.dynamic])
     for i, k in enumerate(rows):
         ns = START_NS + 10 ** 9 * i + 7
         stamp = {"sec": ns // 10 ** 9, "nanosec": ns % 10 ** 9}
@@ -442,9 +444,7 @@ def test_the_fast_encoders_write_what_the_generic_one_writes(d3):
                        "transform": {"translation": dict(zip("xyz", e.poses[i, :3].tolist())),
                                      "rotation": dict(zip("xyzw", e.poses[i, 3:].tolist()))}}
                       for e in tree.dynamic]
-        assert bag_cdr.tf_message(ns, [(e.parent.encode(), e.child.encode())
-                                       for e in tree.dynamic],
-                                  np.stack([e.poses[i] for e in tree.dynamic])) == tf(
+        assert encoder_of_tf.encode(ns, np.stack([e.poses[i] for e in tree.dynamic])) == tf(
             {"transforms": transforms})
 
 

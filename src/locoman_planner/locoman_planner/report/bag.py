@@ -240,7 +240,7 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
                                           options.support_thickness)))
     tf_at = {int(k): i for i, k in enumerate(rows)}
     names = [name.encode() for name in timeline.joint_names]
-    tf_frames = [(e.parent.encode(), e.child.encode()) for e in tree.dynamic]
+    tf = bag_cdr.TfEncoder([(e.parent.encode(), e.child.encode()) for e in tree.dynamic])
     tf_poses = np.stack([e.poses for e in tree.dynamic], axis=1)  # (rows, edges, 7)
     marker_next, event_next = 0, 0
     for k, t in enumerate(timeline.t):
@@ -256,7 +256,7 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
         put("/joint_states", ns, bag_cdr.joint_state(ns, names, timeline.q[k], timeline.v[k],
                                                      timeline.tau[k]))
         if k in tf_at:
-            put("/tf", ns, bag_cdr.tf_message(ns, tf_frames, tf_poses[tf_at[k]]))
+            put("/tf", ns, tf.encode(ns, tf_poses[tf_at[k]]))
     for ns, message in markers[marker_next:]:  # events after the last point
         put("/locoman/scene", ns, message)
     for ns, event in events[event_next:]:

@@ -13,7 +13,6 @@ import numpy as np
 _HEADER = b"\x00\x01\x00\x00"  # CDR_LE encapsulation, options 0
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
-_SEVEN = struct.Struct("<7d")
 
 
 class _Buffer:
@@ -59,15 +58,35 @@ def joint_state(ns: int, names: list[bytes], position: np.ndarray, velocity: np.
     return bytes(out.data)
 
 
-def tf_message(ns: int, frames: list[tuple[bytes, bytes]], poses: np.ndarray) -> bytes:
-    """A TFMessage of one transform per (parent, child) in ``frames``, all stamped ``ns``,
-    ``poses`` (len(frames), 7): x, y, z, qx, qy, qz, qw."""
-    out = _Buffer()
-    out.u32(len(frames))
-    for (parent, child), pose in zip(frames, poses.tolist()):
-        out.stamp(ns)
-        out.string(parent)
-        out.string(child)
-        out.align(8)
-        out.data += _SEVEN.pack(*pose)
-    return bytes(out.data)
+class TfEncoder:
+    """TFMessages of one fixed list of (parent, child) frames: the layout (strings,
+    padding) is the same in every message, so it is laid out once and each message only
+    fills in its stamps and poses."""
+
+    def __init__(self, frames: list[tuple[bytes, bytes]]) -> None:
+        out = _Buffer()
+        out.u32(len(frames))
+        stamps, poses = [], []
+        for parent, child in frames:
+            out.align(4)
+            stamps.append(len(out.data))
+            out.data += bytes(8)
+            out.string(parent)
+            out.string(child)
+            out.align(8)
+            poses.append(len(out.data))
+            out.data += bytes(56)
+        self.template = np.frombuffer(bytes(out.data), dtype=np.uint8)
+        self._stamp_at = (np.array(stamps)[:, None] + np.arange(8)).ravel()
+        self._pose_at = (np.array(poses)[:, None] + np.arange(56)).ravel()
+        self._count = len(frames)
+
+    def encode(self, ns: int, poses: np.ndarray) -> bytes:
+        """The message with every transform stamped ``ns`` (ns of bag time); ``poses``
+        (frames, 7): x, y, z, qx, qy, qz, qw."""
+        data = self.template.copy()
+        stamp = np.frombuffer(_STAMP.pack(ns // 10 ** 9, ns % 10 ** 9), dtype=np.uint8)
+        data[self._stamp_at] = np.tile(stamp, self._count)
+        data[self._pose_at] = np.frombuffer(
+            np.ascontiguousarray(poses, dtype="<f8").tobytes(), dtype=np.uint8)
+        return data.tobytes()
