@@ -33,7 +33,7 @@ import numpy as np
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.report import bag_cdr, bag_schemas
 from locoman_planner.report.bag_scene import scene_markers
-from locoman_planner.report.bag_tf import TfTree, TreeError, build_tree
+from locoman_planner.report.bag_tf import Edge, TfTree, TreeError, build_tree
 
 if TYPE_CHECKING:
     from locoman_planner.report.timeline import LatchEvent, Timeline
@@ -187,7 +187,7 @@ def stamp(ns: int) -> dict:
     return {"sec": ns // 10 ** 9, "nanosec": ns % 10 ** 9}
 
 
-def _transforms(edges, header_stamp: dict) -> list[dict]:
+def _transforms(edges: list[Edge], header_stamp: dict) -> list[dict]:
     """The fixed ``edges`` as TransformStamped data."""
     result = []
     for edge in edges:
@@ -204,6 +204,8 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
     from mcap.well_known import MessageEncoding, SchemaEncoding
     from mcap.writer import CompressionType, Writer
     from mcap_ros2 import __version__ as ros2_version
+    # mcap_ros2's own Writer registers channels without metadata, and rosbag2 needs the
+    # QoS on each: so its schema-driven encoder is used directly (the package is pinned).
     from mcap_ros2._dynamic import serialize_dynamic
 
     compression = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
