@@ -142,3 +142,44 @@ def test_chains_group_the_joints_by_end_effector(wm_scene, mar_scene):
     mar = {c.name: c.joints for c in _chains(mar_scene.robot)}
     assert {name: len(joints) for name, joints in mar.items()} == {"arm_l": 7, "arm_r": 7,
                                                                    "torso": 1}
+
+
+def test_the_reports_plot_shows_the_weight_and_the_modules_step(d3, wm_scene):
+    """The data behind the report's SI-load plot (report_data's series): Fz, the robot's
+    push on the grounded SI, is +137.34 N (14.0 kg x 9.81) wherever the robot rests without
+    the module, and 107.91 N (11 kg x 9.81) more wherever it rests holding it; the axial
+    ratio is Fz over HOTDOCK's 250 N."""
+    from locoman_planner.report.data import ReportOptions, report_data
+
+    data = report_data(d3, ReportOptions(max_plot_points=len(d3.t)), task=3)
+    load = data["series"]["si_load"]
+    assert load["times"] == pytest.approx(d3.t.tolist())
+    fz = np.array(load["force"]["fz"])
+    at_rest = np.all(np.abs(d3.v) < 1e-12, axis=1) & np.all(np.abs(d3.a) < 1e-12, axis=1)
+    held = np.array([s.grasp is not None for s in d3.states])
+    assert fz[at_rest & ~held] == pytest.approx(14.0 * 9.81, abs=1e-5)
+    assert fz[at_rest & held] == pytest.approx((14.0 + 11.0) * 9.81, abs=1e-5)
+    axial = np.array(load["ratios"]["axial"])
+    assert axial[at_rest & held] == pytest.approx(25.0 * 9.81 / 250.0, abs=1e-5)
+    # The grounding switch is where the plot marks it: from ee_a on s1 to ee_b on s3.
+    assert [(g["end_effector"], g["support"]) for g in data["groundings"]] == [
+        ("ee_a", "servicer/s1"), ("ee_b", "servicer/s3")]
+    switch = data["groundings"][1]["start"]
+    assert switch == pytest.approx(_latch_time(d3, "ee_a", "servicer/s1", False))
+    assert load["end_effector"][_at(d3, switch) - 1] == "ee_a"
+    assert load["end_effector"][_at(d3, switch)] == "ee_b"
+
+
+def test_the_replay_keeps_every_latch_and_caps_its_frames(d3):
+    from locoman_planner.report.data import ReportOptions, report_data
+
+    data = report_data(d3, ReportOptions(max_frames=300), task=3)
+    times = data["replay"]["times"]
+    assert len(times) <= 300 + len(d3.latch_events) and times[0] == 0.0
+    assert times[-1] == pytest.approx(d3.duration)
+    for event in d3.latch_events:
+        assert min(abs(t - event.time) for t in times) < 1e-6
+    moving = [s for s in data["replay"]["shapes"] if s["poses"] is not None]
+    assert moving and all(len(s["poses"]) == len(times) for s in moving)
+    assert {s["role"] for s in data["replay"]["shapes"]} == {"body", "object", "robot",
+                                                             "end_effector"}
