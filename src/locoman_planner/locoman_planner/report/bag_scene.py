@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from locoman_planner.model.spatial import mating_frame
-from locoman_planner.report.bag_tf import object_frame, pose7
+from locoman_planner.report.bag_tf import object_frame
+from locoman_planner.report.timeline import pose7
 from locoman_planner.report.data import MARK_RADIUS
 
 if TYPE_CHECKING:

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from locoman_planner.report.timeline import pose7
+
 if TYPE_CHECKING:
     from locoman_planner.model.urdf import RobotTree
     from locoman_planner.report.timeline import Timeline
@@ -47,38 +49,6 @@ class TfTree:
 
 class TreeError(ValueError):
     """The transforms do not form one tree."""
-
-
-def pose7(h: np.ndarray) -> np.ndarray:
-    """(..., 4, 4) transforms as (..., 7) poses (Shepperd's method, qw >= 0)."""
-    h = np.asarray(h, dtype=float)
-    r = h[..., :3, :3].reshape(-1, 3, 3)
-    q = np.zeros((len(r), 4))  # x, y, z, w
-    trace = np.trace(r, axis1=1, axis2=2)
-    # the largest of w, x, y, z is computed from the diagonal, the rest from it: no loss
-    choice = np.argmax(np.stack([trace, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1), axis=1)
-    for case in range(4):
-        m = r[choice == case]
-        if not len(m):
-            continue
-        if case == 0:
-            s = 2 * np.sqrt(1 + np.trace(m, axis1=1, axis2=2))
-            q[choice == case] = np.stack([(m[:, 2, 1] - m[:, 1, 2]) / s,
-                                          (m[:, 0, 2] - m[:, 2, 0]) / s,
-                                          (m[:, 1, 0] - m[:, 0, 1]) / s, s / 4], axis=1)
-        else:
-            i = case - 1
-            j, k = (i + 1) % 3, (i + 2) % 3
-            s = 2 * np.sqrt(1 + m[:, i, i] - m[:, j, j] - m[:, k, k])
-            v = np.zeros((len(m), 4))
-            v[:, i] = s / 4
-            v[:, j] = (m[:, j, i] + m[:, i, j]) / s
-            v[:, k] = (m[:, k, i] + m[:, i, k]) / s
-            v[:, 3] = (m[:, k, j] - m[:, j, k]) / s
-            q[choice == case] = v
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    q *= np.where(q[:, 3:4] < 0, -1.0, 1.0)
-    return np.concatenate([h[..., :3, 3], q.reshape(h.shape[:-2] + (4,))], axis=-1)
 
 
 def _axis_rotations(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ config/validator.yaml.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -46,6 +47,9 @@ def add_parsers(commands, connection) -> None:
     export.add_argument("--mcap", metavar="OUT.mcap", required=True, help="the bag to write")
     export.add_argument("--scene", metavar="FILE",
                         help="the plan's scene file (default: config/scenes/<plan's scene>.yaml)")
+    export.add_argument("--start-time", type=float, default=0.0, metavar="S",
+                        help="bag time of the plan's start, s since the Unix epoch (default 0: "
+                             "the bag starts on 1970-01-01; e.g. $(date +%%s) for now)")
 
 
 def _load(args) -> Outcome:
@@ -142,13 +146,18 @@ def export_command(args) -> int:
     directory = os.path.dirname(os.path.abspath(args.mcap))
     if not os.path.isdir(directory):
         return _fail(f"--mcap {args.mcap}: no directory {directory}", BAD_INPUT, "export")
+    from locoman_planner.report.bag import BagOptions, write_mcap
+
+    try:
+        options = BagOptions(start_time_ns=round(args.start_time * 1e9)
+                             if math.isfinite(args.start_time) else -1)
+    except ValueError as error:
+        return _fail(f"--start-time {args.start_time:g}: {error}", BAD_INPUT, "export")
     loaded = _load(args)
     if not loaded.ok:
         return _fail(loaded.message, BAD_INPUT, "export")
     _, timeline = loaded.value
-    from locoman_planner.report.bag import BagOptions, write_mcap
-
-    written = write_mcap(timeline, args.mcap, BagOptions())
+    written = write_mcap(timeline, args.mcap, options)
     if not written.ok:
         return _fail(written.message, NO_PLAN, "export")
     print(f"wrote {args.mcap}: {written.value}")
