@@ -38,6 +38,19 @@ def compact(value: Any, digits: int = SIGNIFICANT_DIGITS) -> Any:
     return value
 
 
+def _fix_still_shapes(data: dict) -> dict:
+    """``data`` with every moving shape that never moves given one fixed pose instead of a
+    pose per frame (objects left where they are are most of a replay's bytes otherwise)."""
+    replay = data.get("replay") or {}
+    shapes = []
+    for shape in replay.get("shapes") or []:
+        poses = shape.get("poses")
+        if poses and all(p == poses[0] for p in poses):
+            shape = dict(shape, pose=poses[0], poses=None)
+        shapes.append(shape)
+    return dict(data, replay=dict(replay, shapes=shapes)) if replay else data
+
+
 def _inline_json(text: str) -> str:
     """JSON safe inside a <script> element: no '</' can close it early ('<' only occurs in
     JSON strings, where '<\\/' reads as '</')."""
@@ -56,7 +69,7 @@ def _plotly_js() -> str:
 
 def render_html(data: dict) -> str:
     """The report page for ``data`` (the dict of ``report.data.report_data``)."""
-    payload = json.dumps(compact(data), separators=(",", ":"), allow_nan=False)
+    payload = json.dumps(_fix_still_shapes(compact(data)), separators=(",", ":"), allow_nan=False)
     parts = {
         "TITLE": escape(str(data.get("title") or "locoman plan")),
         "CSS": (ASSETS / "report.css").read_text(encoding="utf-8"),

@@ -230,8 +230,8 @@
       ['plot-si-ratios', 'ratios', ['axial', 'shear', 'bending', 'torsion'], 'load / limit',
        `grounded SI: load ratios (limits: axial ${fmt(lim.axial, 0)} N, shear ${fmt(lim.shear, 0)} N, ` +
        `bending ${fmt(lim.bending, 0)} N m, torsion ${fmt(lim.torsion, 0)} N m)`, [hline(1)]],
-      ['plot-si-force', 'force', ['fx', 'fy', 'fz'], 'force [N]', 'grounded SI: force on the robot, SI frame', []],
-      ['plot-si-moment', 'moment', ['mx', 'my', 'mz'], 'moment [N m]', 'grounded SI: moment on the robot, SI frame', []],
+      ['plot-si-force', 'force', ['fx', 'fy', 'fz'], 'force [N]', "the robot's force on the grounded SI (SI frame)", []],
+      ['plot-si-moment', 'moment', ['mx', 'my', 'mz'], 'moment [N m]', "the robot's moment on the grounded SI (SI frame)", []],
     ];
     for (const [id, key, names, yTitle, title, extra] of groups) {
       const traces = names.map((n, i) => line(si.times, si[key][n], n, PALETTE[i], false, n));

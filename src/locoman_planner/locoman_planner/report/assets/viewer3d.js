@@ -10,6 +10,7 @@ const Viewer3D = (function () {
   };
   const ALPHA = {body: 0.32, support: 1, robot: 1, end_effector: 1, object: 0.95};
   const FOV = 40 * Math.PI / 180;
+  const SUPPORT_DISC = [0.06, 0.008];  // m: radius, thickness
 
   function rotate(q, v) {
     // v' = v + 2w (u x v) + 2 u x (u x v), u = (qx, qy, qz)
@@ -114,6 +115,14 @@ const Viewer3D = (function () {
       this.times = replay.times;
       this.shapes = replay.shapes.map(s => Object.assign({mesh: meshFor(s.kind, s.dims)}, s));
       this.supports = replay.supports || [];
+      // A support without a shape of its own is drawn as a thin disc on its face.
+      const drawn = new Set(this.shapes.filter(s => s.role === 'support').map(s => s.id));
+      for (const sup of this.supports) {
+        if (drawn.has(sup.id)) continue;
+        const pose = rotate(sup.pose, [0, 0, SUPPORT_DISC[1] / 2]).concat(sup.pose.slice(3));
+        this.shapes.push({id: sup.id, role: 'support', kind: 'cylinder', dims: SUPPORT_DISC, pose,
+                          mesh: meshFor('cylinder', SUPPORT_DISC)});
+      }
       this.fitView();
       this.home = Object.assign({}, this.cam);
       this.attachControls();
@@ -220,10 +229,12 @@ const Viewer3D = (function () {
         }
       }
       for (const sup of this.supports) {
+        // Sorted with their support's disc (its centre's depth), so they sit on top of it.
+        const centre = toView(sup.pose);
         sup.marks.forEach((m, j) => {
           const v = toView(m);
           if (v[2] < 0.02) return;
-          prims.push({depth: v[2] - 0.002, dot: project(v), radius: Math.max(1.5, focal * 0.008 / v[2]),
+          prims.push({depth: centre[2] - 0.01, dot: project(v), radius: Math.max(1.5, focal * 0.008 / v[2]),
                       color: j === 0 ? '#c0392b' : '#333', alpha: 1});
         });
       }
