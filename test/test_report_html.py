@@ -1,0 +1,218 @@
+"""The HTML report opened in headless Chromium, offline: no console error, no network
+request, a 3D canvas that shows the plan and changes as it plays, every plot drawn; and
+the PNG figures. Screenshots go to out/ for a person to look at."""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+
+import numpy as np
+import pytest
+from browser import Browser, find_chromium, save
+from report_synthetic import synthetic_report
+from ros_harness import ROOT
+
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.model.scene import load_scene
+from locoman_planner.model.state import ContactState
+from locoman_planner.report.data import ReportOptions, report_data
+from locoman_planner.report.figures import write_figures
+from locoman_planner.report.html import render_html, write_html
+from locoman_planner.report.timeline import Timeline, load_plan_file
+
+OUT = ROOT / "out"
+READY_TIMEOUT = 90  # s: plotly lays out nine plots on a loaded 2-core machine
+
+
+def _chromium() -> str:
+    path = find_chromium()
+    if path is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("chromium is missing: scripts/setup.sh should have installed it")
+        pytest.skip("chromium is not installed (scripts/setup.sh installs Debian's chromium)")
+    return path
+
+
+@pytest.fixture(scope="module")
+def d3_data(tmp_path_factory):
+    """The paper's D3 (one walking step, then module_4 carried), written as the CLI writes a
+    plan and read back with load_plan_file."""
+    import yaml
+
+    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.fields import to_data
+
+    scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
+    goal = TaskGoal(3, ContactState.initial(scene), object_id="module_4",
+                    place_support="client/c1", place_rotation_index=1, seed=1)
+    result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(120))
+    assert result.ok, result.message
+    path = tmp_path_factory.mktemp("plan") / "D3_plan.yaml"
+    path.write_text(yaml.safe_dump(to_data(plan_msg(scene, result.value.plan))))
+    plan = load_plan_file(path)
+    assert plan.ok, plan.message
+    timeline = Timeline.build(scene, plan.value)
+    assert timeline.ok, timeline.message
+    return report_data(timeline.value, ReportOptions(), task=3)
+
+
+def _png_pixels(png: bytes) -> np.ndarray:
+    from PIL import Image
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+
+
+def _open(browser: Browser, path):
+    page = browser.open(path.as_uri())
+    page.wait_for("window.locomanReport && window.locomanReport.ready === true", READY_TIMEOUT)
+    return page
+
+
+def _plots_drawn(page) -> dict:
+    """For each plot id the page lists: its number of drawn SVG line traces."""
+    return page.evaluate("""Object.fromEntries(locomanReport.plots.map(id => {
+        const div = document.getElementById(id);
+        const paths = div ? div.querySelectorAll('.main-svg .scatterlayer .trace path.js-line') : [];
+        return [id, [...paths].filter(p => (p.getAttribute('d') || '').length > 10).length];
+    }))""")
+
+
+def _canvas_pixels(page) -> np.ndarray:
+    import base64
+    url = page.evaluate("document.getElementById('scene3d').toDataURL('image/png')")
+    return _png_pixels(base64.b64decode(url.split(",", 1)[1]))
+
+
+def _seek_canvas(page, t: float) -> np.ndarray:
+    page.evaluate(f"locomanReport.seek({t})")
+    assert page.evaluate("locomanReport.time") == pytest.approx(t, abs=1e-9)
+    return _canvas_pixels(page)
+
+
+def _drawn_fraction(pixels: np.ndarray) -> float:
+    """The fraction of pixels that differ from the canvas's background colour."""
+    background = pixels[0, pixels.shape[1] // 2]
+    return float(np.mean(np.abs(pixels - background).sum(axis=2) > 30))
+
+
+def test_the_html_is_one_offline_file(d3_data):
+    """Nothing loaded from elsewhere: no src/href to a URL, a CSP that forbids fetching, the
+    data embedded once as JSON, and D3's data well under 2 MB."""
+    html = render_html(d3_data)
+    assert re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html) is None
+    csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]+)"', html).group(1)
+    assert "default-src 'none'" in csp and "connect-src 'none'" in csp
+    data = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', html, re.S)
+    assert data is not None and len(data.group(1)) < 2_000_000, len(data.group(1))
+    assert html.count("<script") == 3  # the data, plotly.js, the page's own
+
+
+def test_write_html_is_atomic(tmp_path):
+    target = tmp_path / "r.html"
+    target.write_text("old")
+    write_html(synthetic_report(frames=5), target)
+    assert target.read_text().startswith("<!DOCTYPE html>")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.html"]
+
+
+def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
+    executable = _chromium()
+    path = tmp_path / "D3_report.html"
+    write_html(d3_data, path)
+    with Browser(executable) as browser:
+        page = _open(browser, path)
+        report = page.evaluate("({duration: locomanReport.duration, frames: locomanReport.frameCount,"
+                               " plots: locomanReport.plots})")
+        assert report["duration"] == pytest.approx(d3_data["duration"], rel=1e-4)
+        assert report["frames"] == len(d3_data["replay"]["times"])
+        chains = [c["name"] for c in d3_data["series"]["joints"]["chains"]]
+        expected = {f"plot-{q}-{c}" for c in chains for q in ("torque", "velocity", "acceleration")}
+        expected |= {"plot-si-ratios", "plot-si-force", "plot-si-moment"}
+        assert set(report["plots"]) == expected
+        drawn = _plots_drawn(page)
+        joints = len(d3_data["series"]["joints"]["chains"][0]["joints"])
+        for plot_id in expected:
+            assert drawn[plot_id] >= (joints if plot_id.startswith("plot-t") else 3), (plot_id, drawn)
+        assert "no locomotion graph in this plan file" in page.evaluate(
+            "document.getElementById('graph-plot').textContent")
+
+        start = _seek_canvas(page, 0.0)
+        save(OUT / "report_t0.png", page.screenshot(clip=page.element_clip("#scene3d")))
+        mid_time = d3_data["duration"] / 2
+        middle = _seek_canvas(page, mid_time)
+        save(OUT / "report_mid.png", page.screenshot(clip=page.element_clip("#scene3d")))
+        page.evaluate("locomanReport.seek(0)")
+        save(OUT / "report_page.png", page.screenshot(full_page=True))
+
+        # The scene fills a real part of the canvas, and the robot moved between the two.
+        assert _drawn_fraction(start) > 0.05 and _drawn_fraction(middle) > 0.05
+        changed = float(np.mean(np.abs(start - middle).sum(axis=2) > 30))
+        assert changed > 0.003, changed
+        assert browser.errors == [], browser.errors
+        assert browser.requests == [], browser.requests
+
+
+def test_synthetic_report_with_graph_and_validation(tmp_path):
+    """A graph, a verdict with a violation and simulated curves: all drawn; clicking the
+    violation seeks the replay to its time; the slider follows."""
+    executable = _chromium()
+    data = synthetic_report()
+    path = tmp_path / "synthetic.html"
+    write_html(data, path)
+    with Browser(executable) as browser:
+        page = _open(browser, path)
+        drawn = _plots_drawn(page)
+        assert "plot-graph" in drawn and drawn["plot-graph"] >= 1, drawn
+        # Planned and simulated: twice the lines of the planned alone.
+        assert drawn["plot-torque-wm"] == 2 * len(data["series"]["joints"]["chains"][0]["joints"])
+        nodes = page.evaluate("document.querySelectorAll('#plot-graph .scatterlayer .point').length")
+        assert nodes == len(data["graph"]["nodes"]) + len(data["graph"]["edges"])  # + edge hover points
+        violation = data["validation"]["violations"][0]
+        page.evaluate("[...document.querySelectorAll('#summary tr.seek')]"
+                      f".find(r => r.textContent.includes({violation['code']!r})).click()")
+        assert page.evaluate("locomanReport.time") == pytest.approx(violation["time"])
+        assert int(page.evaluate("document.getElementById('slider').value")) == round(
+            1000 * violation["time"] / data["duration"])
+        ticks = page.evaluate("document.querySelectorAll('#ticks .tick').length")
+        assert ticks == len(data["events"])
+        page.evaluate("document.querySelector('#ticks .tick').click()")
+        assert page.evaluate("locomanReport.time") == pytest.approx(data["events"][0]["time"])
+        assert browser.errors == [], browser.errors
+        assert browser.requests == [], browser.requests
+
+
+def test_a_network_load_would_be_seen_and_refused(tmp_path):
+    """The checks above can fail: a page that tries to fetch is reported, and the CSP
+    refuses it (a console error)."""
+    executable = _chromium()
+    html = render_html(synthetic_report(frames=5)).replace(
+        "</body>", "<script>fetch('http://192.0.2.1/x').catch(() => {});</script></body>")
+    path = tmp_path / "bad.html"
+    path.write_text(html)
+    with Browser(executable) as browser:
+        page = _open(browser, path)
+        page.wait_for("true", 5)
+        import time
+        deadline = time.monotonic() + 10
+        while not browser.errors and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert any("Content Security Policy" in e or "192.0.2.1" in e for e in browser.errors), \
+            browser.errors
+
+
+def test_png_figures_are_written(d3_data, tmp_path):
+    from PIL import Image
+
+    paths = write_figures(d3_data, tmp_path)
+    names = sorted(p.name for p in paths)
+    assert names == ["joints_acceleration.png", "joints_torque.png", "joints_velocity.png",
+                     "si_load.png"]
+    for p in paths:
+        image = Image.open(p)
+        assert image.format == "PNG" and image.width >= 800 and image.height >= 400
+        pixels = np.asarray(image.convert("L"))
+        assert p.stat().st_size > 20_000 and pixels.std() > 10, p  # not a blank canvas
+    with_graph = write_figures(synthetic_report(), tmp_path / "g")
+    assert "graph.png" in [p.name for p in with_graph]
