@@ -101,7 +101,9 @@ def test_the_html_is_one_offline_file(d3_data):
     """Nothing loaded from elsewhere: no src/href to a URL, a CSP that forbids fetching, the
     data embedded once as JSON, and D3's data well under 2 MB."""
     html = render_html(d3_data)
-    assert re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html) is None
+    markup = re.sub(r"<script[^>]*>.*?</script>", "", html, flags=re.S)  # plotly.js names URLs
+    assert re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", markup) is None
+    assert "<link" not in markup and "@import" not in markup
     csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]+)"', html).group(1)
     assert "default-src 'none'" in csp and "connect-src 'none'" in csp
     data = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', html, re.S)
@@ -179,6 +181,14 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
         assert ticks == len(data["events"])
         page.evaluate("document.querySelector('#ticks .tick').click()")
         assert page.evaluate("locomanReport.time") == pytest.approx(data["events"][0]["time"])
+        # Play runs the clock at the chosen speed; pause stops it.
+        page.evaluate("document.getElementById('speed').value = '8';"
+                      "document.getElementById('play').click()")
+        page.wait_for(f"locomanReport.time > {data['events'][0]['time'] + 0.5}", 30)
+        page.evaluate("document.getElementById('play').click()")
+        paused = page.evaluate("locomanReport.time")
+        page.wait_for("new Promise(r => setTimeout(() => r(true), 300))", 10)
+        assert page.evaluate("locomanReport.time") == paused
         assert browser.errors == [], browser.errors
         assert browser.requests == [], browser.requests
 

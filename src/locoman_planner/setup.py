@@ -6,6 +6,8 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # The HTML report's template, script and style, read beside report/html.py.
+    package_data={package_name: ["report/assets/*.html", "report/assets/*.js", "report/assets/*.css"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),

@@ -176,9 +176,10 @@
     parent.append(div);
     shapes = shapes.concat([{type: 'line', xref: 'x', yref: 'paper', x0: 0, x1: 0, y0: 0, y1: 1,
                              line: {color: '#111', width: 1.5}}]);
-    const layout = {title: {text: title, font: {size: 14}}, margin: {l: 60, r: 20, t: 36, b: 40},
+    // A fixed right margin for the legends, so every time plot's axis spans the same width.
+    const layout = {title: {text: title, font: {size: 14}}, margin: {l: 60, r: 160, t: 36, b: 40},
                     xaxis: {title: {text: 't [s]'}, range: [0, duration]}, yaxis: {title: {text: yTitle}},
-                    shapes, hovermode: 'x unified', legend: {font: {size: 11}}, showlegend: true};
+                    shapes, hovermode: 'x unified', legend: {font: {size: 11}, x: 1.01, xanchor: 'left'}, showlegend: true};
     plotJobs.push(Plotly.newPlot(div, traces, layout, {displaylogo: false, responsive: true}).then(() => {
       div.on('plotly_click', ev => { if (ev.points && ev.points.length) seek(Number(ev.points[0].x)); });
     }));
@@ -226,10 +227,12 @@
     if (!si) { parent.append(el('p', {class: 'note'}, 'no SI load series')); return; }
     const sim = DATA.simulated && DATA.simulated.si_load;
     const lim = si.limits || {};
+    parent.append(el('p', {class: 'note'}, `The robot's load on the SI it stands on, in that SI's frame. ` +
+                     `Limits: axial ${fmt(lim.axial, 0)} N, shear ${fmt(lim.shear, 0)} N, bending ${fmt(lim.bending, 0)} N m, ` +
+                     `torsion ${fmt(lim.torsion, 0)} N m; dotted lines: grounding switches.`));
     const groups = [
       ['plot-si-ratios', 'ratios', ['axial', 'shear', 'bending', 'torsion'], 'load / limit',
-       `grounded SI: load ratios (limits: axial ${fmt(lim.axial, 0)} N, shear ${fmt(lim.shear, 0)} N, ` +
-       `bending ${fmt(lim.bending, 0)} N m, torsion ${fmt(lim.torsion, 0)} N m)`, [hline(1)]],
+       'grounded SI: load ratios', [hline(1)]],
       ['plot-si-force', 'force', ['fx', 'fy', 'fz'], 'force [N]', "the robot's force on the grounded SI (SI frame)", []],
       ['plot-si-moment', 'moment', ['mx', 'my', 'mz'], 'moment [N m]', "the robot's moment on the grounded SI (SI frame)", []],
     ];
