@@ -181,12 +181,13 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
         assert ticks == len(data["events"])
         page.evaluate("document.querySelector('#ticks .tick').click()")
         assert page.evaluate("locomanReport.time") == pytest.approx(data["events"][0]["time"])
-        # Play runs the clock at the chosen speed; pause stops it.
-        page.evaluate("document.getElementById('speed').value = '8';"
-                      "document.getElementById('play').click()")
-        page.wait_for(f"locomanReport.time > {data['events'][0]['time'] + 0.5}", 30)
+        # Play runs the clock (1x: the 3.5 s left leave time to pause before the end); pause
+        # stops it.
+        page.evaluate("document.getElementById('play').click()")
+        page.wait_for(f"locomanReport.time > {data['events'][0]['time'] + 0.2}", 30)
         page.evaluate("document.getElementById('play').click()")
         paused = page.evaluate("locomanReport.time")
+        assert paused < data["duration"]
         page.wait_for("new Promise(r => setTimeout(() => r(true), 300))", 10)
         assert page.evaluate("locomanReport.time") == paused
         assert browser.errors == [], browser.errors
