@@ -263,6 +263,33 @@ class Page:
         data = self.browser.call("Page.captureScreenshot", params, session=self.session)["data"]
         return base64.b64decode(data)
 
+    def mouse(self, kind: str, x: float, y: float, buttons: int = 1) -> None:
+        """One mouse event at viewport point (x, y): kind is mousePressed, mouseMoved or
+        mouseReleased, with the left button."""
+        self.browser.call("Input.dispatchMouseEvent",
+                          {"type": kind, "x": x, "y": y, "button": "left", "buttons": buttons,
+                           "clickCount": 1}, session=self.session)
+
+    def click(self, x: float, y: float) -> None:
+        self.mouse("mousePressed", x, y)
+        self.mouse("mouseReleased", x, y, buttons=0)
+
+    def drag(self, start: tuple[float, float], end: tuple[float, float], steps: int = 8) -> None:
+        self.mouse("mousePressed", *start)
+        for k in range(1, steps + 1):
+            f = k / steps
+            self.mouse("mouseMoved", start[0] + f * (end[0] - start[0]), start[1] + f * (end[1] - start[1]))
+        self.mouse("mouseReleased", *end, buttons=0)
+
+    def viewport_box(self, selector: str) -> dict:
+        """The viewport box {x, y, width, height} of ``selector``, scrolled into view first."""
+        box = self.evaluate(f"(() => {{ const e = document.querySelector({json.dumps(selector)});"
+                            " e.scrollIntoView({block: 'center'}); const r = e.getBoundingClientRect();"
+                            " return {x: r.left, y: r.top, width: r.width, height: r.height}; })()")
+        if not box or box["width"] <= 0:
+            raise BrowserError(f"{selector} has no box")
+        return box
+
     def element_clip(self, selector: str) -> dict:
         """The page box {x, y, width, height} of the first element matching ``selector``."""
         box = self.evaluate(f"(() => {{ const r = document.querySelector({json.dumps(selector)})"

@@ -152,6 +152,26 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
         assert _drawn_fraction(start) > 0.05 and _drawn_fraction(middle) > 0.05
         changed = float(np.mean(np.abs(start - middle).sum(axis=2) > 30))
         assert changed > 0.003, changed
+
+        # The plots' cursor follows the replay; a click in a plot seeks the replay there.
+        page.evaluate(f"locomanReport.seek({mid_time})")
+        page.wait_for(f"Math.abs(document.getElementById('plot-si-force').layout.shapes.at(-1).x0"
+                      f" - {mid_time}) < 1e-6", 10)
+        area = page.viewport_box("#plot-si-force .nsewdrag")
+        page.click(area["x"] + 0.25 * area["width"], area["y"] + 0.5 * area["height"])
+        clicked = page.wait_for("locomanReport.time < " + str(0.4 * d3_data["duration"])
+                                + " && locomanReport.time", 10)
+        assert clicked == pytest.approx(0.25 * d3_data["duration"], abs=0.03 * d3_data["duration"])
+
+        # Dragging orbits the view; reset view draws exactly the first picture again.
+        page.evaluate("locomanReport.seek(0)")
+        canvas = page.viewport_box("#scene3d")
+        centre = (canvas["x"] + canvas["width"] / 2, canvas["y"] + canvas["height"] / 2)
+        page.drag(centre, (centre[0] + 120, centre[1] + 40))
+        orbited = _canvas_pixels(page)
+        assert float(np.mean(np.abs(orbited - start).sum(axis=2) > 30)) > 0.02
+        page.evaluate("document.getElementById('reset-view').click()")
+        assert np.array_equal(_canvas_pixels(page), start)
         assert browser.errors == [], browser.errors
         assert browser.requests == [], browser.requests
 
