@@ -129,19 +129,33 @@ const Viewer3D = (function () {
     }
 
     fitView() {
-      // Frame the fixed shapes and the moving ones at every 10th frame.
+      // Frame the fixed shapes and the moving ones at every 10th frame, by their vertices.
       const pts = [];
       for (const s of this.shapes) {
         const poses = s.pose ? [s.pose] : (s.poses || []).filter((_, i) => i % 10 === 0);
-        const ext = Math.max(...s.dims) / 2;
-        for (const p of poses) { pts.push([p[0] - ext, p[1] - ext, p[2] - ext]); pts.push([p[0] + ext, p[1] + ext, p[2] + ext]); }
+        for (const p of poses) for (const v of s.mesh.verts) pts.push(rotate(p, v));
       }
       if (!pts.length) pts.push([-1, -1, -1], [1, 1, 1]);
-      const lo = [0, 1, 2].map(i => Math.min(...pts.map(p => p[i])));
-      const hi = [0, 1, 2].map(i => Math.max(...pts.map(p => p[i])));
+      const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
+      for (const p of pts) for (let i = 0; i < 3; i++) { lo[i] = Math.min(lo[i], p[i]); hi[i] = Math.max(hi[i], p[i]); }
       const center = lo.map((v, i) => (v + hi[i]) / 2);
       const radius = Math.max(0.1, Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2);
-      this.cam = {target: center, yaw: -1.15, pitch: 0.55, dist: radius / Math.sin(FOV / 2) * 0.95};
+      this.cam = {target: center, yaw: -1.15, pitch: 0.55, dist: radius / Math.sin(FOV / 2)};
+      // The bounding sphere leaves a margin; shrink the distance until the box's corners
+      // fill about 90 % of the canvas's width or height.
+      const corners = [];
+      for (const x of [lo[0], hi[0]]) for (const y of [lo[1], hi[1]]) for (const z of [lo[2], hi[2]]) corners.push([x, y, z]);
+      const W = this.canvas.width, H = this.canvas.height, focal = H / (2 * Math.tan(FOV / 2));
+      for (let it = 0; it < 4; it++) {
+        const cam = this.camera();
+        let fill = 0;
+        for (const c of corners) {
+          const d = sub(c, cam.eye), z = dot(d, cam.f);
+          if (z <= 0.05) { fill = 2; break; }
+          fill = Math.max(fill, Math.abs(focal * dot(d, cam.r) / z) / (W / 2), Math.abs(focal * dot(d, cam.u) / z) / (H / 2));
+        }
+        this.cam.dist = Math.max(0.2, this.cam.dist * (0.3 + 0.7 * fill / 0.9));
+      }
     }
 
     resetView() { this.cam = Object.assign({}, this.home, {target: this.home.target.slice()}); this.draw(this.lastTime || 0); }
