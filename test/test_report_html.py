@@ -111,6 +111,23 @@ def test_the_html_is_one_offline_file(d3_data):
     assert html.count("<script") == 3  # the data, plotly.js, the page's own
 
 
+def test_values_json_cannot_carry_become_null():
+    """NaN and infinity (a ratio over a zero limit) reach the page as null, which plotly
+    draws as a gap, and the embedded data is valid JSON that no '</script>' in a name ends."""
+    import json
+
+    data = synthetic_report(frames=5)
+    data["series"]["si_load"]["ratios"]["shear"][1] = float("nan")
+    data["series"]["si_load"]["force"]["fx"][2] = float("inf")
+    data["summary"]["task"] = "</script><b>task"
+    html = render_html(data)
+    embedded = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', html, re.S)
+    parsed = json.loads(embedded.group(1))
+    assert parsed["series"]["si_load"]["ratios"]["shear"][1] is None
+    assert parsed["series"]["si_load"]["force"]["fx"][2] is None
+    assert parsed["summary"]["task"] == "</script><b>task"
+
+
 def test_write_html_is_atomic(tmp_path):
     target = tmp_path / "r.html"
     target.write_text("old")
@@ -155,9 +172,11 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
 
         # The plots' cursor follows the replay; a click in a plot seeks the replay there.
         page.evaluate(f"locomanReport.seek({mid_time})")
-        page.wait_for(f"Math.abs(document.getElementById('plot-si-force').layout.shapes.at(-1).x0"
-                      f" - {mid_time}) < 1e-6", 10)
-        area = page.viewport_box("#plot-si-force .nsewdrag")
+        area = page.viewport_box("#plot-si-force .nsewdrag")  # the plot's area, axis 0..duration
+        cursor = page.evaluate("(() => { const r = document.querySelector('#plot-si-force + .cursor')"
+                               ".getBoundingClientRect(); return [r.left + r.width / 2, r.top, r.height]; })()")
+        assert (cursor[0] - area["x"]) / area["width"] == pytest.approx(0.5, abs=0.01)
+        assert cursor[1] == pytest.approx(area["y"], abs=2) and cursor[2] == pytest.approx(area["height"], abs=2)
         page.click(area["x"] + 0.25 * area["width"], area["y"] + 0.5 * area["height"])
         clicked = page.wait_for("locomanReport.time < " + str(0.4 * d3_data["duration"])
                                 + " && locomanReport.time", 10)
@@ -181,6 +200,8 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
     violation seeks the replay to its time; the slider follows."""
     executable = _chromium()
     data = synthetic_report()
+    data["series"]["si_load"]["ratios"]["shear"][3] = float("nan")  # drawn as a gap
+    data["summary"]["task"] = "<b>bold</b></script>"  # shown as text, never as markup
     path = tmp_path / "synthetic.html"
     write_html(data, path)
     with Browser(executable) as browser:
@@ -210,6 +231,8 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
         assert paused < data["duration"]
         page.wait_for("new Promise(r => setTimeout(() => r(true), 300))", 10)
         assert page.evaluate("locomanReport.time") == paused
+        assert "<b>bold</b></script>" in page.evaluate("document.getElementById('summary').textContent")
+        assert page.evaluate("document.querySelectorAll('#summary b').length") == 0
         assert browser.errors == [], browser.errors
         assert browser.requests == [], browser.requests
 

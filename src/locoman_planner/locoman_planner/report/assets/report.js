@@ -26,23 +26,27 @@
   const eeColor = ee => EE_COLORS[Math.max(0, eeNames.indexOf(ee)) % EE_COLORS.length];
 
   // ---- replay ----------------------------------------------------------------------------
-  const viewer = new Viewer3D.Viewer(document.getElementById('scene3d'), DATA.replay);
+  let viewer;
+  try {
+    viewer = new Viewer3D.Viewer(document.getElementById('scene3d'), DATA.replay);
+  } catch (err) {  // the plots and the summary still show; the error says what failed
+    console.error(`locoman report: the 3D replay failed: ${err && err.stack || err}`);
+    viewer = {draw() {}, resetView() {}};
+  }
   const slider = document.getElementById('slider');
   const clock = document.getElementById('clock');
   const playButton = document.getElementById('play');
   const speedSelect = document.getElementById('speed');
-  let playing = false, lastTick = null, lastCursor = 0;
+  let playing = false, lastTick = null;
   const duration = report.duration;
 
-  function seek(t, fromPlayback) {
+  function seek(t) {
     t = Math.max(0, Math.min(duration, Number(t) || 0));
     report.time = t;
     viewer.draw(t);
     slider.value = duration > 0 ? Math.round(1000 * t / duration) : 0;
     clock.textContent = `${t.toFixed(2)} s / ${duration.toFixed(2)} s`;
-    const now = performance.now();
-    // Relayout of every plot is costly: during playback at most 8 times a second.
-    if (!fromPlayback || now - lastCursor > 125) { lastCursor = now; moveCursors(t); }
+    moveCursors(t);
   }
 
   function setPlaying(on) {
@@ -59,8 +63,8 @@
     if (!playing) return;
     if (lastTick !== null) {
       const t = report.time + (now - lastTick) / 1000 * Number(speedSelect.value);
-      seek(t, true);
-      if (t >= duration) { setPlaying(false); moveCursors(duration); return; }
+      seek(t);
+      if (t >= duration) { setPlaying(false); return; }
     }
     lastTick = now;
     requestAnimationFrame(step);
@@ -153,7 +157,7 @@
   }
 
   // ---- time plots ------------------------------------------------------------------------
-  const cursorPlots = [];  // [div, index of its cursor shape]
+  const cursorPlots = [];  // [plot div, its cursor element]
   const plotJobs = [];
 
   function timeShapes(withSwitches) {
@@ -173,26 +177,41 @@
 
   function addPlot(parent, id, title, traces, shapes, yTitle) {
     const div = el('div', {id, class: 'plot'});
-    parent.append(div);
-    shapes = shapes.concat([{type: 'line', xref: 'x', yref: 'paper', x0: 0, x1: 0, y0: 0, y1: 1,
-                             line: {color: '#111', width: 1.5}}]);
+    const cursor = el('div', {class: 'cursor'});
+    parent.append(el('div', {class: 'plot-box'}, div, cursor));
     // A fixed right margin for the legends, so every time plot's axis spans the same width.
     const layout = {title: {text: title, font: {size: 14}}, margin: {l: 60, r: 160, t: 36, b: 40},
                     xaxis: {title: {text: 't [s]'}, range: [0, duration]}, yaxis: {title: {text: yTitle}},
-                    shapes, hovermode: 'x unified', legend: {font: {size: 11}, x: 1.01, xanchor: 'left'}, showlegend: true};
+                    shapes, hovermode: 'x unified', legend: {font: {size: 11}, x: 1.01, xanchor: 'left'},
+                    showlegend: true};
     plotJobs.push(Plotly.newPlot(div, traces, layout, {displaylogo: false, responsive: true}).then(() => {
       div.on('plotly_click', ev => { if (ev.points && ev.points.length) seek(Number(ev.points[0].x)); });
+      div.on('plotly_relayout', () => placeCursor(div, cursor, report.time));
     }));
-    cursorPlots.push([div, shapes.length - 1]);
+    cursorPlots.push([div, cursor]);
     report.plots.push(id);
   }
 
-  function moveCursors(t) {
-    for (const [div, k] of cursorPlots) {
-      if (!div._fullLayout) continue;
-      Plotly.relayout(div, {[`shapes[${k}].x0`]: t, [`shapes[${k}].x1`]: t});
-    }
+  // The time cursor is an element over the plot, not a plotly shape: a relayout of every
+  // plot costs tens of milliseconds each, too slow to follow the replay frame by frame.
+  // Its place comes from plotly's axis (l2p, _offset, _length: internal, but stable since
+  // plotly.js 1.x; the version is pinned with the wheel).
+  function placeCursor(div, cursor, t) {
+    const full = div._fullLayout;
+    const xa = full && full.xaxis, ya = full && full.yaxis;
+    if (!xa || !ya || typeof xa.l2p !== 'function') { cursor.style.display = 'none'; return; }
+    const [lo, hi] = xa.range;
+    if (t < Math.min(lo, hi) || t > Math.max(lo, hi)) { cursor.style.display = 'none'; return; }
+    cursor.style.display = 'block';
+    cursor.style.left = `${xa._offset + xa.l2p(t)}px`;
+    cursor.style.top = `${ya._offset}px`;
+    cursor.style.height = `${ya._length}px`;
   }
+
+  function moveCursors(t) {
+    for (const [div, cursor] of cursorPlots) placeCursor(div, cursor, t);
+  }
+  window.addEventListener('resize', () => requestAnimationFrame(() => moveCursors(report.time)));
 
   const line = (x, y, name, color, dashed, group) => ({
     type: 'scatter', mode: 'lines', x, y, name, legendgroup: group || name,
