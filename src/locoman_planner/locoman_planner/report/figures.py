@@ -35,7 +35,8 @@ def write_figures(data: dict, directory: str | os.PathLike) -> list[Path]:
                                  directory / f"joints_{word}.png"))
     si = (data.get("series") or {}).get("si_load")
     if si:
-        written.append(_save(_si_figure(data, si, simulated.get("si_load")), directory / "si_load.png"))
+        figure = _si_figure(data, si, simulated.get("si_load"))
+        written.append(_save(figure, directory / "si_load.png"))
     if data.get("graph"):
         written.append(_save(_graph_figure(data), directory / "graph.png"))
     return written
@@ -69,13 +70,16 @@ def _joint_figure(data, joints, sim_joints, key, word):
     for ax, chain in zip(axes[:, 0], chains):
         _groundings(ax, data, switches=False)
         for i, name in enumerate(chain["joints"]):
-            ax.plot(t, np.asarray(chain[key][i], dtype=float), lw=1.1, color=f"C{i % 10}", label=name)
-        sim = next((c for c in (sim_joints or {}).get("chains", []) if c["name"] == chain["name"]), None)
+            ax.plot(t, np.asarray(chain[key][i], dtype=float), lw=1.1, color=f"C{i % 10}",
+                    label=name)
+        sim = next((c for c in (sim_joints or {}).get("chains", [])
+                    if c["name"] == chain["name"]), None)
         if sim:
             ts = np.asarray(sim_joints["times"], dtype=float)
             for i, name in enumerate(sim["joints"]):
                 k = chain["joints"].index(name) if name in chain["joints"] else i
-                ax.plot(ts, np.asarray(sim[key][i], dtype=float), lw=0.9, ls="--", color=f"C{k % 10}")
+                ax.plot(ts, np.asarray(sim[key][i], dtype=float), lw=0.9, ls="--",
+                        color=f"C{k % 10}")
         for y in (1, -1):
             ax.axhline(y, color="#c0392b", lw=1, ls="--")
         ax.set_ylim(-1.15, 1.15)
@@ -94,11 +98,13 @@ def _si_figure(data, si, sim):
     t = np.asarray(si["times"], dtype=float)
     ts = np.asarray(sim["times"], dtype=float) if sim else None
     lim = si.get("limits") or {}
+    limits = ", ".join(f"{k} {lim[k]:.0f} {'N' if k in ('axial', 'shear') else 'N m'}" for k in lim)
     groups = [("ratios", ["axial", "shear", "bending", "torsion"], "load / limit",
-               "grounded SI: load ratios (limits: " + ", ".join(
-                   f"{k} {lim[k]:.0f} {'N' if k in ('axial', 'shear') else 'N m'}" for k in lim) + ")"),
-              ("force", ["fx", "fy", "fz"], "force [N]", "the robot's force on the grounded SI (SI frame)"),
-              ("moment", ["mx", "my", "mz"], "moment [N m]", "the robot's moment on the grounded SI (SI frame)")]
+               f"grounded SI: load ratios (limits: {limits})"),
+              ("force", ["fx", "fy", "fz"], "force [N]",
+               "the robot's force on the grounded SI (SI frame)"),
+              ("moment", ["mx", "my", "mz"], "moment [N m]",
+               "the robot's moment on the grounded SI (SI frame)")]
     for ax, (key, names, ylabel, title) in zip(axes, groups):
         _groundings(ax, data, switches=True)
         for i, name in enumerate(names):
@@ -133,7 +139,8 @@ def _graph_figure(data):
     points = [n["position"] for n in nodes] + [supports[e["to_support"]] for e in graph["edges"]
                                                  if e["to"] is None and e["to_support"] in supports]
     project = _plane(np.asarray(points or [[0, 0, 0]], dtype=float))
-    span = max(1e-3, float(np.ptp(np.asarray([project(p) for p in points] or [[0, 0]]), axis=0).max()))
+    projected = np.asarray([project(p) for p in points] or [[0, 0]])
+    span = max(1e-3, float(np.ptp(projected, axis=0).max()))
     spots: dict[tuple, list] = {}
     for n in nodes:
         spots.setdefault(tuple(np.round(n["position"], 3)), []).append(n)
@@ -152,7 +159,8 @@ def _graph_figure(data):
         if a is None or b is None:
             continue
         if e["on_path"]:
-            ax.plot([a[0], b[0]], [a[1], b[1]], color="#111", lw=6, alpha=0.3, solid_capstyle="round",
+            ax.plot([a[0], b[0]], [a[1], b[1]], color="#111", lw=6, alpha=0.3,
+                    solid_capstyle="round",
                     label=None if "path" in seen else "chosen path")
             seen.add("path")
         color, style = STATUS_STYLE.get(e["status"], ("#888", "-"))
@@ -162,15 +170,18 @@ def _graph_figure(data):
     for n in nodes:
         x, y = xy[n["id"]]
         if n["goal"]:
-            ax.plot(x, y, marker="*", ms=16, color="#e0572b", ls="", label=None if "goal" in seen else "goal")
+            ax.plot(x, y, marker="*", ms=16, color="#e0572b", ls="",
+                    label=None if "goal" in seen else "goal")
             seen.add("goal")
         elif n["start"]:
-            ax.plot(x, y, marker="s", ms=10, color="#2a9d3a", ls="", label=None if "start" in seen else "start")
+            ax.plot(x, y, marker="s", ms=10, color="#2a9d3a", ls="",
+                    label=None if "start" in seen else "start")
             seen.add("start")
         else:
             kind = "expanded" if n["expanded"] else "explored"
             ax.plot(x, y, marker="o", ms=8, ls="", mec="#2b7bba", mew=1.5,
-                    mfc="#2b7bba" if n["expanded"] else "white", label=None if kind in seen else kind)
+                    mfc="#2b7bba" if n["expanded"] else "white",
+                    label=None if kind in seen else kind)
             seen.add(kind)
         if n["on_path"] or n["start"] or n["goal"]:
             ax.annotate(f"{n['support']}\n{n['cost']:.3g}", (x, y), textcoords="offset points",
