@@ -80,11 +80,13 @@ class Browser:
                 "--disable-default-apps", "--metrics-recording-only", "--mute-audio",
                 "--hide-scrollbars", "--allow-file-access-from-files",
                 f"--window-size={self.width},{self.height}", "about:blank"]
-        # bash (dash takes no fd above 9) puts the pipes on fds 3 and 4, then becomes Chromium (same pid).
-        script = f'exec "$@" 3<&{to_browser_r} 4>&{from_browser_w} {to_browser_r}<&- {from_browser_w}>&-'
+        # bash (dash takes no fd above 9) puts the pipes on fds 3 and 4, then becomes
+        # Chromium (same pid).
+        r, w = to_browser_r, from_browser_w
+        script = f'exec "$@" 3<&{r} 4>&{w} {r}<&- {w}>&-'
         self._log = tempfile.TemporaryFile()
         self.proc = subprocess.Popen(["/bin/bash", "-c", script, "bash", *args],
-                                     pass_fds=(to_browser_r, from_browser_w), stdin=subprocess.DEVNULL,
+                                     pass_fds=(r, w), stdin=subprocess.DEVNULL,
                                      stdout=self._log, stderr=self._log, start_new_session=True)
         os.close(to_browser_r)
         os.close(from_browser_w)
@@ -157,7 +159,8 @@ class Browser:
     def _on_event(self, message: dict) -> None:
         method, params = message.get("method"), message.get("params", {})
         if method == "Runtime.consoleAPICalled" and params.get("type") in ("error", "assert"):
-            text = " ".join(str(a.get("value", a.get("description", ""))) for a in params.get("args", []))
+            text = " ".join(str(a.get("value", a.get("description", "")))
+                            for a in params.get("args", []))
             self.errors.append(f"console.{params['type']}: {text}")
         elif method == "Runtime.exceptionThrown":
             details = params.get("exceptionDetails", {})
@@ -199,12 +202,13 @@ class Browser:
             raise BrowserError(f"{method}: {reply['error']}")
         return reply.get("result", {})
 
-    def wait_event(self, method: str, session: str | None = None, timeout: float | None = None) -> dict:
+    def wait_event(self, method: str, session: str | None = None,
+                   timeout: float | None = None) -> dict:
         deadline = time.monotonic() + (timeout or self.timeout)
         with self._cond:
             while True:
                 for i, e in enumerate(self._events):
-                    if e.get("method") == method and (session is None or e.get("sessionId") == session):
+                    if e.get("method") == method and session in (None, e.get("sessionId")):
                         return self._events.pop(i)
                 left = deadline - time.monotonic()
                 if self._closed or left <= 0:
@@ -214,7 +218,8 @@ class Browser:
     def open(self, url: str, timeout: float | None = None) -> Page:
         """A new page (tab) showing ``url``, once its load event has fired."""
         target = self.call("Target.createTarget", {"url": "about:blank"})["targetId"]
-        session = self.call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+        session = self.call("Target.attachToTarget",
+                            {"targetId": target, "flatten": True})["sessionId"]
         for domain in ("Runtime", "Log", "Network", "Page"):
             self.call(f"{domain}.enable", session=session)
         self.call("Emulation.setDeviceMetricsOverride", {"width": self.width, "height": self.height,
@@ -231,13 +236,14 @@ class Page:
 
     def evaluate(self, expression: str, timeout: float | None = None) -> Any:
         """The JSON value of ``expression`` (promises awaited); raises BrowserError if it throws."""
-        result = self.browser.call("Runtime.evaluate", {"expression": expression, "returnByValue": True,
-                                                        "awaitPromise": True},
+        result = self.browser.call("Runtime.evaluate",
+                                   {"expression": expression, "returnByValue": True,
+                                    "awaitPromise": True},
                                    session=self.session, timeout=timeout)
         if "exceptionDetails" in result:
             details = result["exceptionDetails"]
-            raise BrowserError(f"{expression!r} threw: "
-                               f"{details.get('exception', {}).get('description') or details.get('text')}")
+            why = details.get("exception", {}).get("description") or details.get("text")
+            raise BrowserError(f"{expression!r} threw: {why}")
         return result.get("result", {}).get("value")
 
     def wait_for(self, expression: str, timeout: float = 60.0, interval: float = 0.2) -> Any:
@@ -254,9 +260,11 @@ class Page:
     def screenshot(self, clip: dict | None = None, full_page: bool = False) -> bytes:
         """A PNG of the viewport, of the whole page, or of ``clip`` {x, y, width, height} in
         CSS pixels of the page."""
-        params: dict[str, Any] = {"format": "png", "captureBeyondViewport": full_page or clip is not None}
+        params: dict[str, Any] = {"format": "png",
+                                  "captureBeyondViewport": full_page or clip is not None}
         if full_page:
-            size = self.browser.call("Page.getLayoutMetrics", session=self.session)["cssContentSize"]
+            metrics = self.browser.call("Page.getLayoutMetrics", session=self.session)
+            size = metrics["cssContentSize"]
             clip = {"x": 0, "y": 0, "width": size["width"], "height": size["height"]}
         if clip:
             params["clip"] = dict(clip, scale=1)
@@ -278,13 +286,15 @@ class Page:
         self.mouse("mousePressed", *start)
         for k in range(1, steps + 1):
             f = k / steps
-            self.mouse("mouseMoved", start[0] + f * (end[0] - start[0]), start[1] + f * (end[1] - start[1]))
+            self.mouse("mouseMoved", start[0] + f * (end[0] - start[0]),
+                       start[1] + f * (end[1] - start[1]))
         self.mouse("mouseReleased", *end, buttons=0)
 
     def viewport_box(self, selector: str) -> dict:
         """The viewport box {x, y, width, height} of ``selector``, scrolled into view first."""
         box = self.evaluate(f"(() => {{ const e = document.querySelector({json.dumps(selector)});"
-                            " e.scrollIntoView({block: 'center'}); const r = e.getBoundingClientRect();"
+                            " e.scrollIntoView({block: 'center'});"
+                            " const r = e.getBoundingClientRect();"
                             " return {x: r.left, y: r.top, width: r.width, height: r.height}; })()")
         if not box or box["width"] <= 0:
             raise BrowserError(f"{selector} has no box")

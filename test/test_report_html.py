@@ -74,7 +74,8 @@ def _plots_drawn(page) -> dict:
     """For each plot id the page lists: its number of drawn SVG line traces."""
     return page.evaluate("""Object.fromEntries(locomanReport.plots.map(id => {
         const div = document.getElementById(id);
-        const paths = div ? div.querySelectorAll('.main-svg .scatterlayer .trace path.js-line') : [];
+        const paths = div ? div.querySelectorAll('.main-svg .scatterlayer .trace path.js-line')
+                          : [];
         return [id, [...paths].filter(p => (p.getAttribute('d') || '').length > 10).length];
     }))""")
 
@@ -121,7 +122,8 @@ def test_values_json_cannot_carry_become_null():
     data["series"]["si_load"]["force"]["fx"][2] = float("inf")
     data["summary"]["task"] = "</script><b>task"
     html = render_html(data)
-    embedded = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', html, re.S)
+    embedded = re.search(r'<script type="application/json" id="report-data">(.*?)</script>',
+                         html, re.S)
     parsed = json.loads(embedded.group(1))
     assert parsed["series"]["si_load"]["ratios"]["shear"][1] is None
     assert parsed["series"]["si_load"]["force"]["fx"][2] is None
@@ -142,8 +144,8 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
     write_html(d3_data, path)
     with Browser(executable) as browser:
         page = _open(browser, path)
-        report = page.evaluate("({duration: locomanReport.duration, frames: locomanReport.frameCount,"
-                               " plots: locomanReport.plots})")
+        report = page.evaluate("({duration: locomanReport.duration,"
+                               " frames: locomanReport.frameCount, plots: locomanReport.plots})")
         assert report["duration"] == pytest.approx(d3_data["duration"], rel=1e-4)
         assert report["frames"] == len(d3_data["replay"]["times"])
         chains = [c["name"] for c in d3_data["series"]["joints"]["chains"]]
@@ -153,7 +155,8 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
         drawn = _plots_drawn(page)
         joints = len(d3_data["series"]["joints"]["chains"][0]["joints"])
         for plot_id in expected:
-            assert drawn[plot_id] >= (joints if plot_id.startswith("plot-t") else 3), (plot_id, drawn)
+            lines = 3 if plot_id.startswith("plot-si") else joints  # fx, fy, fz or one a joint
+            assert drawn[plot_id] >= lines, (plot_id, drawn)
         assert "no locomotion graph in this plan file" in page.evaluate(
             "document.getElementById('graph-plot').textContent")
 
@@ -173,10 +176,12 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
         # The plots' cursor follows the replay; a click in a plot seeks the replay there.
         page.evaluate(f"locomanReport.seek({mid_time})")
         area = page.viewport_box("#plot-si-force .nsewdrag")  # the plot's area, axis 0..duration
-        cursor = page.evaluate("(() => { const r = document.querySelector('#plot-si-force + .cursor')"
-                               ".getBoundingClientRect(); return [r.left + r.width / 2, r.top, r.height]; })()")
+        cursor = page.evaluate("(() => { const r = document.querySelector("
+                               "'#plot-si-force + .cursor').getBoundingClientRect();"
+                               " return [r.left + r.width / 2, r.top, r.height]; })()")
         assert (cursor[0] - area["x"]) / area["width"] == pytest.approx(0.5, abs=0.01)
-        assert cursor[1] == pytest.approx(area["y"], abs=2) and cursor[2] == pytest.approx(area["height"], abs=2)
+        assert cursor[1] == pytest.approx(area["y"], abs=2)
+        assert cursor[2] == pytest.approx(area["height"], abs=2)
         page.click(area["x"] + 0.25 * area["width"], area["y"] + 0.5 * area["height"])
         clicked = page.wait_for("locomanReport.time < " + str(0.4 * d3_data["duration"])
                                 + " && locomanReport.time", 10)
@@ -210,8 +215,10 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
         assert "plot-graph" in drawn and drawn["plot-graph"] >= 1, drawn
         # Planned and simulated: twice the lines of the planned alone.
         assert drawn["plot-torque-wm"] == 2 * len(data["series"]["joints"]["chains"][0]["joints"])
-        nodes = page.evaluate("document.querySelectorAll('#plot-graph .scatterlayer .point').length")
-        assert nodes == len(data["graph"]["nodes"]) + len(data["graph"]["edges"])  # + edge hover points
+        points = page.evaluate("document.querySelectorAll('#plot-graph .scatterlayer .point')"
+                               ".length")
+        # A marker a node, and an invisible one at each edge's middle for its hover text.
+        assert points == len(data["graph"]["nodes"]) + len(data["graph"]["edges"])
         violation = data["validation"]["violations"][0]
         page.evaluate("[...document.querySelectorAll('#summary tr.seek')]"
                       f".find(r => r.textContent.includes({violation['code']!r})).click()")
@@ -231,7 +238,8 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
         assert paused < data["duration"]
         page.wait_for("new Promise(r => setTimeout(() => r(true), 300))", 10)
         assert page.evaluate("locomanReport.time") == paused
-        assert "<b>bold</b></script>" in page.evaluate("document.getElementById('summary').textContent")
+        summary = page.evaluate("document.getElementById('summary').textContent")
+        assert "<b>bold</b></script>" in summary
         assert page.evaluate("document.querySelectorAll('#summary b').length") == 0
         assert browser.errors == [], browser.errors
         assert browser.requests == [], browser.requests
