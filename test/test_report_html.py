@@ -246,22 +246,28 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
 
 
 def test_a_network_load_would_be_seen_and_refused(tmp_path):
-    """The checks above can fail: a page that tries to fetch is reported, and the CSP
-    refuses it (a console error)."""
+    """The checks above can fail: a page that fetches is refused by the report's CSP (a
+    console error), and without the CSP the request is recorded."""
+    import time
+
     executable = _chromium()
-    html = render_html(synthetic_report(frames=5)).replace(
+    fetching = render_html(synthetic_report(frames=5)).replace(
         "</body>", "<script>fetch('http://192.0.2.1/x').catch(() => {});</script></body>")
-    path = tmp_path / "bad.html"
-    path.write_text(html)
-    with Browser(executable) as browser:
-        page = _open(browser, path)
-        page.wait_for("true", 5)
-        import time
-        deadline = time.monotonic() + 10
-        while not browser.errors and time.monotonic() < deadline:
-            time.sleep(0.2)
-        assert any("Content Security Policy" in e or "192.0.2.1" in e for e in browser.errors), \
-            browser.errors
+    without_csp = re.sub(r'<meta http-equiv="Content-Security-Policy"[^>]*>', "", fetching)
+    assert without_csp != fetching
+    seen = {}
+    for name, html in (("csp", fetching), ("open", without_csp)):
+        path = tmp_path / f"{name}.html"
+        path.write_text(html)
+        with Browser(executable) as browser:
+            _open(browser, path)
+            deadline = time.monotonic() + 15
+            while not (browser.errors or browser.requests) and time.monotonic() < deadline:
+                time.sleep(0.2)
+            seen[name] = (list(browser.errors), list(browser.requests))
+    errors, requests = seen["csp"]
+    assert requests == [] and any("Content Security Policy" in e for e in errors), seen
+    assert seen["open"][1] == ["http://192.0.2.1/x"], seen
 
 
 def test_png_figures_are_written(d3_data, tmp_path):
