@@ -229,10 +229,18 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
         assert ticks == len(data["events"])
         page.evaluate("document.querySelector('#ticks .tick').click()")
         assert page.evaluate("locomanReport.time") == pytest.approx(data["events"][0]["time"])
-        # Play runs the clock (1x: the 3.5 s left leave time to pause before the end); pause
+        # The arrow keys step the replay frame by frame.
+        times = data["replay"]["times"]
+        key = "document.dispatchEvent(new KeyboardEvent('keydown', {key: '%s'}))"
+        page.evaluate(f"locomanReport.seek({times[3]}); " + key % "ArrowRight")
+        assert page.evaluate("locomanReport.time") == pytest.approx(times[4])
+        page.evaluate(key % "ArrowLeft")
+        page.evaluate(key % "ArrowLeft")
+        assert page.evaluate("locomanReport.time") == pytest.approx(times[2])
+        # Play runs the clock (1x: the 5.6 s left leave time to pause before the end); pause
         # stops it.
         page.evaluate("document.getElementById('play').click()")
-        page.wait_for(f"locomanReport.time > {data['events'][0]['time'] + 0.2}", 30)
+        page.wait_for(f"locomanReport.time > {times[2] + 0.2}", 30)
         page.evaluate("document.getElementById('play').click()")
         paused = page.evaluate("locomanReport.time")
         assert paused < data["duration"]

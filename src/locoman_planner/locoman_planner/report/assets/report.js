@@ -71,6 +71,18 @@
   }
 
   playButton.addEventListener('click', () => setPlaying(!playing));
+  // Space plays and pauses, the arrows step a frame, except while typing in a control.
+  document.addEventListener('keydown', e => {
+    if (e.target.closest && e.target.closest('input, select, textarea, button')) return;
+    if (e.key === ' ') { e.preventDefault(); setPlaying(!playing); }
+    else if (e.key === 'ArrowRight' || e.key === 'ArrowLeft') {
+      const times = DATA.replay.times;
+      const [i, f] = viewer.frameAt ? viewer.frameAt(report.time) : [0, 0];
+      const step = e.key === 'ArrowRight' ? 1 : (f > 0 ? 0 : -1);
+      const j = Math.max(0, Math.min(times.length - 1, i + step));
+      if (times.length) { e.preventDefault(); setPlaying(false); seek(times[j]); }
+    }
+  });
   slider.addEventListener('input', () => seek(duration * slider.value / 1000));
   document.getElementById('reset-view').addEventListener('click', () => viewer.resetView());
 
