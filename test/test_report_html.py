@@ -38,16 +38,19 @@ def _chromium() -> str:
 
 @pytest.fixture(scope="module")
 def d3_data(tmp_path_factory):
-    """The paper's D3 (one walking step, then module_4 carried), written as the CLI writes a
-    plan and read back with load_plan_file."""
+    """The paper's D3 (one walking step, then module_4 carried) with its locomotion graph
+    and the offline validator's verdict and profiles, the plan written as the CLI writes it
+    and read back with load_plan_file."""
     import yaml
 
-    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.conversions import graph_msg, plan_msg
     from locoman_planner.ros.fields import to_data
+    from locoman_planner.ros.report_command import _validate_offline
 
     scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
     goal = TaskGoal(3, ContactState.initial(scene), object_id="module_4",
-                    place_support="client/c1", place_rotation_index=1, seed=1)
+                    place_support="client/c1", place_rotation_index=1, seed=1,
+                    include_graph=True)
     result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(120))
     assert result.ok, result.message
     path = tmp_path_factory.mktemp("plan") / "D3_plan.yaml"
@@ -56,7 +59,10 @@ def d3_data(tmp_path_factory):
     assert plan.ok, plan.message
     timeline = Timeline.build(scene, plan.value)
     assert timeline.ok, timeline.message
-    return report_data(timeline.value, ReportOptions(), task=3)
+    validation = _validate_offline(scene, plan.value)
+    assert validation.ok, validation.message
+    graph = to_data(graph_msg(result.value.graph))
+    return report_data(timeline.value, ReportOptions(), graph, validation.value, task=3)
 
 
 def _png_pixels(png: bytes) -> np.ndarray:
@@ -108,8 +114,14 @@ def test_the_html_is_one_offline_file(d3_data):
     csp = re.search(r'http-equiv="Content-Security-Policy" content="([^"]+)"', html).group(1)
     assert "default-src 'none'" in csp and "connect-src 'none'" in csp
     data = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', html, re.S)
-    assert data is not None and len(data.group(1)) < 2_000_000, len(data.group(1))
+    assert data is not None
     assert html.count("<script") == 3  # the data, plotly.js, the page's own
+    # The plan's own data (replay, plots, graph, summary) is well under 2 MB. The validator's
+    # profiles come at their own rate (D3: some 4,000 points, 1 MB more), not thinned by
+    # report_data's max_plot_points.
+    planned = re.search(r'id="report-data">(.*?)</script>',
+                        render_html(dict(d3_data, simulated=None)), re.S).group(1)
+    assert len(planned) < 1_600_000, len(planned)
 
 
 def test_values_json_cannot_carry_become_null():
@@ -150,15 +162,21 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
         assert report["frames"] == len(d3_data["replay"]["times"])
         chains = [c["name"] for c in d3_data["series"]["joints"]["chains"]]
         expected = {f"plot-{q}-{c}" for c in chains for q in ("torque", "velocity", "acceleration")}
-        expected |= {"plot-si-ratios", "plot-si-force", "plot-si-moment"}
+        expected |= {"plot-si-ratios", "plot-si-force", "plot-si-moment", "plot-graph"}
         assert set(report["plots"]) == expected
         drawn = _plots_drawn(page)
         joints = len(d3_data["series"]["joints"]["chains"][0]["joints"])
-        for plot_id in expected:
-            lines = 3 if plot_id.startswith("plot-si") else joints  # fx, fy, fz or one a joint
+        for plot_id in expected - {"plot-graph"}:
+            # fx, fy, fz or one a joint, planned and simulated
+            lines = 2 * (3 if plot_id.startswith("plot-si") else joints)
             assert drawn[plot_id] >= lines, (plot_id, drawn)
-        assert "no locomotion graph in this plan file" in page.evaluate(
-            "document.getElementById('graph-plot').textContent")
+        # The graph: the chosen path and a marker for each contact state.
+        assert drawn["plot-graph"] >= 1, drawn
+        markers = page.evaluate("document.querySelectorAll('#plot-graph .scatterlayer .point')"
+                                ".length")
+        assert markers == len(d3_data["graph"]["nodes"]) + len(d3_data["graph"]["edges"])
+        assert page.evaluate("document.querySelector('#summary .verdict').textContent") == (
+            "VALID" if d3_data["validation"]["valid"] else "INVALID")
 
         start = _seek_canvas(page, 0.0)
         save(OUT / "report_t0.png", page.screenshot(clip=page.element_clip("#scene3d")))
@@ -283,12 +301,12 @@ def test_png_figures_are_written(d3_data, tmp_path):
 
     paths = write_figures(d3_data, tmp_path)
     names = sorted(p.name for p in paths)
-    assert names == ["joints_acceleration.png", "joints_torque.png", "joints_velocity.png",
-                     "si_load.png"]
+    assert names == ["graph.png", "joints_acceleration.png", "joints_torque.png",
+                     "joints_velocity.png", "si_load.png"]
     for p in paths:
         image = Image.open(p)
         assert image.format == "PNG" and image.width >= 800 and image.height >= 400
         pixels = np.asarray(image.convert("L"))
         assert p.stat().st_size > 20_000 and pixels.std() > 10, p  # not a blank canvas
-    with_graph = write_figures(synthetic_report(), tmp_path / "g")
-    assert "graph.png" in [p.name for p in with_graph]
+    without_graph = write_figures(synthetic_report(with_graph=False), tmp_path / "no_graph")
+    assert "graph.png" not in [p.name for p in without_graph] and len(without_graph) == 4
