@@ -174,7 +174,13 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
         assert drawn["plot-graph"] >= 1, drawn
         markers = page.evaluate("document.querySelectorAll('#plot-graph .scatterlayer .point')"
                                 ".length")
-        assert markers == len(d3_data["graph"]["nodes"]) + len(d3_data["graph"]["edges"])
+        graph = d3_data["graph"]
+        supports = {s["id"] for s in d3_data["replay"]["supports"]}
+        unreached = ({e["to_support"] for e in graph["edges"] if e["to"] is None}
+                     & supports) - {n["support"] for n in graph["nodes"]}
+        # A marker a node, an invisible one at each edge's middle (its hover text), one at
+        # each support an untried edge points at.
+        assert markers == len(graph["nodes"]) + len(graph["edges"]) + len(unreached)
         assert page.evaluate("document.querySelector('#summary .verdict').textContent") == (
             "VALID" if d3_data["validation"]["valid"] else "INVALID")
 

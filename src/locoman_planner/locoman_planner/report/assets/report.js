@@ -243,7 +243,9 @@
         if (sim && sim[key]) {
           sim.joints.forEach((j, i) => {
             const k = chain.joints.indexOf(j);
-            traces.push(line(simJoints.times, sim[key][i], `${j} (simulated)`, PALETTE[(k < 0 ? i : k) % PALETTE.length], true, j));
+            traces.push(Object.assign(line(simJoints.times, sim[key][i], `${j} (simulated)`,
+                                           PALETTE[(k < 0 ? i : k) % PALETTE.length], true, j),
+                                      {showlegend: false}));  // one legend entry a joint
           });
         }
         addPlot(parent, `plot-${word}-${chain.name}`, `${chain.name}: joint ${word} / limit` + (sim ? ' (dashed: simulated)' : ''),
@@ -269,7 +271,12 @@
     ];
     for (const [id, key, names, yTitle, title, extra] of groups) {
       const traces = names.map((n, i) => line(si.times, si[key][n], n, PALETTE[i], false, n));
-      if (sim && sim[key]) names.forEach((n, i) => { if (sim[key][n]) traces.push(line(sim.times, sim[key][n], `${n} (simulated)`, PALETTE[i], true, n)); });
+      if (sim && sim[key]) {
+        names.forEach((n, i) => {
+          if (sim[key][n]) traces.push(Object.assign(line(sim.times, sim[key][n], `${n} (simulated)`, PALETTE[i], true, n),
+                                                     {showlegend: false}));
+        });
+      }
       addPlot(parent, id, title + (sim ? ' (dashed: simulated)' : ''), traces, timeShapes(true).concat(extra), yTitle);
     }
   }
@@ -345,6 +352,13 @@
     }
     traces.push({type: 'scatter', mode: 'markers', x: mids.x, y: mids.y, text: mids.text, hoverinfo: 'text',
                  marker: {size: 8, color: 'rgba(0,0,0,0)'}, showlegend: false, name: 'edges'});
+    // Supports that an edge points at but no contact state reached: where the edge ends.
+    const reached = new Set(g.nodes.map(n => n.support));
+    const unreached = [...new Set(g.edges.filter(e => e.to === null && supportPos[e.to_support] &&
+                                                 !reached.has(e.to_support)).map(e => e.to_support))];
+    traces.push({type: 'scatter', mode: 'markers', name: 'support not reached',
+                 x: unreached.map(id => proj(supportPos[id])[0]), y: unreached.map(id => proj(supportPos[id])[1]),
+                 text: unreached, hoverinfo: 'text', marker: {size: 7, color: '#c8c8c8', line: {color: '#888', width: 1}}});
     const nodeTrace = (nodes, name, marker) => ({
       type: 'scatter', mode: 'markers+text', name, x: nodes.map(n => xy[n.id][0]), y: nodes.map(n => xy[n.id][1]),
       text: nodes.map(n => (n.on_path || n.start || n.goal) ? n.support : ''), textposition: 'top center',
