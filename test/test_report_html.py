@@ -45,7 +45,7 @@ def d3_data(tmp_path_factory):
 
     from locoman_planner.ros.conversions import graph_msg, plan_msg
     from locoman_planner.ros.fields import to_data
-    from locoman_planner.ros.report_command import _validate_offline
+    from locoman_planner.ros.report_command import validate_offline
 
     scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
     goal = TaskGoal(3, ContactState.initial(scene), object_id="module_4",
@@ -59,7 +59,7 @@ def d3_data(tmp_path_factory):
     assert plan.ok, plan.message
     timeline = Timeline.build(scene, plan.value)
     assert timeline.ok, timeline.message
-    validation = _validate_offline(scene, plan.value)
+    validation = validate_offline(scene, plan.value)
     assert validation.ok, validation.message
     graph = to_data(graph_msg(result.value.graph))
     return report_data(timeline.value, ReportOptions(), graph, validation.value, task=3)

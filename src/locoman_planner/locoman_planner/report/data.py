@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from locoman_planner.model.spatial import mating_frame
-from locoman_planner.report.timeline import Timeline
+from locoman_planner.report.timeline import Timeline, seconds_of
 
 KIND_NAMES = {1: "transfer", 2: "approach", 3: "retreat", 4: "latch", 5: "unlatch"}
 PHASE_NAMES = {1: "locomotion", 2: "manipulation"}
@@ -63,9 +63,10 @@ def report_data(timeline: Timeline, options: ReportOptions, graph: dict | None =
                    for e in timeline.latch_events],
         "groundings": groundings(timeline),
         "series": _series(timeline, samples),
-        "simulated": None if not validation else _simulated(timeline, validation),
+        "simulated": None if not validation else _simulated(timeline, validation,
+                                                            options.max_plot_points),
         "graph": None if not graph or not graph.get("nodes") else _graph(scene, graph),
-        "summary": _summary(plan, task),
+        "summary": _summary(timeline, task),
         "validation": None if validation is None else _validation(validation),
     }
 
@@ -204,18 +205,16 @@ def _series(timeline: Timeline, samples: np.ndarray) -> dict:
                                timeline.si_wrench[samples])}
 
 
-def _simulated(timeline: Timeline, validation: dict) -> dict | None:
+def _simulated(timeline: Timeline, validation: dict, max_points: int) -> dict | None:
     """The validator's profiles as series: joints from its torque profile, the grounded SI's
     load from the wrench profile of the end effector grounded at each time."""
     profile = validation.get("torque_profile") or {}
     points = profile.get("points") or []
     if len(points) < 2:
         return None
-    from locoman_planner.report.timeline import _seconds
-
     robot = timeline.scene.robot
     order = [profile["joint_names"].index(n) for n in robot.joint_names]
-    t = np.array([_seconds(p["time_from_start"], "profile") for p in points])
+    t = np.array([seconds_of(p["time_from_start"], "profile") for p in points])
     v = np.array([p["velocities"] for p in points], dtype=float)[:, order]
     tau = np.array([p["effort"] for p in points], dtype=float)[:, order]
     a = np.gradient(v, t, axis=0)
@@ -231,8 +230,9 @@ def _simulated(timeline: Timeline, validation: dict) -> dict | None:
         w = entry["wrench"][i]
         wrench[k] = [w["force"]["x"], w["force"]["y"], w["force"]["z"],
                      w["torque"]["x"], w["torque"]["y"], w["torque"]["z"]]
-    return {"joints": _joint_series(robot, timeline.chains, t, v, a, tau),
-            "si_load": si_load(robot, t, states, wrench)}
+    keep = _stride(len(t), max_points)
+    return {"joints": _joint_series(robot, timeline.chains, t[keep], v[keep], a[keep], tau[keep]),
+            "si_load": si_load(robot, t[keep], [states[k] for k in keep], wrench[keep])}
 
 
 # --- graph, summary, verdict -----------------------------------------------------------
@@ -261,31 +261,21 @@ def _graph(scene, graph: dict) -> dict:
     return {"nodes": nodes, "edges": edges}
 
 
-def _summary(plan: dict, task: int) -> dict:
-    from locoman_planner.report.timeline import _seconds
-
-    steps = [{"kind": KIND_NAMES.get(int(s.get("kind", 0)), str(s.get("kind"))),
-              "phase": PHASE_NAMES.get(int(s.get("phase", 0)), str(s.get("phase"))),
-              "contact_index": int(s.get("contact_index", 0)),
-              "start": _seconds(s.get("start_time", 0), "step"),
-              "end": _seconds(s.get("end_time", 0), "step"),
-              "grounded": s.get("grounded_end_effector", ""),
-              "moving": s.get("moving_end_effector", ""),
-              "from": s.get("from_interface", ""), "to": s.get("to_interface", ""),
-              "max_torque_ratio": float(s.get("max_torque_ratio", 0.0)),
-              "max_wrench_ratio": float(s.get("max_wrench_ratio", 0.0)),
-              "cost": float(s.get("cost", 0.0))}
-             for s in plan.get("steps") or []]
+def _summary(timeline: Timeline, task: int) -> dict:
+    steps = [{"kind": KIND_NAMES.get(s.kind, str(s.kind)),
+              "phase": PHASE_NAMES.get(s.phase, str(s.phase)),
+              "contact_index": s.contact_index, "start": s.start, "end": s.end,
+              "grounded": s.grounded_end_effector, "moving": s.moving_end_effector,
+              "from": s.from_interface, "to": s.to_interface,
+              "max_torque_ratio": s.max_torque_ratio, "max_wrench_ratio": s.max_wrench_ratio,
+              "cost": s.cost}
+             for s in timeline.segments]
     walking = {s["contact_index"] for s in steps if s["phase"] == "locomotion"}
-    return {"task": TASK_NAMES.get(task, ""), "cost": float(plan.get("cost", 0.0)),
-            "max_torque_ratio": float(plan.get("max_torque_ratio", 0.0)),
-            "max_wrench_ratio": float(plan.get("max_wrench_ratio", 0.0)),
+    return {"task": TASK_NAMES.get(task, ""), **timeline.figures,
             "walking_steps": len(walking), "segments": len(steps), "steps": steps,
-            "latch_commands": [{"time": _seconds(c.get("time_from_start", 0), "latch"),
-                                "a": c.get("interface_a", ""), "b": c.get("interface_b", ""),
-                                "rotation_index": int(c.get("rotation_index", 0)),
-                                "latch": bool(c.get("latch"))}
-                               for c in plan.get("latch_commands") or []]}
+            "latch_commands": [{"time": e.time, "a": e.interface_a, "b": e.interface_b,
+                                "rotation_index": e.rotation_index, "latch": e.latch}
+                               for e in timeline.latch_events]}
 
 
 def _validation(answer: dict) -> dict:

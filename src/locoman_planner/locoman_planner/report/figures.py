@@ -17,6 +17,7 @@ WIDTH = 7.5  # in: a page's text width at 150 dpi is about 1100 px
 EE_COLORS = ["#6a9fd8", "#e8a33d", "#9b6ad8", "#4fb37a"]
 STATUS_STYLE = {"planned": ("#2b7bba", "-"), "failed": ("#d62728", "--"),
                 "no_ik": ("#ff7f0e", ":"), "not_tried": ("#b0b0b0", ":")}
+MAX_UNTRIED_DRAWN = 30  # beyond this many, steps not tried hide the graph: counted, not drawn
 
 
 def write_figures(data: dict, directory: str | os.PathLike) -> list[Path]:
@@ -98,9 +99,9 @@ def _si_figure(data, si, sim):
     t = np.asarray(si["times"], dtype=float)
     ts = np.asarray(sim["times"], dtype=float) if sim else None
     lim = si.get("limits") or {}
-    limits = ", ".join(f"{k} {lim[k]:.0f} {'N' if k in ('axial', 'shear') else 'N m'}" for k in lim)
+    limit_of = {k: f"{k} ({lim[k]:.0f} {'N' if k in ('axial', 'shear') else 'N m'})" for k in lim}
     groups = [("ratios", ["axial", "shear", "bending", "torsion"], "load / limit",
-               f"grounded SI: load ratios (limits: {limits})"),
+               "grounded SI: load over its limit"),
               ("force", ["fx", "fy", "fz"], "force [N]",
                "the robot's force on the grounded SI (SI frame)"),
               ("moment", ["mx", "my", "mz"], "moment [N m]",
@@ -108,7 +109,8 @@ def _si_figure(data, si, sim):
     for ax, (key, names, ylabel, title) in zip(axes, groups):
         _groundings(ax, data, switches=True)
         for i, name in enumerate(names):
-            ax.plot(t, np.asarray(si[key][name], dtype=float), lw=1.2, color=f"C{i}", label=name)
+            ax.plot(t, np.asarray(si[key][name], dtype=float), lw=1.2, color=f"C{i}",
+                    label=limit_of.get(name, name) if key == "ratios" else name)
             if sim and sim.get(key, {}).get(name) is not None:
                 ax.plot(ts, np.asarray(sim[key][name], dtype=float), lw=0.9, ls="--", color=f"C{i}")
         if key == "ratios":
@@ -152,7 +154,11 @@ def _graph_figure(data):
             xy[n["id"]] = project(n["position"]) + r * np.array([np.cos(a), np.sin(a)])
     fig, ax = plt.subplots(figsize=(WIDTH, 5.5), layout="constrained")
     seen = set()
+    untried = sum(e["status"] == "not_tried" for e in graph["edges"])
+    hidden = untried > MAX_UNTRIED_DRAWN
     for e in graph["edges"]:
+        if hidden and e["status"] == "not_tried":
+            continue
         a = xy.get(e["from"])
         b = xy.get(e["to"]) if e["to"] is not None else (
             project(supports[e["to_support"]]) if e["to_support"] in supports else None)
@@ -187,10 +193,11 @@ def _graph_figure(data):
             ax.annotate(f"{n['support']}\n{n['cost']:.3g}", (x, y), textcoords="offset points",
                         xytext=(0, 9), ha="center", fontsize=7)
     ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.12)  # room for the labels above the nodes
     ax.set_xlabel("m (principal plane of the supports)")
     ax.set_ylabel("m")
-    ax.set_title(f"locomotion graph: {len(nodes)} contact states, {len(graph['edges'])} edges",
-                 fontsize=10)
+    ax.set_title(f"locomotion graph: {len(nodes)} contact states, {len(graph['edges'])} edges"
+                 + (f" ({untried} not tried, not drawn)" if hidden else ""), fontsize=10)
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     ax.grid(alpha=0.3)
     return fig

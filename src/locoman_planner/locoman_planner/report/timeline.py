@@ -55,6 +55,23 @@ class SampleState:
 
 
 @dataclass(frozen=True)
+class Segment:
+    """One plan step (PlanStep) as read from the plan file; times in s from the start."""
+    kind: int
+    phase: int
+    contact_index: int
+    start: float
+    end: float
+    grounded_end_effector: str
+    moving_end_effector: str
+    from_interface: str
+    to_interface: str
+    max_torque_ratio: float
+    max_wrench_ratio: float
+    cost: float
+
+
+@dataclass(frozen=True)
 class Chain:
     """Joints that move one end effector relative to the robot's URDF root (shared joints
     are in the chain of the first end effector that needs them)."""
@@ -83,6 +100,8 @@ class Timeline:
     grasp_wrench: np.ndarray  # (N, 6), the hand's wrench on a held object, hand SI frame; 0 if none
     chains: list[Chain]
     urdf_text: str
+    segments: list[Segment]
+    figures: dict[str, float]  # the plan's cost, max_torque_ratio and max_wrench_ratio
 
     @property
     def duration(self) -> float:
@@ -96,6 +115,9 @@ class Timeline:
             return Outcome.success(_build(scene, plan))
         except _PlanError as error:
             return Outcome.failure(ErrorCode.INVALID_GOAL, str(error))
+        except (TypeError, ValueError, AttributeError) as error:  # a value of the wrong kind
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"the plan file is malformed: {error}")
 
 
 def load_plan_file(path: Path | str) -> Outcome[dict]:
@@ -160,7 +182,7 @@ class _PlanError(ValueError):
     pass
 
 
-def _seconds(value: Any, where: str) -> float:
+def seconds_of(value: Any, where: str) -> float:
     if isinstance(value, dict):
         seconds = float(value.get("sec", 0)) + float(value.get("nanosec", 0)) * 1e-9
     elif isinstance(value, (int, float)):
@@ -210,7 +232,7 @@ def _build(scene: Scene, plan: dict) -> Timeline:
             raise _PlanError(f"the trajectory's {key} hold a NaN or an infinite value")
         return values
 
-    t = np.array([_seconds(p.get("time_from_start"), f"trajectory point {i}")
+    t = np.array([seconds_of(p.get("time_from_start"), f"trajectory point {i}")
                   for i, p in enumerate(points)])
     if len(t) > 1 and not np.all(np.diff(t) > 0):
         raise _PlanError("the trajectory's times do not strictly increase")
@@ -232,15 +254,41 @@ def _build(scene: Scene, plan: dict) -> Timeline:
         int(start.get("tip_rotation_index", 0) or 0))
     if not built.ok:
         raise _PlanError(f"the plan's start: {built.message}")
-    events = sorted((LatchEvent(_seconds(c.get("time_from_start"), f"latch command {i}"),
+    events = sorted((LatchEvent(seconds_of(c.get("time_from_start"), f"latch command {i}"),
                                 str(c.get("interface_a", "")), str(c.get("interface_b", "")),
                                 int(c.get("rotation_index", 0)), bool(c.get("latch")))
-                     for i, c in enumerate(plan.get("latch_commands") or [])),
+                     for i, c in enumerate(_list(plan, "latch_commands"))),
                     key=lambda e: e.time)
-    steps = [(_seconds(s.get("start_time"), "a step's start"), str(s.get("grounded_end_effector")))
-             for s in plan.get("steps") or []]
-    states = _replay(scene, built.value, events, steps, t)
-    return _kinematics(scene, plan, t, q, v, a, events, states)
+    segments = [_segment(s, i) for i, s in enumerate(_list(plan, "steps"))]
+    states = _replay(scene, built.value, events,
+                     [(s.start, s.grounded_end_effector) for s in segments], t)
+    timeline = _kinematics(scene, plan, t, q, v, a, events, states)
+    timeline.segments = segments
+    timeline.figures = {name: float(plan.get(name, 0.0))
+                        for name in ("cost", "max_torque_ratio", "max_wrench_ratio")}
+    return timeline
+
+
+def _list(data: dict, key: str) -> list:
+    value = data.get(key) or []
+    if not isinstance(value, list):
+        raise _PlanError(f"the plan's {key} must be a list")
+    return value
+
+
+def _segment(step: Any, i: int) -> Segment:
+    if not isinstance(step, dict):
+        raise _PlanError(f"the plan's step {i} is not a mapping")
+    where = f"step {i}"
+    return Segment(int(step.get("kind", 0)), int(step.get("phase", 0)),
+                   int(step.get("contact_index", 0)),
+                   seconds_of(step.get("start_time", 0), where),
+                   seconds_of(step.get("end_time", 0), where),
+                   str(step.get("grounded_end_effector", "")),
+                   str(step.get("moving_end_effector", "")),
+                   str(step.get("from_interface", "")), str(step.get("to_interface", "")),
+                   float(step.get("max_torque_ratio", 0.0)),
+                   float(step.get("max_wrench_ratio", 0.0)), float(step.get("cost", 0.0)))
 
 
 def _replay(scene: Scene, start, events: list[LatchEvent], steps: list[tuple[float, str]],
@@ -355,7 +403,7 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
             object_h[k, i] = last_object_pose[object_id].homogeneous
     return Timeline(scene, plan, t, list(robot.joint_names), q, v, a, events, states, links,
                     pose7(link_h), object_ids, pose7(object_h), pose7(base_h), tau, si_wrench,
-                    grasp_wrench, _chains(robot), read_text(robot.config.urdf, "URDF"))
+                    grasp_wrench, _chains(robot), read_text(robot.config.urdf, "URDF"), [], {})
 
 
 def _chains(robot) -> list[Chain]:

@@ -105,7 +105,7 @@ def report_command(args, node_factory) -> int:
         graph = graph.value
     validation = None
     if args.validate:
-        verdict = (_validate_offline(scene, timeline.plan) if args.validate == "offline"
+        verdict = (validate_offline(scene, timeline.plan) if args.validate == "offline"
                    else _validate_by_node(node_factory(), args, timeline.plan))
         if not verdict.ok:
             code = NO_SERVER if verdict.code in (ErrorCode.NOT_AVAILABLE, ErrorCode.TIMED_OUT) \
@@ -114,7 +114,7 @@ def report_command(args, node_factory) -> int:
         validation = verdict.value
     from locoman_planner.report.data import ReportOptions, report_data
 
-    data = report_data(timeline, ReportOptions(), graph, validation, _task_of(timeline.plan))
+    data = report_data(timeline, ReportOptions(), graph, validation, _task_of(timeline))
     written = []
     try:
         if args.html:
@@ -181,9 +181,9 @@ def _read_graph(path: str) -> Outcome[dict]:
     return load_data_file(path, "graph file", "nodes", "locoman plan --graph FILE")
 
 
-def _task_of(plan: dict) -> int:
+def _task_of(timeline) -> int:
     """The kind of task from the plan's segments: a walk, a manipulation, or both."""
-    phases = {int(s.get("phase", 0)) for s in plan.get("steps") or []}
+    phases = {s.phase for s in timeline.segments}
     return {frozenset({1}): 1, frozenset({2}): 2, frozenset({1, 2}): 3}.get(frozenset(phases), 0)
 
 
@@ -222,7 +222,7 @@ def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
     return Outcome.success(to_data(response))
 
 
-def _validate_offline(scene, plan: dict) -> Outcome[dict]:
+def validate_offline(scene, plan: dict) -> Outcome[dict]:
     """The validator run in this process with the parameters of config/validator.yaml; its
     answer as the node gives it (plain data of a ValidatePlan response)."""
     import dataclasses

@@ -347,8 +347,10 @@
         mids.x.push((a[0] + b[0]) / 2); mids.y.push((a[1] + b[1]) / 2);
         mids.text.push(`edge ${e.from} \u2192 ${e.to === null ? e.to_support : e.to}: ${status}, cost ${fmt(e.cost, 4)}`);
       }
+      // Many steps not tried hide the graph: they wait behind their legend entry.
+      const hidden = status === 'not_tried' && x.length / 3 > 30;
       traces.push({type: 'scatter', mode: 'lines', x, y, name: `edge ${status.replace('_', ' ')}`, hoverinfo: 'skip',
-                   line: {color, width: 1.8, dash}});
+                   line: {color, width: 1.8, dash}, visible: hidden ? 'legendonly' : true});
     }
     traces.push({type: 'scatter', mode: 'markers', x: mids.x, y: mids.y, text: mids.text, hoverinfo: 'text',
                  marker: {size: 8, color: 'rgba(0,0,0,0)'}, showlegend: false, name: 'edges'});
