@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.config import ConfigError, read_text, yaml_problem
 from locoman_planner.model.dynamics import GroundedDynamics
@@ -33,15 +34,6 @@ from locoman_planner.model.spatial import mating_frame
 from locoman_planner.model.state import Grasp, build_contact_state
 
 MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
-
-
-@dataclass(frozen=True)
-class LatchEvent:
-    time: float  # s from the plan's start
-    interface_a: str
-    interface_b: str
-    rotation_index: int
-    latch: bool
 
 
 @dataclass(frozen=True)

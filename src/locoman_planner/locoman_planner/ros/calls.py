@@ -24,9 +24,11 @@ RESULT_RESEND = 3.0
 TERMINAL = (GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_CANCELED, GoalStatus.STATUS_ABORTED)
 
 
-def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Outcome:
-    """Call a service and wait at most ``timeout`` s (discovery and answer each); the
-    Outcome's value is the response."""
+def call_service(node: Node, srv_type, name: str, request, timeout: float,
+                 answer_timeout: float | None = None) -> Outcome:
+    """Call a service and wait at most ``timeout`` s for it to appear, then at most
+    ``answer_timeout`` s (default: ``timeout``) for its answer; the Outcome's value is the
+    response."""
     client = node.create_client(srv_type, name)
     try:
         if not client.wait_for_service(timeout_sec=timeout):
@@ -36,17 +38,19 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float) -> Ou
         # As for goals (see send_goal), a request sent right after discovery can be lost:
         # our services are pure (the same request, the same answer), so it is sent again
         # while nothing has come back; the first answer wins.
-        deadline = time.monotonic() + timeout
+        answer_timeout = timeout if answer_timeout is None else answer_timeout
+        deadline = time.monotonic() + answer_timeout
         futures, last_sent = [], 0.0
         while time.monotonic() < deadline:
-            if not futures or time.monotonic() - last_sent > max(5.0, timeout / 4):
+            if not futures or time.monotonic() - last_sent > max(5.0, answer_timeout / 4):
                 futures.append(client.call_async(request))
                 last_sent = time.monotonic()
             rclpy.spin_once(node, timeout_sec=0.05)
             done = [f for f in futures if f.done()]
             if done:
                 return Outcome.success(done[0].result())
-        return Outcome.failure(ErrorCode.TIMED_OUT, f"{name} did not answer within {timeout:g} s.")
+        return Outcome.failure(ErrorCode.TIMED_OUT,
+                               f"{name} did not answer within {answer_timeout:g} s.")
     finally:
         node.destroy_client(client)
 

@@ -288,11 +288,14 @@ def build_goal(args):
 OUTPUT_SUFFIXES = (".yaml", ".yml", ".json")
 
 
-def check_output(path: str, flag: str = "--output") -> str:
-    """Why the plan could not be written to ``path``, or "" if it can: checked before
-    planning, so that a plan is not lost after it."""
-    if not path.endswith(OUTPUT_SUFFIXES):
-        return f"{flag} {path}: the file name must end in .yaml, .yml or .json"
+def check_output(path: str, flag: str = "--output",
+                 suffixes: tuple[str, ...] = OUTPUT_SUFFIXES) -> str:
+    """Why a file could not be written to ``path``, or "" if it can: checked before the
+    work, so that a plan is not lost after it."""
+    if not path.endswith(suffixes):
+        names = ", ".join(suffixes[:-1]) + f" or {suffixes[-1]}" if len(suffixes) > 1 \
+            else suffixes[0]
+        return f"{flag} {path}: the file name must end in {names}"
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         return f"{flag} {path}: no directory {directory}"

@@ -83,11 +83,11 @@ def _load(args) -> Outcome:
 
 def report_command(args, node_factory) -> int:
     """Write the report; ``node_factory()`` gives a ROS node (for --validate node)."""
-    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, _fail
+    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, _fail, check_output
 
     if not args.html and not args.png_dir:
         return _fail("give --html OUT.html, --png-dir DIR or both", BAD_INPUT, "report")
-    problem = _check_html(args.html) if args.html else ""
+    problem = check_output(args.html, "--html", (".html", ".htm")) if args.html else ""
     if not problem and args.png_dir and os.path.exists(args.png_dir) \
             and not os.path.isdir(args.png_dir):
         problem = f"--png-dir {args.png_dir} is not a directory"
@@ -139,13 +139,11 @@ def report_command(args, node_factory) -> int:
 
 
 def export_command(args) -> int:
-    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, PLANNED, _fail
+    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, PLANNED, _fail, check_output
 
-    if not args.mcap.endswith(".mcap"):
-        return _fail(f"--mcap {args.mcap}: the file name must end in .mcap", BAD_INPUT, "export")
-    directory = os.path.dirname(os.path.abspath(args.mcap))
-    if not os.path.isdir(directory):
-        return _fail(f"--mcap {args.mcap}: no directory {directory}", BAD_INPUT, "export")
+    problem = check_output(args.mcap, "--mcap", (".mcap",))
+    if problem:
+        return _fail(problem, BAD_INPUT, "export")
     from locoman_planner.report.bag import BagOptions, write_mcap
 
     try:
@@ -162,17 +160,6 @@ def export_command(args) -> int:
         return _fail(written.message, NO_PLAN, "export")
     print(f"wrote {args.mcap}: {written.value}")
     return PLANNED
-
-
-def _check_html(path: str) -> str:
-    if not path.endswith((".html", ".htm")):
-        return f"--html {path}: the file name must end in .html"
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        return f"--html {path}: no directory {directory}"
-    if os.path.isdir(path):
-        return f"--html {path} is a directory"
-    return ""
 
 
 def _read_graph(path: str) -> Outcome[dict]:
@@ -211,9 +198,9 @@ def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
         return message
     name = f"{args.namespace.rstrip('/')}/validate_plan"
     # A long plan takes the validator seconds per minute of plan: wait for that too.
-    answer = call_service(node, ValidatePlan,  name,
+    answer = call_service(node, ValidatePlan, name,
                           ValidatePlan.Request(plan=message.value, include_profiles=True),
-                          max(args.timeout, 120.0))
+                          args.timeout, max(args.timeout, 120.0))
     if not answer.ok:
         return answer
     response = answer.value

@@ -1,6 +1,7 @@
-"""`locoman export PLAN --mcap OUT.mcap` as an operator runs it: a plan file written as the
-CLI writes one becomes a bag that the mcap reader and the ROS 2 decoder read back; bad
-input ends with its exit code and one line, and leaves no file."""
+"""`locoman export` and `locoman report` as an operator runs them on a plan file written as
+`locoman plan --output` writes one: the bag reads back with the mcap reader and the ROS 2
+decoder, the report and its figures are written; bad input ends with its exit code and
+one line, and leaves no file."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import ContactState
-from locoman_planner.ros.cli import BAD_INPUT, PLANNED
+from locoman_planner.ros.cli import BAD_INPUT, NO_SERVER, PLANNED
 
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")
 
@@ -30,16 +31,18 @@ def plan_file(tmp_path_factory):
     """MIRROR's L6 (one walking step), planned offline and written as `locoman plan
     --output` writes it."""
     from locoman_planner.ros.cli import write_plan
-    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.conversions import graph_msg, plan_msg
     from locoman_planner.ros.fields import to_data
 
     scene = load_scene(ROOT / "config" / "scenes" / "mirror_telescope.yaml")
-    goal = TaskGoal(1, ContactState.initial(scene), target_support="backplane/pp1m1", seed=1)
+    goal = TaskGoal(1, ContactState.initial(scene), target_support="backplane/pp1m1", seed=1,
+                    include_graph=True)
     result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(60))
     assert result.ok, result.message
     data = to_data(plan_msg(scene, result.value.plan))
     path = tmp_path_factory.mktemp("plan") / "L6_plan.yaml"
     write_plan(data, str(path))
+    write_plan(to_data(graph_msg(result.value.graph)), str(path.with_name("L6_graph.yaml")))
     return path, data
 
 
@@ -85,3 +88,55 @@ def test_export_of_a_file_that_is_no_plan_says_so(tmp_path):
     assert run.returncode == BAD_INPUT
     assert len(run.stderr.strip().splitlines()) == 1 and "Traceback" not in run.stderr
     assert not (tmp_path / "out.mcap").exists()
+
+
+def test_report_writes_the_html_and_the_figures(plan_file, tmp_path):
+    path, _ = plan_file
+    html, figures = tmp_path / "L6.html", tmp_path / "figures"
+    run = locoman("report", str(path), "--graph", str(path.with_name("L6_graph.yaml")),
+                  "--html", str(html), "--png-dir", str(figures))
+    assert run.returncode == PLANNED, run.stderr
+    assert f"wrote {html}" in run.stdout and "Traceback" not in run.stderr
+    text = html.read_text()
+    assert "window.locomanReport" in text and "backplane/pp1m1" in text
+    assert sorted(p.name for p in figures.iterdir()) == [
+        "graph.png", "joints_acceleration.png", "joints_torque.png", "joints_velocity.png",
+        "si_load.png"]
+
+
+@pytest.mark.parametrize("extra, phrase", [
+    ((), "give --html"),
+    (("--html", "report.txt"), "must end in .html or .htm"),
+    (("--html", "no_such_dir/r.html"), "no directory"),
+    (("--html", "r.html", "--graph", "{plan}"), "not a graph file"),
+    (("--html", "r.html", "--scene", "config/scenes/mosar_demonstrator.yaml"), "mirror_mar"),
+])
+def test_report_of_bad_input_says_so_and_writes_nothing(plan_file, tmp_path, extra, phrase):
+    path, _ = plan_file
+    extra = [str(tmp_path / e) if e.endswith((".txt", ".html")) else e.format(plan=path)
+             for e in extra]
+    run = locoman("report", str(path), *extra)
+    assert run.returncode == BAD_INPUT, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and phrase in lines[0], run.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_report_of_a_malformed_plan_is_one_line(plan_file, tmp_path):
+    import yaml
+
+    _, data = plan_file
+    broken = dict(data, steps=[dict(data["steps"][0], kind="transfer")])
+    bad = tmp_path / "bad_plan.yaml"
+    bad.write_text(yaml.safe_dump(broken))
+    run = locoman("report", str(bad), "--html", str(tmp_path / "r.html"))
+    assert run.returncode == BAD_INPUT and "Traceback" not in run.stderr
+    assert "malformed" in run.stderr and not (tmp_path / "r.html").exists()
+
+
+def test_report_validated_by_a_node_that_is_not_there_is_3(plan_file, tmp_path):
+    path, _ = plan_file
+    run = locoman("report", str(path), "--html", str(tmp_path / "r.html"), "--validate",
+                  "--namespace", "/nobody_here", "--timeout", "1")
+    assert run.returncode == NO_SERVER, run.stderr
+    assert "/nobody_here/validate_plan" in run.stderr and not (tmp_path / "r.html").exists()
