@@ -3,9 +3,7 @@ end effector is grounded where, what is held, where every object is), the world 
 every link and object, and the planned joint torques and grounded-SI load.
 
 Input is a plan file as `locoman plan --output` writes it (the Plan message as plain data).
-The latch commands are replayed in time order: a command at time T holds from the first
-point at or after T. The grounded end effector at a time is the one of the plan step that
-covers it; its support and rotation index are what it is latched to then.
+The contact states come from contact.replay (the latch commands replayed in time order).
 
 Loads are the planner's own model (model.dynamics.GroundedDynamics: inverse dynamics of the
 tree rooted at the grounded SI, a held object as a payload). While both end effectors are
@@ -26,24 +24,15 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.contact.plan import LatchEvent
+from locoman_planner.contact.replay import ReplayError, SampleState, replay_states
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.config import ConfigError, read_text, yaml_problem
 from locoman_planner.model.dynamics import GroundedDynamics
-from locoman_planner.model.scene import Latch, Scene
+from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import Grasp, build_contact_state
+from locoman_planner.model.state import build_contact_state
 
 MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
-
-
-@dataclass(frozen=True)
-class SampleState:
-    """The contact state at one trajectory point."""
-    grounded_end_effector: str
-    base_support: str
-    base_rotation_index: int
-    grasp: Grasp | None
-    object_latches: tuple[tuple[str, Latch], ...]  # objects on supports: (object id, latch)
 
 
 @dataclass(frozen=True)
@@ -252,8 +241,11 @@ def _build(scene: Scene, plan: dict) -> Timeline:
                      for i, c in enumerate(_list(plan, "latch_commands"))),
                     key=lambda e: e.time)
     segments = [_segment(s, i) for i, s in enumerate(_list(plan, "steps"))]
-    states = _replay(scene, built.value, events,
-                     [(s.start, s.grounded_end_effector) for s in segments], t)
+    try:
+        states = replay_states(scene, built.value, events,
+                               [(s.start, s.grounded_end_effector) for s in segments], t)
+    except ReplayError as error:
+        raise _PlanError(str(error)) from error
     timeline = _kinematics(scene, plan, t, q, v, a, events, states)
     timeline.segments = segments
     timeline.figures = {name: float(plan.get(name, 0.0))
@@ -281,77 +273,6 @@ def _segment(step: Any, i: int) -> Segment:
                    str(step.get("from_interface", "")), str(step.get("to_interface", "")),
                    float(step.get("max_torque_ratio", 0.0)),
                    float(step.get("max_wrench_ratio", 0.0)), float(step.get("cost", 0.0)))
-
-
-def _replay(scene: Scene, start, events: list[LatchEvent], steps: list[tuple[float, str]],
-            t: np.ndarray) -> list[SampleState]:
-    """The contact state at every time of ``t``."""
-    ees = scene.robot.end_effectors
-    owner = scene.interface_owner
-    pairs: dict[frozenset, tuple[str, str, int]] = {}  # latched pairs, as (a, b, r)
-
-    def add(a: str, b: str, r: int) -> None:
-        pairs[frozenset((a, b))] = (a, b, r)
-
-    add(start.grounded_end_effector, start.base_support, start.base_rotation_index)
-    for latch in start.object_latches.values():
-        add(latch.interface, latch.support, latch.rotation_index)
-    if start.grasp is not None:
-        add(start.grasp.end_effector, start.grasp.interface, start.grasp.rotation_index)
-    for event in events:
-        for name in (event.interface_a, event.interface_b):
-            if name not in ees and name not in owner and name not in scene.supports:
-                raise _PlanError(f"the latch command at {event.time:.3f} s names {name!r}, "
-                                 f"which is no SI of {scene.name} or of the robot")
-    grounded = start.grounded_end_effector
-    states: list[SampleState] = []
-    next_event, next_step, memo = 0, 0, None
-    for k, time in enumerate(t):
-        changed = memo is None
-        while next_event < len(events) and events[next_event].time <= time + 1e-9:
-            e = events[next_event]
-            if e.latch:
-                add(e.interface_a, e.interface_b, e.rotation_index)
-            else:
-                pairs.pop(frozenset((e.interface_a, e.interface_b)), None)
-            next_event += 1
-            changed = True
-        while next_step < len(steps) and steps[next_step][0] <= time + 1e-9:
-            if steps[next_step][1] != grounded:
-                grounded, changed = steps[next_step][1], True
-            next_step += 1
-        if changed:
-            memo = _state(scene, grounded, pairs.values(), time)
-        states.append(memo)
-    return states
-
-
-def _state(scene: Scene, grounded: str, pairs, time: float) -> SampleState:
-    ees = scene.robot.end_effectors
-    if grounded not in ees:
-        raise _PlanError(f"at {time:.3f} s the plan grounds {grounded!r}, which is not an end "
-                         f"effector of {scene.robot.name}")
-    base = None
-    on_support: dict[str, Latch] = {}
-    held: dict[str, Grasp] = {}
-    for a, b, r in pairs:
-        ee, other = (a, b) if a in ees else (b, a) if b in ees else (None, None)
-        if ee is not None:
-            if other in scene.supports:
-                if ee == grounded:
-                    base = (other, r)
-            else:
-                obj = scene.interface_owner[other]
-                held[obj] = Grasp(obj, ee, other, r)
-            continue
-        interface, support = (a, b) if b in scene.supports else (b, a)
-        if support in scene.supports and interface in scene.interface_owner:
-            on_support[scene.interface_owner[interface]] = Latch(interface, support, r)
-    if base is None:
-        raise _PlanError(f"at {time:.3f} s the grounded end effector {grounded} is latched to "
-                         "no support")
-    grasp = next((g for obj, g in held.items() if obj not in on_support), None)
-    return SampleState(grounded, base[0], base[1], grasp, tuple(sorted(on_support.items())))
 
 
 def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timeline:
