@@ -34,10 +34,12 @@ class SampleState:
 
 
 def replay_states(scene: Scene, start, events: list[LatchEvent],
-                  steps: list[tuple[float, str]], t: np.ndarray) -> list[SampleState]:
-    """The contact state at every time of ``t`` (s), from ``start`` (a ContactState), the
-    latch ``events`` (time order) and the plan steps' (start time, grounded end effector).
-    Raises ReplayError when an event names an unknown SI or a grounding has no support."""
+                  steps: list[tuple[float, str]], t: np.ndarray,
+                  latched: tuple[tuple[str, str, int], ...] = ()) -> list[SampleState]:
+    """The contact state at every time of ``t`` (s), from ``start`` (a ContactState, with
+    the pairs ``latched`` besides those it implies), the latch ``events`` (time order) and
+    the plan steps' (start time, grounded end effector). Raises ReplayError when an event
+    names an unknown SI or a grounding has no support."""
     ees = scene.robot.end_effectors
     owner = scene.interface_owner
     pairs: dict[frozenset, tuple[str, str, int]] = {}  # latched pairs, as (a, b, r)
@@ -50,6 +52,8 @@ def replay_states(scene: Scene, start, events: list[LatchEvent],
         add(latch.interface, latch.support, latch.rotation_index)
     if start.grasp is not None:
         add(start.grasp.end_effector, start.grasp.interface, start.grasp.rotation_index)
+    for a, b, r in latched:
+        add(a, b, r)
     for event in events:
         for name in (event.interface_a, event.interface_b):
             if name not in ees and name not in owner and name not in scene.supports:

@@ -1,0 +1,103 @@
+"""The world state: the scene as it is now, which plans executed one after another change.
+
+It holds the robot's grounding and joint positions, every latched pair of SIs (the
+grounded foot, a trailing foot still latched after a walk, a grasp) and where each object
+is latched. It starts from the scene file's initial state and changes only when a plan is
+executed (to the plan's state where it ended or stopped) or an operator sets it; each change
+counts one revision. ROS-free: the executor node owns one and publishes it.
+Units: rad; times in s from a plan's start.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from locoman_planner.contact.plan import LatchEvent
+from locoman_planner.contact.replay import replay_states
+from locoman_planner.model.scene import Scene
+from locoman_planner.model.state import ContactState
+
+JOINT_TOLERANCE = 1e-6  # rad: a plan's start matches the world within this (its own rounding)
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """``contact``: the robot's grounding, joints, grasp and the objects' latches;
+    ``latched``: every latched pair (a, b, rotation index), sorted; ``revision``: how many
+    times the world has changed since the scene file."""
+    contact: ContactState
+    latched: tuple[tuple[str, str, int], ...]
+    revision: int = 0
+
+    @staticmethod
+    def initial(scene: Scene) -> WorldState:
+        contact = ContactState.initial(scene)
+        return WorldState(contact, _pairs_of(contact))
+
+    def at(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
+           time: float, q: np.ndarray) -> WorldState:
+        """The world once a plan that starts here has run to ``time`` (s) with the robot at
+        joint positions ``q`` (physical order): its latch ``events`` up to ``time`` done,
+        grounded as its ``steps`` ((start time, grounded end effector)) say. Raises
+        contact.replay.ReplayError when the plan does not fit the scene."""
+        state = replay_states(scene, self.contact, events, steps, np.array([time]),
+                              self.latched)[0]
+        contact = ContactState(state.grounded_end_effector, state.base_support,
+                               state.base_rotation_index, np.array(q, dtype=float),
+                               state.grasp, dict(state.object_latches))
+        return WorldState(contact, state.latched, self.revision + 1)
+
+    def after(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
+              duration: float, end: ContactState) -> WorldState:
+        """The world once a plan that starts here has run to its end (``duration`` s), with
+        the robot in the plan's ``end`` state: grounded as ``end`` says (after a walk both
+        feet are latched, and the planner counts the one that latched last as grounded),
+        with every latched pair its latch commands leave."""
+        return self.at(scene, events, list(steps) + [(duration, end.grounded_end_effector)],
+                       duration, end.q)
+
+    def difference(self, start: ContactState, tolerance: float = JOINT_TOLERANCE) -> str:
+        """How ``start`` (a plan's or a goal's start) differs from this world, as a sentence
+        naming the first difference; "" when it matches (joints within ``tolerance`` rad)."""
+        now = self.contact
+        if (start.grounded_end_effector, start.base_support, start.base_rotation_index) != \
+                (now.grounded_end_effector, now.base_support, now.base_rotation_index):
+            return (f"The start stands {start.grounded_end_effector} on {start.base_support} "
+                    f"(r = {start.base_rotation_index}), but the robot stands "
+                    f"{now.grounded_end_effector} on {now.base_support} "
+                    f"(r = {now.base_rotation_index}).")
+        if start.grasp != now.grasp:
+            return f"The start has {_held(start.grasp)}, the robot has {_held(now.grasp)}."
+        for object_id in sorted(set(start.object_latches) | set(now.object_latches)):
+            a, b = start.object_latches.get(object_id), now.object_latches.get(object_id)
+            if a != b:
+                return f"The start has {object_id} {_where(a)}, but it is {_where(b)} now."
+        gap = np.abs(np.asarray(start.q, dtype=float) - now.q)
+        if gap.size and gap.max() > tolerance:
+            i = int(np.argmax(gap))
+            return (f"The start's joint {i} is at {start.q[i]:.6f} rad, the robot's at "
+                    f"{now.q[i]:.6f} rad ({gap[i]:.2g} rad apart, more than {tolerance:g}).")
+        return ""
+
+    def copy(self) -> WorldState:
+        return WorldState(copy.deepcopy(self.contact), self.latched, self.revision)
+
+
+def _held(grasp) -> str:
+    return f"{grasp.end_effector} holding {grasp.object_id}" if grasp else "nothing held"
+
+
+def _where(latch) -> str:
+    return f"on {latch.support} (r = {latch.rotation_index})" if latch else "held"
+
+
+def _pairs_of(contact: ContactState) -> tuple[tuple[str, str, int], ...]:
+    pairs = [(contact.grounded_end_effector, contact.base_support, contact.base_rotation_index)]
+    pairs += [(l.interface, l.support, l.rotation_index) for l in contact.object_latches.values()]
+    if contact.grasp is not None:
+        g = contact.grasp
+        pairs.append((g.end_effector, g.interface, g.rotation_index))
+    return tuple(sorted(pairs))

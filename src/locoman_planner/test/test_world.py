@@ -1,0 +1,100 @@
+"""The world state that executed plans move: after a plan it is the plan's own end state,
+mid-plan it is what the latch commands done so far make it, and a start that differs from
+it is named."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.execution.world import WorldState
+from locoman_planner.model.state import ContactState
+
+
+def _plan(scene, goal):
+    result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(60))
+    assert result.ok, result.message
+    return result.value.plan
+
+
+@pytest.fixture(scope="module")
+def pick_place(wm_scene):
+    """From servicer/s3, module_2 onto client/c2 (the paper's D1)."""
+    start = ContactState.initial(wm_scene)
+    start.base_support = "servicer/s3"
+    return _plan(wm_scene, TaskGoal(2, start, object_id="module_2", place_support="client/c2",
+                                    place_rotation_index=1, seed=1))
+
+
+@pytest.fixture(scope="module")
+def walk(wm_scene):
+    return _plan(wm_scene, TaskGoal(1, ContactState.initial(wm_scene),
+                                    target_support="servicer/s3", seed=1))
+
+
+def _run(world, scene, plan, time=None):
+    """The world after ``plan``, or stopped at ``time``."""
+    steps = [(s.start_time, s.grounded_end_effector) for s in plan.steps]
+    t = plan.trajectory.t
+    if time is None:
+        return world.after(scene, plan.latches, steps, float(t[-1]), plan.end)
+    k = int(np.searchsorted(t, time - 1e-9))
+    return world.at(scene, plan.latches, steps, float(t[k]), plan.trajectory.q[k])
+
+
+def test_after_a_plan_the_world_is_the_plans_end(wm_scene, pick_place):
+    """The replay of the latch commands and the planner's own end state agree."""
+    world = WorldState(pick_place.start, ())
+    after = _run(world, wm_scene, pick_place)
+    end = pick_place.end
+    assert after.revision == 1
+    assert after.contact.object_latches == end.object_latches
+    assert after.contact.object_latches["module_2"].support == "client/c2"
+    assert (after.contact.grounded_end_effector, after.contact.base_support) == \
+        (end.grounded_end_effector, end.base_support)
+    assert after.contact.grasp is None and np.array_equal(after.contact.q, end.q)
+    assert after.difference(end) == ""
+
+
+def test_a_walk_leaves_what_its_latch_commands_say(wm_scene, walk):
+    """Latched pairs after the walk = the start's + every latch - every unlatch, by hand."""
+    world = WorldState.initial(wm_scene)
+    expected = set(world.latched)
+    for event in walk.latches:
+        pair = (event.interface_a, event.interface_b, event.rotation_index)
+        if event.latch:
+            expected.add(pair)
+        else:
+            expected.discard(pair)
+    after = _run(world, wm_scene, walk)
+    assert set(after.latched) == expected
+    # Both feet stay latched; the one that latched last counts as grounded, as in plan.end.
+    assert {("ee_a", "servicer/s1"), ("ee_b", "servicer/s3")} <= {p[:2] for p in after.latched}
+    assert (after.contact.grounded_end_effector, after.contact.base_support) == \
+        (walk.end.grounded_end_effector, walk.end.base_support) == ("ee_b", "servicer/s3")
+    assert after.difference(walk.end) == ""
+
+
+def test_stopped_while_carrying_the_module_is_holding_it(wm_scene, pick_place):
+    released = next(e.time for e in pick_place.latches
+                    if not e.latch and e.interface_a == "module_2/bottom")
+    placed = next(e.time for e in pick_place.latches
+                  if e.latch and e.interface_a == "module_2/bottom")
+    mid = _run(WorldState(pick_place.start, ()), wm_scene, pick_place,
+               time=(released + placed) / 2)
+    assert mid.contact.grasp is not None and mid.contact.grasp.object_id == "module_2"
+    assert "module_2" not in mid.contact.object_latches
+
+
+def test_a_start_that_differs_is_named(wm_scene, pick_place):
+    world = WorldState.initial(wm_scene)  # standing on servicer/s1
+    assert "servicer/s3" in world.difference(pick_place.start)
+    assert "servicer/s1" in world.difference(pick_place.start)
+    moved = _run(WorldState(pick_place.start, ()), wm_scene, pick_place)
+    assert "module_2" in moved.difference(pick_place.start)
+    nudged = dataclasses.replace(pick_place.end, q=pick_place.end.q + np.eye(7)[3] * 0.01)
+    sentence = moved.difference(nudged)
+    assert "joint 3" in sentence and "0.01 rad apart" in sentence
+    assert world.difference(ContactState.initial(wm_scene)) == ""
