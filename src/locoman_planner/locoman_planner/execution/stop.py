@@ -64,7 +64,7 @@ def stop_along_path(t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray,
     tau, sigma = float(np.clip(tau0, t[0], t[-1])), 1.0
     times, taus, sigmas, rhos = [0.0], [tau], [sigma], []
     while sigma > 0.0 and tau < t[-1]:
-        rho = _fastest_slowdown(_at(t, v, tau), _at(t, a, tau), sigma, limit)
+        rho = _fastest_slowdown(at_time(t, v, tau), at_time(t, a, tau), sigma, limit)
         if rho == -np.inf:  # at rest on the path: stopping here changes no joint velocity
             sigma = 0.0
             break
@@ -77,13 +77,13 @@ def stop_along_path(t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray,
         sigmas.append(sigma)
     rhos.append(0.0)
     taus, sigmas, rhos = np.array(taus), np.array(sigmas), np.array(rhos)
-    vs = np.array([_at(t, v, x) for x in taus])
-    accelerations = np.array([_at(t, a, x) for x in taus]) * sigmas[:, None] ** 2 \
+    vs = np.array([at_time(t, v, x) for x in taus])
+    accelerations = np.array([at_time(t, a, x) for x in taus]) * sigmas[:, None] ** 2 \
         + vs * rhos[:, None]
     velocities = vs * sigmas[:, None]
     velocities[-1] = 0.0
     accelerations[-1] = 0.0
-    positions = np.array([_position(t, q, v, x) for x in taus])
+    positions = np.array([position_at(t, q, v, x) for x in taus])
     ratio = float(np.max(np.abs(accelerations) / np.asarray(acceleration_limit, dtype=float)))
     return Stop(np.array(times), taus, positions, velocities, accelerations, ratio)
 
@@ -100,14 +100,14 @@ def _fastest_slowdown(v: np.ndarray, a: np.ndarray, sigma: float, limit: np.ndar
     return min(0.0, float(np.max(lower)))
 
 
-def _at(t: np.ndarray, values: np.ndarray, tau: float) -> np.ndarray:
+def at_time(t: np.ndarray, values: np.ndarray, tau: float) -> np.ndarray:
     """``values`` (samples at ``t``) linearly interpolated at ``tau``."""
     k = int(np.clip(np.searchsorted(t, tau, side="right") - 1, 0, len(t) - 2))
     w = 0.0 if t[k + 1] == t[k] else (tau - t[k]) / (t[k + 1] - t[k])
     return values[k] * (1.0 - w) + values[k + 1] * w
 
 
-def _position(t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: float) -> np.ndarray:
+def position_at(t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: float) -> np.ndarray:
     """q at ``tau`` by cubic Hermite interpolation of the samples' positions and velocities."""
     k = int(np.clip(np.searchsorted(t, tau, side="right") - 1, 0, len(t) - 2))
     h = t[k + 1] - t[k]
