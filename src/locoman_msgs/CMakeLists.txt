@@ -22,10 +22,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GraphNode.msg"
   "msg/GraphEdge.msg"
   "msg/LocomotionGraph.msg"
+  "msg/WorldState.msg"
   "srv/PlanPath.srv"
   "srv/ValidatePlan.srv"
   "srv/GetScene.srv"
   "action/PlanTask.action"
+  "action/ExecutePlan.action"
   DEPENDENCIES builtin_interfaces geometry_msgs sensor_msgs trajectory_msgs action_msgs
 )
 

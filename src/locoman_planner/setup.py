@@ -22,6 +22,7 @@ setup(
         "console_scripts": [
             "contact_planner = locoman_planner.ros.contact_planner_node:main",
             "path_planner = locoman_planner.ros.path_planner_node:main",
+            "executor = locoman_planner.ros.executor_node:main",
             "locoman = locoman_planner.ros.cli:main",
         ],
     },

@@ -89,6 +89,8 @@ def test_a_stop_mid_motion_slows_down_within_the_limits_and_holds(wm_scene, walk
     assert result.stop_acceleration_ratio <= 1.0 and result.stop_duration > 0.1
     last = robot.references[-1]
     assert np.all(last[2] == 0.0)
+    # The stop's references carry on the play's timeline, after the plan time asked at.
+    assert np.all(np.diff([r[0] for r in robot.references]) > 0)
     # The world rests where the robot does; no latch was commanded before the stop.
     assert np.array_equal(result.world.contact.q, last[1])
     assert robot.latches == [] and result.world.contact.base_support == "servicer/s1"

@@ -30,7 +30,9 @@ class Robot(Protocol):
     """Where the player's output goes."""
 
     def send_reference(self, time: float, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
-        """Joint reference (physical order) at ``time`` s since the play started (wall)."""
+        """Joint reference (physical order) for ``time`` s of wall time since the play
+        started: the plan time over the time scale (during a stop, the stop's own time
+        after the plan time it was asked at)."""
 
     def send_latch(self, command: LatchEvent) -> None:
         """A latch or unlatch command, at the time the plan gives it."""
@@ -77,7 +79,7 @@ def play(scene: Scene, world: WorldState, plan: TaskPlan, robot: Robot, options:
     traj, scale = plan.trajectory, options.time_scale
     steps = [(s.start_time, s.grounded_end_effector) for s in plan.steps]
     latches = sorted(plan.latches, key=lambda e: e.time)
-    period, began, sent, references = 1.0 / options.rate, clock(), 0, 0
+    period, began, sent, references, ticks = 1.0 / options.rate, clock(), 0, 0, 0
     end = float(traj.t[-1])
     while True:
         tau = min(end, (clock() - began) * scale)
@@ -87,7 +89,7 @@ def play(scene: Scene, world: WorldState, plan: TaskPlan, robot: Robot, options:
         if should_stop() and tau < end:
             return Outcome.success(_stop(scene, world, plan, robot, options, clock, sleep,
                                          tau, latches[:sent], steps, references))
-        robot.send_reference(clock() - began, position_at(traj.t, traj.q, traj.v, tau),
+        robot.send_reference(tau / scale, position_at(traj.t, traj.q, traj.v, tau),
                              at_time(traj.t, traj.v, tau) * scale,
                              at_time(traj.t, traj.a, tau) * scale * scale)
         references += 1
@@ -95,7 +97,8 @@ def play(scene: Scene, world: WorldState, plan: TaskPlan, robot: Robot, options:
             on_progress(tau)
         if tau >= end:
             break
-        sleep(period)
+        ticks += 1  # on a schedule: the work of a period does not slow the rate down
+        sleep(max(0.0, began + ticks * period - clock()))
     after = world.after(scene, latches, steps, end, plan.end)
     return Outcome.success(PlayResult(True, end, after, "", references))
 
@@ -107,15 +110,17 @@ def _stop(scene, world, plan, robot, options, clock, sleep, tau, sent, steps,
     # The scaled plan (t / s, v s, a s^2) is the one the robot follows.
     stop = stop_along_path(traj.t / scale, traj.q, traj.v * scale, traj.a * scale * scale,
                            tau / scale, scene.robot.acceleration_limit, options.stop)
-    began, period = clock(), 1.0 / options.rate
-    for k in range(0, len(stop.t), max(1, int(round(period / options.stop.period)))):
-        robot.send_reference(stop.t[k], stop.q[k], stop.v[k], stop.a[k])
+    began, period, asked = clock(), 1.0 / options.rate, tau / scale
+    samples = list(range(0, len(stop.t), max(1, int(round(period / options.stop.period)))))
+    if samples[-1] != len(stop.t) - 1:
+        samples.append(len(stop.t) - 1)  # the rest itself
+    for k in samples:
+        sleep(max(0.0, began + stop.t[k] - clock()))
+        robot.send_reference(asked + stop.t[k], stop.q[k], stop.v[k], stop.a[k])
         references += 1
-        sleep(max(0.0, began + stop.t[k] + period - clock()))
-    robot.send_reference(stop.duration, stop.q[-1], stop.v[-1], stop.a[-1])
     rest = float(stop.tau[-1]) * scale
     after = world.at(scene, sent, steps, rest, stop.q[-1])
-    return PlayResult(False, rest, after, _executing(plan, sent, rest), references + 1,
+    return PlayResult(False, rest, after, _executing(plan, sent, rest), references,
                       stop.duration, stop.max_acceleration_ratio)
 
 

@@ -2,22 +2,24 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pinocchio as pin
 from geometry_msgs.msg import Pose, Vector3
 from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import (ContactState, GraphEdge, GraphNode, Latch, LatchCommand,
-                              LocomotionGraph, Plan, PlanStep, SceneObject, Support)
+                              LocomotionGraph, Plan, PlanStep, SceneObject, Support, WorldState)
 from locoman_msgs.srv import GetScene
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_planner.contact.graph import SearchGraph
-from locoman_planner.contact.plan import KINDS, TaskPlan
+from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
 from locoman_planner.contact.task_planner import TaskGoal
-from locoman_planner.errors import Outcome
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState as CoreContactState
 from locoman_planner.model.state import build_contact_state
-from locoman_planner.ros.durations import duration_msg
+from locoman_planner.ros.durations import duration_msg, seconds
 from locoman_planner.motion.timing import Trajectory
 
 
@@ -150,3 +152,54 @@ def graph_msg(graph: SearchGraph) -> LocomotionGraph:
                          to_support=e.to_support, rotation_index=e.rotation_index,
                          status=e.status, cost=float(e.cost), on_path=e.on_path)
                for e in graph.edges])
+
+
+def world_state_msg(scene: Scene, world: CoreWorldState, stamp) -> WorldState:
+    return WorldState(stamp=stamp, revision=int(world.revision), scene=scene.name,
+                      robot=contact_state_msg(scene, world.contact),
+                      latches=[Latch(interface_a=a, interface_b=b, rotation_index=int(r))
+                               for a, b, r in world.latched])
+
+
+def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome[TaskPlan]:
+    """The core's plan from a Plan message; INVALID_GOAL with the reason when it does not
+    fit the scene. A ContactState message names no object latches: the plan's start and end
+    take ``object_latches`` (where the objects are now) for them."""
+    robot = scene.robot
+    if msg.robot and msg.robot != robot.name or msg.scene and msg.scene != scene.name:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"The plan is for {msg.robot or '?'} in {msg.scene or '?'}; this "
+                               f"executor runs {robot.name} in {scene.name}.")
+    names = list(msg.trajectory.joint_names)
+    points = msg.trajectory.points
+    if sorted(names) != sorted(robot.joint_names) or not points:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan's trajectory must have points "
+                               f"and name every joint of {robot.name}.")
+    order = [names.index(n) for n in robot.joint_names]
+    try:
+        columns = [np.array([list(getattr(p, field)) for p in points], dtype=float)[:, order]
+                   for field in ("positions", "velocities", "accelerations")]
+    except (IndexError, ValueError):
+        return Outcome.failure(ErrorCode.INVALID_GOAL, "Every trajectory point needs a position, "
+                               "a velocity and an acceleration per joint.")
+    t = np.array([seconds(p.time_from_start) for p in points])
+    if not all(np.all(np.isfinite(c)) for c in [t, *columns]) or np.any(np.diff(t) <= 0):
+        return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan's trajectory has a NaN or "
+                               "infinite value, or its times do not strictly increase.")
+    states = []
+    for which in (msg.start, msg.end):
+        state = contact_state_from_msg(scene, which)
+        if not state.ok:
+            return state
+        held = state.value.grasp.object_id if state.value.grasp else ""
+        state.value.object_latches = {o: l for o, l in object_latches.items() if o != held}
+        states.append(state.value)
+    kinds = {v: k for k, v in KINDS.items()}
+    steps = [Step(kinds.get(int(s.kind), "transfer"), int(s.phase), int(s.contact_index),
+                  seconds(s.start_time), seconds(s.end_time), s.grounded_end_effector,
+                  s.moving_end_effector, s.from_interface, s.to_interface)
+             for s in msg.steps]
+    latches = [LatchEvent(seconds(c.time_from_start), c.interface_a, c.interface_b,
+                          int(c.rotation_index), bool(c.latch)) for c in msg.latch_commands]
+    return Outcome.success(TaskPlan(msg.robot, msg.scene, Trajectory(t, *columns), latches,
+                                    steps, states[0], states[1], float(msg.cost)))

@@ -1,0 +1,8 @@
+# Parameters of the executor node (/locoman/execute_plan, /locoman/world_state): the
+# simulator bridge that plays plans and owns the world state.
+/**/executor:
+  ros__parameters:
+    # Scene the world starts in (absolute, or relative to the project root).
+    scene_file: config/scenes/mosar_demonstrator.yaml
+    # Joint references (and /joint_states messages) per second of wall time, Hz.
+    rate: 100.0
