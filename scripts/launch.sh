@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Starts locoman's nodes (contact_planner, path_planner, validator), each with its parameter
+# Starts locoman's nodes (contact_planner, path_planner, validator, executor), each with its parameter
 # file from config/, and stops them all on Ctrl-C or SIGTERM, leaving no process behind.
 #
 #   scripts/launch.sh [--no-respawn] [ROS arguments...]     e.g.  scripts/launch.sh -r __ns:=/other
@@ -72,9 +72,9 @@ case $? in
 esac
 
 declare -A node_pid package_of restarts
-names=(contact_planner path_planner validator)
+names=(contact_planner path_planner validator executor)
 package_of=([contact_planner]=locoman_planner [path_planner]=locoman_planner
-            [validator]=locoman_validator)
+            [validator]=locoman_validator [executor]=locoman_planner)
 start() {  # node name; the ROS arguments are the script's
   local exe=$1
   local pkg=${package_of[$exe]}

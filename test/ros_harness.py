@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+NODES = ("contact_planner", "path_planner", "validator", "executor")  # scripts/launch.sh's
 
 
 class Launched:
@@ -70,7 +71,7 @@ def node_children(pid: int) -> dict[str, int]:
             continue
         for arg in argv[:2]:
             name = Path(arg.decode(errors="replace")).name
-            if name in ("contact_planner", "path_planner", "validator"):
+            if name in NODES:
                 found[name] = int(child)
     return found
 

@@ -1,7 +1,7 @@
 """The executor over DDS: a plan executed moves the world state to the plan's end, a plan
 that does not start there is refused with a sentence, /joint_states are the plan at their
 stamps, and a cancel stops the robot within its acceleration limits where the world state
-says it rests. (The executor is not in scripts/launch.sh yet: each test starts its own.)"""
+says it rests. Each test starts an executor of its own, on a fresh world."""
 
 from __future__ import annotations
 

@@ -21,7 +21,7 @@ from locoman_msgs.srv import PlanPath, ValidatePlan
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter, parameter_value_to_python
-from ros_harness import ROOT, Launched, pid_alive, wait_for
+from ros_harness import NODES, ROOT, Launched, pid_alive, wait_for
 
 from locoman_planner.errors import ErrorCode
 from locoman_planner.ros.calls import call_action, call_service
@@ -135,8 +135,7 @@ def test_a_signal_aborts_the_goal_in_flight_and_the_node_exits_0(ros_node, lone,
 def life(tmp_path_factory):
     nodes = Launched(tmp_path_factory.mktemp("life") / "nodes.log", "-r", f"__ns:=/{NS}",
                      "-p", f"result_keep_time:={KEEP}")
-    ready = wait_for(lambda: all(nodes.ready_count(NS, n) for n in
-                                 ("contact_planner", "path_planner", "validator")), timeout=90)
+    ready = wait_for(lambda: all(nodes.ready_count(NS, n) for n in NODES), timeout=90)
     assert ready, nodes.output()
     yield nodes
     nodes.stop()
@@ -218,7 +217,7 @@ def test_results_are_kept_for_result_keep_time(life, ros_node):
 
 def test_a_killed_neighbour_is_restarted_and_the_goal_in_flight_is_unharmed(life, ros_node):
     before = life.nodes()
-    assert set(before) == {"contact_planner", "path_planner", "validator"}, before
+    assert set(before) == set(NODES), before
     ready = life.ready_count(NS, "path_planner")
     killed = []
 
@@ -302,7 +301,7 @@ def test_a_validation_in_progress_is_answered_when_the_validator_stops(life, ros
 def test_the_nodes_exit_when_the_launcher_is_killed(life):
     """Last of the shared set's tests: it ends the set."""
     nodes = life.nodes()
-    assert len(nodes) == 3, nodes
+    assert set(nodes) == set(NODES), nodes
     life.proc.send_signal(signal.SIGKILL)
     life.proc.wait(10)
     gone = wait_for(lambda: not any(pid_alive(p) for p in nodes.values()), timeout=15)

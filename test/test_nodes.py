@@ -10,7 +10,7 @@ import time
 
 import pytest
 from action_msgs.msg import GoalStatus
-from ros_harness import ROOT, Launched, wait_for
+from ros_harness import NODES, ROOT, Launched, wait_for
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.action import get_action_names_and_types
@@ -25,7 +25,8 @@ SERVICES = {
     "/locoman/validate_plan": "locoman_msgs/srv/ValidatePlan",
     "/locoman/get_scene": "locoman_msgs/srv/GetScene",
 }
-ACTIONS = {"/locoman/plan_task": "locoman_msgs/action/PlanTask"}
+ACTIONS = {"/locoman/plan_task": "locoman_msgs/action/PlanTask",
+           "/locoman/execute_plan": "locoman_msgs/action/ExecutePlan"}
 
 
 def _graph(node):
@@ -90,13 +91,12 @@ def _expect_clean_stop(nodes: Launched, sig: int, expected_status: int, ns: str)
     assert status == expected_status, nodes.output()
     assert not nodes.group_alive(), "a node outlived the launch script"
     log = nodes.output()
-    for node in ("contact_planner", "path_planner", "validator"):
+    for node in NODES:
         assert f"[{ns}.{node}]: ready" in log, log
 
 
 def _all_ready(nodes: Launched, ns: str) -> bool:
-    return all(nodes.ready_count(ns, node) for node in ("contact_planner", "path_planner",
-                                                         "validator"))
+    return all(nodes.ready_count(ns, node) for node in NODES)
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
@@ -144,7 +144,7 @@ def test_namespace_remap_moves_every_endpoint(tmp_path, ros_node):
         # (the launcher's own check for servers makes some, for a moment).
         assert wait_for(lambda: _all_ready(nodes, "other"), timeout=60), nodes.output()
         services = {name.replace("/locoman/", "/other/"): t for name, t in SERVICES.items()}
-        actions = {"/other/plan_task": ACTIONS["/locoman/plan_task"]}
+        actions = {name.replace("/locoman/", "/other/"): t for name, t in ACTIONS.items()}
         assert wait_for(lambda: _all_discovered(ros_node, services, actions), timeout=30), (
             f"discovered {_graph(ros_node)}; node output:\n{nodes.output()}")
         outcome = call_service(ros_node, GetScene, "/other/get_scene", GetScene.Request(), 30)
@@ -158,7 +158,7 @@ def test_launch_script_without_respawn_stops_the_others_when_one_node_dies(tmp_p
     try:
         assert wait_for(lambda: _all_ready(nodes, "dietest"), timeout=60), nodes.output()
         children = nodes.nodes()
-        assert len(children) == 3, children
+        assert set(children) == set(NODES), children
         os.kill(children["path_planner"], signal.SIGKILL)
         status = nodes.proc.wait(timeout=15)
         assert status == 128 + signal.SIGKILL, nodes.output()  # the dead node's status

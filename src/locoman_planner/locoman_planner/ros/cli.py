@@ -216,8 +216,8 @@ def scene_command(args) -> int:
 
 
 def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
-    """Call each of the four endpoints once and report what it answered."""
-    from locoman_msgs.action import PlanTask
+    """Call each endpoint once and report what it answered."""
+    from locoman_msgs.action import ExecutePlan, PlanTask
     from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 
     from locoman_planner.ros.calls import call_action, call_service
@@ -237,9 +237,12 @@ def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
                               f"{len(scene.supports)} supports, {len(scene.objects)} objects")
         reports.append(report)
     # An empty goal: whatever the layer's state, the server must answer it with a result.
-    outcome = call_action(node, PlanTask, f"{ns}/plan_task", PlanTask.Goal(), timeout)
-    reports.append(_report(f"{ns}/plan_task", "locoman_msgs/action/PlanTask", outcome,
-                           lambda answer: answer.result))
+    for name, action_type, type_name in (
+        ("plan_task", PlanTask, "locoman_msgs/action/PlanTask"),
+        ("execute_plan", ExecutePlan, "locoman_msgs/action/ExecutePlan"),
+    ):
+        outcome = call_action(node, action_type, f"{ns}/{name}", action_type.Goal(), timeout)
+        reports.append(_report(f"{ns}/{name}", type_name, outcome, lambda answer: answer.result))
     return reports
 
 

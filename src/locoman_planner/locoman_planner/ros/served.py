@@ -17,7 +17,8 @@ from locoman_planner.ros.runtime import DEFAULT_NAMESPACE
 SERVICES = {"plan_path": "locoman_msgs.srv.PlanPath",
             "validate_plan": "locoman_msgs.srv.ValidatePlan",
             "get_scene": "locoman_msgs.srv.GetScene"}
-ACTIONS = {"plan_task": "locoman_msgs.action.PlanTask"}
+ACTIONS = {"plan_task": "locoman_msgs.action.PlanTask",
+           "execute_plan": "locoman_msgs.action.ExecutePlan"}
 
 
 def served_endpoints(ros_args: list[str], wait: float = 2.5) -> list[str]:
