@@ -6,7 +6,10 @@ timer every ``feedback_period`` s while a goal runs; a cancel is seen by the sea
 which polls for it.
 
 One goal at a time: a goal that arrives while another is being planned is rejected, so
-that no client has its work preempted by another.
+that no client has its work preempted by another. A goal with no start plans from the latest
+world state on world_state (the executor's, after the plans it executed), or from the scene
+file's initial state until one has come. (The validator still checks against the scene
+file's objects: a validated goal after an object moved is issue 13's work to come.)
 
 Every goal ends with a result: when the node is asked to stop (SIGINT, SIGTERM), the goal
 in flight is aborted with NOT_AVAILABLE "the planner is shutting down" within the stop's
@@ -23,9 +26,11 @@ import threading
 import time
 
 from locoman_msgs.action import PlanTask
+from locoman_msgs.msg import WorldState
 from locoman_msgs.srv import GetScene, ValidatePlan
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
@@ -35,7 +40,7 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import (fill_scene_response, graph_msg, plan_msg,
-                                             task_goal_from_msg)
+                                             task_goal_from_msg, world_contact_from_msg)
 from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
                                             declare_float, declare_int, declare_string,
                                             load_scene_parameter)
@@ -119,6 +124,13 @@ class ContactPlannerNode(LocomanNode):
             callback_group=MutuallyExclusiveCallbackGroup())
         self._validator = self.create_client(ValidatePlan, "validate_plan",
                                              callback_group=ReentrantCallbackGroup())
+        # A goal with no start plans from the latest world state (the executor's), once one
+        # has come; until then from the scene file's initial state.
+        self._world = None
+        self._world_subscription = self.create_subscription(
+            WorldState, "world_state", self._on_world,
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+            callback_group=MutuallyExclusiveCallbackGroup())
         self._scene_service = self.create_service(
             GetScene, "get_scene", self._get_scene,
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -141,6 +153,17 @@ class ContactPlannerNode(LocomanNode):
         # One assignment each, read once per goal: a goal in flight keeps what it started with.
         self._options = options
         self._validation = (values["validation_reserve"], values["validation_timeout"])
+
+    def _on_world(self, message: WorldState) -> None:
+        if message.scene != self.scene.name:
+            self.get_logger().warning(f"world state of scene {message.scene!r} ignored: this "
+                                      f"planner plans in {self.scene.name}")
+            return
+        state = world_contact_from_msg(self.scene, message)
+        if not state.ok:
+            self.get_logger().warning(f"world state ignored: {state.message}")
+            return
+        self._world = state.value  # one assignment: a goal reads it once
 
     def _on_goal(self, _goal: PlanTask.Goal) -> GoalResponse:
         if not self._busy.acquire(blocking=False):
@@ -221,7 +244,7 @@ class ContactPlannerNode(LocomanNode):
             handle.abort()
 
     def _plan(self, planner: TaskPlanner, goal: PlanTask.Goal, progress: Progress) -> Outcome:
-        task_goal = task_goal_from_msg(self.scene, goal)
+        task_goal = task_goal_from_msg(self.scene, goal, self._world)
         if not task_goal.ok:
             return task_goal
         if not goal.validate:

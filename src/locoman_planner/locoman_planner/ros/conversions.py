@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pinocchio as pin
 from geometry_msgs.msg import Pose, Vector3
@@ -16,6 +18,7 @@ from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
 from locoman_planner.contact.task_planner import TaskGoal
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.execution.world import WorldState as CoreWorldState
+from locoman_planner.model.scene import Latch as SceneLatch
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState as CoreContactState
 from locoman_planner.model.state import build_contact_state
@@ -126,8 +129,14 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
     return msg
 
 
-def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal) -> Outcome[TaskGoal]:
-    start = contact_state_from_msg(scene, goal.start)
+def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
+                       world: CoreContactState | None = None) -> Outcome[TaskGoal]:
+    """The core's goal; a goal with no start (empty base_support) starts in ``world`` (the
+    latest world state) when given, else in the scene's initial state."""
+    if world is not None and not goal.start.base_support:
+        start = Outcome.success(copy.deepcopy(world))
+    else:
+        start = contact_state_from_msg(scene, goal.start)
     if not start.ok:
         return start
     return Outcome.success(TaskGoal(
@@ -203,3 +212,26 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
                           int(c.rotation_index), bool(c.latch)) for c in msg.latch_commands]
     return Outcome.success(TaskPlan(msg.robot, msg.scene, Trajectory(t, *columns), latches,
                                     steps, states[0], states[1], float(msg.cost)))
+
+
+def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContactState]:
+    """The robot's contact state in a world state message, with the objects where its
+    latches put them (an object latched to nothing but a hand is held)."""
+    robot = contact_state_from_msg(scene, msg.robot)
+    if not robot.ok:
+        return robot
+    state = robot.value
+    owner = scene.interface_owner
+    state.object_latches = {}
+    for latch in msg.latches:
+        for interface, support in ((latch.interface_a, latch.interface_b),
+                                   (latch.interface_b, latch.interface_a)):
+            if interface in owner and support in scene.supports:
+                state.object_latches[owner[interface]] = SceneLatch(interface, support,
+                                                                int(latch.rotation_index))
+    if state.grasp is not None:
+        state.object_latches.pop(state.grasp.object_id, None)
+    # In the scene's order, as ContactState.initial has them (the search visits them so).
+    state.object_latches = {o: state.object_latches[o] for o in scene.objects
+                            if o in state.object_latches}
+    return Outcome.success(state)
