@@ -5,12 +5,9 @@ robot along its path within its limits, and the world ends where the robot rests
 import numpy as np
 import pytest
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.errors import ErrorCode
 from locoman_planner.execution.player import PlayOptions, play
 from locoman_planner.execution.world import WorldState
-from locoman_planner.model.state import ContactState
 
 
 class FakeTime:
@@ -35,14 +32,6 @@ class Recorder:
 
     def send_latch(self, command) -> None:
         self.latches.append((self.time.now, command))
-
-
-@pytest.fixture(scope="module")
-def walk(wm_scene):
-    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
-    result = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(60))
-    assert result.ok, result.message
-    return result.value.plan
 
 
 def _play(scene, plan, scale=1.0, stop_at=None):

@@ -4,10 +4,7 @@ distances by hand, and a real plan stopped anywhere."""
 import numpy as np
 import pytest
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.execution.stop import StopOptions, stop_along_path
-from locoman_planner.model.state import ContactState
 
 
 def test_a_joint_at_constant_speed_brakes_as_by_hand():
@@ -44,19 +41,11 @@ def test_at_rest_the_stop_is_immediate():
     assert stop.duration == 0.0 and np.array_equal(stop.q[-1], [1.0, 1.0])
 
 
-@pytest.fixture(scope="module")
-def plan(wm_scene):
-    goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
-    result = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(60))
-    assert result.ok, result.message
-    return result.value.plan
-
-
 @pytest.mark.parametrize("fraction", [0.1, 0.25, 0.4, 0.55, 0.7])
-def test_a_real_walk_stopped_anywhere_stays_within_its_limits(plan, wm_scene, fraction):
+def test_a_real_walk_stopped_anywhere_stays_within_its_limits(walk, wm_scene, fraction):
     """The stop of a planned step, requested at a fraction of it, keeps every joint within
     its acceleration limit, slows monotonically, stays on the plan's path, and rests."""
-    traj = plan.trajectory
+    traj = walk.trajectory
     limit = wm_scene.robot.acceleration_limit
     tau0 = fraction * traj.t[-1]
     stop = stop_along_path(traj.t, traj.q, traj.v, traj.a, tau0, limit, StopOptions())

@@ -28,12 +28,6 @@ def pick_place(wm_scene):
                                     place_rotation_index=1, seed=1))
 
 
-@pytest.fixture(scope="module")
-def walk(wm_scene):
-    return _plan(wm_scene, TaskGoal(1, ContactState.initial(wm_scene),
-                                    target_support="servicer/s3", seed=1))
-
-
 def _run(world, scene, plan, time=None):
     """The world after ``plan``, or stopped at ``time``."""
     steps = [(s.start_time, s.grounded_end_effector) for s in plan.steps]
