@@ -10,7 +10,6 @@ Units: rad; times in s from a plan's start.
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,9 +80,6 @@ class WorldState:
             return (f"The start's joint {i} is at {start.q[i]:.6f} rad, the robot's at "
                     f"{now.q[i]:.6f} rad ({gap[i]:.2g} rad apart, more than {tolerance:g}).")
         return ""
-
-    def copy(self) -> WorldState:
-        return WorldState(copy.deepcopy(self.contact), self.latched, self.revision)
 
 
 def _held(grasp) -> str:

@@ -78,7 +78,6 @@ class Timeline:
     grounded_si_poses: np.ndarray  # (N, 7)
     tau: np.ndarray  # (N, nq), N m, physical order
     si_wrench: np.ndarray  # (N, 6), the structure's wrench on the robot, grounded SI frame
-    grasp_wrench: np.ndarray  # (N, 6), the hand's wrench on a held object, hand SI frame; 0 if none
     chains: list[Chain]
     urdf_text: str
     segments: list[Segment]
@@ -285,7 +284,6 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
     base_h = np.zeros((n, 4, 4))
     tau = np.zeros_like(q)
     si_wrench = np.zeros((n, 6))
-    grasp_wrench = np.zeros((n, 6))
     dynamics: dict[SampleState, GroundedDynamics] = {}
     last_object_pose = {o: scene.object_pose(o) for o in object_ids}
     for k, state in enumerate(states):
@@ -298,9 +296,6 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
         tau[k] = rooted.to_physical(model_state.torques(qm, rooted.to_model(v[k]),
                                                         rooted.to_model(a[k])))
         si_wrench[k] = model_state.si_wrench().vector
-        held = model_state.grasp_wrench()
-        if held is not None:
-            grasp_wrench[k] = held.vector
         data = model_state.data  # RNEA filled oMi; frames need their own pass
         pin.framesForwardKinematics(model_state.model, data, qm)
         base_h[k] = base.homogeneous
@@ -316,7 +311,7 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
             object_h[k, i] = last_object_pose[object_id].homogeneous
     return Timeline(scene, plan, t, list(robot.joint_names), q, v, a, events, states, links,
                     pose7(link_h), object_ids, pose7(object_h), pose7(base_h), tau, si_wrench,
-                    grasp_wrench, _chains(robot), read_text(robot.config.urdf, "URDF"), [], {})
+                    _chains(robot), read_text(robot.config.urdf, "URDF"), [], {})
 
 
 def _chains(robot) -> list[Chain]:
