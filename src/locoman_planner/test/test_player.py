@@ -38,7 +38,8 @@ def _play(scene, plan, scale=1.0, stop_at=None):
     time = FakeTime()
     robot = Recorder(time)
     outcome = play(scene, WorldState.initial(scene), plan, robot,
-                   PlayOptions(time_scale=scale), time.clock, time.sleep,
+                   PlayOptions(time_scale=scale, max_time_scale=max(1.0, scale)),
+                   time.clock, time.sleep,
                    should_stop=lambda: stop_at is not None and time.now * scale >= stop_at)
     assert outcome.ok, outcome.message
     return outcome.value, robot
@@ -68,6 +69,19 @@ def test_half_speed_takes_twice_as_long_at_half_the_joint_speed(wm_scene, walk):
     assert robot.references[-1][0] == pytest.approx(2 * walk.trajectory.t[-1], abs=0.011)
     fastest = max(np.abs(v).max() for _, _, v, _ in robot.references)
     assert fastest == pytest.approx(np.abs(walk.trajectory.v).max() / 2, rel=0.02)
+
+
+def test_faster_than_planned_only_where_allowed_and_then_in_proportion(wm_scene, walk):
+    with pytest.raises(ValueError, match="faster than planned"):
+        PlayOptions(time_scale=2.0)
+    with pytest.raises(ValueError, match=r"\(0, 5\]"):
+        PlayOptions(time_scale=6.0, max_time_scale=5.0)
+    result, robot = _play(wm_scene, walk, scale=4.0)
+    assert result.completed and result.world.difference(walk.end) == ""
+    # The plan's duration, played in a quarter of it (references carry wall time).
+    assert robot.references[-1][0] == pytest.approx(walk.trajectory.t[-1] / 4, abs=0.011)
+    fastest = max(np.abs(v).max() for _, _, v, _ in robot.references)
+    assert fastest == pytest.approx(np.abs(walk.trajectory.v).max() * 4, rel=0.05)
 
 
 def test_a_stop_mid_motion_slows_down_within_the_limits_and_holds(wm_scene, walk):

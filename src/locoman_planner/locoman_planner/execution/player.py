@@ -41,18 +41,23 @@ class Robot(Protocol):
 @dataclass
 class PlayOptions:
     """``rate``: references per second of wall time (Hz); ``time_scale``: plan seconds per
-    wall second (0.5 = half speed; at most 1, the plan's own limits); ``stop``: how a stop
-    is computed."""
+    wall second (0.5 = half speed); ``max_time_scale``: the fastest allowed, 1 = as planned
+    (faster breaks the plan's velocity and acceleration limits on a real robot; only a
+    simulated one may replay faster); ``stop``: how a stop is computed."""
     rate: float = 100.0
     time_scale: float = 1.0
+    max_time_scale: float = 1.0
     stop: StopOptions = field(default_factory=StopOptions)
 
     def __post_init__(self) -> None:
         if not 1.0 <= self.rate <= 10000.0:
             raise ValueError("rate must be in [1, 10000] Hz")
-        if not 0.0 < self.time_scale <= 1.0:
-            raise ValueError("time_scale must be in (0, 1]: faster than planned breaks the "
-                             "plan's velocity and acceleration limits")
+        if not 1.0 <= self.max_time_scale <= 1000.0:
+            raise ValueError("max_time_scale must be in [1, 1000]")
+        if not 0.0 < self.time_scale <= self.max_time_scale:
+            raise ValueError(f"time_scale must be in (0, {self.max_time_scale:g}]"
+                             + (": faster than planned breaks the plan's velocity and "
+                                "acceleration limits" if self.max_time_scale == 1.0 else ""))
 
 
 @dataclass

@@ -64,6 +64,11 @@ class ExecutorNode(LocomanNode):
         self.rate = declare_float(self, "rate", 100.0,
                                   "Joint references (and /joint_states) per second, Hz.",
                                   1.0, 1000.0, read_only=True)
+        self.max_time_scale = declare_float(
+            self, "max_time_scale", 1.0,
+            "Fastest time_scale a goal may ask for; 1 = as planned. Only a simulated robot may "
+            "replay faster (a real one would break its velocity and acceleration limits).",
+            1.0, 1000.0, read_only=True)
         self.world = CoreWorldState.initial(self.scene)
         self.world_states = self.create_publisher(WorldState, "world_state", LATCHED)
         self.joint_states = self.create_publisher(JointState, "/joint_states", 10)
@@ -122,7 +127,8 @@ class ExecutorNode(LocomanNode):
 
     def _play(self, handle, scale: float, result: ExecutePlan.Result) -> Outcome:
         try:
-            options = PlayOptions(rate=self.rate, time_scale=scale)
+            options = PlayOptions(rate=self.rate, time_scale=scale,
+                                  max_time_scale=self.max_time_scale)
         except ValueError as error:
             return Outcome.failure(ErrorCode.INVALID_GOAL, f"time_scale {scale:g}: {error}")
         plan = task_plan_from_msg(self.scene, handle.request.plan,
