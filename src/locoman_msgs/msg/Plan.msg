@@ -43,3 +43,9 @@ float64 max_torque_ratio
 # (axial, shear, bending, torsion; the max over the steps). Below 1.0 means within the SI
 # load limits.
 float64 max_wrench_ratio
+
+# Every pair of SIs latched at the plan's start: the world it was planned in (the grounded
+# foot, any other latched foot, the grasp, and each object on its support). Empty in plans
+# made before this field; they start with the objects where the scene file's initial state
+# has them.
+Latch[] start_latches

@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.scene import Scene
+from locoman_planner.model.scene import Latch, Scene
 from locoman_planner.model.spatial import ROTATION_INDICES
 from locoman_planner.model.state import ContactState
 
@@ -97,7 +97,12 @@ class LatchCommand:
 @dataclass
 class PlanInput:
     """A plan as the validator reads it. ``robot`` and ``scene`` name what the plan is
-    for ("" = not stated)."""
+    for ("" = not stated). ``start.object_latches`` is the world the plan records it starts
+    in; ``world`` is the object placement it is checked against (object id -> latch, the
+    held object left out): where the objects are now (the latest world state, or the scene
+    file's initial placement). A start that places an object otherwise is START_MISMATCH.
+    ``world`` None (offline validation, a core plan checked directly: no world state to
+    compare with) checks the plan in the world it records."""
     joint_names: list[str]
     t: np.ndarray  # (N,)
     q: np.ndarray  # (N, joints)
@@ -107,6 +112,7 @@ class PlanInput:
     start: ContactState
     robot: str = ""
     scene: str = ""
+    world: dict[str, Latch] | None = None
 
 
 def check_plan(scene: Scene, plan: PlanInput, options: ValidationOptions) -> Outcome[None]:

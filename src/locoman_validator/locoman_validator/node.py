@@ -3,6 +3,11 @@
 Thin: it reads the Plan message into the validator's PlanInput, runs the simulation, and
 turns the report into response fields. It builds its plant once, at start.
 
+It checks every plan in the latest world state on world_state (transient local: the
+executor's, after the plans it executed), or in the scene file's initial state until one
+has come: a plan's start (its start_latches; a plan without them is taken to start in that
+world) that places an object elsewhere is START_MISMATCH naming it.
+
 Its parameters can be set at run time (the next request uses them), except scene_file,
 model_uncertainty and contact_penetration, which the plant and its collision model are
 built with (read-only). When the node is asked to stop, a simulation in progress is cut
@@ -17,13 +22,14 @@ from dataclasses import fields
 
 import numpy as np
 from geometry_msgs.msg import Wrench
-from locoman_msgs.msg import Violation, WrenchProfile
+from locoman_msgs.msg import Violation, WorldState, WrenchProfile
 from locoman_msgs.srv import ValidatePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.state import build_contact_state
+from locoman_planner.ros.conversions import plan_start_from_msg, world_contact_from_msg
 from locoman_planner.ros.durations import duration_msg, seconds
 from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
                                             declare_float, declare_string, load_scene_parameter)
@@ -77,6 +83,13 @@ class ValidatorNode(LocomanNode):
             raise ConfigurationError(f"validator parameters: {error}") from error
         self.validator = Validator(self.scene, self.options)
         apply_parameter_changes(self, self._apply)
+        # The world plans are checked in: the latest world state's object placement, the
+        # scene file's until one came.
+        self._world = dict(self.scene.object_latches)
+        self._world_subscription = self.create_subscription(
+            WorldState, "world_state", self._on_world,
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+            callback_group=MutuallyExclusiveCallbackGroup())
         self._service = self.create_service(
             ValidatePlan, "validate_plan", self._validate,
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -88,6 +101,13 @@ class ValidatorNode(LocomanNode):
         self.options = ValidationOptions(**{
             f.name: (int(values[f.name]) if isinstance(getattr(defaults, f.name), int)
                      else float(values[f.name])) for f in fields(ValidationOptions)})
+
+    def _on_world(self, message: WorldState) -> None:
+        state = world_contact_from_msg(self.scene, message)
+        if not state.ok:
+            self.get_logger().warning(f"world state ignored: {state.message}")
+            return
+        self._world = state.value.object_latches  # one assignment: a request reads it once
 
     def _validate(self, request: ValidatePlan.Request, response: ValidatePlan.Response):
         with self.working():
@@ -132,21 +152,22 @@ class ValidatorNode(LocomanNode):
 
     def _run(self, request: ValidatePlan.Request) -> Outcome:
         plan_input = plan_input_from_msg(self.scene, request.plan,
-                                         self.validator.options.max_points)
+                                         self.validator.options.max_points, self._world)
         if not plan_input.ok:
             return plan_input
         return self.validator.validate(plan_input.value, profiles=request.include_profiles,
                                        should_stop=self.stopping.is_set)
 
 
-def plan_input_from_msg(scene, plan, max_points: int) -> Outcome[PlanInput]:
-    """A Plan message as the validator reads it, or INVALID_GOAL with the reason."""
-    start = plan.start
-    state = build_contact_state(
-        scene, start.grounded_end_effector, start.base_support,
-        int(start.base_rotation_index), list(start.joint_state.name),
-        list(start.joint_state.position), start.held_object, start.holding_end_effector,
-        start.grasp_interface, int(start.tip_rotation_index))
+def plan_input_from_msg(scene, plan, max_points: int,
+                        world: dict | None = None) -> Outcome[PlanInput]:
+    """A Plan message as the validator reads it, or INVALID_GOAL with the reason.
+
+    ``world`` (object id -> latch) is where the objects are now, which the plan's start
+    must match; a plan without start_latches is taken to start there. None: offline, with
+    no world state to compare with, the plan is checked in the world it records (its
+    start_latches; without them, the scene file's initial placement)."""
+    state = plan_start_from_msg(scene, plan, world)
     if not state.ok:
         return state
     points = plan.trajectory.points
@@ -172,7 +193,7 @@ def plan_input_from_msg(scene, plan, max_points: int) -> Outcome[PlanInput]:
         column("accelerations"),
         [LatchCommand(seconds(c.time_from_start), c.interface_a, c.interface_b,
                       int(c.rotation_index), bool(c.latch)) for c in plan.latch_commands],
-        state.value, plan.robot, plan.scene))
+        state.value, plan.robot, plan.scene, None if world is None else dict(world)))
 
 
 def fill_response(response: ValidatePlan.Response, report, joint_names: list[str],

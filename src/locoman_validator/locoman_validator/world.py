@@ -79,17 +79,17 @@ class Replay:
                          f"{self.plan.q[0, j]:.6f} rad; the plan's start state has "
                          f"{start.q[j]:.6f} rad.")
         held = start.grasp.object_id if start.grasp else None
-        for object_id, latch in scene.object_latches.items():
-            if object_id == held:
+        # The world the plan is checked in: where the objects are now, as the caller says
+        # (PlanInput.world), else the one the plan records.
+        world = self.plan.world if self.plan.world is not None else start.object_latches
+        for object_id in scene.objects:
+            planned, latch = start.object_latches.get(object_id), world.get(object_id)
+            if object_id == held or planned == latch:
                 continue
-            planned = start.object_latches.get(object_id)
-            if planned != latch:
-                where = (f"{planned.interface} on {planned.support} (rotation index "
-                         f"{planned.rotation_index})" if planned else "on no support")
-                recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
-                             f"The plan starts with {object_id} {where}; in the scene it has "
-                             f"{latch.interface} on {latch.support} (rotation index "
-                             f"{latch.rotation_index}).")
+            recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
+                         f"The plan starts with {object_id} latched by {_placed(planned)}; in "
+                         f"the world it is checked in, {object_id} is latched by "
+                         f"{_placed(latch)}.")
         graph = LatchGraph(scene)
         base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
         anchor = Anchor(start.grounded_end_effector, base)
@@ -207,6 +207,11 @@ class Replay:
                                       f"pulling {anchor.interface} {distance * 1000:.1f} mm off "
                                       "its support.")
                     return
+
+
+def _placed(latch) -> str:
+    return (f"{latch.interface} to {latch.support} (rotation index {latch.rotation_index})"
+            if latch else "nothing (held, or free)")
 
 
 def _distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:

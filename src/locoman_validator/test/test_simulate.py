@@ -191,14 +191,22 @@ def test_the_held_model_and_the_free_floating_plant_agree(scene, validator, grou
     assert np.allclose(free.positions, held.positions, atol=1e-7)
 
 
-def test_a_start_with_a_module_elsewhere_than_the_scene(scene, validator):
+def test_a_start_with_a_module_elsewhere_than_the_world_it_is_checked_in(scene, validator):
     start = ContactState.initial(scene)
     module, latch = next(iter(scene.object_latches.items()))
     free = next(s for s in scene.supports if not scene.occupant(s))
     start.object_latches[module] = type(latch)(latch.interface, free, latch.rotation_index)
-    violation = next(v for v in found(run(validator, standing(scene, start=start)), START_MISMATCH)
+    plan = standing(scene, start=start)
+    plan.world = dict(scene.object_latches)  # checked in the scene file's placement
+    violation = next(v for v in found(run(validator, plan), START_MISMATCH)
                      if v.subject == module)
     assert free in violation.message and latch.support in violation.message
+    # With no world to compare with, the plan is checked in the world it records.
+    plan.world = None
+    assert not found(run(validator, plan), START_MISMATCH)
+    # And in that moved world as the reference, it starts where it should.
+    plan.world = dict(start.object_latches)
+    assert not found(run(validator, plan), START_MISMATCH)
 
 
 def test_a_wrist_folded_onto_its_own_link_is_a_self_collision(scene, validator):

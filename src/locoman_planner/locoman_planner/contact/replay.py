@@ -15,7 +15,7 @@ import numpy as np
 
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.model.scene import Latch, Scene
-from locoman_planner.model.state import Grasp
+from locoman_planner.model.state import ContactState, Grasp
 
 
 class ReplayError(ValueError):
@@ -31,6 +31,43 @@ class SampleState:
     grasp: Grasp | None
     object_latches: tuple[tuple[str, Latch], ...]  # objects on supports: (object id, latch)
     latched: tuple[tuple[str, str, int], ...] = ()  # every latched pair (a, b, r), sorted
+
+
+def latched_pairs(contact: ContactState) -> tuple[tuple[str, str, int], ...]:
+    """Every pair of SIs a contact state latches, as (a, b, rotation index), sorted: the
+    grounded foot on its support, each object not held on its support, and the grasp."""
+    pairs = [(contact.grounded_end_effector, contact.base_support, contact.base_rotation_index)]
+    pairs += [(l.interface, l.support, l.rotation_index) for l in contact.object_latches.values()]
+    if contact.grasp is not None:
+        g = contact.grasp
+        pairs.append((g.end_effector, g.interface, g.rotation_index))
+    return tuple(sorted(pairs))
+
+
+def object_latches_of(scene: Scene, pairs, held: str = "") -> dict[str, Latch]:
+    """Where the objects are, from latched pairs ((a, b, rotation index), either way round):
+    each pair of an object's SI with a support places that object; the object ``held`` (by
+    the robot, "" = none) and pairs of other SIs (feet, grasps) place nothing. In the
+    scene's order of objects. Raises ReplayError for an SI the scene and the robot do not
+    have, or an object placed twice."""
+    owner = scene.interface_owner
+    known = set(owner) | set(scene.supports) | set(scene.robot.end_effectors)
+    found: dict[str, Latch] = {}
+    for a, b, r in pairs:
+        for name in (a, b):
+            if name not in known:
+                raise ReplayError(f"the latched pair {a}|{b} names {name!r}, which is no SI "
+                                  f"of {scene.name} or of the robot")
+        for interface, support in ((a, b), (b, a)):
+            if interface in owner and support in scene.supports:
+                object_id = owner[interface]
+                if object_id in found:
+                    raise ReplayError(f"{object_id} is latched twice ({found[object_id].support} "
+                                      f"and {support})")
+                found[object_id] = Latch(interface, support, int(r))
+    found.pop(held, None)
+    # In the scene's order, as ContactState.initial has them (the search visits them so).
+    return {o: found[o] for o in scene.objects if o in found}
 
 
 def replay_states(scene: Scene, start, events: list[LatchEvent],

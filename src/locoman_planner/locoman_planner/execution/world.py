@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.replay import replay_states
+from locoman_planner.contact.replay import latched_pairs, replay_states
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState
 
@@ -34,7 +34,7 @@ class WorldState:
     @staticmethod
     def initial(scene: Scene) -> WorldState:
         contact = ContactState.initial(scene)
-        return WorldState(contact, _pairs_of(contact))
+        return WorldState(contact, latched_pairs(contact))
 
     def at(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
            time: float, q: np.ndarray) -> WorldState:
@@ -88,12 +88,3 @@ def _held(grasp) -> str:
 
 def _where(latch) -> str:
     return f"on {latch.support} (r = {latch.rotation_index})" if latch else "held"
-
-
-def _pairs_of(contact: ContactState) -> tuple[tuple[str, str, int], ...]:
-    pairs = [(contact.grounded_end_effector, contact.base_support, contact.base_rotation_index)]
-    pairs += [(l.interface, l.support, l.rotation_index) for l in contact.object_latches.values()]
-    if contact.grasp is not None:
-        g = contact.grasp
-        pairs.append((g.end_effector, g.interface, g.rotation_index))
-    return tuple(sorted(pairs))

@@ -3,7 +3,9 @@ end effector is grounded where, what is held, where every object is), the world 
 every link and object, and the planned joint torques and grounded-SI load.
 
 Input is a plan file as `locoman plan --output` writes it (the Plan message as plain data).
-The contact states come from contact.replay (the latch commands replayed in time order).
+The contact states come from contact.replay (the latch commands replayed in time order),
+from the world the plan records it starts in (its start_latches: the objects where they
+were when it was planned; a plan without them starts with the scene file's placement).
 
 Loads are the planner's own model (model.dynamics.GroundedDynamics: inverse dynamics of the
 tree rooted at the grounded SI, a held object as a payload). While both end effectors are
@@ -24,7 +26,8 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.replay import ReplayError, SampleState, replay_states
+from locoman_planner.contact.replay import (ReplayError, SampleState, object_latches_of,
+                                            replay_states)
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.config import ConfigError, read_text, yaml_problem
 from locoman_planner.model.dynamics import GroundedDynamics
@@ -234,6 +237,17 @@ def _build(scene: Scene, plan: dict) -> Timeline:
         int(start.get("tip_rotation_index", 0) or 0))
     if not built.ok:
         raise _PlanError(f"the plan's start: {built.message}")
+    start_latches = [(str(l.get("interface_a", "")), str(l.get("interface_b", "")),
+                      int(l.get("rotation_index", 0) or 0))
+                     for l in _list(plan, "start_latches") if isinstance(l, dict)]
+    if len(start_latches) != len(_list(plan, "start_latches")):
+        raise _PlanError("every entry of the plan's start_latches must be a mapping")
+    if start_latches:
+        held = built.value.grasp.object_id if built.value.grasp else ""
+        try:
+            built.value.object_latches = object_latches_of(scene, start_latches, held)
+        except ReplayError as error:
+            raise _PlanError(f"the plan's start_latches: {error}") from error
     events = sorted((LatchEvent(seconds_of(c.get("time_from_start"), f"latch command {i}"),
                                 str(c.get("interface_a", "")), str(c.get("interface_b", "")),
                                 int(c.get("rotation_index", 0)), bool(c.get("latch")))

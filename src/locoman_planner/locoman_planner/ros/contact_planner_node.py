@@ -6,10 +6,13 @@ timer every ``feedback_period`` s while a goal runs; a cancel is seen by the sea
 which polls for it.
 
 One goal at a time: a goal that arrives while another is being planned is rejected, so
-that no client has its work preempted by another. A goal with no start plans from the latest
-world state on world_state (the executor's, after the plans it executed), or from the scene
-file's initial state until one has come. (The validator still checks against the scene
-file's objects: a validated goal after an object moved is issue 13's work to come.)
+that no client has its work preempted by another. Goals plan in the latest world state on
+world_state (transient local: the executor's, after the plans it executed), or in the scene
+file's initial state until one has come: a goal with no start starts there, a goal with a
+start of its own gives the robot only and finds the objects where the world has them. The
+plans say which world they start in (Plan.start_latches), and the validator checks them
+against the same world state. get_scene answers the scene file and, in its world and
+object_poses, the scene as it is now.
 
 Every goal ends with a result: when the node is asked to stop (SIGINT, SIGTERM), the goal
 in flight is aborted with NOT_AVAILABLE "the planner is shutting down" within the stop's
@@ -127,6 +130,7 @@ class ContactPlannerNode(LocomanNode):
         # A goal with no start plans from the latest world state (the executor's), once one
         # has come; until then from the scene file's initial state.
         self._world = None
+        self._world_message = None  # the same, as it came (for get_scene)
         self._world_subscription = self.create_subscription(
             WorldState, "world_state", self._on_world,
             QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
@@ -155,15 +159,13 @@ class ContactPlannerNode(LocomanNode):
         self._validation = (values["validation_reserve"], values["validation_timeout"])
 
     def _on_world(self, message: WorldState) -> None:
-        if message.scene != self.scene.name:
-            self.get_logger().warning(f"world state of scene {message.scene!r} ignored: this "
-                                      f"planner plans in {self.scene.name}")
-            return
         state = world_contact_from_msg(self.scene, message)
         if not state.ok:
             self.get_logger().warning(f"world state ignored: {state.message}")
             return
-        self._world = state.value  # one assignment: a goal reads it once
+        # One assignment each: a goal reads _world once, get_scene _world_message once.
+        self._world = state.value
+        self._world_message = message
 
     def _on_goal(self, _goal: PlanTask.Goal) -> GoalResponse:
         if not self._busy.acquire(blocking=False):
@@ -315,7 +317,7 @@ class ContactPlannerNode(LocomanNode):
         return {bytes(info.endpoint_gid) for info in infos}
 
     def _get_scene(self, _request: GetScene.Request, response: GetScene.Response):
-        fill_scene_response(self.scene, response)
+        fill_scene_response(self.scene, response, self._world_message)
         response.error_code = int(ErrorCode.SUCCESS)
         return response
 

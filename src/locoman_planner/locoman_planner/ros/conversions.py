@@ -6,6 +6,7 @@ import copy
 
 import numpy as np
 import pinocchio as pin
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, Vector3
 from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import (ContactState, GraphEdge, GraphNode, Latch, LatchCommand,
@@ -15,6 +16,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
+from locoman_planner.contact.replay import (ReplayError, latched_pairs, object_latches_of,
+                                            replay_states)
 from locoman_planner.contact.task_planner import TaskGoal
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.execution.world import WorldState as CoreWorldState
@@ -46,7 +49,11 @@ def initial_contact_state(scene: Scene) -> ContactState:
     return msg
 
 
-def fill_scene_response(scene: Scene, response: GetScene.Response) -> GetScene.Response:
+def fill_scene_response(scene: Scene, response: GetScene.Response,
+                        world: WorldState | None = None) -> GetScene.Response:
+    """The scene file's scene, robot and initial state, and the scene as it is now: ``world``
+    (the latest world state message, already checked by world_contact_from_msg; None = none
+    came, the scene file's initial state) and each object's pose in it."""
     robot = scene.robot
     response.robot, response.scene, response.frame_id = robot.name, scene.name, scene.frame_id
     response.gravity = Vector3(x=float(scene.gravity[0]), y=float(scene.gravity[1]),
@@ -72,7 +79,30 @@ def fill_scene_response(scene: Scene, response: GetScene.Response) -> GetScene.R
     response.end_effector_interfaces = list(robot.end_effectors)  # an EE's SI has its id
     response.joints = list(robot.joint_names)
     response.initial_state = initial_contact_state(scene)
+    now = world_contact_from_msg(scene, world) if world is not None else None
+    if now is None or not now.ok:
+        world = world_state_msg(scene, CoreWorldState.initial(scene), Time())
+        now = Outcome.success(CoreContactState.initial(scene))
+    response.world = world
+    poses = object_poses_now(scene, now.value)
+    response.object_poses = [pose_msg(poses[o]) for o in scene.objects]
     return response
+
+
+def object_poses_now(scene: Scene, state: CoreContactState) -> dict[str, pin.SE3]:
+    """World pose of every object in ``state``: on its support, or held at the holding SI's
+    pose for the state's joint positions; an object neither (which a checked state does not
+    have) where the scene file starts it."""
+    poses = {o: scene.object_pose(o) for o in scene.objects}
+    poses.update(state.object_poses(scene))
+    if state.grasp is not None:
+        rooted = scene.robot.rooted(state.grounded_end_effector)
+        data = rooted.model.createData()
+        pin.framesForwardKinematics(rooted.model, data, rooted.to_model(state.q))
+        hand = scene.robot.end_effectors[state.grasp.end_effector].interface_link
+        poses[state.grasp.object_id] = (state.base_pose(scene) * data.oMf[rooted.frame_id(hand)]
+                                        * state.grasp.object_in_ee_si(scene))
+    return poses
 
 
 def trajectory_msg(joint_names: list[str], trajectory: Trajectory) -> JointTrajectory:
@@ -126,17 +156,40 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
                  for s in plan.steps]
     msg.start = contact_state_msg(scene, plan.start)
     msg.end = contact_state_msg(scene, plan.end)
+    msg.start_latches = latches_msg(latched_pairs(plan.start))
     return msg
+
+
+def latches_msg(pairs) -> list[Latch]:
+    return [Latch(interface_a=a, interface_b=b, rotation_index=int(r)) for a, b, r in pairs]
+
+
+def object_latches_from_msg(scene: Scene, latches: list[Latch],
+                            held: str = "") -> Outcome[dict[str, SceneLatch]]:
+    """Where a Latch[] (a plan's start_latches, a world state's latches) puts the objects,
+    every SI checked; ``held`` (the robot's held object, "" = none) stays off its support.
+    INVALID_GOAL with the reason when a pair names an unknown SI or places an object twice."""
+    try:
+        return Outcome.success(object_latches_of(
+            scene, [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in latches],
+            held))
+    except ReplayError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"The latched pairs do not fit "
+                               f"{scene.name}: {error}.")
 
 
 def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
                        world: CoreContactState | None = None) -> Outcome[TaskGoal]:
     """The core's goal; a goal with no start (empty base_support) starts in ``world`` (the
-    latest world state) when given, else in the scene's initial state."""
+    latest world state) when given, else in the scene's initial state. A goal's own start
+    gives the robot only: the objects are where ``world`` has them (the scene file's
+    initial placement without one)."""
     if world is not None and not goal.start.base_support:
         start = Outcome.success(copy.deepcopy(world))
     else:
         start = contact_state_from_msg(scene, goal.start)
+        if start.ok and world is not None:
+            with_objects(start.value, world.object_latches)
     if not start.ok:
         return start
     return Outcome.success(TaskGoal(
@@ -170,10 +223,21 @@ def world_state_msg(scene: Scene, world: CoreWorldState, stamp) -> WorldState:
                                for a, b, r in world.latched])
 
 
+def with_objects(state: CoreContactState, object_latches: dict[str, SceneLatch]
+                 ) -> CoreContactState:
+    """``state`` with the objects where ``object_latches`` has them, but for the one it
+    holds (modified in place, and returned)."""
+    held = state.grasp.object_id if state.grasp else ""
+    state.object_latches = {o: l for o, l in object_latches.items() if o != held}
+    return state
+
+
 def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome[TaskPlan]:
     """The core's plan from a Plan message; INVALID_GOAL with the reason when it does not
-    fit the scene. A ContactState message names no object latches: the plan's start and end
-    take ``object_latches`` (where the objects are now) for them."""
+    fit the scene. The plan's start has the objects where its start_latches put them (the
+    world it was planned in); a plan without them (made before the field) is taken to
+    start with the objects at ``object_latches`` (where they are now). The end has them
+    where the plan's latch commands leave them."""
     robot = scene.robot
     if msg.robot and msg.robot != robot.name or msg.scene and msg.scene != scene.name:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
@@ -195,14 +259,12 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
     if not all(np.all(np.isfinite(c)) for c in [t, *columns]) or np.any(np.diff(t) <= 0):
         return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan's trajectory has a NaN or "
                                "infinite value, or its times do not strictly increase.")
-    states = []
-    for which in (msg.start, msg.end):
-        state = contact_state_from_msg(scene, which)
-        if not state.ok:
-            return state
-        held = state.value.grasp.object_id if state.value.grasp else ""
-        state.value.object_latches = {o: l for o, l in object_latches.items() if o != held}
-        states.append(state.value)
+    start = plan_start_from_msg(scene, msg, object_latches)
+    if not start.ok:
+        return start
+    end = contact_state_from_msg(scene, msg.end)
+    if not end.ok:
+        return end
     kinds = {v: k for k, v in KINDS.items()}
     steps = [Step(kinds.get(int(s.kind), "transfer"), int(s.phase), int(s.contact_index),
                   seconds(s.start_time), seconds(s.end_time), s.grounded_end_effector,
@@ -210,28 +272,52 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
              for s in msg.steps]
     latches = [LatchEvent(seconds(c.time_from_start), c.interface_a, c.interface_b,
                           int(c.rotation_index), bool(c.latch)) for c in msg.latch_commands]
+    try:
+        last = replay_states(scene, start.value, sorted(latches, key=lambda e: e.time),
+                             [(s.start_time, s.grounded_end_effector) for s in steps],
+                             t[-1:])[0]
+    except ReplayError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"The plan does not fit {scene.name}: "
+                               f"{error}.")
+    with_objects(end.value, dict(last.object_latches))
     return Outcome.success(TaskPlan(msg.robot, msg.scene, Trajectory(t, *columns), latches,
-                                    steps, states[0], states[1], float(msg.cost)))
+                                    steps, start.value, end.value, float(msg.cost)))
+
+
+def plan_start_from_msg(scene: Scene, msg: Plan,
+                        world: dict[str, SceneLatch] | None = None) -> Outcome[CoreContactState]:
+    """A Plan message's start state: the robot as its start says, the objects where its
+    start_latches put them; a plan without start_latches (made before the field) starts
+    with them at ``world`` (object id -> latch), or the scene file's initial placement when
+    None."""
+    start = contact_state_from_msg(scene, msg.start)
+    if not start.ok:
+        return start
+    if msg.start_latches:
+        held = start.value.grasp.object_id if start.value.grasp else ""
+        placed = object_latches_from_msg(scene, msg.start_latches, held)
+        if not placed.ok:
+            return Outcome.failure(placed.code, f"The plan's start_latches: {placed.message}")
+        start.value.object_latches = placed.value
+    elif world is not None:
+        with_objects(start.value, world)
+    return start
 
 
 def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContactState]:
     """The robot's contact state in a world state message, with the objects where its
-    latches put them (an object latched to nothing but a hand is held)."""
+    latches put them (an object latched to nothing but a hand is held); INVALID_GOAL with
+    the reason for another scene's or one that does not fit the scene."""
+    if msg.scene != scene.name:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"it is a state of the scene "
+                               f"{msg.scene!r}, not {scene.name!r}")
     robot = contact_state_from_msg(scene, msg.robot)
     if not robot.ok:
         return robot
     state = robot.value
-    owner = scene.interface_owner
-    state.object_latches = {}
-    for latch in msg.latches:
-        for interface, support in ((latch.interface_a, latch.interface_b),
-                                   (latch.interface_b, latch.interface_a)):
-            if interface in owner and support in scene.supports:
-                state.object_latches[owner[interface]] = SceneLatch(interface, support,
-                                                                int(latch.rotation_index))
-    if state.grasp is not None:
-        state.object_latches.pop(state.grasp.object_id, None)
-    # In the scene's order, as ContactState.initial has them (the search visits them so).
-    state.object_latches = {o: state.object_latches[o] for o in scene.objects
-                            if o in state.object_latches}
+    placed = object_latches_from_msg(scene, msg.latches,
+                                     state.grasp.object_id if state.grasp else "")
+    if not placed.ok:
+        return placed
+    state.object_latches = placed.value
     return Outcome.success(state)

@@ -5,19 +5,26 @@ turns the outcome into response fields. When the node is asked to stop, a reques
 planned is cut short and answered NOT_AVAILABLE "shutting down", as are those that arrive
 meanwhile (see ros/runtime.py). max_planning_time can be set at run time; the others are
 read-only.
+
+It plans in the latest world state on world_state (transient local: the executor's, after
+the plans it executed), or in the scene file's initial state until one has come: a
+request's start gives the robot only, the objects are where the world has them.
 """
 
 from __future__ import annotations
 
 import math
 
+from locoman_msgs.msg import WorldState
 from locoman_msgs.srv import PlanPath
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
-from locoman_planner.ros.conversions import contact_state_from_msg, trajectory_msg
+from locoman_planner.ros.conversions import (contact_state_from_msg, trajectory_msg,
+                                             with_objects, world_contact_from_msg)
 from locoman_planner.ros.parameters import (apply_parameter_changes, declare_float,
                                             declare_string, load_scene_parameter)
 from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
@@ -45,6 +52,12 @@ class PathPlannerNode(LocomanNode):
             read_only=True)
         self._planners: dict[bool, PathPlanner] = {}
         apply_parameter_changes(self, self._apply)
+        # Where the objects are: the latest world state's, the scene file's until one came.
+        self._objects = dict(self.scene.object_latches)
+        self._world_subscription = self.create_subscription(
+            WorldState, "world_state", self._on_world,
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+            callback_group=MutuallyExclusiveCallbackGroup())
         self._service = self.create_service(
             PlanPath, "plan_path", self._plan_path,
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -52,6 +65,15 @@ class PathPlannerNode(LocomanNode):
 
     def _apply(self, values: dict) -> None:
         self.max_planning_time = float(values["max_planning_time"])
+
+    def _on_world(self, message: WorldState) -> None:
+        state = world_contact_from_msg(self.scene, message)
+        if not state.ok:
+            self.get_logger().warning(f"world state ignored: {state.message}")
+            return
+        # The world's held object is on no support: a request that holds nothing finds
+        # it nowhere (the request's start says what the robot holds).
+        self._objects = state.value.object_latches  # one assignment: a request reads it once
 
     def _planner(self, jerk_limited: bool) -> PathPlanner:
         if jerk_limited not in self._planners:
@@ -84,6 +106,7 @@ class PathPlannerNode(LocomanNode):
         state = contact_state_from_msg(self.scene, request.start)
         if not state.ok:
             return state
+        with_objects(state.value, self._objects)
         budget = request.max_planning_time or self.max_planning_time
         if not math.isfinite(budget) or budget <= 0:
             return Outcome.failure(ErrorCode.INVALID_GOAL,

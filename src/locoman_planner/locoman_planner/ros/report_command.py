@@ -211,7 +211,10 @@ def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
 
 def validate_offline(scene, plan: dict) -> Outcome[dict]:
     """The validator run in this process with the parameters of config/validator.yaml; its
-    answer as the node gives it (plain data of a ValidatePlan response)."""
+    answer as the node gives it (plain data of a ValidatePlan response). There is no world
+    state here: the plan is checked in the world it records it starts in (its
+    start_latches; a plan without them, in the scene file's initial placement), not against
+    where the objects are now."""
     import dataclasses
 
     import yaml
@@ -235,7 +238,7 @@ def validate_offline(scene, plan: dict) -> Outcome[dict]:
     message = _plan_message(plan)
     if not message.ok:
         return message
-    plan_input = plan_input_from_msg(scene, message.value, options.max_points)
+    plan_input = plan_input_from_msg(scene, message.value, options.max_points, world=None)
     if not plan_input.ok:
         return plan_input
     outcome = Validator(scene, options).validate(plan_input.value, profiles=True)

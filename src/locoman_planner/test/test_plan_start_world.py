@@ -1,0 +1,128 @@
+"""A plan says which world it starts in: made after a module moved, its start_latches carry
+that placement through the Plan message and its plan file, the validator checks it against
+the world it is given, and the report replays it with the module where it was."""
+
+import numpy as np
+import pytest
+
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.model.scene import Latch
+from locoman_planner.model.state import ContactState
+from locoman_planner.report.timeline import Timeline, load_plan_file
+
+MODULE = "module_2"
+
+
+@pytest.fixture(scope="module")
+def moved(wm_scene):
+    """The world after D1: module_2 moved from servicer/s4 onto client/c2; the WM on
+    servicer/s3."""
+    start = ContactState.initial(wm_scene)
+    start.base_support = "servicer/s3"
+    start.object_latches[MODULE] = Latch(f"{MODULE}/bottom", "client/c2", 1)
+    return start
+
+
+@pytest.fixture(scope="module")
+def plan_back(wm_scene, moved):
+    """module_2 planned back from client/c2 to its scene-file support, in the moved world."""
+    goal = TaskGoal(2, moved, object_id=MODULE, place_support="servicer/s4",
+                    place_rotation_index=1, seed=1)
+    outcome = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(60))
+    assert outcome.ok, outcome.message
+    return outcome.value.plan
+
+
+def test_start_latches_round_trip_through_the_message(wm_scene, moved, plan_back):
+    from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
+
+    msg = plan_msg(wm_scene, plan_back)
+    pairs = {(l.interface_a, l.interface_b, l.rotation_index) for l in msg.start_latches}
+    assert (f"{MODULE}/bottom", "client/c2", 1) in pairs
+    assert ("ee_a", "servicer/s3", 1) in pairs
+    assert len(pairs) == 1 + len(moved.object_latches)
+    # Given the scene file's placement as "now", the plan still starts where it says.
+    back = task_plan_from_msg(wm_scene, msg, dict(wm_scene.object_latches))
+    assert back.ok, back.message
+    assert back.value.start.object_latches == moved.object_latches
+    # Its end has the module where the plan's latch commands leave it.
+    assert back.value.end.object_latches[MODULE] == wm_scene.object_latches[MODULE]
+    # A plan without the field (made before it) starts where the caller says the objects are.
+    del msg.start_latches[:]
+    old = task_plan_from_msg(wm_scene, msg, dict(moved.object_latches))
+    assert old.ok and old.value.start.object_latches == moved.object_latches
+    old = task_plan_from_msg(wm_scene, msg, dict(wm_scene.object_latches))
+    assert old.ok and old.value.start.object_latches[MODULE] == wm_scene.object_latches[MODULE]
+
+
+def test_a_start_latch_with_an_unknown_si_is_refused(wm_scene, plan_back):
+    from locoman_msgs.msg import Latch as LatchMsg
+
+    from locoman_planner.errors import ErrorCode
+    from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
+
+    msg = plan_msg(wm_scene, plan_back)
+    msg.start_latches.append(LatchMsg(interface_a="module_9/bottom", interface_b="client/c5",
+                                      rotation_index=1))
+    outcome = task_plan_from_msg(wm_scene, msg, dict(wm_scene.object_latches))
+    assert outcome.code == ErrorCode.INVALID_GOAL and "module_9/bottom" in outcome.message
+
+
+def test_the_validator_checks_it_against_the_world_it_is_given(wm_scene, moved, plan_back):
+    from locoman_validator.checks import START_MISMATCH
+    from locoman_validator.node import plan_input_from_msg
+    from locoman_validator.simulate import ValidationOptions, Validator
+
+    from locoman_planner.ros.conversions import plan_msg
+
+    msg = plan_msg(wm_scene, plan_back)
+    options = ValidationOptions()
+    validator = Validator(wm_scene, options)
+    in_moved = plan_input_from_msg(wm_scene, msg, options.max_points, dict(moved.object_latches))
+    assert in_moved.ok, in_moved.message
+    report = validator.validate(in_moved.value)
+    assert report.ok and report.value.valid, report.value.violations
+    in_file = plan_input_from_msg(wm_scene, msg, options.max_points,
+                                  dict(wm_scene.object_latches))
+    report = validator.validate(in_file.value).value
+    mismatches = [v for v in report.violations if v.code == START_MISMATCH]
+    assert [v.subject for v in mismatches] == [MODULE]
+    assert "client/c2" in mismatches[0].message and "servicer/s4" in mismatches[0].message
+    # Offline (no world state): checked in the world the plan records.
+    offline = plan_input_from_msg(wm_scene, msg, options.max_points, None)
+    assert offline.value.start.object_latches == moved.object_latches
+    assert not [v for v in validator.validate(offline.value).value.violations
+                if v.code == START_MISMATCH]
+
+
+def test_the_report_replays_it_with_the_module_where_it_was(wm_scene, moved, plan_back,
+                                                             tmp_path):
+    from locoman_planner.ros.cli import write_plan
+    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.fields import to_data
+
+    path = tmp_path / "back.yaml"
+    data = to_data(plan_msg(wm_scene, plan_back))
+    write_plan(data, str(path))
+    loaded = load_plan_file(path)
+    assert loaded.ok, loaded.message
+    timeline = Timeline.build(wm_scene, loaded.value)
+    assert timeline.ok, timeline.message
+    timeline = timeline.value
+    i = timeline.object_ids.index(MODULE)
+    expected = wm_scene.object_pose(MODULE, moved.object_latches[MODULE])
+    pose = timeline.object_poses[0, i]
+    assert np.allclose(pose[:3], expected.translation, atol=1e-9)
+    # The same orientation (q and -q are one rotation).
+    import pinocchio as pin
+    q = pin.Quaternion(expected.rotation)
+    assert min(np.abs(pose[3:] - [q.x, q.y, q.z, q.w]).max(),
+               np.abs(pose[3:] + [q.x, q.y, q.z, q.w]).max()) < 1e-9
+    # And it ends on its scene-file support, where the plan puts it back.
+    back = wm_scene.object_pose(MODULE)
+    assert np.allclose(timeline.object_poses[-1, i, :3], back.translation, atol=1e-6)
+    # The same file without start_latches replays the module from the scene file's support.
+    del data["start_latches"]
+    old = Timeline.build(wm_scene, data).value
+    assert np.allclose(old.object_poses[0, i, :3], back.translation, atol=1e-9)
