@@ -126,3 +126,25 @@ def test_the_report_replays_it_with_the_module_where_it_was(wm_scene, moved, pla
     del data["start_latches"]
     old = Timeline.build(wm_scene, data).value
     assert np.allclose(old.object_poses[0, i, :3], back.translation, atol=1e-9)
+
+
+def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
+    """The robot may stand where the scene file has a module once it has moved, and not
+    where a module now is."""
+    from builtin_interfaces.msg import Time
+
+    from locoman_planner.contact.replay import latched_pairs
+    from locoman_planner.errors import ErrorCode
+    from locoman_planner.execution.world import WorldState
+    from locoman_planner.ros.conversions import world_contact_from_msg, world_state_msg
+
+    freed = wm_scene.object_latches[MODULE].support
+    for base, code in ((freed, ErrorCode.SUCCESS), ("client/c2", ErrorCode.START_STATE_INVALID)):
+        contact = ContactState(**{**moved.__dict__, "base_support": base,
+                                  "object_latches": dict(moved.object_latches)})
+        msg = world_state_msg(wm_scene, WorldState(contact, latched_pairs(contact), 1), Time())
+        state = world_contact_from_msg(wm_scene, msg)
+        assert state.code == code, state.message
+        if state.ok:
+            assert state.value.base_support == freed
+            assert state.value.object_latches == moved.object_latches

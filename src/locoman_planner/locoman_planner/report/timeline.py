@@ -17,6 +17,7 @@ Units: s, rad, rad/s, rad/s^2, N, N m; poses in the scene's world frame as
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -228,26 +229,19 @@ def _build(scene: Scene, plan: dict) -> Timeline:
         a = np.gradient(v, t, axis=0) if len(t) > 1 else np.zeros_like(q)
 
     start = _get(plan, "start", "start")
+    objects = _start_objects(scene, plan, str(start.get("held_object", "")))
     joint_state = start.get("joint_state") or {}
+    # build_contact_state checks the base against the scene's placement of the objects:
+    # give it the one the plan starts in.
     built = build_contact_state(
-        scene, str(start.get("grounded_end_effector", "")), str(start.get("base_support", "")),
+        scene if objects is None else dataclasses.replace(scene, object_latches=objects),
+        str(start.get("grounded_end_effector", "")), str(start.get("base_support", "")),
         int(start.get("base_rotation_index", 0) or 0), list(joint_state.get("name", [])),
         list(joint_state.get("position", [])), str(start.get("held_object", "")),
         str(start.get("holding_end_effector", "")), str(start.get("grasp_interface", "")),
         int(start.get("tip_rotation_index", 0) or 0))
     if not built.ok:
         raise _PlanError(f"the plan's start: {built.message}")
-    start_latches = [(str(l.get("interface_a", "")), str(l.get("interface_b", "")),
-                      int(l.get("rotation_index", 0) or 0))
-                     for l in _list(plan, "start_latches") if isinstance(l, dict)]
-    if len(start_latches) != len(_list(plan, "start_latches")):
-        raise _PlanError("every entry of the plan's start_latches must be a mapping")
-    if start_latches:
-        held = built.value.grasp.object_id if built.value.grasp else ""
-        try:
-            built.value.object_latches = object_latches_of(scene, start_latches, held)
-        except ReplayError as error:
-            raise _PlanError(f"the plan's start_latches: {error}") from error
     events = sorted((LatchEvent(seconds_of(c.get("time_from_start"), f"latch command {i}"),
                                 str(c.get("interface_a", "")), str(c.get("interface_b", "")),
                                 int(c.get("rotation_index", 0)), bool(c.get("latch")))
@@ -264,6 +258,22 @@ def _build(scene: Scene, plan: dict) -> Timeline:
     timeline.figures = {name: float(plan.get(name, 0.0))
                         for name in ("cost", "max_torque_ratio", "max_wrench_ratio")}
     return timeline
+
+
+def _start_objects(scene: Scene, plan: dict, held: str) -> dict | None:
+    """Where the plan's start_latches put the objects (``held`` left out); None when it has
+    none (a plan made before the field: the scene file's initial placement)."""
+    entries = _list(plan, "start_latches")
+    if not all(isinstance(l, dict) for l in entries):
+        raise _PlanError("every entry of the plan's start_latches must be a mapping")
+    if not entries:
+        return None
+    pairs = [(str(l.get("interface_a", "")), str(l.get("interface_b", "")),
+              int(l.get("rotation_index", 0) or 0)) for l in entries]
+    try:
+        return object_latches_of(scene, pairs, held)
+    except ReplayError as error:
+        raise _PlanError(f"the plan's start_latches: {error}") from error
 
 
 def _list(data: dict, key: str) -> list:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 
 import numpy as np
 import pinocchio as pin
@@ -115,10 +116,16 @@ def trajectory_msg(joint_names: list[str], trajectory: Trajectory) -> JointTraje
     return msg
 
 
-def contact_state_from_msg(scene: Scene, msg: ContactState) -> Outcome:
-    """The core's contact state from a message, every id and number checked."""
+def contact_state_from_msg(scene: Scene, msg: ContactState,
+                           objects: dict[str, SceneLatch] | None = None) -> Outcome:
+    """The core's contact state from a message, every id and number checked, with the
+    objects at ``objects`` (object id -> latch; None = the scene file's initial placement)
+    but for the one it holds; its base support must be free of them."""
+    # build_contact_state checks the base against the scene's own placement: give it a
+    # shallow copy of the scene with the objects where they are.
+    where = scene if objects is None else dataclasses.replace(scene, object_latches=dict(objects))
     return build_contact_state(
-        scene, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
+        where, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
         list(msg.joint_state.name), list(msg.joint_state.position), msg.held_object,
         msg.holding_end_effector, msg.grasp_interface, int(msg.tip_rotation_index))
 
@@ -187,9 +194,8 @@ def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
     if world is not None and not goal.start.base_support:
         start = Outcome.success(copy.deepcopy(world))
     else:
-        start = contact_state_from_msg(scene, goal.start)
-        if start.ok and world is not None:
-            with_objects(start.value, world.object_latches)
+        start = contact_state_from_msg(scene, goal.start,
+                                       None if world is None else world.object_latches)
     if not start.ok:
         return start
     return Outcome.success(TaskGoal(
@@ -290,18 +296,13 @@ def plan_start_from_msg(scene: Scene, msg: Plan,
     start_latches put them; a plan without start_latches (made before the field) starts
     with them at ``world`` (object id -> latch), or the scene file's initial placement when
     None."""
-    start = contact_state_from_msg(scene, msg.start)
-    if not start.ok:
-        return start
+    objects = world
     if msg.start_latches:
-        held = start.value.grasp.object_id if start.value.grasp else ""
-        placed = object_latches_from_msg(scene, msg.start_latches, held)
+        placed = object_latches_from_msg(scene, msg.start_latches, msg.start.held_object)
         if not placed.ok:
             return Outcome.failure(placed.code, f"The plan's start_latches: {placed.message}")
-        start.value.object_latches = placed.value
-    elif world is not None:
-        with_objects(start.value, world)
-    return start
+        objects = placed.value
+    return contact_state_from_msg(scene, msg.start, objects)
 
 
 def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContactState]:
@@ -311,13 +312,7 @@ def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContact
     if msg.scene != scene.name:
         return Outcome.failure(ErrorCode.INVALID_GOAL, f"it is a state of the scene "
                                f"{msg.scene!r}, not {scene.name!r}")
-    robot = contact_state_from_msg(scene, msg.robot)
-    if not robot.ok:
-        return robot
-    state = robot.value
-    placed = object_latches_from_msg(scene, msg.latches,
-                                     state.grasp.object_id if state.grasp else "")
+    placed = object_latches_from_msg(scene, msg.latches, msg.robot.held_object)
     if not placed.ok:
         return placed
-    state.object_latches = placed.value
-    return Outcome.success(state)
+    return contact_state_from_msg(scene, msg.robot, placed.value)

@@ -24,7 +24,7 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import (contact_state_from_msg, trajectory_msg,
-                                             with_objects, world_contact_from_msg)
+                                             world_contact_from_msg)
 from locoman_planner.ros.parameters import (apply_parameter_changes, declare_float,
                                             declare_string, load_scene_parameter)
 from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
@@ -103,10 +103,9 @@ class PathPlannerNode(LocomanNode):
         return response
 
     def _plan(self, request: PlanPath.Request) -> Outcome:
-        state = contact_state_from_msg(self.scene, request.start)
+        state = contact_state_from_msg(self.scene, request.start, self._objects)
         if not state.ok:
             return state
-        with_objects(state.value, self._objects)
         budget = request.max_planning_time or self.max_planning_time
         if not math.isfinite(budget) or budget <= 0:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
