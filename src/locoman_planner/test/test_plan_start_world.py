@@ -148,3 +148,38 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
         if state.ok:
             assert state.value.base_support == freed
             assert state.value.object_latches == moved.object_latches
+
+
+def test_get_scene_poses_a_held_module_at_the_hand(wm_scene, moved, plan_back):
+    """get_scene's object_poses: a held module where the report's replay has it."""
+    from builtin_interfaces.msg import Time
+    from locoman_msgs.srv import GetScene
+
+    from locoman_planner.contact.replay import latched_pairs
+    from locoman_planner.execution.world import WorldState
+    from locoman_planner.ros.conversions import (fill_scene_response, plan_msg,
+                                                 world_state_msg)
+    from locoman_planner.ros.fields import to_data
+
+    timeline = Timeline.build(wm_scene, to_data(plan_msg(wm_scene, plan_back))).value
+    k = next(k for k, s in enumerate(timeline.states)
+             if s.grasp is not None and MODULE not in dict(s.object_latches))
+    k = (k + len(timeline.t)) // 2  # well into the carry
+    state = timeline.states[k]
+    assert state.grasp is not None and state.grasp.object_id == MODULE
+    contact = ContactState(state.grounded_end_effector, state.base_support,
+                           state.base_rotation_index, timeline.q[k].copy(), state.grasp,
+                           dict(state.object_latches))
+    msg = world_state_msg(wm_scene, WorldState(contact, latched_pairs(contact), 2), Time())
+    response = fill_scene_response(wm_scene, GetScene.Response(), msg)
+    assert response.world.revision == 2
+    i = list(wm_scene.objects).index(MODULE)
+    p = response.object_poses[i]
+    got = np.array([p.position.x, p.position.y, p.position.z, p.orientation.x,
+                    p.orientation.y, p.orientation.z, p.orientation.w])
+    expected = timeline.object_poses[k, list(timeline.object_ids).index(MODULE)]
+    assert np.allclose(got[:3], expected[:3], atol=1e-9)
+    assert min(np.abs(got[3:] - expected[3:]).max(), np.abs(got[3:] + expected[3:]).max()) < 1e-9
+    # Not where it was picked from, nor where it goes.
+    for latch in (moved.object_latches[MODULE], wm_scene.object_latches[MODULE]):
+        assert np.linalg.norm(got[:3] - wm_scene.object_pose(MODULE, latch).translation) > 0.01
