@@ -6,3 +6,6 @@
     scene_file: config/scenes/mosar_demonstrator.yaml
     # Joint references (and /joint_states messages) per second of wall time, Hz.
     rate: 100.0
+    # Fastest time_scale a goal may ask for: this executor drives a simulated robot, which
+    # may replay a plan faster than planned as a preview. A real robot's bridge keeps 1.
+    max_time_scale: 10.0

@@ -82,7 +82,7 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
 
 
 def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout: float,
-                    gone_after: float = GONE_AFTER) -> Outcome:
+                    gone_after: float = GONE_AFTER, cancel_when=None) -> Outcome:
     """Spin until an accepted goal's result comes, the server is gone, or ``timeout`` (s).
 
     The Outcome's value is the GetResult response. A server that has been missing from the
@@ -90,10 +90,12 @@ def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout
     notices a killed process only when its lease runs out (5 s for locoman's nodes, see
     ros/runtime.py; 20 s with Fast DDS's defaults), so that case ends about ``gone_after`` s
     after that. On TIMED_OUT the goal is canceled
-    (waiting at most 2 s for the server to agree).
+    (waiting at most 2 s for the server to agree). When ``cancel_when()`` becomes true the
+    goal is canceled and its result (CANCELED, or whatever it ended with) awaited as usual.
     """
     deadline = time.monotonic() + timeout
     futures = [handle.get_result_async()]
+    canceled = False
     last_seen = asked_at = time.monotonic()
     ended_at = None  # when the status topic first said that the goal ended
     while not any(f.done() for f in futures):
@@ -111,6 +113,9 @@ def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout
             return Outcome.failure(ErrorCode.TIMED_OUT,
                                    f"{name} returned no result within {timeout:g} s; the goal "
                                    "was canceled.")
+        if cancel_when is not None and not canceled and cancel_when():
+            handle.cancel_goal_async()
+            canceled = True
         # The status topic says the goal ended but no result came: the result request may
         # have been lost as a goal can be (see send_goal); ask again.
         if handle.status in TERMINAL:

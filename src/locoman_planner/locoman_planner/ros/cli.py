@@ -7,9 +7,11 @@
     locoman report PLAN --html OUT.html   a plan file's report: 3D replay, plots, graph;
                         --png-dir DIR for the plots as PNG figures
     locoman export PLAN --mcap OUT.mcap   a plan file as a ROS 2 bag (Foxglove, ros2 bag)
+    locoman campaign FILE   plan, validate and execute a campaign's tasks one after another
+                        (config/campaigns/); --resume continues an interrupted one
 
 "scene", "report" and "export" work offline ("report --validate" asks the validator node);
-"status" and "plan" talk to the nodes over ROS 2.
+"status", "plan" and "campaign" talk to the nodes over ROS 2.
 
 Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2 program.
 """
@@ -161,9 +163,10 @@ def _parser() -> argparse.ArgumentParser:
                        help="rotation index on the base support (default: the scene's start)")
     scene.add_argument("--joint", action="append", default=[], metavar="NAME=RAD",
                        help="a joint position in rad; repeat for several (others: the start's)")
-    from locoman_planner.ros.report_command import add_parsers
+    from locoman_planner.ros import campaign_command, report_command
 
-    add_parsers(commands, connection)
+    report_command.add_parsers(commands, connection)
+    campaign_command.add_parser(commands, connection)
     return parser
 
 
@@ -581,6 +584,10 @@ def _main(argv: list[str]) -> int:
             return PLANNED if all(r.answered for r in reports) else NO_SERVER
         if args.command == "plan":
             return plan_command(node, args)
+        if args.command == "campaign":
+            from locoman_planner.ros.campaign_command import campaign_command
+
+            return campaign_command(node, args)
         if args.command == "report":
             from locoman_planner.ros.report_command import report_command
 

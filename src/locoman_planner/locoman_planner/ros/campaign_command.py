@@ -1,0 +1,521 @@
+"""`locoman campaign FILE`: run an assembly campaign against the nodes, task after task.
+
+Each task is planned (/locoman/plan_task, from the world state), validated when asked (the
+goal's validate), executed (/locoman/execute_plan), and logged; the next one plans from the
+world its execution left. The first failure ends the campaign. Ctrl-C stops it cleanly: a
+plan being made is canceled, a motion under way is finished first (a second Ctrl-C, or
+SIGTERM, stops the robot along its path at once). `--resume` continues from the log after
+its last completed task, checking first that the world is where that task left it.
+The campaign file, the log and the summary are execution/campaign.py's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import signal
+import sys
+import time
+from pathlib import Path
+
+from locoman_planner.errors import ErrorCode
+from locoman_planner.execution.campaign import (COMPLETED, FAILED, STOPPED, Campaign,
+                                                CampaignLog, CampaignLogError, TaskRecord,
+                                                last_world, load_campaign, resume_point,
+                                                summary_table)
+from locoman_planner.model.config import ConfigError
+from locoman_planner.ros.cli import Terminated
+
+# Exit codes: as `locoman plan`'s (ros/cli.py), for a campaign.
+DONE, TASK_FAILED, BAD_INPUT, NO_SERVER, INTERRUPTED, TERMINATED = 0, 1, 2, 3, 130, 143
+EXIT_CODES = """exit codes:
+  0    every task completed (or the log says they had)
+  1    a task failed (planning, validation or execution): its sentence is printed and
+       logged; fix the cause and run again with --resume
+  2    bad input: the campaign file (named key), a goal field, the log, a scene mismatch
+  3    a node is missing, busy or went away (start them: scripts/launch.sh)
+  130  interrupted by Ctrl-C (143: SIGTERM); the log says where: continue with --resume"""
+
+
+def add_parser(commands, connection) -> None:
+    campaign = commands.add_parser(
+        "campaign", parents=[connection], help="run an assembly campaign: tasks in order",
+        description="Plan, validate and execute a campaign's tasks one after another, each "
+        "from the world state the previous one left, with a progress bar per task and for "
+        "the campaign, a log to resume from, and a summary table at the end. Ctrl-C stops "
+        "after the current motion (a plan being made is canceled); a second Ctrl-C stops "
+        "the robot at once.", epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    campaign.add_argument("file", help="campaign YAML, e.g. config/campaigns/mosar_rearrange.yaml")
+    campaign.add_argument("--log", metavar="FILE",
+                          help="the campaign's log (JSON Lines; default: "
+                          "out/campaigns/<name>.jsonl)")
+    campaign.add_argument("--resume", action="store_true",
+                          help="continue the campaign of --log after its last completed task")
+    campaign.add_argument("--time-scale", type=float, metavar="X",
+                          help="execute every task at this time scale (plan s per wall s; "
+                          "the executor's max_time_scale bounds it)")
+    campaign.add_argument("--plans", metavar="DIR",
+                          help="write each task's plan to DIR/NN_<task>.yaml (for locoman "
+                          "report)")
+
+
+class _Stop:
+    """Ctrl-C once: stop after the current motion. Twice: stop now (SIGTERM stops now too:
+    ros/cli.py raises Terminated for it)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous = signal.signal(signal.SIGINT, self._on_interrupt)
+
+    def _on_interrupt(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("\nlocoman campaign: stopping after the current motion (Ctrl-C again to stop "
+              "the robot now)", file=sys.stderr, flush=True)
+
+    def restore(self) -> None:
+        signal.signal(signal.SIGINT, self._previous)
+
+
+class _Bars:
+    """Two progress lines on stderr: the campaign's and the task's (redrawn in place on a
+    terminal; elsewhere a line per phase)."""
+
+    WIDTH = 24
+
+    def __init__(self, total: int) -> None:
+        self.total, self.live, self.drawn = total, sys.stderr.isatty(), False
+        self.lines, self.phase = ("", ""), ""
+
+    @classmethod
+    def bar(cls, fraction: float) -> str:
+        filled = int(round(max(0.0, min(1.0, fraction)) * cls.WIDTH))
+        return "#" * filled + "-" * (cls.WIDTH - filled)
+
+    def show(self, done: int, index: int, name: str, phase: str, fraction: float) -> None:
+        top = (f"campaign [{self.bar((done + fraction) / self.total)}] "
+               f"{done}/{self.total} tasks done")
+        task = f"task {index + 1}/{self.total} {name}: [{self.bar(fraction)}] {phase}"
+        if self.live:
+            self.lines = (top, task)
+            self._draw()
+        elif phase.split()[0] != self.phase:  # elsewhere, a line as each phase starts
+            print(f"task {index + 1}/{self.total} {name}: {phase}", file=sys.stderr, flush=True)
+        self.phase = phase.split()[0]
+
+    def say(self, text: str) -> None:
+        """A line that stays (above the bars on a terminal)."""
+        sys.stdout.flush()
+        self.clear()
+        print(text, file=sys.stderr, flush=True)
+        if self.live and self.lines[0]:
+            self._draw()
+
+    def clear(self) -> None:
+        if self.drawn:
+            sys.stderr.write("\r\x1b[2K\n\x1b[2K\x1b[1A\r")
+            sys.stderr.flush()
+            self.drawn = False
+
+    def _draw(self) -> None:
+        top, task = self.lines
+        sys.stderr.write(f"\r\x1b[2K{top[:160]}\n\x1b[2K{task[:160]}\x1b[1A\r")
+        sys.stderr.flush()
+        self.drawn = True
+
+
+def campaign_command(node, args) -> int:
+    """Run (or resume) the campaign of ``args.file``; the exit code is one of EXIT_CODES."""
+    from locoman_msgs.action import PlanTask
+
+    from locoman_planner.ros.fields import set_fields
+
+    try:
+        campaign = load_campaign(args.file)
+        goals = []
+        for task in campaign.tasks:
+            goal = PlanTask.Goal()
+            try:
+                set_fields(goal, task.goal)
+            except ValueError as error:
+                raise ConfigError(f"{campaign.file}: task {task.name!r}: {error}") from None
+            goal.validate = task.validate
+            goals.append(goal)
+    except ConfigError as error:
+        return _fail(str(error), BAD_INPUT)
+    if args.time_scale is not None and not 0.0 < args.time_scale <= 1000.0:
+        return _fail(f"--time-scale {args.time_scale:g} must be in (0, 1000]", BAD_INPUT)
+    log = CampaignLog(args.log or Path("out") / "campaigns" / f"{campaign.name}.jsonl")
+    records: list[TaskRecord] = []
+    if log.exists():
+        if not args.resume:
+            return _fail(f"the log {log.path} exists from an earlier run: continue it with "
+                         "--resume, or give another --log (or remove it) to start anew",
+                         BAD_INPUT)
+        try:
+            records = log.read(campaign)
+        except CampaignLogError as error:
+            return _fail(str(error), BAD_INPUT)
+    elif args.resume:
+        print(f"locoman campaign: no log at {log.path}: starting from the first task",
+              file=sys.stderr)
+    first = resume_point(campaign, records)
+    if first == len(campaign.tasks):
+        print(f"campaign {campaign.name}: every task was completed already (log {log.path})")
+        print(summary_table(campaign, records))
+        return DONE
+    runner = _Runner(node, args, campaign, goals, log, records)
+    problem, code = runner.check_nodes(first)
+    if problem:
+        return _fail(problem, code)
+    stop = _Stop()
+    try:
+        return runner.run(first, stop)
+    finally:
+        stop.restore()
+
+
+class _Runner:
+    """The campaign's loop, and its talk with the nodes."""
+
+    def __init__(self, node, args, campaign: Campaign, goals: list, log: CampaignLog,
+                 records: list[TaskRecord]) -> None:
+        self.node, self.args, self.campaign, self.goals = node, args, campaign, goals
+        self.log, self.records = log, records
+        self.namespace = args.namespace.rstrip("/")
+        self.bars = _Bars(len(campaign.tasks))
+        self.world = None  # the latest WorldState message from the executor
+        self.plan = None  # the plan of the task being run
+        self.interrupted = 0  # INTERRUPTED or TERMINATED once a task was stopped at once
+
+    # --- before the first task ----------------------------------------------------------
+
+    def check_nodes(self, first: int) -> tuple[str, int]:
+        """("", 0) when the nodes plan in the campaign's scene and the world is where the
+        log's last completed task left it (restored when the executor started afresh);
+        else (why, exit code)."""
+        from locoman_msgs.msg import WorldState
+        from locoman_msgs.srv import GetScene
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+
+        from locoman_planner.ros.calls import call_service
+
+        scene = call_service(self.node, GetScene, f"{self.namespace}/get_scene",
+                             GetScene.Request(), self.args.timeout)
+        if not scene.ok:
+            return scene.message, NO_SERVER
+        planned_in = scene.value.scene
+        if self.campaign.scene and planned_in != self.campaign.scene:
+            return (f"the nodes plan in scene {planned_in!r}; campaign {self.campaign.name!r} "
+                    f"is for {self.campaign.scene!r}: start them on its scene file (scripts/"
+                    f"launch.sh -p scene_file:=config/scenes/{self.campaign.scene}.yaml)",
+                    BAD_INPUT)
+        self.node.create_subscription(
+            WorldState, f"{self.namespace}/world_state", self._on_world,
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        if any(t.execute for t in self.campaign.tasks[first:]):
+            if not self._wait_for_world():
+                return (f"no world state on {self.namespace}/world_state within "
+                        f"{self.args.timeout:g} s: is the executor running (scripts/launch.sh "
+                        "starts it)?", NO_SERVER)
+        logged = last_world(self.records)
+        if logged is None:
+            return "", 0
+        return self._check_world(logged, first)
+
+    def _on_world(self, message) -> None:
+        self.world = message
+
+    def _wait_for_world(self, newer_than: int = -1) -> bool:
+        import rclpy
+
+        deadline = time.monotonic() + self.args.timeout
+        while time.monotonic() < deadline:
+            if self.world is not None and int(self.world.revision) > newer_than:
+                return True
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+        return False
+
+    def _check_world(self, logged: dict, first: int) -> tuple[str, int]:
+        from locoman_msgs.msg import WorldState
+
+        from locoman_planner.ros.fields import set_fields
+
+        expected = WorldState()
+        try:
+            set_fields(expected, logged)
+        except ValueError as error:
+            return f"{self.log.path}: the last task's world state cannot be read: {error}", \
+                BAD_INPUT
+        difference = _world_difference(self.world, expected)
+        if not difference:
+            return "", 0
+        if int(self.world.revision) != 0:
+            return (f"the world is not where the log's last motion left it: {difference} "
+                    "Something moved the robot or an object since; set the world state as "
+                    "it is (locoman world --set) and resume, or start a new log.", BAD_INPUT)
+        # A fresh executor (revision 0) has the scene file's world: the log's is restored.
+        from locoman_msgs.srv import SetWorldState
+
+        from locoman_planner.ros.calls import call_service
+
+        answer = call_service(self.node, SetWorldState, f"{self.namespace}/set_world_state",
+                              SetWorldState.Request(world=expected), self.args.timeout)
+        if not answer.ok:
+            return f"cannot restore the logged world state: {answer.message}", NO_SERVER
+        if answer.value.error_code != ErrorCode.SUCCESS:
+            return (f"the executor refused the logged world state: "
+                    f"{answer.value.error_message}", BAD_INPUT)
+        self.world = answer.value.world
+        self.bars.say("locoman campaign: the executor had started afresh; the world state "
+                      "the log's last motion left is restored")
+        return "", 0
+
+    # --- the tasks ------------------------------------------------------------------------
+
+    def run(self, first: int, stop: _Stop) -> int:
+        campaign = self.campaign
+        self.log.start(campaign, first)
+        began = time.monotonic()
+        code = DONE
+        try:
+            for index in range(first, len(campaign.tasks)):
+                record = self._task(index, stop)
+                self.log.append(record)
+                self.records.append(record)
+                self.bars.say(_record_line(record, len(campaign.tasks)))
+                if record.outcome == FAILED:
+                    code = NO_SERVER if record.error_code == ErrorCode.NOT_AVAILABLE \
+                        else TASK_FAILED
+                    break
+                if record.outcome == STOPPED or stop.requested:
+                    code = self.interrupted or INTERRUPTED
+                    break
+        except KeyboardInterrupt as interrupt:  # between two tasks' records
+            code = TERMINATED if isinstance(interrupt, Terminated) else INTERRUPTED
+        self.bars.clear()
+        done = sum(1 for r in {r.index: r for r in self.records}.values()
+                   if r.outcome == COMPLETED)
+        print(f"campaign {campaign.name}: {done} of {len(campaign.tasks)} tasks completed "
+              f"({time.monotonic() - began:.1f} s this run; log {self.log.path})")
+        print(summary_table(campaign, self.records))
+        if code in (INTERRUPTED, TERMINATED):
+            print(f"locoman campaign: stopped; continue with: locoman campaign "
+                  f"{self.args.file} --resume" + (f" --log {self.args.log}" if self.args.log
+                                                   else ""), file=sys.stderr)
+        return code
+
+    def _task(self, index: int, stop: _Stop) -> TaskRecord:
+        """Plan, validate and execute task ``index``; its record, whatever happens (an
+        interrupt while planning cancels the plan, while executing stops the robot: the
+        record says so, STOPPED)."""
+        task = self.campaign.tasks[index]
+        record = TaskRecord(index, task.name, FAILED)
+        done = sum(1 for r in {r.index: r for r in self.records}.values()
+                   if r.outcome == COMPLETED and r.index < index)
+
+        def show(phase: str, fraction: float = 0.0) -> None:
+            self.bars.show(done, index, task.name, phase, fraction)
+
+        if not self._plan(index, record, stop, show):
+            return record
+        if not task.execute:
+            record.outcome = COMPLETED
+            return record
+        self._execute(index, record, show)
+        return record
+
+    def _plan(self, index: int, record: TaskRecord, stop: _Stop, show) -> bool:
+        from locoman_msgs.action import PlanTask
+        from rclpy.action import ActionClient
+
+        from locoman_planner.ros.calls import send_goal, wait_for_result
+
+        goal = self.goals[index]
+        name = f"{self.namespace}/plan_task"
+        client = ActionClient(self.node, PlanTask, name)
+        show("planning")
+
+        def on_feedback(message) -> None:
+            f = message.feedback
+            show(f"{f.stage} ({f.elapsed:.1f} s)")
+
+        try:
+            if not client.wait_for_server(timeout_sec=self.args.timeout):
+                return self._failed(record, ErrorCode.NOT_AVAILABLE,
+                                    f"no action server {name}; start the nodes")
+            handle = send_goal(self.node, client, goal, on_feedback, self.args.timeout)
+            if handle is None or not handle.accepted:
+                return self._failed(record, ErrorCode.NOT_AVAILABLE,
+                                    f"{name} did not accept the goal (busy with another?)")
+            try:
+                outcome = wait_for_result(self.node, client, handle, name, float("inf"),
+                                          cancel_when=lambda: stop.requested)
+            except KeyboardInterrupt as interrupt:
+                self._interrupt(interrupt)
+                outcome = wait_for_result(self.node, client, handle, name, 10.0,
+                                          cancel_when=lambda: True)
+        finally:
+            client.destroy()
+        if not outcome.ok:
+            return self._failed(record, outcome.code, outcome.message)
+        result = outcome.value.result
+        record.planning_time = float(result.planning_time)
+        record.validation_time = float(result.validation_time)
+        if result.error_code == ErrorCode.CANCELED and (stop.requested or self.interrupted):
+            record.outcome, record.error_code = STOPPED, int(ErrorCode.CANCELED)
+            record.message = "planning was canceled (interrupted)"
+            return False
+        if result.error_code != ErrorCode.SUCCESS:
+            return self._failed(record, result.error_code, result.error_message)
+        plan = result.plan
+        record.steps = len(plan.steps)
+        record.motion_time = _seconds(plan.trajectory.points[-1].time_from_start)
+        record.max_torque_ratio = float(plan.max_torque_ratio)
+        record.max_wrench_ratio = float(plan.max_wrench_ratio)
+        record.validated = bool(goal.validate)
+        self.plan = plan
+        if self.args.plans:
+            self._write_plan(index, record)
+        return True
+
+    def _write_plan(self, index: int, record: TaskRecord) -> None:
+        from locoman_planner.ros.cli import save_plan
+        from locoman_planner.ros.fields import to_data
+
+        slug = re.sub(r"[^A-Za-z0-9]+", "_", record.name).strip("_") or "task"
+        os.makedirs(self.args.plans, exist_ok=True)
+        written, why = save_plan(to_data(self.plan), os.path.join(
+            self.args.plans, f"{index + 1:02d}_{slug}.yaml"))
+        record.plan_file = written
+        if why:
+            self.bars.say(f"locoman campaign: {why}" + (f"; written to {written}" if written
+                                                        else ""))
+
+    def _execute(self, index: int, record: TaskRecord, show) -> None:
+        from locoman_msgs.action import ExecutePlan
+        from rclpy.action import ActionClient
+
+        from locoman_planner.ros.calls import send_goal, wait_for_result
+        from locoman_planner.ros.fields import to_data
+
+        task = self.campaign.tasks[index]
+        scale = self.args.time_scale if self.args.time_scale is not None else task.time_scale
+        name = f"{self.namespace}/execute_plan"
+        client = ActionClient(self.node, ExecutePlan, name)
+        duration = max(record.motion_time, 1e-9)
+        show(f"executing ({record.motion_time:.1f} s of motion, time scale {scale:g})", 0.0)
+
+        def on_feedback(message) -> None:
+            f = message.feedback
+            show(f"executing {f.plan_time:5.1f}/{duration:.1f} s, step "
+                 f"{f.step_index + 1}/{record.steps}", f.plan_time / duration)
+
+        began = time.monotonic()
+        try:
+            if not client.wait_for_server(timeout_sec=self.args.timeout):
+                self._failed(record, ErrorCode.NOT_AVAILABLE,
+                             f"no action server {name}; start the executor")
+                return
+            handle = send_goal(self.node, client,
+                               ExecutePlan.Goal(plan=self.plan, time_scale=scale),
+                               on_feedback, self.args.timeout)
+            if handle is None or not handle.accepted:
+                self._failed(record, ErrorCode.NOT_AVAILABLE,
+                             f"{name} did not accept the plan (executing another?)")
+                return
+            try:
+                outcome = wait_for_result(self.node, client, handle, name, float("inf"))
+            except KeyboardInterrupt as interrupt:
+                # Stop the robot now, along its path; the world state says where it rests.
+                self._interrupt(interrupt)
+                self.bars.say("locoman campaign: stopping the robot")
+                outcome = wait_for_result(self.node, client, handle, name, 60.0,
+                                          cancel_when=lambda: True)
+        finally:
+            client.destroy()
+        record.execution_time = time.monotonic() - began
+        self._executed(record, outcome, to_data)
+        if self.interrupted and outcome.ok and not outcome.value.result.completed:
+            record.outcome = STOPPED
+            record.message = (f"the robot was stopped at {outcome.value.result.plan_time:.2f} "
+                              f"s of {duration:.2f} s")
+
+    def _interrupt(self, interrupt: KeyboardInterrupt) -> None:
+        self.interrupted = TERMINATED if isinstance(interrupt, Terminated) else INTERRUPTED
+
+    def _executed(self, record: TaskRecord, outcome, to_data) -> None:
+        if not outcome.ok:
+            self._failed(record, outcome.code,
+                         f"the executor: {outcome.message}" if outcome.code !=
+                         ErrorCode.NOT_AVAILABLE else "the executor went away during the motion")
+            return
+        result = outcome.value.result
+        record.executed = True
+        record.world = to_data(result.world)
+        self.world = result.world
+        if result.error_code == ErrorCode.SUCCESS and result.completed:
+            record.outcome, record.error_code, record.message = COMPLETED, 0, ""
+        else:
+            self._failed(record, result.error_code, result.error_message)
+
+    @staticmethod
+    def _failed(record: TaskRecord, code, message: str) -> bool:
+        record.outcome, record.error_code, record.message = FAILED, int(code), message
+        return False
+
+
+def _record_line(record: TaskRecord, total: int) -> str:
+    head = f"task {record.index + 1}/{total} {record.name}: {record.outcome}"
+    if record.outcome != COMPLETED:
+        return f"{head}: {_code(record.error_code)}: {record.message}"
+    parts = [f"{record.steps} steps", f"planned in {record.planning_time:.1f} s"]
+    if record.validated:
+        parts.append(f"validated in {record.validation_time:.1f} s")
+    if record.executed:
+        parts.append(f"{record.motion_time:.1f} s of motion executed in "
+                     f"{record.execution_time:.1f} s")
+    return f"{head} ({', '.join(parts)})"
+
+
+def _world_difference(now, expected) -> str:
+    """How the world state message ``now`` differs from ``expected`` (a sentence, "" if
+    alike): the robot's grounding, grasp, joints and every latched pair."""
+    pairs = lambda w: sorted((l.interface_a, l.interface_b, int(l.rotation_index))
+                             for l in w.latches)
+    if now.scene != expected.scene:
+        return f"the world is of scene {now.scene!r}, the log's of {expected.scene!r}."
+    a, b = now.robot, expected.robot
+    if (a.grounded_end_effector, a.base_support, int(a.base_rotation_index), a.held_object) != \
+            (b.grounded_end_effector, b.base_support, int(b.base_rotation_index), b.held_object):
+        return (f"the robot stands {a.grounded_end_effector} on {a.base_support} holding "
+                f"{a.held_object or 'nothing'}; the log has {b.grounded_end_effector} on "
+                f"{b.base_support} holding {b.held_object or 'nothing'}.")
+    if pairs(now) != pairs(expected):
+        extra = sorted(set(pairs(now)) - set(pairs(expected)))
+        missing = sorted(set(pairs(expected)) - set(pairs(now)))
+        return f"latched now but not in the log: {extra}; in the log but not now: {missing}."
+    gap = max((abs(x - y) for x, y in zip(a.joint_state.position, b.joint_state.position)),
+              default=0.0)
+    if list(a.joint_state.name) != list(b.joint_state.name) or gap > 1e-6:
+        return f"the joints are {gap:.3g} rad from the log's."
+    return ""
+
+
+def _seconds(duration) -> float:
+    return duration.sec + duration.nanosec * 1e-9
+
+
+def _code(code: int) -> str:
+    try:
+        return ErrorCode(code).name
+    except ValueError:
+        return str(code)
+
+
+def _fail(message: str, code: int) -> int:
+    print(f"locoman campaign: {message}", file=sys.stderr)
+    return code
