@@ -71,6 +71,21 @@ def test_a_walk_leaves_what_its_latch_commands_say(wm_scene, walk):
     assert after.difference(walk.end) == ""
 
 
+def test_a_plan_from_the_world_after_a_walk_records_its_trailing_foot(wm_scene, walk):
+    """The next plan starts with ee_a still latched on servicer/s1: its start's latched
+    pairs are the world's, the trailing foot included, and it unlatches that foot before it
+    moves it."""
+    after = _run(WorldState.initial(wm_scene), wm_scene, walk)
+    plan = _plan(wm_scene, TaskGoal(2, after.contact, object_id="module_2",
+                                    place_support="client/c2", seed=1))
+    assert plan.start_latched == after.latched
+    assert ("ee_a", "servicer/s1") in {p[:2] for p in plan.start_latched}
+    first = plan.latches[0]
+    assert (first.interface_a, first.interface_b, first.latch) == ("ee_a", "servicer/s1", False)
+    # A plan from the scene file's start knows only its grounded foot and the objects.
+    assert walk.start_latched == WorldState.initial(wm_scene).latched
+
+
 def test_stopped_while_carrying_the_module_is_holding_it(wm_scene, pick_place):
     released = next(e.time for e in pick_place.latches
                     if not e.latch and e.interface_a == "module_2/bottom")
@@ -92,3 +107,15 @@ def test_a_start_that_differs_is_named(wm_scene, pick_place):
     sentence = moved.difference(nudged)
     assert "joint 3" in sentence and "0.01 rad apart" in sentence
     assert world.difference(ContactState.initial(wm_scene)) == ""
+
+
+def test_a_start_that_takes_a_foot_as_latched_or_free_is_named(wm_scene, walk):
+    after = _run(WorldState.initial(wm_scene), wm_scene, walk)
+    trailing = next(p for p in after.latched if p[0] == "ee_a")
+    free = tuple(p for p in after.latched if p != trailing)
+    assert after.difference(walk.end, latched=after.latched) == ""
+    assert "ee_a on servicer/s1 (r = 1) unlatched, but the robot has it latched" in \
+        after.difference(walk.end, latched=free)
+    fresh = WorldState.initial(wm_scene)
+    assert "ee_b on servicer/s3" in fresh.difference(ContactState.initial(wm_scene),
+                                                     latched=fresh.latched + (("ee_b", "servicer/s3", 1),))

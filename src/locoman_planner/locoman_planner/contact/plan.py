@@ -75,6 +75,9 @@ class TaskPlan:
     max_torque_ratio: float = 0.0
     max_wrench_ratio: float = 0.0
     notes: dict = field(default_factory=dict)  # what the planner chose (rotation indices...)
+    # Every pair of SIs latched at the start (ContactState.latched_pairs): what ``start``
+    # implies, and the other end effectors latched to supports (a walk's trailing foot).
+    start_latched: tuple[tuple[str, str, int], ...] = ()
 
     def walking_steps(self) -> int:
         return len({s.contact_index for s in self.steps if s.phase == LOCOMOTION})
@@ -97,6 +100,7 @@ class PlanBuilder:
         self.anchored: dict[str, str] = {start.grounded_end_effector: start.base_support}
         self.anchored.update({latch.end_effector: latch.support for latch in latched})
         self.start = copy.deepcopy(start)
+        self.start_latched = start.latched_pairs(latched)
         self.period, self.latch_duration = period, latch_duration
         self.trajectory = Trajectory(np.array([0.0]), start.q[None, :].copy(),
                                      np.zeros((1, len(start.q))), np.zeros((1, len(start.q))))
@@ -192,7 +196,8 @@ class PlanBuilder:
         return TaskPlan(self.robot, self.scene, self.trajectory, list(self.latches),
                         list(self.steps), self.start, copy.deepcopy(end), total,
                         max((s.max_torque_ratio for s in self.steps), default=0.0),
-                        max((s.max_wrench_ratio for s in self.steps), default=0.0), dict(notes))
+                        max((s.max_wrench_ratio for s in self.steps), default=0.0), dict(notes),
+                        self.start_latched)
 
 
 def slowed(plan: TaskPlan, factor: float, paths: PathPlanner) -> TaskPlan:

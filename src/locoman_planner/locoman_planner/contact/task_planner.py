@@ -237,7 +237,8 @@ class TaskPlanner:
         rest = np.zeros((1, self.robot.nq))
         trajectory = Trajectory(np.array([0.0]), start.q[None, :].copy(), rest, rest.copy())
         plan = TaskPlan(self.robot.name, self.scene.name, trajectory, [], [], start,
-                        copy.deepcopy(start), 0.0, 0.0, 0.0, {"steps": 0, "empty": True})
+                        copy.deepcopy(start), 0.0, 0.0, 0.0, {"steps": 0, "empty": True},
+                        start.latched_pairs(latched_end_effectors(self.paths, start)))
         return TaskResult(plan, [], 1 if goal.task == LOCOMOTION_TASK else 0, 0)
 
     def _locomotion_planner(self, goal: TaskGoal, step_cache: dict | None = None

@@ -77,7 +77,7 @@ def play(scene: Scene, world: WorldState, plan: TaskPlan, robot: Robot, options:
          on_progress: Callable[[float], None] | None = None) -> Outcome[PlayResult]:
     """Play ``plan`` from ``world`` on ``robot``: INVALID_GOAL (naming the difference) when
     the plan does not start where the world is; otherwise the PlayResult."""
-    difference = world.difference(plan.start)
+    difference = world.difference(plan.start, latched=plan.start_latched)
     if difference:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"The plan does not start where the robot is: {difference}")

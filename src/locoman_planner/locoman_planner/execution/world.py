@@ -34,7 +34,7 @@ class WorldState:
     @staticmethod
     def initial(scene: Scene) -> WorldState:
         contact = ContactState.initial(scene)
-        return WorldState(contact, _pairs_of(contact))
+        return WorldState(contact, contact.latched_pairs())
 
     def at(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
            time: float, q: np.ndarray) -> WorldState:
@@ -58,9 +58,12 @@ class WorldState:
         return self.at(scene, events, list(steps) + [(duration, end.grounded_end_effector)],
                        duration, end.q)
 
-    def difference(self, start: ContactState, tolerance: float = JOINT_TOLERANCE) -> str:
+    def difference(self, start: ContactState, tolerance: float = JOINT_TOLERANCE,
+                   latched: tuple[tuple[str, str, int], ...] = ()) -> str:
         """How ``start`` (a plan's or a goal's start) differs from this world, as a sentence
-        naming the first difference; "" when it matches (joints within ``tolerance`` rad)."""
+        naming the first difference; "" when it matches (joints within ``tolerance`` rad).
+        ``latched``: the start's latched pairs, when it records them (TaskPlan.start_latched),
+        compared with the world's too (a foot the plan takes as latched, or as free)."""
         now = self.contact
         if (start.grounded_end_effector, start.base_support, start.base_rotation_index) != \
                 (now.grounded_end_effector, now.base_support, now.base_rotation_index):
@@ -74,6 +77,12 @@ class WorldState:
             a, b = start.object_latches.get(object_id), now.object_latches.get(object_id)
             if a != b:
                 return f"The start has {object_id} {_where(a)}, but it is {_where(b)} now."
+        if latched and tuple(sorted(latched)) != self.latched:
+            extra = sorted(set(latched) - set(self.latched))
+            missing = sorted(set(self.latched) - set(latched))
+            return ("The start has " + (f"{_pair(extra[0])} latched, which the robot has not"
+                                        if extra else f"{_pair(missing[0])} unlatched, but "
+                                        "the robot has it latched") + ".")
         gap = np.abs(np.asarray(start.q, dtype=float) - now.q)
         if gap.size and gap.max() > tolerance:
             i = int(np.argmax(gap))
@@ -82,18 +91,13 @@ class WorldState:
         return ""
 
 
+def _pair(pair: tuple[str, str, int]) -> str:
+    return f"{pair[0]} on {pair[1]} (r = {pair[2]})"
+
+
 def _held(grasp) -> str:
     return f"{grasp.end_effector} holding {grasp.object_id}" if grasp else "nothing held"
 
 
 def _where(latch) -> str:
     return f"on {latch.support} (r = {latch.rotation_index})" if latch else "held"
-
-
-def _pairs_of(contact: ContactState) -> tuple[tuple[str, str, int], ...]:
-    pairs = [(contact.grounded_end_effector, contact.base_support, contact.base_rotation_index)]
-    pairs += [(l.interface, l.support, l.rotation_index) for l in contact.object_latches.values()]
-    if contact.grasp is not None:
-        g = contact.grasp
-        pairs.append((g.end_effector, g.interface, g.rotation_index))
-    return tuple(sorted(pairs))

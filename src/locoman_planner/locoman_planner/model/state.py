@@ -56,6 +56,21 @@ class ContactState:
                 for object_id, latch in self.object_latches.items()
                 if self.grasp is None or object_id != self.grasp.object_id}
 
+    def latched_pairs(self, feet=()) -> tuple[tuple[str, str, int], ...]:
+        """Every pair of SIs latched in this state, sorted, as (SI, SI, rotation index): the
+        grounded end effector on its base, ``feet`` (other end effectors latched to
+        supports: items with end_effector, support, rotation_index, such as a walk's
+        trailing foot), the grasp, and each object that is not held on its support."""
+        pairs = [(self.grounded_end_effector, self.base_support, self.base_rotation_index)]
+        pairs += [(f.end_effector, f.support, f.rotation_index) for f in feet]
+        held = self.grasp.object_id if self.grasp is not None else None
+        pairs += [(l.interface, l.support, l.rotation_index)
+                  for o, l in self.object_latches.items() if o != held]
+        if self.grasp is not None:
+            pairs.append((self.grasp.end_effector, self.grasp.interface,
+                          self.grasp.rotation_index))
+        return tuple(sorted((a, b, int(r)) for a, b, r in pairs))
+
     def occupant(self, support_id: str) -> str:
         """What is latched to a support in this state: an end effector, an object's SI, or ""."""
         if support_id == self.base_support:
