@@ -3,7 +3,8 @@
 # It draws both robots in their scenes, checks that every endpoint answers over DDS, then
 # plans the paper's D3 loco-manipulation through the action, has the validation layer check
 # it by simulation, and prints the plan's summary; then writes the plan's HTML report (3D
-# replay, plots, locomotion graph, the validator's profiles) and its ROS 2 bag (MCAP).
+# replay, plots, locomotion graph, the validator's profiles) and its ROS 2 bag (MCAP); and
+# runs a short campaign of two chained tasks, executed on the simulated robot.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 "$root/scripts/setup.sh"
@@ -38,3 +39,12 @@ echo "locoman demo: the plan's report (open it in a browser) and its bag (open i
 locoman --timeout 30 report "$root/out/D3_plan.yaml" --graph "$root/out/D3_graph.yaml" \
   --validate --html "$root/out/D3_report.html"
 locoman export "$root/out/D3_plan.yaml" --mcap "$root/out/D3_plan.mcap"
+
+echo
+echo "locoman demo: a campaign of two chained tasks (config/campaigns/mosar_walk_and_place.yaml):"
+echo "              walk to servicer/s3, then from there, without relocating, move module_2 onto"
+echo "              client/c2; each task is planned from the world state the one before left,"
+echo "              validated, and executed on the simulated robot (5 times faster than planned)"
+rm -rf "$root/out/campaign"  # this demo's own log and plans from an earlier run
+locoman --timeout 30 campaign "$root/config/campaigns/mosar_walk_and_place.yaml" \
+  --log "$root/out/campaign/mosar_walk_and_place.jsonl" --plans "$root/out/campaign"
