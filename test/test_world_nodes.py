@@ -20,7 +20,6 @@ from locoman_msgs.srv import GetScene, PlanPath
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 
-from locoman_planner.contact.replay import latched_pairs
 from locoman_planner.errors import ErrorCode
 from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.model.scene import Latch
@@ -75,7 +74,7 @@ def moved(scene):
     contact = ContactState.initial(scene)
     contact.base_support = "servicer/s3"
     contact.object_latches[MODULE] = Latch(f"{MODULE}/bottom", "client/c2", 1)
-    return CoreWorldState(contact, latched_pairs(contact), revision=1)
+    return CoreWorldState(contact, contact.latched_pairs(), revision=1)
 
 
 def _touching_start(scene, world: CoreWorldState, q: np.ndarray) -> np.ndarray | None:

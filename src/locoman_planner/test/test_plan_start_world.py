@@ -133,7 +133,6 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
     where a module now is."""
     from builtin_interfaces.msg import Time
 
-    from locoman_planner.contact.replay import latched_pairs
     from locoman_planner.errors import ErrorCode
     from locoman_planner.execution.world import WorldState
     from locoman_planner.ros.conversions import world_contact_from_msg, world_state_msg
@@ -142,7 +141,7 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
     for base, code in ((freed, ErrorCode.SUCCESS), ("client/c2", ErrorCode.START_STATE_INVALID)):
         contact = ContactState(**{**moved.__dict__, "base_support": base,
                                   "object_latches": dict(moved.object_latches)})
-        msg = world_state_msg(wm_scene, WorldState(contact, latched_pairs(contact), 1), Time())
+        msg = world_state_msg(wm_scene, WorldState(contact, contact.latched_pairs(), 1), Time())
         state = world_contact_from_msg(wm_scene, msg)
         assert state.code == code, state.message
         if state.ok:
@@ -155,7 +154,6 @@ def test_get_scene_poses_a_held_module_at_the_hand(wm_scene, moved, plan_back):
     from builtin_interfaces.msg import Time
     from locoman_msgs.srv import GetScene
 
-    from locoman_planner.contact.replay import latched_pairs
     from locoman_planner.execution.world import WorldState
     from locoman_planner.ros.conversions import (fill_scene_response, plan_msg,
                                                  world_state_msg)
@@ -170,7 +168,7 @@ def test_get_scene_poses_a_held_module_at_the_hand(wm_scene, moved, plan_back):
     contact = ContactState(state.grounded_end_effector, state.base_support,
                            state.base_rotation_index, timeline.q[k].copy(), state.grasp,
                            dict(state.object_latches))
-    msg = world_state_msg(wm_scene, WorldState(contact, latched_pairs(contact), 2), Time())
+    msg = world_state_msg(wm_scene, WorldState(contact, contact.latched_pairs(), 2), Time())
     response = fill_scene_response(wm_scene, GetScene.Response(), msg)
     assert response.world.revision == 2
     i = list(wm_scene.objects).index(MODULE)
@@ -183,3 +181,37 @@ def test_get_scene_poses_a_held_module_at_the_hand(wm_scene, moved, plan_back):
     # Not where it was picked from, nor where it goes.
     for latch in (moved.object_latches[MODULE], wm_scene.object_latches[MODULE]):
         assert np.linalg.norm(got[:3] - wm_scene.object_pose(MODULE, latch).translation) > 0.01
+
+
+def test_a_plan_after_a_walk_starts_with_the_trailing_foot_latched(wm_scene, walk):
+    """After a walk both feet are latched: the next plan records the trailing one in its
+    start_latches and unlatches it first; the validator, told so, finds that valid, and
+    the executor's core plan has it in start_latched."""
+    from locoman_validator.checks import LATCH_STATE
+    from locoman_validator.node import plan_input_from_msg
+    from locoman_validator.simulate import ValidationOptions, Validator
+
+    from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
+
+    # D3's place, after its walking step.
+    goal = TaskGoal(2, walk.end, object_id="module_4", place_support="client/c1",
+                    place_rotation_index=1, seed=1)
+    outcome = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(60))
+    assert outcome.ok, outcome.message
+    msg = plan_msg(wm_scene, outcome.value.plan)
+    trailing = next((l.interface_a, l.interface_b) for l in msg.start_latches
+                    if l.interface_a in wm_scene.robot.end_effectors
+                    and l.interface_a != msg.start.grounded_end_effector)
+    assert trailing == ("ee_a", "servicer/s1")
+    back = task_plan_from_msg(wm_scene, msg, dict(wm_scene.object_latches))
+    assert back.ok and back.value.start_latched == outcome.value.plan.start_latched
+    options = ValidationOptions()
+    plan_input = plan_input_from_msg(wm_scene, msg, options.max_points,
+                                     dict(wm_scene.object_latches))
+    assert [f[:2] for f in plan_input.value.feet] == [trailing]
+    report = Validator(wm_scene, options).validate(plan_input.value).value
+    assert report.valid, [v.message for v in report.violations]
+    # Not told of the trailing foot, the validator finds its unlatch impossible.
+    plan_input.value.feet = ()
+    report = Validator(wm_scene, options).validate(plan_input.value).value
+    assert any(v.code == LATCH_STATE and "ee_a" in v.subject for v in report.violations)

@@ -102,7 +102,9 @@ class PlanInput:
     held object left out): where the objects are now (the latest world state, or the scene
     file's initial placement). A start that places an object otherwise is START_MISMATCH.
     ``world`` None (offline validation, a core plan checked directly: no world state to
-    compare with) checks the plan in the world it records."""
+    compare with) checks the plan in the world it records. ``feet``: the end effectors
+    latched to supports at the start besides the grounded one and the grasp (a walk's
+    trailing foot), as (end effector, support, rotation index)."""
     joint_names: list[str]
     t: np.ndarray  # (N,)
     q: np.ndarray  # (N, joints)
@@ -113,6 +115,7 @@ class PlanInput:
     robot: str = ""
     scene: str = ""
     world: dict[str, Latch] | None = None
+    feet: tuple[tuple[str, str, int], ...] = ()
 
 
 def check_plan(scene: Scene, plan: PlanInput, options: ValidationOptions) -> Outcome[None]:

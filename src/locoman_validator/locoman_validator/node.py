@@ -193,7 +193,21 @@ def plan_input_from_msg(scene, plan, max_points: int,
         column("accelerations"),
         [LatchCommand(seconds(c.time_from_start), c.interface_a, c.interface_b,
                       int(c.rotation_index), bool(c.latch)) for c in plan.latch_commands],
-        state.value, plan.robot, plan.scene, None if world is None else dict(world)))
+        state.value, plan.robot, plan.scene, None if world is None else dict(world),
+        start_feet(scene, state.value, plan.start_latches)))
+
+
+def start_feet(scene, start, latches) -> tuple[tuple[str, str, int], ...]:
+    """The end effectors a plan's start_latches latch to supports besides the grounded one
+    (a walk's trailing foot), as (end effector, support, rotation index)."""
+    feet = set()
+    for latch in latches:
+        for ee, support in ((latch.interface_a, latch.interface_b),
+                            (latch.interface_b, latch.interface_a)):
+            if ee in scene.robot.end_effectors and support in scene.supports \
+                    and ee != start.grounded_end_effector:
+                feet.add((ee, support, int(latch.rotation_index)))
+    return tuple(sorted(feet))
 
 
 def fill_response(response: ValidatePlan.Response, report, joint_names: list[str],

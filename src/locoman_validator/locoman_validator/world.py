@@ -100,11 +100,13 @@ class Replay:
         if start.grasp is not None:
             latches.append((start.grasp.end_effector, start.grasp.interface,
                             start.grasp.rotation_index))
+        latches += list(self.plan.feet)
         for a, b, r in latches:
             problem = graph.latch(a, b, r)
             if problem:
                 recorder.add(START_MISMATCH, 0.0, f"{a}|{b}", 0.0, 0.0,
                              f"The plan's start state cannot hold: {problem}")
+        anchors = [anchor] + [self.foot_anchor(q, foot) for foot in self.plan.feet]
         fixed = {object_id: scene.object_pose(object_id, latch)
                  for object_id, latch in start.object_latches.items() if object_id != held}
         carried = {}
@@ -113,8 +115,23 @@ class Replay:
             in_si = mating_frame(obj.interfaces[start.grasp.interface].pose,
                                  start.grasp.rotation_index).inverse()
             carried[held] = (start.grasp.end_effector, in_si)
-        world = World(graph, [anchor], fixed, carried, anchor)
+        world = World(graph, anchors, fixed, carried, anchor)
         return world, q
+
+    def foot_anchor(self, q: np.ndarray, foot: tuple[str, str, int]) -> Anchor:
+        """Another foot latched at the start, held where it is; START_MISMATCH when it is
+        not latched-ready on its support there."""
+        ee, support, r = foot
+        pose = self.si_pose(q, ee)
+        distance, angle = _distance(pose, mating_frame(self.scene.supports[support].pose, r))
+        if distance > self.options.latch_position_tolerance \
+                or angle > self.options.latch_angle_tolerance:
+            self.recorder.add(START_MISMATCH, 0.0, f"{ee}|{support}", distance,
+                              self.options.latch_position_tolerance,
+                              f"The plan starts with {ee} latched to {support} (rotation index "
+                              f"{r}), but at its first point {ee} is {distance * 1000:.1f} mm "
+                              f"and {np.degrees(angle):.1f} deg away from it.")
+        return Anchor(ee, pose)
 
     # --- latch commands -----------------------------------------------------------------
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.model.scene import Latch, Scene
-from locoman_planner.model.state import ContactState, Grasp
+from locoman_planner.model.state import Grasp
 
 
 class ReplayError(ValueError):
@@ -31,17 +31,6 @@ class SampleState:
     grasp: Grasp | None
     object_latches: tuple[tuple[str, Latch], ...]  # objects on supports: (object id, latch)
     latched: tuple[tuple[str, str, int], ...] = ()  # every latched pair (a, b, r), sorted
-
-
-def latched_pairs(contact: ContactState) -> tuple[tuple[str, str, int], ...]:
-    """Every pair of SIs a contact state latches, as (a, b, rotation index), sorted: the
-    grounded foot on its support, each object not held on its support, and the grasp."""
-    pairs = [(contact.grounded_end_effector, contact.base_support, contact.base_rotation_index)]
-    pairs += [(l.interface, l.support, l.rotation_index) for l in contact.object_latches.values()]
-    if contact.grasp is not None:
-        g = contact.grasp
-        pairs.append((g.end_effector, g.interface, g.rotation_index))
-    return tuple(sorted(pairs))
 
 
 def object_latches_of(scene: Scene, pairs, held: str = "") -> dict[str, Latch]:

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.replay import latched_pairs, replay_states
+from locoman_planner.contact.replay import replay_states
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState
 
@@ -34,7 +34,7 @@ class WorldState:
     @staticmethod
     def initial(scene: Scene) -> WorldState:
         contact = ContactState.initial(scene)
-        return WorldState(contact, latched_pairs(contact))
+        return WorldState(contact, contact.latched_pairs())
 
     def at(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
            time: float, q: np.ndarray) -> WorldState:
@@ -58,9 +58,12 @@ class WorldState:
         return self.at(scene, events, list(steps) + [(duration, end.grounded_end_effector)],
                        duration, end.q)
 
-    def difference(self, start: ContactState, tolerance: float = JOINT_TOLERANCE) -> str:
+    def difference(self, start: ContactState, tolerance: float = JOINT_TOLERANCE,
+                   latched: tuple[tuple[str, str, int], ...] = ()) -> str:
         """How ``start`` (a plan's or a goal's start) differs from this world, as a sentence
-        naming the first difference; "" when it matches (joints within ``tolerance`` rad)."""
+        naming the first difference; "" when it matches (joints within ``tolerance`` rad).
+        ``latched``: the start's latched pairs, when it records them (TaskPlan.start_latched),
+        compared with the world's too (a foot the plan takes as latched, or as free)."""
         now = self.contact
         if (start.grounded_end_effector, start.base_support, start.base_rotation_index) != \
                 (now.grounded_end_effector, now.base_support, now.base_rotation_index):
@@ -74,12 +77,22 @@ class WorldState:
             a, b = start.object_latches.get(object_id), now.object_latches.get(object_id)
             if a != b:
                 return f"The start has {object_id} {_where(a)}, but it is {_where(b)} now."
+        if latched and tuple(sorted(latched)) != self.latched:
+            extra = sorted(set(latched) - set(self.latched))
+            missing = sorted(set(self.latched) - set(latched))
+            return ("The start has " + (f"{_pair(extra[0])} latched, which the robot has not"
+                                        if extra else f"{_pair(missing[0])} unlatched, but "
+                                        "the robot has it latched") + ".")
         gap = np.abs(np.asarray(start.q, dtype=float) - now.q)
         if gap.size and gap.max() > tolerance:
             i = int(np.argmax(gap))
             return (f"The start's joint {i} is at {start.q[i]:.6f} rad, the robot's at "
                     f"{now.q[i]:.6f} rad ({gap[i]:.2g} rad apart, more than {tolerance:g}).")
         return ""
+
+
+def _pair(pair: tuple[str, str, int]) -> str:
+    return f"{pair[0]} on {pair[1]} (r = {pair[2]})"
 
 
 def _held(grasp) -> str:

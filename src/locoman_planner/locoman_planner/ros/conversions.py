@@ -17,8 +17,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
-from locoman_planner.contact.replay import (ReplayError, latched_pairs, object_latches_of,
-                                            replay_states)
+from locoman_planner.contact.replay import ReplayError, object_latches_of, replay_states
 from locoman_planner.contact.task_planner import TaskGoal
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.execution.world import WorldState as CoreWorldState
@@ -163,7 +162,9 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
                  for s in plan.steps]
     msg.start = contact_state_msg(scene, plan.start)
     msg.end = contact_state_msg(scene, plan.end)
-    msg.start_latches = latches_msg(latched_pairs(plan.start))
+    # A plan made by the planner records its start's pairs; one built otherwise, what its
+    # start implies.
+    msg.start_latches = latches_msg(plan.start_latched or plan.start.latched_pairs())
     return msg
 
 
@@ -278,16 +279,25 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
              for s in msg.steps]
     latches = [LatchEvent(seconds(c.time_from_start), c.interface_a, c.interface_b,
                           int(c.rotation_index), bool(c.latch)) for c in msg.latch_commands]
+    start_latched = start_pairs(msg)
     try:
         last = replay_states(scene, start.value, sorted(latches, key=lambda e: e.time),
                              [(s.start_time, s.grounded_end_effector) for s in steps],
-                             t[-1:])[0]
+                             t[-1:], start_latched)[0]
     except ReplayError as error:
         return Outcome.failure(ErrorCode.INVALID_GOAL, f"The plan does not fit {scene.name}: "
                                f"{error}.")
     with_objects(end.value, dict(last.object_latches))
     return Outcome.success(TaskPlan(msg.robot, msg.scene, Trajectory(t, *columns), latches,
-                                    steps, start.value, end.value, float(msg.cost)))
+                                    steps, start.value, end.value, float(msg.cost),
+                                    start_latched=start_latched))
+
+
+def start_pairs(msg: Plan) -> tuple[tuple[str, str, int], ...]:
+    """A Plan message's start_latches as sorted (SI, SI, rotation index) pairs, as
+    TaskPlan.start_latched has them; () for a plan made before the field."""
+    return tuple(sorted((l.interface_a, l.interface_b, int(l.rotation_index))
+                        for l in msg.start_latches))
 
 
 def plan_start_from_msg(scene: Scene, msg: Plan,
