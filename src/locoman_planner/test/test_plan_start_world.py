@@ -215,3 +215,19 @@ def test_a_plan_after_a_walk_starts_with_the_trailing_foot_latched(wm_scene, wal
     plan_input.value.feet = ()
     report = Validator(wm_scene, options).validate(plan_input.value).value
     assert any(v.code == LATCH_STATE and "ee_a" in v.subject for v in report.violations)
+
+
+def test_the_executor_refuses_it_in_the_scene_files_world(wm_scene, moved, plan_back):
+    """Read back for execution, the plan keeps its recorded start: a world with module_2
+    where the scene file has it differs, naming the module; the moved world does not."""
+    from locoman_planner.execution.world import WorldState
+    from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
+
+    plan = task_plan_from_msg(wm_scene, plan_msg(wm_scene, plan_back),
+                              dict(wm_scene.object_latches)).value
+    contact = ContactState(**{**moved.__dict__, "object_latches": dict(wm_scene.object_latches)})
+    in_file = WorldState(contact, contact.latched_pairs(), 0)
+    difference = in_file.difference(plan.start, latched=plan.start_latched)
+    assert MODULE in difference and "client/c2" in difference
+    now = WorldState(moved, moved.latched_pairs(), 1)
+    assert now.difference(plan.start, latched=plan.start_latched) == ""
