@@ -169,5 +169,17 @@ def test_the_nodes_plan_and_check_in_the_latest_world_state(nodes, ros_node, sce
         assert answer.value.error_code == ErrorCode.START_STATE_INVALID, \
             answer.value.error_message
         assert MODULE in answer.value.error_message
+
+        # Another scene's world state is ignored, with the reason in each node's log.
+        other = world_state_msg(scene, moved, Time(sec=2))
+        other.scene, other.revision = "another_scene", 7
+        publisher.publish(other)
+        logs = [nodes / f"{name}.log" for name in EXECUTABLES]
+        assert wait_for(lambda: all("world state ignored" in log.read_text(errors="replace")
+                                    and "another_scene" in log.read_text(errors="replace")
+                                    for log in logs), 30), \
+            [log.read_text(errors="replace") for log in logs]
+        now = call_service(ros_node, GetScene, f"{NS}/get_scene", GetScene.Request(), 30).value
+        assert now.world.revision == 1
     finally:
         ros_node.destroy_publisher(publisher)
