@@ -231,3 +231,25 @@ def test_the_executor_refuses_it_in_the_scene_files_world(wm_scene, moved, plan_
     assert MODULE in difference and "client/c2" in difference
     now = WorldState(moved, moved.latched_pairs(), 1)
     assert now.difference(plan.start, latched=plan.start_latched) == ""
+
+
+def test_a_goal_or_an_old_plan_takes_the_objects_from_the_world(wm_scene, moved, plan_back):
+    """A goal's own start gives the robot only, and a plan without start_latches starts in
+    the world given: both find module_2 where the world has it."""
+    from locoman_msgs.action import PlanTask
+    from locoman_validator.node import plan_input_from_msg
+
+    from locoman_planner.ros.conversions import contact_state_msg, plan_msg, task_goal_from_msg
+
+    goal = PlanTask.Goal(task=1, start=contact_state_msg(wm_scene, moved),
+                         target_support="servicer/s5")
+    for world, expected in ((moved, moved.object_latches), (None, wm_scene.object_latches)):
+        task_goal = task_goal_from_msg(wm_scene, goal, world)
+        assert task_goal.ok, task_goal.message
+        assert task_goal.value.start.object_latches == expected
+    msg = plan_msg(wm_scene, plan_back)
+    del msg.start_latches[:]
+    for world, expected in ((dict(moved.object_latches), moved.object_latches),
+                            (None, wm_scene.object_latches)):
+        plan_input = plan_input_from_msg(wm_scene, msg, 10 ** 6, world)
+        assert plan_input.ok and plan_input.value.start.object_latches == expected
