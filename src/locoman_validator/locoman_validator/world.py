@@ -79,17 +79,17 @@ class Replay:
                          f"{self.plan.q[0, j]:.6f} rad; the plan's start state has "
                          f"{start.q[j]:.6f} rad.")
         held = start.grasp.object_id if start.grasp else None
-        for object_id, latch in scene.object_latches.items():
-            if object_id == held:
+        # The world the plan is checked in: where the objects are now, as the caller says
+        # (PlanInput.world), else the one the plan records.
+        world = self.plan.world if self.plan.world is not None else start.object_latches
+        for object_id in scene.objects:
+            planned, latch = start.object_latches.get(object_id), world.get(object_id)
+            if object_id == held or planned == latch:
                 continue
-            planned = start.object_latches.get(object_id)
-            if planned != latch:
-                where = (f"{planned.interface} on {planned.support} (rotation index "
-                         f"{planned.rotation_index})" if planned else "on no support")
-                recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
-                             f"The plan starts with {object_id} {where}; in the scene it has "
-                             f"{latch.interface} on {latch.support} (rotation index "
-                             f"{latch.rotation_index}).")
+            recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
+                         f"The plan starts with {object_id} latched by {_placed(planned)}; in "
+                         f"the world it is checked in, {object_id} is latched by "
+                         f"{_placed(latch)}.")
         graph = LatchGraph(scene)
         base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
         anchor = Anchor(start.grounded_end_effector, base)
@@ -100,11 +100,13 @@ class Replay:
         if start.grasp is not None:
             latches.append((start.grasp.end_effector, start.grasp.interface,
                             start.grasp.rotation_index))
+        latches += list(self.plan.feet)
         for a, b, r in latches:
             problem = graph.latch(a, b, r)
             if problem:
                 recorder.add(START_MISMATCH, 0.0, f"{a}|{b}", 0.0, 0.0,
                              f"The plan's start state cannot hold: {problem}")
+        anchors = [anchor] + [self.foot_anchor(q, foot) for foot in self.plan.feet]
         fixed = {object_id: scene.object_pose(object_id, latch)
                  for object_id, latch in start.object_latches.items() if object_id != held}
         carried = {}
@@ -113,8 +115,23 @@ class Replay:
             in_si = mating_frame(obj.interfaces[start.grasp.interface].pose,
                                  start.grasp.rotation_index).inverse()
             carried[held] = (start.grasp.end_effector, in_si)
-        world = World(graph, [anchor], fixed, carried, anchor)
+        world = World(graph, anchors, fixed, carried, anchor)
         return world, q
+
+    def foot_anchor(self, q: np.ndarray, foot: tuple[str, str, int]) -> Anchor:
+        """Another foot latched at the start, held where it is; START_MISMATCH when it is
+        not latched-ready on its support there."""
+        ee, support, r = foot
+        pose = self.si_pose(q, ee)
+        distance, angle = _distance(pose, mating_frame(self.scene.supports[support].pose, r))
+        if distance > self.options.latch_position_tolerance \
+                or angle > self.options.latch_angle_tolerance:
+            self.recorder.add(START_MISMATCH, 0.0, f"{ee}|{support}", distance,
+                              self.options.latch_position_tolerance,
+                              f"The plan starts with {ee} latched to {support} (rotation index "
+                              f"{r}), but at its first point {ee} is {distance * 1000:.1f} mm "
+                              f"and {np.degrees(angle):.1f} deg away from it.")
+        return Anchor(ee, pose)
 
     # --- latch commands -----------------------------------------------------------------
 
@@ -207,6 +224,11 @@ class Replay:
                                       f"pulling {anchor.interface} {distance * 1000:.1f} mm off "
                                       "its support.")
                     return
+
+
+def _placed(latch) -> str:
+    return (f"{latch.interface} to {latch.support} (rotation index {latch.rotation_index})"
+            if latch else "nothing (held, or free)")
 
 
 def _distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:

@@ -3,7 +3,9 @@ end effector is grounded where, what is held, where every object is), the world 
 every link and object, and the planned joint torques and grounded-SI load.
 
 Input is a plan file as `locoman plan --output` writes it (the Plan message as plain data).
-The contact states come from contact.replay (the latch commands replayed in time order).
+The contact states come from contact.replay (the latch commands replayed in time order),
+from the world the plan records it starts in (its start_latches: the objects where they
+were when it was planned; a plan without them starts with the scene file's placement).
 
 Loads are the planner's own model (model.dynamics.GroundedDynamics: inverse dynamics of the
 tree rooted at the grounded SI, a held object as a payload). While both end effectors are
@@ -15,6 +17,7 @@ Units: s, rad, rad/s, rad/s^2, N, N m; poses in the scene's world frame as
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +27,8 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.replay import ReplayError, SampleState, replay_states
+from locoman_planner.contact.replay import (ReplayError, SampleState, object_latches_of,
+                                            replay_states)
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.config import ConfigError, read_text, yaml_problem
 from locoman_planner.model.dynamics import GroundedDynamics
@@ -225,9 +229,13 @@ def _build(scene: Scene, plan: dict) -> Timeline:
         a = np.gradient(v, t, axis=0) if len(t) > 1 else np.zeros_like(q)
 
     start = _get(plan, "start", "start")
+    objects = _start_objects(scene, plan, str(start.get("held_object", "")))
     joint_state = start.get("joint_state") or {}
+    # build_contact_state checks the base against the scene's placement of the objects:
+    # give it the one the plan starts in.
     built = build_contact_state(
-        scene, str(start.get("grounded_end_effector", "")), str(start.get("base_support", "")),
+        scene if objects is None else dataclasses.replace(scene, object_latches=objects),
+        str(start.get("grounded_end_effector", "")), str(start.get("base_support", "")),
         int(start.get("base_rotation_index", 0) or 0), list(joint_state.get("name", [])),
         list(joint_state.get("position", [])), str(start.get("held_object", "")),
         str(start.get("holding_end_effector", "")), str(start.get("grasp_interface", "")),
@@ -250,6 +258,22 @@ def _build(scene: Scene, plan: dict) -> Timeline:
     timeline.figures = {name: float(plan.get(name, 0.0))
                         for name in ("cost", "max_torque_ratio", "max_wrench_ratio")}
     return timeline
+
+
+def _start_objects(scene: Scene, plan: dict, held: str) -> dict | None:
+    """Where the plan's start_latches put the objects (``held`` left out); None when it has
+    none (a plan made before the field: the scene file's initial placement)."""
+    entries = _list(plan, "start_latches")
+    if not all(isinstance(l, dict) for l in entries):
+        raise _PlanError("every entry of the plan's start_latches must be a mapping")
+    if not entries:
+        return None
+    pairs = [(str(l.get("interface_a", "")), str(l.get("interface_b", "")),
+              int(l.get("rotation_index", 0) or 0)) for l in entries]
+    try:
+        return object_latches_of(scene, pairs, held)
+    except ReplayError as error:
+        raise _PlanError(f"the plan's start_latches: {error}") from error
 
 
 def _list(data: dict, key: str) -> list:
