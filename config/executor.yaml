@@ -6,3 +6,8 @@
     scene_file: config/scenes/mosar_demonstrator.yaml
     # Joint references (and /joint_states messages) per second of wall time, Hz.
     rate: 100.0
+    # The validator's ValidatePlan service (relative: in the executor's namespace, where
+    # scripts/launch.sh starts the validator), which simulates the plan of a goal with simulate.
+    validator_service: validate_plan
+    # Longest wait (s) for the validator to simulate a plan of a goal with simulate.
+    validator_timeout: 120.0

@@ -26,6 +26,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanPath.srv"
   "srv/ValidatePlan.srv"
   "srv/GetScene.srv"
+  "srv/SetWorldState.srv"
   "action/PlanTask.action"
   "action/ExecutePlan.action"
   DEPENDENCIES builtin_interfaces geometry_msgs sensor_msgs trajectory_msgs action_msgs

@@ -92,3 +92,95 @@ def test_a_start_that_differs_is_named(wm_scene, pick_place):
     sentence = moved.difference(nudged)
     assert "joint 3" in sentence and "0.01 rad apart" in sentence
     assert world.difference(ContactState.initial(wm_scene)) == ""
+
+
+# --- an operator's world state (execution.world_check) ------------------------------------
+
+from locoman_planner.errors import ErrorCode  # noqa: E402
+from locoman_planner.execution.world_check import (RobotFields, checked_world,  # noqa: E402
+                                                   same_world)
+from locoman_planner.motion.path_planner import PathOptions, PathPlanner  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def start_check(wm_scene):
+    paths = PathPlanner(wm_scene, PathOptions())
+    return lambda state: paths.check_state(state, "start")
+
+
+def _fields(scene, world, **changes):
+    """A world state's robot fields and latches as a message carries them."""
+    c = world.contact
+    g = c.grasp
+    robot = RobotFields(c.grounded_end_effector, c.base_support, c.base_rotation_index,
+                        list(scene.robot.joint_names), [float(x) for x in c.q],
+                        g.object_id if g else "", g.end_effector if g else "",
+                        g.interface if g else "", g.rotation_index if g else 0)
+    return dataclasses.replace(robot, **changes), [tuple(p) for p in world.latched]
+
+
+def test_the_world_as_it_is_is_accepted_unchanged(wm_scene, start_check):
+    world = WorldState.initial(wm_scene)
+    robot, latches = _fields(wm_scene, world)
+    checked = checked_world(wm_scene, robot, latches[::-1], 7, start_check)
+    assert checked.ok, checked.message
+    assert checked.value.revision == 7 and same_world(checked.value, world)
+
+
+def test_a_module_moved_by_hand_is_where_the_latches_say(wm_scene, start_check):
+    world = WorldState.initial(wm_scene)
+    robot, latches = _fields(wm_scene, world)
+    latches = [p for p in latches if p[0] != "module_1/bottom"]
+    latches.append(("client/c1", "module_1/top", 3))  # either order, the other SI
+    checked = checked_world(wm_scene, robot, latches, 1, start_check)
+    assert checked.ok, checked.message
+    moved = checked.value.contact.object_latches["module_1"]
+    assert (moved.interface, moved.support, moved.rotation_index) == \
+        ("module_1/top", "client/c1", 3)
+    assert not same_world(checked.value, world)
+    assert "module_1" in world.difference(checked.value.contact)
+
+
+def test_a_world_stopped_while_carrying_round_trips(wm_scene, pick_place, start_check):
+    released = next(e.time for e in pick_place.latches
+                    if not e.latch and e.interface_a == "module_2/bottom")
+    placed = next(e.time for e in pick_place.latches
+                  if e.latch and e.interface_a == "module_2/bottom")
+    for time in ((released + placed) / 2, released - 1e-3):  # held; grasped, not released
+        mid = _run(WorldState(pick_place.start, ()), wm_scene, pick_place, time=time)
+        robot, latches = _fields(wm_scene, mid)
+        checked = checked_world(wm_scene, robot, latches, mid.revision + 1, start_check)
+        assert checked.ok, checked.message
+        assert same_world(checked.value, mid)
+
+
+def _without(latches, name):
+    return [p for p in latches if name not in p[:2]]
+
+
+@pytest.mark.parametrize("change, culprit", [
+    (lambda r, l: (r, l + [("ee_b", "ee_a", 1)]), "ee_a"),
+    (lambda r, l: (r, l + [("module_1/top", "nowhere/s9", 1)]), "nowhere/s9"),
+    (lambda r, l: (r, l + [("module_1/top", "client/c1", 5)]), "rotation index 5"),
+    (lambda r, l: (r, l + [("module_1/top", "servicer/s1", 1)]), "latched twice"),
+    (lambda r, l: (r, l + [("module_1/top", "client/c1", 1)]), "one support"),
+    (lambda r, l: (r, _without(l, "module_3/bottom")), "module_3"),
+    (lambda r, l: (r, _without(l, "ee_a")), "servicer/s1"),
+    (lambda r, l: (dataclasses.replace(r, base_rotation_index=0), l), "1..4"),
+    (lambda r, l: (dataclasses.replace(r, grounded_end_effector="ee_z"), l), "ee_z"),
+    (lambda r, l: (dataclasses.replace(r, joint_names=[]), l), "every joint"),
+    (lambda r, l: (dataclasses.replace(r, positions=[p + 10.0 for p in r.positions]), l),
+     "outside its limits"),
+    (lambda r, l: (dataclasses.replace(r, held_object="module_4", holding_end_effector="ee_b",
+                                       grasp_interface="module_4/top", tip_rotation_index=1),
+                   l), "module_4"),
+    (lambda r, l: (r, _without(l, "module_4/bottom") + [("ee_b", "module_4/top", 1)]),
+     "held_object"),
+], ids=["two end effectors", "unknown SI", "rotation index", "support twice", "two supports",
+        "floating", "grounding not latched", "base rotation", "unknown end effector",
+        "no joints", "joint limits", "grasp not latched", "latched grasp not said"])
+def test_an_impossible_world_is_refused_with_a_sentence(wm_scene, start_check, change, culprit):
+    robot, latches = change(*_fields(wm_scene, WorldState.initial(wm_scene)))
+    checked = checked_world(wm_scene, robot, latches, 1, start_check)
+    assert not checked.ok and checked.code == ErrorCode.INVALID_GOAL
+    assert culprit in checked.message, checked.message

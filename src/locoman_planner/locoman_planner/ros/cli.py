@@ -7,6 +7,7 @@
     locoman report PLAN --html OUT.html   a plan file's report: 3D replay, plots, graph;
                         --png-dir DIR for the plots as PNG figures
     locoman export PLAN --mcap OUT.mcap   a plan file as a ROS 2 bag (Foxglove, ros2 bag)
+    locoman world [--set FILE]  print the executor's world state (YAML), or set it
 
 "scene", "report" and "export" work offline ("report --validate" asks the validator node);
 "status" and "plan" talk to the nodes over ROS 2.
@@ -164,6 +165,9 @@ def _parser() -> argparse.ArgumentParser:
     from locoman_planner.ros.report_command import add_parsers
 
     add_parsers(commands, connection)
+    from locoman_planner.ros.world_command import add_parser as add_world
+
+    add_world(commands, connection)
     return parser
 
 
@@ -585,6 +589,10 @@ def _main(argv: list[str]) -> int:
             from locoman_planner.ros.report_command import report_command
 
             return report_command(args, node_factory=lambda: node)
+        if args.command == "world":
+            from locoman_planner.ros.world_command import world_command
+
+            return world_command(node, args)
         return BAD_INPUT
     except KeyboardInterrupt as stop:
         return TERMINATED if isinstance(stop, Terminated) else INTERRUPTED

@@ -235,3 +235,49 @@ def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContact
     state.object_latches = {o: state.object_latches[o] for o in scene.objects
                             if o in state.object_latches}
     return Outcome.success(state)
+
+
+# --- the executor's outputs and the operator's world state ---------------------------------
+
+def robot_fields_from_msg(msg: ContactState):
+    """The robot's part of a world state message, as execution.world_check reads it."""
+    from locoman_planner.execution.world_check import RobotFields
+
+    return RobotFields(msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
+                       list(msg.joint_state.name), [float(v) for v in msg.joint_state.position],
+                       msg.held_object, msg.holding_end_effector, msg.grasp_interface,
+                       int(msg.tip_rotation_index))
+
+
+def world_latches_from_msg(msg: WorldState) -> list[tuple[str, str, int]]:
+    return [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in msg.latches]
+
+
+def marker_array_msg(data: dict):
+    """A visualization_msgs/MarkerArray from report.bag_scene's plain data."""
+    from visualization_msgs.msg import MarkerArray
+
+    from locoman_planner.ros.fields import set_fields
+
+    msg = MarkerArray()
+    set_fields(msg, data)
+    return msg
+
+
+def tf_msg(edges, stamp):
+    """A tf2_msgs/TFMessage of report.bag_tf edges (one pose each, (7,) or (1, 7)) at
+    ``stamp`` (builtin_interfaces/Time)."""
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+
+    message = TFMessage()
+    for edge in edges:
+        x, y, z, qx, qy, qz, qw = (float(v) for v in np.asarray(edge.poses).reshape(-1)[:7])
+        t = TransformStamped(child_frame_id=edge.child)
+        t.header.stamp, t.header.frame_id = stamp, edge.parent
+        t.transform.translation.x, t.transform.translation.y = x, y
+        t.transform.translation.z = z
+        t.transform.rotation.x, t.transform.rotation.y = qx, qy
+        t.transform.rotation.z, t.transform.rotation.w = qz, qw
+        message.transforms.append(t)
+    return message

@@ -1,11 +1,23 @@
 """The executor node: /locoman/execute_plan (action), a simulator bridge that plays plans,
-and the owner of the world state (/locoman/world_state, transient local).
+and the owner of the world state (/locoman/world_state, transient local), which an operator
+sets with /locoman/set_world_state.
 
 Thin: it turns the goal's Plan into the core's, plays it with execution.player on the
 simulated robot (the reference is copied to /joint_states, at ``rate`` Hz, stamped with
 this node's clock; latch commands go out on /locoman/latch_events at their times), and
-publishes the world state it leaves. Cancel stops the robot along its path within its
-acceleration limits and holds. One goal at a time: a goal sent while one runs is rejected.
+publishes the world state it leaves. With the goal's ``simulate``, the validator
+(``validator_service``) first simulates the whole plan (forward dynamics under its joint
+controller, with profiles), and the simulated positions and velocities are played instead
+of the reference (execution.simulated). Cancel stops the robot along the path it plays
+within its acceleration limits and holds. One goal at a time: a goal sent while one runs is
+rejected.
+
+For viewers (RViz, Foxglove): /robot_description (the URDF, transient local), /tf of every
+link and object at every joint state and when the world changes, /tf_static (the URDF's
+fixed joints and the supports, transient local), and scene_markers (MarkerArray, transient
+local: the structure, the supports and every object where it is), republished when the
+world or the robot's grasp changes (execution.view, the MCAP export's tree and markers).
+
 A real robot replaces ``SimulatedRobot`` (execution.player.Robot): the references to its
 controller, the latch commands to its SIs' driver.
 """
@@ -15,39 +27,65 @@ from __future__ import annotations
 import threading
 import time
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from locoman_msgs.action import ExecutePlan
 from locoman_msgs.msg import LatchCommand, WorldState
+from locoman_msgs.srv import SetWorldState, ValidatePlan
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
+from visualization_msgs.msg import MarkerArray
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.execution.player import PlayOptions, play
+from locoman_planner.execution.simulated import Tracking, simulated_plan
+from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState as CoreWorldState
-from locoman_planner.ros.conversions import task_plan_from_msg, world_state_msg
+from locoman_planner.execution.world_check import checked_world, same_world
+from locoman_planner.model.config import read_text
+from locoman_planner.ros.conversions import (marker_array_msg, robot_fields_from_msg,
+                                             task_plan_from_msg, tf_msg,
+                                             world_latches_from_msg, world_state_msg)
 from locoman_planner.ros.durations import duration_msg
 from locoman_planner.ros.parameters import declare_float, declare_string, load_scene_parameter
 from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
 
 FEEDBACK_PERIOD = 0.1  # s of wall time between feedback messages
+VALIDATOR_DISCOVERY = 5.0  # s to wait for the validator's service to appear
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class SimulatedRobot:
-    """The robot as the executor simulates it: it follows its reference exactly."""
+    """The robot as the executor simulates it: it is where its reference puts it (the
+    plan's, or with simulate the validator's simulated motion). Each reference goes out on
+    /joint_states and /tf with the same stamp; the markers again when its grasp changes."""
 
-    def __init__(self, node: ExecutorNode, names: list[str], began: float) -> None:
-        self.node, self.names, self.began = node, names, began
+    def __init__(self, node: ExecutorNode, names: list[str], began: float, scale: float,
+                 contact: PlayedContact) -> None:
+        self.node, self.names, self.began, self.scale = node, names, began, scale
+        self.contact, self.shown = contact, Contact.of(node.world.contact)
+        self.last_q = np.zeros(len(names))
 
     def send_reference(self, time_s: float, q, v, a) -> None:
+        stamp = self.node.stamp(self.began + time_s)
         message = JointState(name=self.names, position=[float(x) for x in q],
                              velocity=[float(x) for x in v])
-        message.header.stamp = self.node.stamp(self.began + time_s)
+        message.header.stamp = stamp
         self.node.joint_states.publish(message)
+        self.last_q = np.asarray(q, dtype=float)
+        # During a stop, time_s * scale runs ahead of the plan time: only a grounding switch
+        # inside the stop would be shown early, and those happen at rest, where stops are
+        # immediate.
+        contact = self.contact.at(time_s * self.scale)
+        self.node.publish_view(contact, self.last_q, stamp, markers=contact != self.shown)
+        self.shown = contact
 
     def send_latch(self, command) -> None:
+        self.contact.sent(command)
         self.node.latch_events.publish(LatchCommand(
             time_from_start=duration_msg(command.time), interface_a=command.interface_a,
             interface_b=command.interface_b, rotation_index=int(command.rotation_index),
@@ -69,18 +107,41 @@ class ExecutorNode(LocomanNode):
             "Fastest time_scale a goal may ask for; 1 = as planned. Only a simulated robot may "
             "replay faster (a real one would break its velocity and acceleration limits).",
             1.0, 1000.0, read_only=True)
+        validator = declare_string(
+            self, "validator_service", "validate_plan",
+            "The validator's ValidatePlan service (relative: in this node's namespace), which "
+            "simulates the plan of a goal with simulate.")
+        self.validator_timeout = declare_float(
+            self, "validator_timeout", 120.0,
+            "Longest wait (s) for the validator to simulate a plan of a goal with simulate.",
+            1.0, 3600.0)
         self.world = CoreWorldState.initial(self.scene)
+        self.view = WorldView(self.scene)
+        self._paths = None  # the planner's start check, built at the first set_world_state
+        group = ReentrantCallbackGroup()
         self.world_states = self.create_publisher(WorldState, "world_state", LATCHED)
         self.joint_states = self.create_publisher(JointState, "/joint_states", 10)
         self.latch_events = self.create_publisher(LatchCommand, "latch_events", 10)
+        self.tf = self.create_publisher(TFMessage, "/tf", 100)
+        self.tf_static = self.create_publisher(TFMessage, "/tf_static", LATCHED)
+        self.markers = self.create_publisher(MarkerArray, "scene_markers", LATCHED)
+        self.robot_description = self.create_publisher(String, "/robot_description", LATCHED)
+        self._validator = self.create_client(ValidatePlan, validator, callback_group=group)
         self._busy = threading.Lock()
         self._action = ActionServer(
             self, ExecutePlan, "execute_plan", execute_callback=self._execute,
             goal_callback=self._on_goal, cancel_callback=lambda _: CancelResponse.ACCEPT,
-            callback_group=ReentrantCallbackGroup())
+            callback_group=group)
+        self._set_service = self.create_service(SetWorldState, "set_world_state",
+                                                self._set_world, callback_group=group)
+        self.robot_description.publish(String(data=read_text(self.scene.robot.config.urdf,
+                                                             "URDF")))
+        now = self.stamp(time.time())
+        contact = Contact.of(self.world.contact)
+        self.tf_static.publish(tf_msg(self.view.tree(contact, self.world.contact.q).static, now))
         self._publish_world()
-        self.get_logger().info(f"ready: execute_plan, world_state ({self.scene.name}, "
-                               f"{self.scene.robot.name})")
+        self.get_logger().info(f"ready: execute_plan, set_world_state, world_state "
+                               f"({self.scene.name}, {self.scene.robot.name})")
 
     @staticmethod
     def stamp(wall: float) -> Time:
@@ -89,7 +150,58 @@ class ExecutorNode(LocomanNode):
         return Time(sec=nanoseconds // 10**9, nanosec=nanoseconds % 10**9)
 
     def _publish_world(self) -> None:
-        self.world_states.publish(world_state_msg(self.scene, self.world, self.stamp(time.time())))
+        """The world state, and the view of it (/tf, scene_markers)."""
+        stamp = self.stamp(time.time())
+        self.world_states.publish(world_state_msg(self.scene, self.world, stamp))
+        self.publish_view(Contact.of(self.world.contact), self.world.contact.q, stamp, True)
+
+    def publish_view(self, contact: Contact, q: np.ndarray, stamp: Time, markers: bool) -> None:
+        """/tf of every link and object at ``contact`` and ``q``; the markers when asked."""
+        self.tf.publish(tf_msg(self.view.tree(contact, q).dynamic, stamp))
+        if markers:
+            self.markers.publish(marker_array_msg(self.view.markers(
+                contact, q, {"sec": stamp.sec, "nanosec": stamp.nanosec})))
+
+    def _set_world(self, request: SetWorldState.Request,
+                   response: SetWorldState.Response) -> SetWorldState.Response:
+        if not self._busy.acquire(blocking=False):
+            outcome = Outcome.failure(ErrorCode.NOT_AVAILABLE,
+                                      "A plan is executing: set the world state once it has "
+                                      "ended (or cancel it first).")
+        else:
+            try:
+                with self.working():
+                    outcome = guarded(self, lambda: self._take_world(request.world))
+            finally:
+                self._busy.release()
+        response.error_code, response.error_message = int(outcome.code), outcome.message
+        response.world = world_state_msg(self.scene, self.world, self.stamp(time.time()))
+        if not outcome.ok:
+            self.get_logger().warning(f"set_world_state refused: {outcome.message}")
+        return response
+
+    def _take_world(self, msg: WorldState) -> Outcome:
+        """Check an operator's world and make it the world state (the same world again
+        changes nothing, so that a request sent twice counts once)."""
+        if msg.scene and msg.scene != self.scene.name:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"The world state is of the scene {msg.scene}; this executor "
+                                   f"runs {self.scene.name}.")
+        if self._paths is None:
+            from locoman_planner.motion.path_planner import PathOptions, PathPlanner
+
+            self._paths = PathPlanner(self.scene, PathOptions())
+        world = checked_world(self.scene, robot_fields_from_msg(msg.robot),
+                              world_latches_from_msg(msg), self.world.revision + 1,
+                              lambda state: self._paths.check_state(state, "start"))
+        if not world.ok:
+            return world
+        if not same_world(self.world, world.value):
+            self.world = world.value
+            self._publish_world()
+            self.get_logger().info(f"world state set by an operator (revision "
+                                   f"{self.world.revision})")
+        return Outcome.success(None)
 
     def _on_goal(self, _goal) -> GoalResponse:
         if not self._busy.acquire(blocking=False):
@@ -135,13 +247,29 @@ class ExecutorNode(LocomanNode):
                                   self.world.contact.object_latches)
         if not plan.ok:
             return plan
+        reference = plan.value.trajectory
+        names = list(self.scene.robot.joint_names)
+        tracking = Tracking(reference, names)
+        if handle.request.simulate:
+            difference = self.world.difference(plan.value.start)
+            if difference:  # before the validator is asked to simulate it
+                return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan does not start where "
+                                                               f"the robot is: {difference}")
+            simulated = self._simulate(handle, plan.value)
+            if not simulated.ok:
+                return simulated
+            plan = simulated
         # The player keeps time on the monotonic clock, from its first reading, just after
         # this wall-clock reading: the stamps are that wall time plus the player's times.
+        steps = [(s.start_time, s.grounded_end_effector) for s in plan.value.steps]
         began = time.time()
-        robot = SimulatedRobot(self, list(self.scene.robot.joint_names), began)
+        robot = SimulatedRobot(self, names, began, scale,
+                               PlayedContact(self.scene, self.world, steps))
         last = [0.0]
 
         def on_progress(tau: float) -> None:
+            if handle.request.simulate:  # the state just sent, at the plan time it was for
+                tracking.add(tau, robot.last_q)
             now = time.monotonic()
             if now - last[0] >= FEEDBACK_PERIOD:
                 last[0] = now
@@ -164,7 +292,67 @@ class ExecutorNode(LocomanNode):
         result.latch_in_progress = value.latch_in_progress
         result.stop_duration = value.stop_duration
         result.stop_acceleration_ratio = value.stop_acceleration_ratio
+        result.max_tracking_error, result.tracking_joint = tracking.error, tracking.joint
         return played
+
+    def _simulate(self, handle, plan) -> Outcome:
+        """The plan with the validator's simulated motion as its trajectory. Called from the
+        action's thread, it waits on the answer without spinning (the executor's other
+        threads deliver it), and gives up when the goal is canceled, the node stops, the
+        validator leaves or validator_timeout runs out."""
+        name = self.resolve_service_name(self._validator.srv_name)
+        if not self._validator.wait_for_service(timeout_sec=VALIDATOR_DISCOVERY):
+            return Outcome.failure(
+                ErrorCode.NOT_AVAILABLE,
+                f"simulate was requested, but no validator answers on {name}; start it "
+                "(scripts/launch.sh does) or send the goal with simulate false.")
+        future = self._validator.call_async(ValidatePlan.Request(plan=handle.request.plan,
+                                                                 include_profiles=True))
+        answered = threading.Event()
+        future.add_done_callback(lambda _: answered.set())
+        deadline = time.monotonic() + self.validator_timeout
+        while not answered.wait(0.05):
+            if handle.is_cancel_requested or self.stopping.is_set():
+                future.cancel()
+                return Outcome.failure(ErrorCode.CANCELED,
+                                       "Canceled while the validator simulated the plan; the "
+                                       "robot did not move.")
+            if not self._validator.service_is_ready():
+                future.cancel()
+                return Outcome.failure(ErrorCode.NOT_AVAILABLE,
+                                       f"The validator on {name} left while it simulated the "
+                                       "plan; the robot did not move.")
+            if time.monotonic() > deadline:
+                future.cancel()
+                return Outcome.failure(ErrorCode.TIMED_OUT,
+                                       f"The validator on {name} did not simulate the plan "
+                                       f"within {self.validator_timeout:g} s (validator_timeout)"
+                                       "; the robot did not move.")
+        response = future.result()
+        if response.error_code != ErrorCode.SUCCESS:
+            return Outcome.failure(ErrorCode(response.error_code),
+                                   f"The validator could not simulate the plan: "
+                                   f"{response.error_message}")
+        if not response.valid:
+            first = response.violations[0]
+            self.get_logger().warning(
+                f"simulating a plan that breaks {len(response.violations)} constraints "
+                f"(first {first.subject} at {first.time:.2f} s: {first.message})")
+        profile = response.torque_profile
+        order = [list(profile.joint_names).index(n) for n in self.scene.robot.joint_names] \
+            if sorted(profile.joint_names) == sorted(self.scene.robot.joint_names) else None
+        if order is None:
+            return Outcome.failure(ErrorCode.INTERNAL_ERROR,
+                                   "The validator's simulated motion does not name this "
+                                   "robot's joints.")
+        t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
+                      for p in profile.points])
+        q = np.array([list(p.positions) for p in profile.points], dtype=float)
+        v = np.array([list(p.velocities) for p in profile.points], dtype=float)
+        if len(t) < 2:
+            return Outcome.failure(ErrorCode.VALIDATION_FAILED,
+                                   "The validator returned no simulated motion.")
+        return simulated_plan(plan, t, q[:, order], v[:, order])
 
 
 def main(args: list[str] | None = None) -> int:
