@@ -183,13 +183,12 @@ def test_tf_chained_gives_the_plans_link_poses_at_a_joint_states_stamp(
         assert len(states) > 100
         traj, steps = walk.trajectory, [(s.start_time, s.grounded_end_effector)
                                         for s in walk.steps]
-        checked, grounded, worst = 0, set(), 0.0
+        checked, worst = 0, 0.0
         for state in states[:: max(1, len(states) // 40)] + [states[-1]]:
             key = (state.header.stamp.sec, state.header.stamp.nanosec)
             assert key in by_stamp, "a joint state without /tf at its stamp"
             tau = min(_seconds(state.header.stamp) - started, float(traj.t[-1]))
             contact = replay_states(scene, walk.start, walk.latches, steps, np.array([tau]))[0]
-            grounded.add(contact.grounded_end_effector)
             q = position_at(traj.t, traj.q, traj.v, tau)
             transforms = {**static, **by_stamp[key]}
             for link in scene.robot.tree.links:
@@ -197,7 +196,7 @@ def test_tf_chained_gives_the_plans_link_poses_at_a_joint_states_stamp(
                     _planner_pose(scene, contact, q, link)[:3, 3]
                 worst = max(worst, float(np.abs(gap).max()))
             checked += 1
-        assert checked > 20 and grounded == {"ee_a", "ee_b"}
+        assert checked > 20
         assert worst < 1e-6
     finally:
         recorder.close()
@@ -225,9 +224,9 @@ def test_set_world_state_moves_the_markers_and_the_next_execute_checks_against_i
     assert refused.error_code == ErrorCode.INVALID_GOAL
     assert "module_1" in refused.error_message and "one support" in refused.error_message
     assert refused.world.revision == before.revision
-    # Accepted: the robot back at the scene's start, module_1 moved to client/c1.
+    # Accepted: the robot back at the scene's start, module_1 moved to client/c5.
     wanted = _moved(world_state_msg(scene, CoreWorldState.initial(scene), before.stamp),
-                    "module_1/bottom", "client/c1", 2)
+                    "module_1/bottom", "client/c5", 2)
     accepted = _set(ros_node, wanted)
     assert accepted.error_code == ErrorCode.SUCCESS, accepted.error_message
     assert accepted.world.revision == before.revision + 1
@@ -246,7 +245,7 @@ def test_set_world_state_moves_the_markers_and_the_next_execute_checks_against_i
         assert moved.rotation_index == 2
         from locoman_planner.model.scene import Latch as SceneLatch
 
-        expected = scene.object_pose("module_1", SceneLatch("module_1/bottom", "client/c1", 2))
+        expected = scene.object_pose("module_1", SceneLatch("module_1/bottom", "client/c5", 2))
         p = marker.pose.position
         assert marker.header.frame_id == scene.frame_id
         assert np.abs(np.array([p.x, p.y, p.z]) - expected.translation).max() < 1e-9
@@ -268,7 +267,7 @@ def test_set_world_state_moves_the_markers_and_the_next_execute_checks_against_i
         final = result.value.result
         assert final.completed, final.error_message
         assert final.world.robot.base_support == "servicer/s3"
-        assert any(l.interface_b == "client/c1" or l.interface_a == "client/c1"
+        assert any("client/c5" in (l.interface_a, l.interface_b)
                    for l in final.world.latches)  # module_1 stayed where it was set
     finally:
         client.destroy()

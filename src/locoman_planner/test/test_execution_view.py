@@ -56,7 +56,14 @@ def test_the_tree_chains_to_the_planners_link_poses_along_a_walk(wm_scene, walk)
         for link in wm_scene.robot.tree.links:
             gap = np.abs(_chained(tree, link) - _planner_pose(wm_scene, contact, q, link))
             assert gap.max() < 1e-9, (tau, link)
-    assert grounded == {"ee_a", "ee_b"}  # the grounding switched on the way
+    # After the walk the world stands on ee_b (the plan's end): the tree hangs from it.
+    after = world.after(wm_scene, walk.latches, steps, float(walk.trajectory.t[-1]), walk.end)
+    contact = Contact.of(after.contact)
+    assert contact.grounded_end_effector not in grounded
+    tree = view.tree(contact, after.contact.q)
+    for link in wm_scene.robot.tree.links:
+        gap = _chained(tree, link) - _planner_pose(wm_scene, contact, after.contact.q, link)
+        assert np.abs(gap).max() < 1e-9, link
 
 
 def test_an_object_is_drawn_where_the_world_has_it(wm_scene):

@@ -131,12 +131,12 @@ def test_a_module_moved_by_hand_is_where_the_latches_say(wm_scene, start_check):
     world = WorldState.initial(wm_scene)
     robot, latches = _fields(wm_scene, world)
     latches = [p for p in latches if p[0] != "module_1/bottom"]
-    latches.append(("client/c1", "module_1/top", 3))  # either order, the other SI
+    latches.append(("client/c5", "module_1/top", 3))  # either order, the other SI
     checked = checked_world(wm_scene, robot, latches, 1, start_check)
     assert checked.ok, checked.message
     moved = checked.value.contact.object_latches["module_1"]
     assert (moved.interface, moved.support, moved.rotation_index) == \
-        ("module_1/top", "client/c1", 3)
+        ("module_1/top", "client/c5", 3)
     assert not same_world(checked.value, world)
     assert "module_1" in world.difference(checked.value.contact)
 
@@ -176,9 +176,12 @@ def _without(latches, name):
                    l), "module_4"),
     (lambda r, l: (r, _without(l, "module_4/bottom") + [("ee_b", "module_4/top", 1)]),
      "held_object"),
+    (lambda r, l: (r, _without(l, "module_1/bottom") + [("module_1/top", "client/c1", 3)]),
+     "collision"),
 ], ids=["two end effectors", "unknown SI", "rotation index", "support twice", "two supports",
         "floating", "grounding not latched", "base rotation", "unknown end effector",
-        "no joints", "joint limits", "grasp not latched", "latched grasp not said"])
+        "no joints", "joint limits", "grasp not latched", "latched grasp not said",
+        "module in the robot's way"])
 def test_an_impossible_world_is_refused_with_a_sentence(wm_scene, start_check, change, culprit):
     robot, latches = change(*_fields(wm_scene, WorldState.initial(wm_scene)))
     checked = checked_world(wm_scene, robot, latches, 1, start_check)
