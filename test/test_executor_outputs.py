@@ -112,6 +112,12 @@ def _seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+def _since(stamp, started) -> float:
+    """Seconds from ``started`` to ``stamp``, exact to the ns (epoch seconds as one float
+    resolve only 0.24 us)."""
+    return (stamp.sec - started.sec) + (stamp.nanosec - started.nanosec) * 1e-9
+
+
 def _world_now(ros_node) -> WorldState:
     recorder = Recorder(ros_node, {f"{NS}/world_state": (WorldState, LATCHED)})
     try:
@@ -169,7 +175,7 @@ def test_tf_chained_gives_the_plans_link_poses_at_a_joint_states_stamp(
         goal = ExecutePlan.Goal(plan=plan_msg(scene, walk))
         outcome = call_action(ros_node, ExecutePlan, f"{executor}/execute_plan", goal, 120)
         assert outcome.ok and outcome.value.result.completed, outcome.value.result.error_message
-        started = _seconds(outcome.value.result.started)
+        started = _seconds(outcome.value.result.started)  # to select this play's messages
         assert recorder.spin_until(lambda: recorder.got["/tf_static"], 10)
         recorder.spin_until(lambda: False, 1.0)  # the last messages in flight
         static = {t.child_frame_id: t for t in recorder.got["/tf_static"][-1].transforms}
@@ -187,7 +193,8 @@ def test_tf_chained_gives_the_plans_link_poses_at_a_joint_states_stamp(
         for state in states[:: max(1, len(states) // 40)] + [states[-1]]:
             key = (state.header.stamp.sec, state.header.stamp.nanosec)
             assert key in by_stamp, "a joint state without /tf at its stamp"
-            tau = min(_seconds(state.header.stamp) - started, float(traj.t[-1]))
+            tau = min(_since(state.header.stamp, outcome.value.result.started),
+                      float(traj.t[-1]))
             contact = replay_states(scene, walk.start, walk.latches, steps, np.array([tau]))[0]
             q = position_at(traj.t, traj.q, traj.v, tau)
             transforms = {**static, **by_stamp[key]}
@@ -259,10 +266,10 @@ def test_set_world_state_moves_the_markers_and_the_next_execute_checks_against_i
     try:
         handle = send_goal(ros_node, client, ExecutePlan.Goal(plan=plan_msg(scene, walk)),
                            None, 30)
-        assert handle.ok and handle.value.accepted, handle.message
+        assert handle is not None and handle.accepted
         busy = _set(ros_node, wanted)
         assert busy.error_code == ErrorCode.NOT_AVAILABLE and "executing" in busy.error_message
-        result = wait_for_result(ros_node, client, handle.value, f"{executor}/execute_plan", 120)
+        result = wait_for_result(ros_node, client, handle, f"{executor}/execute_plan", 120)
         assert result.ok, result.message
         final = result.value.result
         assert final.completed, final.error_message
@@ -304,10 +311,10 @@ def test_simulate_plays_the_validators_motion_within_the_reported_tracking_error
         order = [list(states[0].name).index(n) for n in scene.robot.joint_names]
         traj, worst = walk.trajectory, 0.0
         for state in states:
-            tau = min(_seconds(state.header.stamp) - started, float(traj.t[-1]))
+            tau = min(_since(state.header.stamp, result.started), float(traj.t[-1]))
             expected = position_at(traj.t, traj.q, traj.v, tau)
             worst = max(worst, float(np.abs(np.array(state.position)[order] - expected).max()))
-        # (stamps are whole nanoseconds: the reference there moves by < 1e-8 rad)
+        # (stamps are whole ns: the reference moves by less than 1e-8 rad within one)
         assert 0 < worst <= result.max_tracking_error + 1e-8
         # The world rests where the simulated robot does, not at the plan's end.
         rest = np.array(states[-1].position)[order]

@@ -64,14 +64,15 @@ class SimulatedRobot:
     plan's, or with simulate the validator's simulated motion). Each reference goes out on
     /joint_states and /tf with the same stamp; the markers again when its grasp changes."""
 
-    def __init__(self, node: ExecutorNode, names: list[str], began: float, scale: float,
+    def __init__(self, node: ExecutorNode, names: list[str], began: int, scale: float,
                  contact: PlayedContact) -> None:
         self.node, self.names, self.began, self.scale = node, names, began, scale
         self.contact, self.shown = contact, Contact.of(node.world.contact)
         self.last_q = np.zeros(len(names))
 
     def send_reference(self, time_s: float, q, v, a) -> None:
-        stamp = self.node.stamp(self.began + time_s)
+        # In integer nanoseconds: a float of epoch seconds resolves only 0.24 us.
+        stamp = self.node.stamp_ns(self.began + int(round(time_s * 1e9)))
         message = JointState(name=self.names, position=[float(x) for x in q],
                              velocity=[float(x) for x in v])
         message.header.stamp = stamp
@@ -146,7 +147,11 @@ class ExecutorNode(LocomanNode):
     @staticmethod
     def stamp(wall: float) -> Time:
         """The ROS time of a wall-clock instant (time.time() seconds)."""
-        nanoseconds = int(round(wall * 1e9))
+        return ExecutorNode.stamp_ns(int(round(wall * 1e9)))
+
+    @staticmethod
+    def stamp_ns(nanoseconds: int) -> Time:
+        """The ROS time of a wall-clock instant in ns (time.time_ns())."""
         return Time(sec=nanoseconds // 10**9, nanosec=nanoseconds % 10**9)
 
     def _publish_world(self) -> None:
@@ -262,7 +267,7 @@ class ExecutorNode(LocomanNode):
         # The player keeps time on the monotonic clock, from its first reading, just after
         # this wall-clock reading: the stamps are that wall time plus the player's times.
         steps = [(s.start_time, s.grounded_end_effector) for s in plan.value.steps]
-        began = time.time()
+        began = time.time_ns()
         robot = SimulatedRobot(self, names, began, scale,
                                PlayedContact(self.scene, self.world, steps))
         last = [0.0]
@@ -288,7 +293,7 @@ class ExecutorNode(LocomanNode):
         self.world = value.world
         self._publish_world()
         result.completed, result.plan_time = value.completed, value.plan_time
-        result.started = self.stamp(began)
+        result.started = self.stamp_ns(began)
         result.latch_in_progress = value.latch_in_progress
         result.stop_duration = value.stop_duration
         result.stop_acceleration_ratio = value.stop_acceleration_ratio
