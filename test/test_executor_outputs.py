@@ -2,7 +2,8 @@
 /robot_description is the URDF and latched; /tf chained gives the plan's link poses at a
 joint state's stamp; set_world_state is checked, moves the markers and the next execute
 checks against it, and is refused while a plan executes; with simulate the joint states
-are the validator's motion, off the reference by at most the reported tracking error.
+are the validator's motion, off the reference by at most the reported tracking error, and
+a cancel stops on it within the acceleration limits, where the world state says it rests.
 
 One executor serves the module's tests, in order (each leaves the world the next starts
 from); one validator serves simulate."""
@@ -323,4 +324,42 @@ def test_simulate_plays_the_validators_motion_within_the_reported_tracking_error
         assert np.abs(world - walk.end.q).max() > 0
         assert result.world.robot.base_support == "servicer/s3"
     finally:
+        recorder.close()
+
+
+def test_simulate_canceled_stops_along_the_simulated_path(executor, validator, ros_node,
+                                                           scene, walk):
+    from action_msgs.msg import GoalStatus
+    from rclpy.action import ActionClient
+
+    start = world_state_msg(scene, CoreWorldState.initial(scene), _world_now(ros_node).stamp)
+    assert _set(ros_node, start).error_code == ErrorCode.SUCCESS
+    recorder = Recorder(ros_node, {"/joint_states": (JointState, 1000)})
+    client = ActionClient(ros_node, ExecutePlan, f"{executor}/execute_plan")
+    try:
+        handle = send_goal(ros_node, client,
+                           ExecutePlan.Goal(plan=plan_msg(scene, walk), simulate=True), None, 30)
+        assert handle is not None and handle.accepted
+        # Cancel mid-transfer: the first joint state of the play, then 3 s of it.
+        assert recorder.spin_until(lambda: recorder.got["/joint_states"], 60)
+        recorder.spin_until(lambda: False, 3.0)
+        cancel = handle.cancel_goal_async()
+        rclpy.spin_until_future_complete(ros_node, cancel, timeout_sec=10)
+        outcome = wait_for_result(ros_node, client, handle, f"{executor}/execute_plan", 60)
+        assert outcome.ok, outcome.message
+        result = outcome.value.result
+        assert outcome.value.status == GoalStatus.STATUS_CANCELED, result.error_message
+        assert result.error_code == ErrorCode.CANCELED and not result.completed
+        assert 0 < result.plan_time < walk.trajectory.t[-1]
+        assert 0 < result.stop_acceleration_ratio <= 1.0
+        recorder.spin_until(lambda: False, 1.0)
+        order = [list(recorder.got["/joint_states"][0].name).index(n)
+                 for n in scene.robot.joint_names]
+        rest = np.array(recorder.got["/joint_states"][-1].position)[order]
+        world = np.array(result.world.robot.joint_state.position)
+        assert np.abs(world - rest).max() < 1e-12
+        assert np.abs(world - walk.end.q).max() > 1e-3  # stopped short of the end
+        assert np.abs(np.array(recorder.got["/joint_states"][-1].velocity)).max() == 0.0
+    finally:
+        client.destroy()
         recorder.close()
