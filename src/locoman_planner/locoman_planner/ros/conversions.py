@@ -281,3 +281,23 @@ def tf_msg(edges, stamp):
         t.transform.rotation.z, t.transform.rotation.w = qz, qw
         message.transforms.append(t)
     return message
+
+
+def motion_from_msg(scene: Scene, msg: JointTrajectory) -> Outcome[tuple]:
+    """Times (s), positions and velocities (N, nq; the robot's physical order) of a
+    JointTrajectory that names every joint (the validator's simulated motion), or
+    INTERNAL_ERROR when it does not."""
+    names = list(msg.joint_names)
+    if sorted(names) != sorted(scene.robot.joint_names) or len(msg.points) < 2:
+        return Outcome.failure(ErrorCode.INTERNAL_ERROR,
+                               f"The simulated motion has {len(msg.points)} samples of the "
+                               f"joints {names}; at least 2 of {scene.robot.name}'s were "
+                               "expected.")
+    order = [names.index(n) for n in scene.robot.joint_names]
+    try:
+        q, v = (np.array([list(getattr(p, field)) for p in msg.points], dtype=float)[:, order]
+                for field in ("positions", "velocities"))
+    except (IndexError, ValueError):
+        return Outcome.failure(ErrorCode.INTERNAL_ERROR, "The simulated motion lacks a position "
+                               "or a velocity per joint at some sample.")
+    return Outcome.success((np.array([seconds(p.time_from_start) for p in msg.points]), q, v))

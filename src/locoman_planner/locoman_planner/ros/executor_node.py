@@ -47,7 +47,8 @@ from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.execution.world_check import checked_world, same_world
 from locoman_planner.model.config import read_text
-from locoman_planner.ros.conversions import (marker_array_msg, robot_fields_from_msg,
+from locoman_planner.ros.conversions import (marker_array_msg, motion_from_msg,
+                                             robot_fields_from_msg,
                                              task_plan_from_msg, tf_msg,
                                              world_latches_from_msg, world_state_msg)
 from locoman_planner.ros.durations import duration_msg
@@ -343,21 +344,10 @@ class ExecutorNode(LocomanNode):
             self.get_logger().warning(
                 f"simulating a plan that breaks {len(response.violations)} constraints "
                 f"(first {first.subject} at {first.time:.2f} s: {first.message})")
-        profile = response.torque_profile
-        order = [list(profile.joint_names).index(n) for n in self.scene.robot.joint_names] \
-            if sorted(profile.joint_names) == sorted(self.scene.robot.joint_names) else None
-        if order is None:
-            return Outcome.failure(ErrorCode.INTERNAL_ERROR,
-                                   "The validator's simulated motion does not name this "
-                                   "robot's joints.")
-        t = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
-                      for p in profile.points])
-        q = np.array([list(p.positions) for p in profile.points], dtype=float)
-        v = np.array([list(p.velocities) for p in profile.points], dtype=float)
-        if len(t) < 2:
-            return Outcome.failure(ErrorCode.VALIDATION_FAILED,
-                                   "The validator returned no simulated motion.")
-        return simulated_plan(plan, t, q[:, order], v[:, order])
+        motion = motion_from_msg(self.scene, response.torque_profile)
+        if not motion.ok:
+            return motion
+        return simulated_plan(plan, *motion.value)
 
 
 def main(args: list[str] | None = None) -> int:
