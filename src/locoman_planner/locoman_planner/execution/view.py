@@ -48,10 +48,19 @@ class Contact:
                        int(state.base_rotation_index), state.grasp, pairs)
 
 
+@dataclass(frozen=True)
+class _TreeScene:
+    """The fields of a Scene that bag_tf.build_tree reads; with no supports, it leaves out
+    their /tf_static edges (a fifth of a ms each; they never change)."""
+    robot: object
+    frame_id: str
+    supports: dict
+
+
 @dataclass
 class _Snapshot:
     """The fields of report.timeline.Timeline that bag_tf.build_tree reads, for one row."""
-    scene: Scene
+    scene: _TreeScene
     joint_names: list[str]
     q: np.ndarray  # (1, nq)
     states: list[Contact]
@@ -87,15 +96,18 @@ class WorldView:
                                            * grasp.object_in_ee_si(scene))
         return dict(self._last)
 
-    def tree(self, contact: Contact, q: np.ndarray) -> TfTree:
+    def tree(self, contact: Contact, q: np.ndarray, supports: bool = True) -> TfTree:
         """The /tf (dynamic, one pose each) and /tf_static edges at ``contact`` and joint
-        positions ``q`` (physical order, rad)."""
+        positions ``q`` (physical order, rad); without the supports' static edges unless
+        ``supports``."""
         scene = self.scene
         poses = self.object_poses(contact, q)
         ids = list(scene.objects)
         base = mating_frame(scene.supports[contact.base_support].pose,
                             contact.base_rotation_index)
-        snapshot = _Snapshot(scene, list(scene.robot.joint_names),
+        tree_scene = _TreeScene(scene.robot, scene.frame_id,
+                                scene.supports if supports else {})
+        snapshot = _Snapshot(tree_scene, list(scene.robot.joint_names),
                              np.asarray(q, dtype=float)[None, :], [contact],
                              pose7(np.asarray(base.homogeneous))[None, :], ids,
                              pose7(np.stack([np.asarray(poses[o].homogeneous) for o in ids])

@@ -163,7 +163,7 @@ class ExecutorNode(LocomanNode):
 
     def publish_view(self, contact: Contact, q: np.ndarray, stamp: Time, markers: bool) -> None:
         """/tf of every link and object at ``contact`` and ``q``; the markers when asked."""
-        self.tf.publish(tf_msg(self.view.tree(contact, q).dynamic, stamp))
+        self.tf.publish(tf_msg(self.view.tree(contact, q, supports=False).dynamic, stamp))
         if markers:
             self.markers.publish(marker_array_msg(self.view.markers(
                 contact, q, {"sec": stamp.sec, "nanosec": stamp.nanosec})))
