@@ -63,12 +63,14 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 class SimulatedRobot:
     """The robot as the executor simulates it: it is where its reference puts it (the
     plan's, or with simulate the validator's simulated motion). Each reference goes out on
-    /joint_states and /tf with the same stamp; the markers again when its grasp changes."""
+    /joint_states and /tf with the same stamp; the markers again when an object moves to
+    or from a hand or a support."""
 
     def __init__(self, node: ExecutorNode, names: list[str], began: int, scale: float,
                  contact: PlayedContact) -> None:
         self.node, self.names, self.began, self.scale = node, names, began, scale
-        self.contact, self.shown = contact, Contact.of(node.world.contact)
+        now = Contact.of(node.world.contact)
+        self.contact, self.shown = contact, (now.grasp, now.object_latches)
         self.last_q = np.zeros(len(names))
 
     def send_reference(self, time_s: float, q, v, a) -> None:
@@ -83,8 +85,11 @@ class SimulatedRobot:
         # inside the stop would be shown early, and those happen at rest, where stops are
         # immediate.
         contact = self.contact.at(time_s * self.scale)
-        self.node.publish_view(contact, self.last_q, stamp, markers=contact != self.shown)
-        self.shown = contact
+        # The markers show the objects only: again when one is grasped, released or placed
+        # (a MarkerArray takes some 30 ms to build, three periods of the rate).
+        objects = (contact.grasp, contact.object_latches)
+        self.node.publish_view(contact, self.last_q, stamp, markers=objects != self.shown)
+        self.shown = objects
 
     def send_latch(self, command) -> None:
         self.contact.sent(command)
