@@ -262,7 +262,8 @@ class ExecutorNode(LocomanNode):
         names = list(self.scene.robot.joint_names)
         tracking = Tracking(reference, names)
         if handle.request.simulate:
-            difference = self.world.difference(plan.value.start)
+            difference = self.world.difference(plan.value.start,
+                                               latched=plan.value.start_latched)
             if difference:  # before the validator is asked to simulate it
                 return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan does not start where "
                                                                f"the robot is: {difference}")
