@@ -16,7 +16,8 @@ For viewers (RViz, Foxglove): /robot_description (the URDF, transient local), /t
 link and object at every joint state and when the world changes, /tf_static (the URDF's
 fixed joints and the supports, transient local), and scene_markers (MarkerArray, transient
 local: the structure, the supports and every object where it is), republished when the
-world or the robot's grasp changes (execution.view, the MCAP export's tree and markers).
+world changes and when an object moves to or from a hand or a support during a play
+(execution.view: the MCAP export's tree and markers).
 
 A real robot replaces ``SimulatedRobot`` (execution.player.Robot): the references to its
 controller, the latch commands to its SIs' driver.
