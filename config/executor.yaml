@@ -9,3 +9,8 @@
     # Fastest time_scale a goal may ask for: this executor drives a simulated robot, which
     # may replay a plan faster than planned as a preview. A real robot's bridge keeps 1.
     max_time_scale: 10.0
+    # The validator's ValidatePlan service (relative: in the executor's namespace, where
+    # scripts/launch.sh starts the validator), which simulates the plan of a goal with simulate.
+    validator_service: validate_plan
+    # Longest wait (s) for the validator to simulate a plan of a goal with simulate.
+    validator_timeout: 120.0

@@ -9,9 +9,10 @@
     locoman export PLAN --mcap OUT.mcap   a plan file as a ROS 2 bag (Foxglove, ros2 bag)
     locoman campaign FILE   plan, validate and execute a campaign's tasks one after another
                         (config/campaigns/); --resume continues an interrupted one
+    locoman world [--set FILE]  print the executor's world state (YAML), or set it
 
 "scene", "report" and "export" work offline ("report --validate" asks the validator node);
-"status", "plan" and "campaign" talk to the nodes over ROS 2.
+"status", "plan", "campaign" and "world" talk to the nodes over ROS 2.
 
 Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2 program.
 """
@@ -163,10 +164,11 @@ def _parser() -> argparse.ArgumentParser:
                        help="rotation index on the base support (default: the scene's start)")
     scene.add_argument("--joint", action="append", default=[], metavar="NAME=RAD",
                        help="a joint position in rad; repeat for several (others: the start's)")
-    from locoman_planner.ros import campaign_command, report_command
+    from locoman_planner.ros import campaign_command, report_command, world_command
 
     report_command.add_parsers(commands, connection)
     campaign_command.add_parser(commands, connection)
+    world_command.add_parser(commands, connection)
     return parser
 
 
@@ -592,6 +594,10 @@ def _main(argv: list[str]) -> int:
             from locoman_planner.ros.report_command import report_command
 
             return report_command(args, node_factory=lambda: node)
+        if args.command == "world":
+            from locoman_planner.ros.world_command import world_command
+
+            return world_command(node, args)
         return BAD_INPUT
     except KeyboardInterrupt as stop:
         return TERMINATED if isinstance(stop, Terminated) else INTERRUPTED
