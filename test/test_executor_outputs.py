@@ -33,6 +33,7 @@ from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlan
 from locoman_planner.errors import ErrorCode
 from locoman_planner.execution.stop import position_at
 from locoman_planner.execution.world import WorldState as CoreWorldState
+from locoman_planner.model.scene import Latch as SceneLatch
 from locoman_planner.model.spatial import mating_frame
 from locoman_planner.model.state import ContactState
 from locoman_planner.ros.calls import call_action, call_service, send_goal, wait_for_result
@@ -251,16 +252,25 @@ def test_set_world_state_moves_the_markers_and_the_next_execute_checks_against_i
         moved = next(l for l in now.latches if "module_1/bottom" in (l.interface_a,
                                                                      l.interface_b))
         assert moved.rotation_index == 2
-        from locoman_planner.model.scene import Latch as SceneLatch
-
         expected = scene.object_pose("module_1", SceneLatch("module_1/bottom", "client/c5", 2))
         p = marker.pose.position
         assert marker.header.frame_id == scene.frame_id
         assert np.abs(np.array([p.x, p.y, p.z]) - expected.translation).max() < 1e-9
     finally:
         recorder.close()
-    # The walk starts on servicer/s1: refused before the set (test_executor), accepted now;
-    # while it executes, the world cannot be set.
+    # The walk planned in the scene file's world (module_1 on servicer/s2) is refused now,
+    # naming module_1; the same walk planned in the world as set is executed, and while it
+    # executes the world cannot be set.
+    stale = call_action(ros_node, ExecutePlan, f"{executor}/execute_plan",
+                        ExecutePlan.Goal(plan=plan_msg(scene, walk)), 60)
+    assert stale.ok and stale.value.result.error_code == ErrorCode.INVALID_GOAL
+    assert "module_1" in stale.value.result.error_message
+    start = ContactState.initial(scene)
+    start.object_latches["module_1"] = SceneLatch("module_1/bottom", "client/c5", 2)
+    replanned = TaskPlanner(scene, TaskOptions()).plan(
+        TaskGoal(1, start, target_support="servicer/s3", seed=1), Progress(60))
+    assert replanned.ok, replanned.message
+    walk = replanned.value.plan
     from rclpy.action import ActionClient
 
     client = ActionClient(ros_node, ExecutePlan, f"{executor}/execute_plan")
