@@ -9,17 +9,18 @@ from pathlib import Path
 
 import pytest
 from builtin_interfaces.msg import Duration
-from locoman_msgs.action import PlanTask
+from locoman_msgs.action import ExecutePlan, PlanTask
 from locoman_msgs.msg import (ContactState, Latch, LatchCommand, Plan, PlanStep, SceneObject,
                               Support, Violation, WrenchProfile)
-from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
+from locoman_msgs.srv import GetScene, PlanPath, SetWorldState, ValidatePlan
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from locoman_planner.errors import ErrorCode
 
 MSGS_DIR = Path(__file__).resolve().parents[1] / "src" / "locoman_msgs"
-RESULT_TYPES = [PlanTask.Result, PlanPath.Response, ValidatePlan.Response, GetScene.Response]
+RESULT_TYPES = [PlanTask.Result, PlanPath.Response, ValidatePlan.Response, GetScene.Response,
+                ExecutePlan.Result, SetWorldState.Response]
 
 
 def _sample_plan() -> Plan:

@@ -141,10 +141,10 @@ def test_the_summary_has_a_row_per_task_and_totals_of_the_completed(tmp_path):
                        motion_time=43.0, max_torque_ratio=0.51, max_wrench_ratio=0.92)]
     table = summary_table(campaign, records).splitlines()
     rows = {line.split()[0]: line for line in table[2:4]}
-    assert "completed" in rows["1"] and "10.0" in rows["1"] and "0.29" in rows["1"]
+    assert "completed" in rows["1"] and "10.0" in rows["1"] and "0.290" in rows["1"]
     assert "failed: a violation" in rows["2"]
     total = next(line for line in table if line.split()[:1] == ["total"])
     # Totals count the completed task only: its steps, times and ratios.
-    assert total.split()[1:] == ["1/2", "completed", "3", "0.5", "0.0", "2.0", "10.0", "0.29",
-                                 "0.55"]
+    assert total.split()[1:] == ["1/2", "completed", "3", "0.5", "0.0", "2.0", "10.0", "0.290",
+                                 "0.550"]
     assert "not run" in summary_table(campaign, records[:1]).splitlines()[3]

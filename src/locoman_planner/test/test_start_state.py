@@ -159,3 +159,22 @@ def test_the_generated_scene_families_load(tmp_path):
                                    scenes.beam(3, pitch=1.2, robot="mar")]):
         scene = load_scene(generated.write(tmp_path / str(k)))
         assert np.all(scene.initial.q >= scene.robot.lower)
+
+
+def test_a_base_support_is_free_or_occupied_where_the_objects_are_now(wm_scene):
+    """servicer/s4 holds module_2 in the scene file; once module_2 is on client/c2, the robot
+    may stand on s4, and not on c2."""
+    from locoman_planner.errors import ErrorCode
+    from locoman_planner.model.scene import Latch
+    from locoman_planner.model.state import build_contact_state
+
+    def stand(support, placement=None):
+        return build_contact_state(wm_scene, "ee_a", support, 1, [], [],
+                                   object_latches=placement)
+
+    refused = stand("servicer/s4")
+    assert refused.code == ErrorCode.START_STATE_INVALID and "module_2/bottom" in refused.message
+    moved = dict(wm_scene.object_latches, module_2=Latch("module_2/bottom", "client/c2", 1))
+    standing = stand("servicer/s4", moved)
+    assert standing.ok and standing.value.object_latches["module_2"].support == "client/c2"
+    assert stand("client/c2", moved).code == ErrorCode.START_STATE_INVALID

@@ -220,7 +220,7 @@ COLUMNS = ("#", "task", "outcome", "steps", "plan s", "valid. s", "exec s", "mot
 def summary_table(campaign: Campaign, records: list[TaskRecord]) -> str:
     """One row per task (its latest record; tasks not reached are "not run"): outcome,
     steps, planning, validation and execution time, the plan's duration, and the largest
-    joint torque and SI load over their limits (the margins: below 1.00 is within)."""
+    joint torque and SI load over their limits (the margins: 1.000 or below is within)."""
     latest = {r.index: r for r in records}
     rows = []
     for index, task in enumerate(campaign.tasks):
@@ -234,8 +234,8 @@ def summary_table(campaign: Campaign, records: list[TaskRecord]) -> str:
                      f"{r.planning_time:.1f}", f"{r.validation_time:.1f}" if r.validated else "",
                      f"{r.execution_time:.1f}" if r.executed else "",
                      f"{r.motion_time:.1f}" if r.steps else "",
-                     f"{r.max_torque_ratio:.2f}" if r.steps else "",
-                     f"{r.max_wrench_ratio:.2f}" if r.steps else ""))
+                     f"{r.max_torque_ratio:.3f}" if r.steps else "",
+                     f"{r.max_wrench_ratio:.3f}" if r.steps else ""))
     done = [latest[i] for i in range(len(campaign.tasks))
             if i in latest and latest[i].outcome == COMPLETED]
     rows.append(("", "total", f"{len(done)}/{len(campaign.tasks)} completed",
@@ -243,8 +243,8 @@ def summary_table(campaign: Campaign, records: list[TaskRecord]) -> str:
                  f"{sum(r.validation_time for r in done):.1f}",
                  f"{sum(r.execution_time for r in done):.1f}",
                  f"{sum(r.motion_time for r in done):.1f}",
-                 f"{max((r.max_torque_ratio for r in done), default=0.0):.2f}",
-                 f"{max((r.max_wrench_ratio for r in done), default=0.0):.2f}"))
+                 f"{max((r.max_torque_ratio for r in done), default=0.0):.3f}",
+                 f"{max((r.max_wrench_ratio for r in done), default=0.0):.3f}"))
     # The outcome column is the last free-text one: wide messages wrap the row, not the table.
     widths = [max(len(COLUMNS[i]), *(len(row[i]) for row in rows if i != 2 or len(row[i]) < 40))
               for i in range(len(COLUMNS))]
@@ -258,7 +258,7 @@ def summary_table(campaign: Campaign, records: list[TaskRecord]) -> str:
     body = [line(row) for row in rows[:-1]]
     return "\n".join([line(COLUMNS), rule, *body, rule, line(rows[-1]),
                       "torque, SI load: the largest joint torque and SI load over their limits "
-                      "along the plan (within the limits below 1.00)."])
+                      "along the plan (within the limits at 1.000 or below)."])
 
 
 def _now() -> str:

@@ -85,14 +85,19 @@ def build_contact_state(scene: Scene, grounded_end_effector: str, base_support: 
                         base_rotation_index: int, joint_names: list[str],
                         positions: list[float], held_object: str = "",
                         holding_end_effector: str = "", grasp_interface: str = "",
-                        tip_rotation_index: int = 0) -> Outcome[ContactState]:
+                        tip_rotation_index: int = 0,
+                        object_latches: dict[str, Latch] | None = None
+                        ) -> Outcome[ContactState]:
     """A contact state from plain values, as a request gives them; every id and number is
     checked. An empty ``base_support`` means the scene's initial state; empty
-    ``joint_names`` mean the initial joint positions. Objects not held stay where the scene
-    starts them."""
+    ``joint_names`` mean the initial joint positions. Objects not held are where
+    ``object_latches`` (object id -> latch) has them, by default where the scene starts
+    them; the base support must be free of them."""
     robot = scene.robot
+    placed = dict(scene.object_latches if object_latches is None else object_latches)
     if not base_support:
         state = ContactState.initial(scene)
+        state.object_latches = placed
         if grounded_end_effector and grounded_end_effector != state.grounded_end_effector:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"In the scene's initial state the grounded end effector is "
@@ -113,7 +118,7 @@ def build_contact_state(scene: Scene, grounded_end_effector: str, base_support: 
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"base_rotation_index must be 1..4, not {base_rotation_index}.")
         state = ContactState(grounded_end_effector, base_support, base_rotation_index,
-                             scene.initial.q.copy(), None, dict(scene.object_latches))
+                             scene.initial.q.copy(), None, placed)
         for latch in state.object_latches.values():
             if latch.support == base_support:
                 return Outcome.failure(ErrorCode.START_STATE_INVALID,

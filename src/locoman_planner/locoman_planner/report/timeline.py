@@ -17,7 +17,6 @@ Units: s, rad, rad/s, rad/s^2, N, N m; poses in the scene's world frame as
 
 from __future__ import annotations
 
-import dataclasses
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -231,15 +230,12 @@ def _build(scene: Scene, plan: dict) -> Timeline:
     start = _get(plan, "start", "start")
     objects = _start_objects(scene, plan, str(start.get("held_object", "")))
     joint_state = start.get("joint_state") or {}
-    # build_contact_state checks the base against the scene's placement of the objects:
-    # give it the one the plan starts in.
     built = build_contact_state(
-        scene if objects is None else dataclasses.replace(scene, object_latches=objects),
-        str(start.get("grounded_end_effector", "")), str(start.get("base_support", "")),
+        scene, str(start.get("grounded_end_effector", "")), str(start.get("base_support", "")),
         int(start.get("base_rotation_index", 0) or 0), list(joint_state.get("name", [])),
         list(joint_state.get("position", [])), str(start.get("held_object", "")),
         str(start.get("holding_end_effector", "")), str(start.get("grasp_interface", "")),
-        int(start.get("tip_rotation_index", 0) or 0))
+        int(start.get("tip_rotation_index", 0) or 0), objects)
     if not built.ok:
         raise _PlanError(f"the plan's start: {built.message}")
     events = sorted((LatchEvent(seconds_of(c.get("time_from_start"), f"latch command {i}"),

@@ -223,7 +223,7 @@ def scene_command(args) -> int:
 def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
     """Call each endpoint once and report what it answered."""
     from locoman_msgs.action import ExecutePlan, PlanTask
-    from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
+    from locoman_msgs.srv import GetScene, PlanPath, SetWorldState, ValidatePlan
 
     from locoman_planner.ros.calls import call_action, call_service
 
@@ -233,6 +233,8 @@ def status(node, namespace: str, timeout: float) -> list[EndpointReport]:
         ("get_scene", GetScene, "locoman_msgs/srv/GetScene"),
         ("plan_path", PlanPath, "locoman_msgs/srv/PlanPath"),
         ("validate_plan", ValidatePlan, "locoman_msgs/srv/ValidatePlan"),
+        # An empty world is refused (INVALID_GOAL): the world state is left as it is.
+        ("set_world_state", SetWorldState, "locoman_msgs/srv/SetWorldState"),
     ):
         outcome = call_service(node, srv_type, f"{ns}/{name}", srv_type.Request(), timeout)
         report = _report(f"{ns}/{name}", type_name, outcome, lambda answer: answer)

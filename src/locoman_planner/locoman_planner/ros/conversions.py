@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import dataclasses
 
 import numpy as np
 import pinocchio as pin
@@ -120,13 +119,10 @@ def contact_state_from_msg(scene: Scene, msg: ContactState,
     """The core's contact state from a message, every id and number checked, with the
     objects at ``objects`` (object id -> latch; None = the scene file's initial placement)
     but for the one it holds; its base support must be free of them."""
-    # build_contact_state checks the base against the scene's own placement: give it a
-    # shallow copy of the scene with the objects where they are.
-    where = scene if objects is None else dataclasses.replace(scene, object_latches=dict(objects))
     return build_contact_state(
-        where, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
+        scene, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
         list(msg.joint_state.name), list(msg.joint_state.position), msg.held_object,
-        msg.holding_end_effector, msg.grasp_interface, int(msg.tip_rotation_index))
+        msg.holding_end_effector, msg.grasp_interface, int(msg.tip_rotation_index), objects)
 
 
 def contact_state_msg(scene: Scene, state: CoreContactState) -> ContactState:

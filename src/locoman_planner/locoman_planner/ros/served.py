@@ -16,7 +16,8 @@ from locoman_planner.ros.runtime import DEFAULT_NAMESPACE
 # Every endpoint a launch starts, relative to the nodes' namespace.
 SERVICES = {"plan_path": "locoman_msgs.srv.PlanPath",
             "validate_plan": "locoman_msgs.srv.ValidatePlan",
-            "get_scene": "locoman_msgs.srv.GetScene"}
+            "get_scene": "locoman_msgs.srv.GetScene",
+            "set_world_state": "locoman_msgs.srv.SetWorldState"}
 ACTIONS = {"plan_task": "locoman_msgs.action.PlanTask",
            "execute_plan": "locoman_msgs.action.ExecutePlan"}
 
