@@ -25,6 +25,7 @@ tasks:
     goal: {task: 1, target_support: servicer/s3}
   - name: place
     validate: true
+    simulate: true
     goal: {task: 2, object_id: module_2, place_support: client/c2, seed: 3}
 """
 
@@ -43,6 +44,7 @@ def test_defaults_apply_under_each_tasks_own_options(tmp_path):
     assert walk.goal == {"seed": 7, "max_planning_time": 60, "task": 1,
                          "target_support": "servicer/s3"}
     assert place.validate is True and place.goal["seed"] == 3  # the task's own wins
+    assert (walk.simulate, place.simulate) == (False, True)
 
 
 @pytest.mark.parametrize("change, words", [

@@ -10,6 +10,7 @@ campaign against the nodes. A campaign file (YAML, see config/campaigns/):
       validate: true               # the validation layer checks the plan before it is run
       execute: true                # false: plan (and validate) only; the world stays
       time_scale: 1.0              # plan seconds per wall second when executed
+      simulate: false              # true: the joints follow the validator's physics
       goal: {seed: 1}              # PlanTask goal fields under every task's own
     tasks:
       - name: module_4 to client/c1
@@ -43,6 +44,7 @@ class CampaignTask:
     validate: bool = True
     execute: bool = True
     time_scale: float = 1.0
+    simulate: bool = False
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,7 @@ def load_campaign(path: Path | str) -> Campaign:
     name = top.string("name")
     scene = top.string("scene", "") if top.has("scene") else ""
     defaults = top.section("defaults", required=False)
-    base = {"validate": True, "execute": True, "time_scale": 1.0}
+    base = {"validate": True, "execute": True, "time_scale": 1.0, "simulate": False}
     base_goal: dict[str, Any] = {}
     if defaults is not None:
         base = _options(defaults, base)
@@ -88,15 +90,15 @@ def load_campaign(path: Path | str) -> Campaign:
         if "start" in goal:
             section.fail("a campaign task plans from the world state the previous task left: "
                          "remove its start", "goal")
-        tasks.append(CampaignTask(task_name, goal, options["validate"], options["execute"],
-                                  options["time_scale"]))
+        tasks.append(CampaignTask(task_name, goal, **options))
     return Campaign(name, scene, tuple(tasks), Path(path).resolve())
 
 
 def _options(section, base: dict[str, Any]) -> dict[str, Any]:
-    """validate, execute and time_scale as ``section`` sets them, else as in ``base``."""
+    """validate, execute, simulate and time_scale as ``section`` sets them, else as in
+    ``base``."""
     options = {key: section.boolean(key) if section.has(key) else base[key]
-               for key in ("validate", "execute")}
+               for key in ("validate", "execute", "simulate")}
     options["time_scale"] = (section.number("time_scale", low=0.0, high=1000.0, strict_low=True)
                              if section.has("time_scale") else base["time_scale"])
     return options
@@ -108,7 +110,7 @@ class TaskRecord:
     WorldState message's fields), or None when it did not execute. Ratios: largest joint
     torque and SI load over their limits along the plan; times: planning (the search, as
     the planner reports it), validation, execution (wall time of the motion), motion (the
-    plan's duration)."""
+    plan's duration); ``max_tracking_error``: rad, when executed with simulate."""
     index: int
     name: str
     outcome: str
@@ -121,6 +123,7 @@ class TaskRecord:
     motion_time: float = 0.0
     max_torque_ratio: float = 0.0
     max_wrench_ratio: float = 0.0
+    max_tracking_error: float = 0.0
     validated: bool = False
     executed: bool = False
     plan_file: str = ""

@@ -421,7 +421,8 @@ class _Runner:
                              f"no action server {name}; start the executor")
                 return
             handle = send_goal(self.node, client,
-                               ExecutePlan.Goal(plan=self.plan, time_scale=scale),
+                               ExecutePlan.Goal(plan=self.plan, time_scale=scale,
+                                                simulate=task.simulate),
                                on_feedback, self.args.timeout)
             if handle is None or not handle.accepted:
                 self._failed(record, ErrorCode.NOT_AVAILABLE,
@@ -455,6 +456,7 @@ class _Runner:
             return
         result = outcome.value.result
         record.executed = True
+        record.max_tracking_error = float(result.max_tracking_error)
         record.world = to_data(result.world)
         self.world = result.world
         if result.error_code == ErrorCode.SUCCESS and result.completed:
