@@ -26,6 +26,7 @@ class Recorder:
 
     def __init__(self, time: FakeTime) -> None:
         self.time, self.references, self.latches = time, [], []
+        self.measured = None
 
     def send_reference(self, time, q, v, a) -> None:
         self.references.append((time, np.array(q), np.array(v), np.array(a)))
@@ -33,10 +34,20 @@ class Recorder:
     def send_latch(self, command) -> None:
         self.latches.append((self.time.now, command))
 
+    def joint_positions(self):
+        return self.measured
 
-def _play(scene, plan, scale=1.0, stop_at=None):
+
+class Offset(Recorder):
+    """A real robot's stand-in: it rests 1 mrad off its last reference on every joint."""
+
+    def joint_positions(self):
+        return self.references[-1][1] + 1e-3
+
+
+def _play(scene, plan, scale=1.0, stop_at=None, robot_type=None):
     time = FakeTime()
-    robot = Recorder(time)
+    robot = (robot_type or Recorder)(time)
     outcome = play(scene, WorldState.initial(scene), plan, robot,
                    PlayOptions(time_scale=scale, max_time_scale=max(1.0, scale)),
                    time.clock, time.sleep,
@@ -61,6 +72,15 @@ def test_a_plan_played_whole_is_its_trajectory_and_ends_the_world_at_its_end(wm_
     # Every latch command, in order, none before its time.
     assert [c for _, c in robot.latches] == sorted(walk.latches, key=lambda e: e.time)
     assert all(sent >= c.time - 1e-9 for sent, c in robot.latches)
+
+
+@pytest.mark.parametrize("stop_at", [None, 0.4])
+def test_the_world_rests_where_the_robot_says_it_is(wm_scene, walk, stop_at):
+    """At the end, or stopped mid-plan, the world's joints are the robot's measured ones."""
+    stop = None if stop_at is None else stop_at * walk.trajectory.t[-1]
+    result, robot = _play(wm_scene, walk, stop_at=stop, robot_type=Offset)
+    assert result.completed == (stop_at is None)
+    assert np.abs(result.world.contact.q - (robot.references[-1][1] + 1e-3)).max() < 1e-12
 
 
 def test_half_speed_takes_twice_as_long_at_half_the_joint_speed(wm_scene, walk):

@@ -1,7 +1,7 @@
 """Playing a plan on a robot, in real time or scaled: the executor's work loop, ROS-free.
 
 The robot is reached through one small interface (``Robot``): joint references out, latch
-commands out. The simulated robot of the executor node is one implementation; a flight or
+commands out, the joint positions it rests at in. The simulated robot of the executor node is one implementation; a flight or
 ground controller is another (e.g. a JointTrajectoryController fed the references, and
 the latch commands sent to the SIs' driver). The player sends the plan's reference at its
 ``rate``, each latch command at its time, and looks for a stop request at every period:
@@ -14,6 +14,7 @@ Units: s (plan time unless said), rad, rad/s, rad/s^2.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
@@ -36,6 +37,11 @@ class Robot(Protocol):
 
     def send_latch(self, command: LatchEvent) -> None:
         """A latch or unlatch command, at the time the plan gives it."""
+
+    def joint_positions(self) -> np.ndarray | None:
+        """The measured joint positions (physical order, rad), read once the robot rests at
+        the end or after a stop; None: it rests at its last reference (a robot that follows
+        its reference exactly)."""
 
 
 @dataclass
@@ -104,7 +110,10 @@ def play(scene: Scene, world: WorldState, plan: TaskPlan, robot: Robot, options:
             break
         ticks += 1  # on a schedule: the work of a period does not slow the rate down
         sleep(max(0.0, began + ticks * period - clock()))
-    after = world.after(scene, latches, steps, end, plan.end)
+    measured = robot.joint_positions()
+    rests = plan.end if measured is None else dataclasses.replace(
+        plan.end, q=np.array(measured, dtype=float))
+    after = world.after(scene, latches, steps, end, rests)
     return Outcome.success(PlayResult(True, end, after, "", references))
 
 
@@ -124,7 +133,8 @@ def _stop(scene, world, plan, robot, options, clock, sleep, tau, sent, steps,
         robot.send_reference(asked + stop.t[k], stop.q[k], stop.v[k], stop.a[k])
         references += 1
     rest = float(stop.tau[-1]) * scale
-    after = world.at(scene, sent, steps, rest, stop.q[-1])
+    measured = robot.joint_positions()
+    after = world.at(scene, sent, steps, rest, stop.q[-1] if measured is None else measured)
     return PlayResult(False, rest, after, _executing(plan, sent, rest), references,
                       stop.duration, stop.max_acceleration_ratio)
 

@@ -92,6 +92,9 @@ class SimulatedRobot:
         self.node.publish_view(contact, self.last_q, stamp, markers=objects != self.shown)
         self.shown = objects
 
+    def joint_positions(self) -> None:
+        return None  # it rests exactly at its last reference
+
     def send_latch(self, command) -> None:
         self.contact.sent(command)
         self.node.latch_events.publish(LatchCommand(
