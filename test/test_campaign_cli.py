@@ -1,5 +1,6 @@
 """`locoman campaign` against the nodes of scripts/launch.sh: the demo's two chained tasks
-interrupted by Ctrl-C after the first one's motion, then resumed to the end from the log;
+interrupted by Ctrl-C after the first one's motion, then resumed to the end from the log
+(the second planned from exactly where the first left the robot);
 a resume refused when the world moved since; a campaign for another scene, and a task that
 fails, end with their exit codes and a logged sentence. The tests share one set of nodes
 and run in file order (the world state moves on from one to the next)."""
@@ -122,6 +123,7 @@ def test_an_interrupted_campaign_resumes_from_its_log_and_completes(nodes, runs)
     second = yaml.safe_load(sorted(plans.glob("02_*.yaml"))[0].read_text())
     assert (second["start"]["grounded_end_effector"], second["start"]["base_support"]) == \
         ("ee_b", "servicer/s3")
+    assert second["start"]["joint_state"]["position"] == after_walk["joint_state"]["position"]
 
 
 def test_a_resume_is_refused_when_the_world_moved_since_the_log(nodes, runs, tmp_path):

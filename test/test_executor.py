@@ -159,30 +159,3 @@ def test_cancel_stops_within_the_limits_where_the_world_says(executor, ros_node,
     finally:
         client.destroy()
         listener.close()
-
-
-def test_the_next_goal_plans_from_where_the_executed_plan_ended(tmp_path, ros_node, scene,
-                                                                walk):
-    """With the nodes of scripts/launch.sh: execute the walk to servicer/s3, then a goal with
-    no start plans from there (ee_b on s3), not from the scene file's start."""
-    from locoman_msgs.action import PlanTask
-    from ros_harness import NODES, Launched
-
-    nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/chain")
-    try:
-        assert wait_for(lambda: all(nodes.ready_count("chain", n) for n in NODES), 90), \
-            nodes.output()
-        done = call_action(ros_node, ExecutePlan, "/chain/execute_plan",
-                           ExecutePlan.Goal(plan=plan_msg(scene, walk)), 60)
-        assert done.ok and done.value.result.completed, done.message
-        goal = PlanTask.Goal(task=1, target_support="client/c5", seed=1)
-        planned = call_action(ros_node, PlanTask, "/chain/plan_task", goal, 120)
-        assert planned.ok, planned.message
-        result = planned.value.result
-        assert result.error_code == ErrorCode.SUCCESS, result.error_message
-        start = result.plan.start
-        assert (start.grounded_end_effector, start.base_support) == ("ee_b", "servicer/s3")
-        assert np.abs(np.array(start.joint_state.position)
-                      - np.array(done.value.result.world.robot.joint_state.position)).max() == 0
-    finally:
-        nodes.stop()
