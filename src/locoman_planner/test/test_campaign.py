@@ -150,3 +150,8 @@ def test_the_summary_has_a_row_per_task_and_totals_of_the_completed(tmp_path):
     assert total.split()[1:] == ["1/2", "completed", "3", "0.5", "0.0", "2.0", "10.0", "0.290",
                                  "0.550"]
     assert "not run" in summary_table(campaign, records[:1]).splitlines()[3]
+    # A ratio just within its limit is not rounded onto it, nor one just over it.
+    records[0].max_wrench_ratio = 0.99981
+    assert "0.9998" in summary_table(campaign, records[:1]).splitlines()[2]
+    records[0].max_wrench_ratio = 1.0004
+    assert "1.0004" in summary_table(campaign, records[:1]).splitlines()[2]

@@ -57,7 +57,11 @@ class Campaign:
     @property
     def digest(self) -> str:
         """What the log is checked against on resume: the tasks, their goals and options."""
-        text = json.dumps([asdict(t) for t in self.tasks], sort_keys=True)
+        # Options at their defaults are left out: a log outlives the options added since.
+        defaults = CampaignTask("", {})
+        text = json.dumps([{k: v for k, v in asdict(t).items()
+                            if k in ("name", "goal") or v != getattr(defaults, k)}
+                           for t in self.tasks], sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -237,8 +241,8 @@ def summary_table(campaign: Campaign, records: list[TaskRecord]) -> str:
                      f"{r.planning_time:.1f}", f"{r.validation_time:.1f}" if r.validated else "",
                      f"{r.execution_time:.1f}" if r.executed else "",
                      f"{r.motion_time:.1f}" if r.steps else "",
-                     f"{r.max_torque_ratio:.3f}" if r.steps else "",
-                     f"{r.max_wrench_ratio:.3f}" if r.steps else ""))
+                     _ratio(r.max_torque_ratio) if r.steps else "",
+                     _ratio(r.max_wrench_ratio) if r.steps else ""))
     done = [latest[i] for i in range(len(campaign.tasks))
             if i in latest and latest[i].outcome == COMPLETED]
     rows.append(("", "total", f"{len(done)}/{len(campaign.tasks)} completed",
@@ -246,8 +250,8 @@ def summary_table(campaign: Campaign, records: list[TaskRecord]) -> str:
                  f"{sum(r.validation_time for r in done):.1f}",
                  f"{sum(r.execution_time for r in done):.1f}",
                  f"{sum(r.motion_time for r in done):.1f}",
-                 f"{max((r.max_torque_ratio for r in done), default=0.0):.3f}",
-                 f"{max((r.max_wrench_ratio for r in done), default=0.0):.3f}"))
+                 _ratio(max((r.max_torque_ratio for r in done), default=0.0)),
+                 _ratio(max((r.max_wrench_ratio for r in done), default=0.0))))
     # The outcome column is the last free-text one: wide messages wrap the row, not the table.
     widths = [max(len(COLUMNS[i]), *(len(row[i]) for row in rows if i != 2 or len(row[i]) < 40))
               for i in range(len(COLUMNS))]
@@ -262,6 +266,13 @@ def summary_table(campaign: Campaign, records: list[TaskRecord]) -> str:
     return "\n".join([line(COLUMNS), rule, *body, rule, line(rows[-1]),
                       "torque, SI load: the largest joint torque and SI load over their limits "
                       "along the plan (within the limits at 1.000 or below)."])
+
+
+def _ratio(value: float) -> str:
+    """A ratio to its limit, 3 decimals; 4 where 3 would round it onto the limit (0.9998 is
+    within, 1.0004 is not)."""
+    text = f"{value:.3f}"
+    return f"{value:.4f}" if text == "1.000" and value != 1.0 else text
 
 
 def _now() -> str:
