@@ -32,8 +32,11 @@ def locoman(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
 
 
 def start_locoman(*args: str) -> subprocess.Popen:
+    # SIGINT as a terminal gives it, even when the tests run in the background (which starts
+    # them with SIGINT ignored, and Python then raises no KeyboardInterrupt).
     return subprocess.Popen([LOCOMAN, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=ROOT)
+                            text=True, cwd=ROOT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def wait_for_feedback(proc: subprocess.Popen, timeout: float = 90.0) -> str:
