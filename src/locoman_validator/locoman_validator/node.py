@@ -22,14 +22,13 @@ from dataclasses import fields
 
 import numpy as np
 from geometry_msgs.msg import Wrench
-from locoman_msgs.msg import Violation, WorldState, WrenchProfile
+from locoman_msgs.msg import Violation, WrenchProfile
 from locoman_msgs.srv import ValidatePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.ros.conversions import plan_start_from_msg, world_contact_from_msg
+from locoman_planner.ros.conversions import plan_start_from_msg
 from locoman_planner.ros.durations import duration_msg, seconds
 from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
                                             declare_float, declare_string, load_scene_parameter)
@@ -86,10 +85,7 @@ class ValidatorNode(LocomanNode):
         # The world plans are checked in: the latest world state's object placement, the
         # scene file's until one came.
         self._world = dict(self.scene.object_latches)
-        self._world_subscription = self.create_subscription(
-            WorldState, "world_state", self._on_world,
-            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-            callback_group=MutuallyExclusiveCallbackGroup())
+        self.follow_world_state(self.scene, self._on_world)
         self._service = self.create_service(
             ValidatePlan, "validate_plan", self._validate,
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -102,12 +98,8 @@ class ValidatorNode(LocomanNode):
             f.name: (int(values[f.name]) if isinstance(getattr(defaults, f.name), int)
                      else float(values[f.name])) for f in fields(ValidationOptions)})
 
-    def _on_world(self, message: WorldState) -> None:
-        state = world_contact_from_msg(self.scene, message)
-        if not state.ok:
-            self.get_logger().warning(f"world state ignored: {state.message}")
-            return
-        self._world = state.value.object_latches  # one assignment: a request reads it once
+    def _on_world(self, state, _message) -> None:
+        self._world = state.object_latches  # one assignment: a request reads it once
 
     def _validate(self, request: ValidatePlan.Request, response: ValidatePlan.Response):
         with self.working():

@@ -29,11 +29,9 @@ import threading
 import time
 
 from locoman_msgs.action import PlanTask
-from locoman_msgs.msg import WorldState
 from locoman_msgs.srv import GetScene, ValidatePlan
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
@@ -43,7 +41,7 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import (fill_scene_response, graph_msg, plan_msg,
-                                             task_goal_from_msg, world_contact_from_msg)
+                                             task_goal_from_msg)
 from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
                                             declare_float, declare_int, declare_string,
                                             load_scene_parameter)
@@ -131,10 +129,7 @@ class ContactPlannerNode(LocomanNode):
         # has come; until then from the scene file's initial state.
         self._world = None
         self._world_message = None  # the same, as it came (for get_scene)
-        self._world_subscription = self.create_subscription(
-            WorldState, "world_state", self._on_world,
-            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-            callback_group=MutuallyExclusiveCallbackGroup())
+        self.follow_world_state(self.scene, self._on_world)
         self._scene_service = self.create_service(
             GetScene, "get_scene", self._get_scene,
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -158,13 +153,9 @@ class ContactPlannerNode(LocomanNode):
         self._options = options
         self._validation = (values["validation_reserve"], values["validation_timeout"])
 
-    def _on_world(self, message: WorldState) -> None:
-        state = world_contact_from_msg(self.scene, message)
-        if not state.ok:
-            self.get_logger().warning(f"world state ignored: {state.message}")
-            return
+    def _on_world(self, state, message) -> None:
         # One assignment each: a goal reads _world once, get_scene _world_message once.
-        self._world = state.value
+        self._world = state
         self._world_message = message
 
     def _on_goal(self, _goal: PlanTask.Goal) -> GoalResponse:

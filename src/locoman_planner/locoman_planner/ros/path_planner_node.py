@@ -15,16 +15,13 @@ from __future__ import annotations
 
 import math
 
-from locoman_msgs.msg import WorldState
 from locoman_msgs.srv import PlanPath
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
-from locoman_planner.ros.conversions import (contact_state_from_msg, trajectory_msg,
-                                             world_contact_from_msg)
+from locoman_planner.ros.conversions import contact_state_from_msg, trajectory_msg
 from locoman_planner.ros.parameters import (apply_parameter_changes, declare_float,
                                             declare_string, load_scene_parameter)
 from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
@@ -54,10 +51,7 @@ class PathPlannerNode(LocomanNode):
         apply_parameter_changes(self, self._apply)
         # Where the objects are: the latest world state's, the scene file's until one came.
         self._objects = dict(self.scene.object_latches)
-        self._world_subscription = self.create_subscription(
-            WorldState, "world_state", self._on_world,
-            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
-            callback_group=MutuallyExclusiveCallbackGroup())
+        self.follow_world_state(self.scene, self._on_world)
         self._service = self.create_service(
             PlanPath, "plan_path", self._plan_path,
             callback_group=MutuallyExclusiveCallbackGroup())
@@ -66,14 +60,10 @@ class PathPlannerNode(LocomanNode):
     def _apply(self, values: dict) -> None:
         self.max_planning_time = float(values["max_planning_time"])
 
-    def _on_world(self, message: WorldState) -> None:
-        state = world_contact_from_msg(self.scene, message)
-        if not state.ok:
-            self.get_logger().warning(f"world state ignored: {state.message}")
-            return
+    def _on_world(self, state, _message) -> None:
         # The world's held object is on no support: a request that holds nothing finds
         # it nowhere (the request's start says what the robot holds).
-        self._objects = state.value.object_latches  # one assignment: a request reads it once
+        self._objects = state.object_latches  # one assignment: a request reads it once
 
     def _planner(self, jerk_limited: bool) -> PathPlanner:
         if jerk_limited not in self._planners:

@@ -92,6 +92,29 @@ class LocomanNode(Node):
     def shutting_down(self, what: str) -> Outcome:
         return Outcome.failure(ErrorCode.NOT_AVAILABLE, SHUTTING_DOWN.format(what=what))
 
+    def follow_world_state(self, scene, take: Callable) -> None:
+        """Subscribe to world_state (transient local: the latest one comes at once). Each one
+        of ``scene`` goes to ``take(state, message)``, ``state`` the core's contact state with
+        the objects where it has them; another scene's, or one that does not fit the scene,
+        is ignored with the reason logged."""
+        from locoman_msgs.msg import WorldState
+        from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+
+        from locoman_planner.ros.conversions import world_contact_from_msg
+
+        def on_world(message: WorldState) -> None:
+            state = world_contact_from_msg(scene, message)
+            if not state.ok:
+                self.get_logger().warning(f"world state ignored: {state.message}")
+                return
+            take(state.value, message)
+
+        self._world_subscription = self.create_subscription(
+            WorldState, "world_state", on_world,
+            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+            callback_group=MutuallyExclusiveCallbackGroup())
+
 
 def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None) -> int:
     """Create the node and spin it on a multi-threaded executor until SIGINT/SIGTERM (or the
