@@ -1,7 +1,8 @@
 """`locoman campaign` against the nodes of scripts/launch.sh: the demo's two chained tasks
 interrupted by Ctrl-C after the first one's motion, then resumed to the end from the log
 (the second planned from exactly where the first left the robot);
-a resume refused when the world moved since; a campaign for another scene, and a task that
+a resume refused when the world moved since, and one after the executor restarted that
+sets the logged world again; a campaign for another scene, and a task that
 fails, end with their exit codes and a logged sentence. The tests share one set of nodes
 and run in file order (the world state moves on from one to the next)."""
 
@@ -136,3 +137,24 @@ def test_a_resume_is_refused_when_the_world_moved_since_the_log(nodes, runs, tmp
     assert run.returncode == BAD_INPUT, run.stderr
     assert "the world is not where the log's last motion left it" in run.stderr
     assert len(tasks_of(log)) == 1  # nothing was run or logged
+
+
+def test_a_resume_after_the_executor_restarted_restores_the_logged_world(nodes, runs, tmp_path):
+    """The executor dies and is started again (scripts/launch.sh respawns it) with the scene
+    file's world; the campaign resumes after the walk: the world the log's last motion left
+    is set again, and the place is planned and executed from there."""
+    import os
+
+    lines = (runs / "demo.jsonl").read_text().splitlines()
+    first_task = next(i for i, line in enumerate(lines) if json.loads(line)["event"] == "task")
+    log = tmp_path / "after_walk.jsonl"
+    log.write_text("\n".join(lines[:first_task + 1]) + "\n")
+    os.kill(nodes.nodes()["executor"], signal.SIGKILL)
+    assert wait_for(lambda: nodes.ready_count(NAMESPACE, "executor") >= 2, 60), nodes.output()
+    run = campaign(str(CAMPAIGNS / "mosar_walk_and_place.yaml"), "--log", str(log), "--resume")
+    assert run.returncode == DONE, run.stderr
+    assert "the executor had started afresh" in run.stderr
+    assert "2 of 2 tasks completed" in run.stdout
+    placed = tasks_of(log)[-1]
+    assert placed["index"] == 1 and placed["outcome"] == COMPLETED
+    assert placed["world"]["revision"] == 2  # restored (1), then the place executed (2)
