@@ -155,3 +155,23 @@ def test_the_summary_has_a_row_per_task_and_totals_of_the_completed(tmp_path):
     assert "0.9998" in summary_table(campaign, records[:1]).splitlines()[2]
     records[0].max_wrench_ratio = 1.0004
     assert "1.0004" in summary_table(campaign, records[:1]).splitlines()[2]
+
+
+def test_progress_off_a_terminal_is_a_line_per_phase_and_one_per_task_ended(capsys):
+    from locoman_planner.ros.campaign_progress import ProgressBars, record_line
+
+    bars = ProgressBars(2)
+    bars.live = False
+    for phase, fraction in (("planning", 0.0), ("planning", 0.0), ("validation (1.0 s)", 0.0),
+                            ("executing 1.0/4.0 s", 0.25), ("executing 2.0/4.0 s", 0.5)):
+        bars.show(0, 0, "walk", phase, fraction)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == ["task 1/2 walk: planning", "task 1/2 walk: validation (1.0 s)",
+                     "task 1/2 walk: executing 1.0/4.0 s"]
+    done = record_line(_record(0, steps=3, planning_time=0.5, validated=True,
+                               validation_time=0.4, executed=True, motion_time=10.3,
+                               execution_time=2.1), 2)
+    assert done == ("task 1/2 task 0: completed (3 steps, planned in 0.5 s, validated in "
+                    "0.4 s, 10.3 s of motion executed in 2.1 s)")
+    failed = record_line(_record(1, FAILED, error_code=3, message="No object 'x'."), 2)
+    assert failed == "task 2/2 task 1: failed: UNKNOWN_OBJECT: No object 'x'."

@@ -25,7 +25,9 @@ from locoman_planner.execution.campaign import (COMPLETED, FAILED, STOPPED, Camp
                                                 last_world, load_campaign, resume_point,
                                                 summary_table)
 from locoman_planner.model.config import ConfigError
+from locoman_planner.ros.campaign_progress import ProgressBars, record_line
 from locoman_planner.ros.cli import Terminated
+from locoman_planner.ros.durations import seconds
 
 # Exit codes: as `locoman plan`'s (ros/cli.py), for a campaign.
 DONE, TASK_FAILED, BAD_INPUT, NO_SERVER, INTERRUPTED, TERMINATED = 0, 1, 2, 3, 130, 143
@@ -78,53 +80,6 @@ class _Stop:
 
     def restore(self) -> None:
         signal.signal(signal.SIGINT, self._previous)
-
-
-class _Bars:
-    """Two progress lines on stderr: the campaign's and the task's (redrawn in place on a
-    terminal; elsewhere a line per phase)."""
-
-    WIDTH = 24
-
-    def __init__(self, total: int) -> None:
-        self.total, self.live, self.drawn = total, sys.stderr.isatty(), False
-        self.lines, self.phase = ("", ""), ""
-
-    @classmethod
-    def bar(cls, fraction: float) -> str:
-        filled = int(round(max(0.0, min(1.0, fraction)) * cls.WIDTH))
-        return "#" * filled + "-" * (cls.WIDTH - filled)
-
-    def show(self, done: int, index: int, name: str, phase: str, fraction: float) -> None:
-        top = (f"campaign [{self.bar((done + fraction) / self.total)}] "
-               f"{done}/{self.total} tasks done")
-        task = f"task {index + 1}/{self.total} {name}: [{self.bar(fraction)}] {phase}"
-        if self.live:
-            self.lines = (top, task)
-            self._draw()
-        elif phase.split()[0] != self.phase:  # elsewhere, a line as each phase starts
-            print(f"task {index + 1}/{self.total} {name}: {phase}", file=sys.stderr, flush=True)
-        self.phase = phase.split()[0]
-
-    def say(self, text: str) -> None:
-        """A line that stays (above the bars on a terminal)."""
-        sys.stdout.flush()
-        self.clear()
-        print(text, file=sys.stderr, flush=True)
-        if self.live and self.lines[0]:
-            self._draw()
-
-    def clear(self) -> None:
-        if self.drawn:
-            sys.stderr.write("\r\x1b[2K\n\x1b[2K\x1b[1A\r")
-            sys.stderr.flush()
-            self.drawn = False
-
-    def _draw(self) -> None:
-        top, task = self.lines
-        sys.stderr.write(f"\r\x1b[2K{top[:160]}\n\x1b[2K{task[:160]}\x1b[1A\r")
-        sys.stderr.flush()
-        self.drawn = True
 
 
 def campaign_command(node, args) -> int:
@@ -186,7 +141,7 @@ class _Runner:
         self.node, self.args, self.campaign, self.goals = node, args, campaign, goals
         self.log, self.records = log, records
         self.namespace = args.namespace.rstrip("/")
-        self.bars = _Bars(len(campaign.tasks))
+        self.bars = ProgressBars(len(campaign.tasks))
         self.world = None  # the latest WorldState message from the executor
         self.plan = None  # the plan of the task being run
         self.interrupted = 0  # INTERRUPTED or TERMINATED once a task was stopped at once
@@ -286,7 +241,7 @@ class _Runner:
                 record = self._task(index, stop)
                 self.log.append(record)
                 self.records.append(record)
-                self.bars.say(_record_line(record, len(campaign.tasks)))
+                self.bars.say(record_line(record, len(campaign.tasks)))
                 if record.outcome == FAILED:
                     code = NO_SERVER if record.error_code == ErrorCode.NOT_AVAILABLE \
                         else TASK_FAILED
@@ -373,7 +328,7 @@ class _Runner:
             return self._failed(record, result.error_code, result.error_message)
         plan = result.plan
         record.steps = len(plan.steps)
-        record.motion_time = _seconds(plan.trajectory.points[-1].time_from_start)
+        record.motion_time = seconds(plan.trajectory.points[-1].time_from_start)
         record.max_torque_ratio = float(plan.max_torque_ratio)
         record.max_wrench_ratio = float(plan.max_wrench_ratio)
         record.validated = bool(goal.validate)
@@ -470,19 +425,6 @@ class _Runner:
         return False
 
 
-def _record_line(record: TaskRecord, total: int) -> str:
-    head = f"task {record.index + 1}/{total} {record.name}: {record.outcome}"
-    if record.outcome != COMPLETED:
-        return f"{head}: {_code(record.error_code)}: {record.message}"
-    parts = [f"{record.steps} steps", f"planned in {record.planning_time:.1f} s"]
-    if record.validated:
-        parts.append(f"validated in {record.validation_time:.1f} s")
-    if record.executed:
-        parts.append(f"{record.motion_time:.1f} s of motion executed in "
-                     f"{record.execution_time:.1f} s")
-    return f"{head} ({', '.join(parts)})"
-
-
 def _world_difference(now, expected) -> str:
     """How the world state message ``now`` differs from ``expected`` (a sentence, "" if
     alike): the robot's grounding, grasp, joints and every latched pair."""
@@ -505,17 +447,6 @@ def _world_difference(now, expected) -> str:
     if list(a.joint_state.name) != list(b.joint_state.name) or gap > 1e-6:
         return f"the joints are {gap:.3g} rad from the log's."
     return ""
-
-
-def _seconds(duration) -> float:
-    return duration.sec + duration.nanosec * 1e-9
-
-
-def _code(code: int) -> str:
-    try:
-        return ErrorCode(code).name
-    except ValueError:
-        return str(code)
 
 
 def _fail(message: str, code: int) -> int:
