@@ -12,6 +12,7 @@ clients, the executor stops and the process exits 0: within 2 s of the signal.
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import hashlib
 import os
 import signal
@@ -161,6 +162,7 @@ def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None
         return 1
     finally:
         started.set()  # a late signal must not raise inside the clean-up
+        _exit_if_stuck()
         if executor is not None:
             executor.shutdown(timeout_sec=0)
         if spinner is not None:
@@ -170,6 +172,18 @@ def run_node(make_node: Callable[[], LocomanNode], args: list[str] | None = None
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+# s the clean-up after a node's end may take before the process exits anyway: the DDS
+# teardown has been seen to hang (once in several runs, after a node that could not start).
+CLEANUP_GRACE = 5.0
+
+
+def _exit_if_stuck() -> None:
+    """If the clean-up and the interpreter's exit have not ended the process CLEANUP_GRACE s
+    from now, print where every thread is and exit with status 1. faulthandler's watchdog is
+    a thread of its own that needs no Python lock, so a hang inside C code cannot hold it."""
+    faulthandler.dump_traceback_later(CLEANUP_GRACE, exit=True)
 
 
 def _spin(executor: MultiThreadedExecutor) -> None:
