@@ -5,9 +5,11 @@ urdf: ../../urdf/mirror_mar.urdf
 end_effectors:
   - {id: ee_l, link: ee_l, interface_link: ee_l_si, si_type: hotdock, groundable: true}
   - {id: ee_r, link: ee_r, interface_link: ee_r_si, si_type: hotdock, groundable: true}
-  # The torso EE manipulates; the paper's operating modes never ground the torso.
+  # The torso EE manipulates; the paper's operating modes never ground the torso. Beyond
+  # the paper (carrying_base), it grounds the robot while an arm carries a tile: in the
+  # walk of a pick-relocate-place and in the dual-arm mode.
   - {id: torso_ee, link: torso_ee, interface_link: torso_ee_si, si_type: hotdock,
-     groundable: false}
+     groundable: false, carrying_base: true}
 acceleration_limits:
   default: 0.5  # rad/s^2 (ASSUMPTION, as the WM)
 si_load_limits:

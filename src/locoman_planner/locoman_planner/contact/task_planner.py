@@ -33,6 +33,12 @@ from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 from locoman_planner.motion.timing import Trajectory
 
 LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK = 1, 2, 3
+# Beyond the paper (issue 14): carry the object while walking; two arms, two objects.
+PICK_RELOCATE_PLACE_TASK, DUAL_ARM_TASK = 4, 5
+PAPER_TASKS = (LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK)
+TASK_NAMES = {LOCOMOTION_TASK: "LOCOMOTION", MANIPULATION_TASK: "MANIPULATION",
+              LOCO_MANIPULATION_TASK: "LOCO_MANIPULATION",
+              PICK_RELOCATE_PLACE_TASK: "PICK_RELOCATE_PLACE", DUAL_ARM_TASK: "DUAL_ARM_MANIPULATION"}
 
 
 @dataclass(order=True, frozen=True)
@@ -64,6 +70,11 @@ class TaskGoal:
     place_support: str = ""
     place_rotation_index: int = 0
     end_effector: str = ""
+    # DUAL_ARM_MANIPULATION's second object, moved by the other arm at the same time.
+    second_object_id: str = ""
+    second_grasp_interface: str = ""
+    second_place_support: str = ""
+    second_place_rotation_index: int = 0
     w_vertex: float = 0.0
     w_edge: float = 0.0
     w_locomotion: float = 0.0
@@ -132,11 +143,13 @@ class TaskPlanner:
 
     def check_goal(self, goal: TaskGoal) -> Outcome[TaskGoal]:
         """The goal with defaults filled in, or INVALID_GOAL / an UNKNOWN_* code."""
-        if goal.task not in (LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK):
+        if goal.task not in TASK_NAMES:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"task must be LOCOMOTION (1), MANIPULATION (2) or "
-                                   f"LOCO_MANIPULATION (3), not {goal.task}.")
-        for name in ("target_rotation_index", "place_rotation_index"):
+                                   "task must be " + ", ".join(f"{n} ({k})" for k, n in
+                                                               TASK_NAMES.items())
+                                   + f", not {goal.task}.")
+        for name in ("target_rotation_index", "place_rotation_index",
+                     "second_place_rotation_index"):
             if getattr(goal, name) not in (0, *ROTATION_INDICES):
                 return Outcome.failure(ErrorCode.INVALID_GOAL,
                                        f"{name} must be 0 (any) or 1..4, not {getattr(goal, name)}.")
@@ -155,6 +168,13 @@ class TaskPlanner:
         goal.w_manipulation = goal.w_manipulation or self.options.w_manipulation
         goal.max_planning_time = goal.max_planning_time or self.options.max_planning_time
         ees = self.robot.end_effectors
+        grounded = ees.get(goal.start.grounded_end_effector)
+        if goal.task in PAPER_TASKS and grounded is not None and not grounded.groundable:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"The robot stands on {grounded.id}, which grounds it only "
+                                   f"while an arm carries an object; {TASK_NAMES[goal.task]} "
+                                   "starts standing on a walking end effector (plan "
+                                   "PICK_RELOCATE_PLACE or DUAL_ARM_MANIPULATION from here).")
         for name in ("target_end_effector", "end_effector"):
             ee = getattr(goal, name)
             if ee and ee not in ees:
@@ -198,6 +218,14 @@ class TaskPlanner:
             return self._locomotion(goal, progress)
         if goal.task == MANIPULATION_TASK:
             return self._manipulation(goal, progress)
+        # The modes beyond the paper build on this planner's parts (imported here: they
+        # import this module).
+        if goal.task == PICK_RELOCATE_PLACE_TASK:
+            from locoman_planner.contact.carry import plan_pick_relocate_place
+            return plan_pick_relocate_place(self, goal, progress)
+        if goal.task == DUAL_ARM_TASK:
+            from locoman_planner.contact.dual_arm import plan_dual_arm
+            return plan_dual_arm(self, goal, progress)
         return self._loco_manipulation(goal, progress)
 
     # --- a goal the start already meets ------------------------------------------------
@@ -221,14 +249,22 @@ class TaskPlanner:
                         f"{goal.target_support} (rotation index {start.base_rotation_index}); "
                         "the plan is empty.")
             return ""
-        latch = start.object_latches.get(goal.object_id)
-        obj = self.scene.objects.get(goal.object_id)
-        if latch is None or obj is None or latch.support != goal.place_support \
-                or goal.place_rotation_index not in (0, latch.rotation_index) \
-                or (goal.grasp_interface and goal.grasp_interface not in obj.interfaces):
-            return ""  # (an unknown grasp SI is reported as usual)
-        return (f"Nothing to do: {goal.object_id} is already on {goal.place_support} "
-                f"(rotation index {latch.rotation_index}); the plan is empty.")
+        moves = [(goal.object_id, goal.place_support, goal.place_rotation_index,
+                  goal.grasp_interface)]
+        if goal.task == DUAL_ARM_TASK:
+            moves.append((goal.second_object_id, goal.second_place_support,
+                          goal.second_place_rotation_index, goal.second_grasp_interface))
+        placed = []
+        for object_id, place_support, place_rotation_index, grasp_interface in moves:
+            latch = start.object_latches.get(object_id)
+            obj = self.scene.objects.get(object_id)
+            if latch is None or obj is None or latch.support != place_support \
+                    or place_rotation_index not in (0, latch.rotation_index) \
+                    or (grasp_interface and grasp_interface not in obj.interfaces):
+                return ""  # (an unknown grasp SI is reported as usual)
+            placed.append(f"{object_id} is already on {place_support} (rotation index "
+                          f"{latch.rotation_index})")
+        return f"Nothing to do: {' and '.join(placed)}; the plan is empty."
 
     def _empty_result(self, goal: TaskGoal) -> TaskResult:
         """The plan of doing nothing: no steps, no latch commands, and a trajectory of one

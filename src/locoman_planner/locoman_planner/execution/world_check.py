@@ -112,7 +112,7 @@ def _check_latches(scene: Scene, latches: list[tuple[str, str, int]]) -> Outcome
 
 def _contact(scene: Scene, robot: RobotFields, latches: _Latches) -> Outcome[ContactState]:
     ees, ground = scene.robot.end_effectors, robot.grounded_end_effector
-    if ground not in ees or not ees[ground].groundable:
+    if ground not in ees or not ees[ground].can_ground:
         return _refuse(f"{ground!r} is not an end effector of {scene.robot.name} that can be "
                        f"grounded (it has {', '.join(ees)}).")
     if robot.base_support not in scene.supports:

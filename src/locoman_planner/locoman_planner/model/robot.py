@@ -51,7 +51,15 @@ class EndEffector:
     link: str  # URDF link of the end effector body
     interface_link: str  # URDF link of its SI frame
     si_type: str
-    groundable: bool
+    groundable: bool  # can stand on a support in every mode (a walking foot)
+    # Can ground the robot only in the modes where another end effector carries an object
+    # (PICK_RELOCATE_PLACE's walk, DUAL_ARM_MANIPULATION): the MAR's torso. Such an end
+    # effector never grounds the paper's tasks.
+    carrying_base: bool = False
+
+    @property
+    def can_ground(self) -> bool:
+        return self.groundable or self.carrying_base
 
 
 @dataclass
@@ -73,7 +81,8 @@ def load_robot_config(path: Path) -> RobotConfig:
     for section in top.sections("end_effectors"):
         end_effectors.append(EndEffector(
             section.string("id"), section.string("link"), section.string("interface_link"),
-            section.string("si_type"), section.boolean("groundable", True)))
+            section.string("si_type"), section.boolean("groundable", True),
+            section.boolean("carrying_base", False)))
         section.done()
     unique_ids(end_effectors, "end effector", top, "end_effectors")
     accelerations = top.section("acceleration_limits")

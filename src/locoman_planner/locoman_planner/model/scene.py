@@ -226,7 +226,7 @@ def load_scene(path: Path | str, check_start: bool = True) -> Scene:
     if ee not in robot.end_effectors:
         start.fail(f"{robot.name} has no end effector {ee!r} (it has "
                    f"{', '.join(robot.end_effectors)})", "grounded_end_effector")
-    if not robot.end_effectors[ee].groundable:
+    if not robot.end_effectors[ee].can_ground:
         start.fail(f"end effector {ee!r} cannot be grounded", "grounded_end_effector")
     base = start.string("base_support")
     if base not in support_ids:

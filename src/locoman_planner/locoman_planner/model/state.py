@@ -108,7 +108,7 @@ def build_contact_state(scene: Scene, grounded_end_effector: str, base_support: 
             return Outcome.failure(ErrorCode.UNKNOWN_END_EFFECTOR,
                                    f"{robot.name} has no end effector {grounded_end_effector!r} "
                                    f"(it has {', '.join(robot.end_effectors)}).")
-        if not robot.end_effectors[grounded_end_effector].groundable:
+        if not robot.end_effectors[grounded_end_effector].can_ground:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"{grounded_end_effector} cannot be grounded.")
         if base_support not in scene.supports:

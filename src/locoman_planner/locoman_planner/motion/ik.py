@@ -61,10 +61,12 @@ def chain_reach(rooted: RootedModel, link: str) -> float:
 
 def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray,
              options: IkOptions, rng: np.random.Generator,
-             accept: Callable[[np.ndarray], bool] | None = None) -> Outcome[np.ndarray]:
+             accept: Callable[[np.ndarray], bool] | None = None,
+             movable: np.ndarray | None = None) -> Outcome[np.ndarray]:
     """Joint positions that put ``link``'s frame at ``target`` (in the universe).
 
-    Only the joints between the root and ``link`` move; the others keep ``q_seed``'s values.
+    Only the joints between the root and ``link`` move (of those, only the model q indices
+    ``movable`` when given); the others keep ``q_seed``'s values.
     ``accept`` (e.g. "collision-free") can reject a converged solution; the search then goes
     on from the next start. Returns NO_IK_SOLUTION when no start converges to an accepted
     solution within the limits.
@@ -73,6 +75,8 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
     data = model.createData()
     frame = rooted.frame_id(link)
     chain = rooted.chain_q_indices(link)
+    if movable is not None:
+        chain = np.intersect1d(chain, movable)
     distance = float(np.linalg.norm(target.translation))
     reach = chain_reach(rooted, link)
     if distance > reach + options.position_tolerance:
