@@ -125,15 +125,25 @@ class LocomotionPlanner:
     with the same seed plans the same, so later searches reuse it."""
 
     def __init__(self, paths: PathPlanner, options: LocomotionOptions,
-                 step_cache: dict | None = None) -> None:
+                 step_cache: dict | None = None, carrying: str = "",
+                 carry_posture: np.ndarray | None = None) -> None:
         self.paths = paths
         self.scene = paths.scene
         self.robot = paths.robot
         self.options = options
         self.step_cache = step_cache
+        # The end effector that holds an object all along the walk ("" = none): it does not
+        # walk and its arm keeps its posture; a carrying base (the MAR's torso) walks instead.
+        self.carrying = carrying
+        # Where the carrying arm holds the object while walking (PathRequest.held_posture):
+        # the first step brings it there. None: where it is at the start.
+        self.carry_posture = carry_posture
 
     def _walkers(self) -> list[str]:
-        return [e.id for e in self.robot.end_effectors.values() if e.groundable]
+        if not self.carrying:
+            return [e.id for e in self.robot.end_effectors.values() if e.groundable]
+        return [e.id for e in self.robot.end_effectors.values()
+                if e.can_ground and e.id != self.carrying]
 
     def plan(self, start: ContactState, target: str, target_rotation_index: int,
              target_end_effector: str, seed: int, progress: Progress,
@@ -148,8 +158,11 @@ class LocomotionPlanner:
         scene = self.scene
         walkers = self._walkers()
         if len(walkers) < 2:
+            carrying = (f" while {self.carrying} holds an object (it cannot walk, and no other "
+                        "end effector can ground the robot in its place)") if self.carrying else ""
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
-                                   f"{self.robot.name} has fewer than two end effectors to walk on.")
+                                   f"{self.robot.name} has fewer than two end effectors to walk "
+                                   f"on{carrying}.")
         goal_position = scene.supports[target].pose.translation
 
         def acceptable(ee: str, r: int) -> bool:
@@ -318,7 +331,9 @@ class LocomotionPlanner:
             moving_end_effector=parent.other, cartesian_approach=True,
             max_planning_time=min(self.options.step_planning_time, progress.remaining()),
             seed=seed_for(seed, state.grounded_end_effector, state.base_support, support_id,
-                          str(r)))
+                          str(r)),
+            hold_still=(self.carrying,) if self.carrying else (),
+            held_posture=self.carry_posture)
 
     def _bound(self, parent: _Node, support_id: str, r: int, seed: int,
                progress: Progress) -> float | None:

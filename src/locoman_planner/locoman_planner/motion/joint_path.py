@@ -94,8 +94,12 @@ MotionCheck = Callable[[np.ndarray, np.ndarray], bool]
 def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goal: np.ndarray,
                     is_valid: Callable[[np.ndarray], bool], options: RrtOptions, seed: int,
                     should_stop: Callable[[], bool] | None = None,
-                    motion_is_valid: MotionCheck | None = None) -> Outcome[np.ndarray]:
+                    motion_is_valid: MotionCheck | None = None,
+                    locked: np.ndarray | None = None) -> Outcome[np.ndarray]:
     """Waypoints (K, joints) of a collision-free path from ``start`` to ``goal``.
+
+    ``locked`` (joint indices, optional): joints that keep ``start``'s values all along (the
+    goal must have the same there); the planner then searches the other joints only.
 
     ``is_valid(q)`` says whether a configuration is allowed (collision-free);
     ``motion_is_valid(a, b)``, when given, whether the straight line from valid ``a`` to
@@ -104,6 +108,9 @@ def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goa
     ``should_stop`` turned true first.
     """
     start, goal = np.asarray(start, float), np.asarray(goal, float)
+    if locked is not None and len(locked):
+        return _plan_unlocked(lower, upper, start, goal, is_valid, options, seed, should_stop,
+                              motion_is_valid, np.asarray(locked, dtype=int))
     straight = (motion_is_valid(start, goal) if motion_is_valid is not None
                 else segment_is_valid(start, goal, is_valid, options.resolution))
     if straight:
@@ -121,6 +128,26 @@ def plan_joint_path(lower: np.ndarray, upper: np.ndarray, start: np.ndarray, goa
             f"({options.planner}); allow more time, or choose another goal configuration.")
     waypoints[0], waypoints[-1] = start, goal
     return Outcome.success(waypoints)
+
+
+def _plan_unlocked(lower, upper, start, goal, is_valid, options, seed, should_stop,
+                   motion_is_valid, locked: np.ndarray) -> Outcome[np.ndarray]:
+    """``plan_joint_path`` in the joints not ``locked``, which keep ``start``'s values."""
+    if not np.array_equal(start[locked], goal[locked]):
+        raise ValueError("a locked joint must have the same value at the start and the goal")
+    free = np.setdiff1d(np.arange(len(start)), locked)
+
+    def full(x: np.ndarray) -> np.ndarray:
+        q = start.copy()
+        q[free] = x
+        return q
+
+    motion = None if motion_is_valid is None else (lambda a, b: motion_is_valid(full(a), full(b)))
+    path = plan_joint_path(lower[free], upper[free], start[free], goal[free],
+                           lambda x: is_valid(full(x)), options, seed, should_stop, motion)
+    if not path.ok:
+        return path
+    return Outcome.success(np.array([full(x) for x in path.value]))
 
 
 # OMPL's generators are seeded from one stream of seeds, which RNG.setSeed restarts. The

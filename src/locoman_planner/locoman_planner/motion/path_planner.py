@@ -76,6 +76,12 @@ class PathRequest:
     cartesian_approach: bool = True
     max_planning_time: float = 5.0  # s, the whole request
     seed: int = 0
+    # End effectors whose posture is held (an arm carrying an object while the robot walks):
+    # the joints that move them but not the moving end effector (``held_still_joints``) keep
+    # their start values, or, with ``held_posture`` (physical order, rad; only those joints
+    # are read), go there at the goal and stay there from then on.
+    hold_still: tuple[str, ...] = ()
+    held_posture: np.ndarray | None = None
 
 
 @dataclass
@@ -263,13 +269,38 @@ class PathPlanner:
         moving = self.moving_end_effector(request.start, request.moving_end_effector)
         if not moving.ok:
             return moving
+        held = self.held_still_joints(request.start, moving.value, request.hold_still)
+        goal = request.start.q if request.held_posture is None else request.held_posture
+        if request.goal_q is not None and np.any(np.asarray(request.goal_q)[held] != goal[held]):
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   "goal_q moves a joint that hold_still holds elsewhere.")
+        # Joints already where they are held stay still; the others move there on the way.
+        locked = checked.value.rooted.model_of_physical[held[goal[held] == request.start.q[held]]]
         if request.goal_q is not None:
-            outcome = self._plan_to_joints(request, checked.value, moving.value, deadline, stop)
+            outcome = self._plan_to_joints(request, checked.value, moving.value, deadline, stop,
+                                           locked)
         else:
-            outcome = self._plan_to_interface(request, checked.value, moving.value, deadline, stop)
+            outcome = self._plan_to_interface(request, checked.value, moving.value, deadline,
+                                              stop, locked)
         if outcome.ok:
             outcome.value.planning_time = time.monotonic() - began
         return outcome
+
+    def held_still_joints(self, state: ContactState, moving: str,
+                          hold_still: tuple[str, ...]) -> np.ndarray:
+        """Physical indices of the joints that move an end effector of ``hold_still``
+        relative to the grounded SI but do not move ``moving``'s SI."""
+        robot, grounded = self.robot, state.grounded_end_effector
+        rooted = robot.rooted(grounded)
+
+        def joints(ee: str) -> np.ndarray:
+            link = robot.end_effectors[ee].interface_link
+            return rooted.physical_of_model[rooted.chain_q_indices(link)]
+
+        held = [joints(ee) for ee in hold_still if ee != grounded]
+        if not held:
+            return np.zeros(0, dtype=int)
+        return np.setdiff1d(np.concatenate(held), joints(moving))
 
     def retreat(self, state: ContactState, moving: str) -> Outcome[PlannedPath]:
         """Only the Cartesian retreat of ``moving`` from the SI it is at (after unlatching)."""
@@ -287,7 +318,8 @@ class PathPlanner:
             return line
         return self._finish(context, state, [("retreat", line.value, leaving, "")], moving, 0)
 
-    def _plan_to_joints(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
+    def _plan_to_joints(self, request, context, moving, deadline, stop,
+                        locked) -> Outcome[PlannedPath]:
         goal = np.asarray(request.goal_q, dtype=float)
         goal_state = ContactState(request.start.grounded_end_effector, request.start.base_support,
                                   request.start.base_rotation_index, goal, request.start.grasp,
@@ -298,9 +330,10 @@ class PathPlanner:
         rooted = context.rooted
         return self._with_transfer(context, request.start, moving, 0,
                                    rooted.to_model(request.start.q), rooted.to_model(goal),
-                                   [], ("", ""), [], request.seed, deadline, stop)
+                                   [], ("", ""), [], request.seed, deadline, stop, locked)
 
-    def _plan_to_interface(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
+    def _plan_to_interface(self, request, context, moving, deadline, stop,
+                           locked) -> Outcome[PlannedPath]:
         state = request.start
         goals = self._interface_goals(request, context, moving, deadline)
         if not goals.ok:
@@ -322,7 +355,8 @@ class PathPlanner:
         for _, r, q_pre, approach in goals.value:
             after = [("approach", approach, "", target)] if approach is not None else []
             planned = self._with_transfer(context, state, moving, r, q0, q_pre, pieces,
-                                          (leaving, target), after, request.seed, deadline, stop)
+                                          (leaving, target), after, request.seed, deadline, stop,
+                                          locked)
             if planned.ok or planned.code == ErrorCode.CANCELED:
                 return planned
             failures.append(planned)
@@ -330,13 +364,14 @@ class PathPlanner:
         return Outcome.failure(worst.code, worst.message)
 
     def _with_transfer(self, context, state, moving, r, q_from, q_to, before, ends, after,
-                       seed, deadline, stop) -> Outcome[PlannedPath]:
+                       seed, deadline, stop, locked=None) -> Outcome[PlannedPath]:
         """The pieces ``before``, a transfer from ``q_from`` to ``q_to`` (model order;
         ``ends``: the SIs it leaves and goes to) and the pieces ``after``, timed and
         certified. For each seed of ``_seeds``: first a path kept planning_clearance off
         everything, then, if its timed motion cannot be certified, a path whose every edge
         is certified as it is made. A path that cannot be found in time ends the search;
-        one whose timed motion cannot be certified is tried again with the next seed."""
+        one whose timed motion cannot be certified is tried again with the next seed.
+        ``locked``: model q indices the transfer keeps still."""
         kinds = (False, True) if self.options.planning_clearance > 0 else (True,)
         last = Outcome.failure(ErrorCode.NO_PATH, "No path found.")
         for attempt in _seeds(seed):
@@ -344,7 +379,7 @@ class PathPlanner:
                 if stop():
                     return Outcome.failure(ErrorCode.CANCELED, "Path planning was canceled.")
                 transfer = self._transfer(context, q_from, q_to, attempt, deadline, stop,
-                                          certified)
+                                          certified, locked)
                 if not transfer.ok:
                     if transfer.code == ErrorCode.CANCELED or certified:
                         return transfer
@@ -405,18 +440,20 @@ class PathPlanner:
                 return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
                                        f"{obj.id} has no free SI {placed!r} to place it by.")
         key = (_state_key(state), state.q.tobytes(), moving, target, placed, request.goal_rotation_index,
-               request.cartesian_approach, request.seed)
+               request.cartesian_approach, request.seed, request.hold_still,
+               None if request.held_posture is None else request.held_posture.tobytes())
         if key in self._goals:
             return self._goals[key]
         link = self.robot.end_effectors[moving].interface_link
-        goals = self._goal_candidates(context, state, link, target, placed, request, deadline)
+        goals = self._goal_candidates(context, state, moving, link, target, placed, request,
+                                      deadline)
         if time.monotonic() <= deadline:  # complete: no rotation index was skipped for time
             if len(self._goals) > 1024:
                 self._goals.clear()
             self._goals[key] = goals
         return goals
 
-    def _goal_candidates(self, context, state, link, target, placed, request, deadline):
+    def _goal_candidates(self, context, state, moving, link, target, placed, request, deadline):
         """(static torque ratio at the end, rotation index, joint goal of the transfer,
         approach waypoints or None) for each rotation index that has a collision-free goal,
         least static torque first.
@@ -432,6 +469,11 @@ class PathPlanner:
             carried = obj.interfaces[placed].pose.inverse() * state.grasp.object_in_ee_si(
                 self.scene).inverse()
         indices = [request.goal_rotation_index] if request.goal_rotation_index else list(ROTATION_INDICES)
+        seed_q = state.q.copy()  # the IK moves the chain only: held joints go where held
+        if request.held_posture is not None:
+            held = self.held_still_joints(state, moving, request.hold_still)
+            seed_q[held] = request.held_posture[held]
+        seed_q = rooted.to_model(seed_q)
         # The whole seed is the generator's entropy (no reduction), so distinct seeds differ.
         rng = np.random.default_rng(request.seed)
         found, reasons = [], []
@@ -455,7 +497,7 @@ class PathPlanner:
                 lines["last"] = line
                 return line.ok
 
-            ik = solve_ik(rooted, link, goal, rooted.to_model(state.q), self.options.ik, rng,
+            ik = solve_ik(rooted, link, goal, seed_q, self.options.ik, rng,
                           accept=reachable)
             if not ik.ok:
                 line = lines.get("last")
@@ -514,7 +556,7 @@ class PathPlanner:
         return path
 
     def _transfer(self, context, q_from, q_to, seed, deadline, stop,
-                  certified: bool) -> Outcome[np.ndarray]:
+                  certified: bool, locked: np.ndarray | None = None) -> Outcome[np.ndarray]:
         """A joint path (model order). Not ``certified``: kept planning_clearance off every
         moving pair (less where its ends are closer), its edges checked every
         ``resolution`` rad only, for ``_finish`` to certify once timed; with room to spare
@@ -531,11 +573,11 @@ class PathPlanner:
         lower, upper = rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit
         if certified:
             return plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed,
-                                   stop, motion_is_valid=context.motion_is_valid)
+                                   stop, motion_is_valid=context.motion_is_valid, locked=locked)
         collides = context.collision.keeping(self._margins(context, q_from, q_to))
         return plan_joint_path(lower, upper, q_from, q_to, lambda q: not collides(q),
                                replace(options, max_planning_time=0.5 * options.max_planning_time),
-                               seed, stop)
+                               seed, stop, locked=locked)
 
     def _margins(self, context, *ends: np.ndarray) -> np.ndarray:
         """Per moving pair, the clearance to keep (m): ``planning_clearance``, or half the
