@@ -47,14 +47,14 @@ def moving_joints(robot, grounded: str, end_effector: str) -> np.ndarray:
 
 def latched_end_effectors(paths: PathPlanner, state: ContactState,
                           exclude: tuple[str, ...] = ()) -> list[RobotLatch]:
-    """The end effectors, besides the grounded one, the holder of the grasp and those in
+    """The end effectors, besides the grounded one, the holders of the grasps and those in
     ``exclude``, that are latched-ready on a support at ``state.q`` (taken as latched: a
     walk leaves its trailing end effector latched so), in the robot's order."""
     found = []
     for ee in paths.robot.end_effectors:
         if ee == state.grounded_end_effector or ee in exclude:
             continue
-        if state.grasp is not None and state.grasp.end_effector == ee:
+        if state.grasp_of(ee) is not None:
             continue
         interface, _, r = paths.leaving(state, ee, state.q)
         if interface in paths.scene.supports:

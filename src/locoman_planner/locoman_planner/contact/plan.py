@@ -48,6 +48,16 @@ class Step:
     cost: float = 0.0
     max_wrench_ratio: float = 0.0
     state: ContactState | None = None  # a motion's contact state (to re-evaluate it); None for a rest
+    # Every end effector the step moves: () = just ``moving_end_effector``; a dual-arm
+    # motion moves both arms (``moving_end_effector`` is then the first of them, and a
+    # segment's from/to interfaces name both SIs joined by "+").
+    moving_end_effectors: tuple[str, ...] = ()
+
+    def movers(self) -> tuple[str, ...]:
+        """The end effectors this step moves."""
+        if self.moving_end_effectors:
+            return self.moving_end_effectors
+        return (self.moving_end_effector,) if self.moving_end_effector else ()
 
 
 @dataclass
@@ -114,9 +124,11 @@ class PlanBuilder:
         return self.trajectory.duration
 
     def motion(self, planned: PlannedPath, phase: int, contact_index: int, grounded: str,
-               cost: float = 0.0, cost_segment: int | None = None) -> None:
+               cost: float = 0.0, cost_segment: int | None = None,
+               moving: tuple[str, ...] = ()) -> None:
         """Append a motion; ``cost`` goes on its segment number ``cost_segment`` (default:
-        its transfer, else its first segment)."""
+        its transfer, else its first segment). ``moving``: every end effector it moves,
+        when more than the path's one (a joint motion of both arms)."""
         self._check_open_chain(planned, grounded)
         if cost_segment is None:
             kinds = [segment.kind for segment in planned.segments]
@@ -135,7 +147,7 @@ class PlanBuilder:
                                    max([segment.max_torque_ratio] + [r.torque for r in rests]),
                                    cost if k == cost_segment else 0.0,
                                    max([segment.max_wrench_ratio] + [r.wrench for r in rests]),
-                                   planned.state))
+                                   planned.state, tuple(moving)))
         for rest in self._waiting:
             rest.max_torque_ratio, rest.max_wrench_ratio = (planned.start_rest.torque,
                                                             planned.start_rest.wrench)

@@ -1,9 +1,10 @@
 """Collision checking with coal, through Pinocchio's geometry model (the loop runs in C++).
 
 A ``CollisionContext`` is built for one contact state: the robot rooted at its grounded end
-effector, the base's world pose, where the objects are, and which one is held. It checks
-robot self-collision, the robot against the structure and the objects, and the held object
-against everything but the end effector holding it. Contact is allowed: SIs mate face to
+effector, the base's world pose, where the objects are, and which are held (one, or two in
+a dual-arm state). It checks robot self-collision, the robot against the structure and the
+objects, and each held object against everything but the end effector holding it (the other
+held object included). Contact is allowed: SIs mate face to
 face, so bodies may touch and may overlap by up to ``allowed_penetration`` (1 mm) without
 counting as a collision.
 
@@ -237,9 +238,10 @@ class CollisionModel:
                            if (i, j) not in excluded]
 
     def context(self, base_pose: pin.SE3, object_poses: dict[str, pin.SE3],
-                grasp: Grasp | None = None) -> CollisionContext:
+                grasp: Grasp | tuple[Grasp, ...] | None = None) -> CollisionContext:
         """Geometry for one contact state. ``base_pose``: world pose of the grounded SI;
-        ``object_poses``: world poses of the objects not held."""
+        ``object_poses``: world poses of the objects not held; ``grasp``: the held object,
+        or every held object."""
         return CollisionContext(self, base_pose, object_poses, grasp)
 
 
@@ -247,7 +249,8 @@ class CollisionContext:
     """Per contact state: geometry placed in the grounded SI's frame, and its scratch data."""
 
     def __init__(self, owner: CollisionModel, base_pose: pin.SE3,
-                 object_poses: dict[str, pin.SE3], grasp: Grasp | None) -> None:
+                 object_poses: dict[str, pin.SE3],
+                 grasp: Grasp | tuple[Grasp, ...] | None) -> None:
         self.owner = owner
         rooted, scene = owner.rooted, owner.scene
         to_base = base_pose.inverse()
@@ -264,14 +267,17 @@ class CollisionContext:
             add(name, "robot", g.joint_id, g.frame_id, g.placement, shape)
         for body in scene.bodies.values():
             add(f"body:{body.id}", "body", 0, 0, to_base * body.pose, owner._body_shapes[body.id])
-        held_index = None
+        grasps = () if grasp is None else (grasp,) if isinstance(grasp, Grasp) else tuple(grasp)
+        holders = {g.object_id: g for g in grasps}
+        held: list[tuple[int, str]] = []  # (geometry index, the holder's link)
         for obj in scene.objects.values():
-            if grasp is not None and obj.id == grasp.object_id:
-                ee = scene.robot.end_effectors[grasp.end_effector]
+            if obj.id in holders:
+                g = holders[obj.id]
+                ee = scene.robot.end_effectors[g.end_effector]
                 frame = rooted.model.frames[rooted.frame_id(ee.interface_link)]
-                held_index = len(self.names)
+                held.append((len(self.names), ee.link))
                 add(f"object:{obj.id}", "held", frame.parentJoint, rooted.frame_id(ee.interface_link),
-                    frame.placement * grasp.object_in_ee_si(scene), owner._object_shapes[obj.id])
+                    frame.placement * g.object_in_ee_si(scene), owner._object_shapes[obj.id])
             elif obj.id in object_poses:
                 add(f"object:{obj.id}", "object", 0, 0, to_base * object_poses[obj.id],
                     owner._object_shapes[obj.id])
@@ -279,11 +285,13 @@ class CollisionContext:
         pairs = list(owner.self_pairs)
         statics = [k for k, kind in enumerate(self.kinds) if kind in ("body", "object")]
         pairs += [(i, k) for i in range(robot_count) for k in statics]
-        if held_index is not None:
-            holder = scene.robot.end_effectors[grasp.end_effector].link
+        for n, (held_index, holder) in enumerate(held):
+            # A held object touches its holder's SI face to face: that pair is not checked;
+            # everything else is, the other arm and the other held object included.
             pairs += [(i, held_index) for i in range(robot_count)
                       if owner.robot_geometry[i][1].link != holder]
             pairs += [(k, held_index) for k in statics]
+            pairs += [(other, held_index) for other, _ in held[:n]]
         for i, j in pairs:
             geometry.addCollisionPair(pin.CollisionPair(i, j))
         self.pairs = pairs

@@ -1,8 +1,8 @@
 """Joint torques and the load on the grounded SI, for one contact state.
 
 Torques come from RNEA on the model rooted at the grounded end effector, with gravity
-expressed in the grounded SI's frame (the model's universe) and a held object as a payload
-on the holding end effector. The load on the grounded SI is the wrench the structure
+expressed in the grounded SI's frame (the model's universe) and each held object as a
+payload on its holding end effector (two in a dual-arm state). The load on the grounded SI is the wrench the structure
 applies to the robot through it, in the SI's frame (z out of the end effector's face):
 the spatial forces transmitted by the joints next to the root, plus what holds up the
 bodies that ride on the root itself.
@@ -26,23 +26,30 @@ class GroundedDynamics:
     """
 
     def __init__(self, rooted: RootedModel, scene: Scene, base_pose: pin.SE3,
-                 grasp: Grasp | None = None) -> None:
+                 grasp: Grasp | tuple[Grasp, ...] | None = None) -> None:
+        """``grasp``: the held object, or every held object (a dual-arm state)."""
         self.rooted = rooted
         self.model = pin.Model(rooted.model)
         gravity_si = base_pose.rotation.T @ scene.gravity
         self.model.gravity = pin.Motion(gravity_si, np.zeros(3))
         self.root_inertia = pin.Inertia(rooted.root_inertia)
-        self._payload = None  # (joint, payload inertia in the joint frame, SI frame in it)
-        if grasp is not None:
-            ee = scene.robot.end_effectors[grasp.end_effector]
+        grasps = () if grasp is None else (grasp,) if isinstance(grasp, Grasp) else tuple(grasp)
+        # Per held object: (joint, payload inertia in the joint frame, the holder's SI frame
+        # in it) and the holder's SI limits.
+        self._payloads: list[tuple[int, pin.Inertia, pin.SE3]] = []
+        self._grasp_limits = []
+        for held in grasps:
+            ee = scene.robot.end_effectors[held.end_effector]
             frame = rooted.model.frames[rooted.frame_id(ee.interface_link)]
-            payload = scene.objects[grasp.object_id].spatial_inertia()
-            placement = frame.placement * grasp.object_in_ee_si(scene)
+            payload = scene.objects[held.object_id].spatial_inertia()
+            placement = frame.placement * held.object_in_ee_si(scene)
             self.model.appendBodyToJoint(frame.parentJoint, payload, placement)
-            self._payload = (frame.parentJoint, placement.act(payload), frame.placement)
-            self.grasp_limits = scene.robot.si_limits(grasp.end_effector)
+            self._payloads.append((frame.parentJoint, placement.act(payload), frame.placement))
+            self._grasp_limits.append(scene.robot.si_limits(held.end_effector))
             if frame.parentJoint == 0:
                 self.root_inertia += placement.act(payload)
+        if self._grasp_limits:
+            self.grasp_limits = self._grasp_limits[0]  # the first grasp's (one held object)
         self.data = self.model.createData()
         self.effort_limit = self.model.effortLimit.copy()
         self.si_limits = scene.robot.si_limits(rooted.root.id)
@@ -53,7 +60,16 @@ class GroundedDynamics:
 
     @property
     def holds_object(self) -> bool:
-        return self._payload is not None
+        return bool(self._payloads)
+
+    @property
+    def grasp_count(self) -> int:
+        return len(self._payloads)
+
+    @property
+    def all_grasp_limits(self) -> list:
+        """The SI limits of each holder, in the order of ``grasp_wrenches``."""
+        return list(self._grasp_limits)
 
     def torques(self, q: np.ndarray, v: np.ndarray | None = None,
                 a: np.ndarray | None = None) -> np.ndarray:
@@ -76,27 +92,32 @@ class GroundedDynamics:
             wrench += self.data.liMi[j].act(self.data.f[j])
         return wrench
 
+    def grasp_wrenches(self) -> list[pin.Force]:
+        """Per held object, the wrench its holding end effector applies to it through their
+        SIs (N, N m, in that end effector's SI frame), for the last ``torques`` call. In a
+        static hold each is its object's weight, upwards."""
+        wrenches = []
+        for joint, payload, si in self._payloads:
+            v, a = self.data.v[joint], self.data.a_gf[joint]  # a_gf: with gravity, as RNEA uses
+            wrenches.append(si.actInv(payload * a + v.cross(payload * v)))
+        return wrenches
+
     def grasp_wrench(self) -> pin.Force | None:
-        """The wrench the holding end effector applies to the held object through their SIs
-        (N, N m, in the end effector's SI frame), for the last ``torques`` call; None when
-        nothing is held. In a static hold it is the object's weight, upwards."""
-        if self._payload is None:
-            return None
-        joint, payload, si = self._payload
-        v, a = self.data.v[joint], self.data.a_gf[joint]  # a_gf: with gravity, as RNEA uses
-        return si.actInv(payload * a + v.cross(payload * v))
+        """The first held object's ``grasp_wrenches``; None when nothing is held."""
+        wrenches = self.grasp_wrenches()
+        return wrenches[0] if wrenches else None
 
     def si_wrench_ratio(self) -> float:
         """Largest SI load component over its limit, for the last ``torques`` call."""
         return self.si_limits.ratio(self.si_wrench())
 
     def grasp_wrench_ratio(self) -> float:
-        """Largest load component over its limit at the grasp (the holding end effector's
-        SI), for the last ``torques`` call; 0 when nothing is held."""
-        wrench = self.grasp_wrench()
-        return 0.0 if wrench is None else self.grasp_limits.ratio(wrench)
+        """Largest load component over its limit at the grasps (each holding end effector's
+        SI against its own limits), for the last ``torques`` call; 0 when nothing is held."""
+        return max((limits.ratio(w) for limits, w in zip(self._grasp_limits,
+                                                         self.grasp_wrenches())), default=0.0)
 
     def latched_si_ratio(self) -> float:
-        """Largest load ratio over the robot's latched SIs (grounded and grasp), for the
+        """Largest load ratio over the robot's latched SIs (grounded and grasps), for the
         last ``torques`` call."""
         return max(self.si_wrench_ratio(), self.grasp_wrench_ratio())

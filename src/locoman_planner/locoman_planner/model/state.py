@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,13 +32,44 @@ class Grasp:
 class ContactState:
     """The robot latched by ``grounded_end_effector`` on ``base_support`` with
     ``base_rotation_index``, at joint positions ``q`` (physical order, rad), holding
-    ``grasp`` (or nothing); ``object_latches`` says where every object that is not held is."""
+    ``grasp`` (or nothing) and, in a dual-arm motion, the ``further_grasps`` of other end
+    effectors (``grasps()`` lists them all; ``grasp`` is the first, so that code that knows
+    one held object keeps working); ``object_latches`` says where every object that is not
+    held is."""
     grounded_end_effector: str
     base_support: str
     base_rotation_index: int
     q: np.ndarray
     grasp: Grasp | None = None
     object_latches: dict[str, Latch] = field(default_factory=dict)
+    further_grasps: tuple[Grasp, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.further_grasps and self.grasp is None:
+            raise ValueError("further_grasps need a first grasp")
+        grasps = self.grasps()
+        if len({g.end_effector for g in grasps}) != len(grasps) \
+                or len({g.object_id for g in grasps}) != len(grasps):
+            raise ValueError("each end effector holds one object, each object one end effector")
+
+    def grasps(self) -> tuple[Grasp, ...]:
+        """Every object held, the first grasp first."""
+        return () if self.grasp is None else (self.grasp, *self.further_grasps)
+
+    def held_objects(self) -> frozenset[str]:
+        return frozenset(g.object_id for g in self.grasps())
+
+    def grasp_of(self, end_effector: str) -> Grasp | None:
+        """What ``end_effector`` holds, or None."""
+        return next((g for g in self.grasps() if g.end_effector == end_effector), None)
+
+    def holding(self, grasps: tuple[Grasp, ...]) -> ContactState:
+        """A copy that holds ``grasps`` (first as ``grasp``), their objects off their supports."""
+        held = {g.object_id for g in grasps}
+        return dataclasses.replace(
+            self, q=self.q.copy(), grasp=grasps[0] if grasps else None,
+            further_grasps=tuple(grasps[1:]),
+            object_latches={k: v for k, v in self.object_latches.items() if k not in held})
 
     @staticmethod
     def initial(scene: Scene) -> ContactState:
@@ -52,23 +84,21 @@ class ContactState:
 
     def object_poses(self, scene: Scene) -> dict[str, pin.SE3]:
         """World poses of the objects that are not held."""
+        held = self.held_objects()
         return {object_id: scene.object_pose(object_id, latch)
-                for object_id, latch in self.object_latches.items()
-                if self.grasp is None or object_id != self.grasp.object_id}
+                for object_id, latch in self.object_latches.items() if object_id not in held}
 
     def latched_pairs(self, feet=()) -> tuple[tuple[str, str, int], ...]:
         """Every pair of SIs latched in this state, sorted, as (SI, SI, rotation index): the
         grounded end effector on its base, ``feet`` (other end effectors latched to
         supports: items with end_effector, support, rotation_index, such as a walk's
-        trailing foot), the grasp, and each object that is not held on its support."""
+        trailing foot), every grasp, and each object that is not held on its support."""
         pairs = [(self.grounded_end_effector, self.base_support, self.base_rotation_index)]
         pairs += [(f.end_effector, f.support, f.rotation_index) for f in feet]
-        held = self.grasp.object_id if self.grasp is not None else None
+        held = self.held_objects()
         pairs += [(l.interface, l.support, l.rotation_index)
-                  for o, l in self.object_latches.items() if o != held]
-        if self.grasp is not None:
-            pairs.append((self.grasp.end_effector, self.grasp.interface,
-                          self.grasp.rotation_index))
+                  for o, l in self.object_latches.items() if o not in held]
+        pairs += [(g.end_effector, g.interface, g.rotation_index) for g in self.grasps()]
         return tuple(sorted((a, b, int(r)) for a, b, r in pairs))
 
     def occupant(self, support_id: str) -> str:

@@ -19,9 +19,13 @@ from locoman_planner.motion.ik import IkOptions, solve_ik
 
 def cartesian_line(rooted: RootedModel, link: str, q_start: np.ndarray, goal: pin.SE3,
                    is_valid: Callable[[np.ndarray], bool], step: float = 0.005,
-                   max_joint_step: float = 0.15) -> Outcome[np.ndarray]:
+                   max_joint_step: float = 0.15,
+                   movable: np.ndarray | None = None) -> Outcome[np.ndarray]:
     """Joint waypoints (K, joints) that move ``link``'s frame on a straight line (and a
     uniform turn) from where it is at ``q_start`` to ``goal``, every ``step`` m.
+
+    ``movable``: model q indices allowed to move (as ``solve_ik``'s; default the chain), so
+    that two arms sharing a joint can each keep it still.
 
     Fails with NO_IK_SOLUTION when a pose on the line is out of reach or needs a joint to
     jump more than ``max_joint_step`` rad between steps (a singularity or a flip), and
@@ -39,7 +43,7 @@ def cartesian_line(rooted: RootedModel, link: str, q_start: np.ndarray, goal: pi
     waypoints = [np.array(q_start, dtype=float)]
     for k in range(1, count + 1):
         target = start * pin.exp6(motion * (k / count))
-        outcome = solve_ik(rooted, link, target, waypoints[-1], options, rng)
+        outcome = solve_ik(rooted, link, target, waypoints[-1], options, rng, movable=movable)
         if not outcome.ok:
             return Outcome.failure(ErrorCode.NO_IK_SOLUTION,
                                    f"{link} cannot follow the straight line to the SI "

@@ -51,22 +51,22 @@ def load_ratios(dynamics: GroundedDynamics, q: np.ndarray, v: np.ndarray,
                 a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per sample of a model-order trajectory (samples, joints): the largest torque ratio
     max_i |tau_i| / tau_limit_i, the largest SI load ratio over the latched SIs (the
-    grounded one, and the grasp when an object is held), and the joint (model index) with
+    grounded one, and each grasp when objects are held), and the joint (model index) with
     the largest torque ratio."""
     return _ratios(dynamics, _loads(dynamics, q, v, a))
 
 
 def _loads(dynamics: GroundedDynamics, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> list:
-    """Per sample (model order): joint torques (N m), the grounded SI's wrench and the
-    grasp's (N, N m, each in its SI frame; zeros when nothing is held)."""
+    """Per sample (model order): joint torques (N m), the grounded SI's wrench and each
+    grasp's (N, N m, each in its SI frame; (samples, grasps, 6), no grasp when nothing is
+    held)."""
     tau = np.empty(q.shape)
-    si, grasp = np.zeros((len(q), 6)), np.zeros((len(q), 6))
+    si, grasp = np.zeros((len(q), 6)), np.zeros((len(q), dynamics.grasp_count, 6))
     for k in range(len(q)):
         tau[k] = dynamics.torques(q[k], v[k], a[k])
         si[k] = dynamics.si_wrench().vector
-        held = dynamics.grasp_wrench()
-        if held is not None:
-            grasp[k] = held.vector
+        for i, held in enumerate(dynamics.grasp_wrenches()):
+            grasp[k, i] = held.vector
     return [tau, si, grasp]
 
 
@@ -77,8 +77,8 @@ def _ratios(dynamics: GroundedDynamics, loads: list) -> tuple[np.ndarray, np.nda
     ratios = np.abs(tau) / dynamics.effort_limit
     joints = np.argmax(ratios, axis=1)
     wrenches = dynamics.si_limits.ratios(si)
-    if dynamics.holds_object:
-        wrenches = np.maximum(wrenches, dynamics.grasp_limits.ratios(grasp))
+    for i, limits in enumerate(dynamics.all_grasp_limits):  # each grasp within its own limits
+        wrenches = np.maximum(wrenches, limits.ratios(grasp[:, i]))
     return ratios[np.arange(len(tau)), joints], wrenches, joints
 
 

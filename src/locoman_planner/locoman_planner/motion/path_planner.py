@@ -169,8 +169,8 @@ class PathPlanner:
             self._contexts[key] = StateContext(
                 rooted, base,
                 self._collision_models[root].context(base, state.object_poses(self.scene),
-                                                     state.grasp),
-                GroundedDynamics(rooted, self.scene, base, state.grasp),
+                                                     state.grasps()),
+                GroundedDynamics(rooted, self.scene, base, state.grasps()),
                 rooted.to_model(self.robot.velocity_limit),
                 rooted.to_model(self.robot.acceleration_limit), self.options.certify)
         return self._contexts[key]
@@ -227,11 +227,12 @@ class PathPlanner:
         ee_pose = context.base_pose * data.oMf[rooted.frame_id(
             self.robot.end_effectors[ee].interface_link)]
         mine = [ee_pose]
-        if state.grasp is not None and state.grasp.end_effector == ee:
-            held = self.scene.objects[state.grasp.object_id]
-            placed = ee_pose * state.grasp.object_in_ee_si(self.scene)
+        grasp = state.grasp_of(ee)
+        if grasp is not None:
+            held = self.scene.objects[grasp.object_id]
+            placed = ee_pose * grasp.object_in_ee_si(self.scene)
             mine += [placed * i.pose for i in held.interfaces.values()
-                     if i.id != state.grasp.interface]
+                     if i.id != grasp.interface]
         candidates = [(s.id, s.pose) for s in self.scene.supports.values()]
         for object_id, placed in state.object_poses(self.scene).items():
             for interface in self.scene.objects[object_id].interfaces.values():
@@ -385,10 +386,9 @@ class PathPlanner:
         if target not in scene.supports and target not in scene.interface_owner:
             return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
                                    f"No SI {target!r} in the scene {scene.name}.")
-        if target in scene.interface_owner and state.grasp is not None \
-                and scene.interface_owner[target] == state.grasp.object_id:
+        if target in scene.interface_owner and scene.interface_owner[target] in state.held_objects():
             return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"{target} belongs to the object the robot holds.")
+                                   f"{target} belongs to an object the robot holds.")
         occupant = state.occupant(target) if target in scene.supports else ""
         if occupant:
             return Outcome.failure(ErrorCode.TARGET_OCCUPIED,
@@ -397,11 +397,12 @@ class PathPlanner:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"goal_rotation_index must be 0..4, not {request.goal_rotation_index}.")
         placed = ""
-        if state.grasp is not None and state.grasp.end_effector == moving:
-            obj = scene.objects[state.grasp.object_id]
-            others = [i for i in obj.interfaces if i != state.grasp.interface]
+        grasp = state.grasp_of(moving)
+        if grasp is not None:
+            obj = scene.objects[grasp.object_id]
+            others = [i for i in obj.interfaces if i != grasp.interface]
             placed = request.placed_interface or (others[0] if others else "")
-            if placed not in obj.interfaces or placed == state.grasp.interface:
+            if placed not in obj.interfaces or placed == grasp.interface:
                 return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
                                        f"{obj.id} has no free SI {placed!r} to place it by.")
         key = (_state_key(state), state.q.tobytes(), moving, target, placed, request.goal_rotation_index,
@@ -428,8 +429,11 @@ class PathPlanner:
         normal = interface_pose.rotation[:, 2]
         carried = pin.SE3.Identity()  # the placed SI's frame -> the end effector's SI frame
         if placed:
-            obj = self.scene.objects[state.grasp.object_id]
-            carried = obj.interfaces[placed].pose.inverse() * state.grasp.object_in_ee_si(
+            # The grasp of the end effector at ``link`` (the one whose object has ``placed``).
+            grasp = next(g for g in state.grasps()
+                         if self.robot.end_effectors[g.end_effector].interface_link == link)
+            obj = self.scene.objects[grasp.object_id]
+            carried = obj.interfaces[placed].pose.inverse() * grasp.object_in_ee_si(
                 self.scene).inverse()
         indices = [request.goal_rotation_index] if request.goal_rotation_index else list(ROTATION_INDICES)
         # The whole seed is the generator's entropy (no reduction), so distinct seeds differ.
@@ -636,7 +640,7 @@ class PathPlanner:
 def _state_key(state: ContactState) -> tuple:
     """What a contact state's planning context depends on (not its joint positions)."""
     return (state.grounded_end_effector, state.base_support, state.base_rotation_index,
-            state.grasp, tuple(sorted(state.object_latches.items())))
+            state.grasps(), tuple(sorted(state.object_latches.items())))
 
 
 REQUEST_SEEDS = 2 ** 32  # a request's seed is a uint32 (the messages' type)
