@@ -84,6 +84,11 @@ class LatchGraph:
         return [si for si, (mate, _) in self.mate.items()
                 if self.owner[si] == ROBOT and self.owner[mate] in fixed]
 
+    def robot_latches(self, object_id: str) -> list[str]:
+        """The robot SIs latched directly to one of ``object_id``'s SIs, in latch order."""
+        return [mate for si, (mate, _) in self.mate.items()
+                if self.owner[si] == object_id and self.owner[mate] == ROBOT]
+
     def holder(self, object_id: str) -> str:
         """The robot SI through which a carried object hangs on the robot."""
         seen, frontier = {object_id}, [object_id]

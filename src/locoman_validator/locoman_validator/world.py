@@ -78,13 +78,14 @@ class Replay:
                          f"The first trajectory point puts {self.names[j]} at "
                          f"{self.plan.q[0, j]:.6f} rad; the plan's start state has "
                          f"{start.q[j]:.6f} rad.")
-        held = start.grasp.object_id if start.grasp else None
+        grasps = start.grasps()
+        held = {g.object_id for g in grasps}
         # The world the plan is checked in: where the objects are now, as the caller says
         # (PlanInput.world), else the one the plan records.
         world = self.plan.world if self.plan.world is not None else start.object_latches
         for object_id in scene.objects:
             planned, latch = start.object_latches.get(object_id), world.get(object_id)
-            if object_id == held or planned == latch:
+            if object_id in held or planned == latch:
                 continue
             recorder.add(START_MISMATCH, 0.0, object_id, 0.0, 0.0,
                          f"The plan starts with {object_id} latched by {_placed(planned)}; in "
@@ -96,10 +97,8 @@ class Replay:
         q, _ = self.plant.held_state(self.plan.q[0], np.zeros(len(start.q)), anchor)
         latches = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
         latches += [(latch.interface, latch.support, latch.rotation_index)
-                    for object_id, latch in start.object_latches.items() if object_id != held]
-        if start.grasp is not None:
-            latches.append((start.grasp.end_effector, start.grasp.interface,
-                            start.grasp.rotation_index))
+                    for object_id, latch in start.object_latches.items() if object_id not in held]
+        latches += [(g.end_effector, g.interface, g.rotation_index) for g in grasps]
         latches += list(self.plan.feet)
         for a, b, r in latches:
             problem = graph.latch(a, b, r)
@@ -108,13 +107,12 @@ class Replay:
                              f"The plan's start state cannot hold: {problem}")
         anchors = [anchor] + [self.foot_anchor(q, foot) for foot in self.plan.feet]
         fixed = {object_id: scene.object_pose(object_id, latch)
-                 for object_id, latch in start.object_latches.items() if object_id != held}
+                 for object_id, latch in start.object_latches.items() if object_id not in held}
         carried = {}
-        if start.grasp is not None:
-            obj = scene.objects[held]
-            in_si = mating_frame(obj.interfaces[start.grasp.interface].pose,
-                                 start.grasp.rotation_index).inverse()
-            carried[held] = (start.grasp.end_effector, in_si)
+        for g in grasps:  # one object per end effector (two in a dual-arm start)
+            obj = scene.objects[g.object_id]
+            in_si = mating_frame(obj.interfaces[g.interface].pose, g.rotation_index).inverse()
+            carried[g.object_id] = (g.end_effector, in_si)
         world = World(graph, anchors, fixed, carried, anchor)
         return world, q
 
@@ -187,6 +185,15 @@ class Replay:
                 carried[o] = world.carried[o]
             else:
                 carried[o] = (ee, self.si_pose(q, ee).actInv(poses[o]))
+        for o in carried_ids:
+            hands = graph.robot_latches(o)
+            if len(hands) > 1:
+                # A closed chain through an object that floats with the robot: the plant
+                # hangs the object on one hand only, and no plan of the planner holds one
+                # object with two hands.
+                recorder.add(LATCH_STATE, t, o, float(len(hands)), 1.0,
+                             f"{o} is held by {' and '.join(hands)} at once; an object is "
+                             "held by one end effector.")
         for o in graph.unsupported():
             recorder.add(OBJECT_UNSUPPORTED, t, o, 0.0, 0.0,
                          f"{o} is left with neither a support nor a grasp (in gravity it "

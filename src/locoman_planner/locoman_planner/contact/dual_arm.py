@@ -370,12 +370,15 @@ class _DualArm:
         if found:
             self._reached.add(task.object_id)
             self.unreachable.pop(task.object_id, None)
-        elif task.object_id not in self._reached and task.object_id not in self.unreachable:
+        elif task.object_id not in self._reached:
             mine = failures[count:]
-            # The place's failures say more than the grasp's (the object itself is reachable).
+            # A place's failure says more than a grasp's (that arm reaches the object): it
+            # replaces a grasp's failure recorded by the other arm.
             placing = [f for f in mine if "cannot put" in f.message]
-            self.unreachable[task.object_id] = (placing or mine or [Outcome.failure(
-                ErrorCode.NO_IK_SOLUTION, f"{task.end_effector} reaches no grasp on it.")])[0]
+            known = self.unreachable.get(task.object_id)
+            if known is None or (placing and "cannot put" not in known.message):
+                self.unreachable[task.object_id] = (placing or mine or [Outcome.failure(
+                    ErrorCode.NO_IK_SOLUTION, f"{task.end_effector} reaches no grasp on it.")])[0]
         return found
 
     def candidates(self, tasks: tuple[ArmTask, ArmTask],
