@@ -267,3 +267,19 @@ def test_both_held_objects_are_in_the_collision_model(scene):
                  if context.kinds[k] == "robot"}
         assert tuple(sorted((robot[other], index))) in pairs  # the other arm's hand is checked
         assert tuple(sorted((robot[holder], index))) not in pairs  # its own hand touches it
+
+
+def test_the_validator_refuses_one_tile_in_two_hands(scene, planned, validator):
+    """A corrupted copy: the second arm latches onto the first arm's tile (its mount, free
+    once off its support) instead of onto its own: LATCH_STATE, one object in two hands."""
+    from locoman_validator.checks import LATCH_STATE
+    (first, second), (tile, other) = planned.notes["arms"], planned.notes["objects"]
+    off = next(e.time for e in planned.latches if e.interface_a == f"{tile}/mount" and not e.latch)
+    # The second arm's own grasp latch (and its unlatch) replaced by a latch on the tile.
+    latches = [LatchCommand(e.time, e.interface_a, e.interface_b, e.rotation_index, e.latch)
+               for e in planned.latches
+               if not (e.interface_a == second and e.interface_b == f"{other}/grasp")]
+    latches.append(LatchCommand(off + 0.5, second, f"{tile}/mount", 1, True))
+    report = validator.validate(as_input(scene, planned, latches))
+    assert report.ok
+    assert any(v.code == LATCH_STATE and v.subject == tile for v in report.value.violations)
