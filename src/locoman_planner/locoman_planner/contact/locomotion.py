@@ -29,6 +29,8 @@ it was given; NO_CONTACT_SEQUENCE would claim that none exists).
 
 from __future__ import annotations
 
+import dataclasses
+
 import heapq
 import itertools
 import zlib
@@ -348,7 +350,7 @@ class LocomotionPlanner:
         moving = parent.other
         request = self._request(parent, support_id, r, seed, progress)
         key = (state.grounded_end_effector, state.base_support, state.base_rotation_index,
-               state.q.tobytes(), state.grasp, tuple(sorted(state.object_latches.items())),
+               state.q.tobytes(), state.grasps(), tuple(sorted(state.object_latches.items())),
                moving, support_id, r, request.seed)
         outcome = self.step_cache.get(key) if self.step_cache is not None else None
         if outcome is None:
@@ -364,8 +366,9 @@ class LocomotionPlanner:
         # part of the step's torque too, and what makes the IK bound a bound.
         edge = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
         cost = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * edge
-        end = ContactState(moving, support_id, planned.goal_rotation_index,
-                           planned.trajectory.q[-1].copy(), state.grasp, state.object_latches)
+        end = dataclasses.replace(state, grounded_end_effector=moving, base_support=support_id,
+                                  base_rotation_index=planned.goal_rotation_index,
+                                  q=planned.trajectory.q[-1].copy())
         step = WalkStep(state.grounded_end_effector, moving, parent.other_support,
                     parent.other_rotation_index, support_id, planned.goal_rotation_index,
                     planned, self.options.w_vertex * c_v + self.options.w_edge * edge)

@@ -17,6 +17,8 @@ fails, with every edge certified as the RRT and the shortcutting make it.
 
 from __future__ import annotations
 
+import dataclasses
+
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -322,9 +324,7 @@ class PathPlanner:
     def _plan_to_joints(self, request, context, moving, deadline, stop,
                         locked) -> Outcome[PlannedPath]:
         goal = np.asarray(request.goal_q, dtype=float)
-        goal_state = ContactState(request.start.grounded_end_effector, request.start.base_support,
-                                  request.start.base_rotation_index, goal, request.start.grasp,
-                                  request.start.object_latches)
+        goal_state = dataclasses.replace(request.start, q=goal)
         checked = self.check_state(goal_state, "goal")
         if not checked.ok:
             return checked
