@@ -31,6 +31,7 @@ builtin_interfaces/Duration end_time
 string grounded_end_effector
 
 # End effector that moves during the segment; "" for a rest segment of the whole robot.
+# A motion of both arms at once (DUAL_ARM_MANIPULATION): the first of moving_end_effectors.
 string moving_end_effector
 
 # SI the moving end effector leaves, and the SI it goes to; "" when not applicable.
@@ -51,3 +52,8 @@ float64 cost
 # robot's latched SIs (the grounded one, and the grasp while an object is held) and over the
 # load components (axial, shear, bending, torsion). 1.0 = at the limit. Rests as above.
 float64 max_wrench_ratio
+
+# Every end effector that moves during the segment: moving_end_effector alone, or both arms of
+# a DUAL_ARM_MANIPULATION motion (whose from_interface and to_interface then name one SI per
+# arm, joined by "+"). Empty for a rest.
+string[] moving_end_effectors

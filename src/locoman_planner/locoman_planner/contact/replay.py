@@ -31,6 +31,10 @@ class SampleState:
     grasp: Grasp | None
     object_latches: tuple[tuple[str, Latch], ...]  # objects on supports: (object id, latch)
     latched: tuple[tuple[str, str, int], ...] = ()  # every latched pair (a, b, r), sorted
+    further_grasps: tuple[Grasp, ...] = ()  # a second held object (dual-arm), as ContactState
+
+    def grasps(self) -> tuple[Grasp, ...]:
+        return () if self.grasp is None else (self.grasp, *self.further_grasps)
 
 
 def object_latches_of(scene: Scene, pairs, held: str = "") -> dict[str, Latch]:
@@ -76,8 +80,8 @@ def replay_states(scene: Scene, start, events: list[LatchEvent],
     add(start.grounded_end_effector, start.base_support, start.base_rotation_index)
     for latch in start.object_latches.values():
         add(latch.interface, latch.support, latch.rotation_index)
-    if start.grasp is not None:
-        add(start.grasp.end_effector, start.grasp.interface, start.grasp.rotation_index)
+    for grasp in start.grasps():
+        add(grasp.end_effector, grasp.interface, grasp.rotation_index)
     for a, b, r in latched:
         add(a, b, r)
     for event in events:
@@ -132,6 +136,8 @@ def _state(scene: Scene, grounded: str, pairs, time: float) -> SampleState:
     if base is None:
         raise ReplayError(f"at {time:.3f} s the grounded end effector {grounded} is latched to "
                          "no support")
-    grasp = next((g for obj, g in held.items() if obj not in on_support), None)
-    return SampleState(grounded, base[0], base[1], grasp, tuple(sorted(on_support.items())),
-                       tuple(sorted(pairs)))
+    # An object latched to a support too is not carried yet (or any more).
+    grasps = [g for obj, g in held.items() if obj not in on_support]
+    return SampleState(grounded, base[0], base[1], grasps[0] if grasps else None,
+                       tuple(sorted(on_support.items())), tuple(sorted(pairs)),
+                       tuple(grasps[1:]))

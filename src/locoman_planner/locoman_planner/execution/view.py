@@ -20,7 +20,7 @@ from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import ReplayError, replay_states
 from locoman_planner.model.scene import Latch, Scene
 from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import Grasp
+from locoman_planner.model.state import Grasp, held_object_poses
 from locoman_planner.report.bag import BagOptions
 from locoman_planner.report.bag_scene import scene_markers
 from locoman_planner.report.bag_tf import TfTree, build_tree, object_frame
@@ -36,7 +36,7 @@ class Contact:
     grounded_end_effector: str
     base_support: str
     base_rotation_index: int
-    grasp: Grasp | None
+    grasps: tuple[Grasp, ...]  # the objects held
     object_latches: tuple[tuple[str, Latch], ...]  # objects on supports: (object id, latch)
 
     @staticmethod
@@ -45,7 +45,7 @@ class Contact:
         latches = state.object_latches
         pairs = tuple(sorted(latches.items())) if isinstance(latches, dict) else tuple(latches)
         return Contact(state.grounded_end_effector, state.base_support,
-                       int(state.base_rotation_index), state.grasp, pairs)
+                       int(state.base_rotation_index), state.grasps(), pairs)
 
 
 @dataclass(frozen=True)
@@ -84,16 +84,13 @@ class WorldView:
         scene = self.scene
         for object_id, latch in contact.object_latches:
             self._last[object_id] = scene.object_pose(object_id, latch)
-        grasp = contact.grasp
-        if grasp is not None:
+        if contact.grasps:
             rooted = scene.robot.rooted(contact.grounded_end_effector)
             data = rooted.model.createData()
             pin.framesForwardKinematics(rooted.model, data, rooted.to_model(q))
-            hand = scene.robot.end_effectors[grasp.end_effector].interface_link
             base = mating_frame(scene.supports[contact.base_support].pose,
                                 contact.base_rotation_index)
-            self._last[grasp.object_id] = (base * data.oMf[rooted.frame_id(hand)]
-                                           * grasp.object_in_ee_si(scene))
+            self._last.update(held_object_poses(scene, base, contact.grasps, rooted, data))
         return dict(self._last)
 
     def tree(self, contact: Contact, q: np.ndarray, supports: bool = True) -> TfTree:
@@ -121,12 +118,12 @@ class WorldView:
         scene = self.scene
         data = scene_markers(scene, stamp, self.disc_radius, self.disc_thickness)
         poses = self.object_poses(contact, q)
-        held = contact.grasp.object_id if contact.grasp is not None else ""
+        held = {g.object_id for g in contact.grasps}
         for marker in data["markers"]:
             if marker["ns"] not in OBJECT_NAMESPACES:
                 continue
             object_id = marker["header"]["frame_id"][len(object_frame("")):]
-            if object_id == held:
+            if object_id in held:
                 continue
             x, y, z, qx, qy, qz, qw = (float(v) for v in
                                        pose7(np.asarray(poses[object_id].homogeneous)))

@@ -46,7 +46,7 @@ class WorldState:
                               self.latched)[0]
         contact = ContactState(state.grounded_end_effector, state.base_support,
                                state.base_rotation_index, np.array(q, dtype=float),
-                               state.grasp, dict(state.object_latches))
+                               state.grasp, dict(state.object_latches), state.further_grasps)
         return WorldState(contact, state.latched, self.revision + 1)
 
     def after(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
@@ -71,8 +71,8 @@ class WorldState:
                     f"(r = {start.base_rotation_index}), but the robot stands "
                     f"{now.grounded_end_effector} on {now.base_support} "
                     f"(r = {now.base_rotation_index}).")
-        if start.grasp != now.grasp:
-            return f"The start has {_held(start.grasp)}, the robot has {_held(now.grasp)}."
+        if start.grasps() != now.grasps():
+            return f"The start has {_held(start.grasps())}, the robot has {_held(now.grasps())}."
         for object_id in sorted(set(start.object_latches) | set(now.object_latches)):
             a, b = start.object_latches.get(object_id), now.object_latches.get(object_id)
             if a != b:
@@ -95,8 +95,9 @@ def _pair(pair: tuple[str, str, int]) -> str:
     return f"{pair[0]} on {pair[1]} (r = {pair[2]})"
 
 
-def _held(grasp) -> str:
-    return f"{grasp.end_effector} holding {grasp.object_id}" if grasp else "nothing held"
+def _held(grasps) -> str:
+    return " and ".join(f"{g.end_effector} holding {g.object_id}" for g in grasps) \
+        or "nothing held"
 
 
 def _where(latch) -> str:

@@ -111,6 +111,18 @@ class ContactState:
         return ""
 
 
+def held_object_poses(scene: Scene, base_pose: pin.SE3, grasps, rooted, data
+                      ) -> dict[str, pin.SE3]:
+    """World pose of each object in ``grasps``, from ``data`` with the rooted model's
+    frames placed (framesForwardKinematics) and ``base_pose``, the grounded SI's world pose."""
+    poses = {}
+    for grasp in grasps:
+        hand = scene.robot.end_effectors[grasp.end_effector].interface_link
+        poses[grasp.object_id] = (base_pose * data.oMf[rooted.frame_id(hand)]
+                                  * grasp.object_in_ee_si(scene))
+    return poses
+
+
 def build_contact_state(scene: Scene, grounded_end_effector: str, base_support: str,
                         base_rotation_index: int, joint_names: list[str],
                         positions: list[float], held_object: str = "",

@@ -33,7 +33,7 @@ from locoman_planner.model.config import ConfigError, read_text, yaml_problem
 from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import build_contact_state
+from locoman_planner.model.state import build_contact_state, held_object_poses
 
 MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
 
@@ -311,7 +311,7 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
         base = mating_frame(scene.supports[state.base_support].pose, state.base_rotation_index)
         model_state = dynamics.get(state)
         if model_state is None:
-            model_state = dynamics[state] = GroundedDynamics(rooted, scene, base, state.grasp)
+            model_state = dynamics[state] = GroundedDynamics(rooted, scene, base, state.grasps())
         qm = rooted.to_model(q[k])
         tau[k] = rooted.to_physical(model_state.torques(qm, rooted.to_model(v[k]),
                                                         rooted.to_model(a[k])))
@@ -323,10 +323,7 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
             link_h[k, i] = (base * data.oMf[rooted.frame_id(link)]).homogeneous
         for latch_object, latch in state.object_latches:
             last_object_pose[latch_object] = scene.object_pose(latch_object, latch)
-        if state.grasp is not None:
-            hand = scene.robot.end_effectors[state.grasp.end_effector].interface_link
-            last_object_pose[state.grasp.object_id] = (
-                base * data.oMf[rooted.frame_id(hand)] * state.grasp.object_in_ee_si(scene))
+        last_object_pose.update(held_object_poses(scene, base, state.grasps(), rooted, data))
         for i, object_id in enumerate(object_ids):
             object_h[k, i] = last_object_pose[object_id].homogeneous
     return Timeline(scene, plan, t, list(robot.joint_names), q, v, a, events, states, links,

@@ -137,6 +137,10 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--object", dest="object_id", help="the object to move")
     plan.add_argument("--place", dest="place_support", help="the support to put it on")
     plan.add_argument("--end-effector", help="the end effector that manipulates")
+    plan.add_argument("--second-object", dest="second_object_id",
+                      help="dual_arm_manipulation: the object the other arm moves")
+    plan.add_argument("--second-place", dest="second_place_support",
+                      help="dual_arm_manipulation: the support to put the second object on")
     plan.add_argument("--seed", type=SEED, metavar="N",
                       help=f"seed of every random choice, 0..{UINT32_MAX}")
     plan.add_argument("--max-time", type=BUDGET, dest="max_planning_time", metavar="S",
@@ -260,7 +264,8 @@ def _report(name: str, type_name: str, outcome, fields) -> EndpointReport:
     return EndpointReport(name, type_name, True, answer.error_code, answer.error_message)
 
 
-TASKS = {"locomotion": 1, "manipulation": 2, "loco_manipulation": 3}
+TASKS = {"locomotion": 1, "manipulation": 2, "loco_manipulation": 3, "pick_relocate_place": 4,
+         "dual_arm_manipulation": 5}
 
 
 def build_goal(args):
@@ -283,7 +288,8 @@ def build_goal(args):
             raise ValueError(f"{source} is not valid YAML: {yaml_problem(error)}") from error
         set_fields(goal, {} if values is None else values)
     flags = {name: getattr(args, name) for name in (
-        "target_support", "object_id", "place_support", "end_effector", "seed",
+        "target_support", "object_id", "place_support", "end_effector", "second_object_id",
+        "second_place_support", "seed",
         "max_planning_time", "max_alternatives") if getattr(args, name) is not None}
     if args.task:
         flags["task"] = TASKS[args.task]
@@ -399,7 +405,8 @@ def describe_result(result, planning_seconds: float) -> str:
             continue
         lines.append(f"    {seconds(step.start_time):7.2f}-{seconds(step.end_time):7.2f} s "
                      f"{'walk' if step.phase == 1 else 'manipulate':10} {kinds[step.kind]:8} "
-                     f"{step.moving_end_effector:8} {step.from_interface or '-':16} -> "
+                     f"{'+'.join(step.moving_end_effectors) or step.moving_end_effector:8} "
+                     f"{step.from_interface or '-':16} -> "
                      f"{step.to_interface or '-':16} torque {step.max_torque_ratio:.3f}")
     for command in plan.latch_commands:
         lines.append(f"    {seconds(command.time_from_start):7.2f} s "

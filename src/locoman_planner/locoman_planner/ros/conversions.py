@@ -23,7 +23,7 @@ from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.model.scene import Latch as SceneLatch
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState as CoreContactState
-from locoman_planner.model.state import build_contact_state
+from locoman_planner.model.state import build_contact_state, held_object_poses
 from locoman_planner.ros.durations import duration_msg, seconds
 from locoman_planner.motion.timing import Trajectory
 
@@ -98,9 +98,8 @@ def object_poses_now(scene: Scene, state: CoreContactState) -> dict[str, pin.SE3
         rooted = scene.robot.rooted(state.grounded_end_effector)
         data = rooted.model.createData()
         pin.framesForwardKinematics(rooted.model, data, rooted.to_model(state.q))
-        hand = scene.robot.end_effectors[state.grasp.end_effector].interface_link
-        poses[state.grasp.object_id] = (state.base_pose(scene) * data.oMf[rooted.frame_id(hand)]
-                                        * state.grasp.object_in_ee_si(scene))
+        poses.update(held_object_poses(scene, state.base_pose(scene), state.grasps(), rooted,
+                                       data))
     return poses
 
 
@@ -154,7 +153,8 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
                           moving_end_effector=s.moving_end_effector,
                           from_interface=s.from_interface, to_interface=s.to_interface,
                           max_torque_ratio=float(s.max_torque_ratio), cost=float(s.cost),
-                          max_wrench_ratio=float(s.max_wrench_ratio))
+                          max_wrench_ratio=float(s.max_wrench_ratio),
+                          moving_end_effectors=list(s.movers()))
                  for s in plan.steps]
     msg.start = contact_state_msg(scene, plan.start)
     msg.end = contact_state_msg(scene, plan.end)
@@ -201,6 +201,10 @@ def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
         target_end_effector=goal.target_end_effector, object_id=goal.object_id,
         grasp_interface=goal.grasp_interface, place_support=goal.place_support,
         place_rotation_index=int(goal.place_rotation_index), end_effector=goal.end_effector,
+        second_object_id=goal.second_object_id,
+        second_grasp_interface=goal.second_grasp_interface,
+        second_place_support=goal.second_place_support,
+        second_place_rotation_index=int(goal.second_place_rotation_index),
         w_vertex=float(goal.w_vertex), w_edge=float(goal.w_edge),
         w_locomotion=float(goal.w_locomotion), w_manipulation=float(goal.w_manipulation),
         max_planning_time=float(goal.max_planning_time), seed=int(goal.seed),
@@ -230,8 +234,8 @@ def with_objects(state: CoreContactState, object_latches: dict[str, SceneLatch]
                  ) -> CoreContactState:
     """``state`` with the objects where ``object_latches`` has them, but for the one it
     holds (modified in place, and returned)."""
-    held = state.grasp.object_id if state.grasp else ""
-    state.object_latches = {o: l for o, l in object_latches.items() if o != held}
+    held = state.held_objects()
+    state.object_latches = {o: l for o, l in object_latches.items() if o not in held}
     return state
 
 
@@ -271,7 +275,9 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
     kinds = {v: k for k, v in KINDS.items()}
     steps = [Step(kinds.get(int(s.kind), "transfer"), int(s.phase), int(s.contact_index),
                   seconds(s.start_time), seconds(s.end_time), s.grounded_end_effector,
-                  s.moving_end_effector, s.from_interface, s.to_interface)
+                  s.moving_end_effector, s.from_interface, s.to_interface,
+                  moving_end_effectors=tuple(s.moving_end_effectors)
+                  if len(s.moving_end_effectors) > 1 else ())
              for s in msg.steps]
     latches = [LatchEvent(seconds(c.time_from_start), c.interface_a, c.interface_b,
                           int(c.rotation_index), bool(c.latch)) for c in msg.latch_commands]

@@ -71,7 +71,7 @@ class SimulatedRobot:
                  contact: PlayedContact) -> None:
         self.node, self.names, self.began, self.scale = node, names, began, scale
         now = Contact.of(node.world.contact)
-        self.contact, self.shown = contact, (now.grasp, now.object_latches)
+        self.contact, self.shown = contact, (now.grasps, now.object_latches)
         self.last_q = np.zeros(len(names))
 
     def send_reference(self, time_s: float, q, v, a) -> None:
@@ -88,7 +88,7 @@ class SimulatedRobot:
         contact = self.contact.at(time_s * self.scale)
         # The markers show the objects only: again when one is grasped, released or placed
         # (a MarkerArray takes some 30 ms to build, three periods of the rate).
-        objects = (contact.grasp, contact.object_latches)
+        objects = (contact.grasps, contact.object_latches)
         self.node.publish_view(contact, self.last_q, stamp, markers=objects != self.shown)
         self.shown = objects
 
