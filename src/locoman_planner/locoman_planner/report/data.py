@@ -22,7 +22,8 @@ from locoman_planner.report.timeline import Timeline, seconds_of
 
 KIND_NAMES = {1: "transfer", 2: "approach", 3: "retreat", 4: "latch", 5: "unlatch"}
 PHASE_NAMES = {1: "locomotion", 2: "manipulation"}
-TASK_NAMES = {1: "locomotion", 2: "manipulation", 3: "loco-manipulation"}
+TASK_NAMES = {1: "locomotion", 2: "manipulation", 3: "loco-manipulation",
+              4: "pick-relocate-place", 5: "dual-arm manipulation"}
 VIOLATION_NAMES = {1: "COLLISION", 2: "SELF_COLLISION", 3: "POSITION_LIMIT", 4: "VELOCITY_LIMIT",
                    5: "ACCELERATION_LIMIT", 6: "TORQUE_LIMIT", 7: "WRENCH_LIMIT",
                    8: "TRACKING_ERROR", 9: "DISCONTINUITY", 10: "LATCH_MISMATCH",
@@ -265,7 +266,8 @@ def _summary(timeline: Timeline, task: int) -> dict:
     steps = [{"kind": KIND_NAMES.get(s.kind, str(s.kind)),
               "phase": PHASE_NAMES.get(s.phase, str(s.phase)),
               "contact_index": s.contact_index, "start": s.start, "end": s.end,
-              "grounded": s.grounded_end_effector, "moving": s.moving_end_effector,
+              "grounded": s.grounded_end_effector,
+              "moving": "+".join(s.moving_end_effectors) or s.moving_end_effector,
               "from": s.from_interface, "to": s.to_interface,
               "max_torque_ratio": s.max_torque_ratio, "max_wrench_ratio": s.max_wrench_ratio,
               "cost": s.cost}

@@ -53,6 +53,7 @@ class Segment:
     max_torque_ratio: float
     max_wrench_ratio: float
     cost: float
+    moving_end_effectors: tuple[str, ...] = ()  # every end effector moving (dual-arm: two)
 
 
 @dataclass(frozen=True)
@@ -291,7 +292,8 @@ def _segment(step: Any, i: int) -> Segment:
                    str(step.get("moving_end_effector", "")),
                    str(step.get("from_interface", "")), str(step.get("to_interface", "")),
                    float(step.get("max_torque_ratio", 0.0)),
-                   float(step.get("max_wrench_ratio", 0.0)), float(step.get("cost", 0.0)))
+                   float(step.get("max_wrench_ratio", 0.0)), float(step.get("cost", 0.0)),
+                   tuple(str(e) for e in step.get("moving_end_effectors") or ()))
 
 
 def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timeline:

@@ -169,8 +169,15 @@ def _read_graph(path: str) -> Outcome[dict]:
 
 
 def _task_of(timeline) -> int:
-    """The kind of task from the plan's segments: a walk, a manipulation, or both."""
-    phases = {s.phase for s in timeline.segments}
+    """The kind of task from the plan's segments: a walk, a manipulation, or both; both arms
+    moving at once, a dual-arm manipulation; a walk between manipulation segments (with the
+    object held), a pick-relocate-place."""
+    segments = timeline.segments
+    if any(len(s.moving_end_effectors) > 1 for s in segments):
+        return 5
+    phases = [s.phase for s in segments]
+    if 2 in phases and 1 in phases[phases.index(2):]:
+        return 4
     return {frozenset({1}): 1, frozenset({2}): 2, frozenset({1, 2}): 3}.get(frozenset(phases), 0)
 
 
