@@ -1,13 +1,15 @@
 #!/usr/bin/env python3
 """Benchmark of the contact-planning layer on the paper's tasks: the WM's D1..D5 and the
-MAR's L6..L10, M6..M10 and LM6..LM10.
+MAR's L6..L10, M6..M10 and LM6..LM10; and on issue 14's, beyond the paper: PRP1
+(pick-relocate-place) and DA1 (dual-arm manipulation).
 
 Plans each task file of config/tasks/ with the core's TaskPlanner (what the contact_planner
 node runs), several seeds, and prints the median planning time beside the paper's
 (CoppeliaSim, ../shared/design/robots-and-scenes.md) and the ratio, with the plan's shape.
-A task that fails is printed with the planner's code and message, as it is.
+The paper has no figure for PRP1 and DA1: "beyond the paper" stands in its place, and no
+ratio. A task that fails is printed with the planner's code and message, as it is.
 
-Usage:  source scripts/env.sh && python bench/tasks.py [--seeds 3] [--only L6 M7 ...]
+Usage:  source scripts/env.sh && python bench/tasks.py [--seeds 3] [--only L6 M7 PRP1 ...]
 """
 
 from __future__ import annotations
@@ -46,10 +48,20 @@ PAPER_SHAPE = {"D4": "17 nodes", "D5": "11 nodes", "L6": "2 nodes", "L7": "26 no
                "M7": "3 plans", "M8": "4 plans", "M9": "4 plans", "M10": "4 plans",
                "LM6": "2 nodes", "LM7": "22 nodes", "LM8": "19 nodes", "LM9": "23 nodes",
                "LM10": "98 nodes"}
+# Issue 14's tasks: no paper figure, no target yet.
+BEYOND = ("PRP1", "DA1")
+TASKS = ROOT / "config" / "tasks"
+SCENE_LINE = "# scene: "
 
 
 def scene_file(name: str) -> Path:
-    """The scene a task file is planned in: the WM's for D*, the MAR's otherwise."""
+    """The scene a task file is planned in: the one its first line names ("# scene:
+    config/scenes/<file>.yaml", relative to the repository), else the WM's for D*, the
+    MAR's telescope otherwise (the paper's task files that name none)."""
+    first = (TASKS / f"{name}.yaml").read_text().splitlines()[:1]
+    if first and first[0].startswith(SCENE_LINE):
+        # The line goes on with a description in parentheses after the path.
+        return ROOT / first[0][len(SCENE_LINE):].split()[0]
     return WM_SCENE if name.startswith("D") else MAR_SCENE
 
 
@@ -73,9 +85,13 @@ def goal_of(scene, path: Path, seed: int | None = None) -> TaskGoal:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=3)
-    parser.add_argument("--only", nargs="*", help="task names (default: all 20)")
+    parser.add_argument("--only", nargs="*",
+                        help="task names (default: the paper's 20, then PRP1 and DA1)")
     args = parser.parse_args()
-    names = args.only or list(PAPER)
+    names = args.only or [*PAPER, *BEYOND]
+    unknown = [n for n in names if not (TASKS / f"{n}.yaml").is_file()]
+    if unknown:
+        raise SystemExit(f"no task file config/tasks/<name>.yaml for {', '.join(unknown)}")
     scenes = {}
     print(f"{'task':5} {'locoman [s]':>12} {'paper [s]':>10} {'speed-up':>10} {'target [s]':>11} "
           f"{'steps':>6} {'latches':>8} {'cost':>7} {'torque':>7} {'nodes':>6} {'expand':>6} "
@@ -89,7 +105,7 @@ def main() -> int:
         times, last, solved, expanded = [], None, 0, 0
         for seed in range(1, args.seeds + 1):
             planner = TaskPlanner(scene, TaskOptions())  # a fresh planner: no warm caches
-            goal = goal_of(scene, ROOT / "config" / "tasks" / f"{name}.yaml", seed)
+            goal = goal_of(scene, TASKS / f"{name}.yaml", seed)
             progress = Progress(goal.max_planning_time or planner.options.max_planning_time)
             began = time.perf_counter()
             outcome = planner.plan(goal, progress)
@@ -105,10 +121,14 @@ def main() -> int:
                  f"{last.plan.max_torque_ratio:7.3f} {last.graph_nodes:6} {expanded:6} "
                  f"{last.candidates:6} {1 + len(last.alternatives):6}"
                  if last else " ".join(f"{'-':>{w}}" for w in (6, 8, 7, 7, 6, 6, 6, 6)))
-        ratio = f"{PAPER[name] / t:9.0f}x" if solved else f"{'-':>10}"  # no plan: no speed-up
-        print(f"{name:5} {t:12.2f} {PAPER[name]:10.1f} {ratio} "
-              f"{TARGET[name]:11.1f} {shape} {PAPER_SHAPE.get(name, ''):>10}  "
-              f"{solved}/{args.seeds}", flush=True)
+        if name in PAPER:
+            ratio = f"{PAPER[name] / t:9.0f}x" if solved else f"{'-':>10}"  # no plan: no speed-up
+            paper = f"{PAPER[name]:10.1f} {ratio}"
+        else:
+            paper = f"{'beyond the paper':>21}"  # no figure, so no ratio (both columns)
+        target = f"{TARGET[name]:11.1f}" if name in TARGET else f"{'-':>11}"
+        print(f"{name:5} {t:12.2f} {paper} {target} {shape} "
+              f"{PAPER_SHAPE.get(name, ''):>10}  {solved}/{args.seeds}", flush=True)
     for failure in failures:
         print("failed:", failure)
     return 0

@@ -9,3 +9,6 @@ task: 4  # PICK_RELOCATE_PLACE
 object_id: tile_01
 place_support: backplane/pp16p0
 seed: 1
+# The default budget (30 s) is too short today: seed 1 timed out in the carry walk at 30 s
+# (bench/tasks.py); about 60 s are needed.
+max_planning_time: 120.0
