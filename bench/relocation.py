@@ -18,9 +18,12 @@ completely. Hops shared by chains (the same prefix) are planned once. The output
 how many chains were tried; the chain's planning time is that of its own hops, and the
 total with the failed chains and the search is printed beside it.
 
-Each plan is replayed by the strict validator (locoman_validator, default options); a
-chain is valid when each of its plans is. Every task gets the same budget: PRP1's
-max_planning_time (or --budget), the chain's each hop.
+Printed for both: walking steps, manipulations (pick/place pairs: an end effector latching
+on an object's SI), latch commands, time of motion (the trajectories' duration, latch rests
+included, s), planning time (s), the largest torque ratio, and the ratios PRP/chain. Every
+task is planned by a fresh planner with the same budget: PRP1's max_planning_time (or
+--budget), and so each hop of the chain. Each plan is replayed by the strict validator
+(locoman_validator, default options); a chain is valid when each of its plans is.
 
 Usage:  source scripts/env.sh && python bench/relocation.py [--seeds 1 2] [--max-chains 20]
 """
@@ -132,10 +135,11 @@ def shortest_chains(scene, hops: Hops, source: str, target: str,
     return sorted(extend((source,)), key=rank)
 
 
-def plan_chain(planner: TaskPlanner, prp: TaskGoal, chain: tuple[str, ...], budget: float,
+def plan_chain(scene, prp: TaskGoal, chain: tuple[str, ...], budget: float,
                done: dict[tuple[str, ...], tuple]) -> Run:
-    """The chain's LOCO_MANIPULATION tasks, each from the previous plan's end. ``done``
-    keeps every prefix planned (its plan or failure, and its time), shared across chains."""
+    """The chain's LOCO_MANIPULATION tasks, each from the previous plan's end, each by a
+    fresh planner (as PRP1 is: no cache warmed by another task). ``done`` keeps every
+    prefix planned (its plan or failure, and its time), shared across chains."""
     run = Run()
     start = prp.start
     for k in range(1, len(chain)):
@@ -147,6 +151,7 @@ def plan_chain(planner: TaskPlanner, prp: TaskGoal, chain: tuple[str, ...], budg
                             place_rotation_index=prp.place_rotation_index if last else 0,
                             end_effector=prp.end_effector, seed=prp.seed,
                             max_planning_time=budget)
+            planner = TaskPlanner(scene, TaskOptions())
             began = time.perf_counter()
             outcome = planner.plan(goal, Progress(budget))
             done[prefix] = (outcome, time.perf_counter() - began)
@@ -232,7 +237,7 @@ def compare(scene, seed: int, budget_arg: float, max_chains: int, validator: Val
     print(f"one LOCO_MANIPULATION: {outcome.code.name} after {time.perf_counter() - began:.2f} s"
           + (f": {outcome.message}" if not outcome.ok else ""))
 
-    planner = TaskPlanner(scene, TaskOptions())  # the chain's hops share it (and its caches)
+    planner = TaskPlanner(scene, TaskOptions())  # for the hop tests only
     began = time.perf_counter()
     source = prp.start.object_latches[prp.object_id].support
     free = [s for s in scene.supports if not prp.start.occupant(s)]
@@ -243,7 +248,7 @@ def compare(scene, seed: int, budget_arg: float, max_chains: int, validator: Val
     chain, tried = Run(failure="no chain of supports reaches the place"), 0
     for candidate in chains[:max_chains]:
         tried += 1
-        chain = plan_chain(planner, prp, candidate, budget, done)
+        chain = plan_chain(scene, prp, candidate, budget, done)
         if not chain.failure:
             break
         print(f"  chain {tried} {' -> '.join(candidate)}: {chain.failure}")
