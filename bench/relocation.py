@@ -63,6 +63,7 @@ class Run:
     """Plans for one way of doing the move, in order, and what planning them took (s)."""
     plans: list[TaskPlan] = field(default_factory=list)
     planning_time: float = 0.0
+    times: list[float] = field(default_factory=list)  # s, each plan's planning
     failure: str = ""  # why it has no complete plan
 
 
@@ -157,6 +158,7 @@ def plan_chain(scene, prp: TaskGoal, chain: tuple[str, ...], budget: float,
             done[prefix] = (outcome, time.perf_counter() - began)
         outcome, seconds = done[prefix]
         run.planning_time += seconds
+        run.times.append(seconds)
         if not outcome.ok:
             run.failure = (f"hop {k} ({chain[k - 1]} -> {chain[k]}): {outcome.code.name}: "
                            f"{outcome.message}")
@@ -193,7 +195,9 @@ def validity(scene, validator: Validator, run: Run) -> tuple[str, float]:
         if not report.ok:
             words.append(f"{label}not simulated: {report.code.name}: {report.message}")
         elif not report.value.valid:
-            first = "; ".join(v.message for v in report.value.violations[:3])
+            # The message rounds; the figures show by how much a limit is passed.
+            first = "; ".join(f"{v.message} [{v.value:.9g} against {v.limit:.9g} at "
+                              f"{v.time:.2f} s]" for v in report.value.violations[:3])
             words.append(f"{label}{len(report.value.violations)} violations: {first}")
     return ("; ".join(words) or "valid"), time.perf_counter() - began
 
@@ -210,61 +214,29 @@ def row(label: str, values: dict | None) -> str:
 
 
 def compare(scene, seed: int, budget_arg: float, max_chains: int, validator: Validator) -> None:
+    """Plan, measure and validate PRP1 and its best chain with one seed; print them."""
     prp = goal_of(scene, TASKS / f"{TASK}.yaml", seed)
     budget = budget_arg or prp.max_planning_time or TaskOptions().max_planning_time
     prp.max_planning_time = budget
     print(f"\nseed {seed}: {prp.object_id} from "
           f"{prp.start.object_latches[prp.object_id].support} to {prp.place_support}, "
           f"budget {budget:g} s per task")
-
-    planner = TaskPlanner(scene, TaskOptions())  # a fresh planner: no warm caches
-    began = time.perf_counter()
-    outcome = planner.plan(prp, Progress(budget))
-    pick_relocate_place = Run(planning_time=time.perf_counter() - began)
-    if outcome.ok:
-        pick_relocate_place.plans.append(outcome.value.plan)
-    else:
-        pick_relocate_place.failure = f"{outcome.code.name}: {outcome.message}"
-
-    # The direct move, for the record: the planner's own answer to one LOCO_MANIPULATION.
-    planner = TaskPlanner(scene, TaskOptions())
+    pick_relocate_place = plan_one(scene, prp, budget)
     direct = TaskGoal(LOCO_MANIPULATION_TASK, prp.start, object_id=prp.object_id,
                       grasp_interface=prp.grasp_interface, place_support=prp.place_support,
                       place_rotation_index=prp.place_rotation_index,
                       end_effector=prp.end_effector, seed=seed, max_planning_time=budget)
-    began = time.perf_counter()
-    outcome = planner.plan(direct, Progress(budget))
-    print(f"one LOCO_MANIPULATION: {outcome.code.name} after {time.perf_counter() - began:.2f} s"
-          + (f": {outcome.message}" if not outcome.ok else ""))
-
-    planner = TaskPlanner(scene, TaskOptions())  # for the hop tests only
-    began = time.perf_counter()
-    source = prp.start.object_latches[prp.object_id].support
-    free = [s for s in scene.supports if not prp.start.occupant(s)]
-    hops = Hops(planner, prp.start, prp.object_id, direct)
-    chains = shortest_chains(scene, hops, source, prp.place_support, free)
-    searched = time.perf_counter() - began
-    done: dict = {}
-    chain, tried = Run(failure="no chain of supports reaches the place"), 0
-    for candidate in chains[:max_chains]:
-        tried += 1
-        chain = plan_chain(scene, prp, candidate, budget, done)
-        if not chain.failure:
-            break
-        print(f"  chain {tried} {' -> '.join(candidate)}: {chain.failure}")
-    total = searched + sum(seconds for _, seconds in done.values())
-    hops_n = len(chains[0]) - 1 if chains else 0
-    print(f"chain: {len(chains)} shortest chains of {hops_n} hops ({len(hops.memo)} hop tests, "
-          f"{searched:.2f} s); tried {tried}"
-          + (f", planned: {' -> '.join(candidate)}" if chains and not chain.failure else
-             ", none planned completely")
-          + f"; planning with the failed chains and the search: {total:.2f} s")
+    # The direct move, for the record: the planner's own answer to one LOCO_MANIPULATION.
+    one = plan_one(scene, direct, budget)
+    print("one LOCO_MANIPULATION: " + (one.failure or "planned")
+          + f" ({one.planning_time:.2f} s)")
+    chain = best_chain(scene, prp, direct, budget, max_chains)
 
     print(f"{'':22} " + " ".join(h.rjust(len(fmt.format(0))) for _, h, fmt in COLUMNS))
     ours = figures(scene, pick_relocate_place) if not pick_relocate_place.failure else None
     theirs = figures(scene, chain) if not chain.failure else None
     print(row(f"{TASK} (pick-reloc-place)", ours))
-    print(row(f"chain of {hops_n} LM", theirs))
+    print(row(f"chain of {len(chain.times)} LM", theirs))
     if ours and theirs:
         ratios = " ".join((f"{ours[k] / theirs[k]:.2f}" if theirs[k] else "-")
                           .rjust(len(fmt.format(0))) for k, _, fmt in COLUMNS)
@@ -277,6 +249,52 @@ def compare(scene, seed: int, budget_arg: float, max_chains: int, validator: Val
         print(f"{label} validation ({seconds:.1f} s): {verdict}")
 
 
+def plan_one(scene, goal: TaskGoal, budget: float) -> Run:
+    """One task by a fresh planner (no warm caches)."""
+    planner = TaskPlanner(scene, TaskOptions())
+    began = time.perf_counter()
+    outcome = planner.plan(goal, Progress(budget))
+    run = Run(planning_time=time.perf_counter() - began)
+    run.times.append(run.planning_time)
+    if outcome.ok:
+        run.plans.append(outcome.value.plan)
+    else:
+        run.failure = f"{outcome.code.name}: {outcome.message}"
+    return run
+
+
+def best_chain(scene, prp: TaskGoal, direct: TaskGoal, budget: float, max_chains: int) -> Run:
+    """The first of the ranked shortest chains that plans completely (the last one tried if
+    none does), with what the search found and tried printed."""
+    planner = TaskPlanner(scene, TaskOptions())  # for the hop tests only
+    began = time.perf_counter()
+    source = prp.start.object_latches[prp.object_id].support
+    free = [s for s in scene.supports if not prp.start.occupant(s)]
+    hops = Hops(planner, prp.start, prp.object_id, direct)
+    chains = shortest_chains(scene, hops, source, prp.place_support, free)
+    searched = time.perf_counter() - began
+    done: dict = {}
+    chain, tried = Run(failure="no chain of free supports reaches the place"), 0
+    for candidate in chains[:max_chains]:
+        tried += 1
+        chain = plan_chain(scene, prp, candidate, budget, done)
+        if not chain.failure:
+            break
+        print(f"  chain {tried} {' -> '.join(candidate)}: {chain.failure}")
+    total = searched + sum(seconds for _, seconds in done.values())
+    print(f"chain: {len(chains)} shortest chains of {len(chains[0]) - 1 if chains else 0} hops "
+          f"({len(hops.memo)} hop tests, {searched:.2f} s); tried {tried}"
+          + (f", planned: {' -> '.join(candidate)}" if not chain.failure else
+             ", none planned completely")
+          + f"; planning with the failed chains and the search: {total:.2f} s")
+    if not chain.failure:
+        for k, plan in enumerate(chain.plans, 1):
+            print(f"  hop {k} to {candidate[k]}: base {plan.notes.get('base')}, "
+                  f"{plan.walking_steps()} steps, {plan.trajectory.duration:.1f} s of motion, "
+                  f"planned in {chain.times[k - 1]:.2f} s")
+    return chain
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[1], help="seeds (default 1)")
@@ -285,6 +303,8 @@ def main() -> int:
     parser.add_argument("--max-chains", type=int, default=20,
                         help="shortest chains planned at most, in rank order")
     args = parser.parse_args()
+    if args.max_chains < 1:
+        parser.error("--max-chains must be at least 1")
     scene = load_scene(scene_file(TASK))
     validator = Validator(scene, ValidationOptions())
     for seed in args.seeds:
