@@ -26,6 +26,7 @@ c_m is the largest torque ratio of the pick, lift and place motions.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -234,6 +235,14 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
     other = next(w for w in walkers if w != held.grounded_end_effector)
     interface, _, r = paths.leaving(held, other, held.q)
     other_support, other_r = (interface, r) if interface in scene.supports else ("", 0)
+    # Weighted to the full gap (LocomotionOptions.search_weight): the carry walk's steps
+    # on the torso cover half an arm's span, so its walks are twice as deep as a plain
+    # walk's, and the lower bounds of c_e (holding still) lie far below the planned c_e of
+    # a step that swings the held object: best first by those bounds plans most steps of
+    # every shallower walk before the first deep one. The walk returned keeps the same
+    # guarantee: at most (1 + optimality_gap) times the cheapest.
+    options = planner._locomotion_planner(goal).options
+    carry_options = dataclasses.replace(options, search_weight=1.0 + options.optimality_gap)
     failures = []
     for base, groundings in _place_groundings(planner, goal, held, holder, walkers):
         if progress.should_stop():
@@ -243,8 +252,7 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
         if not groundings:
             continue
         progress.stage = "carry walk"
-        walker_planner = LocomotionPlanner(paths, planner._locomotion_planner(goal).options,
-                                           step_cache, carrying=holder,
+        walker_planner = LocomotionPlanner(paths, carry_options, step_cache, carrying=holder,
                                            carry_posture=posture.value)
         walked = walker_planner.plan(held, base, 0, "", seed_for(goal.seed, "carry"), progress,
                                      other_support, other_r, groundings=groundings)

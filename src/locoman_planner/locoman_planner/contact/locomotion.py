@@ -62,6 +62,13 @@ class LocomotionOptions:
     # 1, as the loco-manipulation's: the IK bounds of c_e are well below the planned c_e,
     # so 0 plans many steps that cannot win (on L8..L10, at most 1.7 % more).
     optimality_gap: float = 1.0
+    # The search's order: an entry's key is what is known of its cost plus search_weight times
+    # the lower bound of the rest (weighted A*). 1 = best first by the lower bounds (the
+    # paper's tasks); up to 1 + optimality_gap, deeper walks first: far fewer steps planned
+    # where the bounds of c_e are loose, and the returned walk still costs at most
+    # (1 + optimality_gap) times the cheapest (the search ends once nothing left can beat it
+    # by that: key * (1 + optimality_gap) >= cost * search_weight).
+    search_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.w_vertex < 0 or self.w_edge < 0 or self.w_vertex + self.w_edge == 0:
@@ -72,6 +79,8 @@ class LocomotionOptions:
             raise ValueError("step_planning_time must be > 0")
         if not self.optimality_gap >= 0:
             raise ValueError("optimality_gap must be >= 0")
+        if not 1.0 <= self.search_weight <= 1.0 + self.optimality_gap:
+            raise ValueError("search_weight must be in [1, 1 + optimality_gap]")
 
 
 @dataclass
@@ -90,10 +99,11 @@ class WalkStep:
 
 @dataclass(order=True)
 class _Entry:
-    key: float
+    key: float  # the order: known cost + search_weight * the lower bound of the rest
     tie: int
     node: object = field(compare=False)
     edge: tuple | None = field(compare=False, default=None)  # lazy: (support,) to try
+    bound: float = field(compare=False, default=0.0)  # a lower bound of the cost under it
 
 
 @dataclass
@@ -114,6 +124,23 @@ class LocomotionResult:
     end: ContactState
     cost: float
     graph_nodes: int
+
+
+def _remaining_c_v(reach: float):
+    """A lower bound on the c_v still to pay from a base ``d`` m from the target, as a
+    function of ``d``: no step moves the base farther than ``reach`` (m), so the cheapest
+    conceivable walk steps ``reach`` closer each time, paying (d - reach) / d, until the
+    target is within reach (its last step costs 0). Consistent: no step from d to d' costs
+    less than d' / d + bound(d') - bound(d), so a node is expanded at its cheapest cost."""
+    step = reach * (1 + 1e-9) + 1e-9  # the reach test's own slack, and then some
+
+    def bound(d: float) -> float:
+        total = 0.0
+        while d > step:
+            total += (d - step) / d
+            d -= step
+        return total
+    return bound
 
 
 def seed_for(seed: int, *parts: str) -> int:
@@ -201,15 +228,16 @@ class LocomotionPlanner:
         graph_nodes = 1
         reach = {ee: chain_reach(self.robot.rooted(ee), self.robot.end_effectors[o].interface_link)
                  for ee in walkers for o in walkers if o != ee}
+        to_go = _remaining_c_v(max(reach.values()))
 
         def done(outcome: Outcome) -> Outcome:
             """``outcome``, once the steps left in the queue are recorded as not tried."""
             if graph is not None:
                 for entry in queue:
                     if entry.edge is not None:
-                        node, (support_id, _, r, _) = entry.node, entry.edge
+                        node, (support_id, _, r, _, h) = entry.node, entry.edge
                         graph.edge(node.index, node.other, support_id, r, NOT_TRIED,
-                                   entry.key - node.cost)
+                                   entry.bound - node.cost - h)
             return outcome
 
         def expand(node: _Node) -> None:
@@ -232,17 +260,21 @@ class LocomotionPlanner:
                 distance = float(np.linalg.norm(support.pose.translation - base))
                 if distance > reach[grounded] + 1e-9:
                     continue
-                c_v = float(np.linalg.norm(support.pose.translation - goal_position)) / max(base_distance, 1e-9)
+                left = float(np.linalg.norm(support.pose.translation - goal_position))
+                c_v = left / max(base_distance, 1e-9)
+                h = self.options.w_vertex * to_go(left)
                 # The edge cost is not known yet; holding still before the step is a part of
                 # it, the same for every step from this node.
-                key = node.cost + self.options.w_vertex * c_v + self.options.w_edge * at_rest
+                rest = self.options.w_vertex * c_v + self.options.w_edge * at_rest + h
                 # Onto the target, only the groundings that end the walk; elsewhere, the
                 # rotation index that needs the least torque (0).
                 for r in final_indices(node.other) if support.id == target else [0]:
-                    heapq.heappush(queue, _Entry(key, next(counter), node,
-                                                 (support.id, c_v, r, False)))
+                    heapq.heappush(queue, _Entry(node.cost + weight * rest, next(counter), node,
+                                                 (support.id, c_v, r, False, h),
+                                                 node.cost + rest))
 
         options = self.options
+        weight = options.search_weight
         pruned = 0  # nodes not expanded because their cost passed max_branch_cost
         best: _Node | None = None  # the cheapest goal node reached so far
         expand(root)
@@ -253,7 +285,8 @@ class LocomotionPlanner:
             if progress.should_stop():
                 return done(progress.stopped())
             entry = heapq.heappop(queue)
-            if best is not None and entry.key * (1.0 + options.optimality_gap) >= best.cost:
+            if best is not None and entry.key * (1.0 + options.optimality_gap) \
+                    >= best.cost * weight:
                 return done(Outcome.success(self._result(best, graph_nodes)))
             if entry.edge is None:  # a node whose edge is known: expand it
                 node = entry.node
@@ -267,7 +300,7 @@ class LocomotionPlanner:
                     continue
                 expand(node)
                 continue
-            parent, (support_id, c_v, r, bounded) = entry.node, entry.edge
+            parent, (support_id, c_v, r, bounded, h) = entry.node, entry.edge
             if (parent.other, support_id) in closed:
                 continue
             if not bounded:
@@ -277,16 +310,17 @@ class LocomotionPlanner:
                 if bound is None and graph is not None:
                     graph.edge(parent.index, parent.other, support_id, r, NO_IK, 0.0)
                 if bound is not None:
-                    key = parent.cost + self.options.w_vertex * c_v + self.options.w_edge * bound
-                    heapq.heappush(queue, _Entry(key, next(counter), parent,
-                                                 (support_id, c_v, r, True)))
+                    rest = self.options.w_vertex * c_v + self.options.w_edge * bound + h
+                    heapq.heappush(queue, _Entry(parent.cost + weight * rest, next(counter),
+                                                 parent, (support_id, c_v, r, True, h),
+                                                 parent.cost + rest))
                 continue
             child = self._step(parent, support_id, c_v, r, seed, progress)
             progress.candidates_evaluated += 1
             if child is None:
                 if graph is not None:
                     graph.edge(parent.index, parent.other, support_id, r, FAILED,
-                               entry.key - parent.cost)
+                               entry.bound - parent.cost - h)
                 continue
             graph_nodes += 1
             if graph is not None:
@@ -298,7 +332,8 @@ class LocomotionPlanner:
             progress.best_cost = child.cost if not progress.best_cost else min(progress.best_cost, child.cost)
             if is_goal(child) and (best is None or child.cost < best.cost):
                 best = child
-            heapq.heappush(queue, _Entry(child.cost, next(counter), child))
+            heapq.heappush(queue, _Entry(child.cost + weight * h, next(counter), child,
+                                         bound=child.cost + h))
             if options.max_nodes and graph_nodes >= options.max_nodes and queue:
                 if best is not None:
                     return done(Outcome.success(self._result(best, graph_nodes)))

@@ -59,6 +59,26 @@ def chain_reach(rooted: RootedModel, link: str) -> float:
     return reach
 
 
+def pinned_ends(rooted: RootedModel, link: str) -> tuple[np.ndarray, pin.SE3, float] | None:
+    """A sharper reach test than ``chain_reach``, for a chain of revolute joints: a joint's
+    rotation does not move its own origin, so the first joint's origin is fixed in the
+    universe, and the last joint's origin is fixed relative to ``link``'s frame. Returns
+    (the first joint's origin, m, in the universe; the last joint's frame relative to
+    ``link``'s frame; the sum of the distances between consecutive joint origins from the
+    first to the last, m): no configuration puts ``link`` at a target whose last-joint
+    origin (``target * to_last``) is farther than that sum from the first. None when the
+    chain has a joint that is not revolute (a prismatic joint changes those distances)."""
+    model = rooted.model
+    joints = rooted.chain_joints(link)
+    frame = model.frames[rooted.frame_id(link)]
+    if not joints or frame.parentJoint != joints[-1] or not all(
+            model.joints[j].shortname().startswith(("JointModelR", "JointModelRevolute"))
+            for j in joints):
+        return None
+    inner = sum(float(np.linalg.norm(model.jointPlacements[j].translation)) for j in joints[1:])
+    return model.jointPlacements[joints[0]].translation.copy(), frame.placement.inverse(), inner
+
+
 def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray,
              options: IkOptions, rng: np.random.Generator,
              accept: Callable[[np.ndarray], bool] | None = None,
@@ -84,6 +104,18 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
             ErrorCode.NO_IK_SOLUTION,
             f"The target is {distance:.3f} m from the grounded SI, beyond the {reach:.3f} m "
             f"that {link} can reach.")
+    pinned = pinned_ends(rooted, link)
+    if pinned is not None:
+        first, to_last, inner = pinned
+        last = (target * to_last).translation
+        slack = options.position_tolerance + options.rotation_tolerance * float(
+            np.linalg.norm(to_last.translation)) + 1e-9
+        span = float(np.linalg.norm(last - first))
+        if span > inner + slack:
+            return Outcome.failure(
+                ErrorCode.NO_IK_SOLUTION,
+                f"With {link} on the target, its last joint would be {span:.3f} m from the "
+                f"chain's first joint, beyond the {inner:.3f} m the links between them span.")
     lower, upper = model.lowerPositionLimit[chain], model.upperPositionLimit[chain]
     converged_but_rejected = 0
     for start in range(options.starts):
