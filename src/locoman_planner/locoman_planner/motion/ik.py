@@ -117,6 +117,7 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
                 f"With {link} on the target, its last joint would be {span:.3f} m from the "
                 f"chain's first joint, beyond the {inner:.3f} m the links between them span.")
     lower, upper = model.lowerPositionLimit[chain], model.upperPositionLimit[chain]
+    inner_lower, inner_upper = _inside(lower, upper)
     converged_but_rejected = 0
     for start in range(options.starts):
         q = np.array(q_seed, dtype=float)
@@ -124,8 +125,8 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
             q[chain] += rng.uniform(-options.local_spread, options.local_spread, len(chain))
         elif start > options.local_starts:
             q[chain] = rng.uniform(lower, upper)
-        q[chain] = np.clip(q[chain], lower, upper)
-        if _descend(model, data, frame, chain, target, q, lower, upper, options):
+        q[chain] = np.clip(q[chain], inner_lower, inner_upper)
+        if _descend(model, data, frame, chain, target, q, inner_lower, inner_upper, options):
             if accept is None or accept(q):
                 return Outcome.success(q)
             converged_but_rejected += 1
@@ -138,6 +139,19 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
         ErrorCode.NO_IK_SOLUTION,
         f"No joint configuration within the limits puts {link} on the target "
         f"({options.starts} starts).")
+
+
+# rad: IK solutions keep this far inside the joint limits. A goal exactly on a limit is
+# within it, but the validator's simulated robot, tracking a reference that decelerates to
+# rest there, passes it by some 1e-8 rad (PRP1 did, by 5e-8 rad on arm_l_j1).
+LIMIT_MARGIN = 1e-6
+
+
+def _inside(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The joint limits (rad) shrunk by LIMIT_MARGIN (by less on a joint narrower than twice
+    that)."""
+    margin = np.minimum(LIMIT_MARGIN, 0.5 * (upper - lower))
+    return lower + margin, upper - margin
 
 
 def _descend(model, data, frame, chain, target, q, lower, upper, options) -> bool:
@@ -191,7 +205,7 @@ def least_loaded(rooted: RootedModel, link: str, target: pin.SE3, q: np.ndarray,
     chain = rooted.chain_q_indices(link)
     if len(chain) <= 6 or options.null_space_steps == 0:
         return q
-    lower, upper = model.lowerPositionLimit[chain], model.upperPositionLimit[chain]
+    lower, upper = _inside(model.lowerPositionLimit[chain], model.upperPositionLimit[chain])
     limit = dynamics.effort_limit
     best, best_load = np.array(q, dtype=float), _rest_load(dynamics, q)
     step = options.null_space_step
