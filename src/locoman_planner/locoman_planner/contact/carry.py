@@ -235,14 +235,17 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
     other = next(w for w in walkers if w != held.grounded_end_effector)
     interface, _, r = paths.leaving(held, other, held.q)
     other_support, other_r = (interface, r) if interface in scene.supports else ("", 0)
-    # Weighted to the full gap (LocomotionOptions.search_weight): the carry walk's steps
+    # Weighted A* (LocomotionOptions.search_weight) at half the gap: the carry walk's steps
     # on the torso cover half an arm's span, so its walks are twice as deep as a plain
     # walk's, and the lower bounds of c_e (holding still) lie far below the planned c_e of
     # a step that swings the held object: best first by those bounds plans most steps of
-    # every shallower walk before the first deep one. The walk returned keeps the same
-    # guarantee: at most (1 + optimality_gap) times the cheapest.
+    # every shallower walk before the first deep one. The walk returned keeps the gap's
+    # guarantee (at most 1 + optimality_gap times the cheapest). Measured (PRP1 and a gallery
+    # with a crate, an 18 kg tile, another start): the full gap (2) was faster still but
+    # returned an 11 % dearer walk in the second; at 1.5 its walk was within 2 %.
     options = planner._locomotion_planner(goal).options
-    carry_options = dataclasses.replace(options, search_weight=1.0 + options.optimality_gap)
+    carry_options = dataclasses.replace(options,
+                                        search_weight=1.0 + 0.5 * options.optimality_gap)
     failures = []
     for base, groundings in _place_groundings(planner, goal, held, holder, walkers):
         if progress.should_stop():

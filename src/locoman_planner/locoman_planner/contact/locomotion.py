@@ -14,7 +14,11 @@ holding still before it; when it comes out first, IK alone (``PathPlanner.rest_b
 drops it if no goal configuration exists, or raises the bound to the static torque at its
 least loaded goal; when it comes out first again, its motion is planned (collision-free
 path, torque and SI-load checks), and the resulting node goes back into the queue with its
-true cost. Every key is a lower bound of the cost of the plans under it: once a walk to
+true cost. Each key also holds a lower bound of the c_v still to pay after the step
+(``_remaining_c_v``: the base moves at most a chain's reach per step), an A* heuristic,
+consistent, so no node is expanded before its cheapest known cost; ``search_weight`` > 1
+weights the unknown part of a key (weighted A*, the carry walk's). Every key is a lower
+bound of the cost of the plans under it (with a weight, the end test divides it out): once a walk to
 the goal is known, the search ends as soon as nothing left can be cheaper (by more than
 ``optimality_gap``, 1 by default; with 0 that walk is the cheapest the graph holds). If time
 or ``max_nodes`` runs out after a walk was found, the best one found is returned.
