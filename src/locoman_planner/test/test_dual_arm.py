@@ -9,7 +9,6 @@ slot and ee_l reach tile_19 and its slot with the torso joint fixed, so the scen
 used as it is.
 """
 
-import copy
 import dataclasses
 
 import numpy as np
@@ -273,7 +272,7 @@ def test_the_validator_refuses_one_tile_in_two_hands(scene, planned, validator):
     """A corrupted copy: the second arm latches onto the first arm's tile (its mount, free
     once off its support) instead of onto its own: LATCH_STATE, one object in two hands."""
     from locoman_validator.checks import LATCH_STATE
-    (first, second), (tile, other) = planned.notes["arms"], planned.notes["objects"]
+    (_, second), (tile, other) = planned.notes["arms"], planned.notes["objects"]
     off = next(e.time for e in planned.latches if e.interface_a == f"{tile}/mount" and not e.latch)
     # The second arm's own grasp latch (and its unlatch) replaced by a latch on the tile.
     latches = [LatchCommand(e.time, e.interface_a, e.interface_b, e.rotation_index, e.latch)

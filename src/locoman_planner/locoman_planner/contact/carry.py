@@ -3,7 +3,9 @@ no single base reaches both its pick and its place.
 
 The plan has five parts. Each part is planned by the layers the paper's modes use.
 1. Walk (as LOCOMOTION, without the object) to a base from which a free end effector, the
-   holder, reaches the object. Stay on the start base when it already does.
+   holder, reaches the object, leaving the least way to carry it: the robot walks faster
+   and farther per step empty-handed (the MAR on its two arms) than carrying (on an arm
+   and its torso). Stay on the start base when no other leaves less.
 2. Pick: the holder approaches and latches on a grasp SI; the object unlatches from its
    support; the holder lifts it along the support's axis.
 3. Carry walk: a locomotion search over grounding states with the object held. The holder
@@ -13,8 +15,8 @@ The plan has five parts. Each part is planned by the layers the paper's modes us
    and clear of the robot. After that step the arm holds still.
 4. Place: the holder carries the object onto the place support (a joint path, then the
    approach along the support's axis), latches it, unlatches and retreats.
-The search is best first at two levels. Pick bases come in order of their distance from
-the start base. For each one, place bases come in order of their distance from the pick
+The search is best first at two levels. Pick bases come in order of the way left to
+carry (ties: the distance from the start base). For each one, place bases come in order of their distance from the pick
 base, and the carry walk to each is the locomotion planner's best-first search (its step
 cache is shared). The first complete plan is returned.
 
@@ -134,15 +136,20 @@ def _holders(robot, goal) -> Outcome[list[str]]:
 
 
 def _pick_groundings(planner, goal, holders: list[str]):
-    """(support, grounded end effector, holder) from which the holder can reach the object:
-    the start's own grounding first, then by distance from the start base, ties by the
-    distance to the place. Reach is the chain's length bound (no IK)."""
+    """(support, grounded end effector, holder) from which the holder can reach the object,
+    in order of the way left to carry it (m): from the base to the place, less the farthest
+    the holder reaches from any end effector that can ground the robot while it holds;
+    ties by the distance from the start base (the start's own grounding, at 0, first).
+    Reach is the chain's length bound (no IK)."""
     robot, scene, start = planner.robot, planner.scene, goal.start
     latch = start.object_latches[goal.object_id]
     pick = scene.object_pose(goal.object_id, latch).translation
     place = scene.supports[goal.place_support].pose.translation
     here = scene.supports[start.base_support].pose.translation
     walkers = [e.id for e in robot.end_effectors.values() if e.groundable]
+    place_reach = {h: max(chain_reach(robot.rooted(e.id), robot.end_effectors[h].interface_link)
+                          for e in robot.end_effectors.values() if e.can_ground and e.id != h)
+                   for h in holders}
     candidates = []
     for support in scene.supports.values():
         if support.id in (goal.place_support, latch.support):
@@ -159,12 +166,11 @@ def _pick_groundings(planner, goal, holders: list[str]):
                 reach = chain_reach(robot.rooted(ground), robot.end_effectors[holder].interface_link)
                 if np.linalg.norm(pick - position) > reach:
                     continue
-                is_start = support.id == start.base_support
-                candidates.append((not is_start, float(np.linalg.norm(position - here)),
-                                   float(np.linalg.norm(position - place)), support.id, ground,
-                                   holder))
+                carry = max(0.0, float(np.linalg.norm(position - place)) - place_reach[holder])
+                candidates.append((carry, float(np.linalg.norm(position - here)), support.id,
+                                   ground, holder))
     candidates.sort()
-    return [(c[3], c[4], c[5]) for c in candidates]
+    return [(c[2], c[3], c[4]) for c in candidates]
 
 
 def _pick(planner, goal, support: str, ground: str, holder: str, grasps: list[str],

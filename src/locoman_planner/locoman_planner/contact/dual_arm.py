@@ -498,7 +498,7 @@ class _DualArm:
         """The whole dual pick-and-place of one pair of candidates."""
         a, b = candidate.arms
         arms = (a.task.end_effector, b.task.end_effector)
-        scene, seed = self.scene, self.goal.seed
+        seed = self.goal.seed
         name = "+".join
         tag = [f"{c.task.end_effector}:{c.grasp_interface}:{c.tip_rotation_index}:"
                f"{c.place_interface}:{c.place_rotation_index}" for c in (a, b)]
@@ -572,7 +572,7 @@ class _DualArm:
 
     def assemble(self, result: DualResult):
         """The TaskPlan of one dual result: w_manipulation c_m on the segment where c_m occurs."""
-        goal, scene = self.goal, self.scene
+        goal = self.goal
         a, b = result.candidate.arms
         arms = (a.task.end_effector, b.task.end_effector)
         grounded = self.start.grounded_end_effector
