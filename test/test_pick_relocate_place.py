@@ -143,3 +143,44 @@ def test_bad_goals_are_refused(gallery, field, value, code):
     setattr(goal, field, value)
     outcome = TaskPlanner(gallery, TaskOptions()).plan(goal, Progress(30))
     assert outcome.code == code, outcome.message
+
+
+@pytest.fixture(scope="module")
+def assembly():
+    return load_scene(ROOT / "config" / "scenes" / "mirror_telescope_assembly.yaml")
+
+
+def torso_start(scene):
+    """DA1's start: the MAR standing on its torso, as a dual-arm task leaves it."""
+    import yaml
+
+    from locoman_planner.model.state import build_contact_state
+
+    start = yaml.safe_load((ROOT / "config" / "tasks" / "DA1.yaml").read_text())["start"]
+    joints = start["joint_state"]
+    state = build_contact_state(scene, start["grounded_end_effector"], start["base_support"],
+                                start["base_rotation_index"], joints["name"], joints["position"])
+    assert state.ok, state.message
+    return state.value
+
+
+def test_from_the_torso_it_picks_where_it_stands(assembly):
+    """After a dual-arm task the robot stands on its torso: it does not walk empty-handed
+    from there, so it picks with an arm from where it stands (here it reaches the slot as
+    well)."""
+    goal = TaskGoal(PICK_RELOCATE_PLACE_TASK, torso_start(assembly), object_id="tile_18",
+                    place_support="backplane/pp4p0", place_rotation_index=1, seed=1)
+    outcome = TaskPlanner(assembly, TaskOptions()).plan(goal, Progress(120))
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    assert plan.notes["pick_base"] == "backplane/pp3p0" and plan.notes["holder"] in ("ee_l", "ee_r")
+    assert plan.end.object_latches["tile_18"].support == "backplane/pp4p0"
+    report = Validator(assembly, ValidationOptions()).validate(as_input(assembly, plan))
+    assert report.ok and report.value.valid, report.value.violations[:3]
+
+
+def test_the_papers_tasks_refuse_a_torso_start(assembly):
+    goal = TaskGoal(1, torso_start(assembly), target_support="backplane/pp0p0", seed=1)
+    outcome = TaskPlanner(assembly, TaskOptions()).plan(goal, Progress(30))
+    assert outcome.code == ErrorCode.INVALID_GOAL
+    assert "torso_ee" in outcome.message and "PICK_RELOCATE_PLACE" in outcome.message

@@ -147,6 +147,10 @@ def _pick_groundings(planner, goal, holders: list[str]):
     place = scene.supports[goal.place_support].pose.translation
     here = scene.supports[start.base_support].pose.translation
     walkers = [e.id for e in robot.end_effectors.values() if e.groundable]
+    if start.grounded_end_effector not in walkers:
+        # Standing on a carrying base (after a dual-arm task): the robot does not walk
+        # empty-handed from there, so it picks from where it stands, or not at all.
+        walkers = [start.grounded_end_effector]
     place_reach = {h: max(chain_reach(robot.rooted(e.id), robot.end_effectors[h].interface_link)
                           for e in robot.end_effectors.values() if e.can_ground and e.id != h)
                    for h in holders}
@@ -155,6 +159,8 @@ def _pick_groundings(planner, goal, holders: list[str]):
         if support.id in (goal.place_support, latch.support):
             continue
         if start.occupant(support.id) and support.id != start.base_support:
+            continue
+        if walkers == [start.grounded_end_effector] and support.id != start.base_support:
             continue
         position = support.pose.translation
         for ground in walkers:
