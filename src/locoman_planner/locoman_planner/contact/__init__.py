@@ -1,1 +1,2 @@
-"""Contact layer: locomotion search, manipulation, loco-manipulation of the core (ROS-free)."""
+"""Contact layer of the core (ROS-free): locomotion search, manipulation, loco-manipulation,
+and beyond the paper pick-relocate-place (carry.py) and dual-arm manipulation (dual_arm.py)."""
