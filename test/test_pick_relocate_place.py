@@ -178,9 +178,3 @@ def test_from_the_torso_it_picks_where_it_stands(assembly):
     report = Validator(assembly, ValidationOptions()).validate(as_input(assembly, plan))
     assert report.ok and report.value.valid, report.value.violations[:3]
 
-
-def test_the_papers_tasks_refuse_a_torso_start(assembly):
-    goal = TaskGoal(1, torso_start(assembly), target_support="backplane/pp0p0", seed=1)
-    outcome = TaskPlanner(assembly, TaskOptions()).plan(goal, Progress(30))
-    assert outcome.code == ErrorCode.INVALID_GOAL
-    assert "torso_ee" in outcome.message and "PICK_RELOCATE_PLACE" in outcome.message

@@ -238,3 +238,25 @@ def slowed(plan: TaskPlan, factor: float, paths: PathPlanner) -> TaskPlan:
     slow.max_wrench_ratio = max((s.max_wrench_ratio for s in slow.steps), default=0.0)
     slow.notes = dict(plan.notes, slowed=factor)
     return slow
+
+
+def concatenated(first: TaskPlan, then: TaskPlan) -> TaskPlan:
+    """``first`` followed by ``then`` (which starts where ``first`` ends) on one timeline:
+    ``then``'s times shifted by ``first``'s duration and its contact indices by
+    ``first``'s count; costs added, so that the steps' costs still sum to the plan's."""
+    offset = first.trajectory.duration
+    shift = 1 + max((s.contact_index for s in first.steps), default=-1)
+    steps = list(first.steps) + [
+        dataclasses.replace(s, start_time=s.start_time + offset, end_time=s.end_time + offset,
+                            contact_index=s.contact_index + shift) for s in then.steps]
+    latches = list(first.latches) + [dataclasses.replace(e, time=e.time + offset)
+                                     for e in then.latches]
+    notes = dict(then.notes)
+    notes.update({k: v for k, v in first.notes.items() if k not in ("steps", "empty")},
+                 steps=first.notes.get("steps", 0) + then.notes.get("steps", 0))
+    notes.pop("empty", None)
+    return TaskPlan(first.robot, first.scene, first.trajectory.then(then.trajectory), latches,
+                    steps, first.start, then.end, first.cost + then.cost,
+                    max(first.max_torque_ratio, then.max_torque_ratio),
+                    max(first.max_wrench_ratio, then.max_wrench_ratio), notes,
+                    first.start_latched)

@@ -168,13 +168,6 @@ class TaskPlanner:
         goal.w_manipulation = goal.w_manipulation or self.options.w_manipulation
         goal.max_planning_time = goal.max_planning_time or self.options.max_planning_time
         ees = self.robot.end_effectors
-        grounded = ees.get(goal.start.grounded_end_effector)
-        if goal.task in PAPER_TASKS and grounded is not None and not grounded.groundable:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"The robot stands on {grounded.id}, which grounds it only "
-                                   f"while an arm carries an object; {TASK_NAMES[goal.task]} "
-                                   "starts standing on a walking end effector (plan "
-                                   "PICK_RELOCATE_PLACE or DUAL_ARM_MANIPULATION from here).")
         for name in ("target_end_effector", "end_effector"):
             ee = getattr(goal, name)
             if ee and ee not in ees:
@@ -214,12 +207,16 @@ class TaskPlanner:
         done = self._already_done(goal)
         if done:
             return Outcome(ErrorCode.SUCCESS, done, self._empty_result(goal))
+        # The modes beyond the paper build on this planner's parts (imported here: they
+        # import this module).
+        if goal.task in PAPER_TASKS and \
+                not self.robot.end_effectors[goal.start.grounded_end_effector].groundable:
+            from locoman_planner.contact.step_off import plan_from_carrying_base
+            return plan_from_carrying_base(self, goal, progress)
         if goal.task == LOCOMOTION_TASK:
             return self._locomotion(goal, progress)
         if goal.task == MANIPULATION_TASK:
             return self._manipulation(goal, progress)
-        # The modes beyond the paper build on this planner's parts (imported here: they
-        # import this module).
         if goal.task == PICK_RELOCATE_PLACE_TASK:
             from locoman_planner.contact.carry import plan_pick_relocate_place
             return plan_pick_relocate_place(self, goal, progress)

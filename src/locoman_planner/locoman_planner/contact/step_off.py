@@ -1,0 +1,118 @@
+"""The paper's tasks from a start on a carrying base (the MAR standing on its torso, as a
+dual-arm task leaves it): one step off it first.
+
+An arm steps onto a free support within its reach (not the task's place), the one nearest
+the task's goal (the target support, or midway between the object and its place) that it
+can latch on, and
+the robot then stands on that arm. The task is planned from there as usual: its first
+motion releases the torso (unlatched, then retreated along its support's axis), as any
+trailing foot that a motion would drag. The plan is that step followed by the task's own
+plan, on one timeline; the step costs as a walking step (w_v c_v + w_e c_e).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+
+from locoman_planner.contact.latches import release_latches
+from locoman_planner.contact.locomotion import LocomotionResult, WalkStep, seed_for
+from locoman_planner.contact.plan import LOCOMOTION, concatenated
+from locoman_planner.contact.progress import Progress
+from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.ik import chain_reach
+from locoman_planner.motion.path_planner import PathRequest
+
+
+def plan_from_carrying_base(planner, goal, progress: Progress) -> Outcome:
+    """Outcome[TaskResult] of a paper task (``goal``, checked) whose start stands on a
+    carrying base: a step off it onto an arm, then the task."""
+    stepped = _step_off(planner, goal, progress)
+    if not stepped.ok:
+        return stepped
+    prefix, end = stepped.value
+    rest = planner.plan(dataclasses.replace(goal, start=end), progress)
+    if not rest.ok:
+        return rest
+    result = rest.value
+    return Outcome(rest.code, rest.message, dataclasses.replace(
+        result, plan=concatenated(prefix, result.plan),
+        alternatives=[concatenated(prefix, p) for p in result.alternatives],
+        graph_nodes=result.graph_nodes + 1))
+
+
+def _goal_point(planner, goal) -> np.ndarray:
+    """Where the task leads (world, m): its target support, or midway between the object
+    and its place."""
+    scene = planner.scene
+    if goal.target_support:
+        return scene.supports[goal.target_support].pose.translation
+    latch = goal.start.object_latches[goal.object_id]
+    pick = scene.object_pose(goal.object_id, latch).translation
+    return (pick + scene.supports[goal.place_support].pose.translation) / 2
+
+
+def _step_off(planner, goal, progress: Progress):
+    """(the plan of the step, the state after it) or why no arm can step off."""
+    robot, scene, paths = planner.robot, planner.scene, planner.paths
+    start = goal.start
+    base = scene.supports[start.base_support].pose.translation
+    towards = _goal_point(planner, goal)
+    arms = [e.id for e in robot.end_effectors.values() if e.groundable]
+    options = planner._locomotion_planner(goal).options
+    candidates = []
+    for arm in arms:
+        reach = chain_reach(robot.rooted(start.grounded_end_effector),
+                            robot.end_effectors[arm].interface_link)
+        for support in scene.supports.values():
+            position = support.pose.translation
+            if start.occupant(support.id) or support.id == goal.place_support \
+                    or np.linalg.norm(position - base) > reach:
+                continue
+            candidates.append((float(np.linalg.norm(position - towards)), support.id, arm))
+    candidates.sort()
+    failures = []
+    for _, support, arm in candidates:
+        if progress.should_stop():
+            return progress.stopped()
+        progress.stage = "step off the torso"
+        freed = release_latches(paths, start, arm)  # the other arm, if it is latched
+        if not freed.ok:
+            failures.append(freed)
+            continue
+        state, releases = freed.value
+        leaving, _, r_from = paths.leaving(state, arm, state.q)
+        from_support = leaving if leaving in scene.supports else ""
+        path = paths.plan(PathRequest(
+            state, goal_interface=support, moving_end_effector=arm, cartesian_approach=True,
+            max_planning_time=min(options.step_planning_time, progress.remaining()),
+            seed=seed_for(goal.seed, "step off", start.base_support, support, arm)),
+            should_stop=progress.should_stop)
+        progress.candidates_evaluated += 1
+        if not path.ok:
+            failures.append(path)
+            continue
+        planned = path.value
+        c_v = float(np.linalg.norm(scene.supports[support].pose.translation - towards)
+                    / max(np.linalg.norm(base - towards), 1e-9))
+        c_e = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
+        cost = options.w_vertex * c_v + options.w_edge * c_e
+        end = dataclasses.replace(state, grounded_end_effector=arm, base_support=support,
+                                  base_rotation_index=planned.goal_rotation_index,
+                                  q=planned.trajectory.q[-1].copy())
+        step = WalkStep(start.grounded_end_effector, arm, from_support, r_from if from_support
+                        else 0, support, planned.goal_rotation_index, planned, cost)
+        builder = planner._builder(start)
+        planner._add_releases(builder, releases, LOCOMOTION, 0, start.grounded_end_effector)
+        planner._add_walk(builder, LocomotionResult([step], end, cost, 2), 0)
+        notes = {"steps": 1, "stepped_off": start.grounded_end_effector}
+        return Outcome.success((builder.build(copy.deepcopy(end), cost, notes), end))
+    if not failures:
+        return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                               f"No free support is within reach of an arm of {robot.name} "
+                               f"standing on {start.grounded_end_effector}: it cannot step off.")
+    first = failures[0]
+    return Outcome.failure(first.code, f"No arm can step off {start.grounded_end_effector}: "
+                                       f"{first.message}")

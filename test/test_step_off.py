@@ -1,0 +1,55 @@
+"""The paper's tasks from a start on the torso, as a dual-arm task leaves the MAR (issue 14):
+an arm steps off onto a support first, the torso is released, and the task goes on from
+there; the strict validator passes the whole plan."""
+
+import pytest
+from ros_harness import ROOT
+from test_pick_relocate_place import torso_start
+from validator_plans import as_input
+
+from locoman_planner.contact.plan import LOCOMOTION
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK, LOCOMOTION_TASK,
+                                                  TaskGoal, TaskOptions, TaskPlanner)
+from locoman_planner.model.scene import load_scene
+from locoman_validator.simulate import ValidationOptions, Validator
+
+
+@pytest.fixture(scope="module")
+def assembly():
+    return load_scene(ROOT / "config" / "scenes" / "mirror_telescope_assembly.yaml")
+
+
+@pytest.mark.parametrize("goal", [
+    {"task": LOCOMOTION_TASK, "target_support": "backplane/pm3p0"},
+    {"task": LOCO_MANIPULATION_TASK, "object_id": "tile_18", "place_support": "backplane/pp4p0",
+     "place_rotation_index": 1},
+])
+def test_an_arm_steps_off_the_torso_then_the_task_is_planned(assembly, goal):
+    start = torso_start(assembly)
+    outcome = TaskPlanner(assembly, TaskOptions()).plan(TaskGoal(start=start, seed=1, **goal),
+                                                        Progress(120))
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    assert plan.start.grounded_end_effector == "torso_ee"
+    assert plan.notes["stepped_off"] == "torso_ee"
+    first, second = plan.latches[0], plan.latches[1]
+    # An arm latches onto a support, then the torso unlatches from its own.
+    assert first.latch and first.interface_a in ("ee_l", "ee_r")
+    assert first.interface_b in assembly.supports
+    assert (second.interface_a, second.interface_b, second.latch) == \
+        ("torso_ee", start.base_support, False)
+    assert plan.steps[0].phase == LOCOMOTION and plan.steps[0].contact_index == 0
+    assert plan.steps[0].grounded_end_effector == "torso_ee"
+    assert all(s.grounded_end_effector != "torso_ee" for s in plan.steps
+               if s.start_time >= second.time)
+    assert plan.cost == pytest.approx(sum(s.cost for s in plan.steps), rel=1e-9)
+    times = [s.start_time for s in plan.steps]
+    assert times == sorted(times) and plan.steps[-1].end_time == pytest.approx(
+        plan.trajectory.duration)
+    if goal["task"] == LOCOMOTION_TASK:
+        assert plan.end.base_support == goal["target_support"]
+    else:
+        assert plan.end.object_latches["tile_18"].support == goal["place_support"]
+    report = Validator(assembly, ValidationOptions()).validate(as_input(assembly, plan))
+    assert report.ok and report.value.valid, report.value.violations[:3]
