@@ -12,6 +12,7 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK, LOCOMOTION_TASK,
                                                   TaskGoal, TaskOptions, TaskPlanner)
 from locoman_planner.model.scene import load_scene
+from locoman_planner.model.state import ContactState
 from locoman_validator.simulate import ValidationOptions, Validator
 
 
@@ -51,5 +52,33 @@ def test_an_arm_steps_off_the_torso_then_the_task_is_planned(assembly, goal):
         assert plan.end.base_support == goal["target_support"]
     else:
         assert plan.end.object_latches["tile_18"].support == goal["place_support"]
+    report = Validator(assembly, ValidationOptions()).validate(as_input(assembly, plan))
+    assert report.ok and report.value.valid, report.value.violations[:3]
+
+
+def test_a_dual_arm_task_from_an_arm_walks_and_steps_onto_the_torso(assembly):
+    """DA1's goal from the scene's start (the MAR on ee_l, too far from the tiles for the
+    torso to step there at once): a walk on the arms, the torso onto a support, then both
+    tiles by both arms; validated."""
+    import yaml
+
+    goal = yaml.safe_load((ROOT / "config" / "tasks" / "DA1.yaml").read_text())
+    goal.pop("start")
+    planner = TaskPlanner(assembly, TaskOptions())
+    outcome = planner.plan(TaskGoal(start=ContactState.initial(assembly), **goal), Progress(180))
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    assert plan.notes["stepped_on"] == "torso_ee"
+    onto = next(e for e in plan.latches if e.interface_a == "torso_ee" and e.latch)
+    grasps = [e for e in plan.latches if e.latch and e.interface_b.endswith("/grasp")]
+    assert len(grasps) == 2 and all(g.time > onto.time for g in grasps)
+    # Before the torso latched, the robot walked on its arms; after, it stands on the torso.
+    assert any(s.phase == LOCOMOTION and s.grounded_end_effector in ("ee_l", "ee_r")
+               and s.end_time <= onto.time for s in plan.steps)
+    assert all(s.grounded_end_effector == "torso_ee" for s in plan.steps
+               if s.start_time >= grasps[0].time)
+    for tile, place in (("tile_17", goal["place_support"]),
+                        ("tile_19", goal["second_place_support"])):
+        assert plan.end.object_latches[tile].support == place
     report = Validator(assembly, ValidationOptions()).validate(as_input(assembly, plan))
     assert report.ok and report.value.valid, report.value.violations[:3]

@@ -169,13 +169,6 @@ def test_bad_goals_are_refused(scene, planner, fields, code, words):
     assert words in outcome.message
 
 
-def test_a_start_standing_on_an_arm_is_refused(scene, planner):
-    start = ContactState.initial(scene)  # ee_l on its support
-    outcome = planner.plan(dual_goal(scene, start=start), Progress(30.0))
-    assert outcome.code == ErrorCode.INVALID_GOAL
-    assert "torso" in outcome.message and "ee_l" in outcome.message
-
-
 def test_an_unreachable_place_fails_with_an_actionable_sentence(scene, planner):
     # backplane/pp3p1 is free and tile_19 fits there, but it is 0.6 m from the torso's
     # support: the 1.0 m tile placed there would cover the torso, so no posture of the arm

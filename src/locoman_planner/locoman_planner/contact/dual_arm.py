@@ -1,9 +1,9 @@
 """DUAL_ARM_MANIPULATION (issue 14): the MAR grounded on its torso end effector, each arm
 moving its own object in the same plan.
 
-The start must stand on a carrying_base end effector (the torso): planning the torso's
-grounding first would need a locomotion step onto a non-walking end effector, which the
-locomotion planner does not make, so a start on an arm is refused with INVALID_GOAL.
+The robot stands on a carrying_base end effector (the torso). From a start on an arm, the
+torso first steps onto a support from which both arms reach their objects and places,
+after a walk if needed (contact/step_off.py), and the plan below follows.
 
 For each assignment of the two arms to the two objects, each arm's candidates (grasp SI,
 tip rotation index r_t, placed SI, place rotation index r_p) are found by IK of that arm
@@ -100,6 +100,9 @@ def plan_dual_arm(planner, goal, progress: Progress) -> Outcome:
     checked = _check(planner, goal)
     if not checked.ok:
         return checked
+    if not planner.robot.end_effectors[goal.start.grounded_end_effector].carrying_base:
+        from locoman_planner.contact.step_off import plan_onto_carrying_base
+        return plan_onto_carrying_base(planner, goal, progress, plan_dual_arm)
     assignments = checked.value
     dual = _DualArm(planner, goal, progress)
     failures: list[Outcome] = []
@@ -149,15 +152,11 @@ def _check(planner, goal) -> Outcome[list[tuple[ArmTask, ArmTask]]]:
     """The goal's two arm tasks for each assignment of the arms to try, or why the goal is
     wrong (its codes as errors.py's)."""
     scene, robot, start = planner.scene, planner.robot, goal.start
-    grounded = robot.end_effectors[start.grounded_end_effector]
-    if not grounded.carrying_base:
-        torso = [e.id for e in robot.end_effectors.values() if e.carrying_base]
+    if not any(e.carrying_base for e in robot.end_effectors.values()):
         return Outcome.failure(
             ErrorCode.INVALID_GOAL,
-            f"DUAL_ARM_MANIPULATION starts with the robot grounded on its torso "
-            f"({', '.join(torso) or 'a carrying_base end effector'}), both arms free; it "
-            f"stands on {grounded.id}. Latch the torso on a support from which both arms reach "
-            "both objects and both places, then plan again.")
+            f"DUAL_ARM_MANIPULATION grounds the robot on a carrying_base end effector (the "
+            f"MAR's torso), and {robot.name} has none.")
     if start.grasps():
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                "DUAL_ARM_MANIPULATION starts holding nothing; place "
@@ -204,11 +203,11 @@ def _check(planner, goal) -> Outcome[list[tuple[ArmTask, ArmTask]]]:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"{grasp_interface} is the SI latched to {latch.support}; "
                                    "grasp another SI.")
-    arms = [e.id for e in robot.end_effectors.values()
-            if e.groundable and e.id != start.grounded_end_effector]
+    # The arms, free once the robot stands on its torso (it steps there first if need be).
+    arms = [e.id for e in robot.end_effectors.values() if e.groundable]
     if len(arms) != 2:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
-                               f"{robot.name} has {len(arms)} free arms; a dual-arm goal needs two.")
+                               f"{robot.name} has {len(arms)} arms; a dual-arm goal needs two.")
     if goal.end_effector and goal.end_effector not in arms:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"end_effector must name an arm ({' or '.join(arms)}) for "

@@ -116,3 +116,129 @@ def _step_off(planner, goal, progress: Progress):
     first = failures[0]
     return Outcome.failure(first.code, f"No arm can step off {start.grounded_end_effector}: "
                                        f"{first.message}")
+
+
+
+def plan_onto_carrying_base(planner, goal, progress: Progress, plan_there) -> Outcome:
+    """Outcome[TaskResult] of a DUAL_ARM_MANIPULATION goal whose start stands on an arm:
+    the carrying base (the torso) steps onto a free support first, the one nearest the
+    farthest of the two objects and two places (from which both arms reach them, by the
+    chains' length bounds), after a walk on the arms (as LOCOMOTION) to the free support
+    nearest it, if the torso does not reach it from the start base; then
+    ``plan_there`` plans the goal from the torso (releasing the arm it stood on). The next
+    support is tried when that fails."""
+    robot, scene = planner.robot, planner.scene
+    start = goal.start
+    arms = [e.id for e in robot.end_effectors.values() if e.groundable]
+    points = []
+    for object_id, place in ((goal.object_id, goal.place_support),
+                             (goal.second_object_id, goal.second_place_support)):
+        latch = start.object_latches[object_id]  # (the goal is checked)
+        points += [scene.object_pose(object_id, latch).translation,
+                   scene.supports[place].pose.translation]
+    places = {goal.place_support, goal.second_place_support}
+    candidates = []
+    for torso in (e.id for e in robot.end_effectors.values() if e.carrying_base):
+        arm_reach = min(chain_reach(robot.rooted(torso), robot.end_effectors[a].interface_link)
+                        for a in arms)
+        for support in scene.supports.values():
+            if start.occupant(support.id) or support.id in places:
+                continue
+            farthest = max(float(np.linalg.norm(support.pose.translation - p)) for p in points)
+            if farthest <= arm_reach:
+                candidates.append((farthest, support.id, torso))
+    candidates.sort()
+    failures = []
+    step_cache: dict = {}
+    for _, support, torso in candidates:
+        if progress.should_stop():
+            return progress.stopped()
+        reached = _onto(planner, goal, support, torso, step_cache, progress)
+        if not reached.ok:
+            if reached.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                return reached
+            failures.append(reached)
+            continue
+        prefix, end = reached.value
+        rest = plan_there(planner, dataclasses.replace(goal, start=end), progress)
+        if not rest.ok:
+            if rest.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+                return rest
+            failures.append(rest)
+            continue
+        result = rest.value
+        return Outcome(rest.code, rest.message, dataclasses.replace(
+            result, plan=concatenated(prefix, result.plan),
+            alternatives=[concatenated(prefix, p) for p in result.alternatives],
+            graph_nodes=result.graph_nodes + 1))
+    if not failures:
+        return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                               f"No free support lets both arms of {robot.name}, standing on "
+                               "its torso there, reach both objects and both places.")
+    first = failures[0]
+    return Outcome.failure(first.code, f"The torso cannot stand where the two arms do the "
+                                       f"task: {first.message}")
+
+
+def _onto(planner, goal, support: str, torso: str, step_cache: dict, progress: Progress):
+    """(the plan that ends with ``torso`` latched on ``support``, the state there): a walk
+    on the arms first when the torso cannot reach it from the start base."""
+    robot, scene, paths = planner.robot, planner.scene, planner.paths
+    start = goal.start
+    target = scene.supports[support].pose.translation
+    step = {a: chain_reach(robot.rooted(a), robot.end_effectors[torso].interface_link)
+            for a in (e.id for e in robot.end_effectors.values() if e.groundable)}
+    builder = planner._builder(start)
+    state, walk, cost = start, None, 0.0
+    if np.linalg.norm(scene.supports[start.base_support].pose.translation - target) > \
+            step[start.grounded_end_effector]:
+        # Nearest the torso's support first: the reach bound is loose, a close base is not.
+        bases = sorted((float(np.linalg.norm(s.pose.translation - target)), s.id)
+                       for s in scene.supports.values()
+                       if s.id != support and not start.occupant(s.id)
+                       and s.id not in (goal.place_support, goal.second_place_support)
+                       and np.linalg.norm(s.pose.translation - target) <= min(step.values()))
+        if not bases:
+            return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                                   f"No support lets the torso reach {support}.")
+        walker, _, _ = planner._free_end_effector_latch(start)
+        freed = planner._freed(start, walker)
+        if not freed.ok:
+            return freed
+        state, pre_releases = freed.value
+        _, other_support, r = planner._free_end_effector_latch(state)
+        progress.stage = "locomotion search"
+        walked = planner._locomotion_planner(goal, step_cache).plan(
+            state, bases[0][1], 0, "", seed_for(goal.seed, "walk"), progress, other_support, r)
+        if not walked.ok:
+            return walked
+        walk = walked.value
+        planner._add_releases(builder, pre_releases, LOCOMOTION, 0, start.grounded_end_effector)
+        planner._add_walk(builder, walk, 0)
+        state, cost = walk.end, walk.cost
+    progress.stage = "step onto the torso"
+    freed = release_latches(paths, state, torso)  # the trailing arm, which the step drags
+    if not freed.ok:
+        return freed
+    state, releases = freed.value
+    options = planner._locomotion_planner(goal).options
+    path = paths.plan(PathRequest(
+        state, goal_interface=support, moving_end_effector=torso, cartesian_approach=True,
+        max_planning_time=min(options.step_planning_time, progress.remaining()),
+        seed=seed_for(goal.seed, "step on", state.base_support, support, torso)),
+        should_stop=progress.should_stop)
+    progress.candidates_evaluated += 1
+    if not path.ok:
+        return path
+    planned = path.value
+    end = dataclasses.replace(state, grounded_end_effector=torso, base_support=support,
+                              base_rotation_index=planned.goal_rotation_index,
+                              q=planned.trajectory.q[-1].copy())
+    c_e = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
+    index = len(walk.steps) if walk is not None else 0
+    planner._add_releases(builder, releases, LOCOMOTION, index, state.grounded_end_effector)
+    onto = WalkStep(state.grounded_end_effector, torso, "", 0, support,
+                    planned.goal_rotation_index, planned, options.w_edge * c_e)
+    planner._add_walk(builder, LocomotionResult([onto], end, onto.cost, 2), index)
+    notes = {"steps": index + 1, "stepped_on": torso}
+    return Outcome.success((builder.build(copy.deepcopy(end), cost + onto.cost, notes), end))
