@@ -186,18 +186,10 @@ def _pick(planner, goal, support: str, ground: str, holder: str, grasps: list[st
     paths, start = planner.paths, goal.start
     walk, pre_releases = None, []
     if support != start.base_support:
-        walker, _, _ = planner._free_end_effector_latch(start)
-        freed = planner._freed(start, walker)
-        if not freed.ok:
-            return freed
-        start, pre_releases = freed.value
-        _, other_support, r = planner._free_end_effector_latch(start)
-        progress.stage = "locomotion search"
-        walked = planner._locomotion_planner(goal, step_cache).plan(
-            start, support, 0, ground, seed_for(goal.seed, "walk"), progress, other_support, r)
+        walked = planner._walk(goal, start, support, ground, progress, step_cache)
         if not walked.ok:
             return walked
-        walk = walked.value
+        walk, pre_releases = walked.value
         start = walk.end
     freed = planner._freed(start, holder)  # a trailing foot the pick would drag
     if not freed.ok:

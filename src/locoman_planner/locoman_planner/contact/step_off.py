@@ -201,18 +201,10 @@ def _onto(planner, goal, support: str, torso: str, step_cache: dict, progress: P
         if not bases:
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
                                    f"No support lets the torso reach {support}.")
-        walker, _, _ = planner._free_end_effector_latch(start)
-        freed = planner._freed(start, walker)
-        if not freed.ok:
-            return freed
-        state, pre_releases = freed.value
-        _, other_support, r = planner._free_end_effector_latch(state)
-        progress.stage = "locomotion search"
-        walked = planner._locomotion_planner(goal, step_cache).plan(
-            state, bases[0][1], 0, "", seed_for(goal.seed, "walk"), progress, other_support, r)
+        walked = planner._walk(goal, start, bases[0][1], "", progress, step_cache)
         if not walked.ok:
             return walked
-        walk = walked.value
+        walk, pre_releases = walked.value
         planner._add_releases(builder, pre_releases, LOCOMOTION, 0, start.grounded_end_effector)
         planner._add_walk(builder, walk, 0)
         state, cost = walk.end, walk.cost

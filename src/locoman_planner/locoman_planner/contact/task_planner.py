@@ -299,6 +299,25 @@ class TaskPlanner:
         unlatched and retreated (contact/latches.py), and those releases."""
         return release_latches(self.paths, state, moving)
 
+    def _walk(self, goal: TaskGoal, start: ContactState, target: str, end_effector: str,
+              progress: Progress, step_cache: dict | None = None
+              ) -> Outcome[tuple[LocomotionResult, list[Release]]]:
+        """A walk (the goal's "walk" seed) from ``start`` until ``end_effector`` ("" = any)
+        stands on ``target``, and the releases before it (what its first step would drag)."""
+        walker, _, _ = self._free_end_effector_latch(start)
+        freed = self._freed(start, walker)
+        if not freed.ok:
+            return freed
+        start, releases = freed.value
+        _, other_support, r = self._free_end_effector_latch(start)
+        progress.stage = "locomotion search"
+        walked = self._locomotion_planner(goal, step_cache).plan(
+            start, target, 0, end_effector, seed_for(goal.seed, "walk"), progress,
+            other_support, r)
+        if not walked.ok:
+            return walked
+        return Outcome.success((walked.value, releases))
+
     def _locomotion(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
         progress.stage = "locomotion search"
         walker, _, _ = self._free_end_effector_latch(goal.start)
