@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -95,3 +96,16 @@ def wait_for(predicate, timeout: float, period: float = 0.2):
         if value or time.monotonic() > deadline:
             return value
         time.sleep(period)
+
+
+@contextlib.contextmanager
+def launched_and_ready(log_path: Path, namespace: str, *ros_args: str):
+    """scripts/launch.sh with ``ros_args`` and the namespace ``namespace``, once every node
+    said it is ready (within 90 s); stopped on the way out."""
+    launched = Launched(log_path, *ros_args, "-r", f"__ns:=/{namespace}")
+    try:
+        assert wait_for(lambda: all(launched.ready_count(namespace, n) for n in NODES), 90), \
+            launched.output()
+        yield launched
+    finally:
+        launched.stop()

@@ -10,7 +10,7 @@ import subprocess
 
 import pytest
 import yaml
-from ros_harness import NODES, ROOT, Launched, wait_for
+from ros_harness import ROOT, launched_and_ready
 
 from locoman_planner.ros.cli import PLANNED
 
@@ -22,14 +22,9 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture(scope="module")
 def nodes(tmp_path_factory):
-    launched = Launched(tmp_path_factory.mktemp("beyond") / "nodes.log",
-                        "-p", f"scene_file:={SCENE}", "-r", f"__ns:=/{NAMESPACE}")
-    try:
-        assert wait_for(lambda: all(launched.ready_count(NAMESPACE, n) for n in NODES), 90), \
-            launched.output()
+    with launched_and_ready(tmp_path_factory.mktemp("beyond") / "nodes.log", NAMESPACE,
+                            "-p", f"scene_file:={SCENE}") as launched:
         yield launched
-    finally:
-        launched.stop()
 
 
 def locoman(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:

@@ -15,7 +15,7 @@ import time
 
 import pytest
 import yaml
-from ros_harness import NODES, ROOT, Launched, wait_for
+from ros_harness import ROOT, launched_and_ready, wait_for
 
 from locoman_planner.execution.campaign import COMPLETED, FAILED
 from locoman_planner.ros.campaign_command import BAD_INPUT, DONE, INTERRUPTED, TASK_FAILED
@@ -27,14 +27,9 @@ NAMESPACE = "campaign"
 
 @pytest.fixture(scope="module")
 def nodes(tmp_path_factory):
-    launched = Launched(tmp_path_factory.mktemp("campaign") / "nodes.log",
-                        "-r", f"__ns:=/{NAMESPACE}")
-    try:
-        assert wait_for(lambda: all(launched.ready_count(NAMESPACE, n) for n in NODES), 90), \
-            launched.output()
+    with launched_and_ready(tmp_path_factory.mktemp("campaign") / "nodes.log",
+                            NAMESPACE) as launched:
         yield launched
-    finally:
-        launched.stop()
 
 
 @pytest.fixture(scope="module")

@@ -247,9 +247,11 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
     # guarantee (at most 1 + optimality_gap times the cheapest). Measured (PRP1 and a gallery
     # with a crate, an 18 kg tile, another start): the full gap (2) was faster still but
     # returned an 11 % dearer walk in the second; at 1.5 its walk was within 2 %.
-    options = planner._locomotion_planner(goal).options
+    options = planner._locomotion_options(goal)
     carry_options = dataclasses.replace(options,
                                         search_weight=1.0 + 0.5 * options.optimality_gap)
+    walker_planner = LocomotionPlanner(paths, carry_options, step_cache, carrying=holder,
+                                       carry_posture=posture.value)
     failures = []
     for base, groundings in _place_groundings(planner, goal, held, holder, walkers):
         if progress.should_stop():
@@ -259,8 +261,6 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
         if not groundings:
             continue
         progress.stage = "carry walk"
-        walker_planner = LocomotionPlanner(paths, carry_options, step_cache, carrying=holder,
-                                           carry_posture=posture.value)
         walked = walker_planner.plan(held, base, 0, "", seed_for(goal.seed, "carry"), progress,
                                      other_support, other_r, groundings=groundings)
         if not walked.ok:

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from locoman_planner.contact.manipulation import check_object_move
 from locoman_planner.contact.locomotion import seed_for
 from locoman_planner.contact.plan import MANIPULATION
 from locoman_planner.contact.progress import Progress
@@ -168,17 +169,9 @@ def _check(planner, goal) -> Outcome[list[tuple[ArmTask, ArmTask]]]:
     moves = [(goal.object_id, goal.grasp_interface, goal.place_support),
              (goal.second_object_id, goal.second_grasp_interface, goal.second_place_support)]
     for object_id, grasp_interface, place in moves:
-        if object_id not in scene.objects:
-            return Outcome.failure(ErrorCode.UNKNOWN_OBJECT,
-                                   f"No object {object_id!r} in the scene {scene.name}.")
-        if place not in scene.supports:
-            return Outcome.failure(ErrorCode.UNKNOWN_SUPPORT,
-                                   f"No support {place!r} in the scene {scene.name}.")
-        obj = scene.objects[object_id]
-        if grasp_interface and grasp_interface not in obj.interfaces:
-            return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
-                                   f"{object_id} has no SI {grasp_interface!r} (it has "
-                                   f"{', '.join(obj.interfaces)}).")
+        movable = check_object_move(scene, start, object_id, grasp_interface, place)
+        if not movable.ok:
+            return movable
     if goal.object_id == goal.second_object_id:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"object_id and second_object_id are both {goal.object_id}; "
@@ -187,22 +180,6 @@ def _check(planner, goal) -> Outcome[list[tuple[ArmTask, ArmTask]]]:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"place_support and second_place_support are both "
                                f"{goal.place_support}; give each object its own place.")
-    for object_id, grasp_interface, place in moves:
-        latch = start.object_latches.get(object_id)
-        if latch is None:
-            return Outcome.failure(ErrorCode.INVALID_GOAL, f"{object_id} is not latched anywhere.")
-        if latch.support == place:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"{object_id} is already on {place}; plan a MANIPULATION "
-                                   "of the other object instead.")
-        occupant = start.occupant(place)
-        if occupant:
-            return Outcome.failure(ErrorCode.TARGET_OCCUPIED,
-                                   f"The support {place} is already latched to {occupant}.")
-        if grasp_interface == latch.interface:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"{grasp_interface} is the SI latched to {latch.support}; "
-                                   "grasp another SI.")
     # The arms, free once the robot stands on its torso (it steps there first if need be).
     arms = [e.id for e in robot.end_effectors.values() if e.groundable]
     if len(arms) != 2:

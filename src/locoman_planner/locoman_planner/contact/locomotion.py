@@ -34,7 +34,6 @@ it was given; NO_CONTACT_SEQUENCE would claim that none exists).
 from __future__ import annotations
 
 import dataclasses
-
 import heapq
 import itertools
 import zlib

@@ -57,6 +57,38 @@ class Task:
     end_effector: str = ""  # "" = the first groundable end effector not grounded
 
 
+def check_object_move(scene, state: ContactState, object_id: str, grasp_interface: str,
+                      place_support: str) -> Outcome[Latch]:
+    """Where the object is latched, or why it cannot be moved from ``state`` to
+    ``place_support`` by ``grasp_interface`` ("" = any): an unknown id or SI, an object
+    latched nowhere or already there, a place taken, a grasp on the SI that holds it."""
+    if object_id not in scene.objects:
+        return Outcome.failure(ErrorCode.UNKNOWN_OBJECT,
+                               f"No object {object_id!r} in the scene {scene.name}.")
+    if place_support not in scene.supports:
+        return Outcome.failure(ErrorCode.UNKNOWN_SUPPORT,
+                               f"No support {place_support!r} in the scene {scene.name}.")
+    obj = scene.objects[object_id]
+    if grasp_interface and grasp_interface not in obj.interfaces:
+        return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
+                               f"{obj.id} has no SI {grasp_interface!r} (it has "
+                               f"{', '.join(obj.interfaces)}).")
+    latch = state.object_latches.get(object_id)
+    if latch is None:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{obj.id} is not latched anywhere.")
+    if latch.support == place_support:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{obj.id} is already on {place_support}.")
+    occupant = state.occupant(place_support)
+    if occupant:
+        return Outcome.failure(ErrorCode.TARGET_OCCUPIED,
+                               f"The support {place_support} is already latched to {occupant}.")
+    if grasp_interface == latch.interface:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"{grasp_interface} is the SI latched to {latch.support}; "
+                               "grasp another SI.")
+    return Outcome.success(latch)
+
+
 class ManipulationPlanner:
     def __init__(self, paths: PathPlanner) -> None:
         self.paths = paths
@@ -65,40 +97,17 @@ class ManipulationPlanner:
 
     def check(self, state: ContactState, task: Task) -> Outcome[str]:
         """The manipulating end effector, or why the task cannot be done from any base."""
-        scene = self.scene
-        if task.object_id not in scene.objects:
-            return Outcome.failure(ErrorCode.UNKNOWN_OBJECT,
-                                   f"No object {task.object_id!r} in the scene {scene.name}.")
-        if task.place_support not in scene.supports:
-            return Outcome.failure(ErrorCode.UNKNOWN_SUPPORT,
-                                   f"No support {task.place_support!r} in the scene {scene.name}.")
-        obj = scene.objects[task.object_id]
-        if task.grasp_interface and task.grasp_interface not in obj.interfaces:
-            return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
-                                   f"{obj.id} has no SI {task.grasp_interface!r} (it has "
-                                   f"{', '.join(obj.interfaces)}).")
-        latch = state.object_latches.get(task.object_id)
-        if latch is None:
-            return Outcome.failure(ErrorCode.INVALID_GOAL, f"{obj.id} is not latched anywhere.")
-        if latch.support == task.place_support:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"{obj.id} is already on {task.place_support}.")
-        occupant = state.occupant(task.place_support)
-        if occupant:
-            return Outcome.failure(ErrorCode.TARGET_OCCUPIED,
-                                   f"The support {task.place_support} is already latched to "
-                                   f"{occupant}.")
-        if task.grasp_interface == latch.interface:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"{task.grasp_interface} is the SI latched to {latch.support}; "
-                                   "grasp another SI.")
+        movable = check_object_move(self.scene, state, task.object_id, task.grasp_interface,
+                                    task.place_support)
+        if not movable.ok:
+            return movable
         moving = self.paths.moving_end_effector(state, task.end_effector)
         if not moving.ok:
             return moving
         placements = self._place_options(state, task)
         if not placements:
             return Outcome.failure(ErrorCode.TARGET_IN_COLLISION,
-                                   f"{obj.id} on {task.place_support} would collide with the "
+                                   f"{task.object_id} on {task.place_support} would collide with the "
                                    "structure or another object, whichever way it is placed.")
         return moving
 

@@ -1,13 +1,17 @@
-"""The paper's tasks from a start on a carrying base (the MAR standing on its torso, as a
-dual-arm task leaves it): one step off it first.
+"""Moving between standing on an arm and standing on a carrying base (the MAR's torso).
 
-An arm steps onto a free support within its reach (not the task's place), the one nearest
-the task's goal (the target support, or midway between the object and its place) that it
-can latch on, and
-the robot then stands on that arm. The task is planned from there as usual: its first
-motion releases the torso (unlatched, then retreated along its support's axis), as any
-trailing foot that a motion would drag. The plan is that step followed by the task's own
-plan, on one timeline; the step costs as a walking step (w_v c_v + w_e c_e).
+- A paper task from a start on the torso (as a dual-arm task leaves the robot): an arm steps
+  onto a free support within its reach (not the task's place), the one nearest the task's
+  goal (the target support, or midway between the object and its place) that it can latch
+  on, and the robot then stands on that arm. The task is planned from there as usual: its
+  first motion releases the torso (unlatched, then retreated along its support's axis), as
+  any trailing foot that a motion would drag. The step costs as a walking step
+  (w_v c_v + w_e c_e).
+- A dual-arm task from a start on an arm: the torso steps onto a support from which both
+  arms reach their objects and places (after a walk on the arms if it cannot reach it from
+  where the robot stands), then the task is planned from the torso.
+
+Either way the plan is the step followed by the task's own plan, on one timeline.
 """
 
 from __future__ import annotations
@@ -36,11 +40,42 @@ def plan_from_carrying_base(planner, goal, progress: Progress) -> Outcome:
     rest = planner.plan(dataclasses.replace(goal, start=end), progress)
     if not rest.ok:
         return rest
+    return _after(prefix, rest)
+
+
+def _after(prefix, rest: Outcome) -> Outcome:
+    """``rest`` (an Outcome[TaskResult]) with ``prefix`` (a TaskPlan) before each plan."""
     result = rest.value
     return Outcome(rest.code, rest.message, dataclasses.replace(
         result, plan=concatenated(prefix, result.plan),
         alternatives=[concatenated(prefix, p) for p in result.alternatives],
         graph_nodes=result.graph_nodes + 1))
+
+
+def _step(planner, goal, state, moving: str, support: str, tag: str, progress: Progress):
+    """(releases, the motion, the state after it, its c_e): ``moving`` onto ``support`` from
+    ``state``, once what the motion would drag is released; or why not."""
+    paths = planner.paths
+    freed = release_latches(paths, state, moving)
+    if not freed.ok:
+        return freed
+    state, releases = freed.value
+    path = paths.plan(PathRequest(
+        state, goal_interface=support, moving_end_effector=moving, cartesian_approach=True,
+        max_planning_time=min(planner._locomotion_options(goal).step_planning_time,
+                              progress.remaining()),
+        seed=seed_for(goal.seed, tag, state.base_support, support, moving)),
+        should_stop=progress.should_stop)
+    progress.candidates_evaluated += 1
+    if not path.ok:
+        return path
+    planned = path.value
+    end = dataclasses.replace(state, grounded_end_effector=moving, base_support=support,
+                              base_rotation_index=planned.goal_rotation_index,
+                              q=planned.trajectory.q[-1].copy())
+    # Holding still before and after the motion is part of the step's torque (as a walk's).
+    c_e = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
+    return Outcome.success((state, releases, planned, end, c_e))
 
 
 def _goal_point(planner, goal) -> np.ndarray:
@@ -61,7 +96,7 @@ def _step_off(planner, goal, progress: Progress):
     base = scene.supports[start.base_support].pose.translation
     towards = _goal_point(planner, goal)
     arms = [e.id for e in robot.end_effectors.values() if e.groundable]
-    options = planner._locomotion_planner(goal).options
+    options = planner._locomotion_options(goal)
     candidates = []
     for arm in arms:
         reach = chain_reach(robot.rooted(start.grounded_end_effector),
@@ -78,30 +113,16 @@ def _step_off(planner, goal, progress: Progress):
         if progress.should_stop():
             return progress.stopped()
         progress.stage = "step off the torso"
-        freed = release_latches(paths, start, arm)  # the other arm, if it is latched
-        if not freed.ok:
-            failures.append(freed)
+        stepped = _step(planner, goal, start, arm, support, "step off", progress)
+        if not stepped.ok:
+            failures.append(stepped)
             continue
-        state, releases = freed.value
+        state, releases, planned, end, c_e = stepped.value
         leaving, _, r_from = paths.leaving(state, arm, state.q)
         from_support = leaving if leaving in scene.supports else ""
-        path = paths.plan(PathRequest(
-            state, goal_interface=support, moving_end_effector=arm, cartesian_approach=True,
-            max_planning_time=min(options.step_planning_time, progress.remaining()),
-            seed=seed_for(goal.seed, "step off", start.base_support, support, arm)),
-            should_stop=progress.should_stop)
-        progress.candidates_evaluated += 1
-        if not path.ok:
-            failures.append(path)
-            continue
-        planned = path.value
         c_v = float(np.linalg.norm(scene.supports[support].pose.translation - towards)
                     / max(np.linalg.norm(base - towards), 1e-9))
-        c_e = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
         cost = options.w_vertex * c_v + options.w_edge * c_e
-        end = dataclasses.replace(state, grounded_end_effector=arm, base_support=support,
-                                  base_rotation_index=planned.goal_rotation_index,
-                                  q=planned.trajectory.q[-1].copy())
         step = WalkStep(start.grounded_end_effector, arm, from_support, r_from if from_support
                         else 0, support, planned.goal_rotation_index, planned, cost)
         builder = planner._builder(start)
@@ -116,7 +137,6 @@ def _step_off(planner, goal, progress: Progress):
     first = failures[0]
     return Outcome.failure(first.code, f"No arm can step off {start.grounded_end_effector}: "
                                        f"{first.message}")
-
 
 
 def plan_onto_carrying_base(planner, goal, progress: Progress, plan_there) -> Outcome:
@@ -166,11 +186,7 @@ def plan_onto_carrying_base(planner, goal, progress: Progress, plan_there) -> Ou
                 return rest
             failures.append(rest)
             continue
-        result = rest.value
-        return Outcome(rest.code, rest.message, dataclasses.replace(
-            result, plan=concatenated(prefix, result.plan),
-            alternatives=[concatenated(prefix, p) for p in result.alternatives],
-            graph_nodes=result.graph_nodes + 1))
+        return _after(prefix, rest)
     if not failures:
         return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
                                f"No free support lets both arms of {robot.name}, standing on "
@@ -183,7 +199,7 @@ def plan_onto_carrying_base(planner, goal, progress: Progress, plan_there) -> Ou
 def _onto(planner, goal, support: str, torso: str, step_cache: dict, progress: Progress):
     """(the plan that ends with ``torso`` latched on ``support``, the state there): a walk
     on the arms first when the torso cannot reach it from the start base."""
-    robot, scene, paths = planner.robot, planner.scene, planner.paths
+    robot, scene = planner.robot, planner.scene
     start = goal.start
     target = scene.supports[support].pose.translation
     step = {a: chain_reach(robot.rooted(a), robot.end_effectors[torso].interface_link)
@@ -209,24 +225,11 @@ def _onto(planner, goal, support: str, torso: str, step_cache: dict, progress: P
         planner._add_walk(builder, walk, 0)
         state, cost = walk.end, walk.cost
     progress.stage = "step onto the torso"
-    freed = release_latches(paths, state, torso)  # the trailing arm, which the step drags
-    if not freed.ok:
-        return freed
-    state, releases = freed.value
-    options = planner._locomotion_planner(goal).options
-    path = paths.plan(PathRequest(
-        state, goal_interface=support, moving_end_effector=torso, cartesian_approach=True,
-        max_planning_time=min(options.step_planning_time, progress.remaining()),
-        seed=seed_for(goal.seed, "step on", state.base_support, support, torso)),
-        should_stop=progress.should_stop)
-    progress.candidates_evaluated += 1
-    if not path.ok:
-        return path
-    planned = path.value
-    end = dataclasses.replace(state, grounded_end_effector=torso, base_support=support,
-                              base_rotation_index=planned.goal_rotation_index,
-                              q=planned.trajectory.q[-1].copy())
-    c_e = max(planned.max_torque_ratio, planned.start_rest.torque, planned.end_rest.torque)
+    stepped = _step(planner, goal, state, torso, support, "step on", progress)
+    if not stepped.ok:
+        return stepped
+    state, releases, planned, end, c_e = stepped.value
+    options = planner._locomotion_options(goal)
     index = len(walk.steps) if walk is not None else 0
     planner._add_releases(builder, releases, LOCOMOTION, index, state.grounded_end_effector)
     onto = WalkStep(state.grounded_end_effector, torso, "", 0, support,

@@ -274,11 +274,14 @@ class TaskPlanner:
                         start.latched_pairs(latched_end_effectors(self.paths, start)))
         return TaskResult(plan, [], 1 if goal.task == LOCOMOTION_TASK else 0, 0)
 
+    def _locomotion_options(self, goal: TaskGoal) -> LocomotionOptions:
+        """The locomotion options with the goal's weights."""
+        return dataclasses.replace(self.options.locomotion, w_vertex=goal.w_vertex,
+                                   w_edge=goal.w_edge)
+
     def _locomotion_planner(self, goal: TaskGoal, step_cache: dict | None = None
                             ) -> LocomotionPlanner:
-        options = dataclasses.replace(self.options.locomotion, w_vertex=goal.w_vertex,
-                                      w_edge=goal.w_edge)
-        return LocomotionPlanner(self.paths, options, step_cache)
+        return LocomotionPlanner(self.paths, self._locomotion_options(goal), step_cache)
 
     def _free_end_effector_latch(self, state: ContactState) -> tuple[str, str, int]:
         """(end effector, support, rotation index) of the walker that steps first from

@@ -33,7 +33,7 @@ import pinocchio as pin
 from locoman_planner.model.robot import Robot, RootedModel
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import Grasp
+from locoman_planner.model.state import Grasp, grasps_of
 from locoman_planner.model.urdf import RobotTree, Shape
 
 
@@ -267,7 +267,7 @@ class CollisionContext:
             add(name, "robot", g.joint_id, g.frame_id, g.placement, shape)
         for body in scene.bodies.values():
             add(f"body:{body.id}", "body", 0, 0, to_base * body.pose, owner._body_shapes[body.id])
-        grasps = () if grasp is None else (grasp,) if isinstance(grasp, Grasp) else tuple(grasp)
+        grasps = grasps_of(grasp)
         holders = {g.object_id: g for g in grasps}
         held: list[tuple[int, str]] = []  # (geometry index, the holder's link)
         for obj in scene.objects.values():

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from locoman_planner.model.robot import RootedModel
 from locoman_planner.model.scene import Scene
-from locoman_planner.model.state import Grasp
+from locoman_planner.model.state import Grasp, grasps_of
 
 
 class GroundedDynamics:
@@ -33,7 +33,7 @@ class GroundedDynamics:
         gravity_si = base_pose.rotation.T @ scene.gravity
         self.model.gravity = pin.Motion(gravity_si, np.zeros(3))
         self.root_inertia = pin.Inertia(rooted.root_inertia)
-        grasps = () if grasp is None else (grasp,) if isinstance(grasp, Grasp) else tuple(grasp)
+        grasps = grasps_of(grasp)
         # Per held object: (joint, payload inertia in the joint frame, the holder's SI frame
         # in it) and the holder's SI limits.
         self._payloads: list[tuple[int, pin.Inertia, pin.SE3]] = []

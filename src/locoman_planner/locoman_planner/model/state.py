@@ -28,6 +28,11 @@ class Grasp:
         return mating_frame(obj.interfaces[self.interface].pose, self.rotation_index).inverse()
 
 
+def grasps_of(grasp: Grasp | tuple[Grasp, ...] | None) -> tuple[Grasp, ...]:
+    """One held object, every held object or none, as a tuple."""
+    return () if grasp is None else (grasp,) if isinstance(grasp, Grasp) else tuple(grasp)
+
+
 @dataclass
 class ContactState:
     """The robot latched by ``grounded_end_effector`` on ``base_support`` with

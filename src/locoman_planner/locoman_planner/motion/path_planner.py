@@ -466,9 +466,7 @@ class PathPlanner:
         normal = interface_pose.rotation[:, 2]
         carried = pin.SE3.Identity()  # the placed SI's frame -> the end effector's SI frame
         if placed:
-            # The grasp of the end effector at ``link`` (the one whose object has ``placed``).
-            grasp = next(g for g in state.grasps()
-                         if self.robot.end_effectors[g.end_effector].interface_link == link)
+            grasp = state.grasp_of(moving)
             obj = self.scene.objects[grasp.object_id]
             carried = obj.interfaces[placed].pose.inverse() * grasp.object_in_ee_si(
                 self.scene).inverse()
