@@ -29,6 +29,11 @@
     # whose lower bound (w_l c_l + w_m static bound of c_m) is below C / (1 + optimality_gap);
     # 0 = until no grounding left can beat C.
     optimality_gap: 1.0
+    # Headroom for a goal that leaves margin unset (-1): every joint velocity, acceleration
+    # and torque and every SI load component is planned to at most (1 - margin) of its limit,
+    # in [0, 0.5). 0.01 is the largest that plans every shipped task: D3 holds module_4 on an
+    # SI whose axial load at rest is 0.981 of its limit whatever the posture.
+    margin: 0.01
     # Rest while an SI latches or unlatches, s (ASSUMPTION: HOTDOCK's time is not published).
     latch_duration: 2.0
     # Period of the plan's trajectory samples, s.

@@ -1,5 +1,5 @@
 # Parameters of the path_planner node (/locoman/plan_path).
-# max_planning_time can be set at run time (`ros2 param set`, from the next request on);
+# max_planning_time and margin can be set at run time (`ros2 param set`, from the next request on);
 # the others (scene_file, sample_period, jerk_limit, approach_distance) are read-only.
 /**/path_planner:
   ros__parameters:
@@ -7,3 +7,6 @@
     scene_file: config/scenes/mosar_demonstrator.yaml
     # Planning budget in s for a request whose max_planning_time is 0.
     max_planning_time: 5.0
+    # Headroom for a request that leaves margin unset (-1): the fraction of every joint
+    # velocity, acceleration and torque limit and SI load limit kept free, in [0, 0.5).
+    margin: 0.01

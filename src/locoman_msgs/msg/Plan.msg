@@ -49,3 +49,17 @@ float64 max_wrench_ratio
 # made before this field; they start with the objects where the scene file's initial state
 # has them.
 Latch[] start_latches
+
+# The margin the plan was planned to keep (PlanTask's goal margin, or the node's default): a
+# fraction of every limit left free. Every joint velocity, acceleration and torque and every
+# SI load component was planned to at most (1 - margin) of its limit.
+float64 margin
+
+# The margin the plan actually keeps on each kind of limit: 1 minus the largest ratio of that
+# kind along the plan (velocity and acceleration: |v_i| / v_limit_i and |a_i| / a_limit_i over
+# the trajectory's points; torque and wrench: 1 - max_torque_ratio and 1 - max_wrench_ratio).
+# At least margin on a plan made with it; negative would mean a limit is broken.
+float64 velocity_margin
+float64 acceleration_margin
+float64 torque_margin
+float64 wrench_margin

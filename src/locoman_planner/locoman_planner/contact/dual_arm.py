@@ -408,14 +408,16 @@ class _DualArm:
                                    f"The arms collide placing {oa.id} on {a.task.place_support} "
                                    f"and {ob.id} on {b.task.place_support} together.")
         ratios = [self.free.static_loads(pick[-1]).torque]
+        ceiling = self.paths.ceiling
         for q in (pick[-1], place[-1]):
             loads = dual.static_loads(q)
-            if loads.torque > 1.0 or loads.wrench > 1.0:
+            if loads.torque > ceiling or loads.wrench > ceiling:
+                self.paths.note_floor(self.paths.rest_floor(self.held_state(a, b), q))
                 return Outcome.failure(
                     ErrorCode.PAYLOAD_TOO_HEAVY,
                     f"Holding {oa.id} ({oa.mass:g} kg) and {ob.id} ({ob.mass:g} kg) needs "
-                    f"{loads.torque:.2f} times the torque limit and {loads.wrench:.2f} times "
-                    "the SI load limit.")
+                    f"{loads.torque:.3f} times the torque limit and {loads.wrench:.3f} times "
+                    f"the SI load limit (planned to at most {ceiling:g} of each).")
             ratios.append(loads.torque)
         return Outcome.success(max(ratios))
 

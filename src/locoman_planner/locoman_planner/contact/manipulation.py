@@ -182,12 +182,13 @@ class ManipulationPlanner:
                     dynamics = held_context.dynamics
                     torque = dynamics.torque_ratio(dynamics.torques(place.value))
                     wrench = dynamics.si_wrench_ratio()
-                    if torque > 1.0 or wrench > 1.0:
+                    if torque > paths.ceiling or wrench > paths.ceiling:
+                        paths.note_floor(paths.rest_floor(held, place.value))
                         failures.append(Outcome.failure(
                             ErrorCode.PAYLOAD_TOO_HEAVY,
                             f"Holding {obj.id} ({obj.mass:g} kg) on {task.place_support} needs "
-                            f"{torque:.2f} times the torque limit and {wrench:.2f} times the "
-                            "SI load limit."))
+                            f"{torque:.3f} times the torque limit and {wrench:.3f} times the "
+                            f"SI load limit (planned to at most {paths.ceiling:g} of each)."))
                         continue
                     found.append(Candidate(grasp_interface, r_t, place_interface, r_p,
                                            max(pick_ratio, torque)))
@@ -245,3 +246,4 @@ class ManipulationPlanner:
         return Outcome.success(ManipulationResult(candidate, pick.value, carry.value,
                                                   release.value, cost, end, latch,
                                                   task.place_support))
+

@@ -12,6 +12,7 @@ import numpy as np
 
 from locoman_planner.contact.latches import moving_joints
 from locoman_planner.model.state import ContactState
+from locoman_planner.motion.margin import Margins, kept_margins
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 from locoman_planner.motion.timing import Trajectory
 
@@ -88,9 +89,18 @@ class TaskPlan:
     # Every pair of SIs latched at the start (ContactState.latched_pairs): what ``start``
     # implies, and the other end effectors latched to supports (a walk's trailing foot).
     start_latched: tuple[tuple[str, str, int], ...] = ()
+    margin: float = 0.0  # the fraction of every limit it was planned to keep free
 
     def walking_steps(self) -> int:
         return len({s.contact_index for s in self.steps if s.phase == LOCOMOTION})
+
+    def kept_margins(self, velocity_limit: np.ndarray, acceleration_limit: np.ndarray
+                     ) -> Margins:
+        """The margin it keeps on each kind of limit, given the robot's joint velocity
+        (rad/s) and acceleration (rad/s^2) limits in physical order."""
+        t = self.trajectory
+        return kept_margins(t.v, t.a, velocity_limit, acceleration_limit,
+                            self.max_torque_ratio, self.max_wrench_ratio)
 
 
 class PlanBuilder:

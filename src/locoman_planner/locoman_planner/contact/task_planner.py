@@ -29,6 +29,7 @@ from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.spatial import ROTATION_INDICES
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.ik import chain_reach
+from locoman_planner.motion.margin import margin_error, refused_for_margin
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 from locoman_planner.motion.timing import Trajectory
 
@@ -83,6 +84,8 @@ class TaskGoal:
     seed: int = 0
     max_alternatives: int = 0
     include_graph: bool = False  # record the locomotion graph (TaskResult.graph)
+    # The fraction of every limit to keep free, in [0, 0.5); None = the path options' margin.
+    margin: float | None = None
 
 
 @dataclass
@@ -122,6 +125,9 @@ class TaskResult:
     # of them was validated.
     alternatives_validated: list[bool] = field(default_factory=list)
     graph: SearchGraph | None = None  # when the goal's include_graph: the locomotion graph
+    # When validation measured it: the plan's robustness (the largest model uncertainty it
+    # stays valid under, a fraction) and the limit that binds first.
+    robustness: tuple[float, str] | None = None
 
     def alternative_flags(self) -> list[bool]:
         """``alternatives_validated`` with one entry per alternative."""
@@ -138,6 +144,8 @@ class TaskPlanner:
         self.options = options
         self.paths = PathPlanner(scene, options.path)
         self.manipulation = ManipulationPlanner(self.paths)
+        # One path planner per margin a goal asks for (each keeps its contexts' caches).
+        self._path_planners: dict[float, PathPlanner] = {options.path.margin: self.paths}
 
     # --- checks --------------------------------------------------------------------------
 
@@ -160,7 +168,11 @@ class TaskPlanner:
                                        f"{name} must be a finite number >= 0, not {value}.")
         if goal.max_alternatives < 0:
             return Outcome.failure(ErrorCode.INVALID_GOAL, "max_alternatives must be >= 0.")
+        if goal.margin is not None and margin_error(goal.margin):
+            return Outcome.failure(ErrorCode.INVALID_GOAL, margin_error(goal.margin))
         goal = copy.copy(goal)
+        if goal.margin is None:
+            goal.margin = self.options.path.margin
         locomotion = self.options.locomotion
         goal.w_vertex = goal.w_vertex or locomotion.w_vertex
         goal.w_edge = goal.w_edge or locomotion.w_edge
@@ -204,6 +216,25 @@ class TaskPlanner:
         if not checked.ok:
             return checked
         goal = checked.value
+        self._use_margin(goal.margin)
+        self.paths.blocked = None
+        outcome = self._plan_checked(goal, progress)
+        if outcome.ok:
+            for plan in (outcome.value.plan, *outcome.value.alternatives):
+                plan.margin = goal.margin
+            return outcome
+        return refused_for_margin(outcome, goal.margin, self.paths.blocked)
+
+    def _use_margin(self, margin: float) -> None:
+        """Plan the next motions with the path planner of ``margin``."""
+        if margin not in self._path_planners:
+            self._path_planners[margin] = PathPlanner(
+                self.scene, dataclasses.replace(self.options.path, margin=margin))
+        if self.paths is not self._path_planners[margin]:
+            self.paths = self._path_planners[margin]
+            self.manipulation = ManipulationPlanner(self.paths)
+
+    def _plan_checked(self, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
         done = self._already_done(goal)
         if done:
             return Outcome(ErrorCode.SUCCESS, done, self._empty_result(goal))

@@ -21,10 +21,13 @@ from locoman_planner.errors import ErrorCode, Outcome
 
 @dataclass
 class Verdict:
-    """What a validator said of a plan. ``violations`` are the validator's own records."""
+    """What a validator said of a plan. ``violations`` are the validator's own records;
+    ``robustness``, when it was measured: the largest model uncertainty (fraction) the plan
+    stays valid under, and the limit that binds first."""
     valid: bool
     violations: list
     summary: str
+    robustness: tuple[float, str] | None = None
 
 
 Validator = Callable[[TaskPlan], Outcome[Verdict]]
@@ -126,7 +129,8 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
         unchecked = unchecked[:goal.max_alternatives]
         return Outcome.success(TaskResult(outcome.value, unchecked, result.graph_nodes,
                                           result.candidates, attempts, [], spent,
-                                          [False] * len(unchecked), result.graph))
+                                          [False] * len(unchecked), result.graph,
+                                          last.robustness))
     code, reason = _failure_code(last)
     failure = Outcome.failure(
         code, f"No plan passed validation after {len(attempts)} tries{reason} ("

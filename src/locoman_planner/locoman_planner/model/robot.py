@@ -31,11 +31,18 @@ class SiLimits:
     bending: float
     torsion: float
 
+    COMPONENTS = ("axial", "shear", "bending", "torsion")
+
+    def component_ratios(self, wrench: np.ndarray) -> tuple[float, float, float, float]:
+        """Each load component over its limit, in ``COMPONENTS`` order; ``wrench`` (force
+        then moment, N and N m) in the SI frame, z along its axis."""
+        fx, fy, fz, mx, my, mz = np.asarray(wrench, dtype=float).tolist()
+        return (abs(fz) / self.axial, math.hypot(fx, fy) / self.shear,
+                math.hypot(mx, my) / self.bending, abs(mz) / self.torsion)
+
     def ratio(self, wrench: pin.Force) -> float:
         """Largest load component over its limit; wrench in the SI frame, z along its axis."""
-        fx, fy, fz, mx, my, mz = wrench.vector.tolist()
-        return max(abs(fz) / self.axial, math.hypot(fx, fy) / self.shear,
-                   math.hypot(mx, my) / self.bending, abs(mz) / self.torsion)
+        return max(self.component_ratios(wrench.vector))
 
     def ratios(self, wrenches: np.ndarray) -> np.ndarray:
         """``ratio`` of each row of ``wrenches`` (N, 6: force then moment, SI frame)."""

@@ -21,16 +21,16 @@ class Loads:
 SLOWDOWNS = 3  # times a motion over a load limit is slowed down before it is given up
 
 
-def loads_and_scale(dynamics: GroundedDynamics, trajectory: Trajectory
+def loads_and_scale(dynamics: GroundedDynamics, trajectory: Trajectory, ceiling: float = 1.0
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """``load_ratios`` of a model-order trajectory, and the time scale x = 1/s^2 (velocity
-    limits times sqrt(x), accelerations times x) that brings every sample within the torque
-    and SI-load limits: 1 when they are within already, 0 when even holding still at some
-    sample is not. Exact at these samples: per sample, each torque and wrench is its
-    static value plus x times its dynamic part."""
+    limits times sqrt(x), accelerations times x) that brings every sample within
+    ``ceiling`` times the torque and SI-load limits (1 - the margin): 1 when they are within
+    already, 0 when even holding still at some sample is not. Exact at these samples: per
+    sample, each torque and wrench is its static value plus x times its dynamic part."""
     full = _loads(dynamics, trajectory.q, trajectory.v, trajectory.a)
     torques, wrenches, joints = _ratios(dynamics, full)
-    if max(torques.max(), wrenches.max()) <= 1.0:
+    if max(torques.max(), wrenches.max()) <= ceiling:
         return torques, wrenches, joints, 1.0
     still = _loads(dynamics, trajectory.q, np.zeros_like(trajectory.v), np.zeros_like(trajectory.a))
 
@@ -38,12 +38,12 @@ def loads_and_scale(dynamics: GroundedDynamics, trajectory: Trajectory
         torque, wrench, _ = _ratios(dynamics, [s + x * (f - s) for f, s in zip(full, still)])
         return max(torque.max(), wrench.max())
 
-    if worst(0.0) > 1.0:
+    if worst(0.0) > ceiling:
         return torques, wrenches, joints, 0.0
-    low, high = 0.0, 1.0  # worst(low) <= 1 < worst(high); worst is convex in x
+    low, high = 0.0, 1.0  # worst(low) <= ceiling < worst(high); worst is convex in x
     for _ in range(40):
         middle = 0.5 * (low + high)
-        low, high = (middle, high) if worst(middle) <= 1.0 else (low, middle)
+        low, high = (middle, high) if worst(middle) <= ceiling else (low, middle)
     return torques, wrenches, joints, low
 
 

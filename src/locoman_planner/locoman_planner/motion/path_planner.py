@@ -39,6 +39,8 @@ from locoman_planner.motion.certified import (CertifyOptions, certify_polyline,
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
 from locoman_planner.motion.loads import SLOWDOWNS, Loads, load_ratios, loads_and_scale
+from locoman_planner.motion.margin import (DEFAULT_MARGIN, Floor, margin_error,
+                                           refused_for_margin, rest_floor)
 from locoman_planner.motion.timing import TimingOptions, Trajectory, time_path
 
 
@@ -57,8 +59,14 @@ class PathOptions:
     # pair this far apart (less where its start or goal is closer), so that its certificate
     # is quick; a preference, not a limit: if that fails, the transfer is planned without
     # it. 0 = plan without it straight away.
+    # Headroom, in [0, 0.5): every joint velocity, acceleration and torque and every SI load
+    # component is planned to at most (1 - margin) of its limit (``motion.margin``). The
+    # timing's own scales apply when they are lower.
+    margin: float = DEFAULT_MARGIN
 
     def __post_init__(self) -> None:
+        if margin_error(self.margin):
+            raise ValueError(margin_error(self.margin))
         if self.approach_distance <= 0 or self.cartesian_step <= 0 or self.at_si_tolerance <= 0:
             raise ValueError("approach_distance, cartesian_step and at_si_tolerance must be > 0")
         if self.planning_clearance < 0:
@@ -107,6 +115,7 @@ class PlannedPath:
     goal_rotation_index: int  # 0 for a joint goal
     max_torque_ratio: float  # over the whole motion (the max over its segments)
     max_wrench_ratio: float
+    margin: float = 0.0  # the margin it was planned to keep (PathOptions.margin)
     planning_time: float = 0.0
     state: ContactState | None = None  # the contact state the motion runs in (q: its start)
     start_rest: Loads = Loads(0.0, 0.0)  # static loads holding still at its first sample
@@ -161,6 +170,28 @@ class PathPlanner:
         self._collision_models: dict[str, CollisionModel] = {}
         self._contexts: dict[tuple, StateContext] = {}
         self._goals: dict[tuple, Outcome[list]] = {}  # goal candidates per request
+        # The least static floor (``motion.margin``) of the motions and candidates dropped
+        # only for the margin (above 1 - margin, within the limit) since it was last reset:
+        # what a failure names when no plan keeps the margin. A task planner resets it per
+        # goal; ``plan`` looks at its own.
+        self.blocked: Floor | None = None
+
+    @property
+    def ceiling(self) -> float:
+        """The fraction of each limit that motions are planned to: 1 - margin."""
+        return 1.0 - self.options.margin
+
+    def note_floor(self, floor: Floor) -> None:
+        """Record a candidate's static floor (kept when the margin alone rules it out)."""
+        if self.ceiling < floor.ratio <= 1.0 and (self.blocked is None or floor < self.blocked):
+            self.blocked = floor
+
+    def rest_floor(self, state: ContactState, q: np.ndarray) -> Floor:
+        """The static floor of holding still at ``q`` (model order, rad) in ``state``."""
+        context = self.context(state)
+        names = list(context.rooted.model.names[1:])
+        return rest_floor(context.dynamics, q, names,
+                          tuple(g.object_id for g in state.grasps()))
 
     # --- contact states ---------------------------------------------------------------
 
@@ -272,22 +303,26 @@ class PathPlanner:
         moving = self.moving_end_effector(request.start, request.moving_end_effector)
         if not moving.ok:
             return moving
-        held = self.held_still_joints(request.start, moving.value, request.hold_still)
+        outer, self.blocked = self.blocked, None
+        outcome = self._plan_checked(request, checked.value, moving.value, deadline, stop)
+        outcome = refused_for_margin(outcome, self.options.margin, self.blocked)
+        if outer is not None:
+            self.note_floor(outer)
+        if outcome.ok:
+            outcome.value.planning_time = time.monotonic() - began
+        return outcome
+
+    def _plan_checked(self, request, context, moving, deadline, stop) -> Outcome[PlannedPath]:
+        held = self.held_still_joints(request.start, moving, request.hold_still)
         goal = request.start.q if request.held_posture is None else request.held_posture
         if request.goal_q is not None and np.any(np.asarray(request.goal_q)[held] != goal[held]):
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    "goal_q moves a joint that hold_still holds elsewhere.")
         # Joints already where they are held stay still; the others move there on the way.
-        locked = checked.value.rooted.model_of_physical[held[goal[held] == request.start.q[held]]]
+        locked = context.rooted.model_of_physical[held[goal[held] == request.start.q[held]]]
         if request.goal_q is not None:
-            outcome = self._plan_to_joints(request, checked.value, moving.value, deadline, stop,
-                                           locked)
-        else:
-            outcome = self._plan_to_interface(request, checked.value, moving.value, deadline,
-                                              stop, locked)
-        if outcome.ok:
-            outcome.value.planning_time = time.monotonic() - began
-        return outcome
+            return self._plan_to_joints(request, context, moving, deadline, stop, locked)
+        return self._plan_to_interface(request, context, moving, deadline, stop, locked)
 
     def held_still_joints(self, state: ContactState, moving: str,
                           hold_still: tuple[str, ...]) -> np.ndarray:
@@ -595,13 +630,19 @@ class PathPlanner:
         velocity limits scaled by s and its accelerations by s^2) until none does, if
         holding still along it is within the limits.
         ``transfer_certified``: the transfer's polyline is certified free already."""
+        ceiling = self.ceiling
         timing = self.options.timing
+        timing = replace(timing, velocity_scale=min(timing.velocity_scale, ceiling),
+                         acceleration_scale=min(timing.acceleration_scale, ceiling))
         timed = self._time_pieces(context, steps, timing, transfer_certified)
         for attempt in range(SLOWDOWNS + 1):
             if not timed.ok:
                 return timed
             trajectory, segments, transfer_certified = timed.value
-            torques, wrenches, joints, scale = loads_and_scale(context.dynamics, trajectory)
+            torques, wrenches, joints, scale = loads_and_scale(context.dynamics, trajectory,
+                                                               ceiling)
+            if scale <= 0.0:  # holding still somewhere on it is over the ceiling already
+                self.note_floor(self._motion_floor(context, state, trajectory))
             if scale >= 1.0 or scale <= 0.0 or attempt == SLOWDOWNS:
                 break  # within the limits, over them even at rest, or given up
             # The torques and loads are affine in 1/s^2 (RNEA's velocity terms are quadratic
@@ -617,23 +658,33 @@ class PathPlanner:
             segment.max_torque_ratio = float(torques[window].max())
             segment.max_wrench_ratio = float(wrenches[window].max())
         torque, wrench = float(torques.max()), float(wrenches.max())
-        if torque > 1.0:
+        kept = f" (a {self.options.margin:g} margin keeps it to {ceiling:g})" \
+            if self.options.margin else ""
+        if torque > ceiling:
             worst = context.rooted.model.names[int(joints[int(np.argmax(torques))]) + 1]
             return Outcome.failure(ErrorCode.TORQUE_LIMIT,
-                                   f"The motion needs {torque:.2f} times the torque limit of "
-                                   f"{worst}; move less load or choose another goal.")
-        if wrench > 1.0:
+                                   f"The motion needs {torque:.3f} times the torque limit of "
+                                   f"{worst}{kept}; move less load or choose another goal.")
+        if wrench > ceiling:
             return Outcome.failure(ErrorCode.WRENCH_LIMIT,
-                                   f"The motion loads a latched SI to {wrench:.2f} times its "
-                                   "limit; choose another goal or base.")
+                                   f"The motion loads a latched SI to {wrench:.3f} times its "
+                                   f"limit{kept}; choose another goal or base.")
         rooted = context.rooted
         physical = Trajectory(trajectory.t, rooted.to_physical(trajectory.q.T).T,
                               rooted.to_physical(trajectory.v.T).T,
                               rooted.to_physical(trajectory.a.T).T)
         return Outcome.success(PlannedPath(
-            physical, segments, moving, r, torque, wrench, state=state,
+            physical, segments, moving, r, torque, wrench, self.options.margin, state=state,
             start_rest=context.static_loads(trajectory.q[0]),
             end_rest=context.static_loads(trajectory.q[-1])))
+
+    def _motion_floor(self, context, state, trajectory: Trajectory) -> Floor:
+        """The static floor of a model-order motion: holding still at its most loaded
+        sample."""
+        rest = np.zeros_like(trajectory.q)
+        torques, wrenches, _ = load_ratios(context.dynamics, trajectory.q, rest, rest)
+        k = int(np.argmax(np.maximum(torques, wrenches)))
+        return self.rest_floor(state, trajectory.q[k])
 
     def _time_pieces(self, context, steps, timing: TimingOptions, transfer_certified: bool
                      ) -> Outcome[tuple[Trajectory, list[Segment], bool]]:

@@ -24,6 +24,7 @@ checks a plan ends the goal with NOT_AVAILABLE naming its service.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import threading
 import time
@@ -38,6 +39,7 @@ from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import (fill_scene_response, graph_msg, plan_msg,
@@ -55,7 +57,8 @@ _VALIDATOR_DISCOVERY = 1.5
 # others (scene_file, sample_period, feedback_period, result_keep_time) are read-only.
 DYNAMIC = ("max_planning_time", "w_vertex", "w_edge", "w_locomotion", "w_manipulation",
            "latch_duration", "max_nodes", "max_branch_cost", "step_planning_time",
-           "optimality_gap", "walk_optimality_gap", "validation_reserve", "validation_timeout")
+           "optimality_gap", "walk_optimality_gap", "validation_reserve", "validation_timeout",
+           "margin")
 
 
 class ContactPlannerNode(LocomanNode):
@@ -102,6 +105,10 @@ class ContactPlannerNode(LocomanNode):
         declare_float(self, "walk_optimality_gap", 1.0,
                       "Locomotion search: once a walk of cost C is found, stop when nothing left "
                       "can cost less than C / (1 + gap); 0 = the cheapest walk.", 0.0, 1e9)
+        declare_float(self, "margin", DEFAULT_MARGIN,
+                      "Headroom for a goal whose margin is -1 (unset): the fraction of every "
+                      "joint velocity, acceleration and torque limit and SI load limit that "
+                      f"plans keep free, in [0, {MAX_MARGIN:g}).", 0.0, MAX_MARGIN)
         self._path_options = PathOptions(timing=TimingOptions(sample_period=sample_period))
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
         try:
@@ -145,7 +152,8 @@ class ContactPlannerNode(LocomanNode):
             step_planning_time=values["step_planning_time"],
             optimality_gap=values["walk_optimality_gap"])
         options = TaskOptions(
-            path=self._path_options, locomotion=locomotion,
+            path=dataclasses.replace(self._path_options, margin=values["margin"]),
+            locomotion=locomotion,
             w_locomotion=values["w_locomotion"], w_manipulation=values["w_manipulation"],
             max_planning_time=values["max_planning_time"],
             latch_duration=values["latch_duration"], optimality_gap=values["optimality_gap"])
@@ -208,6 +216,9 @@ class ContactPlannerNode(LocomanNode):
             result.violations = list(planned.violations)
             result.validation_time = planned.validation_time
             result.planning_time = progress.elapsed - planned.validation_time
+            if planned.robustness is not None:
+                result.robustness_measured = True
+                result.robustness, result.robustness_binding = planned.robustness
         if outcome.ok:
             result.plan = plan_msg(self.scene, planned.plan)
             result.alternatives = [plan_msg(self.scene, p) for p in planned.alternatives]
@@ -250,11 +261,14 @@ class ContactPlannerNode(LocomanNode):
                 ErrorCode.NOT_AVAILABLE,
                 f"validate was requested, but no validator answers on {name}; start it "
                 "(scripts/launch.sh does) or send the goal with validate false.")
+        robustness = bool(goal.measure_robustness)
         return plan_validated(planner, task_goal.value, progress,
-                              lambda plan: self._validate_remote(plan, progress, timeout),
+                              lambda plan: self._validate_remote(plan, progress, timeout,
+                                                                 robustness),
                               validation_reserve=reserve)
 
-    def _validate_remote(self, plan, progress: Progress, timeout: float) -> Outcome[Verdict]:
+    def _validate_remote(self, plan, progress: Progress, timeout: float,
+                         robustness: bool = False) -> Outcome[Verdict]:
         """Ask the validator node about a plan. Called from the action's thread, it waits on
         the answer without spinning (the executor's other threads deliver it), and gives up
         as soon as the goal is canceled or out of time, or the validator leaves the graph."""
@@ -265,7 +279,8 @@ class ContactPlannerNode(LocomanNode):
                 f"validate was requested, but the validator on {name} is gone; start it "
                 "(scripts/launch.sh does) or send the goal with validate false.")
         asked = self._validator_servers(name)
-        future = self._validator.call_async(ValidatePlan.Request(plan=plan_msg(self.scene, plan)))
+        future = self._validator.call_async(ValidatePlan.Request(
+            plan=plan_msg(self.scene, plan), measure_robustness=robustness))
         answered = threading.Event()
         future.add_done_callback(lambda _: answered.set())
         deadline = time.monotonic() + timeout
@@ -299,7 +314,10 @@ class ContactPlannerNode(LocomanNode):
             first = response.violations[0]
             summary = (f"{len(response.violations)} violations, first {first.subject} at "
                        f"{first.time:.2f} s: {first.message}")
-        return Outcome.success(Verdict(response.valid, list(response.violations), summary))
+        measured = ((response.robustness, response.robustness_binding)
+                    if response.robustness_measured else None)
+        return Outcome.success(Verdict(response.valid, list(response.violations), summary,
+                                       measured))
 
     def _validator_servers(self, name: str) -> set[bytes]:
         """The ids of the validator servers on the graph now (the writers of the service's

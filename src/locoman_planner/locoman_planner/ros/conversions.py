@@ -139,9 +139,12 @@ def contact_state_msg(scene: Scene, state: CoreContactState) -> ContactState:
 
 
 def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
+    kept = plan.kept_margins(scene.robot.velocity_limit, scene.robot.acceleration_limit)
     msg = Plan(robot=plan.robot, scene=plan.scene, cost=float(plan.cost),
                max_torque_ratio=float(plan.max_torque_ratio),
-               max_wrench_ratio=float(plan.max_wrench_ratio))
+               max_wrench_ratio=float(plan.max_wrench_ratio), margin=float(plan.margin),
+               velocity_margin=kept.velocity, acceleration_margin=kept.acceleration,
+               torque_margin=kept.torque, wrench_margin=kept.wrench)
     msg.trajectory = trajectory_msg(scene.robot.joint_names, plan.trajectory)
     msg.latch_commands = [LatchCommand(time_from_start=duration_msg(e.time),
                                        interface_a=e.interface_a, interface_b=e.interface_b,
@@ -208,7 +211,19 @@ def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
         w_vertex=float(goal.w_vertex), w_edge=float(goal.w_edge),
         w_locomotion=float(goal.w_locomotion), w_manipulation=float(goal.w_manipulation),
         max_planning_time=float(goal.max_planning_time), seed=int(goal.seed),
-        max_alternatives=int(goal.max_alternatives), include_graph=bool(goal.include_graph)))
+        max_alternatives=int(goal.max_alternatives), include_graph=bool(goal.include_graph),
+        margin=margin_from_msg(goal.margin)))
+
+
+# PlanTask's and PlanPath's margin field: this value (the field's default) asks for the
+# node's margin parameter.
+DEFAULT_MARGIN_FIELD = -1.0
+
+
+def margin_from_msg(value: float) -> float | None:
+    """A goal's margin field: None for the node's default, else the value (the core checks
+    its range)."""
+    return None if value == DEFAULT_MARGIN_FIELD else float(value)
 
 
 def graph_msg(graph: SearchGraph) -> LocomotionGraph:
@@ -292,7 +307,8 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
     with_objects(end.value, dict(last.object_latches))
     return Outcome.success(TaskPlan(msg.robot, msg.scene, Trajectory(t, *columns), latches,
                                     steps, start.value, end.value, float(msg.cost),
-                                    start_latched=start_latched))
+                                    float(msg.max_torque_ratio), float(msg.max_wrench_ratio),
+                                    start_latched=start_latched, margin=float(msg.margin)))
 
 
 def start_pairs(msg: Plan) -> tuple[tuple[str, str, int], ...]:

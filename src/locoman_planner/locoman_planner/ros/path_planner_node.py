@@ -3,8 +3,9 @@
 Thin: it turns the request into the core's PathRequest, runs the core's PathPlanner, and
 turns the outcome into response fields. When the node is asked to stop, a request being
 planned is cut short and answered NOT_AVAILABLE "shutting down", as are those that arrive
-meanwhile (see ros/runtime.py). max_planning_time can be set at run time; the others are
-read-only.
+meanwhile (see ros/runtime.py). max_planning_time and margin can be set at run time; the
+others are read-only.
+A request's margin of -1 (the field's default) takes the margin parameter's.
 
 It plans in the latest world state on world_state (transient local: the executor's, after
 the plans it executed), or in the scene file's initial state until one has come: a
@@ -19,11 +20,13 @@ from locoman_msgs.srv import PlanPath
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN, kept_margins, margin_error
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
-from locoman_planner.ros.conversions import contact_state_from_msg, trajectory_msg
-from locoman_planner.ros.parameters import (apply_parameter_changes, declare_float,
-                                            declare_string, load_scene_parameter)
+from locoman_planner.ros.conversions import (contact_state_from_msg, margin_from_msg,
+                                             trajectory_msg)
+from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
+                                            declare_float, declare_string, load_scene_parameter)
 from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
 
 
@@ -47,7 +50,15 @@ class PathPlannerNode(LocomanNode):
             self, "approach_distance", 0.05,
             "Length of the Cartesian approach and retreat along the SI axis, m.", 0.001, 0.5,
             read_only=True)
-        self._planners: dict[bool, PathPlanner] = {}
+        self.margin = declare_float(
+            self, "margin", DEFAULT_MARGIN,
+            "Headroom for a request whose margin is -1 (unset): the fraction of every joint "
+            "velocity, acceleration and torque limit and SI load limit that motions keep free, "
+            f"in [0, {MAX_MARGIN:g}).", 0.0, MAX_MARGIN)
+        if margin_error(self.margin):
+            raise ConfigurationError(f"{self.get_fully_qualified_name()}: "
+                                     f"{margin_error(self.margin)}")
+        self._planners: dict[tuple[bool, float], PathPlanner] = {}
         apply_parameter_changes(self, self._apply)
         # Where the objects are: the latest world state's, the scene file's until one came.
         self._objects = dict(self.scene.object_latches)
@@ -58,20 +69,25 @@ class PathPlannerNode(LocomanNode):
         self.get_logger().info(f"ready: plan_path ({self.scene.name}, {self.scene.robot.name})")
 
     def _apply(self, values: dict) -> None:
+        if margin_error(values["margin"]):
+            raise ValueError(margin_error(values["margin"]))
         self.max_planning_time = float(values["max_planning_time"])
+        self.margin = float(values["margin"])
 
     def _on_world(self, state, _message) -> None:
         # The world's held object is on no support: a request that holds nothing finds
         # it nowhere (the request's start says what the robot holds).
         self._objects = state.object_latches  # one assignment: a request reads it once
 
-    def _planner(self, jerk_limited: bool) -> PathPlanner:
-        if jerk_limited not in self._planners:
+    def _planner(self, jerk_limited: bool, margin: float) -> PathPlanner:
+        key = (jerk_limited, margin)
+        if key not in self._planners:
             timing = TimingOptions(sample_period=self.sample_period, jerk_limited=jerk_limited,
                                    jerk_limit=self.jerk_limit)
-            self._planners[jerk_limited] = PathPlanner(
-                self.scene, PathOptions(timing=timing, approach_distance=self.approach_distance))
-        return self._planners[jerk_limited]
+            self._planners[key] = PathPlanner(
+                self.scene, PathOptions(timing=timing, approach_distance=self.approach_distance,
+                                        margin=margin))
+        return self._planners[key]
 
     def _plan_path(self, request: PlanPath.Request, response: PlanPath.Response):
         with self.working():
@@ -90,6 +106,14 @@ class PathPlannerNode(LocomanNode):
             response.max_torque_ratio = planned.max_torque_ratio
             response.max_wrench_ratio = planned.max_wrench_ratio
             response.planning_time = planned.planning_time
+            robot, trajectory = self.scene.robot, planned.trajectory
+            kept = kept_margins(trajectory.v, trajectory.a, robot.velocity_limit,
+                                robot.acceleration_limit, planned.max_torque_ratio,
+                                planned.max_wrench_ratio)
+            response.margin = planned.margin
+            response.velocity_margin, response.acceleration_margin = (kept.velocity,
+                                                                      kept.acceleration)
+            response.torque_margin, response.wrench_margin = kept.torque, kept.wrench
         return response
 
     def _plan(self, request: PlanPath.Request) -> Outcome:
@@ -120,6 +144,10 @@ class PathPlannerNode(LocomanNode):
         elif not request.goal_interface:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    "Give a goal: goal_joint_positions or goal_interface.")
+        margin = margin_from_msg(request.margin)
+        margin = self.margin if margin is None else margin
+        if margin_error(margin):
+            return Outcome.failure(ErrorCode.INVALID_GOAL, margin_error(margin))
         core_request = PathRequest(
             state.value, goal_q=goal_q, goal_interface=request.goal_interface,
             goal_rotation_index=int(request.goal_rotation_index),
@@ -127,7 +155,7 @@ class PathPlannerNode(LocomanNode):
             moving_end_effector=request.moving_end_effector,
             cartesian_approach=bool(request.cartesian_approach), max_planning_time=budget,
             seed=int(request.seed))
-        return self._planner(bool(request.jerk_limited)).plan(
+        return self._planner(bool(request.jerk_limited), margin).plan(
             core_request, should_stop=self.stopping.is_set)
 
 
