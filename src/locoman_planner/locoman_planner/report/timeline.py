@@ -85,7 +85,8 @@ class Timeline:
     chains: list[Chain]
     urdf_text: str
     segments: list[Segment]
-    figures: dict[str, float]  # the plan's cost, max_torque_ratio and max_wrench_ratio
+    figures: dict[str, float | None]  # the plan's cost, max_torque_ratio, max_wrench_ratio, margin
+    # (the one it was planned with) and the velocity and acceleration margins it keeps
 
     @property
     def duration(self) -> float:
@@ -254,6 +255,9 @@ def _build(scene: Scene, plan: dict) -> Timeline:
     timeline.segments = segments
     timeline.figures = {name: float(plan.get(name, 0.0))
                         for name in ("cost", "max_torque_ratio", "max_wrench_ratio")}
+    # None in a plan made before margins were planned (its file has no such field).
+    timeline.figures.update({name: float(plan[name]) if name in plan else None for name in
+                             ("margin", "velocity_margin", "acceleration_margin")})
     return timeline
 
 

@@ -87,6 +87,7 @@ SEED = _number(int, 0, UINT32_MAX, f"an integer 0..{UINT32_MAX}")
 COUNT = _number(int, 0, UINT32_MAX, "an integer >= 0")
 BUDGET = _number(float, 0.0, math.inf, "a finite number of seconds >= 0")
 WAIT = _number(float, 1e-3, math.inf, "a finite number of seconds > 0")
+MARGIN = _number(float, 0.0, 0.4999999, "a fraction in [0, 0.5)")
 
 
 @dataclass
@@ -153,6 +154,13 @@ def _parser() -> argparse.ArgumentParser:
                       "lives")
     plan.add_argument("--validate", action="store_true",
                       help="have the validation layer check the plan before it is returned")
+    plan.add_argument("--margin", type=MARGIN, metavar="F",
+                      help="headroom: the fraction of every limit the plan keeps free, in "
+                      "[0, 0.5) (default: the node's margin parameter)")
+    plan.add_argument("--robustness", action="store_true",
+                      help="--validate, and have the validator measure the largest model "
+                      "uncertainty (the robot heavier than its model) the plan stays valid "
+                      "under")
     plan.add_argument("--output", metavar="FILE",
                       help="write the plan to this file (.yaml, .yml or .json); checked "
                       "before planning")
@@ -289,12 +297,14 @@ def build_goal(args):
         set_fields(goal, {} if values is None else values)
     flags = {name: getattr(args, name) for name in (
         "target_support", "object_id", "place_support", "end_effector", "second_object_id",
-        "second_place_support", "seed",
-        "max_planning_time", "max_alternatives") if getattr(args, name) is not None}
+        "second_place_support", "seed", "max_planning_time", "max_alternatives", "margin")
+        if getattr(args, name) is not None}
     if args.task:
         flags["task"] = TASKS[args.task]
     if args.validate:
         flags["validate"] = True
+    if args.robustness:
+        flags["validate"] = flags["measure_robustness"] = True
     if args.graph:
         flags["include_graph"] = True
     set_fields(goal, flags)
@@ -416,12 +426,18 @@ def describe_result(result, planning_seconds: float) -> str:
     motion = seconds(points[-1].time_from_start) if points else 0.0
     lines += [f"  cost {plan.cost:.3f}; max torque ratio {plan.max_torque_ratio:.3f}; "
               f"max SI load ratio {plan.max_wrench_ratio:.3f}",
+              f"  margin {plan.margin:g} asked; kept: velocity {plan.velocity_margin:.3f}, "
+              f"acceleration {plan.acceleration_margin:.3f}, torque {plan.torque_margin:.3f}, "
+              f"SI load {plan.wrench_margin:.3f}",
               f"  trajectory: {len(points)} points, {motion:.2f} s "
               f"of motion; planned in {result.planning_time:.2f} s (round trip "
               f"{planning_seconds:.2f} s); graph nodes {result.graph_nodes}, candidates "
               f"{result.candidates}, alternatives {len(result.alternatives)}"]
     if result.validation_attempts:
         lines += tried + [f"  validated in {result.validation_time:.2f} s"]
+    if result.robustness_measured:
+        lines.append(f"  robustness: valid with the robot up to {100 * result.robustness:.1f} % "
+                     f"heavier than its model; {result.robustness_binding}")
     return "\n".join(lines)
 
 

@@ -132,7 +132,10 @@
     const margin = r => `${fmt(r)} (margin ${fmt(100 * (1 - r), 1)} %)`;
     const kv = [['task', s.task], ['cost', fmt(s.cost, 4)], ['walking steps', s.walking_steps],
                 ['segments', s.segments], ['max torque ratio', margin(s.max_torque_ratio)],
-                ['max SI load ratio', margin(s.max_wrench_ratio)]];
+                ['max SI load ratio', margin(s.max_wrench_ratio)],
+                ['margin planned', s.margin == null ? '-' : `${fmt(100 * s.margin, 1)} % of every limit`],
+                ['velocity, acceleration margin kept', s.velocity_margin == null ? '-' :
+                 `${fmt(100 * s.velocity_margin, 1)} %, ${fmt(100 * s.acceleration_margin, 1)} %`]];
     box.append(el('p', {}, 'validation: ', verdict, v && v.error ? `  ${v.error}` : ''));
     box.append(el('table', {class: 'kv'}, ...kv.map(([k, x]) => el('tr', {}, el('td', {}, k), el('td', {}, x ?? '-')))));
     if (v) {
