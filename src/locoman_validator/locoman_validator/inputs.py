@@ -36,6 +36,21 @@ class ValidationOptions:
     rate: float = 1000.0  # Hz of the simulation (the robots' joint control runs at 1 kHz)
     kp: float = 400.0  # 1/s^2: the controller's PD gains, on top of its inverse dynamics
     kd: float = 40.0  # 1/s
+    # 1/s^3: the controller's integral gain on the joint position error (its integral,
+    # rad s, enters the inverse dynamics' acceleration like the PD terms), so that a plant
+    # heavier than the model does not sag into its supports. With the exact model the
+    # error dynamics are s^3 + kd s^2 + kp s + ki: 1000 keeps their poles real (no
+    # overshoot; real up to about 1185 with kp 400, kd 40) at -26.2, -10 and -3.8 rad/s,
+    # the slowest settling in about 1 s. Anti-windup: a joint's integral stops growing
+    # while its drive saturates in the direction the error pushes. 0 = PD only.
+    ki: float = 1000.0
+    # s: bumpless transfer. When the controller moves its fixed base from one latched SI
+    # to another (while both hold the robot), its inverse-dynamics feed-forward goes from
+    # the old rooted model's torques to the new one's over this time (a smoothstep
+    # blend), so the load moves between the SIs gradually, not in one control period.
+    # 0.5 s: several times the controller's slowest time constant (0.26 s), a quarter of
+    # the 2 s the plans rest in double support. 0 = an instant switch.
+    transfer_time: float = 0.5
     collision_period: float = 0.01  # s of plan time between collision checks
     clearance_period: float = 0.1  # s between measurements of the smallest clearance
     # Tolerances of hard limits (0 = exact): position in rad, the others as fractions of

@@ -149,7 +149,8 @@ class Stage:
     heavier one for ``model_uncertainty``), both carrying the payloads, and the anchors."""
 
     def __init__(self, nominal: RobotPlant, actual: RobotPlant, payloads: tuple[Payload, ...],
-                 anchors: list[Anchor], controller: Anchor) -> None:
+                 anchors: list[Anchor], controller: Anchor, previous: Anchor | None = None
+                 ) -> None:
         self.payloads, self.anchors, self.controller = payloads, anchors, controller
         rooted = nominal.rooted(controller.interface)
         self.rooted = rooted
@@ -160,6 +161,19 @@ class Stage:
         self._q = pin.neutral(self.control_model)
         self._v = np.zeros(self.control_model.nv)
         self._a = np.zeros(self.control_model.nv)
+        # A bumpless transfer from ``previous`` (the controller's former base, still
+        # latched): its rooted model too, and the joint order from this one's to its.
+        self.previous = previous
+        if previous is not None:
+            old = nominal.rooted(previous.interface)
+            self._old_model, _ = nominal.with_payloads(old.model, payloads)
+            self._old_model.gravity = pin.Motion(previous.pose.rotation.T @ nominal.gravity,
+                                                 np.zeros(3))
+            self._old_data = self._old_model.createData()
+            self._old_q, self._old_v, self._old_a = (self._q.copy(), self._v.copy(),
+                                                     self._a.copy())
+            self._old_of_rooted = rooted.model_of_physical[old.physical_of_model]
+            self._rooted_of_old = old.model_of_physical[rooted.physical_of_model]
         self.plant_model, self._held = actual.with_payloads(actual.model, payloads)
         self.plant_data = self.plant_model.createData()
         self.si_frames = [actual.si_frame[anchor.interface] for anchor in anchors]
@@ -198,6 +212,15 @@ class Stage:
         self._q[7:], self._v[6:], self._a[6:] = q, v, a
         generalized = pin.rnea(self.control_model, self.control_data, self._q, self._v, self._a)
         return generalized[6:], generalized[:6]
+
+    def control_previous(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Inverse dynamics on the former base's rooted tree during a transfer: the joint
+        torques (N m) it gives for the same motion (vectors in this stage's rooted order)."""
+        order = self._old_of_rooted
+        self._old_q[7:], self._old_v[6:], self._old_a[6:] = q[order], v[order], a[order]
+        generalized = pin.rnea(self._old_model, self._old_data, self._old_q, self._old_v,
+                               self._old_a)
+        return generalized[6:][self._rooted_of_old]
 
     def control_grasps(self) -> list[np.ndarray]:
         """After ``control``: the wrench each holding end effector applies to its payload

@@ -2,9 +2,13 @@
 held by rigid constraints at its latched SIs, under a joint controller, with the latch
 commands replayed against the latch graph and every constraint checked.
 
-The controller tracks the reference with PD plus inverse-dynamics feed-forward (computed
-torque, on the validator's nominal model, taking the first SI latched to the structure as
-its fixed base); its torques are saturated at the drives' limits. The plant integrates the
+The controller tracks the reference with PID plus inverse-dynamics feed-forward (computed
+torque, on the validator's nominal model, taking a latched SI as its fixed base: the one
+that stays latched longest); its torques are saturated at the drives' limits. The integral
+term (``ki``, with anti-windup at the drives' limits) takes out the sag of a plant heavier
+than the model; when the base moves to another SI while both hold, the feed-forward is
+blended from the old base's model to the new one's over ``transfer_time`` (bumpless
+transfer). The plant integrates the
 constrained forward dynamics at ``rate`` (velocities by Euler, positions by the trapezoidal
 rule: exact for a step's constant acceleration), and its constraint forces are the SI loads. Where the controller's torques are within the limits, the models are
 equal and one SI holds the robot, forward dynamics of those torques gives back the
@@ -32,11 +36,13 @@ from locoman_validator.checks import (COLLISION, SELF_COLLISION, TRACKING_ERROR,
                                       check_torques, check_tracking, check_trajectory)
 from locoman_validator.geometry import GeometryContext, RobotGeometry
 from locoman_validator.inputs import LatchCommand, PlanInput, ValidationOptions, check_plan
-from locoman_validator.plant import Payload, RobotPlant, Stage, project_on_anchor
+from locoman_validator.plant import LOCAL, Payload, RobotPlant, Stage, project_on_anchor
 from locoman_validator.reference import tracked_reference
+from locoman_validator.robustness import Robustness, robustness
 from locoman_validator.world import Replay, World
 
-__all__ = ["LatchCommand", "PlanInput", "Report", "ValidationOptions", "Validator", "Violation"]
+__all__ = ["LatchCommand", "PlanInput", "Report", "Robustness", "ValidationOptions", "Validator",
+           "Violation"]
 
 CHUNK = 20000  # simulation steps checked at once (bounds the memory of a long plan)
 STILL_VELOCITY, STILL_ACCELERATION = 1e-9, 1e-6  # a stationary robot, for the fixed point
@@ -122,6 +128,12 @@ class Validator:
         return Outcome.success(report)
 
 
+    def robustness(self, plan: PlanInput, should_stop=None) -> Outcome[Robustness]:
+        """The largest model uncertainty (fraction, to 0.005, in [0, 0.5]) under which
+        ``plan`` stays valid and the limit that binds first: see ``robustness.py``."""
+        return robustness(self, plan, should_stop)
+
+
 def held_one_period(plan: PlanInput, period: float) -> PlanInput:
     """A plan of one point (the empty plan of a goal already met: its start at 0 s) as
     that point held for one control ``period`` (s): what the robot does while it runs, so
@@ -148,6 +160,14 @@ class _Run:
         self.recorder, self.report = recorder, report
         self.profiles, self.should_stop = profiles, should_stop
         self.replay = Replay(self.scene, validator.nominal, plan, v_ref, self.options, recorder)
+        # The last step of a segment (physical order): the torques applied, the PD part of
+        # the acceleration asked for, and each anchored SI's load, for ``hand_over``.
+        self.last: dict | None = None
+        self.integral_old = np.zeros(len(validator.limits.names))
+        # The controller's integral of the joint position errors (rad s, physical order),
+        # carried across chunks and latch states.
+        self.integral = np.zeros(len(validator.limits.names))
+        self.transfer_start = 0.0  # s: when the transfer of the current stage began
 
     # --- the simulation -----------------------------------------------------------------
 
@@ -157,7 +177,7 @@ class _Run:
                                                     scene.objects[o].inertia), in_si)
                          for o, (ee, in_si) in sorted(world.carried.items()))
         stage = Stage(self.v.nominal, self.v.actual, payloads, world.anchors,
-                      world.controller)
+                      world.controller, world.transfer[0] if world.transfer else None)
         return stage, GeometryContext(self.v.geometry, scene, world.fixed, world.carried)
 
     def simulate(self) -> Outcome[None]:
@@ -168,13 +188,24 @@ class _Run:
             q, v = self.settle_start(world, q, v)
         events = sorted(plan.latches, key=lambda e: e.time)
         boundaries = sorted({e.time for e in events} | {float(plan.t[-1])})
-        begin = 0.0
+        begin, anchored = 0.0, []
         for boundary in boundaries:
             if self.should_stop is not None and self.should_stop():
                 return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
             if boundary > begin:
                 self.replay.check_closed_chain(world, begin, boundary)
                 stage, geometry = self.stage(world)
+                self.transfer_start = world.transfer[1] if world.transfer else 0.0
+                if world.transfer is not None and world.transfer[1] == begin:
+                    # A new base: its integral starts from 0; the old base's model keeps
+                    # the integral it had, for its share of the blend.
+                    self.integral_old, self.integral = self.integral, np.zeros_like(self.integral)
+                released = [a for a in anchored if a not in {b.interface for b in world.anchors}
+                            and a not in world.graph.mate]
+                if released and world.grounded and self.last is not None \
+                        and self.options.ki > 0 and self.options.transfer_time > 0:
+                    self.hand_over(stage, q, v, released)
+                self.last = None
                 q, v, ok = self.segment(stage, geometry, world, q, v, begin, boundary)
                 if self.should_stop is not None and self.should_stop():
                     return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
@@ -182,9 +213,45 @@ class _Run:
                 if not ok or not world.grounded:
                     return Outcome.success(None)
             begin = boundary
+            anchored = [a.interface for a in world.anchors]
             for event in [e for e in events if e.time == boundary]:
                 world = self.replay.apply(world, q, v, event)
         return Outcome.success(None)
+
+    def hand_over(self, stage: Stage, q: np.ndarray, v: np.ndarray, released: list[str]
+                  ) -> None:
+        """Bumpless release: an SI that lets go of the structure leaves its load to the
+        drives in one control period, and a plant heavier than the model (whose excess the
+        latched SIs carried, unseen by the joints) would drop. As a controller releasing a
+        latch does with the load it measures on it, the integral is set so that the torques
+        right after the release are those before it plus what the released SIs carried
+        (``last``), with the SIs still latched taking the rest: the joint accelerations do
+        not jump. With the model exact and the load moved off by the transfer, that load
+        is ~0 and so is the change."""
+        model, data, actual = stage.plant_model, stage.plant_data, self.v.actual
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+
+        def jacobian(interface: str) -> np.ndarray:
+            return pin.getFrameJacobian(model, data, actual.si_frame[interface], LOCAL)
+
+        nv, nj = model.nv, model.nv - 6
+        # Generalized forces of the released loads (M a + h = S^T tau + sum J^T lambda),
+        # taken by the joints (S^T) and the SIs still latched, least squares.
+        carried = sum(jacobian(ee).T @ self.last["loads"][ee] for ee in released)
+        actuation = np.zeros((nv, nj))
+        actuation[6:] = np.eye(nj)
+        columns = np.hstack([actuation] + [jacobian(a.interface).T for a in stage.anchors])
+        change = np.linalg.lstsq(columns, carried, rcond=None)[0][:nj]  # plant order
+        to_rooted, to_physical = stage.rooted.physical_of_model, stage.rooted.model_of_physical
+        wanted = self.last["tau"][to_rooted] + change[stage.plant_of_rooted]
+        qr, vr = q[7:][stage.plant_of_rooted], v[6:][stage.plant_of_rooted]
+        z = self.integral[to_rooted]
+        tau, _ = stage.control(qr, vr, self.last["a_pd"][to_rooted] + self.options.ki * z)
+        inertia = pin.crba(stage.control_model, stage.control_data, stage._q)[6:, 6:]
+        inertia = np.triu(inertia) + np.triu(inertia, 1).T
+        z = z + np.linalg.solve(inertia, wanted - tau) / self.options.ki
+        self.integral = z[to_physical]
 
     def settle_start(self, world: World, q: np.ndarray, v: np.ndarray, longest: float = 10.0
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -197,18 +264,23 @@ class _Run:
         to_rooted, to_plant = stage.plant_of_rooted, stage.rooted_of_plant
         target = q[7:][to_rooted].copy()
         effort = self.v.limits.effort[stage.rooted.physical_of_model]
+        z = np.zeros(len(target))  # the integral, rooted order
         for k in range(int(longest * options.rate)):
             if k % 100 == 0:
                 project_on_anchor(stage.plant_model, stage.plant_data, q, v,
                                   stage.si_frames[0], stage.anchors[0].pose)
             qr, vr = q[7:][to_rooted], v[6:][to_rooted]
-            tau, _ = stage.control(qr, vr, options.kp * (target - qr) - options.kd * vr)
+            error = target - qr
+            tau, _ = stage.control(qr, vr, options.kp * error - options.kd * vr + options.ki * z)
             acceleration, _ = stage.forward(q, v, np.clip(tau, -effort, effort)[to_plant])
-            if np.abs(v).max() < STILL_VELOCITY and np.abs(acceleration).max() < STILL_ACCELERATION:
+            if np.abs(v).max() < STILL_VELOCITY and np.abs(acceleration).max() < STILL_ACCELERATION \
+                    and options.ki * np.abs(error).max() < STILL_ACCELERATION:
                 break
+            z += _integrable(error, tau, effort) * dt
             v_next = v + acceleration * dt
             q = pin.integrate(stage.plant_model, q, (v + v_next) * dt / 2)
             v = v_next
+        self.integral = z[stage.rooted.model_of_physical]
         return q, v
 
     def segment(self, stage: Stage, geometry: GeometryContext, world: World, q: np.ndarray,
@@ -240,6 +312,11 @@ class _Run:
         q_refs, v_refs = q_refs[:, to_rooted], v_refs[:, to_rooted]
         a_refs = np.diff(v_refs, axis=0) / dt
         reference = a_refs + options.kp * q_refs[:-1] + options.kd * v_refs[:-1]
+        targets = q_refs[:-1]  # what the integral integrates the error to
+        # The share of the new base's feed-forward at each step (the old base's is the rest).
+        blend = None
+        if stage.previous is not None:
+            blend = _smoothstep((times - self.transfer_start) / options.transfer_time)
         # still_until[k]: the last step m such that the reference stands still over every
         # step from k to m (still[k] is about the step from times[k] to times[k] + dt).
         still_until = np.arange(count)
@@ -249,24 +326,35 @@ class _Run:
         steps = _Steps(count, stage)
         effort = self.v.limits.effort[to_rooted]
         to_physical = stage.rooted.model_of_physical
+        z = self.integral[to_rooted]
         first, free = 0, not stage.exact  # the first step on the free-floating plant
         if stage.exact:
             # The plant is the controller's tree held at its base SI: integrate its joints.
             # If a drive turns out to saturate, the steps from there are simulated again on
             # the free-floating plant, under the torques the drives give.
             qr, vr = q[7:][stage.plant_of_rooted], v[6:][stage.plant_of_rooted]
-            done, qr, vr = self.held_steps(stage, steps, qr, vr, reference, still_until, dt)
+            done, qr, vr, z_held = self.held_steps(stage, steps, qr, vr, reference, targets,
+                                                   still_until, z, dt)
             saturated = np.nonzero((np.abs(steps.tau[:done]) > effort).any(axis=1))[0]
             if len(saturated):
                 first, free = int(saturated[0]), True
-                qr, vr = steps.q[first], steps.v[first]
+                qr, vr, z = steps.q[first], steps.v[first], steps.z[first].copy()
             else:
-                first = done  # all of them, or up to where it ran away
+                first, z = done, z_held  # all of them, or up to where it ran away
             q, v = self.v.nominal.held_state(qr[to_physical], vr[to_physical], stage.anchors[0])
         steps.held = done = first
         if free:
-            done, q, v = self.free_steps(stage, steps, q, v, reference, still_until, effort, dt,
-                                         first)
+            done, q, v, z = self.free_steps(stage, steps, q, v, reference, targets, still_until,
+                                            effort, dt, first, z, blend,
+                                            self.integral_old[to_rooted])
+        self.integral = z[to_physical]
+        if done:
+            k = done - 1
+            self.last = {"tau": np.clip(steps.tau[k], -effort, effort)[to_physical],
+                         "a_pd": (reference[k] - options.kp * steps.q[k]
+                                  - options.kd * steps.v[k])[to_physical],
+                         "loads": {a.interface: steps.anchor[k, i].copy()
+                                   for i, a in enumerate(stage.anchors)}}
         ok = done == count
         if not ok:
             self.recorder.add(TRACKING_ERROR, float(times[done - 1]), "robot", float("inf"),
@@ -277,49 +365,66 @@ class _Run:
         return q, v, ok
 
     def held_steps(self, stage: Stage, steps: _Steps, q: np.ndarray, v: np.ndarray,
-                   reference: np.ndarray, still_until: np.ndarray, dt: float
-                   ) -> tuple[int, np.ndarray, np.ndarray]:
+                   reference: np.ndarray, targets: np.ndarray, still_until: np.ndarray,
+                   z: np.ndarray, dt: float) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """The robot held at the controller's base SI, with the controller's model: the
         joints do what the controller asks (rooted order). Returns how many steps ran
-        (fewer when the simulation runs away) and the joint state after them."""
+        (fewer when the simulation runs away), the joint state and the integral after
+        them. (A drive that saturates sends the steps from there to ``free_steps``, so the
+        integral's anti-windup does not apply here.)"""
         options = self.options
-        kp, kd, half_dt = options.kp, options.kd, 0.5 * dt
+        kp, kd, ki, half_dt = options.kp, options.kd, options.ki, 0.5 * dt
+        z = z.copy()
+        Z = steps.z
         control, payloads = stage.control, stage.payloads
         check_every = max(1, int(round(options.collision_period * options.rate)))
         Q, V, A, T, L, G = steps.q, steps.v, steps.a, steps.tau, steps.anchor, steps.grasp
         count = len(reference)
         k = 0
         while k < count:
-            Q[k], V[k] = q, v
-            a = reference[k] - kp * q - kd * v
+            Q[k], V[k], Z[k] = q, v, z
+            error = targets[k] - q
+            a = reference[k] - kp * q - kd * v + ki * z
             T[k], L[k, 0] = control(q, v, a)
             A[k] = a
             if payloads:
                 G[k] = stage.control_grasps()
             end = still_until[k]
             if end > k and np.abs(v).max() < STILL_VELOCITY \
-                    and np.abs(a).max() < STILL_ACCELERATION:
-                # A stationary robot on a still reference stays where it is.
+                    and np.abs(a).max() < STILL_ACCELERATION \
+                    and ki * np.abs(error).max() * (end - k + 1) * dt < STILL_ACCELERATION:
+                # A stationary robot on a still reference stays where it is (and so does
+                # the integral, to within a change of the acceleration below the bound).
                 rows = slice(k + 1, end + 1)
                 Q[rows], V[rows], A[rows], T[rows], L[rows], G[rows] = q, v, a, T[k], L[k], G[k]
+                Z[rows] = z
+                z = z + error * (end - k + 1) * dt
                 k = end + 1
                 continue
+            z = z + error * dt
             # Trapezoidal positions: exact for the constant acceleration of one step.
             v_next = v + a * dt
             q = q + (v + v_next) * half_dt
             v = v_next
             if k % check_every == 0 and not np.abs(v).max() <= RUNAWAY:  # NaN fails too
-                return k + 1, q, v
+                return k + 1, q, v, z
             k += 1
-        return count, q, v
+        return count, q, v, z
 
     def free_steps(self, stage: Stage, steps: _Steps, q: np.ndarray, v: np.ndarray,
-                   reference: np.ndarray, still_until: np.ndarray, effort: np.ndarray,
-                   dt: float, first: int) -> tuple[int, np.ndarray, np.ndarray]:
+                   reference: np.ndarray, targets: np.ndarray, still_until: np.ndarray,
+                   effort: np.ndarray, dt: float, first: int, z: np.ndarray,
+                   blend: np.ndarray | None, z_old: np.ndarray
+                   ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """The free-floating plant under constraints, from step ``first`` (plant state;
-        recorded in rooted order). Returns the steps that ran and the state after them."""
+        recorded in rooted order), from the integral ``z`` (rooted order); ``blend``: the
+        new base's share of the feed-forward at each step during a transfer, the old base's
+        model asking with the integral ``z_old`` it had at the transfer. Returns the
+        steps that ran, the state and the integral after them."""
         options = self.options
-        kp, kd, half_dt = options.kp, options.kd, 0.5 * dt
+        kp, kd, ki, half_dt = options.kp, options.kd, options.ki, 0.5 * dt
+        z = z.copy()
+        Z = steps.z
         model, control, forward = stage.plant_model, stage.control, stage.forward
         # Rooted-order vectors from plant-order ones, and back.
         to_rooted, to_plant = stage.plant_of_rooted, stage.rooted_of_plant
@@ -332,8 +437,14 @@ class _Run:
         k = first
         while k < count:
             qr, vr = q[7:][to_rooted], v[6:][to_rooted]
-            Q[k], V[k], F[k] = qr, vr, q
-            tau, _ = control(qr, vr, reference[k] - kp * qr - kd * vr)
+            Q[k], V[k], F[k], Z[k] = qr, vr, q, z
+            error = targets[k] - qr
+            pd = reference[k] - kp * qr - kd * vr
+            tau, _ = control(qr, vr, pd + ki * z)
+            share = 1.0 if blend is None else blend[k]
+            if share < 1.0:
+                old = stage.control_previous(qr, vr, pd + ki * z_old)
+                tau = old + share * (tau - old)
             T[k] = tau
             acceleration, wrenches = forward(q, v, np.clip(tau, -effort, effort)[to_plant])
             A[k] = acceleration[6:][to_rooted]
@@ -342,25 +453,30 @@ class _Run:
             if stage.payloads:
                 G[k] = stage.plant_grasps(q, v, acceleration)
             end = still_until[k]
+            if blend is not None and blend[k] < 1.0:  # no fixed point until it ends
+                end = min(end, k + int(np.searchsorted(blend[k:], 1.0)))
             if end > k and np.abs(v).max() < STILL_VELOCITY \
                     and np.abs(acceleration).max() < STILL_ACCELERATION \
-                    and (np.abs(tau) <= effort).all():
+                    and (np.abs(tau) <= effort).all() \
+                    and ki * np.abs(error).max() * (end - k + 1) * dt < STILL_ACCELERATION:
                 rows = slice(k + 1, end + 1)
                 Q[rows], V[rows], A[rows], T[rows], L[rows], G[rows] = \
                     qr, vr, A[k], tau, L[k], G[k]
-                F[rows] = q
+                F[rows], Z[rows] = q, z
+                z = z + error * (end - k + 1) * dt
                 k = end + 1
                 continue
+            z = z + _integrable(error, tau, effort) * dt
             v_next = v + acceleration * dt
             q = pin.integrate(model, q, (v + v_next) * half_dt)
             v = v_next
             if k % check_every == 0 and not np.abs(v).max() <= RUNAWAY:
-                return k + 1, q, v
+                return k + 1, q, v, z
             if primary is not None and k % project_every == 0:
                 project_on_anchor(model, stage.plant_data, q, v,
                                   stage.si_frames[0], primary.pose)
             k += 1
-        return count, q, v
+        return count, q, v, z
 
     def record(self, stage: Stage, geometry: GeometryContext, world: World,
                times: np.ndarray, steps: _Steps, count: int, effort: np.ndarray) -> None:
@@ -442,6 +558,19 @@ class _Run:
                                     steps.grasp[k, i].copy()))
 
 
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    """0 before 0, 1 after 1, 3x^2 - 2x^3 between: a blend with no jump in its rate."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _integrable(error: np.ndarray, tau: np.ndarray, effort: np.ndarray) -> np.ndarray:
+    """The part of the position ``error`` the integral may take in (anti-windup): none on
+    a joint whose drive saturates (asked more than ``effort``) in the direction the error
+    would push the integral."""
+    return np.where((np.abs(tau) > effort) & (error * tau > 0), 0.0, error)
+
+
 class _Steps:
     """What the simulation records at each step of a chunk: joint vectors in the
     controller's rooted order; plant states for the steps past ``held``."""
@@ -452,6 +581,7 @@ class _Steps:
         self.anchor = np.zeros((count, len(stage.anchors), 6))
         self.grasp = np.zeros((count, len(stage.payloads), 6))
         self.free_q = np.empty((count, stage.plant_model.nq))
+        self.z = np.empty((count, nj))  # the controller's integral before each step
         self.held = count  # steps before this one ran on the held model
 
 

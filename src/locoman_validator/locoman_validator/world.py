@@ -9,6 +9,8 @@ actually is when the latch happens: the simulated robot's pose, not the plan's i
 
 from __future__ import annotations
 
+import copy
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +36,9 @@ class World:
     carried: dict[str, tuple[str, pin.SE3]]  # object -> (end effector, pose in its SI frame)
     controller: Anchor  # the SI the controller takes as its fixed base
     grounded: bool = True
+    # A bumpless transfer in progress: the controller's previous base (still latched) and
+    # the plan time (s) its feed-forward began to move from that base's model to the new.
+    transfer: tuple[Anchor, float] | None = None
 
 
 class Replay:
@@ -114,7 +119,60 @@ class Replay:
             in_si = mating_frame(obj.interfaces[g.interface].pose, g.rotation_index).inverse()
             carried[g.object_id] = (g.end_effector, in_si)
         world = World(graph, anchors, fixed, carried, anchor)
+        self._anchoring = self._anchored_after_each_command(graph)
+        self._applied = 0
         return world, q
+
+    def _anchored_after_each_command(self, graph: LatchGraph) -> list[tuple[float, set[str]]]:
+        """The end effectors anchored after each latch command, in the order the simulation
+        applies them (the latch graph alone, as ``apply`` changes it): what the controller
+        knows of the plan ahead when it chooses its base."""
+        ahead = copy.deepcopy(graph)
+        found = []
+        for event in sorted(self.plan.latches, key=lambda e: e.time):
+            a, b, r = event.interface_a, event.interface_b, event.rotation_index
+            (ahead.latch if event.latch else ahead.unlatch)(a, b, r)
+            found.append((event.time, set(ahead.anchored_end_effectors())))
+        return found
+
+    def _anchored_until(self, interface: str) -> float:
+        """Plan time (s) at which ``interface``, anchored now, stops being anchored (inf:
+        never in this plan)."""
+        for time, anchored in self._anchoring[self._applied:]:
+            if interface not in anchored:
+                return time
+        return math.inf
+
+    def _controller(self, world: World, anchors: list[Anchor], t: float
+                    ) -> tuple[Anchor, tuple[Anchor, float] | None]:
+        """The controller's base after a latch command, and the transfer to it in progress.
+
+        Its base is the anchored SI that stays latched longest (the plan's latch commands
+        are the controller's to execute): a walk's new foot as soon as it latches, so that
+        the load moves to it while both feet hold, with ``transfer_time`` to blend the
+        feed-forward; the current base while it lasts as long as any (an object grasped on
+        its support is not a base). An instant switch is left only where the base lets go
+        before any transfer (no other SI to hand over to while it holds)."""
+        if not anchors:
+            return world.controller, None
+        until = {anchor.interface: self._anchored_until(anchor.interface) for anchor in anchors}
+        longest = max(until.values())
+        current = next((a for a in anchors if a.interface == world.controller.interface), None)
+        if current is not None and until[current.interface] >= longest:
+            controller = current
+        else:
+            controller = next(a for a in anchors if until[a.interface] == longest)
+        held = {anchor.interface for anchor in anchors}
+        if controller is current:
+            transfer = world.transfer  # one under way goes on while its old base holds
+            if transfer is not None and (transfer[0].interface not in held or
+                                         t >= transfer[1] + self.options.transfer_time):
+                transfer = None
+        elif current is not None and self.options.transfer_time > 0:
+            transfer = (current, t)  # the old base still holds: hand the load over
+        else:
+            transfer = None
+        return controller, transfer
 
     def foot_anchor(self, q: np.ndarray, foot: tuple[str, str, int]) -> Anchor:
         """Another foot latched at the start, held where it is; START_MISMATCH when it is
@@ -138,6 +196,7 @@ class Replay:
         recorder, options = self.recorder, self.options
         a, b, r, t = event.interface_a, event.interface_b, event.rotation_index, event.time
         subject = f"{a}|{b}"
+        self._applied += 1  # as _anchored_after_each_command counts them
         moving = float(np.max(np.abs(v[6:])))
         commanded = float(np.max(np.abs(interpolate(self.plan.t, self.v_ref, np.array([t]))[0])))
         if max(moving, commanded) > options.rest_velocity_tolerance:
@@ -207,8 +266,8 @@ class Replay:
             recorder.add(GROUNDING_LOST, t, cause, 0.0, 0.0,
                          f"After {cause} lets go, no SI ties the robot to the structure: it "
                          "floats away.")
-        controller = anchors[0] if anchors else world.controller
-        return World(graph, anchors, fixed, carried, controller, grounded)
+        controller, transfer = self._controller(world, anchors, t)
+        return World(graph, anchors, fixed, carried, controller, grounded, transfer)
 
     def check_closed_chain(self, world: World, begin: float, end: float) -> None:
         """Joint motion while two or more SIs tie the robot to the structure is allowed only
