@@ -12,6 +12,15 @@
     # Joint controller: PD gains on top of inverse-dynamics feed-forward (1/s^2, 1/s).
     kp: 400.0
     kd: 40.0
+    # Integral gain on the joint position error (1/s^3), so that a plant heavier than the
+    # model does not sag: 1000 keeps the error dynamics s^3 + kd s^2 + kp s + ki with real
+    # poles (-26.2, -10, -3.8 rad/s); a joint's integral stops while its drive saturates.
+    ki: 1000.0
+    # Bumpless transfer (s): when the controller's base moves to a newly latched SI (both
+    # latched), its feed-forward blends from the old base's model to the new one's over this
+    # time; at a release the integral takes over the load the released SI carried. 0 = an
+    # instant switch, no hand-over.
+    transfer_time: 0.5
     # Plan time between collision checks, and between clearance measurements (s).
     collision_period: 0.01
     clearance_period: 0.1

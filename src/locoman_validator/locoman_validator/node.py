@@ -8,6 +8,10 @@ executor's, after the plans it executed), or in the scene file's initial state u
 has come: a plan's start (its start_latches; a plan without them is taken to start in that
 world) that places an object elsewhere is START_MISMATCH naming it.
 
+On request (measure_robustness) it also measures how much model error the plan survives
+(``Validator.robustness``: the plant heavier by up to 50 %, bisected to 0.5 %) and names
+the limit that binds first.
+
 Its parameters can be set at run time (the next request uses them), except scene_file,
 model_uncertainty and contact_penetration, which the plant and its collision model are
 built with (read-only). When the node is asked to stop, a simulation in progress is cut
@@ -40,6 +44,9 @@ _DESCRIPTIONS = {
     "rate": "Forward-dynamics integration rate, Hz.",
     "kp": "Controller position gain on top of inverse dynamics, 1/s^2.",
     "kd": "Controller velocity gain, 1/s.",
+    "ki": "Controller integral gain on the joint position error, 1/s^3 (0 = PD only).",
+    "transfer_time": "Bumpless transfer: time the feed-forward blends from the old base SI's "
+                     "model to the new one's, s (0 = an instant switch).",
     "collision_period": "Plan time between collision checks, s.",
     "clearance_period": "Plan time between clearance measurements, s.",
     "position_tolerance": "Tolerance on joint position limits, rad (0 = exact).",
@@ -122,8 +129,13 @@ class ValidatorNode(LocomanNode):
         if not outcome.ok:
             response.valid = False
             return response
-        return fill_response(response, outcome.value, self.scene.robot.joint_names,
-                             request.include_profiles)
+        report, measured = outcome.value
+        fill_response(response, report, self.scene.robot.joint_names, request.include_profiles)
+        if measured is not None:
+            response.robustness_measured = True
+            response.robustness = float(measured.robustness)
+            response.robustness_binding = measured.sentence()
+        return response
 
     def _stoppable(self, work) -> Outcome:
         """Run ``work`` in a thread of its own, so that a stop is answered at once: the
@@ -147,8 +159,14 @@ class ValidatorNode(LocomanNode):
                                          self.validator.options.max_points, self._world)
         if not plan_input.ok:
             return plan_input
-        return self.validator.validate(plan_input.value, profiles=request.include_profiles,
-                                       should_stop=self.stopping.is_set)
+        validated = self.validator.validate(plan_input.value, profiles=request.include_profiles,
+                                            should_stop=self.stopping.is_set)
+        if not validated.ok or not request.measure_robustness:
+            return validated if not validated.ok else Outcome.success((validated.value, None))
+        measured = self.validator.robustness(plan_input.value, should_stop=self.stopping.is_set)
+        if not measured.ok:
+            return measured
+        return Outcome.success((validated.value, measured.value))
 
 
 def plan_input_from_msg(scene, plan, max_points: int,

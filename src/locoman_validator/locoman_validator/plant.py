@@ -213,6 +213,13 @@ class Stage:
         generalized = pin.rnea(self.control_model, self.control_data, self._q, self._v, self._a)
         return generalized[6:], generalized[:6]
 
+    def inertia(self, q: np.ndarray) -> np.ndarray:
+        """The joint-space inertia (kg m^2) of the controller's rooted tree at joint
+        positions ``q`` (rooted order), its base held."""
+        self._q[7:] = q
+        upper = pin.crba(self.control_model, self.control_data, self._q)[6:, 6:]
+        return np.triu(upper) + np.triu(upper, 1).T
+
     def control_previous(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Inverse dynamics on the former base's rooted tree during a transfer: the joint
         torques (N m) it gives for the same motion (vectors in this stage's rooted order)."""

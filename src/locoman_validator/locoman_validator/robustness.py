@@ -53,13 +53,14 @@ class Robustness:
 
 
 def describe(violation: Violation, uncertainty: float) -> str:
-    """E.g. "arm_l_j7's torque at 1.003x its limit with the plant 5.5 % heavier"."""
+    """E.g. "arm_l_j7's torque at 1.0030x its limit with the plant 5.5 % heavier (at 6.65 s)"."""
     heavier = (f"with the plant {100 * uncertainty:.1f} % heavier" if uncertainty > 0
                else "on the nominal model")
     quantity = _QUANTITY.get(violation.code)
     if quantity is not None and violation.limit > 0:
         ratio = abs(violation.value) / violation.limit
-        return (f"{violation.subject}'s {quantity} at {ratio:.3f}x its limit {heavier} "
+        digits = 4 if ratio >= 1.00005 else 6  # never "1.0000x" for a limit broken
+        return (f"{violation.subject}'s {quantity} at {ratio:.{digits}f}x its limit {heavier} "
                 f"(at {violation.time:.2f} s)")
     if violation.code == POSITION_LIMIT:
         return (f"{violation.subject}'s position at {violation.value:.4f} rad past its limit "

@@ -196,10 +196,14 @@ class _Run:
                 self.replay.check_closed_chain(world, begin, boundary)
                 stage, geometry = self.stage(world)
                 self.transfer_start = world.transfer[1] if world.transfer else 0.0
-                if world.transfer is not None and world.transfer[1] == begin:
-                    # A new base: its integral starts from 0; the old base's model keeps
-                    # the integral it had, for its share of the blend.
-                    self.integral_old, self.integral = self.integral, np.zeros_like(self.integral)
+                if self.last is not None and self.options.ki > 0:
+                    # The integral's torque goes on through a change of the controller's
+                    # model (a payload taken or left, a new base): re-expressed in the new
+                    # model's accelerations. At a new base, the old base's model keeps the
+                    # integral it had, for its share of the blend.
+                    if world.transfer is not None and world.transfer[1] == begin:
+                        self.integral_old = self.integral
+                    self.integral = self.carried_integral(stage, q)
                 released = [a for a in anchored if a not in {b.interface for b in world.anchors}
                             and a not in world.graph.mate]
                 if released and world.grounded and self.last is not None \
@@ -217,6 +221,14 @@ class _Run:
             for event in [e for e in events if e.time == boundary]:
                 world = self.replay.apply(world, q, v, event)
         return Outcome.success(None)
+
+    def carried_integral(self, stage: Stage, q: np.ndarray) -> np.ndarray:
+        """The integral (physical order) whose torque on ``stage``'s controller model at the
+        plant's q is the one the last segment ended with (``last``)."""
+        qr = q[7:][stage.plant_of_rooted]
+        torque = self.last["integral_torque"][stage.rooted.physical_of_model]
+        z = np.linalg.solve(stage.inertia(qr), torque) / self.options.ki
+        return z[stage.rooted.model_of_physical]
 
     def hand_over(self, stage: Stage, q: np.ndarray, v: np.ndarray, released: list[str]
                   ) -> None:
@@ -248,9 +260,7 @@ class _Run:
         qr, vr = q[7:][stage.plant_of_rooted], v[6:][stage.plant_of_rooted]
         z = self.integral[to_rooted]
         tau, _ = stage.control(qr, vr, self.last["a_pd"][to_rooted] + self.options.ki * z)
-        inertia = pin.crba(stage.control_model, stage.control_data, stage._q)[6:, 6:]
-        inertia = np.triu(inertia) + np.triu(inertia, 1).T
-        z = z + np.linalg.solve(inertia, wanted - tau) / self.options.ki
+        z = z + np.linalg.solve(stage.inertia(qr), wanted - tau) / self.options.ki
         self.integral = z[to_physical]
 
     def settle_start(self, world: World, q: np.ndarray, v: np.ndarray, longest: float = 10.0
@@ -354,7 +364,9 @@ class _Run:
                          "a_pd": (reference[k] - options.kp * steps.q[k]
                                   - options.kd * steps.v[k])[to_physical],
                          "loads": {a.interface: steps.anchor[k, i].copy()
-                                   for i, a in enumerate(stage.anchors)}}
+                                   for i, a in enumerate(stage.anchors)},
+                         "integral_torque": (stage.inertia(steps.q[k]) @ (options.ki * z)
+                                             )[to_physical]}
         ok = done == count
         if not ok:
             self.recorder.add(TRACKING_ERROR, float(times[done - 1]), "robot", float("inf"),
