@@ -25,7 +25,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from tasks import ROOT, TASKS, goal_of, scene_file  # noqa: E402
+from tasks import TASKS, goal_of, scene_file  # noqa: E402
 
 from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner  # noqa: E402

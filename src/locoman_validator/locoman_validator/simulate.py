@@ -127,7 +127,6 @@ class Validator:
         report.violations = recorder.violations()
         return Outcome.success(report)
 
-
     def robustness(self, plan: PlanInput, should_stop=None) -> Outcome[Robustness]:
         """The largest model uncertainty (fraction, to 0.005, in [0, 0.5]) under which
         ``plan`` stays valid and the limit that binds first: see ``robustness.py``."""
@@ -283,7 +282,8 @@ class _Run:
             error = target - qr
             tau, _ = stage.control(qr, vr, options.kp * error - options.kd * vr + options.ki * z)
             acceleration, _ = stage.forward(q, v, np.clip(tau, -effort, effort)[to_plant])
-            if np.abs(v).max() < STILL_VELOCITY and np.abs(acceleration).max() < STILL_ACCELERATION \
+            if np.abs(v).max() < STILL_VELOCITY \
+                    and np.abs(acceleration).max() < STILL_ACCELERATION \
                     and options.ki * np.abs(error).max() < STILL_ACCELERATION:
                 break
             z += _integrable(error, tau, effort) * dt

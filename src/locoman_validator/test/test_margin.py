@@ -123,8 +123,8 @@ def test_robustness_brackets_the_largest_uncertainty_a_plan_survives(scene):
     assert found.robustness <= 1 / binding_ratio - 1 < found.robustness + STEP + 1e-3
     assert run(with_uncertainty(validator, found.robustness), plan).valid
     assert not run(with_uncertainty(validator, found.robustness + STEP), plan).valid
-    assert found.binding.code == (TORQUE_LIMIT if nominal.max_torque_ratio >= nominal.max_wrench_ratio
-                                  else WRENCH_LIMIT)
+    torque_binds = nominal.max_torque_ratio >= nominal.max_wrench_ratio
+    assert found.binding.code == (TORQUE_LIMIT if torque_binds else WRENCH_LIMIT)
     assert f"{100 * found.failing:.1f} % heavier" in found.sentence()
     assert found.sentence().startswith(found.binding.subject)
     # Deterministic: the same answer again.
