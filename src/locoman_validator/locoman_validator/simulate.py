@@ -187,7 +187,7 @@ class _Run:
             q, v = self.settle_start(world, q, v)
         events = sorted(plan.latches, key=lambda e: e.time)
         boundaries = sorted({e.time for e in events} | {float(plan.t[-1])})
-        begin, anchored = 0.0, []
+        begin, anchored, base = 0.0, [], world.controller.interface
         for boundary in boundaries:
             if self.should_stop is not None and self.should_stop():
                 return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
@@ -196,13 +196,17 @@ class _Run:
                 stage, geometry = self.stage(world)
                 self.transfer_start = world.transfer[1] if world.transfer else 0.0
                 if self.last is not None and self.options.ki > 0:
-                    # The integral's torque goes on through a change of the controller's
-                    # model (a payload taken or left, a new base): re-expressed in the new
-                    # model's accelerations. At a new base, the old base's model keeps the
-                    # integral it had, for its share of the blend.
-                    if world.transfer is not None and world.transfer[1] == begin:
+                    if world.controller.interface != base:
+                        # A new base: what the integral learnt is the old base's model's
+                        # error (its torques hold the robot from the other end), so the new
+                        # one starts from 0; the old base's model keeps it for its share of
+                        # the blend.
                         self.integral_old = self.integral
-                    self.integral = self.carried_integral(stage, q)
+                        self.integral = np.zeros_like(self.integral)
+                    else:
+                        # The same base, its model changed (a payload taken or left): the
+                        # integral's torque goes on, re-expressed in the new model.
+                        self.integral = self.carried_integral(stage, q)
                 released = [a for a in anchored if a not in {b.interface for b in world.anchors}
                             and a not in world.graph.mate]
                 if released and world.grounded and self.last is not None \
@@ -215,7 +219,7 @@ class _Run:
                 report.simulated_duration = boundary
                 if not ok or not world.grounded:
                     return Outcome.success(None)
-            begin = boundary
+            begin, base = boundary, world.controller.interface
             anchored = [a.interface for a in world.anchors]
             for event in [e for e in events if e.time == boundary]:
                 world = self.replay.apply(world, q, v, event)
