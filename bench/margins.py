@@ -36,7 +36,6 @@ from locoman_planner.model.scene import load_scene  # noqa: E402
 from locoman_planner.motion.ik import IkOptions  # noqa: E402
 from locoman_planner.motion.margin import DEFAULT_MARGIN  # noqa: E402
 from locoman_planner.motion.path_planner import PathOptions  # noqa: E402
-from locoman_validator.robustness import RobustnessOptions, measure_robustness  # noqa: E402
 from locoman_validator.simulate import ValidationOptions, Validator  # noqa: E402
 
 FLIGHT_MARGIN, HEAVIER = 0.05, 0.05
@@ -64,7 +63,7 @@ def main() -> int:
     parser.add_argument("--only", nargs="*", help="task names (default: all 22)")
     args = parser.parse_args()
     names = args.only or [*PAPER, *BEYOND]
-    scenes, validators = {}, {}
+    scenes, nominal, heavier = {}, {}, {}
     print(f"{'task':5} {'static peak off/on':>18} {'time m=0 [s]':>12} "
           f"{f'm={DEFAULT_MARGIN:g} [s]':>12} {'robustness':>10}  binds first  |  "
           f"margin {FLIGHT_MARGIN:g}: plant {100 * HEAVIER:g} % heavier")
@@ -72,9 +71,9 @@ def main() -> int:
         path = scene_file(name)
         if path not in scenes:
             scenes[path] = load_scene(path)
-            validators[path] = Validator(scenes[path], ValidationOptions(
-                model_uncertainty=HEAVIER))
-        scene, heavier = scenes[path], validators[path]
+            nominal[path] = Validator(scenes[path], ValidationOptions())
+            heavier[path] = Validator(scenes[path], ValidationOptions(model_uncertainty=HEAVIER))
+        scene = scenes[path]
         bare, bare_time = plan(scene, name, 0.0)
         default, default_time = plan(scene, name, DEFAULT_MARGIN)
         plain, _ = plan(scene, name, DEFAULT_MARGIN, kinetostatic=False)
@@ -83,13 +82,12 @@ def main() -> int:
             continue
         peaks = (f"{static_peak(plain.value.plan):.3f}" if plain.ok else "-") \
             + f" / {static_peak(default.value.plan):.3f}"
-        robust = measure_robustness(scene, as_input(scene, default.value.plan),
-                                    RobustnessOptions())
-        robustness, binding = ((f"{100 * robust.value.robustness:9.1f}%", robust.value.binding)
-                               if robust.ok else ("-", robust.message))
+        robust = nominal[path].robustness(as_input(scene, default.value.plan))
+        robustness, binding = ((f"{100 * robust.value.robustness:9.1f}%",
+                                robust.value.sentence()) if robust.ok else ("-", robust.message))
         flight, _ = plan(scene, name, FLIGHT_MARGIN)
         if flight.ok:
-            report = heavier.validate(as_input(scene, flight.value.plan))
+            report = heavier[path].validate(as_input(scene, flight.value.plan))
             first = report.value.violations[0] if report.ok and report.value.violations else None
             verdict = ("valid" if report.ok and report.value.valid else
                        f"invalid: {first.subject} {first.value:.3g} / {first.limit:.3g}"

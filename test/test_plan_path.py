@@ -84,6 +84,25 @@ def test_a_joint_goal_in_the_start_states_joint_order(both_robots, ros_node):
     assert final["wm_j7"] == pytest.approx(0.3) and final["wm_j1"] == pytest.approx(0.0)
 
 
+def test_a_margin_is_kept_and_reported(both_robots, ros_node):
+    """Unset (-1), the node's margin parameter (config/path_planner.yaml: 0.01); 0.2 keeps
+    every joint at 0.8 of its 0.35 rad/s, and the response says what it keeps."""
+    default = _call(ros_node, "wm", PlanPath.Request(goal_interface="servicer/s3", seed=1))
+    assert default.error_code == ErrorCode.SUCCESS, default.error_message
+    assert default.margin == pytest.approx(0.01)
+    wide = _call(ros_node, "wm", PlanPath.Request(goal_interface="servicer/s3", seed=1,
+                                                  margin=0.2))
+    assert wide.error_code == ErrorCode.SUCCESS, wide.error_message
+    assert wide.margin == pytest.approx(0.2)
+    fastest = max(abs(v) for p in wide.trajectory.points for v in p.velocities)
+    assert fastest <= 0.8 * 0.35 + 1e-9
+    assert wide.velocity_margin == pytest.approx(1.0 - fastest / 0.35)
+    for kept in (wide.velocity_margin, wide.acceleration_margin, wide.torque_margin,
+                 wide.wrench_margin):
+        assert kept >= 0.2 - 1e-9
+    assert wide.torque_margin == pytest.approx(1.0 - wide.max_torque_ratio)
+
+
 def _start(**fields):
     start = ContactState(grounded_end_effector="ee_a", base_support="servicer/s1",
                          base_rotation_index=1)
@@ -122,6 +141,11 @@ ERRORS = {
                        ErrorCode.NO_IK_SOLUTION, "beyond"),
     "NO_PATH": (PlanPath.Request(goal_interface="servicer/s3", max_planning_time=1e-6),
                 ErrorCode.NO_PATH, "max_planning_time"),
+    "INVALID_GOAL (margin 0.5)": (PlanPath.Request(goal_interface="servicer/s3", margin=0.5),
+                                  ErrorCode.INVALID_GOAL, "margin must be a fraction"),
+    "INVALID_GOAL (margin NaN)": (PlanPath.Request(goal_interface="servicer/s3",
+                                                   margin=math.nan),
+                                  ErrorCode.INVALID_GOAL, "margin must be a fraction"),
 }
 
 

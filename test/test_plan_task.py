@@ -90,6 +90,12 @@ def test_paper_task_succeeds_end_to_end_and_validates_clean(contact_planner, ros
     # The plan as planned passes the validation layer: no retry was needed.
     assert [a.split(":")[0] for a in result.validation_attempts] == ["plan as planned"]
     check_plan(result.plan)
+    # The goal left its margin unset: the node's (config/contact_planner.yaml), kept.
+    plan_msg = result.plan
+    assert plan_msg.margin == pytest.approx(0.01)
+    assert min(plan_msg.velocity_margin, plan_msg.acceleration_margin, plan_msg.torque_margin,
+               plan_msg.wrench_margin) >= 0.01 - 1e-9
+    assert plan_msg.torque_margin == pytest.approx(1.0 - plan_msg.max_torque_ratio)
     # The paper fixes these: D3 relocates exactly one step, D4 and D5 take 3 steps.
     assert walking_steps(result.plan) == steps
     latches = result.plan.latch_commands
@@ -227,6 +233,15 @@ FAILURES = {
     "TIMED_OUT": (_goal(task=3, object_id="module_4", place_support="client/c1",
                         max_planning_time=0.05),
                   ErrorCode.TIMED_OUT, "max_planning_time"),
+    "INVALID_GOAL (margin)": (_goal(task=1, target_support="client/c5", margin=0.6),
+                              ErrorCode.INVALID_GOAL, "margin must be a fraction in [0, 0.5)"),
+    # D3 with a 0.05 margin: the WM and module_4 weigh (14 + 11) x 9.81 N on the grounded
+    # SI's axis, 0.981 of its 250 N limit, in every posture.
+    "WRENCH_LIMIT (margin)": (_goal(task=3, object_id="module_4", place_support="client/c1",
+                                    place_rotation_index=1, seed=1, margin=0.05),
+                              ErrorCode.WRENCH_LIMIT,
+                              "axial load at rest holding module_4 is 0.981 of its limit; no "
+                              "plan keeps a 0.05 margin"),
 }
 
 
@@ -266,6 +281,24 @@ def test_validate_runs_the_validation_layer_and_says_what_it_tried(contact_plann
     assert list(result.validation_attempts) and result.validation_attempts[-1].endswith(")")
     assert "valid" in result.validation_attempts[-1] and result.validation_time > 0
     assert walking_steps(result.plan) == 1
+
+
+def test_validate_measures_the_plans_robustness_when_asked(contact_planner, ros_node):
+    """One walking step, validated, then bisected on the plant's weight (several heavier
+    simulations: a budget to match): a fraction in [0, 0.5] to 0.005 and the limit that
+    binds first; not measured when not asked."""
+    goal = _goal(task=1, target_support="servicer/s3", seed=1, validate=True,
+                 max_planning_time=240.0)
+    goal.measure_robustness = True
+    status, result = plan(ros_node, goal, timeout=300)
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    assert result.robustness_measured
+    assert 0.0 <= result.robustness <= 0.5
+    assert round(result.robustness / 0.005, 6).is_integer()
+    assert result.robustness_binding
+    goal.measure_robustness = False
+    status, plain = plan(ros_node, goal, timeout=120)
+    assert status == GoalStatus.STATUS_SUCCEEDED and not plain.robustness_measured
 
 
 def test_validate_without_a_validator_says_so(tmp_path, ros_node):
