@@ -465,8 +465,8 @@ class _Run:
             if stage.payloads:
                 G[k] = stage.plant_grasps(q, v, acceleration)
             end = still_until[k]
-            if blend is not None and blend[k] < 1.0:  # no fixed point until it ends
-                end = min(end, k + int(np.searchsorted(blend[k:], 1.0)))
+            if blend is not None and blend[k] < 1.0:
+                end = k  # the torques change during a transfer: no fixed point
             if end > k and np.abs(v).max() < STILL_VELOCITY \
                     and np.abs(acceleration).max() < STILL_ACCELERATION \
                     and (np.abs(tau) <= effort).all() \

@@ -76,15 +76,18 @@ def test_a_base_switch_on_a_light_model_has_no_transient(scene):
     assert nominal.valid, nominal.violations[:3]
     light = run(Validator(scene, ValidationOptions(model_uncertainty=0.02)), plan)
     assert light.valid, light.violations[:3]
-    assert light.max_acceleration_ratio < 0.1  # the robot stands still throughout
-    # The old behaviour: an instant switch and no hand-over. At the release the 2 % the
-    # released SI carried falls on the joints at once: wm_j1 (ee_a's joint, its link now
-    # free) jumps to ~3.7x its acceleration limit, as in D3 and D4.
+    # Standing still throughout: only the closed chain's one free motion stirs while the
+    # feed-forward blends (about 0.09 of the limit).
+    assert light.max_acceleration_ratio < 0.25
+    # The old behaviour (transfer_time 0): an instant switch of the feed-forward (here at
+    # the latch, where the new base is chosen) and no hand-over at the release. The switch
+    # kicks the closed chain's free motion, and at the release the 2 % the released SI
+    # carried falls on the joints at once (in D3 and D4: 3.7x on wm_j1, ee_a's joint).
     instant = run(Validator(scene, ValidationOptions(model_uncertainty=0.02,
                                                      transfer_time=0.0)), plan)
     jump = [v for v in instant.violations if v.code == ACCELERATION_LIMIT]
-    assert jump and jump[0].time == pytest.approx(2.5, abs=2e-3)
-    assert instant.max_acceleration_ratio > 3.0
+    assert jump and jump[0].time == pytest.approx(0.5, abs=2e-3)
+    assert instant.max_acceleration_ratio > 2.0
 
 
 def test_the_feed_forward_moves_the_load_to_the_new_foot_while_both_hold(scene):
@@ -102,6 +105,10 @@ def test_the_feed_forward_moves_the_load_to_the_new_foot_while_both_hold(scene):
     assert load("ee_b", 0.5) < 1e-3 * weight
     assert load("ee_b", 1.1) == pytest.approx(weight, rel=1e-3)
     assert load("ee_a", 1.1) < 1e-3 * weight
+    # Gradually: halfway through the smoothstep, half each (the loads are linear in the
+    # blended torques while the robot stands still).
+    assert load("ee_a", 0.75) == pytest.approx(weight / 2, rel=0.05)
+    assert load("ee_b", 0.75) == pytest.approx(weight / 2, rel=0.05)
 
 
 def test_robustness_brackets_the_largest_uncertainty_a_plan_survives(scene):
