@@ -347,7 +347,7 @@ class _Run:
             # If a drive turns out to saturate, the steps from there are simulated again on
             # the free-floating plant, under the torques the drives give.
             qr, vr = q[7:][stage.plant_of_rooted], v[6:][stage.plant_of_rooted]
-            done, qr, vr, z_held = self.held_steps(stage, steps, qr, vr, reference,
+            done, qr, vr, z_held = self.held_steps(stage, steps, qr, vr, reference, targets,
                                                    still_until, z, dt)
             saturated = np.nonzero((np.abs(steps.tau[:done]) > effort).any(axis=1))[0]
             if len(saturated):
@@ -381,39 +381,43 @@ class _Run:
         return q, v, ok
 
     def held_steps(self, stage: Stage, steps: _Steps, q: np.ndarray, v: np.ndarray,
-                   reference: np.ndarray, still_until: np.ndarray, z: np.ndarray, dt: float
-                   ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+                   reference: np.ndarray, targets: np.ndarray, still_until: np.ndarray,
+                   z: np.ndarray, dt: float) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
         """The robot held at the controller's base SI, with the controller's model: the
         joints do what the controller asks (rooted order). Returns how many steps ran
         (fewer when the simulation runs away), the joint state and the integral after
-        them. The integral is held, not integrated: here the plant is the model, so the
-        tracking error it would take in is the integration's round-off (the PD takes out
-        what a free-floating stretch before left), and the fast path stays as fast.
-        (A drive that saturates sends the steps from there to ``free_steps``.)"""
+        them. (A drive that saturates sends the steps from there to ``free_steps``, so the
+        integral's anti-windup does not apply here.)"""
         options = self.options
-        kp, kd, half_dt = options.kp, options.kd, 0.5 * dt
-        reference = reference + options.ki * z
-        steps.z[:] = z
+        kp, kd, ki, half_dt = options.kp, options.kd, options.ki, 0.5 * dt
+        z = z.copy()
+        Z = steps.z
         control, payloads = stage.control, stage.payloads
         check_every = max(1, int(round(options.collision_period * options.rate)))
         Q, V, A, T, L, G = steps.q, steps.v, steps.a, steps.tau, steps.anchor, steps.grasp
         count = len(reference)
         k = 0
         while k < count:
-            Q[k], V[k] = q, v
-            a = reference[k] - kp * q - kd * v
+            Q[k], V[k], Z[k] = q, v, z
+            error = targets[k] - q
+            a = reference[k] - kp * q - kd * v + ki * z
             T[k], L[k, 0] = control(q, v, a)
             A[k] = a
             if payloads:
                 G[k] = stage.control_grasps()
             end = still_until[k]
             if end > k and np.abs(v).max() < STILL_VELOCITY \
-                    and np.abs(a).max() < STILL_ACCELERATION:
-                # A stationary robot on a still reference stays where it is.
+                    and np.abs(a).max() < STILL_ACCELERATION \
+                    and ki * np.abs(error).max() * (end - k + 1) * dt < STILL_ACCELERATION:
+                # A stationary robot on a still reference stays where it is (and so does
+                # the integral, to within a change of the acceleration below the bound).
                 rows = slice(k + 1, end + 1)
                 Q[rows], V[rows], A[rows], T[rows], L[rows], G[rows] = q, v, a, T[k], L[k], G[k]
+                Z[rows] = z
+                z = z + error * (end - k + 1) * dt
                 k = end + 1
                 continue
+            z = z + error * dt
             # Trapezoidal positions: exact for the constant acceleration of one step.
             v_next = v + a * dt
             q = q + (v + v_next) * half_dt
@@ -445,6 +449,10 @@ class _Run:
         primary = stage.anchors[0] if stage.anchors else None
         Q, V, A, T, L, G = steps.q, steps.v, steps.a, steps.tau, steps.anchor, steps.grasp
         F = steps.free_q
+        # In a closed chain (two SIs or more on the structure) a joint's position error is
+        # the chain's geometry the constraints hold (within the latches' capture range), not
+        # a load the model misses: the integral holds, or it would wind up against them.
+        integrating = 1.0 if len(stage.anchors) == 1 else 0.0
         count = len(reference)
         k = first
         while k < count:
@@ -475,10 +483,10 @@ class _Run:
                 Q[rows], V[rows], A[rows], T[rows], L[rows], G[rows] = \
                     qr, vr, A[k], tau, L[k], G[k]
                 F[rows], Z[rows] = q, z
-                z = z + error * (end - k + 1) * dt
+                z = z + integrating * error * (end - k + 1) * dt
                 k = end + 1
                 continue
-            z = z + _integrable(error, tau, effort) * dt
+            z = z + integrating * _integrable(error, tau, effort) * dt
             v_next = v + acceleration * dt
             q = pin.integrate(model, q, (v + v_next) * half_dt)
             v = v_next
