@@ -42,14 +42,19 @@ class ValidationOptions:
     # error dynamics are s^3 + kd s^2 + kp s + ki: 1000 keeps their poles real (no
     # overshoot; real up to about 1185 with kp 400, kd 40) at -26.2, -10 and -3.8 rad/s,
     # the slowest settling in about 1 s. Anti-windup: a joint's integral stops growing
-    # while its drive saturates in the direction the error pushes. 0 = PD only.
+    # while its drive saturates in the direction the error pushes, and the whole integral
+    # holds while two SIs or more hold the robot (a closed chain's joint errors are its
+    # geometry, not a missed load). 0 = PD only.
     ki: float = 1000.0
     # s: bumpless transfer. When the controller moves its fixed base from one latched SI
     # to another (while both hold the robot), its inverse-dynamics feed-forward goes from
     # the old rooted model's torques to the new one's over this time (a smoothstep
     # blend), so the load moves between the SIs gradually, not in one control period.
     # 0.5 s: several times the controller's slowest time constant (0.26 s), a quarter of
-    # the 2 s the plans rest in double support. 0 = an instant switch.
+    # the 2 s the plans rest in double support. With it, a release is bumpless too: when an
+    # SI lets go of the structure, the integral takes over the load it carried (as a
+    # controller measuring the SI's load does; needs ki > 0). 0 = an instant switch and
+    # no hand-over (the old behaviour's transient).
     transfer_time: float = 0.5
     collision_period: float = 0.01  # s of plan time between collision checks
     clearance_period: float = 0.1  # s between measurements of the smallest clearance
