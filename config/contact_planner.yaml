@@ -36,6 +36,11 @@
     margin: 0.01
     # Rest while an SI latches or unlatches, s (ASSUMPTION: HOTDOCK's time is not published).
     latch_duration: 2.0
+    # Rest at latched-ready before each latch command, s: a robot whose model is not exact
+    # lags its reference a little at the end of an approach, and a latch closes only on an
+    # SI at rest (the validator's rest_velocity_tolerance). 0.5 s: about two time constants
+    # of the validator controller's slowest pole; 0 = latch as the approach ends.
+    settle_time: 0.5
     # Period of the plan's trajectory samples, s.
     sample_period: 0.01
     # Time between feedback messages while a goal is planned, s.

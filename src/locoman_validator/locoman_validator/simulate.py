@@ -188,6 +188,7 @@ class _Run:
         events = sorted(plan.latches, key=lambda e: e.time)
         boundaries = sorted({e.time for e in events} | {float(plan.t[-1])})
         begin, anchored, base = 0.0, [], world.controller.interface
+        carried, previous = set(world.carried), None
         for boundary in boundaries:
             if self.should_stop is not None and self.should_stop():
                 return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
@@ -209,10 +210,12 @@ class _Run:
                         self.integral = self.carried_integral(stage, q)
                 released = [a for a in anchored if a not in {b.interface for b in world.anchors}
                             and a not in world.graph.mate]
-                if released and world.grounded and self.last is not None \
+                taken = previous is not None and bool(set(world.carried) - carried)
+                if (released or taken) and world.grounded and self.last is not None \
                         and self.options.ki > 0 and self.options.transfer_time > 0:
-                    self.hand_over(stage, q, v, released)
-                self.last = None
+                    self.hand_over(stage, q, v, self.released_load(stage, q, released)
+                                   + (self.taken_load(stage, previous, q) if taken else 0.0))
+                self.last, previous, carried = None, stage, set(world.carried)
                 q, v, ok = self.segment(stage, geometry, world, q, v, begin, boundary)
                 if self.should_stop is not None and self.should_stop():
                     return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")
@@ -233,27 +236,47 @@ class _Run:
         z = np.linalg.solve(stage.inertia(qr), torque) / self.options.ki
         return z[stage.rooted.model_of_physical]
 
-    def hand_over(self, stage: Stage, q: np.ndarray, v: np.ndarray, released: list[str]
-                  ) -> None:
-        """Bumpless release: an SI that lets go of the structure leaves its load to the
-        drives in one control period, and a plant heavier than the model (whose excess the
-        latched SIs carried, unseen by the joints) would drop. As a controller releasing a
-        latch does with the load it measures on it, the integral is set so that the torques
-        right after the release are those before it plus what the released SIs carried
-        (``last``), with the SIs still latched taking the rest: the joint accelerations do
-        not jump. With the model exact and the load moved off by the transfer, that load
-        is ~0 and so is the change."""
+    def released_load(self, stage: Stage, q: np.ndarray, released: list[str]) -> np.ndarray:
+        """The generalized force (plant order) that the SIs ``released`` from the structure
+        carried at the end of the last segment (``last``): what their release leaves to
+        the drives and the SIs still latched."""
         model, data, actual = stage.plant_model, stage.plant_data, self.v.actual
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
+        return sum((pin.getFrameJacobian(model, data, actual.si_frame[ee], LOCAL).T
+                    @ self.last["loads"][ee] for ee in released), np.zeros(model.nv))
+
+    def taken_load(self, stage: Stage, previous: Stage, q: np.ndarray) -> np.ndarray:
+        """The generalized force (plant order) of the weight of the objects the robot
+        took off their supports (carried in ``stage``, not in ``previous``), at q: what
+        their release from the support leaves to the drives, as a grasp's force sensor
+        measures it."""
+        return (pin.computeGeneralizedGravity(stage.plant_model, stage.plant_data, q)
+                - pin.computeGeneralizedGravity(previous.plant_model, previous.plant_data, q))
+
+    def hand_over(self, stage: Stage, q: np.ndarray, v: np.ndarray, carried: np.ndarray
+                  ) -> None:
+        """Bumpless release: an SI that lets go of the structure (``released_load``), or
+        of an object now carried (``taken_load``), leaves a load to the drives in one
+        control period, and a plant heavier than the model (whose excess the released SI
+        carried, unseen by the joints) would drop. As a controller releasing a latch does
+        with the load it measures on it, the integral is set so that the torques right
+        after the release are those before it plus that load (``carried``, a generalized
+        force in plant order), with the SIs still latched taking the rest: the joint
+        accelerations do not jump. With the model exact and the load moved off by the
+        transfer (or a payload's weight the model knows), that change is what the
+        feed-forward gives already, and the integral stays as it is."""
+        model, actual = stage.plant_model, self.v.actual
+        pin.computeJointJacobians(model, stage.plant_data, q)
+        pin.updateFramePlacements(model, stage.plant_data)
 
         def jacobian(interface: str) -> np.ndarray:
-            return pin.getFrameJacobian(model, data, actual.si_frame[interface], LOCAL)
+            return pin.getFrameJacobian(model, stage.plant_data, actual.si_frame[interface],
+                                        LOCAL)
 
         nv, nj = model.nv, model.nv - 6
-        # Generalized forces of the released loads (M a + h = S^T tau + sum J^T lambda),
-        # taken by the joints (S^T) and the SIs still latched, least squares.
-        carried = sum(jacobian(ee).T @ self.last["loads"][ee] for ee in released)
+        # The generalized force taken over (M a + h = S^T tau + sum J^T lambda), shared by
+        # the joints (S^T) and the SIs still latched, least squares.
         actuation = np.zeros((nv, nj))
         actuation[6:] = np.eye(nj)
         columns = np.hstack([actuation] + [jacobian(a.interface).T for a in stage.anchors])

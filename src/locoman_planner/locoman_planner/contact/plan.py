@@ -113,7 +113,7 @@ class PlanBuilder:
 
     def __init__(self, robot: str, scene: str, start: ContactState, period: float,
                  latch_duration: float, kinematics=None, latched=(),
-                 supports: frozenset[str] = frozenset()) -> None:
+                 supports: frozenset[str] = frozenset(), settle_time: float = 0.0) -> None:
         self.robot, self.scene = robot, scene
         self.kinematics, self.supports = kinematics, supports
         # end effector -> support, for every end effector latched to a support
@@ -122,6 +122,7 @@ class PlanBuilder:
         self.start = copy.deepcopy(start)
         self.start_latched = start.latched_pairs(latched)
         self.period, self.latch_duration = period, latch_duration
+        self.settle_time = settle_time  # s at rest before each latch command
         self.trajectory = Trajectory(np.array([0.0]), start.q[None, :].copy(),
                                      np.zeros((1, len(start.q))), np.zeros((1, len(start.q))))
         self.latches: list[LatchEvent] = []
@@ -167,15 +168,20 @@ class PlanBuilder:
     def latch(self, interface_a: str, interface_b: str, rotation_index: int, latch: bool,
               phase: int, contact_index: int, grounded: str, moving: str = "",
               cost: float = 0.0) -> None:
-        """A latch command now, then a rest while it executes. Until a latch completes the
-        robot is carried as in the motion before it; after an unlatch, as in the next."""
+        """A latch command now (a latch: after ``settle_time`` at rest, for the robot to come
+        to rest within the latch's capture before it closes), then a rest while it
+        executes; the step covers both. Until a latch completes the robot is carried as in
+        the motion before it; after an unlatch, as in the next."""
         begin = self.now
+        if latch and self.settle_time > 0:
+            self.trajectory = self.trajectory.then(
+                Trajectory.rest(self.trajectory.q[-1], self.settle_time, self.period))
         if interface_b in self.supports and interface_a in self.anchored_candidates():
             if latch:
                 self.anchored[interface_a] = interface_b
             elif self.anchored.get(interface_a) == interface_b:
                 del self.anchored[interface_a]
-        self.latches.append(LatchEvent(begin, interface_a, interface_b, rotation_index, latch))
+        self.latches.append(LatchEvent(self.now, interface_a, interface_b, rotation_index, latch))
         rest = Trajectory.rest(self.trajectory.q[-1], self.latch_duration, self.period)
         self.trajectory = self.trajectory.then(rest)
         step = Step("latch" if latch else "unlatch", phase, contact_index, begin, self.now,

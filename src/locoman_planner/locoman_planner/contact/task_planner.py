@@ -97,6 +97,12 @@ class TaskOptions:
     w_manipulation: float = 1.0
     max_planning_time: float = 30.0  # s, for a goal that gives 0
     latch_duration: float = 2.0  # s the robot rests while an SI latches or unlatches
+    # s the robot rests at latched-ready before a latch command: a robot whose model is not
+    # exact lags its reference a little, and a latch closes only on an SI at rest (the
+    # validator's rest_velocity_tolerance, 1e-3 rad/s). 0.5 s is about two time constants of
+    # the validator controller's slowest pole (0.26 s); D4 with the plant 5 % heavier still
+    # moved at 1.4e-3 rad/s after 0.25 s. 0 = latch as the motion ends.
+    settle_time: float = 0.5
     # Loco-manipulation: once a plan of eq. 2 cost C is found, the search goes on only with
     # groundings whose lower bound is below C / (1 + optimality_gap): 0 = until nothing left
     # can beat the best plan at all; inf = the first plan found (the paper's loop). The
@@ -108,6 +114,8 @@ class TaskOptions:
         if min(self.w_locomotion, self.w_manipulation) < 0 or self.max_planning_time <= 0 \
                 or self.latch_duration <= 0:
             raise ValueError("weights must be >= 0, max_planning_time and latch_duration > 0")
+        if not 0 <= self.settle_time <= 60:
+            raise ValueError("settle_time must be in [0, 60] s")
         if not self.optimality_gap >= 0:
             raise ValueError("optimality_gap must be >= 0 (inf: the first plan found)")
 
@@ -648,7 +656,7 @@ class TaskPlanner:
         return PlanBuilder(self.robot.name, self.scene.name, start,
                            self.options.path.timing.sample_period, self.options.latch_duration,
                            self.robot, latched_end_effectors(self.paths, start),
-                           frozenset(self.scene.supports))
+                           frozenset(self.scene.supports), self.options.settle_time)
 
     @staticmethod
     def _add_releases(builder: PlanBuilder, releases: list[Release], phase: int, index: int,

@@ -58,7 +58,7 @@ _VALIDATOR_DISCOVERY = 1.5
 DYNAMIC = ("max_planning_time", "w_vertex", "w_edge", "w_locomotion", "w_manipulation",
            "latch_duration", "max_nodes", "max_branch_cost", "step_planning_time",
            "optimality_gap", "walk_optimality_gap", "validation_reserve", "validation_timeout",
-           "margin")
+           "margin", "settle_time")
 
 
 class ContactPlannerNode(LocomanNode):
@@ -85,6 +85,9 @@ class ContactPlannerNode(LocomanNode):
                           "gives 0.", 0.0, 1000.0)
         declare_float(self, "latch_duration", 2.0, "Rest while an SI latches or unlatches, s.",
                       0.01, 60.0)
+        declare_float(self, "settle_time", 0.5,
+                      "Rest at latched-ready before each latch command, for a robot whose model "
+                      "is not exact to come to rest, s.", 0.0, 60.0)
         declare_float(self, "validation_reserve", 0.2,
                       "A goal with validate: the fraction of its budget kept for validation once "
                       "a plan is found (the search stops improving it then).", 0.0, 0.9)
@@ -156,7 +159,8 @@ class ContactPlannerNode(LocomanNode):
             locomotion=locomotion,
             w_locomotion=values["w_locomotion"], w_manipulation=values["w_manipulation"],
             max_planning_time=values["max_planning_time"],
-            latch_duration=values["latch_duration"], optimality_gap=values["optimality_gap"])
+            latch_duration=values["latch_duration"], settle_time=values["settle_time"],
+            optimality_gap=values["optimality_gap"])
         # One assignment each, read once per goal: a goal in flight keeps what it started with.
         self._options = options
         self._validation = (values["validation_reserve"], values["validation_timeout"])
