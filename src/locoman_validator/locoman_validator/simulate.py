@@ -210,7 +210,11 @@ class _Run:
                         self.integral = self.carried_integral(stage, q)
                 released = [a for a in anchored if a not in {b.interface for b in world.anchors}
                             and a not in world.graph.mate]
-                taken = previous is not None and bool(set(world.carried) - carried)
+                # Objects taken off their supports: their weight goes to the drives where
+                # one SI holds the robot (in a closed chain the constraints share it out,
+                # and the integral holds, as in ``free_steps``).
+                taken = previous is not None and bool(set(world.carried) - carried) \
+                    and len(stage.anchors) == 1
                 if (released or taken) and world.grounded and self.last is not None \
                         and self.options.ki > 0 and self.options.transfer_time > 0:
                     self.hand_over(stage, q, v, self.released_load(stage, q, released)
