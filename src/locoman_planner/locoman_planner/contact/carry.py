@@ -42,10 +42,11 @@ from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION
 from locoman_planner.contact.progress import Progress
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.collision import CollisionModel
+from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.scene import Latch
 from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
 from locoman_planner.model.state import ContactState, Grasp
-from locoman_planner.motion.ik import chain_reach, latched_ready_target, solve_ik
+from locoman_planner.motion.ik import chain_reach, latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.path_planner import PathRequest, PlannedPath
 
 # Carry postures tried, in the carrying base's SI frame (its universe when it is grounded;
@@ -378,7 +379,10 @@ def carry_posture(planner, held: ContactState, holder: str, walkers: list[str]
     hold the object above the carrying base, clear of the robot itself: the posture of the
     carry walk. Found by IK in the model rooted at the carrying base (or, without one, at
     the grounded end effector), the robot far from the scene, over CARRY_HEIGHTS,
-    CARRY_OFFSETS, six bearings and both ways up of the grasp SI, in that order."""
+    CARRY_OFFSETS, six bearings and both ways up of the grasp SI, in that order; the first
+    found then moves its arm within the pose's null space to the least static load
+    (``least_loaded``) of holding the object with the carrying base's SI face down (up =
+    its -z, as the heights are measured), gravity as the scene's."""
     robot, scene, paths = planner.robot, planner.scene, planner.paths
     base = next((w for w in walkers if robot.end_effectors[w].carrying_base),
                 held.grounded_end_effector)
@@ -390,6 +394,8 @@ def carry_posture(planner, held: ContactState, holder: str, walkers: list[str]
                        np.concatenate(others) if others else np.zeros(0, dtype=int))
     far = pin.SE3(np.eye(3), np.array([0.0, 0.0, FAR]))
     collision = CollisionModel(rooted, scene).context(far, {}, held.grasp)
+    upright = pin.SE3(pin.utils.rpyToMatrix(math.pi, 0.0, 0.0), far.translation)
+    dynamics = GroundedDynamics(rooted, scene, upright, held.grasp)
     grasp_pose = scene.objects[held.grasp.object_id].interfaces[held.grasp.interface].pose
     in_si = held.grasp.object_in_ee_si(scene)
     q0 = rooted.to_model(held.q)
@@ -408,7 +414,11 @@ def carry_posture(planner, held: ContactState, holder: str, walkers: list[str]
                     found = solve_ik(rooted, link, target, q0, paths.options.ik, rng,
                                      accept=lambda q: not collision.in_collision(q), movable=arm)
                     if found.ok:
-                        return Outcome.success(rooted.to_physical(found.value))
+                        settled = least_loaded(rooted, link, target, found.value, dynamics,
+                                               paths.options.ik,
+                                               lambda q: not collision.in_collision(q),
+                                               movable=arm)
+                        return Outcome.success(rooted.to_physical(settled))
     return Outcome.failure(ErrorCode.NO_IK_SOLUTION,
                            f"{holder} finds no posture that holds "
                            f"{held.grasp.object_id} above {base} clear of the robot, so the "

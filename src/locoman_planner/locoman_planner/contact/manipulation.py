@@ -21,7 +21,8 @@ from locoman_planner.model.collision import object_collides
 from locoman_planner.model.scene import Latch
 from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
 from locoman_planner.model.state import ContactState, Grasp
-from locoman_planner.motion.ik import latched_ready_target, least_loaded, solve_ik
+from locoman_planner.motion.ik import (kinetostatic_key, latched_ready_target, least_loaded,
+                                       solve_ik)
 from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
 from locoman_planner.contact.locomotion import seed_for
 from locoman_planner.contact.progress import Progress
@@ -141,7 +142,7 @@ class ManipulationPlanner:
         grasps = [task.grasp_interface] if task.grasp_interface else \
             [i for i in obj.interfaces if i != latch.interface]
         rng = np.random.default_rng(0)
-        found, failures = [], []
+        found, failures, keys = [], [], []
         q0 = rooted.to_model(state.q)
         for grasp_interface in grasps:
             grasp_pose = object_pose * obj.interfaces[grasp_interface].pose
@@ -163,6 +164,7 @@ class ManipulationPlanner:
                 held = self._held(state, grasp)
                 held_context = paths.context(held)
                 pick_ratio = context.dynamics.torque_ratio(context.dynamics.torques(reach.value))
+                pick_key = kinetostatic_key(context.dynamics, reach.value)
                 sub_task = Task(task.object_id, task.place_support, grasp_interface,
                                 task.place_rotation_index, moving)
                 for place_interface, r_p in self._place_options(state, sub_task):
@@ -191,8 +193,12 @@ class ManipulationPlanner:
                         continue
                     found.append(Candidate(grasp_interface, r_t, place_interface, r_p,
                                            max(pick_ratio, torque)))
-        found.sort(key=lambda c: c.bound)
-        return found, failures
+                    keys.append(max(pick_key, kinetostatic_key(dynamics, place.value)))
+        # Cheapest bound first (the task planner stops at the first bound above a plan's
+        # cost); among equal bounds, the lighter of the two rest poses (the heavier one's
+        # kinetostatic key) first.
+        order = sorted(range(len(found)), key=lambda k: (round(found[k].bound, 9), keys[k]))
+        return [found[k] for k in order], failures
 
     def _held(self, state: ContactState, grasp: Grasp) -> ContactState:
         held = copy.copy(state)

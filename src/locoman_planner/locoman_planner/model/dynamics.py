@@ -10,12 +10,28 @@ bodies that ride on the root itself.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
 
 from locoman_planner.model.robot import RootedModel
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import Grasp, grasps_of
+
+
+@dataclass
+class RestDerivatives:
+    """The static loads at one configuration and their derivatives by the joint positions
+    (model order, per rad): what a posture search needs to follow the loads downhill.
+    Wrenches as ``si_wrench`` and ``grasp_wrenches`` give them (force then moment, N and
+    N m, each SI's frame); derivatives are (6, nv) and (nv, nv) arrays."""
+    torques: np.ndarray  # N m
+    torque_slopes: np.ndarray  # d tau_i / d q_j
+    si_wrench: np.ndarray  # the grounded SI's
+    si_slopes: np.ndarray  # its force is the weight (constant): only the moment rows move
+    grasp_wrenches: list[np.ndarray]
+    grasp_slopes: list[np.ndarray]
 
 
 class GroundedDynamics:
@@ -38,6 +54,7 @@ class GroundedDynamics:
         # in it) and the holder's SI limits.
         self._payloads: list[tuple[int, pin.Inertia, pin.SE3]] = []
         self._grasp_limits = []
+        self._grasp_frames: list[int] = []  # each holder's SI frame
         for held in grasps:
             ee = scene.robot.end_effectors[held.end_effector]
             frame = rooted.model.frames[rooted.frame_id(ee.interface_link)]
@@ -46,6 +63,7 @@ class GroundedDynamics:
             self.model.appendBodyToJoint(frame.parentJoint, payload, placement)
             self._payloads.append((frame.parentJoint, placement.act(payload), frame.placement))
             self._grasp_limits.append(scene.robot.si_limits(held.end_effector))
+            self._grasp_frames.append(rooted.frame_id(ee.interface_link))
             if frame.parentJoint == 0:
                 self.root_inertia += placement.act(payload)
         if self._grasp_limits:
@@ -121,3 +139,31 @@ class GroundedDynamics:
         """Largest load ratio over the robot's latched SIs (grounded and grasps), for the
         last ``torques`` call."""
         return max(self.si_wrench_ratio(), self.grasp_wrench_ratio())
+
+    def rest_derivatives(self, q: np.ndarray) -> RestDerivatives:
+        """The static loads holding still at ``q`` (rad, model order), with their
+        derivatives. At rest the grounded SI carries the whole weight W (up, constant) at
+        the centre of mass c: its moment is c x W, so d moment / dq = -[W]x J_c. A grasp
+        carries its object's weight, seen from its SI frame: f = R^T W_o, m = c_o x f with
+        c_o the object's centre of mass in that frame (fixed), so df/dq = [f]x J_w (J_w the
+        SI frame's angular Jacobian, in that frame) and dm/dq = [c_o]x df/dq."""
+        tau = self.torques(q)
+        si = self.si_wrench().vector.copy()
+        grasps = [w.vector.copy() for w in self.grasp_wrenches()]
+        slopes = pin.computeGeneralizedGravityDerivatives(self.model, self.data, q).copy()
+        com_jacobian = pin.jacobianCenterOfMass(self.model, self.data, q)
+        # jacobianCenterOfMass's mass is the moving bodies' (what rides on the root is
+        # fixed); mass * J_c is the sum of m_b J_b either way.
+        weight = -self.data.mass[0] * self.model.gravity.linear
+        si_slopes = np.zeros((6, self.model.nv))
+        si_slopes[3:] = -pin.skew(weight) @ (com_jacobian)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        grasp_slopes = []
+        for (_, payload, si_frame), frame, wrench in zip(self._payloads, self._grasp_frames,
+                                                         grasps):
+            angular = pin.getFrameJacobian(self.model, self.data, frame, pin.LOCAL)[3:]
+            centre = si_frame.actInv(payload.lever)  # the object's centre of mass, SI frame
+            force = pin.skew(wrench[:3]) @ angular
+            grasp_slopes.append(np.vstack([force, pin.skew(centre) @ force]))
+        return RestDerivatives(tau, slopes, si, si_slopes, grasps, grasp_slopes)

@@ -14,8 +14,8 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.dynamics import GroundedDynamics
-from locoman_planner.model.robot import RootedModel
+from locoman_planner.model.dynamics import GroundedDynamics, RestDerivatives
+from locoman_planner.model.robot import RootedModel, SiLimits
 from locoman_planner.model.spatial import mating_frame
 
 
@@ -31,13 +31,18 @@ class IkOptions:
     starts: int = 32  # the seed, then ``local_starts`` near it, then random within the limits
     local_starts: int = 8  # solutions near the seed keep the posture (and are often free)
     local_spread: float = 0.5  # rad, the half-width of those starts around the seed
-    # Where the chain is redundant for the pose (a null space), a solution then moves within
-    # it towards the least static load (``least_loaded``): at most this many steps (0 = not
-    # at all), the first ``null_space_step`` rad long at most.
+    # The kinetostatic configuration (``least_loaded``): where the chain is redundant for
+    # the pose (a null space), a solution moves within it towards the least static load.
+    # False: IK solutions are used as found, with no null-space motion.
+    kinetostatic: bool = True
+    # Tuning of that motion: at most this many steps (0 = none), the first
+    # ``null_space_step`` rad long at most.
     null_space_steps: int = 30
     null_space_step: float = 0.2
 
     def __post_init__(self) -> None:
+        if not isinstance(self.kinetostatic, bool):
+            raise ValueError("kinetostatic must be true or false")
         if self.max_iterations < 1 or self.starts < 1 or self.patience < 1:
             raise ValueError("max_iterations, starts and patience must be at least 1")
         if self.null_space_steps < 0 or self.null_space_step <= 0:
@@ -189,63 +194,154 @@ def _descend(model, data, frame, chain, target, q, lower, upper, options) -> boo
 
 def least_loaded(rooted: RootedModel, link: str, target: pin.SE3, q: np.ndarray,
                  dynamics: GroundedDynamics, options: IkOptions,
-                 valid: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
-    """An IK solution ``q`` (model order) moved within the null space of ``link``'s pose
-    task towards the least load of holding still there: the larger of the largest static
-    torque ratio max_i |g_i(q)| / limit_i and the latched SIs' load ratio. Each step follows
-    the gradient of a smooth stand-in for the largest torque ratio (the sum of the ratios
-    to the 8th power, by Pinocchio's gravity derivatives), projected on the null space of
-    the frame Jacobian, and is brought back onto ``target`` by the IK's own descent; it is
-    kept only if it passes ``valid`` (e.g. collision-free) and the exact load falls (or, where an SI load no posture changes is the
-    larger, the torque ratio does). ``q`` itself when nothing helps (no null space, or
-    already at a minimum)."""
+                 valid: Callable[[np.ndarray], bool] | None = None,
+                 movable: np.ndarray | None = None) -> np.ndarray:
+    """The kinetostatic configuration: an IK solution ``q`` (model order, rad) moved within
+    the null space of ``link``'s pose task (on ``target``, universe frame) towards the
+    least ``kinetostatic_key`` of holding still there. Only the chain's joints move (of
+    those, only the model q indices ``movable`` when given).
+
+    Each step follows the gradient of a smooth stand-in for the largest load ratio (the sum
+    of the ratios, each over the largest, to the 8th power) or, where that does not help,
+    of the largest ratio that the posture changes, projected on the Jacobian's null space
+    (from its SVD: the directions with no pose change, however many the chain has), and is
+    brought back onto ``target`` by the IK's own descent; it is kept only if it passes
+    ``valid`` (e.g. collision-free) and lowers the key. Deterministic: no random starts.
+    ``q`` itself when nothing helps (no null space, already at a minimum) or when
+    ``options.kinetostatic`` is off."""
+    if not options.kinetostatic or options.null_space_steps == 0:
+        return q
     model = rooted.model
     data = model.createData()
     frame = rooted.frame_id(link)
     chain = rooted.chain_q_indices(link)
-    if len(chain) <= 6 or options.null_space_steps == 0:
+    if movable is not None:
+        chain = np.intersect1d(chain, movable)
+    if len(chain) == 0:
         return q
     lower, upper = _inside(model.lowerPositionLimit[chain], model.upperPositionLimit[chain])
-    limit = dynamics.effort_limit
-    best, best_load = np.array(q, dtype=float), _rest_load(dynamics, q)
+    best, best_key = q, kinetostatic_key(dynamics, q)
     step = options.null_space_step
     for _ in range(options.null_space_steps):
-        ratios = dynamics.torques(best) / limit
-        slope = pin.computeGeneralizedGravityDerivatives(dynamics.model, dynamics.data, best)
-        gradient = (slope.T @ (_POWER * ratios ** (_POWER - 1) / limit))[chain]
         jacobian = pin.computeFrameJacobian(model, data, best, frame, pin.LOCAL)[:, chain]
-        inverse = jacobian.T @ np.linalg.inv(jacobian @ jacobian.T + options.damping * np.eye(6))
-        direction = -(gradient - inverse @ (jacobian @ gradient))  # in the null space
-        largest = float(np.max(np.abs(direction)))
-        if largest < 1e-12:
+        basis = null_space(jacobian)
+        if basis.shape[1] == 0:
+            break  # not redundant here: the pose fixes the posture
+        moved = False
+        for direction in _descent_directions(dynamics, best, chain, basis):
+            trial = best.copy()
+            trial[chain] = np.clip(best[chain] + direction * (step / np.max(np.abs(direction))),
+                                   lower, upper)
+            if _descend(model, data, frame, chain, target, trial, lower, upper, options) \
+                    and (valid is None or valid(trial)):
+                key = kinetostatic_key(dynamics, trial)
+                if key < best_key:
+                    best, best_key, moved = trial, key, True
+                    break
+        if not moved:
+            step *= 0.5
+            if step < MIN_NULL_SPACE_STEP:
+                break
+    return best
+
+
+# rad: the null-space descent stops once its step has been halved below this.
+MIN_NULL_SPACE_STEP = 1e-3
+_POWER = 8  # of the load ratios summed: a smooth stand-in for the largest
+# Ratios are compared to this many decimals: a weight-driven SI load is the same number at
+# every posture, whatever the rounding of the centre of mass that gives it.
+_KEY_DECIMALS = 9
+
+
+def null_space(jacobian: np.ndarray, tolerance: float = 1e-6) -> np.ndarray:
+    """An orthonormal basis (columns) of the joint motions that leave the pose unchanged:
+    the right singular vectors of ``jacobian`` (6, n) past its numerical rank (singular
+    values above ``tolerance`` times the largest, or than ``tolerance`` when that is below
+    1). A planar arm's 6-D pose task has rank 3 at most: it is redundant from 4 joints."""
+    _, singular, vt = np.linalg.svd(jacobian)
+    rank = int(np.sum(singular > tolerance * max(1.0, float(singular[0]))))
+    return vt[rank:].T
+
+
+def rest_ratios(dynamics: GroundedDynamics, q: np.ndarray) -> np.ndarray:
+    """Every load ratio of holding still at ``q`` (model order): |tau_i| / limit_i per joint,
+    then the grounded SI's axial, shear, bending and torsion loads over their limits, then
+    each grasp's."""
+    tau = dynamics.torques(q)
+    parts = [np.abs(tau) / dynamics.effort_limit,
+             _components(dynamics.si_limits, dynamics.si_wrench().vector)]
+    parts += [_components(limits, w.vector)
+              for limits, w in zip(dynamics.all_grasp_limits, dynamics.grasp_wrenches())]
+    return np.concatenate(parts)
+
+
+def kinetostatic_key(dynamics: GroundedDynamics, q: np.ndarray) -> tuple[float, ...]:
+    """The kinetostatic objective at ``q`` (model order), smaller is better: every load
+    ratio of ``rest_ratios``, largest first (compared as tuples: the largest ratio decides,
+    then the next-largest, and so on). So where a load that no posture changes (an SI's
+    weight-driven axial or shear force) is the largest, the next-largest ratio decides."""
+    ratios = np.round(np.sort(rest_ratios(dynamics, q))[::-1], _KEY_DECIMALS)
+    return tuple(float(r) for r in ratios)
+
+
+def _components(limits: SiLimits, wrench: np.ndarray) -> np.ndarray:
+    """An SI's axial, shear, bending and torsion loads over their limits (wrench: force
+    then moment, N and N m, in its frame)."""
+    return np.array([abs(wrench[2]) / limits.axial, np.hypot(wrench[0], wrench[1]) / limits.shear,
+                     np.hypot(wrench[3], wrench[4]) / limits.bending,
+                     abs(wrench[5]) / limits.torsion])
+
+
+def _component_slopes(limits: SiLimits, wrench: np.ndarray, slopes: np.ndarray) -> np.ndarray:
+    """The derivatives (4, nv) of ``_components`` by q, from the wrench's (6, nv)."""
+    def norm_slope(a: int, b: int, limit: float) -> np.ndarray:
+        size = float(np.hypot(wrench[a], wrench[b]))
+        if size < 1e-12:
+            return np.zeros(slopes.shape[1])  # a cone's tip: no direction lowers it
+        return (wrench[a] * slopes[a] + wrench[b] * slopes[b]) / (size * limit)
+    return np.array([np.sign(wrench[2]) * slopes[2] / limits.axial,
+                     norm_slope(0, 1, limits.shear), norm_slope(3, 4, limits.bending),
+                     np.sign(wrench[5]) * slopes[5] / limits.torsion])
+
+
+def _ratio_slopes(dynamics: GroundedDynamics, rest: RestDerivatives
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """``rest_ratios`` and their derivatives (K, nv) by q, in the same order."""
+    limit = dynamics.effort_limit
+    ratios = [np.abs(rest.torques) / limit,
+              _components(dynamics.si_limits, rest.si_wrench)]
+    slopes = [(np.sign(rest.torques) / limit)[:, None] * rest.torque_slopes,
+              _component_slopes(dynamics.si_limits, rest.si_wrench, rest.si_slopes)]
+    for limits, wrench, slope in zip(dynamics.all_grasp_limits, rest.grasp_wrenches,
+                                     rest.grasp_slopes):
+        ratios.append(_components(limits, wrench))
+        slopes.append(_component_slopes(limits, wrench, slope))
+    return np.concatenate(ratios), np.vstack(slopes)
+
+
+def _descent_directions(dynamics: GroundedDynamics, q: np.ndarray, chain: np.ndarray,
+                        basis: np.ndarray) -> list[np.ndarray]:
+    """Null-space joint motions (over ``chain``) that lower the load at ``q``, best guess
+    first: down the smooth stand-in for the largest ratio, then down the largest ratio
+    the null space can change (the stand-in's minimum is near, not at, the largest
+    ratio's where two ratios cross)."""
+    ratios, slopes = _ratio_slopes(dynamics, dynamics.rest_derivatives(q))
+    slopes = slopes[:, chain] @ basis  # in null-space coordinates
+    top = float(np.max(ratios))
+    if top <= 0.0:
+        return []
+    smooth = ((ratios / top) ** (_POWER - 1)) @ slopes
+    gradients = [smooth]
+    for k in np.argsort(-ratios, kind="stable"):
+        if np.linalg.norm(slopes[k]) > 1e-9:
+            gradients.append(slopes[k])
             break
-        trial = best.copy()
-        trial[chain] = np.clip(best[chain] + direction * (step / largest), lower, upper)
-        if _descend(model, data, frame, chain, target, trial, lower, upper, options) \
-                and (valid is None or valid(trial)):
-            load = _rest_load(dynamics, trial)
-            if _lighter(load, best_load):
-                best, best_load = trial, load
-                continue
-        step *= 0.5
-        if step < 1e-3:
-            break
-    return best if _lighter(best_load, _rest_load(dynamics, q)) else q
-
-
-_POWER = 8  # of the torque ratios summed: a smooth stand-in for the largest
-
-
-def _rest_load(dynamics: GroundedDynamics, q: np.ndarray) -> tuple[float, float]:
-    """(the larger of the static torque ratio and the latched SIs' load ratio, the torque
-    ratio) at ``q``: the second decides where an SI load no posture changes (a weight)
-    is the larger."""
-    ratio = dynamics.torque_ratio(dynamics.torques(q))
-    return max(ratio, dynamics.latched_si_ratio()), ratio
-
-
-def _lighter(load: tuple[float, float], than: tuple[float, float]) -> bool:
-    return load[0] < than[0] - 1e-9 or (load[0] <= than[0] + 1e-12 and load[1] < than[1] - 1e-9)
+    directions = []
+    for gradient in gradients:
+        direction = -(basis @ gradient)
+        if np.max(np.abs(direction)) > 1e-12:
+            directions.append(direction)
+    return directions
 
 
 def latched_ready_target(base_pose: pin.SE3, interface_pose: pin.SE3,
