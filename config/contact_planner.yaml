@@ -1,8 +1,9 @@
 # Parameters of the contact_planner node (/locoman/plan_task, /locoman/get_scene).
 # "/**/contact_planner" matches the node in any namespace, so a remap of __ns keeps them.
 # Read-only (`ros2 param set` is refused; restart the node to change them): scene_file,
-# sample_period, feedback_period, result_keep_time. The others can be set at run time and
-# apply from the next goal on (a goal in flight keeps the values it started with).
+# sample_period, feedback_period, result_keep_time, kinetostatic. The others can be set at
+# run time and apply from the next goal on (a goal in flight keeps the values it started
+# with).
 /**/contact_planner:
   ros__parameters:
     # Scene to plan in (absolute, or relative to the project root). The scene names its robot.
@@ -33,6 +34,10 @@
     latch_duration: 2.0
     # Period of the plan's trajectory samples, s.
     sample_period: 0.01
+    # Where IK is redundant (a null space), the configuration with the least static load at
+    # latch, grasp, place and rest poses: the largest of the joint torque and SI load ratios,
+    # then the torque ratio. false: IK solutions as found.
+    kinetostatic: true
     # Time between feedback messages while a goal is planned, s.
     feedback_period: 0.25
     # A goal with validate: the fraction of its budget kept for validation once a plan is

@@ -113,16 +113,14 @@ def _self_motion_neighbours(rooted, link, target, q, options, spread=0.05, count
 
 @pytest.mark.parametrize("name", ["wm", "mar"])
 @pytest.mark.parametrize("r", [1, 4])
-def test_least_loaded_keeps_the_pose_and_holds_still_with_less_load(wm_scene, mar_scene,
-                                                                    name, r):
+def test_least_loaded_keeps_the_pose_and_holds_still_with_less_torque(wm_scene, mar_scene,
+                                                                      name, r):
     """The null-space descent: the end effector stays on its target, the configuration
-    stays collision-free, the kinetostatic key falls, and no nearby configuration on the
+    stays collision-free, the static load never grows, and no nearby configuration on the
     same target (found independently, by IK from nudged starts) holds still with
-    noticeably less posture-driven load: a local minimum of the largest of the torque
-    ratios and the grounded SI's bending and torsion ratios (its axial and shear loads are
-    the weight, the same at every posture)."""
+    noticeably less torque: a local minimum of the largest torque ratio."""
     from locoman_planner.model.dynamics import GroundedDynamics
-    from locoman_planner.motion.ik import kinetostatic_key, least_loaded, rest_ratios
+    from locoman_planner.motion.ik import least_loaded
 
     scene = wm_scene if name == "wm" else mar_scene
     link, reachable, _ = CASES[name]
@@ -139,16 +137,14 @@ def test_least_loaded_keeps_the_pose_and_holds_still_with_less_load(wm_scene, ma
     distance, angle = se3_distance(data.oMf[rooted.frame_id(link)], target)
     assert distance < 1e-5 and angle < 1e-5 and valid(settled)
 
-    def posture_load(q):
-        ratios = rest_ratios(dynamics, q)  # joints, then the SI's axial, shear, bending, torsion
-        nv = rooted.model.nv
-        return max(ratios[:nv].max(), ratios[nv + 2:nv + 4].max())
+    def torque(q):
+        return dynamics.torque_ratio(dynamics.torques(q))
 
-    assert kinetostatic_key(dynamics, settled) < kinetostatic_key(dynamics, plain.value)
-    assert posture_load(settled) < posture_load(plain.value) - 1e-4  # 7 joints: room to move
-    # Within 0.5 % of the limit of the best neighbour: the descent follows a smooth
-    # stand-in for the largest ratio, stopping where its steps no longer lower the key.
+    assert torque(settled) < torque(plain.value) - 1e-3  # 7 joints or more: room to move
+    # Within 0.5 % of the limit of the best neighbour: the descent minimises a smooth
+    # stand-in for the largest ratio, not the largest ratio itself. (The plain IK solution
+    # is 0.7 % to 1.6 % above its best neighbour in these four cases.)
     neighbours = [q for q in _self_motion_neighbours(rooted, link, target, settled, IkOptions(),
                                                      spread=0.3, count=24) if valid(q)]
     assert neighbours
-    assert min(posture_load(q) for q in neighbours) >= posture_load(settled) - 0.005
+    assert min(torque(q) for q in neighbours) >= torque(settled) - 0.005

@@ -232,12 +232,15 @@ def least_loaded(rooted: RootedModel, link: str, target: pin.SE3, q: np.ndarray,
             trial = best.copy()
             trial[chain] = np.clip(best[chain] + direction * (step / np.max(np.abs(direction))),
                                    lower, upper)
-            if _descend(model, data, frame, chain, target, trial, lower, upper, options) \
-                    and (valid is None or valid(trial)):
-                key = kinetostatic_key(dynamics, trial)
-                if key < best_key:
-                    best, best_key, moved = trial, key, True
-                    break
+            if not _descend(model, data, frame, chain, target, trial, lower, upper, options):
+                continue
+            key = kinetostatic_key(dynamics, trial)  # before ``valid``: a collision check costs more
+            if key < best_key and (valid is None or valid(trial)):
+                gain = next(a - b for a, b in zip(best_key, key) if a != b)
+                best, best_key, moved = trial, key, True
+                break
+        if moved and gain < MIN_NULL_SPACE_GAIN:
+            break  # what is left to gain costs more search time than it saves load
         if not moved:
             step *= 0.5
             if step < MIN_NULL_SPACE_STEP:
@@ -245,8 +248,10 @@ def least_loaded(rooted: RootedModel, link: str, target: pin.SE3, q: np.ndarray,
     return best
 
 
-# rad: the null-space descent stops once its step has been halved below this.
+# The null-space descent stops once its step has been halved below this (rad), or once a
+# step lowers the key's deciding ratio by less than this (a fraction of that limit).
 MIN_NULL_SPACE_STEP = 1e-3
+MIN_NULL_SPACE_GAIN = 1e-4
 _POWER = 8  # of the load ratios summed: a smooth stand-in for the largest
 # Ratios are compared to this many decimals: a weight-driven SI load is the same number at
 # every posture, whatever the rounding of the centre of mass that gives it.
@@ -275,13 +280,15 @@ def rest_ratios(dynamics: GroundedDynamics, q: np.ndarray) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def kinetostatic_key(dynamics: GroundedDynamics, q: np.ndarray) -> tuple[float, ...]:
-    """The kinetostatic objective at ``q`` (model order), smaller is better: every load
-    ratio of ``rest_ratios``, largest first (compared as tuples: the largest ratio decides,
-    then the next-largest, and so on). So where a load that no posture changes (an SI's
-    weight-driven axial or shear force) is the largest, the next-largest ratio decides."""
-    ratios = np.round(np.sort(rest_ratios(dynamics, q))[::-1], _KEY_DECIMALS)
-    return tuple(float(r) for r in ratios)
+def kinetostatic_key(dynamics: GroundedDynamics, q: np.ndarray) -> tuple[float, float]:
+    """The kinetostatic objective of holding still at ``q`` (model order), smaller is
+    better, compared as a tuple: (the largest of every ``rest_ratios`` ratio, the largest
+    joint torque ratio). The first is the load; the second breaks its ties: where a load
+    that no posture changes is the largest (an SI's axial or shear force, the weight), the
+    torque ratio decides, as the plans' costs are torque ratios (the paper's c_l, c_m)."""
+    ratios = rest_ratios(dynamics, q)
+    torque = float(np.max(ratios[:dynamics.model.nv]))
+    return (round(float(np.max(ratios)), _KEY_DECIMALS), round(torque, _KEY_DECIMALS))
 
 
 def _components(limits: SiLimits, wrench: np.ndarray) -> np.ndarray:
@@ -321,27 +328,32 @@ def _ratio_slopes(dynamics: GroundedDynamics, rest: RestDerivatives
 
 def _descent_directions(dynamics: GroundedDynamics, q: np.ndarray, chain: np.ndarray,
                         basis: np.ndarray) -> list[np.ndarray]:
-    """Null-space joint motions (over ``chain``) that lower the load at ``q``, best guess
-    first: down the smooth stand-in for the largest ratio, then down the largest ratio
-    the null space can change (the stand-in's minimum is near, not at, the largest
-    ratio's where two ratios cross)."""
+    """Null-space joint motions (over ``chain``) that may lower ``kinetostatic_key`` at
+    ``q``, best guess first. The ratios followed are all of them where the largest is one
+    the null space changes, else (a weight is the largest) the torque ratios of the tie-
+    break. Down a smooth stand-in for the largest of those, then down the largest itself
+    (the stand-in's minimum is near, not at, the largest's where two ratios cross)."""
     ratios, slopes = _ratio_slopes(dynamics, dynamics.rest_derivatives(q))
     slopes = slopes[:, chain] @ basis  # in null-space coordinates
-    top = float(np.max(ratios))
-    if top <= 0.0:
+    order = np.argsort(-ratios, kind="stable")
+    moving = np.linalg.norm(slopes, axis=1) > _FIXED_SLOPE
+    if not moving[order[0]]:
+        order = order[order < dynamics.model.nv]  # the tie-break's: the torque ratios
+    followed = order[moving[order]]
+    if len(followed) == 0 or ratios[followed[0]] <= 0.0:
         return []
-    smooth = ((ratios / top) ** (_POWER - 1)) @ slopes
-    gradients = [smooth]
-    for k in np.argsort(-ratios, kind="stable"):
-        if np.linalg.norm(slopes[k]) > 1e-9:
-            gradients.append(slopes[k])
-            break
+    top = ratios[followed[0]]
+    smooth = ((ratios[followed] / top) ** (_POWER - 1)) @ slopes[followed]
     directions = []
-    for gradient in gradients:
+    for gradient in (smooth, slopes[followed[0]]):
         direction = -(basis @ gradient)
         if np.max(np.abs(direction)) > 1e-12:
             directions.append(direction)
     return directions
+
+
+# Per rad: a ratio whose null-space slope is below this is one no posture changes.
+_FIXED_SLOPE = 1e-9
 
 
 def latched_ready_target(base_pose: pin.SE3, interface_pose: pin.SE3,

@@ -72,7 +72,7 @@ class PathRequest:
     start: ContactState
     goal_q: np.ndarray | None = None
     goal_interface: str = ""
-    goal_rotation_index: int = 0  # 1..4; 0 = the least static torque at the goal
+    goal_rotation_index: int = 0  # 1..4; 0 = the least static load at the goal first
     placed_interface: str = ""  # holding an object: its SI that goes onto goal_interface;
     # "" = its first SI other than the grasp
     moving_end_effector: str = ""  # "" = the first groundable end effector not grounded

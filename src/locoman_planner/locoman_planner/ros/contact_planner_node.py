@@ -30,6 +30,7 @@ import time
 
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, ValidatePlan
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 
@@ -38,6 +39,7 @@ from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import (fill_scene_response, graph_msg, plan_msg,
@@ -102,7 +104,13 @@ class ContactPlannerNode(LocomanNode):
         declare_float(self, "walk_optimality_gap", 1.0,
                       "Locomotion search: once a walk of cost C is found, stop when nothing left "
                       "can cost less than C / (1 + gap); 0 = the cheapest walk.", 0.0, 1e9)
-        self._path_options = PathOptions(timing=TimingOptions(sample_period=sample_period))
+        kinetostatic = bool(self.declare_parameter("kinetostatic", True, ParameterDescriptor(
+            type=ParameterType.PARAMETER_BOOL, read_only=True,
+            description="Where IK is redundant, the configuration with the least static load "
+                        "(torque and SI load ratios) at latch, grasp, place and rest poses; "
+                        "false: IK solutions as found.")).value)
+        self._path_options = PathOptions(timing=TimingOptions(sample_period=sample_period),
+                                         ik=IkOptions(kinetostatic=kinetostatic))
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
         try:
             self._apply(values)

@@ -16,9 +16,11 @@ from __future__ import annotations
 import math
 
 from locoman_msgs.srv import PlanPath
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import contact_state_from_msg, trajectory_msg
@@ -47,6 +49,10 @@ class PathPlannerNode(LocomanNode):
             self, "approach_distance", 0.05,
             "Length of the Cartesian approach and retreat along the SI axis, m.", 0.001, 0.5,
             read_only=True)
+        self.kinetostatic = bool(self.declare_parameter("kinetostatic", True, ParameterDescriptor(
+            type=ParameterType.PARAMETER_BOOL, read_only=True,
+            description="Where IK is redundant, the goal configuration with the least static "
+                        "load (torque and SI load ratios); false: IK solutions as found.")).value)
         self._planners: dict[bool, PathPlanner] = {}
         apply_parameter_changes(self, self._apply)
         # Where the objects are: the latest world state's, the scene file's until one came.
@@ -70,7 +76,8 @@ class PathPlannerNode(LocomanNode):
             timing = TimingOptions(sample_period=self.sample_period, jerk_limited=jerk_limited,
                                    jerk_limit=self.jerk_limit)
             self._planners[jerk_limited] = PathPlanner(
-                self.scene, PathOptions(timing=timing, approach_distance=self.approach_distance))
+                self.scene, PathOptions(timing=timing, approach_distance=self.approach_distance,
+                                        ik=IkOptions(kinetostatic=self.kinetostatic)))
         return self._planners[jerk_limited]
 
     def _plan_path(self, request: PlanPath.Request, response: PlanPath.Response):
