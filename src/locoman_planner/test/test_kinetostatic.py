@@ -175,7 +175,8 @@ def test_rest_derivatives_match_finite_differences(wm_scene):
     robot = wm_scene.robot
     rooted = robot.rooted("ee_a")
     base = mating_frame(wm_scene.supports["servicer/s1"].pose, 2)
-    dynamics = GroundedDynamics(rooted, wm_scene, base, Grasp("module_3", "ee_b", "module_3/top", 2))
+    grasp = Grasp("module_3", "ee_b", "module_3/top", 2)
+    dynamics = GroundedDynamics(rooted, wm_scene, base, grasp)
     q = rooted.to_model(robot.home) + 0.1
     rest = dynamics.rest_derivatives(q)
     eps = 1e-6

@@ -234,7 +234,7 @@ def least_loaded(rooted: RootedModel, link: str, target: pin.SE3, q: np.ndarray,
                                    lower, upper)
             if not _descend(model, data, frame, chain, target, trial, lower, upper, options):
                 continue
-            key = kinetostatic_key(dynamics, trial)  # before ``valid``: a collision check costs more
+            key = kinetostatic_key(dynamics, trial)  # before ``valid``: a collision costs more
             if key < best_key and (valid is None or valid(trial)):
                 gain = next(a - b for a, b in zip(best_key, key) if a != b)
                 best, best_key, moved = trial, key, True
