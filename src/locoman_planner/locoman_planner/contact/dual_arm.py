@@ -41,7 +41,7 @@ from locoman_planner.model.scene import Latch
 from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
 from locoman_planner.model.state import ContactState, Grasp
 from locoman_planner.motion.cartesian import cartesian_line
-from locoman_planner.motion.ik import latched_ready_target, least_loaded, solve_ik
+from locoman_planner.motion.ik import latched_ready_target, solve_ik
 from locoman_planner.motion.path_planner import PlannedPath, StateContext
 
 MAX_PAIRS = 24  # pairs of arm candidates checked together per assignment, best single bounds first
@@ -252,10 +252,8 @@ class _DualArm:
     def _approach(self, context: StateContext, ee: str, ready: pin.SE3, axis_world: np.ndarray,
                   q_seed: np.ndarray, accept) -> Outcome[np.ndarray]:
         """The Cartesian approach (waypoints, model order) of ``ee`` onto ``ready`` along
-        ``axis_world``, from a pre-approach pose found by IK of ``ee``'s own joints and
-        moved, where they are redundant for it, to the least static load in ``context``
-        (``least_loaded``) if its approach is still free; ``accept(line)`` can refuse a
-        line."""
+        ``axis_world``, from a pre-approach pose found by IK of ``ee``'s own joints;
+        ``accept(line)`` can refuse a line."""
         link = self.robot.end_effectors[ee].interface_link
         movable = self.own_joints(ee)
         step = self.paths.options.cartesian_step
@@ -269,18 +267,12 @@ class _DualArm:
             lines["last"] = line
             return line.ok and accept(line.value)
 
-        pre = self._back(context, axis_world) * ready
-        ik = solve_ik(self.rooted, link, pre, q_seed, self.paths.options.ik, self.rng,
-                      accept=reachable, movable=movable)
+        ik = solve_ik(self.rooted, link, self._back(context, axis_world) * ready, q_seed,
+                      self.paths.options.ik, self.rng, accept=reachable, movable=movable)
         if not ik.ok:
             line = lines.get("last")
             return line if line is not None and not line.ok else ik
-        found = lines["last"]
-        settled = least_loaded(self.rooted, link, pre, ik.value, context.dynamics,
-                               self.paths.options.ik, context.is_valid, movable=movable)
-        if settled is not ik.value and reachable(settled):
-            found = lines["last"]
-        return Outcome.success(found.value)
+        return Outcome.success(lines["last"].value)
 
     def _place_options(self, task: ArmTask, grasp_interface: str) -> list[tuple[str, int]]:
         """(placed SI, r_p) whose placed object is collision-free with the structure and the
