@@ -194,19 +194,19 @@ def test_rest_derivatives_match_finite_differences(wm_scene):
 
 
 @pytest.mark.parametrize("kinetostatic", [True, False])
-def test_rotation_indices_are_ordered_by_the_objective(wm_scene, kinetostatic):
-    """The path planner's goal candidates for a step (one per rotation index): least
-    kinetostatic key at the latched-ready end first; with it off, least torque first. Same
-    request, same goals."""
+def test_rotation_indices_are_ordered_by_the_static_torque_and_repeat(wm_scene, kinetostatic):
+    """The path planner's goal candidates for a step (one per rotation index), settled or
+    not: least static torque ratio at the latched-ready end first (the plans' cost; the
+    kinetostatic key as the order, even as a tie-break only, sent test_step_off's dual-arm
+    walk where the arms could not reach). Same request, same goals."""
     planner = PathPlanner(wm_scene, PathOptions(ik=IkOptions(kinetostatic=kinetostatic)))
     request = PathRequest(ContactState.initial(wm_scene), goal_interface="servicer/s3", seed=4)
     context = planner.context(request.start)
     goals = planner._interface_goals(request, context, "ee_b", math.inf)
     assert goals.ok and len(goals.value) > 1, goals.message
-    ends = [approach[-1] for _, _, _, approach in goals.value]
-    keys = [kinetostatic_key(context.dynamics, end) if kinetostatic
-            else context.dynamics.torque_ratio(context.dynamics.torques(end)) for end in ends]
-    assert keys == sorted(keys)
+    torque = [context.dynamics.torque_ratio(context.dynamics.torques(approach[-1]))
+              for _, _, _, approach in goals.value]
+    assert torque == sorted(torque)
     again = PathPlanner(wm_scene, PathOptions(ik=IkOptions(kinetostatic=kinetostatic)))
     repeat = again._interface_goals(request, again.context(request.start), "ee_b", math.inf)
     assert [g[1] for g in repeat.value] == [g[1] for g in goals.value]

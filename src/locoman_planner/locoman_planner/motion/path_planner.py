@@ -36,8 +36,7 @@ from locoman_planner.model.state import ContactState
 from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.certified import (CertifyOptions, certify_polyline,
                                               trajectory_reserve)
-from locoman_planner.motion.ik import (IkOptions, kinetostatic_key, latched_ready_target,
-                                       least_loaded, solve_ik)
+from locoman_planner.motion.ik import IkOptions, latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
 from locoman_planner.motion.loads import SLOWDOWNS, Loads, load_ratios, loads_and_scale
 from locoman_planner.motion.timing import TimingOptions, Trajectory, time_path
@@ -72,7 +71,7 @@ class PathRequest:
     start: ContactState
     goal_q: np.ndarray | None = None
     goal_interface: str = ""
-    goal_rotation_index: int = 0  # 1..4; 0 = the least static load at the goal first
+    goal_rotation_index: int = 0  # 1..4; 0 = the least static torque at the goal
     placed_interface: str = ""  # holding an object: its SI that goes onto goal_interface;
     # "" = its first SI other than the grasp
     moving_end_effector: str = ""  # "" = the first groundable end effector not grounded
@@ -412,7 +411,7 @@ class PathPlanner:
         if not goals.ok:
             return goals
         start = context.static_loads(context.rooted.to_model(request.start.q)).torque
-        return Outcome.success(max(start, min(goal[0] for goal in goals.value)))
+        return Outcome.success(max(start, goals.value[0][0]))
 
     def _interface_goals(self, request, context, moving, deadline) -> Outcome[list]:
         """The goal candidates of a motion to an SI (``_goal_candidates``), once the request
@@ -458,8 +457,7 @@ class PathPlanner:
     def _goal_candidates(self, context, state, moving, link, target, placed, request, deadline):
         """(static torque ratio at the end, rotation index, joint goal of the transfer,
         approach waypoints or None) for each rotation index that has a collision-free goal,
-        the least loaded end first: by ``kinetostatic_key`` (torque and SI load ratios), or
-        with ``ik.kinetostatic`` off by the static torque ratio alone.
+        least static torque first.
 
         The end effector's SI goes latched-ready on ``target``, or, when ``placed`` names an
         SI of the held object, that SI does. The approach runs along the target's axis."""
@@ -480,7 +478,7 @@ class PathPlanner:
         seed_q = rooted.to_model(seed_q)
         # The whole seed is the generator's entropy (no reduction), so distinct seeds differ.
         rng = np.random.default_rng(request.seed)
-        found, reasons, keys = [], [], {}
+        found, reasons = [], []
         for r in indices:
             if time.monotonic() > deadline:
                 break
@@ -525,8 +523,6 @@ class PathPlanner:
             approach = lines["last"].value if request.cartesian_approach else None
             end = approach[-1] if approach is not None else ik.value
             ratio = context.dynamics.torque_ratio(context.dynamics.torques(end))
-            keys[r] = kinetostatic_key(context.dynamics, end) if self.options.ik.kinetostatic \
-                else (ratio,)
             found.append((ratio, r, ik.value, approach))
         if not found:
             if time.monotonic() > deadline and not reasons:
@@ -536,7 +532,7 @@ class PathPlanner:
             first = reasons[0]
             which = f"rotation index {indices[0]}" if len(indices) == 1 else "any rotation index"
             return Outcome.failure(first.code, f"No way onto {target} with {which}: {first.message}")
-        found.sort(key=lambda item: keys[item[1]])
+        found.sort(key=lambda item: item[0])
         return Outcome.success(found)
 
     def _cartesian(self, context, link, q, shift_world):
