@@ -31,6 +31,7 @@ import time
 
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, ValidatePlan
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 
@@ -39,6 +40,7 @@ from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
@@ -112,7 +114,13 @@ class ContactPlannerNode(LocomanNode):
                       "Headroom for a goal whose margin is -1 (unset): the fraction of every "
                       "joint velocity, acceleration and torque limit and SI load limit that "
                       f"plans keep free, in [0, {MAX_MARGIN:g}).", 0.0, MAX_MARGIN)
-        self._path_options = PathOptions(timing=TimingOptions(sample_period=sample_period))
+        kinetostatic = bool(self.declare_parameter("kinetostatic", True, ParameterDescriptor(
+            type=ParameterType.PARAMETER_BOOL, read_only=True,
+            description="Where IK is redundant, the configuration with the least static load "
+                        "(torque and SI load ratios) at latch, grasp, place and rest poses; "
+                        "false: IK solutions as found.")).value)
+        self._path_options = PathOptions(timing=TimingOptions(sample_period=sample_period),
+                                         ik=IkOptions(kinetostatic=kinetostatic))
         values = {name: self.get_parameter(name).value for name in DYNAMIC}
         try:
             self._apply(values)

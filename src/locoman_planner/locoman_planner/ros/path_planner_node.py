@@ -17,9 +17,11 @@ from __future__ import annotations
 import math
 
 from locoman_msgs.srv import PlanPath
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN, kept_margins, margin_error
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
@@ -50,6 +52,10 @@ class PathPlannerNode(LocomanNode):
             self, "approach_distance", 0.05,
             "Length of the Cartesian approach and retreat along the SI axis, m.", 0.001, 0.5,
             read_only=True)
+        self.kinetostatic = bool(self.declare_parameter("kinetostatic", True, ParameterDescriptor(
+            type=ParameterType.PARAMETER_BOOL, read_only=True,
+            description="Where IK is redundant, the goal configuration with the least static "
+                        "load (torque and SI load ratios); false: IK solutions as found.")).value)
         self.margin = declare_float(
             self, "margin", DEFAULT_MARGIN,
             "Headroom for a request whose margin is -1 (unset): the fraction of every joint "
@@ -86,6 +92,7 @@ class PathPlannerNode(LocomanNode):
                                    jerk_limit=self.jerk_limit)
             self._planners[key] = PathPlanner(
                 self.scene, PathOptions(timing=timing, approach_distance=self.approach_distance,
+                                        ik=IkOptions(kinetostatic=self.kinetostatic),
                                         margin=margin))
         return self._planners[key]
 
