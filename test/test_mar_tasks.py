@@ -182,7 +182,10 @@ def test_torso_manipulation_plans_use_the_torso_and_keep_both_arms_off_the_tile(
     pytest.param("LM6", None, marks=slow),
     pytest.param("LM7", True, marks=slow),
     pytest.param("LM8", True, marks=slow),
-    pytest.param("LM9", True, marks=slow),
+    # LM9: the kinetostatic postures (issue 21) let the start base reach the tile, and eq. 2
+    # stops at that plan (cost 0.946 with seed 1) within its optimality gap of 1, before the
+    # relocation (0.844) it found before: a walk is no longer needed.
+    pytest.param("LM9", None, marks=slow),
     pytest.param("LM10", True, marks=slow),
 ])
 def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, name, relocates):
