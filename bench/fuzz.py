@@ -407,7 +407,7 @@ def plan_mutations(plan):
 
 def request_strategies(strategies: Strategies, goods: Goods) -> list[st.SearchStrategy]:
     """Strategies of (endpoint, family, recipe, build), one request each, to be picked from
-    uniformly (as near as Hypothesis draws: a wide integer mod their number)."""
+    uniformly (``requests`` picks by a seeded generator)."""
     from locoman_msgs.action import PlanTask
     from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 
@@ -494,7 +494,10 @@ def requests(strategies: Strategies, goods: Goods, n: int, seed: int):
                           derandomize=False)
                 @given(st.data())
                 def one(data):
-                    slot = data.draw(st.integers(0, 2**32 - 1), label="strategy") % len(cycle)
+                    # sampled_from draws its index uniformly; a wide integer mod the count
+                    # leaned to the first strategies, more or less as the messages' fields
+                    # moved Hypothesis's draws.
+                    slot = data.draw(st.sampled_from(range(len(cycle))), label="strategy")
                     endpoint, family, recipe, build = data.draw(cycle[slot], label="request")
                     if count[0] >= n:
                         return  # drawn all the same: Hypothesis checks that draws repeat
