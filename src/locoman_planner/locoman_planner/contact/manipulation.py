@@ -252,4 +252,3 @@ class ManipulationPlanner:
         return Outcome.success(ManipulationResult(candidate, pick.value, carry.value,
                                                   release.value, cost, end, latch,
                                                   task.place_support))
-
