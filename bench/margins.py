@@ -3,9 +3,11 @@
 
 For each task file of config/tasks/ (seed 1), with the core's TaskPlanner and the
 validator's core:
-- the static peak: the largest load ratio (joint torque or SI load component, of its
-  limit) of holding still at the plan's latch and unlatch rests, with the kinetostatic
-  configurations off and on (at the default margin);
+- the static peaks: the largest load ratio (joint torque or SI load component, of its
+  limit) and the largest torque ratio of holding still at the plan's latch and unlatch
+  rests, with the kinetostatic configurations off and on (at the default margin; where a
+  weight no posture changes is the largest load, as on the WM's grounded SI, the torque is
+  what a posture can lower);
 - the planning time with margin 0 and with the default margin;
 - the robustness of the default-margin plan: the largest model uncertainty (the plant that
   much heavier than the model) under which it stays valid, by bisection to 0.5 %, and the
@@ -52,10 +54,13 @@ def plan(scene, name: str, margin: float, kinetostatic: bool = True):
     return outcome, time.perf_counter() - began
 
 
-def static_peak(plan) -> float:
-    """The largest load ratio of holding still at the plan's latch and unlatch rests."""
-    return max((max(s.max_torque_ratio, s.max_wrench_ratio) for s in plan.steps
-                if s.kind in ("latch", "unlatch")), default=0.0)
+def static_peaks(plan) -> str:
+    """The largest load ratio (joint torque or SI load) and the largest torque ratio of
+    holding still at the plan's latch and unlatch rests, as "load/torque"."""
+    rests = [s for s in plan.steps if s.kind in ("latch", "unlatch")]
+    torque = max((s.max_torque_ratio for s in rests), default=0.0)
+    load = max((s.max_wrench_ratio for s in rests), default=0.0)
+    return f"{max(load, torque):.3f}/{torque:.3f}"
 
 
 def main() -> int:
@@ -64,7 +69,7 @@ def main() -> int:
     args = parser.parse_args()
     names = args.only or [*PAPER, *BEYOND]
     scenes, nominal, heavier = {}, {}, {}
-    print(f"{'task':5} {'static peak off/on':>18} {'time m=0 [s]':>12} "
+    print(f"{'task':5} {'static load/torque: off, on':>27} {'time m=0 [s]':>12} "
           f"{f'm={DEFAULT_MARGIN:g} [s]':>12} {'robustness':>10}  binds first  |  "
           f"margin {FLIGHT_MARGIN:g}: plant {100 * HEAVIER:g} % heavier")
     for name in names:
@@ -80,8 +85,8 @@ def main() -> int:
         if not default.ok:
             print(f"{name:5} default margin: {default.code.name}: {default.message}")
             continue
-        peaks = (f"{static_peak(plain.value.plan):.3f}" if plain.ok else "-") \
-            + f" / {static_peak(default.value.plan):.3f}"
+        peaks = f"{static_peaks(plain.value.plan) if plain.ok else '-'} " \
+            f"{static_peaks(default.value.plan)}"
         robust = nominal[path].robustness(as_input(scene, default.value.plan))
         robustness, binding = ((f"{100 * robust.value.robustness:9.1f}%",
                                 robust.value.sentence()) if robust.ok else ("-", robust.message))
@@ -94,7 +99,7 @@ def main() -> int:
                        if first else f"not simulated: {report.message}")
         else:
             verdict = f"refused, {flight.code.name}: {flight.message.split(' (')[0]}"
-        print(f"{name:5} {peaks:>18} {bare_time if bare.ok else float('nan'):12.2f} "
+        print(f"{name:5} {peaks:>27} {bare_time if bare.ok else float('nan'):12.2f} "
               f"{default_time:12.2f} {robustness:>10}  {binding}  |  {verdict}", flush=True)
     return 0
 
