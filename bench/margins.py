@@ -95,7 +95,7 @@ def main() -> int:
             report = heavier[path].validate(as_input(scene, flight.value.plan))
             first = report.value.violations[0] if report.ok and report.value.violations else None
             verdict = ("valid" if report.ok and report.value.valid else
-                       f"invalid: {first.subject} {first.value:.3g} / {first.limit:.3g}"
+                       f"invalid at {first.time:.2f} s: {first.message}"
                        if first else f"not simulated: {report.message}")
         else:
             verdict = f"refused, {flight.code.name}: {flight.message.split(' (')[0]}"
