@@ -26,22 +26,14 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 from tasks import TASKS, goal_of, scene_file  # noqa: E402
+from validation import as_input  # noqa: E402
 
 from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner  # noqa: E402
 from locoman_planner.model.scene import load_scene  # noqa: E402
-from locoman_validator.simulate import (LatchCommand, PlanInput, ValidationOptions,  # noqa: E402
-                                        Validator)
+from locoman_validator.simulate import PlanInput, ValidationOptions, Validator  # noqa: E402
 
 NAMES = ("D1", "D2", "D3", "D4", "D5", "M6", "L8", "LM7")
-
-
-def as_input(scene, plan) -> PlanInput:
-    t = plan.trajectory
-    return PlanInput(list(scene.robot.joint_names), t.t, t.q, t.v, t.a,
-                     [LatchCommand(e.time, e.interface_a, e.interface_b, e.rotation_index,
-                                   e.latch) for e in plan.latches],
-                     plan.start, scene.robot.name, scene.name)
 
 
 def plans(names, cache: Path | None) -> dict[str, PlanInput | str]:
