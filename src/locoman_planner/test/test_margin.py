@@ -8,11 +8,10 @@ import pytest
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.errors import ErrorCode
+from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.margin import (DEFAULT_MARGIN, Floor, margin_error,
                                            refused_for_margin, rest_floor)
-from locoman_planner.errors import Outcome
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 
 G = 9.81
