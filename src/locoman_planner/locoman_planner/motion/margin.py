@@ -24,6 +24,7 @@ from locoman_planner.model.robot import SiLimits
 DEFAULT_MARGIN = 0.01
 MAX_MARGIN = 0.5  # excluded: a plan at half its limits is the most a margin may ask
 
+
 def margin_error(margin: float) -> str:
     """Why ``margin`` is not a margin ("" when it is one)."""
     if isinstance(margin, bool) or not isinstance(margin, (int, float)) \
