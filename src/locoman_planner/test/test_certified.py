@@ -42,11 +42,12 @@ def test_no_pair_distance_changes_faster_than_its_sweep_bound(scene_name, reques
     assert worst > 0.3  # the bound is not vacuous: some pair comes near it
 
 
-def _plate_across(scene, eps=0.0016):
+def _plate_across(scene, eps=0.0006):
     """ee_b's free-flying start state on s1, the straight joint move ``(a, b)`` that
     sweeps wm_l5's sphere (r 0.05 m) fastest, and a scene with a 5 mm plate across its
     path between two 0.02 rad samples: the plate's edge reaches ``eps`` into the sphere's
-    path, so the sphere sinks into it more than the 1 mm allowed only between samples."""
+    path, so the sphere enters it (wm_l5 is no end effector: it may not touch the
+    structure at all) only between samples."""
     state = ContactState.initial(scene)
     context = PathPlanner(scene, PathOptions()).context(state)
     collision, rooted = context.collision, context.rooted

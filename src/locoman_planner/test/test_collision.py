@@ -1,6 +1,8 @@
 """Known colliding and known free configurations are told apart."""
 
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -8,9 +10,10 @@ from project_paths import ROOT
 
 from locoman_planner.model.collision import (CollisionModel, coal_shape, excluded_self_pairs,
                                             path_joints)
-from locoman_planner.model.scene import load_scene
+from locoman_planner.model.scene import Body, load_scene
 from locoman_planner.model.state import Grasp
 from locoman_planner.model.spatial import mating_frame, pose
+from locoman_planner.model.urdf import Shape
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
 
 SCENES = ROOT / "config" / "scenes"
@@ -244,3 +247,30 @@ def test_a_held_module_collides_where_the_arm_alone_does_not(wm_scene, wm_start)
                       IkOptions(), np.random.default_rng(0),
                       accept=lambda q: not holding.in_collision(q))
     assert higher.ok, higher.message
+
+
+@pytest.mark.parametrize("overlap", [0.0005, 0.0015])
+def test_only_bodies_with_an_si_may_overlap(wm_scene, overlap):
+    """By hand: a probe sphere (r 0.03 m) set ``overlap`` into ee_b's HOTDOCK (a cylinder
+    r 0.06 m, 0.06 m long), on its axis 0.03 + 0.03 - overlap m beyond its centre, touches
+    its face: allowed up to 1 mm, since SIs mate face to face. The same probe set overlap
+    into wm_l5's sphere (r 0.05 m), its centre 0.05 + 0.03 - overlap m away across the arm's
+    plane (-y), is a collision however little: wm_l5 carries no SI."""
+    rooted, base = wm_scene.robot.rooted("ee_a"), pose((0, 0, 3.0))  # in free space
+    q = rooted.to_model(np.array([0.0, 0.0, 0.6, 1.2, 0.6, 0.0, 0.0]))
+    free = CollisionModel(rooted, wm_scene).context(base, {})
+    placed = pin.GeometryData(free.geometry)
+    pin.updateGeometryPlacements(rooted.model, rooted.model.createData(), free.geometry,
+                                 placed, q)
+
+    def found_with_probe(name, offset):
+        where = base * placed.oMg[free.names.index(name)] * pose(offset)
+        probe = Body("probe", pin.SE3(np.eye(3), where.translation), Shape("sphere", (0.03,)))
+        scene = dataclasses.replace(wm_scene, bodies={**wm_scene.bodies, "probe": probe})
+        return CollisionModel(rooted, scene).context(base, {}).colliding_pairs(q)
+
+    on_face = found_with_probe("ee_b#11", (0.0, 0.0, 0.06 - overlap))
+    assert on_face == ([] if overlap < 1e-3 else [("collision", "ee_b#11", "body:probe")])
+    sphere = placed.oMg[free.names.index("wm_l5#8")]  # base's axes are the world's
+    across = sphere.rotation.T @ np.array([0.0, -(0.08 - overlap), 0.0])
+    assert found_with_probe("wm_l5#8", tuple(across)) == [("collision", "wm_l5#8", "body:probe")]

@@ -92,7 +92,29 @@ def test_same_seed_same_solution(wm_scene):
     assert np.array_equal(answers[0].value, answers[1].value)
 
 
-@pytest.mark.parametrize("bad", [{"starts": 0}, {"damping": 0.0}, {"max_iterations": 0}])
+def test_solutions_keep_the_position_margin(wm_scene):
+    """The WM's elbow angle (wm_j4) alone sets how far ee_b's wrist is from ee_a's: a
+    target found by FK with the elbow 0.01 rad from its limit (2.8798 rad) has solutions
+    keeping 0.005 rad inside every limit, none keeping 0.02 rad."""
+    rooted = wm_scene.robot.rooted("ee_a")
+    model, data = rooted.model, rooted.model.createData()
+    upper = model.upperPositionLimit
+    bent = rooted.to_model(np.array([0.3, 0.4, 0.5, upper[3] - 0.01, 0.6, 0.2, 0.1]))
+    pin.framesForwardKinematics(model, data, bent)
+    target = data.oMf[rooted.frame_id("ee_b_si")]
+    seed = rooted.to_model(np.zeros(7))
+    near = solve_ik(rooted, "ee_b_si", target, seed, IkOptions(position_margin=0.005, starts=64),
+                    np.random.default_rng(0))
+    assert near.ok, near.message
+    assert np.all(near.value >= model.lowerPositionLimit + 0.005 - 1e-12)
+    assert np.all(near.value <= upper - 0.005 + 1e-12)
+    far = solve_ik(rooted, "ee_b_si", target, seed, IkOptions(position_margin=0.02, starts=64),
+                   np.random.default_rng(0))
+    assert far.code == ErrorCode.NO_IK_SOLUTION
+
+
+@pytest.mark.parametrize("bad", [{"starts": 0}, {"damping": 0.0}, {"max_iterations": 0},
+                                 {"position_margin": -0.01}, {"position_margin": float("nan")}])
 def test_options_are_validated(bad):
     with pytest.raises(ValueError):
         IkOptions(**bad)

@@ -6,7 +6,12 @@ a dual-arm state). It checks robot self-collision, the robot against the structu
 objects, and each held object against everything but the end effector holding it (the other
 held object included). Contact is allowed: SIs mate face to
 face, so bodies may touch and may overlap by up to ``allowed_penetration`` (1 mm) without
-counting as a collision.
+counting as a collision. Only bodies that carry SIs mate, so the overlap is allowed only
+between them: an end effector's link, a structure body, an object (held or not), and robot
+links among themselves (``excluded_self_pairs`` decides those). A robot link that is not an
+end effector's must keep out of the structure and the objects (distance at least 0): a link
+resting on a module by a fraction of a millimetre sinks into it on a robot a little heavier
+than its model.
 
 Which robot self-collision pairs are checked is decided from the geometry, not from how many
 joints lie between two links (``excluded_self_pairs``): every pair of robot collision
@@ -295,19 +300,25 @@ class CollisionContext:
         for i, j in pairs:
             geometry.addCollisionPair(pin.CollisionPair(i, j))
         self.pairs = pairs
+        ee_links = {ee.link for ee in scene.robot.end_effectors.values()}
+        mates = [kind != "robot" or owner.robot_geometry[k][1].link in ee_links
+                 for k, kind in enumerate(self.kinds)]
+        # m per pair: the overlap that does not count as a collision (see the module's doc)
+        self.allowance = np.array(
+            [owner.allowed_penetration if (self.kinds[i] == self.kinds[j] == "robot"
+                                           or (mates[i] and mates[j])) else 0.0
+             for i, j in pairs])
         self.geometry = geometry
         self.data = rooted.model.createData()
         self.geometry_data = pin.GeometryData(geometry)
-        for request in self.geometry_data.collisionRequests:
-            request.security_margin = -owner.allowed_penetration
-            request.enable_contact = False
         # A broad phase skips the pairs whose bounding boxes are apart. Of coal's managers,
         # the naive one (every box against every box, then narrow phase where they meet) was
         # the fastest here: 2x on the demonstrator, 6x on the telescope, the same answers.
         self._broad_phase_data = pin.GeometryData(geometry)
-        for request in self._broad_phase_data.collisionRequests:
-            request.security_margin = -owner.allowed_penetration
-            request.enable_contact = False
+        for data in (self.geometry_data, self._broad_phase_data):
+            for request, allowance in zip(data.collisionRequests, self.allowance):
+                request.security_margin = -float(allowance)
+                request.enable_contact = False
         self._broad_phase = pin.BroadPhaseManager_NaiveCollisionManager(
             rooted.model, geometry, self._broad_phase_data)
         self._build_clearance(geometry)
@@ -349,6 +360,7 @@ class CollisionContext:
             clearance.addCollisionPair(pin.CollisionPair(*self.pairs[k]))
         self._clearance_geometry = clearance
         self._distance_data = pin.GeometryData(clearance)
+        self._clearance_offset = self.allowance[moving] - DISTANCE_TOLERANCE
 
     def _turns_in_place(self, objects, i: int, j: int, between: frozenset[int]) -> bool:
         """True if one joint alone lies between primitives i and j and one of them is
@@ -368,12 +380,12 @@ class CollisionContext:
 
     def clearances(self, q_model: np.ndarray) -> np.ndarray:
         """Per pair of ``moving_pairs``: how far (m) it is from counting as a collision at
-        ``q_model``: its signed distance (coal's GJK/EPA on the primitives) plus the allowed
-        penetration, less ``DISTANCE_TOLERANCE`` for GJK's accuracy. Negative: in collision."""
+        ``q_model``: its signed distance (coal's GJK/EPA on the primitives) plus its
+        allowance, less ``DISTANCE_TOLERANCE`` for GJK's accuracy. Negative: in collision."""
         pin.computeDistances(self.owner.rooted.model, self.data, self._clearance_geometry,
                              self._distance_data, q_model)
         distances = [result.min_distance for result in self._distance_data.distanceResults]
-        return np.array(distances) + (self.owner.allowed_penetration - DISTANCE_TOLERANCE)
+        return np.array(distances) + self._clearance_offset
 
     def place(self, q_model: np.ndarray) -> None:
         """Put the geometry at ``q_model`` for ``pair_clearances``."""
@@ -384,9 +396,9 @@ class CollisionContext:
         """``clearances`` of the pairs ``indices`` (into ``moving_pairs``) where ``place``
         last put the geometry: one coal query per pair, for when only a few are needed."""
         geometry, data = self._clearance_geometry, self._distance_data
-        offset = self.owner.allowed_penetration - DISTANCE_TOLERANCE
+        indices = np.asarray(indices)
         return np.array([pin.computeDistance(geometry, data, k).min_distance
-                         for k in np.asarray(indices).tolist()]) + offset
+                         for k in indices.tolist()]) + self._clearance_offset[indices]
 
     def keeping(self, margins: np.ndarray):
         """A sample check that also fails where a pair of ``moving_pairs`` comes closer
@@ -401,11 +413,10 @@ class CollisionContext:
             self._margin_manager = pin.BroadPhaseManager_NaiveCollisionManager(
                 self.owner.rooted.model, self.geometry, self._margin_data)
         requests = self._margin_data.collisionRequests
-        base = -self.owner.allowed_penetration
-        for request in requests:
-            request.security_margin = base
+        for request, allowance in zip(requests, self.allowance):
+            request.security_margin = -float(allowance)
         for k, margin in zip(self.moving_pairs, np.asarray(margins, float)):
-            requests[k].security_margin = base + max(float(margin), 0.0)
+            requests[k].security_margin = max(float(margin), 0.0) - float(self.allowance[k])
         model, data, manager = self.owner.rooted.model, self.data, self._margin_manager
         return lambda q_model: bool(pin.computeCollisions(model, data, manager, q_model, True))
 

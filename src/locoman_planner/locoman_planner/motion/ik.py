@@ -7,6 +7,7 @@ in the model's universe, the grounded SI's frame.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -31,6 +32,11 @@ class IkOptions:
     starts: int = 32  # the seed, then ``local_starts`` near it, then random within the limits
     local_starts: int = 8  # solutions near the seed keep the posture (and are often free)
     local_spread: float = 0.5  # rad, the half-width of those starts around the seed
+    # rad: solutions keep this far inside the joint position limits. A robot tracks its
+    # reference with some error, and one lagging into a limit the reference rests on passes
+    # it (PRP1's arm_r_j1 by 0.1 mrad on a plant 5 % heavier). 0.02 rad is the validator's
+    # tracking tolerance: a robot within it stays within its limits.
+    position_margin: float = 0.02
     # The kinetostatic configuration (``least_loaded``): where the chain is redundant for
     # the pose (a null space), a solution moves within it towards the least static load.
     # False: IK solutions are used as found, with no null-space motion.
@@ -51,6 +57,8 @@ class IkOptions:
                self.max_step, self.local_spread) <= 0 or self.local_starts < 0:
             raise ValueError("tolerances, damping, max_step and local_spread must be > 0, "
                              "local_starts >= 0")
+        if not 0 <= self.position_margin < math.inf:
+            raise ValueError("position_margin must be a finite number of rad >= 0")
 
 
 def chain_reach(rooted: RootedModel, link: str) -> float:
@@ -122,7 +130,7 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
                 f"With {link} on the target, its last joint would be {span:.3f} m from the "
                 f"chain's first joint, beyond the {inner:.3f} m the links between them span.")
     lower, upper = model.lowerPositionLimit[chain], model.upperPositionLimit[chain]
-    inner_lower, inner_upper = _inside(lower, upper)
+    inner_lower, inner_upper = inside_limits(lower, upper, options.position_margin)
     converged_but_rejected = 0
     for start in range(options.starts):
         q = np.array(q_seed, dtype=float)
@@ -146,16 +154,11 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
         f"({options.starts} starts).")
 
 
-# rad: IK solutions keep this far inside the joint limits. A goal exactly on a limit is
-# within it, but the validator's simulated robot, tracking a reference that decelerates to
-# rest there, passes it by some 1e-8 rad (PRP1 did, by 5e-8 rad on arm_l_j1).
-LIMIT_MARGIN = 1e-6
-
-
-def _inside(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The joint limits (rad) shrunk by LIMIT_MARGIN (by less on a joint narrower than twice
-    that)."""
-    margin = np.minimum(LIMIT_MARGIN, 0.5 * (upper - lower))
+def inside_limits(lower: np.ndarray, upper: np.ndarray,
+                  margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The joint limits (rad) shrunk by ``margin`` rad on each side (a joint narrower than
+    twice that: to its middle)."""
+    margin = np.minimum(margin, 0.5 * (upper - lower))
     return lower + margin, upper - margin
 
 
@@ -219,7 +222,8 @@ def least_loaded(rooted: RootedModel, link: str, target: pin.SE3, q: np.ndarray,
         chain = np.intersect1d(chain, movable)
     if len(chain) == 0:
         return q
-    lower, upper = _inside(model.lowerPositionLimit[chain], model.upperPositionLimit[chain])
+    lower, upper = inside_limits(model.lowerPositionLimit[chain],
+                                 model.upperPositionLimit[chain], options.position_margin)
     best, best_key = q, kinetostatic_key(dynamics, q)
     step = options.null_space_step
     for _ in range(options.null_space_steps):

@@ -36,7 +36,8 @@ from locoman_planner.model.state import ContactState
 from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.certified import (CertifyOptions, certify_polyline,
                                               trajectory_reserve)
-from locoman_planner.motion.ik import IkOptions, latched_ready_target, least_loaded, solve_ik
+from locoman_planner.motion.ik import (IkOptions, inside_limits, latched_ready_target,
+                                      least_loaded, solve_ik)
 from locoman_planner.motion.joint_path import RrtOptions, plan_joint_path
 from locoman_planner.motion.loads import SLOWDOWNS, Loads, load_ratios, loads_and_scale
 from locoman_planner.motion.margin import (DEFAULT_MARGIN, Floor, margin_error,
@@ -606,8 +607,13 @@ class PathPlanner:
                                    "max_planning_time ran out before the joint path was planned.")
         options = replace(self.options.rrt,
                           max_planning_time=min(remaining, self.options.rrt.max_planning_time))
-        rooted = context.rooted
-        lower, upper = rooted.model.lowerPositionLimit, rooted.model.upperPositionLimit
+        # The joint path keeps IK's margin inside the limits, except where an end already
+        # lies nearer (a start state the robot is in).
+        lower, upper = inside_limits(context.rooted.model.lowerPositionLimit,
+                                     context.rooted.model.upperPositionLimit,
+                                     self.options.ik.position_margin)
+        lower, upper = np.minimum(lower, np.minimum(q_from, q_to)), np.maximum(
+            upper, np.maximum(q_from, q_to))
         if certified:
             return plan_joint_path(lower, upper, q_from, q_to, context.is_valid, options, seed,
                                    stop, motion_is_valid=context.motion_is_valid, locked=locked)
