@@ -20,6 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 
 
+SIGMA_AT_REST = 1e-12  # a rate of execution (plan s per s) this low is a stop
+
+
 @dataclass
 class StopOptions:
     """``period``: the stop's sample period (s); ``margin``: the fraction of each
@@ -71,7 +74,10 @@ def stop_along_path(t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray,
         step = min(dt, sigma / -rho) if rho < 0 else dt
         rhos.append(rho)
         tau = min(float(t[-1]), tau + sigma * step + 0.5 * rho * step * step)
-        sigma = max(0.0, sigma + rho * step)
+        sigma = sigma + rho * step
+        # What rounding leaves of a rate braked to 0 would take another step of next to no
+        # time (two samples at one time): the robot is at rest.
+        sigma = 0.0 if sigma <= SIGMA_AT_REST else sigma
         times.append(times[-1] + step)
         taus.append(tau)
         sigmas.append(sigma)
