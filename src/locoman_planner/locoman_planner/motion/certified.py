@@ -4,12 +4,13 @@ The guarantee. A joint-space polyline (an RRT edge, a shortcut, or a timed traje
 samples joined by straight chords) is certified when, at every point of it, not only at
 its vertices, every checked pair (robot links against each other, robot and held object
 against the structure, the other objects and each other) keeps a signed distance of at
-least ``-allowed_penetration`` (1 mm): no robot or held-object point enters an obstacle
-or another link by more than 1 mm, anywhere between samples. The 1 mm is the contact
-tolerance the sample checks use everywhere (SI faces mate face to face), not a margin
-added on top; it applies to every pair, as it does at the samples.
+least minus its allowance (``CollisionContext.allowance``): no robot or held-object point
+enters an obstacle or another link by more than that, anywhere between samples. The
+allowance is the contact tolerance the sample checks use (1 mm where both sides carry SIs,
+which mate face to face, and between robot links; 0 for any other link against the
+structure or an object), not a margin added on top.
 
-How. At a configuration q, coal gives each pair's clearance c = distance + 1 mm. The
+How. At a configuration q, coal gives each pair's clearance c = distance + allowance. The
 distance of a pair changes by at most sum_j |dq_j| (r_j(a) + r_j(b)) for a joint step dq,
 where r_j is a bound, computed once per rooted model from the collision primitives'
 extents, on the distance from joint j's axis of any point of that side that joint j
