@@ -17,7 +17,7 @@ approaches together), both latch, both objects unlatch from their supports, one 
 both (both retreats along their supports' axes, one transfer, both approaches), both
 objects latch onto their places, both grasps unlatch, both arms retreat. Each motion is
 timed, certified collision-free and checked against every limit with both payloads by the
-path planner's own machinery (``PathPlanner._with_transfer`` / ``_finish``).
+path planner's own machinery (``PathPlanner.with_transfer`` / ``finish``).
 
 Latch commands are sequential (first arm, then second), each with its latch rest.
 """
@@ -469,7 +469,7 @@ class _DualArm:
         if not checked.ok:
             return checked
         deadline = time.monotonic() + progress.remaining()
-        return paths._with_transfer(context, state, arms[0], 0, q_from, q_to, before, ends,
+        return paths.with_transfer(context, state, arms[0], 0, q_from, q_to, before, ends,
                                     after, seed, deadline, progress.should_stop)
 
     def plan(self, candidate: DualCandidate) -> Outcome[DualResult]:
@@ -536,7 +536,7 @@ class _DualArm:
         if back is None:
             return Outcome.failure(ErrorCode.INTERNAL_ERROR,
                                    "The arms are at no SI after placing the objects.")
-        release = self.paths._finish(after, placed, [("retreat", back, name(i for _, i, _ in left),
+        release = self.paths.finish(after, placed, [("retreat", back, name(i for _, i, _ in left),
                                                       "")], arms[0], 0)
         if not release.ok:
             return release

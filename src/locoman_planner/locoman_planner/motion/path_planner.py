@@ -355,7 +355,7 @@ class PathPlanner:
                                way_out * self.options.approach_distance)
         if not line.ok:
             return line
-        return self._finish(context, state, [("retreat", line.value, leaving, "")], moving, 0)
+        return self.finish(context, state, [("retreat", line.value, leaving, "")], moving, 0)
 
     def _plan_to_joints(self, request, context, moving, deadline, stop,
                         locked) -> Outcome[PlannedPath]:
@@ -365,7 +365,7 @@ class PathPlanner:
         if not checked.ok:
             return checked
         rooted = context.rooted
-        return self._with_transfer(context, request.start, moving, 0,
+        return self.with_transfer(context, request.start, moving, 0,
                                    rooted.to_model(request.start.q), rooted.to_model(goal),
                                    [], ("", ""), [], request.seed, deadline, stop, locked)
 
@@ -391,7 +391,7 @@ class PathPlanner:
         failures = []
         for _, r, q_pre, approach in goals.value:
             after = [("approach", approach, "", target)] if approach is not None else []
-            planned = self._with_transfer(context, state, moving, r, q0, q_pre, pieces,
+            planned = self.with_transfer(context, state, moving, r, q0, q_pre, pieces,
                                           (leaving, target), after, request.seed, deadline, stop,
                                           locked)
             if planned.ok or planned.code == ErrorCode.CANCELED:
@@ -400,8 +400,8 @@ class PathPlanner:
         worst = failures[0] if failures else Outcome.failure(ErrorCode.NO_PATH, "No path found.")
         return Outcome.failure(worst.code, worst.message)
 
-    def _with_transfer(self, context, state, moving, r, q_from, q_to, before, ends, after,
-                       seed, deadline, stop, locked=None) -> Outcome[PlannedPath]:
+    def with_transfer(self, context, state, moving, r, q_from, q_to, before, ends, after,
+                      seed, deadline, stop, locked=None) -> Outcome[PlannedPath]:
         """The pieces ``before``, a transfer from ``q_from`` to ``q_to`` (model order;
         ``ends``: the SIs it leaves and goes to) and the pieces ``after``, timed and
         certified. For each seed of ``_seeds``: first a path kept planning_clearance off
@@ -423,7 +423,7 @@ class PathPlanner:
                     last = transfer
                     continue
                 steps = [*before, ("transfer", transfer.value, *ends), *after]
-                planned = self._finish(context, state, steps, moving, r, certified)
+                planned = self.finish(context, state, steps, moving, r, certified)
                 if planned.ok or planned.code != ErrorCode.NO_PATH:
                     return planned  # a limit, not the path: another path will not do
                 last = planned
@@ -597,7 +597,7 @@ class PathPlanner:
                   certified: bool, locked: np.ndarray | None = None) -> Outcome[np.ndarray]:
         """A joint path (model order). Not ``certified``: kept planning_clearance off every
         moving pair (less where its ends are closer), its edges checked every
-        ``resolution`` rad only, for ``_finish`` to certify once timed; with room to spare
+        ``resolution`` rad only, for ``finish`` to certify once timed; with room to spare
         that certificate takes few steps, and the planning takes half the time left at most
         (where the clearance closes a passage, the rest is for the other kind).
         ``certified``: every edge certified as it is made."""
@@ -628,8 +628,8 @@ class PathPlanner:
         clearances = np.min([context.collision.clearances(q) for q in ends], axis=0)
         return np.minimum(self.options.planning_clearance, 0.5 * np.maximum(clearances, 0.0))
 
-    def _finish(self, context, state, steps, moving, r,
-                transfer_certified: bool = False) -> Outcome[PlannedPath]:
+    def finish(self, context, state, steps, moving, r,
+               transfer_certified: bool = False) -> Outcome[PlannedPath]:
         """Time each piece, certify the timed motion collision-free between its samples,
         and cost it: loads per segment, over the segment's own samples. A motion whose
         torques or SI loads pass a limit at full speed is slowed down (the same path, its
