@@ -16,8 +16,8 @@ import numpy as np
 
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.scene import Latch, Scene
-from locoman_planner.model.spatial import ROTATION_INDICES
 from locoman_planner.model.state import ContactState
+from locoman_validator.mating import ROTATION_INDICES
 
 # Largest magnitude of a trajectory value (s, rad, rad/s, rad/s^2) taken for simulation:
 # far beyond any robot's limits (so a plan within it breaks them as violations), and far

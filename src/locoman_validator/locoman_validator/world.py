@@ -17,12 +17,12 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.model.scene import Scene
-from locoman_planner.model.spatial import mating_frame, rotation_index_of
 from locoman_validator.checks import (CLOSED_CHAIN_MOTION, GROUNDING_LOST, LATCH_MISMATCH,
                                       LATCH_STATE, NOT_AT_REST, OBJECT_UNSUPPORTED,
                                       START_MISMATCH, Recorder)
 from locoman_validator.inputs import LatchCommand, PlanInput, ValidationOptions
 from locoman_validator.latches import LatchGraph
+from locoman_validator.mating import mated_pose, nearest_rotation_index
 from locoman_validator.plant import Anchor, RobotPlant
 from locoman_validator.reference import interpolate
 
@@ -97,7 +97,7 @@ class Replay:
                          f"the world it is checked in, {object_id} is latched by "
                          f"{_placed(latch)}.")
         graph = LatchGraph(scene)
-        base = mating_frame(scene.supports[start.base_support].pose, start.base_rotation_index)
+        base = mated_pose(scene.supports[start.base_support].pose, start.base_rotation_index)
         anchor = Anchor(start.grounded_end_effector, base)
         q, _ = self.plant.held_state(self.plan.q[0], np.zeros(len(start.q)), anchor)
         latches = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
@@ -116,7 +116,7 @@ class Replay:
         carried = {}
         for g in grasps:  # one object per end effector (two in a dual-arm start)
             obj = scene.objects[g.object_id]
-            in_si = mating_frame(obj.interfaces[g.interface].pose, g.rotation_index).inverse()
+            in_si = mated_pose(obj.interfaces[g.interface].pose, g.rotation_index).inverse()
             carried[g.object_id] = (g.end_effector, in_si)
         world = World(graph, anchors, fixed, carried, anchor)
         self._anchoring = self._anchored_after_each_command(graph)
@@ -179,7 +179,7 @@ class Replay:
         not latched-ready on its support there."""
         ee, support, r = foot
         pose = self.si_pose(q, ee)
-        distance, angle = _distance(pose, mating_frame(self.scene.supports[support].pose, r))
+        distance, angle = _distance(pose, mated_pose(self.scene.supports[support].pose, r))
         if distance > self.options.latch_position_tolerance \
                 or angle > self.options.latch_angle_tolerance:
             self.recorder.add(START_MISMATCH, 0.0, f"{ee}|{support}", distance,
@@ -209,12 +209,12 @@ class Replay:
             pose_b = self.interface_pose(world, q, b)
             problem = world.graph.latch(a, b, r)
             if problem is None:
-                error = mating_frame(pose_b, r).actInv(pose_a)
+                error = mated_pose(pose_b, r).actInv(pose_a)
                 distance = float(np.linalg.norm(error.translation))
                 angle = float(np.linalg.norm(pin.log3(error.rotation)))
                 if distance > options.latch_position_tolerance \
                         or angle > options.latch_angle_tolerance:
-                    found = rotation_index_of(pose_b, pose_a)[0]
+                    found = nearest_rotation_index(pose_b, pose_a)
                     recorder.add(LATCH_MISMATCH, t, subject, distance,
                                  options.latch_position_tolerance,
                                  f"{a} is not latched-ready on {b} with rotation index {r}: it "
