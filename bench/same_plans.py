@@ -42,11 +42,13 @@ def record(plan) -> tuple[dict, dict]:
     """A plan as (arrays, plain data): what two equal plans share exactly."""
     t = plan.trajectory
     arrays = {"t": t.t, "q": t.q, "v": t.v, "a": t.a}
-    data = {"joints": list(t.joint_names), "cost": plan.cost,
+    data = {"robot": plan.robot, "scene": plan.scene, "cost": plan.cost,
             "max_torque_ratio": plan.max_torque_ratio,
             "max_wrench_ratio": plan.max_wrench_ratio,
             "latches": [dataclasses.astuple(e) for e in plan.latches],
-            "steps": [dataclasses.asdict(s) for s in plan.steps]}
+            "steps": [dataclasses.asdict(s) for s in plan.steps],
+            "start": dataclasses.asdict(plan.start), "end": dataclasses.asdict(plan.end),
+            "notes": plan.notes, "margin": plan.margin}
     return arrays, json.loads(json.dumps(data, default=plain))
 
 
