@@ -61,11 +61,3 @@ class Outcome(Generic[T]):
             raise ValueError("a failure needs a message a person can act on")
         return Outcome(code, message, None)
 
-
-def not_available(layer: str) -> Outcome:
-    """The answer of an endpoint whose layer is not built yet."""
-    return Outcome.failure(
-        ErrorCode.NOT_AVAILABLE,
-        f"The {layer} is not available yet in this version of locoman; "
-        "this endpoint answers but cannot do the work.",
-    )

@@ -2,7 +2,7 @@
 
 import pytest
 
-from locoman_planner.errors import ErrorCode, Outcome, not_available
+from locoman_planner.errors import ErrorCode, Outcome
 
 
 def test_success_carries_its_value():
@@ -21,8 +21,3 @@ def test_a_failure_must_be_a_real_failure_with_a_message(code, message):
     with pytest.raises(ValueError):
         Outcome.failure(code, message)
 
-
-def test_not_available_names_the_layer():
-    outcome = not_available("validation layer")
-    assert outcome.code == ErrorCode.NOT_AVAILABLE
-    assert "validation layer" in outcome.message and "not available yet" in outcome.message

@@ -77,10 +77,6 @@ class GroundedDynamics:
         self._root_force = self.root_inertia * (-self.model.gravity)
 
     @property
-    def holds_object(self) -> bool:
-        return bool(self._payloads)
-
-    @property
     def grasp_count(self) -> int:
         return len(self._payloads)
 
