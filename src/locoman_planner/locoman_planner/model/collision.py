@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.model.robot import Robot, RootedModel
-from locoman_planner.model.scene import Scene
+from locoman_planner.model.scene_data import Scene
 from locoman_planner.model.spatial import mating_frame
 from locoman_planner.model.state import Grasp, grasps_of
 from locoman_planner.model.urdf import RobotTree, Shape

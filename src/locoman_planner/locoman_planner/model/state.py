@@ -9,7 +9,8 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.scene import Latch, Scene
+from locoman_planner.model.robot import Robot
+from locoman_planner.model.scene_data import Latch, Scene
 from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
 
 
@@ -140,8 +141,32 @@ def build_contact_state(scene: Scene, grounded_end_effector: str, base_support: 
     ``joint_names`` mean the initial joint positions. Objects not held are where
     ``object_latches`` (object id -> latch) has them, by default where the scene starts
     them; the base support must be free of them."""
-    robot = scene.robot
     placed = dict(scene.object_latches if object_latches is None else object_latches)
+    based = _based_state(scene, grounded_end_effector, base_support, base_rotation_index,
+                         placed)
+    if not based.ok:
+        return based
+    state = based.value
+    if joint_names:
+        q = _joint_positions(scene.robot, joint_names, positions)
+        if not q.ok:
+            return q
+        state.q = q.value
+    if held_object:
+        grasp = _grasp(scene, state, held_object, holding_end_effector, grasp_interface,
+                       tip_rotation_index)
+        if not grasp.ok:
+            return grasp
+        state.grasp = grasp.value
+        state.object_latches.pop(held_object, None)  # held: its support is free
+    return Outcome.success(state)
+
+
+def _based_state(scene: Scene, grounded_end_effector: str, base_support: str,
+                 base_rotation_index: int, placed: dict[str, Latch]) -> Outcome[ContactState]:
+    """The state of the base (the scene's initial one where ``base_support`` is empty) at
+    the initial joint positions, the objects ``placed``, holding nothing."""
+    robot = scene.robot
     if not base_support:
         state = ContactState.initial(scene)
         state.object_latches = placed
@@ -150,63 +175,72 @@ def build_contact_state(scene: Scene, grounded_end_effector: str, base_support: 
                                    f"In the scene's initial state the grounded end effector is "
                                    f"{state.grounded_end_effector}, not {grounded_end_effector}; "
                                    "give base_support too.")
-    else:
-        if grounded_end_effector not in robot.end_effectors:
-            return Outcome.failure(ErrorCode.UNKNOWN_END_EFFECTOR,
-                                   f"{robot.name} has no end effector {grounded_end_effector!r} "
-                                   f"(it has {', '.join(robot.end_effectors)}).")
-        if not robot.end_effectors[grounded_end_effector].can_ground:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"{grounded_end_effector} cannot be grounded.")
-        if base_support not in scene.supports:
-            return Outcome.failure(ErrorCode.UNKNOWN_SUPPORT,
-                                   f"No support {base_support!r} in the scene {scene.name}.")
-        if base_rotation_index not in ROTATION_INDICES:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"base_rotation_index must be 1..4, not {base_rotation_index}.")
-        state = ContactState(grounded_end_effector, base_support, base_rotation_index,
-                             scene.initial.q.copy(), None, placed)
-        for latch in state.object_latches.values():
-            if latch.support == base_support:
-                return Outcome.failure(ErrorCode.START_STATE_INVALID,
-                                       f"The base support {base_support} is occupied by "
-                                       f"{latch.interface}.")
-    if joint_names:
-        q = robot.home.copy()
-        if len(positions) != len(joint_names):
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"joint_state has {len(joint_names)} names but "
-                                   f"{len(positions)} positions.")
-        unknown = [n for n in joint_names if n not in robot.joint_names]
-        if unknown:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"{robot.name} has no joint {unknown[0]!r}.")
-        missing = sorted(set(robot.joint_names) - set(joint_names))
-        if missing:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"joint_state must give every joint; {missing[0]} is missing.")
-        for name, value in zip(joint_names, positions):
-            q[robot.joint_index(name)] = value
-        if not np.all(np.isfinite(q)):
-            return Outcome.failure(ErrorCode.INVALID_GOAL, "joint_state has a NaN or infinite position.")
-        state.q = q
-    if held_object:
-        if held_object not in scene.objects:
-            return Outcome.failure(ErrorCode.UNKNOWN_OBJECT,
-                                   f"No object {held_object!r} in the scene {scene.name}.")
-        if holding_end_effector not in robot.end_effectors or \
-                holding_end_effector == state.grounded_end_effector:
-            return Outcome.failure(ErrorCode.UNKNOWN_END_EFFECTOR,
-                                   f"holding_end_effector must be one of {robot.name}'s end "
-                                   f"effectors other than the grounded one, not "
-                                   f"{holding_end_effector!r}.")
-        if grasp_interface not in scene.objects[held_object].interfaces:
-            return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
-                                   f"{held_object} has no SI {grasp_interface!r} (it has "
-                                   f"{', '.join(scene.objects[held_object].interfaces)}).")
-        if tip_rotation_index not in ROTATION_INDICES:
-            return Outcome.failure(ErrorCode.INVALID_GOAL,
-                                   f"tip_rotation_index must be 1..4, not {tip_rotation_index}.")
-        state.grasp = Grasp(held_object, holding_end_effector, grasp_interface, tip_rotation_index)
-        state.object_latches.pop(held_object, None)  # held: its support is free
-    return Outcome.success(state)
+        return Outcome.success(state)
+    if grounded_end_effector not in robot.end_effectors:
+        return Outcome.failure(ErrorCode.UNKNOWN_END_EFFECTOR,
+                               f"{robot.name} has no end effector {grounded_end_effector!r} "
+                               f"(it has {', '.join(robot.end_effectors)}).")
+    if not robot.end_effectors[grounded_end_effector].can_ground:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"{grounded_end_effector} cannot be grounded.")
+    if base_support not in scene.supports:
+        return Outcome.failure(ErrorCode.UNKNOWN_SUPPORT,
+                               f"No support {base_support!r} in the scene {scene.name}.")
+    if base_rotation_index not in ROTATION_INDICES:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"base_rotation_index must be 1..4, not {base_rotation_index}.")
+    for latch in placed.values():
+        if latch.support == base_support:
+            return Outcome.failure(ErrorCode.START_STATE_INVALID,
+                                   f"The base support {base_support} is occupied by "
+                                   f"{latch.interface}.")
+    return Outcome.success(ContactState(grounded_end_effector, base_support,
+                                        base_rotation_index, scene.initial.q.copy(), None,
+                                        placed))
+
+
+def _joint_positions(robot: Robot, joint_names: list[str], positions: list[float]
+                     ) -> Outcome[np.ndarray]:
+    """Every joint's position (physical order, rad) from names and values."""
+    q = robot.home.copy()
+    if len(positions) != len(joint_names):
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"joint_state has {len(joint_names)} names but "
+                               f"{len(positions)} positions.")
+    unknown = [n for n in joint_names if n not in robot.joint_names]
+    if unknown:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"{robot.name} has no joint {unknown[0]!r}.")
+    missing = sorted(set(robot.joint_names) - set(joint_names))
+    if missing:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"joint_state must give every joint; {missing[0]} is missing.")
+    for name, value in zip(joint_names, positions):
+        q[robot.joint_index(name)] = value
+    if not np.all(np.isfinite(q)):
+        return Outcome.failure(ErrorCode.INVALID_GOAL, "joint_state has a NaN or infinite position.")
+    return Outcome.success(q)
+
+
+def _grasp(scene: Scene, state: ContactState, held_object: str, holding_end_effector: str,
+           grasp_interface: str, tip_rotation_index: int) -> Outcome[Grasp]:
+    """The grasp of ``held_object`` by an end effector other than ``state``'s grounded one."""
+    robot = scene.robot
+    if held_object not in scene.objects:
+        return Outcome.failure(ErrorCode.UNKNOWN_OBJECT,
+                               f"No object {held_object!r} in the scene {scene.name}.")
+    if holding_end_effector not in robot.end_effectors or \
+            holding_end_effector == state.grounded_end_effector:
+        return Outcome.failure(ErrorCode.UNKNOWN_END_EFFECTOR,
+                               f"holding_end_effector must be one of {robot.name}'s end "
+                               f"effectors other than the grounded one, not "
+                               f"{holding_end_effector!r}.")
+    if grasp_interface not in scene.objects[held_object].interfaces:
+        return Outcome.failure(ErrorCode.UNKNOWN_INTERFACE,
+                               f"{held_object} has no SI {grasp_interface!r} (it has "
+                               f"{', '.join(scene.objects[held_object].interfaces)}).")
+    if tip_rotation_index not in ROTATION_INDICES:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"tip_rotation_index must be 1..4, not {tip_rotation_index}.")
+    return Outcome.success(Grasp(held_object, holding_end_effector, grasp_interface,
+                                 tip_rotation_index))
