@@ -202,12 +202,12 @@ def test_rotation_indices_are_ordered_by_the_static_torque_and_repeat(wm_scene, 
     planner = PathPlanner(wm_scene, PathOptions(ik=IkOptions(kinetostatic=kinetostatic)))
     request = PathRequest(ContactState.initial(wm_scene), goal_interface="servicer/s3", seed=4)
     context = planner.context(request.start)
-    goals = planner._interface_goals(request, context, "ee_b", math.inf)
+    goals = planner.goals.find(request, context, "ee_b", math.inf)
     assert goals.ok and len(goals.value) > 1, goals.message
     torque = [context.dynamics.torque_ratio(context.dynamics.torques(approach[-1]))
               for _, _, _, approach in goals.value]
     assert torque == sorted(torque)
     again = PathPlanner(wm_scene, PathOptions(ik=IkOptions(kinetostatic=kinetostatic)))
-    repeat = again._interface_goals(request, again.context(request.start), "ee_b", math.inf)
+    repeat = again.goals.find(request, again.context(request.start), "ee_b", math.inf)
     assert [g[1] for g in repeat.value] == [g[1] for g in goals.value]
     assert all(np.array_equal(a[2], b[2]) for a, b in zip(repeat.value, goals.value))
