@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from validator_hand_plans import MAR_SCENE, command, standing, swing
 
-import locoman_validator.simulate as simulate
+import locoman_validator.simulation as simulation
+import locoman_validator.stepping as stepping
 from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import ContactState, Grasp
 from locoman_validator.checks import (ACCELERATION_LIMIT, GROUNDING_LOST, LATCH_STATE,
@@ -169,7 +170,7 @@ def test_a_copied_rest_is_the_rest_simulated(scene, validator, monkeypatch):
     plan.q, plan.v, plan.a = (np.concatenate([x, y[1:]]) for x, y in
                               ((plan.q, still.q), (plan.v, still.v), (plan.a, still.a)))
     copied = run(validator, plan, profiles=True)
-    monkeypatch.setattr(simulate, "STILL_VELOCITY", -1.0)  # never a fixed point: integrate
+    monkeypatch.setattr(stepping, "STILL_VELOCITY", -1.0)  # never a fixed point: integrate
     integrated = run(validator, plan, profiles=True)
     assert copied.max_torque_ratio == pytest.approx(integrated.max_torque_ratio, rel=1e-9)
     assert copied.max_wrench_ratio == pytest.approx(integrated.max_wrench_ratio, rel=1e-9)
@@ -231,7 +232,7 @@ def test_twice_the_gravity_overloads_the_grounded_si(scene):
 def test_a_stop_asked_for_mid_segment_ends_the_simulation_canceled(scene, validator,
                                                                    monkeypatch):
     # Chunks of 100 steps: a 1 s segment is 10 chunks; the stop comes after the first.
-    monkeypatch.setattr(simulate, "CHUNK", 100)
+    monkeypatch.setattr(simulation, "CHUNK", 100)
     calls = []
 
     def should_stop() -> bool:
@@ -239,7 +240,7 @@ def test_a_stop_asked_for_mid_segment_ends_the_simulation_canceled(scene, valida
         return len(calls) > 1
 
     outcome = validator.validate(standing(scene, seconds=1.0), should_stop=should_stop)
-    assert outcome.code == simulate.ErrorCode.CANCELED, outcome.message
+    assert outcome.code == simulation.ErrorCode.CANCELED, outcome.message
     # Asked before the segment, at its second chunk (which ends it), and once after it: the
     # other eight chunks are not simulated.
     assert len(calls) == 3
