@@ -131,11 +131,6 @@ class GroundedDynamics:
         return max((limits.ratio(w) for limits, w in zip(self._grasp_limits,
                                                          self.grasp_wrenches())), default=0.0)
 
-    def latched_si_ratio(self) -> float:
-        """Largest load ratio over the robot's latched SIs (grounded and grasps), for the
-        last ``torques`` call."""
-        return max(self.si_wrench_ratio(), self.grasp_wrench_ratio())
-
     def rest_derivatives(self, q: np.ndarray) -> RestDerivatives:
         """The static loads holding still at ``q`` (rad, model order), with their
         derivatives. At rest the grounded SI carries the whole weight W (up, constant) at
