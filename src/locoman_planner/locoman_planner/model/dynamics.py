@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.model.robot import RootedModel
-from locoman_planner.model.scene import Scene
+from locoman_planner.model.scene_data import Scene
 from locoman_planner.model.state import Grasp, grasps_of
 
 
@@ -77,10 +77,6 @@ class GroundedDynamics:
         self._root_force = self.root_inertia * (-self.model.gravity)
 
     @property
-    def holds_object(self) -> bool:
-        return bool(self._payloads)
-
-    @property
     def grasp_count(self) -> int:
         return len(self._payloads)
 
@@ -134,11 +130,6 @@ class GroundedDynamics:
         SI against its own limits), for the last ``torques`` call; 0 when nothing is held."""
         return max((limits.ratio(w) for limits, w in zip(self._grasp_limits,
                                                          self.grasp_wrenches())), default=0.0)
-
-    def latched_si_ratio(self) -> float:
-        """Largest load ratio over the robot's latched SIs (grounded and grasps), for the
-        last ``torques`` call."""
-        return max(self.si_wrench_ratio(), self.grasp_wrench_ratio())
 
     def rest_derivatives(self, q: np.ndarray) -> RestDerivatives:
         """The static loads holding still at ``q`` (rad, model order), with their
