@@ -4,6 +4,7 @@
 - the module graph of src/ (every import between our modules, at any level) has no cycle;
 - an import inside a function is of a third-party module only (a heavy optional
   dependency, e.g. dask, loaded where it is used), never of one of ours;
+- no module imports a private name (``_x``) from another of ours;
 - no file in src/ is over MAX_FILE lines, no function over MAX_FUNCTION.
 
 Usage:  python3 scripts/check_structure.py      (exit status 1 if anything breaks it)
@@ -72,6 +73,11 @@ def scan(known: dict[str, Path]) -> tuple[dict[str, set[str]], list[str]]:
                         if local:
                             problems.append(f"{path.relative_to(ROOT)}:{inner.lineno}: "
                                             f"{node.name} imports {local[0]} inside a function")
+            if isinstance(node, ast.ImportFrom) and ours(node.module or "", known):
+                private = [a.name for a in node.names if a.name.startswith("_")]
+                if private:
+                    problems.append(f"{path.relative_to(ROOT)}:{node.lineno}: imports the "
+                                    f"private name {private[0]} from {node.module}")
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 for target in imported(node, name, path.name == "__init__.py"):
                     module = ours(target, known)
