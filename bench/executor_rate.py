@@ -76,7 +76,7 @@ def main() -> int:
     from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
     from locoman_planner.execution.world import WorldState
     from locoman_planner.model.scene import load_scene
-    from locoman_planner.model.state import ContactState
+    from locoman_common.state import ContactState
     from locoman_planner.ros.calls import call_action, call_service
     from locoman_planner.ros.conversions import plan_msg, world_state_msg
 

@@ -51,8 +51,9 @@ from locoman_planner.contact.plan import TaskPlan  # noqa: E402
 from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK, TaskGoal,  # noqa: E402
                                                   TaskOptions, TaskPlanner)
-from locoman_planner.model.scene import Latch, load_scene  # noqa: E402
-from locoman_planner.model.state import ContactState  # noqa: E402
+from locoman_common.scene import Latch  # noqa: E402
+from locoman_planner.model.scene import load_scene
+from locoman_common.state import ContactState  # noqa: E402
 from locoman_validator.simulate import ValidationOptions, Validator  # noqa: E402
 
 TASK = "PRP1"

@@ -28,7 +28,7 @@ from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK, LOCOMOTION_TASK,  # noqa: E402
                                                   TaskGoal, TaskOptions, TaskPlanner)
 from locoman_planner.model.scene import load_scene  # noqa: E402
-from locoman_planner.model.state import ContactState  # noqa: E402
+from locoman_common.state import ContactState  # noqa: E402
 
 
 @dataclass

@@ -248,7 +248,7 @@ def wait_on(monkeypatch, server, timeout=100.0):  # fake seconds: a broken wait 
 
 
 def test_the_result_wait_ends_when_the_server_is_gone(monkeypatch):
-    from locoman_planner.errors import ErrorCode
+    from locoman_common.errors import ErrorCode
     from locoman_planner.ros.calls import GONE_AFTER
 
     server = FakeServer(gone_at=30.0)
@@ -258,7 +258,7 @@ def test_the_result_wait_ends_when_the_server_is_gone(monkeypatch):
 
 
 def test_the_result_wait_cancels_at_its_timeout(monkeypatch):
-    from locoman_planner.errors import ErrorCode
+    from locoman_common.errors import ErrorCode
 
     server = FakeServer()
     outcome = wait_on(monkeypatch, server, timeout=12.0)

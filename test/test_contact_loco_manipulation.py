@@ -11,7 +11,7 @@ from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.state import ContactState
+from locoman_common.state import ContactState
 from locoman_validator.simulate import ValidationOptions, Validator
 
 

@@ -21,9 +21,9 @@ from sensor_msgs.msg import JointState
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.execution.stop import position_at
-from locoman_planner.model.state import ContactState
+from locoman_common.state import ContactState
 from locoman_planner.ros.calls import call_action, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg
 

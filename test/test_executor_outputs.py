@@ -30,12 +30,12 @@ from visualization_msgs.msg import MarkerArray
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.replay import replay_states
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.execution.stop import position_at
 from locoman_planner.execution.world import WorldState as CoreWorldState
-from locoman_planner.model.scene import Latch as SceneLatch
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import ContactState
+from locoman_common.scene import Latch as SceneLatch
+from locoman_common.spatial import mating_frame
+from locoman_common.state import ContactState
 from locoman_planner.ros.calls import call_action, call_service, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg, world_state_msg
 

@@ -16,7 +16,7 @@ from locoman_msgs.srv import GetScene, PlanPath, SetWorldState, ValidatePlan
 from rclpy.serialization import deserialize_message, serialize_message
 from trajectory_msgs.msg import JointTrajectoryPoint
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 
 MSGS_DIR = Path(__file__).resolve().parents[1] / "src" / "locoman_msgs"
 RESULT_TYPES = [PlanTask.Result, PlanPath.Response, ValidatePlan.Response, GetScene.Response,

@@ -23,7 +23,7 @@ from rclpy.action import ActionClient
 from rclpy.parameter import Parameter, parameter_value_to_python
 from ros_harness import NODES, ROOT, Launched, pid_alive, wait_for
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.conversions import plan_msg
 

@@ -15,7 +15,7 @@ from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.action import get_action_names_and_types
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.ros.calls import call_action, call_service
 
 pytestmark = pytest.mark.ros

@@ -16,9 +16,9 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK,
                                                   PICK_RELOCATE_PLACE_TASK, TaskGoal,
                                                   TaskOptions, TaskPlanner)
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.state import ContactState
+from locoman_common.state import ContactState
 from locoman_validator.simulate import ValidationOptions, Validator
 
 TILE, SLOT = "tile_01", "backplane/pp16p0"
@@ -154,7 +154,7 @@ def torso_start(scene):
     """DA1's start: the MAR standing on its torso, as a dual-arm task leaves it."""
     import yaml
 
-    from locoman_planner.model.state import build_contact_state
+    from locoman_common.state import build_contact_state
 
     start = yaml.safe_load((ROOT / "config" / "tasks" / "DA1.yaml").read_text())["start"]
     joints = start["joint_state"]

@@ -15,7 +15,7 @@ from ros_harness import ROOT
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.state import ContactState
+from locoman_common.state import ContactState
 from locoman_planner.ros.cli import BAD_INPUT, NO_SERVER, PLANNED
 
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")

@@ -9,9 +9,9 @@ from locoman_msgs.msg import ContactState
 from locoman_msgs.srv import PlanPath
 from ros_harness import Launched, wait_for
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.ros.calls import call_service
-from locoman_planner.ros.durations import seconds
+from locoman_common.ros.durations import seconds
 
 pytestmark = pytest.mark.ros
 

@@ -14,9 +14,9 @@ from locoman_msgs.action import PlanTask
 from rclpy.action import ActionClient
 from ros_harness import ROOT
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.ros.calls import call_action
-from locoman_planner.ros.durations import seconds
+from locoman_common.ros.durations import seconds
 from locoman_planner.ros.fields import set_fields
 
 pytestmark = pytest.mark.ros

@@ -17,7 +17,7 @@ from ros_harness import ROOT
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.state import ContactState
+from locoman_common.state import ContactState
 from locoman_planner.report.data import ReportOptions, report_data
 from locoman_planner.report.figures import write_figures
 from locoman_planner.report.html import render_html, write_html

@@ -14,7 +14,7 @@ from locoman_msgs.msg import Violation
 from locoman_msgs.srv import ValidatePlan
 from ros_harness import ROOT
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.fields import set_fields
 

@@ -20,14 +20,14 @@ from locoman_msgs.srv import GetScene, PlanPath
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.execution.world import WorldState as CoreWorldState
-from locoman_planner.model.scene import Latch
-from locoman_planner.model.state import ContactState
+from locoman_common.scene import Latch
+from locoman_common.state import ContactState
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.conversions import contact_state_msg, world_state_msg
-from locoman_planner.ros.durations import seconds
+from locoman_common.ros.durations import seconds
 
 pytestmark = pytest.mark.ros
 

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.scene import Scene
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.urdf import Shape
+from locoman_common.scene import Scene
+from locoman_common.spatial import mating_frame
+from locoman_common.urdf import Shape
 
 
 @dataclass

@@ -15,8 +15,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.errors import ErrorCode
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
 from locoman_planner.report import bag_schemas
 from locoman_planner.report.bag import BagOptions, write_mcap
 from locoman_planner.report.timeline import Timeline

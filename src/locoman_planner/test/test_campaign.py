@@ -10,7 +10,7 @@ import pytest
 from locoman_planner.execution.campaign import (COMPLETED, FAILED, STOPPED, CampaignLog,
                                                 CampaignLogError, TaskRecord, last_world,
                                                 load_campaign, resume_point, summary_table)
-from locoman_planner.model.config import ConfigError
+from locoman_common.config import ConfigError
 from project_paths import ROOT
 
 GOOD = """

@@ -7,10 +7,10 @@ import pytest
 import yaml
 from project_paths import ROOT, WM_SCENE
 
-import locoman_planner.model.config as config
-from locoman_planner.model.config import ConfigError
+import locoman_common.config as config
+from locoman_common.config import ConfigError
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.urdf import read_urdf
+from locoman_common.urdf import read_urdf
 
 WM_ROBOT = ROOT / "config" / "robots" / "mosar_wm.yaml"
 WM_URDF = ROOT / "urdf" / "mosar_wm.urdf"

@@ -8,8 +8,8 @@ from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import plan_validated
-from locoman_planner.errors import ErrorCode
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
 
 
 @pytest.fixture(scope="module")
@@ -190,7 +190,7 @@ def _fake_validator(accept_after: int, violation="broken"):
 
     def check(plan):
         from locoman_planner.contact.validated import Verdict
-        from locoman_planner.errors import Outcome
+        from locoman_common.errors import Outcome
 
         seen.append(plan)
         valid = len(seen) > accept_after
@@ -357,7 +357,7 @@ def test_a_plan_found_but_not_validated_in_time_says_so(planner, wm_scene):
 
     def out_of_budget(plan):  # the budget runs out while this plan is being validated
         from locoman_planner.contact.validated import Verdict
-        from locoman_planner.errors import Outcome
+        from locoman_common.errors import Outcome
 
         progress.deadline = progress.started - 1.0
         return Outcome.success(Verdict(False, ["broken"], "1 violation"))
@@ -367,7 +367,7 @@ def test_a_plan_found_but_not_validated_in_time_says_so(planner, wm_scene):
     assert result.value.attempts and result.value.violations == ["broken"]
 
     def validator_too_slow(plan):
-        from locoman_planner.errors import Outcome
+        from locoman_common.errors import Outcome
         return Outcome.failure(ErrorCode.TIMED_OUT, "The validator did not answer within 60 s.")
     result = plan_validated(planner, goal, Progress(120), validator_too_slow)
     assert result.code == ErrorCode.TIMED_OUT

@@ -17,12 +17,12 @@ import pytest
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.model.collision import CollisionModel
 from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import ContactState, Grasp
+from locoman_common.spatial import mating_frame
+from locoman_common.state import ContactState, Grasp
 from locoman_validator.checks import LATCH_MISMATCH, OBJECT_UNSUPPORTED
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
 

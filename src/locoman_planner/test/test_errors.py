@@ -2,7 +2,7 @@
 
 import pytest
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 
 
 def test_success_carries_its_value():

@@ -8,12 +8,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.execution.stop import position_at
 from locoman_planner.execution.simulated import Tracking, simulated_plan
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState
-from locoman_planner.model.spatial import mating_frame
+from locoman_common.spatial import mating_frame
 from locoman_planner.report.bag_tf import object_frame
 
 

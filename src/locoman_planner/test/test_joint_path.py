@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import locoman_planner.motion.joint_path as joint_path
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.motion.joint_path import (PLANNERS, RrtOptions, plan_joint_path,
                                                segment_is_valid)
 

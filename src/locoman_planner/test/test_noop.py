@@ -8,8 +8,8 @@ import pytest
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.state import ContactState
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
 
 

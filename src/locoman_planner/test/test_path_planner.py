@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_planner.errors import ErrorCode
-from locoman_planner.model.spatial import mating_frame, se3_distance
-from locoman_planner.model.state import ContactState, Grasp, build_contact_state
+from locoman_common.errors import ErrorCode
+from locoman_common.spatial import mating_frame, se3_distance
+from locoman_common.state import ContactState, Grasp, build_contact_state
 from locoman_planner.motion.joint_path import segment_is_valid
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions

@@ -7,8 +7,8 @@ import pytest
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.model.scene import Latch
-from locoman_planner.model.state import ContactState
+from locoman_common.scene import Latch
+from locoman_common.state import ContactState
 from locoman_planner.report.timeline import Timeline, load_plan_file
 
 MODULE = "module_2"
@@ -59,7 +59,7 @@ def test_start_latches_round_trip_through_the_message(wm_scene, moved, plan_back
 def test_a_start_latch_with_an_unknown_si_is_refused(wm_scene, plan_back):
     from locoman_msgs.msg import Latch as LatchMsg
 
-    from locoman_planner.errors import ErrorCode
+    from locoman_common.errors import ErrorCode
     from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
 
     msg = plan_msg(wm_scene, plan_back)
@@ -133,7 +133,7 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
     where a module now is."""
     from builtin_interfaces.msg import Time
 
-    from locoman_planner.errors import ErrorCode
+    from locoman_common.errors import ErrorCode
     from locoman_planner.execution.world import WorldState
     from locoman_planner.ros.conversions import world_contact_from_msg, world_state_msg
 

@@ -5,7 +5,7 @@ robot along its path within its limits, and the world ends where the robot rests
 import numpy as np
 import pytest
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.execution.player import PlayOptions, play
 from locoman_planner.execution.world import WorldState
 

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 from project_paths import ROOT
 
-from locoman_planner.model.spatial import mating_frame, pose
+from locoman_common.spatial import mating_frame, pose
 
 
 def _generator():

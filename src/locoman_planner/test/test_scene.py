@@ -7,7 +7,7 @@ import pytest
 import yaml
 from project_paths import ROOT, WM_SCENE
 
-from locoman_planner.model.config import ConfigError
+from locoman_common.config import ConfigError
 from locoman_planner.model.scene import load_scene
 
 

@@ -4,8 +4,8 @@ retry seeds derived from it, OMPL's generators and IK's numpy generator."""
 import numpy as np
 import pytest
 
-from locoman_planner.errors import ErrorCode
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
 from locoman_planner.motion import joint_path
 from locoman_planner.motion.path_planner import (REQUEST_SEEDS, PathOptions, PathPlanner,
                                                  PathRequest, _seeds)

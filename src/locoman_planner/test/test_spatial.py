@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from locoman_planner.model.spatial import mating_frame, pose, rotation_index_of
+from locoman_common.spatial import mating_frame, pose, rotation_index_of
 
 
 def test_the_four_rotation_indices_are_90_degrees_apart_about_the_support_axis():

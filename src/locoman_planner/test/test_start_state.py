@@ -12,10 +12,10 @@ from project_paths import MAR_SCENE, ROOT, WM_SCENE
 
 import locoman_planner.model.collision as collision
 from locoman_planner.model.collision import CollisionModel, object_collides, start_collisions
-from locoman_planner.model.config import ConfigError
+from locoman_common.config import ConfigError
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import ContactState
+from locoman_common.spatial import mating_frame
+from locoman_common.state import ContactState
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 
 
@@ -164,9 +164,9 @@ def test_the_generated_scene_families_load(tmp_path):
 def test_a_base_support_is_free_or_occupied_where_the_objects_are_now(wm_scene):
     """servicer/s4 holds module_2 in the scene file; once module_2 is on client/c2, the robot
     may stand on s4, and not on c2."""
-    from locoman_planner.errors import ErrorCode
-    from locoman_planner.model.scene import Latch
-    from locoman_planner.model.state import build_contact_state
+    from locoman_common.errors import ErrorCode
+    from locoman_common.scene import Latch
+    from locoman_common.state import build_contact_state
 
     def stand(support, placement=None):
         return build_contact_state(wm_scene, "ee_a", support, 1, [], [],

@@ -10,7 +10,7 @@ import pytest
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.execution.world import WorldState
-from locoman_planner.model.state import ContactState
+from locoman_common.state import ContactState
 
 
 def _plan(scene, goal):
@@ -123,7 +123,7 @@ def test_a_start_that_takes_a_foot_as_latched_or_free_is_named(wm_scene, walk):
 
 # --- an operator's world state (execution.world_check) ------------------------------------
 
-from locoman_planner.errors import ErrorCode  # noqa: E402
+from locoman_common.errors import ErrorCode  # noqa: E402
 from locoman_planner.execution.world_check import (RobotFields, checked_world,  # noqa: E402
                                                    same_world)
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner  # noqa: E402

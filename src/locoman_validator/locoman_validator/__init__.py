@@ -1,5 +1,7 @@
 """locoman's validation layer: dynamic simulation of whole plans and constraint checks.
 
-It uses only the planner core's model layer (robot, scene, collision, dynamics), never its
-search or motion code, so that it stays an independent check.
+It imports nothing of locoman_planner: from locoman_common it takes error codes, plain data
+read from the robot and scene files, contact states and the nodes' ROS plumbing. Its plant,
+collision model and SI mating geometry are its own, so that it stays an independent check:
+a bug in the planner's model shows up as a violation, not repeated here.
 """

@@ -16,7 +16,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.scene import Scene
+from locoman_common.scene import Scene
 from locoman_validator.plant import RobotPlant
 
 GRID = 33

@@ -14,9 +14,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.scene import Latch, Scene
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Latch, Scene
+from locoman_common.state import ContactState
 from locoman_validator.mating import ROTATION_INDICES
 
 # Largest magnitude of a trajectory value (s, rad, rad/s, rad/s^2) taken for simulation:

@@ -10,7 +10,7 @@ grounded when it is tied to the structure.
 
 from __future__ import annotations
 
-from locoman_planner.model.scene import Scene
+from locoman_common.scene import Scene
 
 ROBOT, STRUCTURE = "#robot", "#structure"
 

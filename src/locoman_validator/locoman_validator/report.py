@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from locoman_planner.model.scene import Scene
+from locoman_common.scene import Scene
 from locoman_validator.checks import (COLLISION, SELF_COLLISION, JointLimits, Recorder,
                                       Violation, check_joints, check_loads, check_torques,
                                       check_tracking)

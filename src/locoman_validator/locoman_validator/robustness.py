@@ -15,7 +15,7 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass, replace
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_validator.checks import (ACCELERATION_LIMIT, POSITION_LIMIT, TORQUE_LIMIT,
                                       TRACKING_ERROR, VELOCITY_LIMIT, WRENCH_LIMIT, Violation)
 from locoman_validator.inputs import PlanInput

@@ -17,8 +17,9 @@ the reference stands still and the simulated robot is stationary (joint and base
 velocities below 1e-9, accelerations below 1e-6) is a fixed point: it is copied, not
 integrated again.
 
-Independent of the planner: nothing here uses the planner's search, motion or physics;
-from locoman_planner it takes error codes and scene data only.
+Independent of the planner: the validator imports nothing of locoman_planner. From
+locoman_common it takes error codes, the scene and robot files read into plain data, and
+contact states; its plant, collision model and SI mating geometry are its own.
 Units: s, rad, rad/s, rad/s^2, N m, N, m.
 
 Here the plan is checked as given (``inputs``, then its commanded trajectory); the
@@ -32,8 +33,8 @@ import copy
 
 import numpy as np
 
-from locoman_planner.errors import Outcome
-from locoman_planner.model.scene import Scene
+from locoman_common.errors import Outcome
+from locoman_common.scene import Scene
 from locoman_validator.checks import (JointLimits, Recorder, Violation, check_joints,
                                       check_trajectory)
 from locoman_validator.geometry import RobotGeometry

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_validator.checks import TRACKING_ERROR, Recorder
 from locoman_validator.geometry import GeometryContext
 from locoman_validator.inputs import PlanInput

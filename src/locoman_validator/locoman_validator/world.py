@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.scene import Scene
+from locoman_common.scene import Latch, Scene
 from locoman_validator.checks import (CLOSED_CHAIN_MOTION, GROUNDING_LOST, LATCH_MISMATCH,
                                       LATCH_STATE, NOT_AT_REST, OBJECT_UNSUPPORTED,
                                       START_MISMATCH, Recorder)
@@ -111,7 +111,7 @@ class Replay:
                 recorder.add(START_MISMATCH, 0.0, f"{a}|{b}", 0.0, 0.0,
                              f"The plan's start state cannot hold: {problem}")
         anchors = [anchor] + [self.foot_anchor(q, foot) for foot in self.plan.feet]
-        fixed = {object_id: scene.object_pose(object_id, latch)
+        fixed = {object_id: placed_object(scene, object_id, latch)
                  for object_id, latch in start.object_latches.items() if object_id not in held}
         carried = {}
         for g in grasps:  # one object per end effector (two in a dual-arm start)
@@ -300,3 +300,9 @@ def _placed(latch) -> str:
 def _distance(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
     error = a.actInv(b)
     return float(np.linalg.norm(error.translation)), float(np.linalg.norm(pin.log3(error.rotation)))
+
+
+def placed_object(scene: Scene, object_id: str, latch: Latch) -> pin.SE3:
+    """The world pose of an object latched to a support (the validator's own mating)."""
+    si = mated_pose(scene.supports[latch.support].pose, latch.rotation_index)
+    return si * scene.objects[object_id].interfaces[latch.interface].pose.inverse()

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from validator_hand_plans import command, standing
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_validator.checks import DISCONTINUITY
 from locoman_validator.simulate import ValidationOptions, Validator
 

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_planner.model.spatial import mating_frame
+from locoman_common.spatial import mating_frame
 from locoman_validator.mating import mated_pose, nearest_rotation_index
 
 

@@ -5,7 +5,7 @@ and every check of a rest still applies to it."""
 import numpy as np
 from validator_hand_plans import standing
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_validator.checks import SELF_COLLISION, START_MISMATCH
 from locoman_validator.simulate import held_one_period
 

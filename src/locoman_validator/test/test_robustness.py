@@ -10,8 +10,8 @@ import pinocchio as pin
 import pytest
 from validator_hand_plans import command, standing
 
-from locoman_planner.errors import ErrorCode
-from locoman_planner.model.spatial import mating_frame
+from locoman_common.errors import ErrorCode
+from locoman_common.spatial import mating_frame
 from locoman_validator.checks import ACCELERATION_LIMIT, TORQUE_LIMIT, WRENCH_LIMIT
 from locoman_validator.robustness import STEP, with_uncertainty
 from locoman_validator.simulate import ValidationOptions, Validator

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locoman_planner.model.state import ContactState
+from locoman_common.state import ContactState
 from locoman_validator.simulate import LatchCommand, PlanInput
 
 ROOT = Path(__file__).resolve().parents[3]

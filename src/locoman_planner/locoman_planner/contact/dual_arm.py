@@ -35,11 +35,11 @@ from locoman_planner.contact.manipulation import check_object_move
 from locoman_planner.contact.locomotion import seed_for
 from locoman_planner.contact.plan import MANIPULATION
 from locoman_planner.contact.progress import Progress
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.model.collision import object_collides
-from locoman_planner.model.scene import Latch
-from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
-from locoman_planner.model.state import ContactState, Grasp
+from locoman_common.scene import Latch
+from locoman_common.spatial import ROTATION_INDICES, mating_frame
+from locoman_common.state import ContactState, Grasp
 from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.ik import latched_ready_target, solve_ik
 from locoman_planner.motion.path_planner import PlannedPath, StateContext

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.state import ContactState
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 
 

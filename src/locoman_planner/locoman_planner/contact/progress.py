@@ -7,7 +7,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 
 
 class Progress:

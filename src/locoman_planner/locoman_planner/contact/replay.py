@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.model.scene import Latch, Scene
-from locoman_planner.model.state import Grasp
+from locoman_common.scene import Latch, Scene
+from locoman_common.state import Grasp
 
 
 class ReplayError(ValueError):

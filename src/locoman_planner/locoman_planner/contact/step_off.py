@@ -25,7 +25,7 @@ from locoman_planner.contact.latches import release_latches
 from locoman_planner.contact.locomotion import LocomotionResult, WalkStep, seed_for
 from locoman_planner.contact.plan import LOCOMOTION, concatenated
 from locoman_planner.contact.progress import Progress
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathRequest
 

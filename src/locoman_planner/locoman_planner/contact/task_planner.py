@@ -25,9 +25,9 @@ from locoman_planner.contact.manipulation import (Candidate, ManipulationPlanner
                                                   ManipulationResult, Task)
 from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION, PlanBuilder, TaskPlan
 from locoman_planner.contact.progress import Progress
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.spatial import ROTATION_INDICES
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.spatial import ROTATION_INDICES
+from locoman_common.state import ContactState
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.margin import margin_error, refused_for_margin
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner

@@ -16,7 +16,7 @@ from locoman_planner.contact.locomotion import seed_for
 from locoman_planner.contact.plan import TaskPlan, slowed
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskResult
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 
 
 @dataclass

@@ -31,7 +31,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from locoman_planner.model.config import load_yaml
+from locoman_common.config import load_yaml
 
 COMPLETED, FAILED, STOPPED = "completed", "failed", "stopped"  # a task record's outcome
 

@@ -21,10 +21,10 @@ from typing import Callable, Protocol
 import numpy as np
 
 from locoman_planner.contact.plan import LatchEvent, TaskPlan
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.execution.stop import StopOptions, at_time, position_at, stop_along_path
 from locoman_planner.execution.world import WorldState
-from locoman_planner.model.scene import Scene
+from locoman_common.scene import Scene
 
 
 class Robot(Protocol):

@@ -18,9 +18,9 @@ import pinocchio as pin
 
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import ReplayError, replay_states
-from locoman_planner.model.scene import Latch, Scene
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import Grasp, held_object_poses
+from locoman_common.scene import Latch, Scene
+from locoman_common.spatial import mating_frame
+from locoman_common.state import Grasp, held_object_poses
 from locoman_planner.report.bag import BagOptions
 from locoman_planner.report.bag_scene import scene_markers
 from locoman_planner.report.bag_tf import TfTree, build_tree, object_frame

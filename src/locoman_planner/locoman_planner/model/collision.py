@@ -36,10 +36,10 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.model.robot import Robot, RootedModel
-from locoman_planner.model.scene_data import Scene
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import Grasp, grasps_of
-from locoman_planner.model.urdf import RobotTree, Shape
+from locoman_common.scene import Scene
+from locoman_common.spatial import mating_frame
+from locoman_common.state import Grasp, grasps_of
+from locoman_common.urdf import RobotTree, Shape
 
 
 def coal_shape(shape: Shape):

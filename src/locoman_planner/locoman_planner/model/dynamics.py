@@ -16,8 +16,8 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.model.robot import RootedModel
-from locoman_planner.model.scene_data import Scene
-from locoman_planner.model.state import Grasp, grasps_of
+from locoman_common.scene import Scene
+from locoman_common.state import Grasp, grasps_of
 
 
 @dataclass

@@ -1,56 +1,28 @@
-"""Scene files: the structure, its supports, the movable objects, gravity and the robot's
-start read into a ``Scene`` (``model.scene_data``, whose names this module gives too), and
-checked, the start free of collisions included.
-
-The schema is documented in config/scenes/README.md. Poses are in metres and radians; the
-world frame is the scene's; every SI frame has z out of its mating face.
+"""Scene files read for planning: the scene (``locoman_common.scene``) with the planner's
+robot, whose models are rooted at each end effector, and its start checked free of
+collisions.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-import numpy as np
-import pinocchio as pin
-
+from locoman_common.config import ConfigError
+from locoman_common.scene import Scene, read_scene
 from locoman_planner.model.collision import start_collisions
-from locoman_planner.model.config import ConfigError, Section, load_yaml, unique_ids
-from locoman_planner.model.robot import Robot, load_robot
-from locoman_planner.model.scene_data import (Body, InitialState, Latch, ObjectInterface, Scene,
-                                              SceneObject, Support)
-from locoman_planner.model.spatial import ROTATION_INDICES, pose
-from locoman_planner.model.urdf import Shape
-
-__all__ = ["Body", "InitialState", "Latch", "ObjectInterface", "Scene", "SceneObject",
-           "Support", "load_scene", "solid_inertia", "start_problem"]
+from locoman_planner.model.robot import Robot
 
 
 def load_scene(path: Path | str, check_start: bool = True) -> Scene:
     """Read and check a scene file, and the robot configuration it names. The initial
     state must be within the joint limits and, unless ``check_start`` is False (to draw a
     broken scene, say), free of collisions."""
-    path = Path(path)
-    top = load_yaml(path, "scene file")
-    name = top.string("name")
-    robot_file = top.path("robot")
-    gravity = np.array(top.vector("gravity", 3))
-    frame_id = top.string("frame_id", "world")
-    robot = load_robot(robot_file)
-    bodies = _bodies(top)
-    supports = _supports(top, bodies)
-    objects, latches, owner = _objects(top, bodies, supports)
-    ee, base, rotation, positions = _initial_state(top, robot, supports)
-    top.done()
-    q = _start_positions(path, robot, positions)
-    _check_occupancy(path, base, ee, latches)
-    scene = Scene(name, path, robot, gravity, bodies, supports, objects, latches,
-                  InitialState(ee, base, rotation, q), frame_id, owner)
+    scene = read_scene(path, Robot)
     # The check every goal's start gets, made once at load: a scene that cannot start
     # would fail every goal.
     problem = start_problem(scene) if check_start else ""
     if problem:
-        raise ConfigError(f"{path}: {problem}")
+        raise ConfigError(f"{scene.file}: {problem}")
     return scene
 
 
@@ -65,167 +37,3 @@ def start_problem(scene: Scene) -> str:
     return (f"initial_state: the start is in {kind}: {a} with {b}"
             + (f" (and {more} more pair{'s' if more > 1 else ''})" if more else "")
             + "; change initial_state.joint_positions, the base, or the objects' latches")
-
-
-def _bodies(top: Section) -> dict[str, Body]:
-    bodies = []
-    for section in top.sections("bodies"):
-        bodies.append(Body(section.string("id"), _pose(section.section("pose", False)),
-                           _shape(section.section("shape"))))
-        section.done()
-    unique_ids(bodies, "body", top, "bodies")
-    return {b.id: b for b in bodies}
-
-
-def _supports(top: Section, bodies: dict[str, Body]) -> dict[str, Support]:
-    supports = []
-    for section in top.sections("supports"):
-        body = section.string("body")
-        if body not in bodies:
-            section.fail(f"body {body!r} is not among the scene's bodies", "body")
-        local = _pose(section.section("pose", False))
-        supports.append(Support(section.string("id"), body, bodies[body].pose * local,
-                                section.string("si_type")))
-        section.done()
-    unique_ids(supports, "support", top, "supports")
-    return {s.id: s for s in supports}
-
-
-def _objects(top: Section, bodies: dict[str, Body], supports: dict[str, Support]
-             ) -> tuple[dict[str, SceneObject], dict[str, Latch], dict[str, str]]:
-    """The movable objects, where each is latched, and the object each SI belongs to."""
-    objects, latches, owner = [], {}, {}
-    for section in top.sections("objects", required=False):
-        obj, latch = _object(section, supports, owner)
-        objects.append(obj)
-        latches[obj.id] = latch
-    unique_ids(objects, "object", top, "objects")
-    clashing = set(o.id for o in objects) & (set(supports) | set(bodies))
-    if clashing:
-        top.fail(f"id {sorted(clashing)[0]!r} names both an object and a body or support",
-                 "objects")
-    return {o.id: o for o in objects}, latches, owner
-
-
-def _object(section: Section, supports: dict[str, Support], owner: dict[str, str]
-            ) -> tuple[SceneObject, Latch]:
-    """One object and its latch; its SIs are added to ``owner``."""
-    object_id = section.string("id")
-    mass = section.number("mass", low=0.0, strict_low=True)
-    shape = _shape(section.section("shape"))
-    if section.has("inertia"):
-        inertia = np.diag(section.vector("inertia", 3))
-        if min(np.diag(inertia)) <= 0:
-            section.fail("principal moments must be > 0", "inertia")
-    else:
-        inertia = solid_inertia(shape, mass)
-    interfaces = {}
-    for entry in section.sections("interfaces"):
-        interface = ObjectInterface(entry.string("id"), _pose(entry.section("pose", False)),
-                                    entry.string("si_type"))
-        if interface.id in interfaces or interface.id in owner or interface.id in supports:
-            entry.fail(f"duplicate interface id {interface.id!r}", "id")
-        interfaces[interface.id] = interface
-        owner[interface.id] = object_id
-        entry.done()
-    if not interfaces:
-        section.fail("an object needs at least one interface", "interfaces")
-    latch = _latched_to(section.section("latched_to"), object_id, interfaces, supports)
-    section.done()
-    return SceneObject(object_id, mass, inertia, shape, interfaces), latch
-
-
-def _latched_to(section: Section, object_id: str, interfaces: dict[str, ObjectInterface],
-                supports: dict[str, Support]) -> Latch:
-    latch = Latch(section.string("interface"), section.string("support"),
-                  section.integer("rotation_index", ROTATION_INDICES))
-    if latch.interface not in interfaces:
-        section.fail(f"interface {latch.interface!r} is not one of {object_id}'s", "interface")
-    if latch.support not in supports:
-        section.fail(f"support {latch.support!r} is not among the scene's supports", "support")
-    section.done()
-    return latch
-
-
-def _initial_state(top: Section, robot: Robot, supports: dict[str, Support]
-                   ) -> tuple[str, str, int, dict]:
-    """The grounded end effector, its support, its rotation index and the joint positions
-    given (name -> rad)."""
-    start = top.section("initial_state")
-    ee = start.string("grounded_end_effector")
-    if ee not in robot.end_effectors:
-        start.fail(f"{robot.name} has no end effector {ee!r} (it has "
-                   f"{', '.join(robot.end_effectors)})", "grounded_end_effector")
-    if not robot.end_effectors[ee].can_ground:
-        start.fail(f"end effector {ee!r} cannot be grounded", "grounded_end_effector")
-    base = start.string("base_support")
-    if base not in supports:
-        start.fail(f"support {base!r} is not among the scene's supports", "base_support")
-    rotation = start.integer("base_rotation_index", ROTATION_INDICES)
-    positions = start.mapping("joint_positions", required=False)
-    for joint, value in positions.items():
-        if joint not in robot.joint_names:
-            start.fail(f"{robot.name} has no joint {joint!r}", "joint_positions")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            start.fail(f"position of {joint!r} must be a finite number, not {value!r}",
-                       "joint_positions")
-    start.done()
-    return ee, base, rotation, positions
-
-
-def _start_positions(path: Path, robot: Robot, positions: dict) -> np.ndarray:
-    """The start's joint positions (physical order, rad): those given, the others at home;
-    all within the limits."""
-    q = robot.physical_vector({k: float(v) for k, v in positions.items()})
-    outside = (q < robot.lower) | (q > robot.upper)
-    if np.any(outside):
-        j = int(np.argmax(outside))
-        given = "" if robot.joint_names[j] in positions else " (its home position)"
-        raise ConfigError(f"{path}: initial_state.joint_positions: {robot.joint_names[j]} at "
-                          f"{q[j]:.4f} rad{given} is outside its limits [{robot.lower[j]:.4f}, "
-                          f"{robot.upper[j]:.4f}]")
-    return q
-
-
-def _check_occupancy(path: Path, base: str, ee: str, latches: dict[str, Latch]) -> None:
-    """No support holds two things: the grounded end effector and the objects."""
-    taken: dict[str, str] = {base: ee}
-    for object_id, latch in latches.items():
-        if latch.support in taken:
-            raise ConfigError(f"{path}: objects: {object_id} is latched to {latch.support}, "
-                              f"which {taken[latch.support]} already occupies")
-        taken[latch.support] = object_id
-
-
-def _pose(section: Section | None) -> pin.SE3:
-    if section is None:
-        return pin.SE3.Identity()
-    result = pose(section.vector("xyz", 3, (0.0, 0.0, 0.0)),
-                  section.vector("rpy", 3, (0.0, 0.0, 0.0)))
-    section.done()
-    return result
-
-
-def _shape(section: Section) -> Shape:
-    kinds = [k for k in ("box", "cylinder", "sphere") if section.has(k)]
-    if len(kinds) != 1:
-        section.fail("must give exactly one of box: [lx, ly, lz], cylinder: [radius, length], "
-                     "sphere: [radius]")
-    kind = kinds[0]
-    dims = section.vector(kind, {"box": 3, "cylinder": 2, "sphere": 1}[kind])
-    if min(dims) <= 0:
-        section.fail(f"dimensions must be > 0, not {list(dims)}", kind)
-    section.done()
-    return Shape(kind, dims)
-
-
-def solid_inertia(shape: Shape, mass: float) -> np.ndarray:
-    """Inertia about the centre of a uniform solid, kg m^2."""
-    if shape.kind == "box":
-        lx, ly, lz = shape.dims
-        return np.diag([ly * ly + lz * lz, lx * lx + lz * lz, lx * lx + ly * ly]) * mass / 12
-    if shape.kind == "cylinder":
-        r, h = shape.dims
-        side = mass * (3 * r * r + h * h) / 12
-        return np.diag([side, side, mass * r * r / 2])
-    return np.eye(3) * 0.4 * mass * shape.dims[0] ** 2

@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.model.robot import RootedModel
 from locoman_planner.motion.ik import IkOptions, solve_ik
 

@@ -9,8 +9,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.state import ContactState
 from locoman_planner.motion.context import StateContext
 from locoman_planner.motion.loads import SLOWDOWNS, Loads, loads_and_scale
 from locoman_planner.motion.path_request import PathOptions

@@ -11,10 +11,10 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.scene_data import Scene
-from locoman_planner.model.spatial import ROTATION_INDICES
-from locoman_planner.model.state import ContactState
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Scene
+from locoman_common.spatial import ROTATION_INDICES
+from locoman_common.state import ContactState
 from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.context import StateContext, state_key
 from locoman_planner.motion.ik import latched_ready_target, least_loaded, solve_ik

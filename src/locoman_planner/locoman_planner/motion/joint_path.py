@@ -25,7 +25,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 
 ou.setLogLevel(ou.LOG_ERROR)
 _OMPL_LOCK = threading.Lock()

@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.report import bag_cdr, bag_schemas
 from locoman_planner.report.bag_scene import scene_markers
 from locoman_planner.report.bag_tf import Edge, TfTree, TreeError, build_tree

@@ -10,14 +10,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from locoman_planner.model.spatial import mating_frame
+from locoman_common.spatial import mating_frame
 from locoman_planner.report.bag_tf import object_frame
 from locoman_planner.report.timeline import pose7
 from locoman_planner.report.data import MARK_RADIUS
 
 if TYPE_CHECKING:
-    from locoman_planner.model.scene import Scene, Support
-    from locoman_planner.model.urdf import Shape
+    from locoman_common.scene import Scene, Support
+    from locoman_common.urdf import Shape
 
 CUBE, SPHERE, CYLINDER, TEXT_VIEW_FACING = 1, 2, 3, 9
 

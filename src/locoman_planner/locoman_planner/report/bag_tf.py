@@ -19,7 +19,7 @@ import numpy as np
 from locoman_planner.report.timeline import pose7
 
 if TYPE_CHECKING:
-    from locoman_planner.model.urdf import RobotTree
+    from locoman_common.urdf import RobotTree
     from locoman_planner.report.timeline import Timeline
 
 GROUNDED_SI = "grounded_si"

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from locoman_planner.model.spatial import mating_frame
+from locoman_common.spatial import mating_frame
 from locoman_planner.report.timeline import Timeline, seconds_of
 
 KIND_NAMES = {1: "transfer", 2: "approach", 3: "retreat", 4: "latch", 5: "unlatch"}

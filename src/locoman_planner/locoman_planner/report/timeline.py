@@ -28,12 +28,12 @@ import pinocchio as pin
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import (ReplayError, SampleState, object_latches_of,
                                             replay_states)
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.config import ConfigError, read_text, yaml_problem
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.config import ConfigError, read_text, yaml_problem
 from locoman_planner.model.dynamics import GroundedDynamics
-from locoman_planner.model.scene import Scene
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import build_contact_state, held_object_poses
+from locoman_common.scene import Scene
+from locoman_common.spatial import mating_frame
+from locoman_common.state import build_contact_state, held_object_poses
 
 MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
 

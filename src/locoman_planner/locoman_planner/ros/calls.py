@@ -14,7 +14,7 @@ from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 
 # Seconds a server may be missing from the ROS graph before a client stops waiting for it:
 # longer than a discovery hiccup on a loaded machine, short enough for a person waiting.

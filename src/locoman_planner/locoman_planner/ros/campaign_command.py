@@ -19,15 +19,15 @@ import sys
 import time
 from pathlib import Path
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.execution.campaign import (COMPLETED, FAILED, STOPPED, Campaign,
                                                 CampaignLog, CampaignLogError, TaskRecord,
                                                 last_world, load_campaign, resume_point,
                                                 summary_table)
-from locoman_planner.model.config import ConfigError
+from locoman_common.config import ConfigError
 from locoman_planner.ros.campaign_progress import ProgressBars, record_line
 from locoman_planner.ros.cli import Terminated
-from locoman_planner.ros.durations import seconds
+from locoman_common.ros.durations import seconds
 
 # Exit codes: as `locoman plan`'s (ros/cli.py), for a campaign.
 DONE, TASK_FAILED, BAD_INPUT, NO_SERVER, INTERRUPTED, TERMINATED = 0, 1, 2, 3, 130, 143

@@ -26,8 +26,8 @@ import signal
 import sys
 from dataclasses import dataclass
 
-from locoman_planner.errors import ErrorCode
-from locoman_planner.ros.runtime import DEFAULT_NAMESPACE
+from locoman_common.errors import ErrorCode
+from locoman_common.ros.runtime import DEFAULT_NAMESPACE
 
 # Exit codes, distinct so that scripts can tell what happened.
 PLANNED = 0       # plan found (status: every endpoint answered; scene: done)
@@ -187,7 +187,7 @@ def _parser() -> argparse.ArgumentParser:
 def scene_command(args) -> int:
     """Offline: load a scene, print its summary (with the pose asked for, if any), and draw
     it when asked."""
-    from locoman_planner.model.config import ConfigError
+    from locoman_common.config import ConfigError
     from locoman_planner.model.scene import load_scene, start_problem
     from locoman_planner.view import RobotPose, describe_scene, render_png
 
@@ -282,7 +282,7 @@ def build_goal(args):
     import yaml
     from locoman_msgs.action import PlanTask
 
-    from locoman_planner.model.config import read_text, yaml_problem
+    from locoman_common.config import read_text, yaml_problem
     from locoman_planner.ros.fields import set_fields
 
     goal = PlanTask.Goal()
@@ -393,7 +393,7 @@ def save_plan(data, path: str) -> tuple[str, str]:
 
 def describe_result(result, planning_seconds: float) -> str:
     """A plan's summary: steps, latch commands, cost, torque ratio, timings."""
-    from locoman_planner.ros.durations import seconds
+    from locoman_common.ros.durations import seconds
 
     code = ErrorCode(result.error_code).name if result.error_code in set(ErrorCode) else \
         str(result.error_code)

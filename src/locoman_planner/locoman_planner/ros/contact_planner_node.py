@@ -39,17 +39,17 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
 from locoman_planner.contact.locomotion import LocomotionOptions
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
 from locoman_planner.ros.conversions import (fill_scene_response, graph_msg, plan_msg,
                                              task_goal_from_msg)
-from locoman_planner.ros.parameters import (ConfigurationError, apply_parameter_changes,
-                                            declare_float, declare_int, declare_string,
-                                            load_scene_parameter)
-from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
+from locoman_common.ros.parameters import (ConfigurationError, apply_parameter_changes,
+                                           declare_float, declare_int, declare_string,
+                                           load_scene_parameter)
+from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 
 
 # s to wait for the validator's service to be discovered before a goal with validate fails.

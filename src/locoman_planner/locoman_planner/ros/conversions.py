@@ -18,13 +18,13 @@ from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
 from locoman_planner.contact.replay import ReplayError, object_latches_of, replay_states
 from locoman_planner.contact.task_planner import TaskGoal
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.execution.world import WorldState as CoreWorldState
-from locoman_planner.model.scene import Latch as SceneLatch
-from locoman_planner.model.scene import Scene
-from locoman_planner.model.state import ContactState as CoreContactState
-from locoman_planner.model.state import build_contact_state, held_object_poses
-from locoman_planner.ros.durations import duration_msg, seconds
+from locoman_common.scene import Latch as SceneLatch
+from locoman_common.scene import Scene
+from locoman_common.state import ContactState as CoreContactState
+from locoman_common.state import build_contact_state, held_object_poses
+from locoman_common.ros.durations import duration_msg, seconds
 from locoman_planner.motion.timing import Trajectory
 
 

@@ -11,8 +11,9 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 ParameterType, SetParametersResult)
 from rclpy.node import Node
 
-from locoman_planner.model.config import ConfigError
-from locoman_planner.model.scene import Scene, load_scene
+from locoman_common.config import ConfigError
+from locoman_common.scene import Scene
+from locoman_planner.model.scene import load_scene
 
 
 class ConfigurationError(RuntimeError):

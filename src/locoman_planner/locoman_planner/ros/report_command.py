@@ -15,7 +15,7 @@ import math
 import os
 from pathlib import Path
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.errors import ErrorCode, Outcome
 
 VALIDATOR_PARAMETERS = "config/validator.yaml"
 
@@ -54,10 +54,10 @@ def add_parsers(commands, connection) -> None:
 
 def _load(args) -> Outcome:
     """(scene, timeline) of the plan file, or why not."""
-    from locoman_planner.model.config import ConfigError
+    from locoman_common.config import ConfigError
     from locoman_planner.model.scene import load_scene
     from locoman_planner.report.timeline import Timeline, load_plan_file
-    from locoman_planner.ros.parameters import resolve_config_path
+    from locoman_common.ros.parameters import resolve_config_path
 
     plan = load_plan_file(args.plan_file)
     if not plan.ok:
@@ -228,7 +228,7 @@ def validate_offline(scene, plan: dict) -> Outcome[dict]:
     from locoman_msgs.srv import ValidatePlan
 
     from locoman_planner.ros.fields import to_data
-    from locoman_planner.ros.parameters import resolve_config_path
+    from locoman_common.ros.parameters import resolve_config_path
     from locoman_validator.node import fill_response, plan_input_from_msg
     from locoman_validator.simulate import ValidationOptions, Validator
 

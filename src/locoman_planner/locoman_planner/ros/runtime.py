@@ -30,8 +30,8 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.ros.parameters import ConfigurationError
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.ros.parameters import ConfigurationError
 
 DEFAULT_NAMESPACE = "locoman"
 

@@ -11,7 +11,7 @@ import rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from locoman_planner.ros.runtime import DEFAULT_NAMESPACE
+from locoman_common.ros.runtime import DEFAULT_NAMESPACE
 
 # Every endpoint a launch starts, relative to the nodes' namespace.
 SERVICES = {"plan_path": "locoman_msgs.srv.PlanPath",

@@ -33,7 +33,7 @@ def world_command(node, args) -> int:
     from locoman_msgs.msg import WorldState
     from locoman_msgs.srv import SetWorldState
 
-    from locoman_planner.errors import ErrorCode
+    from locoman_common.errors import ErrorCode
     from locoman_planner.report.timeline import load_data_file
     from locoman_planner.ros.calls import call_service
     from locoman_planner.ros.cli import (BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, _fail,

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.config import ConfigError, read_text
-from locoman_planner.model.spatial import pose
+from locoman_common.config import ConfigError, read_text
+from locoman_common.spatial import pose
 
 
 @dataclass(frozen=True)

@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.robot import Robot
-from locoman_planner.model.scene_data import Latch, Scene
-from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.robot import RobotDescription
+from locoman_common.scene import Latch, Scene
+from locoman_common.spatial import ROTATION_INDICES, mating_frame
 
 
 @dataclass(frozen=True)
@@ -199,7 +199,7 @@ def _based_state(scene: Scene, grounded_end_effector: str, base_support: str,
                                         placed))
 
 
-def _joint_positions(robot: Robot, joint_names: list[str], positions: list[float]
+def _joint_positions(robot: RobotDescription, joint_names: list[str], positions: list[float]
                      ) -> Outcome[np.ndarray]:
     """Every joint's position (physical order, rad) from names and values."""
     q = robot.home.copy()

@@ -1,0 +1,1 @@
+"""The ROS plumbing every locoman node shares: start-up, parameters, durations."""

@@ -1,0 +1,19 @@
+from setuptools import find_packages, setup
+
+package_name = "locoman_common"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
+        (f"share/{package_name}", ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="locoman developers",
+    maintainer_email="locoman@example.org",
+    description="Error codes, file data, contact states and ROS plumbing shared by locoman's packages.",
+    license="Apache-2.0",
+)
