@@ -9,7 +9,7 @@ intermediate free supports, each task starting from the previous one's end state
 the final place (with PRP1's place rotation index; any at the intermediate supports).
 
 "Best" is the fewest hops. A hop p -> q is possible when the planner's own base test
-(TaskPlanner._base_candidates: some grounding whose manipulator's chain reaches both; no
+(loco_manipulation.base_candidates: some grounding whose manipulator's chain reaches both; no
 IK) finds a base for the object sitting on p and placed on q. A breadth-first search over
 the supports free at the start gives the fewest hops; every shortest chain is then ranked
 (the intermediate supports nearest the straight line from pick to place first, then the
@@ -46,6 +46,7 @@ sys.path.insert(0, str(HERE))
 from tasks import TASKS, goal_of, scene_file  # noqa: E402
 from validation import as_input  # noqa: E402
 
+from locoman_planner.contact.loco_manipulation import base_candidates  # noqa: E402
 from locoman_planner.contact.manipulation import Task  # noqa: E402
 from locoman_planner.contact.plan import TaskPlan  # noqa: E402
 from locoman_planner.contact.progress import Progress  # noqa: E402
@@ -89,11 +90,11 @@ class Hops:
                                                          self.latch.rotation_index)
             goal = copy.copy(self.template)
             goal.start, goal.place_support = state, q
-            # _base_candidates weighs c_l by w_locomotion: the planner's default, as
+            # base_candidates weighs c_l by w_locomotion: the planner's default, as
             # check_goal would fill it in.
             goal.w_locomotion = goal.w_locomotion or self.planner.options.w_locomotion
             task = Task(self.object_id, q, goal.grasp_interface, 0, goal.end_effector)
-            self.memo[p, q] = bool(self.planner._base_candidates(goal, task))
+            self.memo[p, q] = bool(base_candidates(self.planner.scene, goal, task))
         return self.memo[p, q]
 
 

@@ -7,6 +7,7 @@ import pytest
 from ros_harness import ROOT
 from validator_plans import as_input
 
+from locoman_planner.contact.loco_manipulation import base_candidates
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
@@ -62,6 +63,6 @@ def test_the_base_search_costs_few_of_its_groundings_by_ik(torso_after_a_walk):
     search ran IK for all of them (4 tip rotation indices each)."""
     planner, goal, progress, _ = torso_after_a_walk
     task = Task(goal.object_id, goal.place_support, end_effector=goal.end_effector)
-    groundings = len(planner._base_candidates(goal, task))
+    groundings = len(base_candidates(planner.scene, goal, task))
     assert groundings > 200  # 91 supports, 2 arms, 4 rotation indices, within reach
     assert progress.candidates_evaluated < groundings * 4 / 3

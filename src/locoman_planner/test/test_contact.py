@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from locoman_planner.contact.loco_manipulation import c_l
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
@@ -30,8 +31,8 @@ def test_relocation_cost_of_eq_2_by_hand(planner, wm_scene):
     goal = planner.check_goal(TaskGoal(3, ContactState.initial(wm_scene), object_id="module_4",
                                        place_support="client/c1")).value
     b_start = wm_scene.supports["servicer/s1"].pose.translation
-    c_l = planner._c_l(goal, Task("module_4", "client/c1"), "servicer/s3", b_start)
-    assert c_l == pytest.approx(0.4 / np.sqrt(1 + 0.1375 ** 2), rel=1e-12)
+    cost = c_l(wm_scene, goal, Task("module_4", "client/c1"), "servicer/s3", b_start)
+    assert cost == pytest.approx(0.4 / np.sqrt(1 + 0.1375 ** 2), rel=1e-12)
 
 
 def test_locomotion_cost_is_the_papers_sum(planner, wm_scene):
@@ -339,7 +340,7 @@ def test_a_motion_that_drags_a_latched_end_effector_is_refused(mar_scene):
     pick = planner.paths.plan(PathRequest(walked, goal_interface="tile_19/grasp",
                                           moving_end_effector="torso_ee", seed=1))
     assert pick.ok, pick.message
-    builder = planner._builder(walked)
+    builder = planner.services().builder(walked)
     with pytest.raises(ValueError, match="closed chain"):
         builder.motion(pick.value, 2, 0, "ee_r")
     robot = mar_scene.robot

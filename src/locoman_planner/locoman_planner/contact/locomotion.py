@@ -36,17 +36,17 @@ from __future__ import annotations
 import dataclasses
 import heapq
 import itertools
-import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from locoman_planner.contact.graph import FAILED, NO_IK, NOT_TRIED, PLANNED, SearchGraph
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.seeds import seed_for
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
-from locoman_planner.contact.progress import Progress
 
 
 @dataclass
@@ -100,12 +100,28 @@ class WalkStep:
     cost: float
 
 
+@dataclass(frozen=True)
+class _Edge:
+    """A step not planned yet: the free end effector of the entry's node onto ``support``
+    with ``rotation_index`` (0 = the one needing least torque). ``c_v`` is its vertex cost,
+    ``h`` the heuristic after it (w_vertex times the lower bound of the c_v still to pay
+    from ``support``); ``bounded`` once IK has bounded its c_e (``PathPlanner.rest_bound``)."""
+    support: str
+    c_v: float
+    rotation_index: int
+    bounded: bool
+    h: float
+
+
 @dataclass(order=True)
 class _Entry:
+    """An entry of the search's queue, in the order of ``key``, then of ``tie`` (the order
+    pushed): ``node`` with its cost known, to expand (``edge`` None), or a step from it
+    (``edge``) not planned yet."""
     key: float  # the order: known cost + search_weight * the lower bound of the rest
     tie: int
-    node: object = field(compare=False)
-    edge: tuple | None = field(compare=False, default=None)  # lazy: (support,) to try
+    node: _Node = field(compare=False)
+    edge: _Edge | None = field(compare=False, default=None)
     bound: float = field(compare=False, default=0.0)  # a lower bound of the cost under it
 
 
@@ -146,11 +162,6 @@ def _remaining_c_v(reach: float):
     return bound
 
 
-def seed_for(seed: int, *parts: str) -> int:
-    """A seed of its own for each sub-problem, the same in every run (not Python's hash)."""
-    return zlib.crc32(":".join([str(seed), *parts]).encode()) & 0x7FFFFFFF
-
-
 class LocomotionPlanner:
     """One search at a time. ``step_cache``, shared by the searches of one goal, keeps the
     outcome of every step planned with its full time budget: a step from the same state
@@ -187,7 +198,6 @@ class LocomotionPlanner:
         given, with one of those (end effector, rotation index) pairs. ``other_support``:
         where the free end effector is latched at the start ("" = nowhere). ``graph``, when
         given, records the states reached and the steps tried (contact/graph.py)."""
-        scene = self.scene
         walkers = self._walkers()
         if len(walkers) < 2:
             carrying = (f" while {self.carrying} holds an object (it cannot walk, and no other "
@@ -195,172 +205,17 @@ class LocomotionPlanner:
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
                                    f"{self.robot.name} has fewer than two end effectors to walk "
                                    f"on{carrying}.")
-        goal_position = scene.supports[target].pose.translation
-
-        def acceptable(ee: str, r: int) -> bool:
-            if groundings is not None:
-                return (ee, r) in groundings
-            return ((not target_end_effector or ee == target_end_effector)
-                    and (not target_rotation_index or r == target_rotation_index))
-
-        def is_goal(node: _Node) -> bool:
-            s = node.state
-            return s.base_support == target and acceptable(s.grounded_end_effector,
-                                                           s.base_rotation_index)
-
-        def final_indices(ee: str) -> list[int]:
-            """The rotation indices worth trying on the target for ``ee`` (0 = any)."""
-            if groundings is not None:
-                return sorted(r for e, r in groundings if e == ee)
-            if target_end_effector and ee != target_end_effector:
-                return []
-            return [target_rotation_index]
-
+        goal = _Target(target, target_rotation_index, target_end_effector, groundings)
         other = next(e for e in walkers if e != start.grounded_end_effector)
         root = _Node(start, other, other_support, other_rotation_index, 0.0)
         if graph is not None:
             root.index = graph.node(start.grounded_end_effector, start.base_support,
                                     start.base_rotation_index, 0.0, start=True)
-        if is_goal(root):
+        if goal.reached(root):
             return Outcome.success(LocomotionResult([], start, 0.0, 1))
         if groundings is not None and not groundings:
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE, f"No way to stand on {target}.")
-        counter = itertools.count()
-        queue: list[_Entry] = []
-        closed: set[tuple[str, str]] = set()
-        graph_nodes = 1
-        reach = {ee: chain_reach(self.robot.rooted(ee), self.robot.end_effectors[o].interface_link)
-                 for ee in walkers for o in walkers if o != ee}
-        to_go = _remaining_c_v(max(reach.values()))
-
-        def done(outcome: Outcome) -> Outcome:
-            """``outcome``, once the steps left in the queue are recorded as not tried."""
-            if graph is not None:
-                for entry in queue:
-                    if entry.edge is not None:
-                        node, (support_id, _, r, _, h) = entry.node, entry.edge
-                        graph.edge(node.index, node.other, support_id, r, NOT_TRIED,
-                                   entry.bound - node.cost - h)
-            return outcome
-
-        def expand(node: _Node) -> None:
-            closed.add((node.state.grounded_end_effector, node.state.base_support))
-            if graph is not None:
-                graph.expanded(node.index)
-            progress.nodes_expanded += 1
-            base = scene.supports[node.state.base_support].pose.translation
-            base_distance = float(np.linalg.norm(base - goal_position))
-            grounded = node.state.grounded_end_effector
-            context = self.paths.context(node.state)
-            at_rest = context.static_loads(context.rooted.to_model(node.state.q)).torque
-            for support in scene.supports.values():
-                if support.id in (node.state.base_support, node.other_support):
-                    continue
-                if node.state.occupant(support.id):
-                    continue
-                if (node.other, support.id) in closed:
-                    continue
-                distance = float(np.linalg.norm(support.pose.translation - base))
-                if distance > reach[grounded] + 1e-9:
-                    continue
-                left = float(np.linalg.norm(support.pose.translation - goal_position))
-                c_v = left / max(base_distance, 1e-9)
-                h = self.options.w_vertex * to_go(left)
-                # The edge cost is not known yet; holding still before the step is a part of
-                # it, the same for every step from this node.
-                rest = self.options.w_vertex * c_v + self.options.w_edge * at_rest + h
-                # Onto the target, only the groundings that end the walk; elsewhere, the
-                # rotation index that needs the least torque (0).
-                for r in final_indices(node.other) if support.id == target else [0]:
-                    heapq.heappush(queue, _Entry(node.cost + weight * rest, next(counter), node,
-                                                 (support.id, c_v, r, False, h),
-                                                 node.cost + rest))
-
-        options = self.options
-        weight = options.search_weight
-        pruned = 0  # nodes not expanded because their cost passed max_branch_cost
-        best: _Node | None = None  # the cheapest goal node reached so far
-        expand(root)
-        while queue:
-            if best is not None and progress.done_improving() \
-                    and progress.stopped().code != ErrorCode.CANCELED:
-                return done(Outcome.success(self._result(best, graph_nodes)))  # the best found
-            if progress.should_stop():
-                return done(progress.stopped())
-            entry = heapq.heappop(queue)
-            if best is not None and entry.key * (1.0 + options.optimality_gap) \
-                    >= best.cost * weight:
-                return done(Outcome.success(self._result(best, graph_nodes)))
-            if entry.edge is None:  # a node whose edge is known: expand it
-                node = entry.node
-                if is_goal(node):
-                    continue  # kept in ``best`` when it was reached
-                key = (node.state.grounded_end_effector, node.state.base_support)
-                if key in closed:
-                    continue
-                if options.max_branch_cost and node.cost > options.max_branch_cost:
-                    pruned += 1
-                    continue
-                expand(node)
-                continue
-            parent, (support_id, c_v, r, bounded, h) = entry.node, entry.edge
-            if (parent.other, support_id) in closed:
-                continue
-            if not bounded:
-                # First a lower bound from IK alone: a step with no goal configuration is
-                # dropped, and one whose bound is worse waits for the better ones.
-                bound = self._bound(parent, support_id, r, seed, progress)
-                if bound is None and graph is not None:
-                    graph.edge(parent.index, parent.other, support_id, r, NO_IK, 0.0)
-                if bound is not None:
-                    rest = self.options.w_vertex * c_v + self.options.w_edge * bound + h
-                    heapq.heappush(queue, _Entry(parent.cost + weight * rest, next(counter),
-                                                 parent, (support_id, c_v, r, True, h),
-                                                 parent.cost + rest))
-                continue
-            child = self._step(parent, support_id, c_v, r, seed, progress)
-            progress.candidates_evaluated += 1
-            if child is None:
-                if graph is not None:
-                    graph.edge(parent.index, parent.other, support_id, r, FAILED,
-                               entry.bound - parent.cost - h)
-                continue
-            graph_nodes += 1
-            if graph is not None:
-                s = child.state
-                child.index = graph.node(s.grounded_end_effector, s.base_support,
-                                         s.base_rotation_index, child.cost)
-                graph.edge(parent.index, parent.other, support_id, s.base_rotation_index,
-                           PLANNED, child.cost - parent.cost, child.index)
-            progress.best_cost = child.cost if not progress.best_cost else min(progress.best_cost, child.cost)
-            if is_goal(child) and (best is None or child.cost < best.cost):
-                best = child
-            heapq.heappush(queue, _Entry(child.cost + weight * h, next(counter), child,
-                                         bound=child.cost + h))
-            if options.max_nodes and graph_nodes >= options.max_nodes and queue:
-                if best is not None:
-                    return done(Outcome.success(self._result(best, graph_nodes)))
-                return done(Outcome.failure(
-                    ErrorCode.TIMED_OUT,
-                    f"The locomotion search stopped on its limit max_nodes ({options.max_nodes} "
-                    f"states reached) before reaching {target}: no plan was found within that "
-                    "budget. Raise max_nodes (0 = no limit)."))
-        if best is not None:
-            return done(Outcome.success(self._result(best, graph_nodes)))
-        if pruned:
-            return done(Outcome.failure(
-                ErrorCode.TIMED_OUT,
-                f"The locomotion search stopped on its limit max_branch_cost "
-                f"({options.max_branch_cost:g}) before reaching {target}: {pruned} states "
-                "cost more and were not explored, so no plan was found within that budget. "
-                "Raise max_branch_cost (0 = no limit)."))
-        return done(Outcome.failure(
-            ErrorCode.NO_CONTACT_SEQUENCE,
-            f"No sequence of steps reaches {target}"
-            + (f" with {target_end_effector}" if target_end_effector else "")
-            + (f" at rotation index {target_rotation_index}" if target_rotation_index else "")
-            + f" within the torque, SI-load and collision constraints ({graph_nodes} states "
-            "explored, every one reachable)."))
+        return _Search(self, goal, walkers, seed, progress, graph).run(root)
 
     def _request(self, parent: _Node, support_id: str, r: int, seed: int,
                  progress: Progress) -> PathRequest:
@@ -408,15 +263,231 @@ class LocomotionPlanner:
                                   base_rotation_index=planned.goal_rotation_index,
                                   q=planned.trajectory.q[-1].copy())
         step = WalkStep(state.grounded_end_effector, moving, parent.other_support,
-                    parent.other_rotation_index, support_id, planned.goal_rotation_index,
-                    planned, self.options.w_vertex * c_v + self.options.w_edge * edge)
+                        parent.other_rotation_index, support_id, planned.goal_rotation_index,
+                        planned, self.options.w_vertex * c_v + self.options.w_edge * edge)
         return _Node(end, state.grounded_end_effector, state.base_support,
                      state.base_rotation_index, cost, parent, step)
 
-    @staticmethod
-    def _result(node: _Node, graph_nodes: int) -> LocomotionResult:
-        steps, cursor = [], node
-        while cursor.step is not None:
-            steps.append(cursor.step)
-            cursor = cursor.parent
-        return LocomotionResult(list(reversed(steps)), node.state, node.cost, graph_nodes)
+
+@dataclass(frozen=True)
+class _Target:
+    """Where a walk ends: ``end_effector`` ("" = any) latched on ``support`` with
+    ``rotation_index`` (0 = any), or, when ``groundings`` is given, with one of those
+    (end effector, rotation index) pairs."""
+    support: str
+    rotation_index: int
+    end_effector: str
+    groundings: set[tuple[str, int]] | None
+
+    def acceptable(self, ee: str, r: int) -> bool:
+        if self.groundings is not None:
+            return (ee, r) in self.groundings
+        return ((not self.end_effector or ee == self.end_effector)
+                and (not self.rotation_index or r == self.rotation_index))
+
+    def reached(self, node: _Node) -> bool:
+        s = node.state
+        return s.base_support == self.support and self.acceptable(s.grounded_end_effector,
+                                                                   s.base_rotation_index)
+
+    def final_indices(self, ee: str) -> list[int]:
+        """The rotation indices worth trying on the target for ``ee`` (0 = any)."""
+        if self.groundings is not None:
+            return sorted(r for e, r in self.groundings if e == ee)
+        if self.end_effector and ee != self.end_effector:
+            return []
+        return [self.rotation_index]
+
+
+class _Search:
+    """One best-first search of ``LocomotionPlanner.plan``: its queue, the states expanded
+    (``closed``: (grounded end effector, support)) and the cheapest walk to the target found
+    (``best``)."""
+
+    def __init__(self, planner: LocomotionPlanner, target: _Target, walkers: list[str],
+                 seed: int, progress: Progress, graph: SearchGraph | None) -> None:
+        self.planner, self.target, self.seed = planner, target, seed
+        self.progress, self.graph = progress, graph
+        self.scene, self.options = planner.scene, planner.options
+        self.weight = planner.options.search_weight
+        self.goal_position = self.scene.supports[target.support].pose.translation
+        self.counter = itertools.count()
+        self.queue: list[_Entry] = []
+        self.closed: set[tuple[str, str]] = set()
+        self.graph_nodes = 1
+        robot = planner.robot
+        self.reach = {ee: chain_reach(robot.rooted(ee), robot.end_effectors[o].interface_link)
+                      for ee in walkers for o in walkers if o != ee}
+        self.to_go = _remaining_c_v(max(self.reach.values()))
+        self.pruned = 0  # nodes not expanded because their cost passed max_branch_cost
+        self.best: _Node | None = None  # the cheapest goal node reached so far
+
+    def run(self, root: _Node) -> Outcome[LocomotionResult]:
+        """The walk from ``root``: the best found once nothing left can beat it (by more
+        than the optimality gap), or when time or ``max_nodes`` runs out; else why none."""
+        progress, options = self.progress, self.options
+        self.expand(root)
+        while self.queue:
+            if self.best is not None and progress.done_improving() \
+                    and progress.stopped().code != ErrorCode.CANCELED:
+                return self.done(Outcome.success(_walk_of(self.best, self.graph_nodes)))
+            if progress.should_stop():
+                return self.done(progress.stopped())
+            entry = heapq.heappop(self.queue)
+            if self.best is not None and entry.key * (1.0 + options.optimality_gap) \
+                    >= self.best.cost * self.weight:
+                return self.done(Outcome.success(_walk_of(self.best, self.graph_nodes)))
+            if entry.edge is None:
+                self.expand_known(entry.node)
+            elif (entry.node.other, entry.edge.support) in self.closed:
+                continue
+            elif not entry.edge.bounded:
+                self.bound(entry)
+            elif self.plan_step(entry) and options.max_nodes \
+                    and self.graph_nodes >= options.max_nodes and self.queue:
+                return self.done(self.out_of_nodes())
+        return self.done(self.no_walk())
+
+    def done(self, outcome: Outcome) -> Outcome:
+        """``outcome``, once the steps left in the queue are recorded as not tried."""
+        if self.graph is not None:
+            for entry in self.queue:
+                if entry.edge is not None:
+                    node, edge = entry.node, entry.edge
+                    self.graph.edge(node.index, node.other, edge.support, edge.rotation_index,
+                                    NOT_TRIED, entry.bound - node.cost - edge.h)
+        return outcome
+
+    def expand_known(self, node: _Node) -> None:
+        """Expand a node whose cost is known, unless it is the target (kept in ``best``
+        when it was reached), expanded already, or beyond ``max_branch_cost``."""
+        if self.target.reached(node):
+            return
+        if (node.state.grounded_end_effector, node.state.base_support) in self.closed:
+            return
+        if self.options.max_branch_cost and node.cost > self.options.max_branch_cost:
+            self.pruned += 1
+            return
+        self.expand(node)
+
+    def expand(self, node: _Node) -> None:
+        """Queue every step from ``node`` that passes the reach test, keyed by its lower
+        bound: c_e bounded by holding still before it."""
+        self.closed.add((node.state.grounded_end_effector, node.state.base_support))
+        if self.graph is not None:
+            self.graph.expanded(node.index)
+        self.progress.nodes_expanded += 1
+        scene, options = self.scene, self.options
+        base = scene.supports[node.state.base_support].pose.translation
+        base_distance = float(np.linalg.norm(base - self.goal_position))
+        grounded = node.state.grounded_end_effector
+        context = self.planner.paths.context(node.state)
+        at_rest = context.static_loads(context.rooted.to_model(node.state.q)).torque
+        for support in scene.supports.values():
+            if support.id in (node.state.base_support, node.other_support):
+                continue
+            if node.state.occupant(support.id):
+                continue
+            if (node.other, support.id) in self.closed:
+                continue
+            distance = float(np.linalg.norm(support.pose.translation - base))
+            if distance > self.reach[grounded] + 1e-9:
+                continue
+            left = float(np.linalg.norm(support.pose.translation - self.goal_position))
+            c_v = left / max(base_distance, 1e-9)
+            h = options.w_vertex * self.to_go(left)
+            # The edge cost is not known yet; holding still before the step is a part of
+            # it, the same for every step from this node.
+            rest = options.w_vertex * c_v + options.w_edge * at_rest + h
+            # Onto the target, only the groundings that end the walk; elsewhere, the
+            # rotation index that needs the least torque (0).
+            indices = self.target.final_indices(node.other) \
+                if support.id == self.target.support else [0]
+            for r in indices:
+                heapq.heappush(self.queue, _Entry(node.cost + self.weight * rest,
+                                                  next(self.counter), node,
+                                                  _Edge(support.id, c_v, r, False, h),
+                                                  node.cost + rest))
+
+    def bound(self, entry: _Entry) -> None:
+        """First a lower bound from IK alone: a step with no goal configuration is dropped,
+        and one whose bound is worse waits for the better ones."""
+        parent, edge = entry.node, entry.edge
+        bound = self.planner._bound(parent, edge.support, edge.rotation_index, self.seed,
+                                    self.progress)
+        if bound is None:
+            if self.graph is not None:
+                self.graph.edge(parent.index, parent.other, edge.support, edge.rotation_index,
+                                NO_IK, 0.0)
+            return
+        options = self.options
+        rest = options.w_vertex * edge.c_v + options.w_edge * bound + edge.h
+        heapq.heappush(self.queue, _Entry(parent.cost + self.weight * rest, next(self.counter),
+                                          parent, dataclasses.replace(edge, bounded=True),
+                                          parent.cost + rest))
+
+    def plan_step(self, entry: _Entry) -> bool:
+        """Plan the step's motion; its node, if it has one, goes into the queue with its
+        true cost (True)."""
+        parent, edge, graph, progress = entry.node, entry.edge, self.graph, self.progress
+        child = self.planner._step(parent, edge.support, edge.c_v, edge.rotation_index,
+                                   self.seed, progress)
+        progress.candidates_evaluated += 1
+        if child is None:
+            if graph is not None:
+                graph.edge(parent.index, parent.other, edge.support, edge.rotation_index, FAILED,
+                           entry.bound - parent.cost - edge.h)
+            return False
+        self.graph_nodes += 1
+        if graph is not None:
+            s = child.state
+            child.index = graph.node(s.grounded_end_effector, s.base_support,
+                                     s.base_rotation_index, child.cost)
+            graph.edge(parent.index, parent.other, edge.support, s.base_rotation_index,
+                       PLANNED, child.cost - parent.cost, child.index)
+        progress.best_cost = child.cost if not progress.best_cost \
+            else min(progress.best_cost, child.cost)
+        if self.target.reached(child) and (self.best is None or child.cost < self.best.cost):
+            self.best = child
+        heapq.heappush(self.queue, _Entry(child.cost + self.weight * edge.h, next(self.counter),
+                                          child, bound=child.cost + edge.h))
+        return True
+
+    def out_of_nodes(self) -> Outcome[LocomotionResult]:
+        """The best walk found once ``max_nodes`` states are reached, or TIMED_OUT."""
+        if self.best is not None:
+            return Outcome.success(_walk_of(self.best, self.graph_nodes))
+        return Outcome.failure(
+            ErrorCode.TIMED_OUT,
+            f"The locomotion search stopped on its limit max_nodes ({self.options.max_nodes} "
+            f"states reached) before reaching {self.target.support}: no plan was found within "
+            "that budget. Raise max_nodes (0 = no limit).")
+
+    def no_walk(self) -> Outcome[LocomotionResult]:
+        """The answer once the queue is empty: the best walk found, or why there is none."""
+        target = self.target
+        if self.best is not None:
+            return Outcome.success(_walk_of(self.best, self.graph_nodes))
+        if self.pruned:
+            return Outcome.failure(
+                ErrorCode.TIMED_OUT,
+                f"The locomotion search stopped on its limit max_branch_cost "
+                f"({self.options.max_branch_cost:g}) before reaching {target.support}: "
+                f"{self.pruned} states cost more and were not explored, so no plan was found "
+                "within that budget. Raise max_branch_cost (0 = no limit).")
+        return Outcome.failure(
+            ErrorCode.NO_CONTACT_SEQUENCE,
+            f"No sequence of steps reaches {target.support}"
+            + (f" with {target.end_effector}" if target.end_effector else "")
+            + (f" at rotation index {target.rotation_index}" if target.rotation_index else "")
+            + f" within the torque, SI-load and collision constraints ({self.graph_nodes} "
+            "states explored, every one reachable).")
+
+
+def _walk_of(node: _Node, graph_nodes: int) -> LocomotionResult:
+    """The walk that ends at ``node``, from the search's root."""
+    steps, cursor = [], node
+    while cursor.step is not None:
+        steps.append(cursor.step)
+        cursor = cursor.parent
+    return LocomotionResult(list(reversed(steps)), node.state, node.cost, graph_nodes)

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.seeds import seed_for
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.collision import object_collides
 from locoman_planner.model.scene import Latch
@@ -24,8 +26,6 @@ from locoman_planner.model.state import ContactState, Grasp
 from locoman_planner.motion.ik import (kinetostatic_key, latched_ready_target, least_loaded,
                                        solve_ik)
 from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
-from locoman_planner.contact.locomotion import seed_for
-from locoman_planner.contact.progress import Progress
 
 
 @dataclass(frozen=True)

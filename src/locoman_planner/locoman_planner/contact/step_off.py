@@ -18,51 +18,50 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
-from locoman_planner.contact.latches import release_latches
-from locoman_planner.contact.locomotion import LocomotionResult, WalkStep, seed_for
-from locoman_planner.contact.plan import LOCOMOTION, concatenated
+from locoman_planner.contact.goal import TaskGoal, TaskResult
+from locoman_planner.contact.locomotion import LocomotionResult, WalkStep
+from locoman_planner.contact.plan import LOCOMOTION
 from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.seeds import seed_for
+from locoman_planner.contact.services import KindPlan, Services, add_releases, add_walk, joined
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.state import ContactState
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathRequest
 
 
-def plan_from_carrying_base(planner, goal, progress: Progress) -> Outcome:
-    """Outcome[TaskResult] of a paper task (``goal``, checked) whose start stands on a
-    carrying base: a step off it onto an arm, then the task."""
-    stepped = _step_off(planner, goal, progress)
+def plan_from_carrying_base(services: Services, goal: TaskGoal, progress: Progress,
+                            plan_again: Callable[[TaskGoal, Progress], Outcome[TaskResult]]
+                            ) -> Outcome[TaskResult]:
+    """The plan of a paper task (``goal``, checked) whose start stands on a carrying base:
+    a step off it onto an arm, then the task from there, planned by ``plan_again`` as a
+    goal of its own (TaskPlanner.plan)."""
+    stepped = _step_off(services, goal, progress)
     if not stepped.ok:
         return stepped
     prefix, end = stepped.value
-    rest = planner.plan(dataclasses.replace(goal, start=end), progress)
+    rest = plan_again(dataclasses.replace(goal, start=end), progress)
     if not rest.ok:
         return rest
-    return _after(prefix, rest)
+    return joined(prefix, rest)
 
 
-def _after(prefix, rest: Outcome) -> Outcome:
-    """``rest`` (an Outcome[TaskResult]) with ``prefix`` (a TaskPlan) before each plan."""
-    result = rest.value
-    return Outcome(rest.code, rest.message, dataclasses.replace(
-        result, plan=concatenated(prefix, result.plan),
-        alternatives=[concatenated(prefix, p) for p in result.alternatives],
-        graph_nodes=result.graph_nodes + 1))
-
-
-def _step(planner, goal, state, moving: str, support: str, tag: str, progress: Progress):
+def _step(services: Services, goal: TaskGoal, state: ContactState, moving: str, support: str,
+          tag: str, progress: Progress):
     """(releases, the motion, the state after it, its c_e): ``moving`` onto ``support`` from
     ``state``, once what the motion would drag is released; or why not."""
-    paths = planner.paths
-    freed = release_latches(paths, state, moving)
+    paths = services.paths
+    freed = services.freed(state, moving)
     if not freed.ok:
         return freed
     state, releases = freed.value
     path = paths.plan(PathRequest(
         state, goal_interface=support, moving_end_effector=moving, cartesian_approach=True,
-        max_planning_time=min(planner._locomotion_options(goal).step_planning_time,
+        max_planning_time=min(services.locomotion_options(goal).step_planning_time,
                               progress.remaining()),
         seed=seed_for(goal.seed, tag, state.base_support, support, moving)),
         should_stop=progress.should_stop)
@@ -78,10 +77,10 @@ def _step(planner, goal, state, moving: str, support: str, tag: str, progress: P
     return Outcome.success((state, releases, planned, end, c_e))
 
 
-def _goal_point(planner, goal) -> np.ndarray:
+def _goal_point(services: Services, goal: TaskGoal) -> np.ndarray:
     """Where the task leads (world, m): its target support, or midway between the object
     and its place."""
-    scene = planner.scene
+    scene = services.scene
     if goal.target_support:
         return scene.supports[goal.target_support].pose.translation
     latch = goal.start.object_latches[goal.object_id]
@@ -89,14 +88,14 @@ def _goal_point(planner, goal) -> np.ndarray:
     return (pick + scene.supports[goal.place_support].pose.translation) / 2
 
 
-def _step_off(planner, goal, progress: Progress):
+def _step_off(services: Services, goal: TaskGoal, progress: Progress):
     """(the plan of the step, the state after it) or why no arm can step off."""
-    robot, scene, paths = planner.robot, planner.scene, planner.paths
+    robot, scene, paths = services.robot, services.scene, services.paths
     start = goal.start
     base = scene.supports[start.base_support].pose.translation
-    towards = _goal_point(planner, goal)
+    towards = _goal_point(services, goal)
     arms = [e.id for e in robot.end_effectors.values() if e.groundable]
-    options = planner._locomotion_options(goal)
+    options = services.locomotion_options(goal)
     candidates = []
     for arm in arms:
         reach = chain_reach(robot.rooted(start.grounded_end_effector),
@@ -113,7 +112,7 @@ def _step_off(planner, goal, progress: Progress):
         if progress.should_stop():
             return progress.stopped()
         progress.stage = "step off the torso"
-        stepped = _step(planner, goal, start, arm, support, "step off", progress)
+        stepped = _step(services, goal, start, arm, support, "step off", progress)
         if not stepped.ok:
             failures.append(stepped)
             continue
@@ -125,9 +124,9 @@ def _step_off(planner, goal, progress: Progress):
         cost = options.w_vertex * c_v + options.w_edge * c_e
         step = WalkStep(start.grounded_end_effector, arm, from_support, r_from if from_support
                         else 0, support, planned.goal_rotation_index, planned, cost)
-        builder = planner._builder(start)
-        planner._add_releases(builder, releases, LOCOMOTION, 0, start.grounded_end_effector)
-        planner._add_walk(builder, LocomotionResult([step], end, cost, 2), 0)
+        builder = services.builder(start)
+        add_releases(builder, releases, LOCOMOTION, 0, start.grounded_end_effector)
+        add_walk(builder, LocomotionResult([step], end, cost, 2), 0)
         notes = {"steps": 1, "stepped_off": start.grounded_end_effector}
         return Outcome.success((builder.build(copy.deepcopy(end), cost, notes), end))
     if not failures:
@@ -139,15 +138,16 @@ def _step_off(planner, goal, progress: Progress):
                                        f"{first.message}")
 
 
-def plan_onto_carrying_base(planner, goal, progress: Progress, plan_there) -> Outcome:
-    """Outcome[TaskResult] of a DUAL_ARM_MANIPULATION goal whose start stands on an arm:
+def plan_onto_carrying_base(services: Services, goal: TaskGoal, progress: Progress,
+                            plan_there: KindPlan) -> Outcome[TaskResult]:
+    """The plan of a DUAL_ARM_MANIPULATION goal whose start stands on an arm:
     the carrying base (the torso) steps onto a free support first, the one nearest the
     farthest of the two objects and two places (from which both arms reach them, by the
     chains' length bounds), after a walk on the arms (as LOCOMOTION) to the free support
     nearest it, if the torso does not reach it from the start base; then
     ``plan_there`` plans the goal from the torso (releasing the arm it stood on). The next
     support is tried when that fails."""
-    robot, scene = planner.robot, planner.scene
+    robot, scene = services.robot, services.scene
     start = goal.start
     arms = [e.id for e in robot.end_effectors.values() if e.groundable]
     points = []
@@ -173,20 +173,20 @@ def plan_onto_carrying_base(planner, goal, progress: Progress, plan_there) -> Ou
     for _, support, torso in candidates:
         if progress.should_stop():
             return progress.stopped()
-        reached = _onto(planner, goal, support, torso, step_cache, progress)
+        reached = _onto(services, goal, support, torso, step_cache, progress)
         if not reached.ok:
             if reached.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
                 return reached
             failures.append(reached)
             continue
         prefix, end = reached.value
-        rest = plan_there(planner, dataclasses.replace(goal, start=end), progress)
+        rest = plan_there(services, dataclasses.replace(goal, start=end), progress)
         if not rest.ok:
             if rest.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
                 return rest
             failures.append(rest)
             continue
-        return _after(prefix, rest)
+        return joined(prefix, rest)
     if not failures:
         return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
                                f"No free support lets both arms of {robot.name}, standing on "
@@ -196,15 +196,16 @@ def plan_onto_carrying_base(planner, goal, progress: Progress, plan_there) -> Ou
                                        f"task: {first.message}")
 
 
-def _onto(planner, goal, support: str, torso: str, step_cache: dict, progress: Progress):
+def _onto(services: Services, goal: TaskGoal, support: str, torso: str, step_cache: dict,
+          progress: Progress):
     """(the plan that ends with ``torso`` latched on ``support``, the state there): a walk
     on the arms first when the torso cannot reach it from the start base."""
-    robot, scene = planner.robot, planner.scene
+    robot, scene = services.robot, services.scene
     start = goal.start
     target = scene.supports[support].pose.translation
     step = {a: chain_reach(robot.rooted(a), robot.end_effectors[torso].interface_link)
             for a in (e.id for e in robot.end_effectors.values() if e.groundable)}
-    builder = planner._builder(start)
+    builder = services.builder(start)
     state, walk, cost = start, None, 0.0
     if np.linalg.norm(scene.supports[start.base_support].pose.translation - target) > \
             step[start.grounded_end_effector]:
@@ -217,23 +218,23 @@ def _onto(planner, goal, support: str, torso: str, step_cache: dict, progress: P
         if not bases:
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
                                    f"No support lets the torso reach {support}.")
-        walked = planner._walk(goal, start, bases[0][1], "", progress, step_cache)
+        walked = services.walk(goal, start, bases[0][1], "", progress, step_cache)
         if not walked.ok:
             return walked
         walk, pre_releases = walked.value
-        planner._add_releases(builder, pre_releases, LOCOMOTION, 0, start.grounded_end_effector)
-        planner._add_walk(builder, walk, 0)
+        add_releases(builder, pre_releases, LOCOMOTION, 0, start.grounded_end_effector)
+        add_walk(builder, walk, 0)
         state, cost = walk.end, walk.cost
     progress.stage = "step onto the torso"
-    stepped = _step(planner, goal, state, torso, support, "step on", progress)
+    stepped = _step(services, goal, state, torso, support, "step on", progress)
     if not stepped.ok:
         return stepped
     state, releases, planned, end, c_e = stepped.value
-    options = planner._locomotion_options(goal)
+    options = services.locomotion_options(goal)
     index = len(walk.steps) if walk is not None else 0
-    planner._add_releases(builder, releases, LOCOMOTION, index, state.grounded_end_effector)
+    add_releases(builder, releases, LOCOMOTION, index, state.grounded_end_effector)
     onto = WalkStep(state.grounded_end_effector, torso, "", 0, support,
                     planned.goal_rotation_index, planned, options.w_edge * c_e)
-    planner._add_walk(builder, LocomotionResult([onto], end, onto.cost, 2), index)
+    add_walk(builder, LocomotionResult([onto], end, onto.cost, 2), index)
     notes = {"steps": index + 1, "stepped_on": torso}
     return Outcome.success((builder.build(copy.deepcopy(end), cost + onto.cost, notes), end))

@@ -12,10 +12,11 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from locoman_planner.contact.locomotion import seed_for
+from locoman_planner.contact.goal import TaskGoal, TaskResult
 from locoman_planner.contact.plan import TaskPlan, slowed
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskResult
+from locoman_planner.contact.seeds import seed_for
+from locoman_planner.contact.task_planner import TaskPlanner
 from locoman_planner.errors import ErrorCode, Outcome
 
 
@@ -33,9 +34,9 @@ class Verdict:
 Validator = Callable[[TaskPlan], Outcome[Verdict]]
 
 
-def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Validator,
-                   slow_factor: float = 2.0, validation_reserve: float = 0.2
-                   ) -> Outcome[TaskResult]:
+def plan_validated(planner: TaskPlanner, goal: TaskGoal, progress: Progress,
+                   validator: Validator, slow_factor: float = 2.0,
+                   validation_reserve: float = 0.2) -> Outcome[TaskResult]:
     """Plan, then have ``validator`` check the plan; when it fails, try as the paper's
     conclusion says: (i) the same plan with slower timing, (ii) the paths planned again
     (another seed), (iii) the next candidate contact plan. The result lists what was
@@ -58,88 +59,117 @@ def plan_validated(planner, goal: TaskGoal, progress: Progress, validator: Valid
     first = planner.plan(wanted, progress)
     if not first.ok:
         return first
-    found_after = progress.elapsed
-    attempts, spent, last = [], 0.0, None
-    checked: set[int] = set()  # ids of the alternatives the loop took up
+    return _Validation(planner, goal, progress, validator, slow_factor, first.value).run(wanted)
 
-    def check(label: str, plan: TaskPlan) -> Outcome | None:
-        nonlocal spent, last
-        progress.stage = "validation"
+
+class _Validation:
+    """The tries of one ``plan_validated`` after its first plan (``first``), and their
+    record: what was tried, the time validation took, the last verdict."""
+
+    def __init__(self, planner: TaskPlanner, goal: TaskGoal, progress: Progress,
+                 validator: Validator, slow_factor: float, first: TaskResult) -> None:
+        self.planner, self.goal, self.progress = planner, goal, progress
+        self.validator, self.slow_factor, self.first = validator, slow_factor, first
+        self.found_after = progress.elapsed
+        self.attempts: list[str] = []
+        self.spent = 0.0  # s in the validator
+        self.last: Verdict | None = None
+        self.checked: set[int] = set()  # ids of the alternatives the tries took up
+
+    def run(self, wanted: TaskGoal) -> Outcome[TaskResult]:
+        """Try the first plan, slowed, then the paths planned again (and slowed), then each
+        alternative (and slowed), until one passes or the budget runs out."""
+        progress = self.progress
+        replanned = copy.copy(wanted)
+        replanned.seed = seed_for(self.goal.seed, "replan")
+        queue = list(self.tries(self.first, "plan as planned"))
+        queue_more = [("paths planned again", replanned)]
+        alternatives = self.first.alternatives
+        while queue or queue_more or alternatives:
+            if progress.should_stop():
+                stopped = progress.stopped()
+                return stopped if stopped.code == ErrorCode.CANCELED \
+                    else self.out_of_time(self.budget_reason())
+            if not queue and queue_more:
+                label, again = queue_more.pop(0)
+                other = self.planner.plan(again, progress)
+                if other.ok:
+                    queue = list(self.tries(other.value, label))
+                continue
+            if not queue and alternatives:
+                rank = len(self.first.alternatives) - len(alternatives) + 2
+                alternative = alternatives[0]
+                alternatives = alternatives[1:]
+                self.checked.add(id(alternative))
+                holder = TaskResult(alternative, [], self.first.graph_nodes,
+                                    self.first.candidates)
+                queue = list(self.tries(holder, f"candidate plan {rank}"))
+                continue
+            label, plan = queue.pop(0)
+            outcome = self.check(label, plan)
+            if outcome is None:
+                continue
+            if outcome.code == ErrorCode.TIMED_OUT:  # the validator ran out of time
+                return self.out_of_time(self.budget_reason() if progress.should_stop()
+                                        else f"validation ran out of time ({outcome.message})")
+            if not outcome.ok:
+                return outcome
+            return self.passed(outcome.value)
+        return self.failed()
+
+    def tries(self, result: TaskResult, label: str):
+        """(label, plan) of a result's plan as planned, then with slower timing."""
+        yield label, result.plan
+        yield f"{label}, timing slowed {self.slow_factor:g}x", slowed(
+            result.plan, self.slow_factor, self.planner.paths)
+
+    def check(self, label: str, plan: TaskPlan) -> Outcome | None:
+        """The plan if it passed, None if it failed, or the validator's own failure."""
+        self.progress.stage = "validation"
         began = time.monotonic()
-        verdict = validator(plan)
-        spent += time.monotonic() - began
+        verdict = self.validator(plan)
+        self.spent += time.monotonic() - began
         if not verdict.ok:
             return verdict
-        attempts.append(f"{label}: {verdict.value.summary}")
-        last = verdict.value
+        self.attempts.append(f"{label}: {verdict.value.summary}")
+        self.last = verdict.value
         return Outcome.success(plan) if verdict.value.valid else None
 
-    def out_of_time(reason: str) -> Outcome:
-        done = "; ".join(attempts) if attempts else "none finished"
-        return Outcome(ErrorCode.TIMED_OUT,
-                       f"A plan was found after {found_after:.1f} s, but {reason} before a plan "
-                       f"passed validation (tries: {done}). Allow more time (max_planning_time) "
-                       "or plan without validate.",
-                       TaskResult(first.value.plan, [], first.value.graph_nodes,
-                                  first.value.candidates, attempts,
-                                  last.violations if last is not None else [], spent))
-
-    def budget_reason() -> str:
-        return f"max_planning_time ({progress.max_planning_time:g} s) ran out"
-
-    def tries(result: TaskResult, label: str):
-        yield label, result.plan
-        yield f"{label}, timing slowed {slow_factor:g}x", slowed(result.plan, slow_factor,
-                                                                 planner.paths)
-
-    replanned = copy.copy(wanted)
-    replanned.seed = seed_for(goal.seed, "replan")
-    queue = list(tries(first.value, "plan as planned"))
-    queue_more = [("paths planned again", replanned)]
-    alternatives = first.value.alternatives
-    while queue or queue_more or alternatives:
-        if progress.should_stop():
-            stopped = progress.stopped()
-            return stopped if stopped.code == ErrorCode.CANCELED else out_of_time(budget_reason())
-        if not queue and queue_more:
-            label, again = queue_more.pop(0)
-            other = planner.plan(again, progress)
-            if other.ok:
-                queue = list(tries(other.value, label))
-            continue
-        if not queue and alternatives:
-            rank = len(first.value.alternatives) - len(alternatives) + 2
-            alternative = alternatives[0]
-            alternatives = alternatives[1:]
-            checked.add(id(alternative))
-            holder = TaskResult(alternative, [], first.value.graph_nodes, first.value.candidates)
-            queue = list(tries(holder, f"candidate plan {rank}"))
-            continue
-        label, plan = queue.pop(0)
-        outcome = check(label, plan)
-        if outcome is None:
-            continue
-        if outcome.code == ErrorCode.TIMED_OUT:  # the validator ran out of time
-            return out_of_time(budget_reason() if progress.should_stop()
-                               else f"validation ran out of time ({outcome.message})")
-        if not outcome.ok:
-            return outcome
-        result = first.value
-        unchecked = [p for p in result.alternatives if id(p) not in checked]
-        unchecked = unchecked[:goal.max_alternatives]
-        return Outcome.success(TaskResult(outcome.value, unchecked, result.graph_nodes,
-                                          result.candidates, attempts, [], spent,
+    def passed(self, plan: TaskPlan) -> Outcome[TaskResult]:
+        """The result of a plan that passed, with the alternatives no try took up."""
+        result = self.first
+        unchecked = [p for p in result.alternatives if id(p) not in self.checked]
+        unchecked = unchecked[:self.goal.max_alternatives]
+        return Outcome.success(TaskResult(plan, unchecked, result.graph_nodes,
+                                          result.candidates, self.attempts, [], self.spent,
                                           [False] * len(unchecked), result.graph,
-                                          last.robustness))
-    code, reason = _failure_code(last)
-    failure = Outcome.failure(
-        code, f"No plan passed validation after {len(attempts)} tries{reason} ("
-        + "; ".join(attempts) + ").")
-    return failure if last is None else Outcome(code, failure.message,
-                                                TaskResult(first.value.plan, [],
-                                                           first.value.graph_nodes,
-                                                           first.value.candidates, attempts,
-                                                           last.violations, spent))
+                                          self.last.robustness))
+
+    def failed(self) -> Outcome[TaskResult]:
+        """VALIDATION_FAILED (or the one limit every plan broke) once nothing passed."""
+        last, first = self.last, self.first
+        code, reason = _failure_code(last)
+        failure = Outcome.failure(
+            code, f"No plan passed validation after {len(self.attempts)} tries{reason} ("
+            + "; ".join(self.attempts) + ").")
+        return failure if last is None else Outcome(code, failure.message,
+                                                    TaskResult(first.plan, [], first.graph_nodes,
+                                                               first.candidates, self.attempts,
+                                                               last.violations, self.spent))
+
+    def out_of_time(self, reason: str) -> Outcome:
+        done = "; ".join(self.attempts) if self.attempts else "none finished"
+        first, last = self.first, self.last
+        return Outcome(ErrorCode.TIMED_OUT,
+                       f"A plan was found after {self.found_after:.1f} s, but {reason} before a "
+                       f"plan passed validation (tries: {done}). Allow more time "
+                       "(max_planning_time) or plan without validate.",
+                       TaskResult(first.plan, [], first.graph_nodes, first.candidates,
+                                  self.attempts, last.violations if last is not None else [],
+                                  self.spent))
+
+    def budget_reason(self) -> str:
+        return f"max_planning_time ({self.progress.max_planning_time:g} s) ran out"
 
 
 # Violation codes (locoman_msgs/Violation) of the limits that a failure is named after.

@@ -16,9 +16,9 @@ The plan has five parts. Each part is planned by the layers the paper's modes us
 4. Place: the holder carries the object onto the place support (a joint path, then the
    approach along the support's axis), latches it, unlatches and retreats.
 The search is best first at two levels. Pick bases come in order of the way left to
-carry (ties: the distance from the start base). For each one, place bases come in order of their distance from the pick
-base, and the carry walk to each is the locomotion planner's best-first search (its step
-cache is shared). The first complete plan is returned.
+carry (ties: the distance from the start base). For each one, place bases come in order of
+their distance from the pick base, and the carry walk to each is the locomotion planner's
+best-first search (its step cache is shared). The first complete plan is returned.
 
 Cost, in the paper's terms with the payload included: the search cost of every walking
 step, w_v c_v + w_e c_e (c_e with the object held on the carry walk), plus w_m c_m, where
@@ -35,11 +35,14 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.contact.latches import release_latches
-from locoman_planner.contact.locomotion import LocomotionPlanner, LocomotionResult, seed_for
+from locoman_planner.contact.goal import PICK_RELOCATE_PLACE_TASK, TaskGoal, TaskResult
+from locoman_planner.contact.locomotion import LocomotionPlanner, LocomotionResult
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION
 from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.seeds import seed_for
+from locoman_planner.contact.services import (Services, TaskKind, add_releases, add_walk,
+                                              cost_shares)
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.collision import CollisionModel
 from locoman_planner.model.dynamics import GroundedDynamics
@@ -71,14 +74,13 @@ class _Picked:
     object_start: Latch
 
 
-def plan_pick_relocate_place(planner, goal, progress: Progress) -> Outcome:
-    """The PICK_RELOCATE_PLACE plan of a checked goal (TaskPlanner.plan), or why none."""
-    from locoman_planner.contact.task_planner import TaskResult  # (it imports this module)
-
-    robot, scene = planner.robot, planner.scene
+def plan_pick_relocate_place(services: Services, goal: TaskGoal, progress: Progress
+                             ) -> Outcome[TaskResult]:
+    """The PICK_RELOCATE_PLACE plan of a checked goal, or why there is none."""
+    robot, scene = services.robot, services.scene
     task = Task(goal.object_id, goal.place_support, goal.grasp_interface,
                 goal.place_rotation_index, goal.end_effector)
-    checked = planner.manipulation.check(goal.start, task)
+    checked = services.manipulation.check(goal.start, task)
     if not checked.ok:
         return checked
     holders = _holders(robot, goal)
@@ -90,19 +92,19 @@ def plan_pick_relocate_place(planner, goal, progress: Progress) -> Outcome:
         [i for i in obj.interfaces if i != latch.interface]
     step_cache: dict = {}
     failures: list[Outcome] = []
-    for support, ground, holder in _pick_groundings(planner, goal, holders.value):
+    for support, ground, holder in _pick_groundings(services, goal, holders.value):
         if progress.should_stop():
             return progress.stopped()
         progress.stage = "pick"
-        picked = _pick(planner, goal, support, ground, holder, grasps, step_cache, progress)
+        picked = _pick(services, goal, support, ground, holder, grasps, step_cache, progress)
         if not picked.ok:
             if picked.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
                 return picked
             failures.append(picked)
             continue
-        placed = _relocate_and_place(planner, goal, picked.value, holder, step_cache, progress)
+        placed = _relocate_and_place(services, goal, picked.value, holder, step_cache, progress)
         if placed.ok:
-            plan = _assemble(planner, goal, picked.value, holder, *placed.value)
+            plan = _assemble(services, goal, picked.value, holder, *placed.value)
             nodes = (picked.value.walk.graph_nodes if picked.value.walk else 0) \
                 + placed.value[0].graph_nodes
             return Outcome.success(TaskResult(plan, [], nodes, progress.candidates_evaluated))
@@ -116,7 +118,7 @@ def plan_pick_relocate_place(planner, goal, progress: Progress) -> Outcome:
     return _most_telling(failures)
 
 
-def _holders(robot, goal) -> Outcome[list[str]]:
+def _holders(robot, goal: TaskGoal) -> Outcome[list[str]]:
     """The end effectors that may hold the object, each with at least two others to walk
     on while it does; NO_CONTACT_SEQUENCE, naming the reason, when none has."""
     ees = robot.end_effectors
@@ -136,13 +138,13 @@ def _holders(robot, goal) -> Outcome[list[str]]:
                            "MANIPULATION tasks through intermediate supports.")
 
 
-def _pick_groundings(planner, goal, holders: list[str]):
+def _pick_groundings(services: Services, goal: TaskGoal, holders: list[str]):
     """(support, grounded end effector, holder) from which the holder can reach the object,
     in order of the way left to carry it (m): from the base to the place, less the farthest
     the holder reaches from any end effector that can ground the robot while it holds;
     ties by the distance from the start base (the start's own grounding, at 0, first).
     Reach is the chain's length bound (no IK)."""
-    robot, scene, start = planner.robot, planner.scene, goal.start
+    robot, scene, start = services.robot, services.scene, goal.start
     latch = start.object_latches[goal.object_id]
     pick = scene.object_pose(goal.object_id, latch).translation
     place = scene.supports[goal.place_support].pose.translation
@@ -180,19 +182,19 @@ def _pick_groundings(planner, goal, holders: list[str]):
     return [(c[2], c[3], c[4]) for c in candidates]
 
 
-def _pick(planner, goal, support: str, ground: str, holder: str, grasps: list[str],
-          step_cache: dict, progress: Progress) -> Outcome[_Picked]:
+def _pick(services: Services, goal: TaskGoal, support: str, ground: str, holder: str,
+          grasps: list[str], step_cache: dict, progress: Progress) -> Outcome[_Picked]:
     """Walk to ``support`` standing on ``ground`` (if the robot is not there), then pick the
     object with ``holder`` and lift it off its support."""
-    paths, start = planner.paths, goal.start
+    paths, start = services.paths, goal.start
     walk, pre_releases = None, []
     if support != start.base_support:
-        walked = planner._walk(goal, start, support, ground, progress, step_cache)
+        walked = services.walk(goal, start, support, ground, progress, step_cache)
         if not walked.ok:
             return walked
         walk, pre_releases = walked.value
         start = walk.end
-    freed = planner._freed(start, holder)  # a trailing foot the pick would drag
+    freed = services.freed(start, holder)  # a trailing foot the pick would drag
     if not freed.ok:
         return freed
     start, releases = freed.value
@@ -227,14 +229,14 @@ def _pick(planner, goal, support: str, ground: str, holder: str, grasps: list[st
         ErrorCode.NO_IK_SOLUTION, f"{goal.object_id} has no SI for {holder} to grasp.")
 
 
-def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache: dict,
-                        progress: Progress):
+def _relocate_and_place(services: Services, goal: TaskGoal, picked: _Picked, holder: str,
+                        step_cache: dict, progress: Progress):
     """(carry walk, releases before the place, place motion, placed state, release retreat)
     from the lifted object, over the place bases in order."""
-    paths, robot, scene = planner.paths, planner.robot, planner.scene
+    paths, robot, scene = services.paths, services.robot, services.scene
     held = picked.held
     walkers = [e.id for e in robot.end_effectors.values() if e.can_ground and e.id != holder]
-    posture = carry_posture(planner, held, holder, walkers)
+    posture = carry_posture(services, held, holder, walkers)
     if not posture.ok:
         return posture
     other = next(w for w in walkers if w != held.grounded_end_effector)
@@ -248,17 +250,18 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
     # guarantee (at most 1 + optimality_gap times the cheapest). Measured (PRP1 and a gallery
     # with a crate, an 18 kg tile, another start): the full gap (2) was faster still but
     # returned an 11 % dearer walk in the second; at 1.5 its walk was within 2 %.
-    options = planner._locomotion_options(goal)
+    options = services.locomotion_options(goal)
     carry_options = dataclasses.replace(options,
                                         search_weight=1.0 + 0.5 * options.optimality_gap)
     walker_planner = LocomotionPlanner(paths, carry_options, step_cache, carrying=holder,
                                        carry_posture=posture.value)
     failures = []
-    for base, groundings in _place_groundings(planner, goal, held, holder, walkers):
+    for base, groundings in _place_groundings(services, goal, held, holder, walkers):
         if progress.should_stop():
             return progress.stopped()
         progress.stage = "place candidates"
-        groundings = {g for g in groundings if _reaches_place(planner, goal, held, holder, base, *g)}
+        groundings = {g for g in groundings
+                      if _reaches_place(services, goal, held, holder, base, *g)}
         if not groundings:
             continue
         progress.stage = "carry walk"
@@ -270,7 +273,7 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
             failures.append(walked)
             continue
         progress.stage = "place"
-        placed = _place(planner, goal, walked.value.end, holder, progress)
+        placed = _place(services, goal, walked.value.end, holder, progress)
         if placed.ok:
             return Outcome.success((walked.value, *placed.value))
         if placed.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
@@ -283,10 +286,11 @@ def _relocate_and_place(planner, goal, picked: _Picked, holder: str, step_cache:
     return _most_telling(failures)
 
 
-def _place_groundings(planner, goal, held: ContactState, holder: str, walkers: list[str]):
+def _place_groundings(services: Services, goal: TaskGoal, held: ContactState, holder: str,
+                      walkers: list[str]):
     """(support, {(walker, rotation index)}) from which ``holder`` can reach the place
     support, nearest the pick base first (the robot's own base, if it reaches, first)."""
-    robot, scene = planner.robot, planner.scene
+    robot, scene = services.robot, services.scene
     place = scene.supports[goal.place_support].pose.translation
     here = scene.supports[held.base_support].pose.translation
     bases = []
@@ -307,12 +311,12 @@ def _place_groundings(planner, goal, held: ContactState, holder: str, walkers: l
     return [(support, groundings) for _, support, groundings in bases]
 
 
-def _reaches_place(planner, goal, held: ContactState, holder: str, base: str, ground: str,
-                   rotation_index: int) -> bool:
+def _reaches_place(services: Services, goal: TaskGoal, held: ContactState, holder: str,
+                   base: str, ground: str, rotation_index: int) -> bool:
     """Whether IK (no collision check: a bound) puts the held object latched-ready on the
     place support, by any of its free SIs and place rotation indices, standing on ``base``
     with ``ground`` at ``rotation_index``."""
-    robot, scene, paths = planner.robot, planner.scene, planner.paths
+    robot, scene, paths = services.robot, services.scene, services.paths
     rooted = robot.rooted(ground)
     link = robot.end_effectors[holder].interface_link
     grasp = held.grasp
@@ -333,10 +337,11 @@ def _reaches_place(planner, goal, held: ContactState, holder: str, base: str, gr
     return False
 
 
-def _place(planner, goal, state: ContactState, holder: str, progress: Progress):
+def _place(services: Services, goal: TaskGoal, state: ContactState, holder: str,
+           progress: Progress):
     """(releases, carry, placed state, retreat) from ``state`` (holding the object)."""
-    paths, scene = planner.paths, planner.scene
-    freed = release_latches(paths, state, holder)  # the trailing foot the carry would drag
+    paths, scene = services.paths, services.scene
+    freed = services.freed(state, holder)  # the trailing foot the carry would drag
     if not freed.ok:
         return freed
     start, releases = freed.value
@@ -373,7 +378,7 @@ def _place(planner, goal, state: ContactState, holder: str, progress: Progress):
     return _most_telling(failures)
 
 
-def carry_posture(planner, held: ContactState, holder: str, walkers: list[str]
+def carry_posture(services: Services, held: ContactState, holder: str, walkers: list[str]
                   ) -> Outcome[np.ndarray]:
     """Joint positions (physical order; only the holder's own arm joints are meant) that
     hold the object above the carrying base, clear of the robot itself: the posture of the
@@ -383,7 +388,7 @@ def carry_posture(planner, held: ContactState, holder: str, walkers: list[str]
     found then moves its arm within the pose's null space to the least static load
     (``least_loaded``) of holding the object with the carrying base's SI face down (up =
     its -z, as the heights are measured), gravity as the scene's."""
-    robot, scene, paths = planner.robot, planner.scene, planner.paths
+    robot, scene, paths = services.robot, services.scene, services.paths
     base = next((w for w in walkers if robot.end_effectors[w].carrying_base),
                 held.grounded_end_effector)
     rooted = robot.rooted(base)
@@ -435,48 +440,40 @@ def _most_telling(failures: list[Outcome]) -> Outcome:
     return Outcome.failure(failures[0].code, failures[0].message)
 
 
-def _assemble(planner, goal, picked: _Picked, holder: str, carried: LocomotionResult,
-              place_releases, place: PlannedPath, placed: ContactState, retreat: PlannedPath,
-              end: ContactState):
+def _assemble(services: Services, goal: TaskGoal, picked: _Picked, holder: str,
+              carried: LocomotionResult, place_releases, place: PlannedPath,
+              placed: ContactState, retreat: PlannedPath, end: ContactState):
     """The TaskPlan: walk, pick, lift, carry walk, place, on one timeline."""
-    builder = planner._builder(goal.start)
+    builder = services.builder(goal.start)
     index = 0
     walk_cost = 0.0
     if picked.walk is not None:
-        planner._add_releases(builder, picked.pre_releases, LOCOMOTION, 0,
-                              goal.start.grounded_end_effector)
-        index = planner._add_walk(builder, picked.walk, 0)
+        add_releases(builder, picked.pre_releases, LOCOMOTION, 0,
+                     goal.start.grounded_end_effector)
+        index = add_walk(builder, picked.walk, 0)
         walk_cost += picked.walk.cost
     ground = picked.start.grounded_end_effector
     c_m = max(picked.pick.max_torque_ratio, picked.lift.max_torque_ratio, place.max_torque_ratio)
     manipulation_cost = goal.w_manipulation * c_m
-    motions = [picked.pick, picked.lift, place]
-    where = next(m for m, motion in enumerate(motions) if motion.max_torque_ratio == c_m)
+    shares = cost_shares([picked.pick, picked.lift, place], c_m, manipulation_cost)
 
-    def share(m: int) -> dict:
-        if m != where:
-            return {"cost": 0.0}
-        motion = motions[m]
-        k = next(k for k, s in enumerate(motion.segments) if s.max_torque_ratio == c_m)
-        return {"cost": manipulation_cost, "cost_segment": k}
-
-    planner._add_releases(builder, picked.releases, MANIPULATION, index, ground)
-    interface, _, r = planner.paths.leaving(picked.start, holder, picked.start.q)
+    add_releases(builder, picked.releases, MANIPULATION, index, ground)
+    interface, _, r = services.paths.leaving(picked.start, holder, picked.start.q)
     if interface:
         builder.latch(holder, interface, r, False, MANIPULATION, index, ground, holder)
     grasp = picked.grasp
-    builder.motion(picked.pick, MANIPULATION, index, ground, **share(0))
+    builder.motion(picked.pick, MANIPULATION, index, ground, **shares[0])
     builder.latch(holder, grasp.interface, grasp.rotation_index, True, MANIPULATION, index,
                   ground, holder)
     latch = picked.object_start
     builder.latch(latch.interface, latch.support, latch.rotation_index, False, MANIPULATION,
                   index + 1, ground, holder)
-    builder.motion(picked.lift, MANIPULATION, index + 1, ground, **share(1))
-    index = planner._add_walk(builder, carried, index + 1)
+    builder.motion(picked.lift, MANIPULATION, index + 1, ground, **shares[1])
+    index = add_walk(builder, carried, index + 1)
     walk_cost += carried.cost
     ground = placed.grounded_end_effector
-    planner._add_releases(builder, place_releases, MANIPULATION, index, ground)
-    builder.motion(place, MANIPULATION, index, ground, **share(2))
+    add_releases(builder, place_releases, MANIPULATION, index, ground)
+    builder.motion(place, MANIPULATION, index, ground, **shares[2])
     object_latch = placed.object_latches[grasp.object_id]
     builder.latch(object_latch.interface, object_latch.support, object_latch.rotation_index,
                   True, MANIPULATION, index, ground, holder)
@@ -490,3 +487,6 @@ def _assemble(planner, goal, picked: _Picked, holder: str, carried: LocomotionRe
              "steps": (len(picked.walk.steps) if picked.walk else 0) + len(carried.steps),
              "carry_steps": len(carried.steps)}
     return builder.build(end, walk_cost + manipulation_cost, notes)
+
+
+KIND = TaskKind(PICK_RELOCATE_PLACE_TASK, "PICK_RELOCATE_PLACE", plan_pick_relocate_place)
