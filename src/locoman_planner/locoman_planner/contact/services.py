@@ -27,6 +27,7 @@ from locoman_planner.contact.plan import (LOCOMOTION, MANIPULATION, PlanBuilder,
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
 from locoman_planner.errors import Outcome
+from locoman_planner.model.robot import Robot
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
@@ -42,7 +43,7 @@ class Services:
     manipulation: ManipulationPlanner
 
     @property
-    def robot(self):
+    def robot(self) -> Robot:
         return self.scene.robot
 
     def builder(self, start: ContactState) -> PlanBuilder:

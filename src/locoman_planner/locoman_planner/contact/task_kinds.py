@@ -4,11 +4,30 @@ only one that knows them all. A new kind is a module with a ``KIND`` and a line 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from locoman_planner.contact import (dual_arm, loco_manipulation, locomotion_task,
                                      manipulation_task, pick_relocate_place)
-from locoman_planner.contact.services import TaskKind
+from locoman_planner.contact.goal import TaskGoal, TaskResult
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.services import Services, TaskKind
+from locoman_planner.contact.step_off import plan_from_carrying_base
+from locoman_planner.errors import Outcome
 
 # By number, in the order of the PlanTask action's constants (messages list them so).
 TASK_KINDS: dict[int, TaskKind] = {kind.task: kind for kind in (
     locomotion_task.KIND, manipulation_task.KIND, loco_manipulation.KIND,
     pick_relocate_place.KIND, dual_arm.KIND)}
+
+
+def plan_kind(services: Services, goal: TaskGoal, progress: Progress,
+              plan_again: Callable[[TaskGoal, Progress], Outcome[TaskResult]]
+              ) -> Outcome[TaskResult]:
+    """The plan of a checked goal not met at its start, by its kind. A paper task from a
+    start on a carrying base steps off it first, then is planned from there by
+    ``plan_again`` (TaskPlanner.plan) as a goal of its own."""
+    kind = TASK_KINDS[goal.task]
+    if kind.steps_off_carrying_base and \
+            not services.robot.end_effectors[goal.start.grounded_end_effector].groundable:
+        return plan_from_carrying_base(services, goal, progress, plan_again)
+    return kind.plan(services, goal, progress)

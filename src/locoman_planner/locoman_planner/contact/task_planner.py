@@ -26,8 +26,7 @@ from locoman_planner.contact.manipulation import ManipulationPlanner
 from locoman_planner.contact.plan import TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services
-from locoman_planner.contact.step_off import plan_from_carrying_base
-from locoman_planner.contact.task_kinds import TASK_KINDS
+from locoman_planner.contact.task_kinds import TASK_KINDS, plan_kind
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.spatial import ROTATION_INDICES
@@ -151,11 +150,7 @@ class TaskPlanner:
         done = self._already_done(goal)
         if done:
             return Outcome(ErrorCode.SUCCESS, done, self._empty_result(goal))
-        kind = TASK_KINDS[goal.task]
-        if kind.steps_off_carrying_base and \
-                not self.robot.end_effectors[goal.start.grounded_end_effector].groundable:
-            return plan_from_carrying_base(self.services(), goal, progress, self.plan)
-        return kind.plan(self.services(), goal, progress)
+        return plan_kind(self.services(), goal, progress, self.plan)
 
     # --- a goal the start already meets ------------------------------------------------
 
