@@ -12,7 +12,7 @@ import pytest
 import yaml
 from ros_harness import ROOT, launched_and_ready
 
-from locoman_planner.ros.cli import PLANNED
+from locoman_planner.ros.exit_codes import PLANNED
 
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")
 SCENE = ROOT / "config" / "scenes" / "mirror_telescope_assembly.yaml"

@@ -16,7 +16,7 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import ContactState
-from locoman_planner.ros.cli import BAD_INPUT, NO_SERVER, PLANNED
+from locoman_planner.ros.exit_codes import BAD_INPUT, NO_SERVER, PLANNED
 
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")
 
@@ -30,7 +30,7 @@ def locoman(*args: str) -> subprocess.CompletedProcess:
 def plan_file(tmp_path_factory):
     """MIRROR's L6 (one walking step), planned offline and written as `locoman plan
     --output` writes it."""
-    from locoman_planner.ros.cli import write_plan
+    from locoman_planner.ros.output_files import write_plan
     from locoman_planner.ros.conversions import graph_msg, plan_msg
     from locoman_planner.ros.fields import to_data
 

@@ -37,6 +37,14 @@ class ErrorCode(IntEnum):
     INTERNAL_ERROR = 19
 
 
+def code_name(code: int) -> str:
+    """The name of an error code (e.g. "NO_PATH"), or its number when it is none of ours."""
+    try:
+        return ErrorCode(code).name
+    except ValueError:
+        return str(code)
+
+
 @dataclass(frozen=True)
 class Outcome(Generic[T]):
     """A value, or the reason there is none: ``code`` SUCCESS with ``value``, or a failure."""

@@ -94,6 +94,8 @@ def _surface(shape: Shape, placement: pin.SE3, resolution: int = 14):
 
 
 def _draw_shape(axes, shape: Shape, placement: pin.SE3, color, alpha):
+    # matplotlib is imported where it draws (here and in render_png): it takes seconds to
+    # load, and only `locoman scene --png` draws.
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     if shape.kind == "box":
@@ -106,6 +108,7 @@ def _draw_shape(axes, shape: Shape, placement: pin.SE3, color, alpha):
 def render_png(scene: Scene, pose: RobotPose, path: Path, title: str = "") -> Path:
     """Draw the structure, supports, objects (at their initial latches) and the robot standing
     as ``pose`` says, from two viewpoints, into a PNG file."""
+    # Heavy (seconds to load), and only this drawing needs it: imported here.
     import matplotlib
 
     matplotlib.use("Agg")

@@ -407,7 +407,7 @@ def test_tf_messages_hash_is_computed_as_rosidl_does():
     type, the way that reproduces an installed message of the same shape exactly."""
     made = bag_schemas.sequence_of("visualization_msgs/msg/MarkerArray",
                                    "visualization_msgs/msg/Marker", "markers")
-    assert bag_schemas._rihs01(made) == bag_schemas.type_hash(
+    assert bag_schemas.rihs01(made) == bag_schemas.type_hash(
         "visualization_msgs/msg/MarkerArray")
     assert bag_schemas.type_hash("tf2_msgs/msg/TFMessage").startswith("RIHS01_")
 

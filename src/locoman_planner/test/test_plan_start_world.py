@@ -98,7 +98,7 @@ def test_the_validator_checks_it_against_the_world_it_is_given(wm_scene, moved, 
 
 def test_the_report_replays_it_with_the_module_where_it_was(wm_scene, moved, plan_back,
                                                              tmp_path):
-    from locoman_planner.ros.cli import write_plan
+    from locoman_planner.ros.output_files import write_plan
     from locoman_planner.ros.conversions import plan_msg
     from locoman_planner.ros.fields import to_data
 

@@ -136,10 +136,10 @@ def test_inconsistent_plans_are_refused_with_the_reason(d3, wm_scene, tmp_path):
 
 
 def test_chains_group_the_joints_by_end_effector(wm_scene, mar_scene):
-    from locoman_planner.report.timeline import _chains
+    from locoman_planner.report.timeline import joint_chains
 
-    assert [(c.name, len(c.joints)) for c in _chains(wm_scene.robot)] == [("wm", 7)]
-    mar = {c.name: c.joints for c in _chains(mar_scene.robot)}
+    assert [(c.name, len(c.joints)) for c in joint_chains(wm_scene.robot)] == [("wm", 7)]
+    mar = {c.name: c.joints for c in joint_chains(mar_scene.robot)}
     assert {name: len(joints) for name, joints in mar.items()} == {"arm_l": 7, "arm_r": 7,
                                                                    "torso": 1}
 

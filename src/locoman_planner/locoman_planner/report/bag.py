@@ -201,6 +201,8 @@ def _transforms(edges: list[Edge], header_stamp: dict) -> list[dict]:
 
 def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: np.ndarray,
            schemas: dict[str, str]) -> tuple[dict[str, int], int, int]:
+    # Imported here: mcap's writer (its compressors) takes a quarter of a second to load,
+    # and only `locoman export` needs it.
     from mcap.well_known import MessageEncoding, SchemaEncoding
     from mcap.writer import CompressionType, Writer
     from mcap_ros2 import __version__ as ros2_version

@@ -17,6 +17,8 @@ import re
 from functools import lru_cache
 from pathlib import Path
 
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
 SEPARATOR = "=" * 80
 
 # Types with no installed package here: (.msg text, its fields' type description)
@@ -46,8 +48,6 @@ def _split(type_name: str) -> tuple[str, str]:
 
 
 def _share(package: str) -> Path:
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
     try:
         return Path(get_package_share_directory(package))
     except PackageNotFoundError as error:
@@ -110,7 +110,7 @@ def _type_description(type_name: str) -> dict:
         raise SchemaError(f"no type description of {type_name}: {path}") from error
 
 
-def _rihs01(description: dict) -> str:
+def rihs01(description: dict) -> str:
     """RIHS01 type hash of a type description (REP 2011), as rosidl computes it."""
     hashable = copy.deepcopy(description)
     for fields in [hashable["type_description"]["fields"]] + [
@@ -142,9 +142,9 @@ def sequence_of(type_name: str, element: str, field: str) -> dict:
 def type_hash(type_name: str) -> str:
     """The RIHS01 hash of ``type_name`` ("pkg/msg/Type"), the channels' topic_type_hash."""
     if type_name == TF_MESSAGE:
-        return _rihs01(sequence_of(TF_MESSAGE, "geometry_msgs/msg/TransformStamped",
-                                   "transforms"))
-    return _rihs01(_type_description(type_name))
+        return rihs01(sequence_of(TF_MESSAGE, "geometry_msgs/msg/TransformStamped",
+                                  "transforms"))
+    return rihs01(_type_description(type_name))
 
 
 # rmw's "infinite" duration, as a publisher with default QoS offers it

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from locoman_planner.model.spatial import mating_frame
 from locoman_planner.report.timeline import Timeline, seconds_of
@@ -159,16 +160,12 @@ def _shape(name: str, role: str, shape, pose=None, poses=None) -> dict:
 
 
 def _pose_of(placement) -> list[float]:
-    import pinocchio as pin
-
     xyzquat = pin.SE3ToXYZQUAT(placement)
     return _round(xyzquat if xyzquat[6] >= 0 else np.r_[xyzquat[:3], -xyzquat[3:]], 6)
 
 
 def _compose(poses: np.ndarray, placement) -> np.ndarray:
     """World poses (F, 7) of a shape at ``placement`` in a link whose poses are ``poses``."""
-    import pinocchio as pin
-
     out = np.empty_like(poses)
     for k, pose in enumerate(poses):
         world = pin.XYZQUATToSE3(pose) * placement

@@ -4,13 +4,10 @@ drawn from the same ``report_data`` dict as the HTML report."""
 from __future__ import annotations
 
 import os
+from functools import cache
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
-import numpy as np  # noqa: E402
+import numpy as np
 
 DPI = 150
 WIDTH = 7.5  # in: a page's text width at 150 dpi is about 1100 px
@@ -46,7 +43,7 @@ def write_figures(data: dict, directory: str | os.PathLike) -> list[Path]:
 def _save(fig, path: Path) -> Path:
     tmp = path.with_name(f".{path.name}.tmp")
     fig.savefig(tmp, dpi=DPI, format="png")
-    plt.close(fig)
+    _pyplot().close(fig)
     os.replace(tmp, path)
     return path
 
@@ -65,8 +62,8 @@ def _groundings(ax, data: dict, switches: bool) -> None:
 
 def _joint_figure(data, joints, sim_joints, key, word):
     chains = joints["chains"]
-    fig, axes = plt.subplots(len(chains), 1, figsize=(WIDTH, 2.6 * len(chains) + 0.6),
-                             sharex=True, squeeze=False, layout="constrained")
+    fig, axes = _pyplot().subplots(len(chains), 1, figsize=(WIDTH, 2.6 * len(chains) + 0.6),
+                                   sharex=True, squeeze=False, layout="constrained")
     t = np.asarray(joints["times"], dtype=float)
     for ax, chain in zip(axes[:, 0], chains):
         _groundings(ax, data, switches=False)
@@ -95,7 +92,8 @@ def _joint_figure(data, joints, sim_joints, key, word):
 
 
 def _si_figure(data, si, sim):
-    fig, axes = plt.subplots(3, 1, figsize=(WIDTH, 8.0), sharex=True, layout="constrained")
+    fig, axes = _pyplot().subplots(3, 1, figsize=(WIDTH, 8.0), sharex=True,
+                                   layout="constrained")
     t = np.asarray(si["times"], dtype=float)
     ts = np.asarray(sim["times"], dtype=float) if sim else None
     lim = si.get("limits") or {}
@@ -152,7 +150,7 @@ def _graph_figure(data):
             r = 0.035 * span if len(group) > 1 else 0.0
             a = 2 * np.pi * k / len(group)
             xy[n["id"]] = project(n["position"]) + r * np.array([np.cos(a), np.sin(a)])
-    fig, ax = plt.subplots(figsize=(WIDTH, 5.5), layout="constrained")
+    fig, ax = _pyplot().subplots(figsize=(WIDTH, 5.5), layout="constrained")
     seen = set()
     untried = sum(e["status"] == "not_tried" for e in graph["edges"])
     hidden = untried > MAX_UNTRIED_DRAWN
@@ -201,3 +199,15 @@ def _graph_figure(data):
     ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     ax.grid(alpha=0.3)
     return fig
+
+
+@cache
+def _pyplot():
+    """matplotlib.pyplot, on the Agg backend (no display needed)."""
+    # Imported at the first figure, not with this module: matplotlib takes a second or more
+    # to load, and every `locoman` command (--help too) imports this module.
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt

@@ -63,6 +63,7 @@ def _inline_js(text: str) -> str:
 
 
 def _plotly_js() -> str:
+    # Imported here: plotly takes a quarter of a second to load, and only the report needs it.
     from plotly.offline import get_plotlyjs
     return get_plotlyjs()
 

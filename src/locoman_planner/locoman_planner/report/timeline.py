@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+import yaml
 
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import (ReplayError, SampleState, object_latches_of,
@@ -113,8 +114,6 @@ def load_plan_file(path: Path | str) -> Outcome[dict]:
 def load_data_file(path: Path | str, what: str, required: str, made_by: str) -> Outcome[dict]:
     """A YAML or JSON file of a message as plain data (a mapping with key ``required``);
     INVALID_GOAL naming the file and the problem otherwise."""
-    import yaml
-
     try:
         text = read_text(Path(path), what, MAX_PLAN_BYTES)
     except ConfigError as error:
@@ -334,10 +333,10 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
             object_h[k, i] = last_object_pose[object_id].homogeneous
     return Timeline(scene, plan, t, list(robot.joint_names), q, v, a, events, states, links,
                     pose7(link_h), object_ids, pose7(object_h), pose7(base_h), tau, si_wrench,
-                    _chains(robot), read_text(robot.config.urdf, "URDF"), [], {})
+                    joint_chains(robot), read_text(robot.config.urdf, "URDF"), [], {})
 
 
-def _chains(robot) -> list[Chain]:
+def joint_chains(robot) -> list[Chain]:
     """Joints grouped by the end effector they move, from the URDF's root; a chain is named
     by its joints' common prefix (``arm_l_j1``.. -> ``arm_l``, ``torso_j1`` -> ``torso``),
     else by its end effector."""

@@ -19,18 +19,29 @@ import sys
 import time
 from pathlib import Path
 
+import rclpy
+from locoman_msgs.action import ExecutePlan, PlanTask
+from locoman_msgs.msg import WorldState
+from locoman_msgs.srv import GetScene, SetWorldState
+from rclpy.action import ActionClient
+from rclpy.qos import DurabilityPolicy, QoSProfile
+
 from locoman_planner.errors import ErrorCode
 from locoman_planner.execution.campaign import (COMPLETED, FAILED, STOPPED, Campaign,
                                                 CampaignLog, CampaignLogError, TaskRecord,
                                                 last_world, load_campaign, resume_point,
                                                 summary_table)
 from locoman_planner.model.config import ConfigError
+from locoman_planner.ros.calls import call_service, send_goal, wait_for_result
 from locoman_planner.ros.campaign_progress import ProgressBars, record_line
-from locoman_planner.ros.cli import Terminated
 from locoman_planner.ros.durations import seconds
+from locoman_planner.ros.exit_codes import (BAD_INPUT, INTERRUPTED, NO_PLAN, NO_SERVER, PLANNED,
+                                            TERMINATED, fail, interrupted_code)
+from locoman_planner.ros.fields import set_fields, to_data
+from locoman_planner.ros.output_files import save_plan
 
-# Exit codes: as `locoman plan`'s (ros/cli.py), for a campaign.
-DONE, TASK_FAILED, BAD_INPUT, NO_SERVER, INTERRUPTED, TERMINATED = 0, 1, 2, 3, 130, 143
+# Exit codes: `locoman`'s (ros/exit_codes.py), for a campaign.
+DONE, TASK_FAILED = PLANNED, NO_PLAN
 EXIT_CODES = """exit codes:
   0    every task completed (or the log says they had)
   1    a task failed (planning, validation or execution): its sentence is printed and
@@ -84,10 +95,6 @@ class _Stop:
 
 def campaign_command(node, args) -> int:
     """Run (or resume) the campaign of ``args.file``; the exit code is one of EXIT_CODES."""
-    from locoman_msgs.action import PlanTask
-
-    from locoman_planner.ros.fields import set_fields
-
     try:
         campaign = load_campaign(args.file)
         goals = []
@@ -100,20 +107,21 @@ def campaign_command(node, args) -> int:
             goal.validate = task.validate
             goals.append(goal)
     except ConfigError as error:
-        return _fail(str(error), BAD_INPUT)
+        return fail(str(error), BAD_INPUT, "campaign")
     if args.time_scale is not None and not 0.0 < args.time_scale <= 1000.0:
-        return _fail(f"--time-scale {args.time_scale:g} must be in (0, 1000]", BAD_INPUT)
+        return fail(f"--time-scale {args.time_scale:g} must be in (0, 1000]", BAD_INPUT,
+                    "campaign")
     log = CampaignLog(args.log or Path("out") / "campaigns" / f"{campaign.name}.jsonl")
     records: list[TaskRecord] = []
     if log.exists():
         if not args.resume:
-            return _fail(f"the log {log.path} exists from an earlier run: continue it with "
-                         "--resume, or give another --log (or remove it) to start anew",
-                         BAD_INPUT)
+            return fail(f"the log {log.path} exists from an earlier run: continue it with "
+                        "--resume, or give another --log (or remove it) to start anew",
+                        BAD_INPUT, "campaign")
         try:
             records = log.read(campaign)
         except CampaignLogError as error:
-            return _fail(str(error), BAD_INPUT)
+            return fail(str(error), BAD_INPUT, "campaign")
     elif args.resume:
         print(f"locoman campaign: no log at {log.path}: starting from the first task",
               file=sys.stderr)
@@ -125,7 +133,7 @@ def campaign_command(node, args) -> int:
     runner = _Runner(node, args, campaign, goals, log, records)
     problem, code = runner.check_nodes(first)
     if problem:
-        return _fail(problem, code)
+        return fail(problem, code, "campaign")
     stop = _Stop()
     try:
         return runner.run(first, stop)
@@ -152,12 +160,6 @@ class _Runner:
         """("", 0) when the nodes plan in the campaign's scene and the world is where the
         log's last completed task left it (restored when the executor started afresh);
         else (why, exit code)."""
-        from locoman_msgs.msg import WorldState
-        from locoman_msgs.srv import GetScene
-        from rclpy.qos import DurabilityPolicy, QoSProfile
-
-        from locoman_planner.ros.calls import call_service
-
         scene = call_service(self.node, GetScene, f"{self.namespace}/get_scene",
                              GetScene.Request(), self.args.timeout)
         if not scene.ok:
@@ -185,8 +187,6 @@ class _Runner:
         self.world = message
 
     def _wait_for_world(self, newer_than: int = -1) -> bool:
-        import rclpy
-
         deadline = time.monotonic() + self.args.timeout
         while time.monotonic() < deadline:
             if self.world is not None and int(self.world.revision) > newer_than:
@@ -195,10 +195,6 @@ class _Runner:
         return False
 
     def _check_world(self, logged: dict, first: int) -> tuple[str, int]:
-        from locoman_msgs.msg import WorldState
-
-        from locoman_planner.ros.fields import set_fields
-
         expected = WorldState()
         try:
             set_fields(expected, logged)
@@ -213,10 +209,6 @@ class _Runner:
                     "Something moved the robot or an object since; set the world state as "
                     "it is (locoman world --set) and resume, or start a new log.", BAD_INPUT)
         # A fresh executor (revision 0) has the scene file's world: the log's is restored.
-        from locoman_msgs.srv import SetWorldState
-
-        from locoman_planner.ros.calls import call_service
-
         answer = call_service(self.node, SetWorldState, f"{self.namespace}/set_world_state",
                               SetWorldState.Request(world=expected), self.args.timeout)
         if not answer.ok:
@@ -250,7 +242,7 @@ class _Runner:
                     code = self.interrupted or INTERRUPTED
                     break
         except KeyboardInterrupt as interrupt:  # between two tasks' records
-            code = TERMINATED if isinstance(interrupt, Terminated) else INTERRUPTED
+            code = interrupted_code(interrupt)
         self.bars.clear()
         done = sum(1 for r in {r.index: r for r in self.records}.values()
                    if r.outcome == COMPLETED)
@@ -284,11 +276,6 @@ class _Runner:
         return record
 
     def _plan(self, index: int, record: TaskRecord, stop: _Stop, show) -> bool:
-        from locoman_msgs.action import PlanTask
-        from rclpy.action import ActionClient
-
-        from locoman_planner.ros.calls import send_goal, wait_for_result
-
         goal = self.goals[index]
         name = f"{self.namespace}/plan_task"
         client = ActionClient(self.node, PlanTask, name)
@@ -338,9 +325,6 @@ class _Runner:
         return True
 
     def _write_plan(self, index: int, record: TaskRecord) -> None:
-        from locoman_planner.ros.cli import save_plan
-        from locoman_planner.ros.fields import to_data
-
         slug = re.sub(r"[^A-Za-z0-9]+", "_", record.name).strip("_") or "task"
         os.makedirs(self.args.plans, exist_ok=True)
         written, why = save_plan(to_data(self.plan), os.path.join(
@@ -351,12 +335,6 @@ class _Runner:
                                                         else ""))
 
     def _execute(self, index: int, record: TaskRecord, show) -> None:
-        from locoman_msgs.action import ExecutePlan
-        from rclpy.action import ActionClient
-
-        from locoman_planner.ros.calls import send_goal, wait_for_result
-        from locoman_planner.ros.fields import to_data
-
         task = self.campaign.tasks[index]
         scale = self.args.time_scale if self.args.time_scale is not None else task.time_scale
         name = f"{self.namespace}/execute_plan"
@@ -394,16 +372,16 @@ class _Runner:
         finally:
             client.destroy()
         record.execution_time = time.monotonic() - began
-        self._executed(record, outcome, to_data)
+        self._executed(record, outcome)
         if self.interrupted and outcome.ok and not outcome.value.result.completed:
             record.outcome = STOPPED
             record.message = (f"the robot was stopped at {outcome.value.result.plan_time:.2f} "
                               f"s of {duration:.2f} s")
 
     def _interrupt(self, interrupt: KeyboardInterrupt) -> None:
-        self.interrupted = TERMINATED if isinstance(interrupt, Terminated) else INTERRUPTED
+        self.interrupted = interrupted_code(interrupt)
 
-    def _executed(self, record: TaskRecord, outcome, to_data) -> None:
+    def _executed(self, record: TaskRecord, outcome) -> None:
         if not outcome.ok:
             self._failed(record, outcome.code,
                          f"the executor: {outcome.message}" if outcome.code !=
@@ -448,7 +426,3 @@ def _world_difference(now, expected) -> str:
         return f"the joints are {gap:.3g} rad from the log's."
     return ""
 
-
-def _fail(message: str, code: int) -> int:
-    print(f"locoman campaign: {message}", file=sys.stderr)
-    return code

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import sys
 
+from locoman_planner.errors import code_name
 from locoman_planner.execution.campaign import COMPLETED, TaskRecord
-from locoman_planner.ros.cli import _code_name
 
 
 class ProgressBars:
@@ -60,7 +60,7 @@ class ProgressBars:
 def record_line(record: TaskRecord, total: int) -> str:
     head = f"task {record.index + 1}/{total} {record.name}: {record.outcome}"
     if record.outcome != COMPLETED:
-        return f"{head}: {_code_name(record.error_code)}: {record.message}"
+        return f"{head}: {code_name(record.error_code)}: {record.message}"
     parts = [f"{record.steps} steps", f"planned in {record.planning_time:.1f} s"]
     if record.validated:
         parts.append(f"validated in {record.validation_time:.1f} s")

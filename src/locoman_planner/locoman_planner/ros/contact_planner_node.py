@@ -80,40 +80,7 @@ class ContactPlannerNode(LocomanNode):
             self, "result_keep_time", 60.0,
             "How long a finished goal's result is kept for clients that ask for it, s.",
             1.0, 3600.0, read_only=True)
-        declare_float(self, "max_planning_time", 30.0,
-                      "Planning budget in s for a goal whose max_planning_time is 0.", 0.1, 3600.0)
-        for name in ("w_vertex", "w_edge", "w_locomotion", "w_manipulation"):
-            declare_float(self, name, 1.0, f"Default {name} (dimensionless) for a goal that "
-                          "gives 0.", 0.0, 1000.0)
-        declare_float(self, "latch_duration", 2.0, "Rest while an SI latches or unlatches, s.",
-                      0.01, 60.0)
-        declare_float(self, "settle_time", 0.5,
-                      "Rest at latched-ready before each latch command, for a robot whose model "
-                      "is not exact to come to rest, s.", 0.0, 60.0)
-        declare_float(self, "validation_reserve", 0.2,
-                      "A goal with validate: the fraction of its budget kept for validation once "
-                      "a plan is found (the search stops improving it then).", 0.0, 0.9)
-        declare_float(self, "validation_timeout", 60.0,
-                      "How long to wait for the validator's answer on one plan, s.", 1.0, 3600.0)
-        # Limits of the locomotion search: off (0) by default, the goal's time budget bounds it.
-        declare_int(self, "max_nodes", 0,
-                    "Locomotion search: states reached before it stops; 0 = no limit.")
-        declare_float(self, "max_branch_cost", 0.0,
-                      "Locomotion search: a branch costing more is not explored; 0 = no limit.",
-                      0.0, 1e9)
-        declare_float(self, "step_planning_time", 3.0,
-                      "Locomotion search: the most time one step's motion may take to plan, s.",
-                      0.01, 600.0)
-        declare_float(self, "optimality_gap", 1.0,
-                      "Loco-manipulation: after a plan of cost C, try only groundings whose bound "
-                      "is below C / (1 + gap); 0 = until none can beat C.", 0.0, 1e9)
-        declare_float(self, "walk_optimality_gap", 1.0,
-                      "Locomotion search: once a walk of cost C is found, stop when nothing left "
-                      "can cost less than C / (1 + gap); 0 = the cheapest walk.", 0.0, 1e9)
-        declare_float(self, "margin", DEFAULT_MARGIN,
-                      "Headroom for a goal whose margin is -1 (unset): the fraction of every "
-                      "joint velocity, acceleration and torque limit and SI load limit that "
-                      f"plans keep free, in [0, {MAX_MARGIN:g}).", 0.0, MAX_MARGIN)
+        self._declare_dynamic()
         kinetostatic = bool(self.declare_parameter("kinetostatic", True, ParameterDescriptor(
             type=ParameterType.PARAMETER_BOOL, read_only=True,
             description="Where IK is redundant, the configuration with the least static load "
@@ -153,6 +120,44 @@ class ContactPlannerNode(LocomanNode):
             callback_group=MutuallyExclusiveCallbackGroup())
         self.get_logger().info(f"ready: plan_task, get_scene ({self.scene.name}, "
                                f"{self.scene.robot.name})")
+
+    def _declare_dynamic(self) -> None:
+        """Declare the parameters of DYNAMIC: those a running node takes up from its next
+        goal on (_apply builds the goals' options of them)."""
+        declare_float(self, "max_planning_time", 30.0,
+                      "Planning budget in s for a goal whose max_planning_time is 0.", 0.1, 3600.0)
+        for name in ("w_vertex", "w_edge", "w_locomotion", "w_manipulation"):
+            declare_float(self, name, 1.0, f"Default {name} (dimensionless) for a goal that "
+                          "gives 0.", 0.0, 1000.0)
+        declare_float(self, "latch_duration", 2.0, "Rest while an SI latches or unlatches, s.",
+                      0.01, 60.0)
+        declare_float(self, "settle_time", 0.5,
+                      "Rest at latched-ready before each latch command, for a robot whose model "
+                      "is not exact to come to rest, s.", 0.0, 60.0)
+        declare_float(self, "validation_reserve", 0.2,
+                      "A goal with validate: the fraction of its budget kept for validation once "
+                      "a plan is found (the search stops improving it then).", 0.0, 0.9)
+        declare_float(self, "validation_timeout", 60.0,
+                      "How long to wait for the validator's answer on one plan, s.", 1.0, 3600.0)
+        # Limits of the locomotion search: off (0) by default, the goal's time budget bounds it.
+        declare_int(self, "max_nodes", 0,
+                    "Locomotion search: states reached before it stops; 0 = no limit.")
+        declare_float(self, "max_branch_cost", 0.0,
+                      "Locomotion search: a branch costing more is not explored; 0 = no limit.",
+                      0.0, 1e9)
+        declare_float(self, "step_planning_time", 3.0,
+                      "Locomotion search: the most time one step's motion may take to plan, s.",
+                      0.01, 600.0)
+        declare_float(self, "optimality_gap", 1.0,
+                      "Loco-manipulation: after a plan of cost C, try only groundings whose bound "
+                      "is below C / (1 + gap); 0 = until none can beat C.", 0.0, 1e9)
+        declare_float(self, "walk_optimality_gap", 1.0,
+                      "Locomotion search: once a walk of cost C is found, stop when nothing left "
+                      "can cost less than C / (1 + gap); 0 = the cheapest walk.", 0.0, 1e9)
+        declare_float(self, "margin", DEFAULT_MARGIN,
+                      "Headroom for a goal whose margin is -1 (unset): the fraction of every "
+                      "joint velocity, acceleration and torque limit and SI load limit that "
+                      f"plans keep free, in [0, {MAX_MARGIN:g}).", 0.0, MAX_MARGIN)
 
     def _apply(self, values: dict) -> None:
         """Build the options of the next goals from the parameters' values; ValueError (the

@@ -7,12 +7,14 @@ import copy
 import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, Vector3
+from geometry_msgs.msg import Pose, TransformStamped, Vector3
 from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import (ContactState, GraphEdge, GraphNode, Latch, LatchCommand,
                               LocomotionGraph, Plan, PlanStep, SceneObject, Support, WorldState)
 from locoman_msgs.srv import GetScene
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import MarkerArray
 
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
@@ -20,12 +22,14 @@ from locoman_planner.contact.replay import ReplayError, object_latches_of, repla
 from locoman_planner.contact.task_planner import TaskGoal
 from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.execution.world import WorldState as CoreWorldState
+from locoman_planner.execution.world_check import RobotFields
 from locoman_planner.model.scene import Latch as SceneLatch
 from locoman_planner.model.scene import Scene
 from locoman_planner.model.state import ContactState as CoreContactState
 from locoman_planner.model.state import build_contact_state, held_object_poses
-from locoman_planner.ros.durations import duration_msg, seconds
 from locoman_planner.motion.timing import Trajectory
+from locoman_planner.ros.durations import duration_msg, seconds
+from locoman_planner.ros.fields import set_fields
 
 
 def pose_msg(placement: pin.SE3) -> Pose:
@@ -348,10 +352,8 @@ def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContact
 
 # --- the executor's outputs and the operator's world state ---------------------------------
 
-def robot_fields_from_msg(msg: ContactState):
+def robot_fields_from_msg(msg: ContactState) -> RobotFields:
     """The robot's part of a world state message, as execution.world_check reads it."""
-    from locoman_planner.execution.world_check import RobotFields
-
     return RobotFields(msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
                        list(msg.joint_state.name), [float(v) for v in msg.joint_state.position],
                        msg.held_object, msg.holding_end_effector, msg.grasp_interface,
@@ -362,23 +364,16 @@ def world_latches_from_msg(msg: WorldState) -> list[tuple[str, str, int]]:
     return [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in msg.latches]
 
 
-def marker_array_msg(data: dict):
+def marker_array_msg(data: dict) -> MarkerArray:
     """A visualization_msgs/MarkerArray from report.bag_scene's plain data."""
-    from visualization_msgs.msg import MarkerArray
-
-    from locoman_planner.ros.fields import set_fields
-
     msg = MarkerArray()
     set_fields(msg, data)
     return msg
 
 
-def tf_msg(edges, stamp):
+def tf_msg(edges, stamp: Time) -> TFMessage:
     """A tf2_msgs/TFMessage of report.bag_tf edges (one pose each, (7,) or (1, 7)) at
     ``stamp`` (builtin_interfaces/Time)."""
-    from geometry_msgs.msg import TransformStamped
-    from tf2_msgs.msg import TFMessage
-
     message = TFMessage()
     for edge in edges:
         x, y, z, qx, qy, qz, qw = (float(v) for v in np.asarray(edge.poses).reshape(-1)[:7])

@@ -48,6 +48,7 @@ from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.execution.world_check import checked_world, same_world
 from locoman_planner.model.config import read_text
+from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 from locoman_planner.ros.conversions import (marker_array_msg, motion_from_msg,
                                              robot_fields_from_msg,
                                              task_plan_from_msg, tf_msg,
@@ -203,8 +204,6 @@ class ExecutorNode(LocomanNode):
                                    f"The world state is of the scene {msg.scene}; this executor "
                                    f"runs {self.scene.name}.")
         if self._paths is None:
-            from locoman_planner.motion.path_planner import PathOptions, PathPlanner
-
             self._paths = PathPlanner(self.scene, PathOptions())
         world = checked_world(self.scene, robot_fields_from_msg(msg.robot),
                               world_latches_from_msg(msg), self.world.revision + 1,

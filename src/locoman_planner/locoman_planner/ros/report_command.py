@@ -11,11 +11,30 @@ config/validator.yaml.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from pathlib import Path
 
+import yaml
+from locoman_msgs.msg import Plan
+from locoman_msgs.srv import ValidatePlan
+
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.model.config import ConfigError
+from locoman_planner.model.scene import load_scene
+from locoman_planner.report.bag import BagOptions, write_mcap
+from locoman_planner.report.data import ReportOptions, report_data
+from locoman_planner.report.figures import write_figures
+from locoman_planner.report.html import write_html
+from locoman_planner.report.timeline import Timeline, load_data_file, load_plan_file
+from locoman_planner.ros.calls import call_service
+from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
+from locoman_planner.ros.fields import FieldError, set_fields, to_data
+from locoman_planner.ros.output_files import check_output
+from locoman_planner.ros.parameters import resolve_config_path
+from locoman_validator.node import fill_response, plan_input_from_msg
+from locoman_validator.simulate import ValidationOptions, Validator
 
 VALIDATOR_PARAMETERS = "config/validator.yaml"
 
@@ -52,13 +71,77 @@ def add_parsers(commands, connection) -> None:
                              "the bag starts on 1970-01-01; e.g. $(date +%%s) for now)")
 
 
+def report_command(args, node_factory) -> int:
+    """Write the report; ``node_factory()`` gives a ROS node (for --validate node)."""
+    if not args.html and not args.png_dir:
+        return fail("give --html OUT.html, --png-dir DIR or both", BAD_INPUT, "report")
+    problem = check_output(args.html, "--html", (".html", ".htm")) if args.html else ""
+    if not problem and args.png_dir and os.path.exists(args.png_dir) \
+            and not os.path.isdir(args.png_dir):
+        problem = f"--png-dir {args.png_dir} is not a directory"
+    if problem:
+        return fail(problem, BAD_INPUT, "report")
+    loaded = _load(args)
+    if not loaded.ok:
+        return fail(loaded.message, BAD_INPUT, "report")
+    scene, timeline = loaded.value
+    graph = None
+    if args.graph:
+        graph = _read_graph(args.graph)
+        if not graph.ok:
+            return fail(graph.message, BAD_INPUT, "report")
+        graph = graph.value
+    validation = None
+    if args.validate:
+        verdict = (validate_offline(scene, timeline.plan) if args.validate == "offline"
+                   else _validate_by_node(node_factory(), args, timeline.plan))
+        if not verdict.ok:
+            code = NO_SERVER if verdict.code in (ErrorCode.NOT_AVAILABLE, ErrorCode.TIMED_OUT) \
+                else NO_PLAN
+            return fail(f"validation: {verdict.message}", code, "report")
+        validation = verdict.value
+    data = report_data(timeline, ReportOptions(), graph, validation, _task_of(timeline))
+    written = []
+    try:
+        if args.html:
+            write_html(data, args.html)
+            written.append(args.html)
+        if args.png_dir:
+            os.makedirs(args.png_dir, exist_ok=True)
+            written += [str(p) for p in write_figures(data, args.png_dir)]
+    except OSError as error:
+        return fail(f"cannot write the report: {error.strerror or error}", NO_PLAN, "report")
+    if validation is not None:
+        verdict = "valid" if validation.get("valid") else \
+            f"{len(validation.get('violations') or [])} violations"
+        print(f"validation ({args.validate}): {verdict}")
+    for path in written:
+        print(f"wrote {path}")
+    return PLANNED
+
+
+def export_command(args) -> int:
+    problem = check_output(args.mcap, "--mcap", (".mcap",))
+    if problem:
+        return fail(problem, BAD_INPUT, "export")
+    try:
+        options = BagOptions(start_time_ns=round(args.start_time * 1e9)
+                             if math.isfinite(args.start_time) else -1)
+    except ValueError as error:
+        return fail(f"--start-time {args.start_time:g}: {error}", BAD_INPUT, "export")
+    loaded = _load(args)
+    if not loaded.ok:
+        return fail(loaded.message, BAD_INPUT, "export")
+    _, timeline = loaded.value
+    written = write_mcap(timeline, args.mcap, options)
+    if not written.ok:
+        return fail(written.message, NO_PLAN, "export")
+    print(f"wrote {args.mcap}: {written.value}")
+    return PLANNED
+
+
 def _load(args) -> Outcome:
     """(scene, timeline) of the plan file, or why not."""
-    from locoman_planner.model.config import ConfigError
-    from locoman_planner.model.scene import load_scene
-    from locoman_planner.report.timeline import Timeline, load_plan_file
-    from locoman_planner.ros.parameters import resolve_config_path
-
     plan = load_plan_file(args.plan_file)
     if not plan.ok:
         return plan
@@ -81,90 +164,7 @@ def _load(args) -> Outcome:
     return Outcome.success((scene, timeline.value))
 
 
-def report_command(args, node_factory) -> int:
-    """Write the report; ``node_factory()`` gives a ROS node (for --validate node)."""
-    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, _fail, check_output
-
-    if not args.html and not args.png_dir:
-        return _fail("give --html OUT.html, --png-dir DIR or both", BAD_INPUT, "report")
-    problem = check_output(args.html, "--html", (".html", ".htm")) if args.html else ""
-    if not problem and args.png_dir and os.path.exists(args.png_dir) \
-            and not os.path.isdir(args.png_dir):
-        problem = f"--png-dir {args.png_dir} is not a directory"
-    if problem:
-        return _fail(problem, BAD_INPUT, "report")
-    loaded = _load(args)
-    if not loaded.ok:
-        return _fail(loaded.message, BAD_INPUT, "report")
-    scene, timeline = loaded.value
-    graph = None
-    if args.graph:
-        graph = _read_graph(args.graph)
-        if not graph.ok:
-            return _fail(graph.message, BAD_INPUT, "report")
-        graph = graph.value
-    validation = None
-    if args.validate:
-        verdict = (validate_offline(scene, timeline.plan) if args.validate == "offline"
-                   else _validate_by_node(node_factory(), args, timeline.plan))
-        if not verdict.ok:
-            code = NO_SERVER if verdict.code in (ErrorCode.NOT_AVAILABLE, ErrorCode.TIMED_OUT) \
-                else NO_PLAN
-            return _fail(f"validation: {verdict.message}", code, "report")
-        validation = verdict.value
-    from locoman_planner.report.data import ReportOptions, report_data
-
-    data = report_data(timeline, ReportOptions(), graph, validation, _task_of(timeline))
-    written = []
-    try:
-        if args.html:
-            from locoman_planner.report.html import write_html
-
-            write_html(data, args.html)
-            written.append(args.html)
-        if args.png_dir:
-            from locoman_planner.report.figures import write_figures
-
-            os.makedirs(args.png_dir, exist_ok=True)
-            written += [str(p) for p in write_figures(data, args.png_dir)]
-    except OSError as error:
-        return _fail(f"cannot write the report: {error.strerror or error}", NO_PLAN, "report")
-    if validation is not None:
-        verdict = "valid" if validation.get("valid") else \
-            f"{len(validation.get('violations') or [])} violations"
-        print(f"validation ({args.validate}): {verdict}")
-    for path in written:
-        print(f"wrote {path}")
-    return PLANNED
-
-
-def export_command(args) -> int:
-    from locoman_planner.ros.cli import BAD_INPUT, NO_PLAN, PLANNED, _fail, check_output
-
-    problem = check_output(args.mcap, "--mcap", (".mcap",))
-    if problem:
-        return _fail(problem, BAD_INPUT, "export")
-    from locoman_planner.report.bag import BagOptions, write_mcap
-
-    try:
-        options = BagOptions(start_time_ns=round(args.start_time * 1e9)
-                             if math.isfinite(args.start_time) else -1)
-    except ValueError as error:
-        return _fail(f"--start-time {args.start_time:g}: {error}", BAD_INPUT, "export")
-    loaded = _load(args)
-    if not loaded.ok:
-        return _fail(loaded.message, BAD_INPUT, "export")
-    _, timeline = loaded.value
-    written = write_mcap(timeline, args.mcap, options)
-    if not written.ok:
-        return _fail(written.message, NO_PLAN, "export")
-    print(f"wrote {args.mcap}: {written.value}")
-    return PLANNED
-
-
 def _read_graph(path: str) -> Outcome[dict]:
-    from locoman_planner.report.timeline import load_data_file
-
     return load_data_file(path, "graph file", "nodes", "locoman plan --graph FILE")
 
 
@@ -181,25 +181,7 @@ def _task_of(timeline) -> int:
     return {frozenset({1}): 1, frozenset({2}): 2, frozenset({1, 2}): 3}.get(frozenset(phases), 0)
 
 
-def _plan_message(plan: dict) -> Outcome:
-    from locoman_msgs.msg import Plan
-
-    from locoman_planner.ros.fields import FieldError, set_fields
-
-    message = Plan()
-    try:
-        set_fields(message, plan)
-    except FieldError as error:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"the plan file: {error}")
-    return Outcome.success(message)
-
-
 def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
-    from locoman_msgs.srv import ValidatePlan
-
-    from locoman_planner.ros.calls import call_service
-    from locoman_planner.ros.fields import to_data
-
     message = _plan_message(plan)
     if not message.ok:
         return message
@@ -222,16 +204,6 @@ def validate_offline(scene, plan: dict) -> Outcome[dict]:
     state here: the plan is checked in the world it records it starts in (its
     start_latches; a plan without them, in the scene file's initial placement), not against
     where the objects are now."""
-    import dataclasses
-
-    import yaml
-    from locoman_msgs.srv import ValidatePlan
-
-    from locoman_planner.ros.fields import to_data
-    from locoman_planner.ros.parameters import resolve_config_path
-    from locoman_validator.node import fill_response, plan_input_from_msg
-    from locoman_validator.simulate import ValidationOptions, Validator
-
     names = {f.name for f in dataclasses.fields(ValidationOptions)}
     try:
         with open(resolve_config_path(VALIDATOR_PARAMETERS)) as f:
@@ -256,3 +228,12 @@ def validate_offline(scene, plan: dict) -> Outcome[dict]:
                                      tolerance_values=[float(v) for v in tolerances.values()])
     fill_response(response, outcome.value, scene.robot.joint_names, True)
     return Outcome.success(to_data(response))
+
+
+def _plan_message(plan: dict) -> Outcome:
+    message = Plan()
+    try:
+        set_fields(message, plan)
+    except FieldError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"the plan file: {error}")
+    return Outcome.success(message)

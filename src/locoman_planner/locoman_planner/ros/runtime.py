@@ -26,11 +26,15 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import rclpy
+from locoman_msgs.msg import WorldState
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from locoman_planner.errors import ErrorCode, Outcome
+from locoman_planner.ros.conversions import world_contact_from_msg
 from locoman_planner.ros.parameters import ConfigurationError
 
 DEFAULT_NAMESPACE = "locoman"
@@ -98,12 +102,6 @@ class LocomanNode(Node):
         of ``scene`` goes to ``take(state, message)``, ``state`` the core's contact state with
         the objects where it has them; another scene's, or one that does not fit the scene,
         is ignored with the reason logged."""
-        from locoman_msgs.msg import WorldState
-        from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-        from rclpy.qos import DurabilityPolicy, QoSProfile
-
-        from locoman_planner.ros.conversions import world_contact_from_msg
-
         def on_world(message: WorldState) -> None:
             state = world_contact_from_msg(scene, message)
             if not state.ok:

@@ -3,11 +3,13 @@
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 import time
 
 import rclpy
+from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -25,10 +27,6 @@ ACTIONS = {"plan_task": "locoman_msgs.action.PlanTask",
 def served_endpoints(ros_args: list[str], wait: float = 2.5) -> list[str]:
     """The endpoints (resolved with ``ros_args``' remaps, e.g. ``-r __ns:=/other``) that
     already have a server on this domain, after ``wait`` s of discovery."""
-    import importlib
-
-    from rclpy.action import ActionClient
-
     def load(path: str):
         module, name = path.rsplit(".", 1)
         return getattr(importlib.import_module(module), name)

@@ -12,7 +12,23 @@ file round-trips (its stamp and revision are the executor's to count, and ignore
 
 from __future__ import annotations
 
+import argparse
+import sys
 import time
+
+import rclpy
+import yaml
+from locoman_msgs.msg import WorldState
+from locoman_msgs.srv import SetWorldState
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
+
+from locoman_planner.errors import ErrorCode
+from locoman_planner.report.timeline import load_data_file
+from locoman_planner.ros.calls import call_service
+from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
+from locoman_planner.ros.fields import FieldError, set_fields, to_data
+from locoman_planner.ros.output_files import check_output, write_plan
 
 
 def add_parser(commands, connection) -> None:
@@ -28,57 +44,44 @@ def add_parser(commands, connection) -> None:
                        help="write the world state to this file (.yaml, .yml or .json)")
 
 
-def world_command(node, args) -> int:
+def world_command(node: Node, args: argparse.Namespace) -> int:
     """Print, write or set the world state; the exit codes are `locoman`'s."""
-    from locoman_msgs.msg import WorldState
-    from locoman_msgs.srv import SetWorldState
-
-    from locoman_planner.errors import ErrorCode
-    from locoman_planner.report.timeline import load_data_file
-    from locoman_planner.ros.calls import call_service
-    from locoman_planner.ros.cli import (BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, _fail,
-                                         check_output)
-    from locoman_planner.ros.fields import FieldError, set_fields, to_data
-
     if args.output:
         problem = check_output(args.output)
         if problem:
-            return _fail(problem, BAD_INPUT, "world")
+            return fail(problem, BAD_INPUT, "world")
     namespace = args.namespace.rstrip("/")
     if args.set_file:
         data = load_data_file(args.set_file, "world state file", "robot",
                               "locoman world --output FILE")
         if not data.ok:
-            return _fail(data.message, BAD_INPUT, "world")
+            return fail(data.message, BAD_INPUT, "world")
         request = SetWorldState.Request()
         try:
             set_fields(request.world, data.value)
         except FieldError as error:
-            return _fail(f"{args.set_file}: {error}", BAD_INPUT, "world")
+            return fail(f"{args.set_file}: {error}", BAD_INPUT, "world")
         name = f"{namespace}/set_world_state"
         answer = call_service(node, SetWorldState, name, request, args.timeout)
         if not answer.ok:
-            return _fail(answer.message, NO_SERVER, "world")
+            return fail(answer.message, NO_SERVER, "world")
         response = answer.value
         if response.error_code != ErrorCode.SUCCESS:
             code = NO_SERVER if response.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
-            return _fail(f"{ErrorCode(response.error_code).name}: {response.error_message}",
-                         code, "world")
+            return fail(f"{ErrorCode(response.error_code).name}: {response.error_message}",
+                        code, "world")
         world = response.world
     else:
         world = _latest(node, WorldState, f"{namespace}/world_state", args.timeout)
         if world is None:
-            return _fail(f"no world state on {namespace}/world_state within {args.timeout:g} "
-                         "s; is the executor running (scripts/launch.sh) on this "
-                         "ROS_DOMAIN_ID?", NO_SERVER, "world")
+            return fail(f"no world state on {namespace}/world_state within {args.timeout:g} "
+                        "s; is the executor running (scripts/launch.sh) on this "
+                        "ROS_DOMAIN_ID?", NO_SERVER, "world")
     return _show(to_data(world), args.output, PLANNED, BAD_INPUT)
 
 
 def _latest(node, message_type, topic: str, timeout: float):
     """The latest message of a transient-local topic, or None within ``timeout`` s."""
-    import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile
-
     box = []
     subscription = node.create_subscription(
         message_type, topic, box.append,
@@ -93,12 +96,6 @@ def _latest(node, message_type, topic: str, timeout: float):
 
 
 def _show(data: dict, output: str | None, done: int, bad: int) -> int:
-    import sys
-
-    import yaml
-
-    from locoman_planner.ros.cli import _fail, write_plan
-
     if not output:
         yaml.dump(data, sys.stdout, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper),
                   sort_keys=False)
@@ -106,6 +103,6 @@ def _show(data: dict, output: str | None, done: int, bad: int) -> int:
     try:
         write_plan(data, output)
     except OSError as error:
-        return _fail(f"--output {output}: {error.strerror or error}", bad, "world")
+        return fail(f"--output {output}: {error.strerror or error}", bad, "world")
     print(f"locoman world: wrote {output} (revision {data['revision']})")
     return done
