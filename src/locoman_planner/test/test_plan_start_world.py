@@ -135,7 +135,8 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
 
     from locoman_common.errors import ErrorCode
     from locoman_planner.execution.world import WorldState
-    from locoman_planner.ros.conversions import world_contact_from_msg, world_state_msg
+    from locoman_common.ros.state_messages import world_contact_from_msg
+    from locoman_planner.ros.conversions import world_state_msg
 
     freed = wm_scene.object_latches[MODULE].support
     for base, code in ((freed, ErrorCode.SUCCESS), ("client/c2", ErrorCode.START_STATE_INVALID)):

@@ -32,7 +32,8 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.ros.conversions import plan_start_from_msg
+from locoman_common.scene import read_scene
+from locoman_common.ros.state_messages import plan_start_from_msg
 from locoman_common.ros.durations import duration_msg, seconds
 from locoman_common.ros.parameters import (ConfigurationError, apply_parameter_changes,
                                            declare_float, declare_string, load_scene_parameter)
@@ -74,7 +75,7 @@ class ValidatorNode(LocomanNode):
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); it names its robot.")
-        self.scene = load_scene_parameter(self, scene_file)
+        self.scene = load_scene_parameter(self, scene_file, read_scene)
         defaults = ValidationOptions()
         values = {}
         for f in fields(ValidationOptions):

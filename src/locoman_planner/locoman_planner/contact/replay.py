@@ -15,11 +15,7 @@ import numpy as np
 
 from locoman_planner.contact.plan import LatchEvent
 from locoman_common.scene import Latch, Scene
-from locoman_common.state import Grasp
-
-
-class ReplayError(ValueError):
-    """The plan's latch commands or steps do not fit the scene or each other."""
+from locoman_common.state import Grasp, ReplayError
 
 
 @dataclass(frozen=True)
@@ -35,32 +31,6 @@ class SampleState:
 
     def grasps(self) -> tuple[Grasp, ...]:
         return () if self.grasp is None else (self.grasp, *self.further_grasps)
-
-
-def object_latches_of(scene: Scene, pairs, held: str = "") -> dict[str, Latch]:
-    """Where the objects are, from latched pairs ((a, b, rotation index), either way round):
-    each pair of an object's SI with a support places that object; the object ``held`` (by
-    the robot, "" = none) and pairs of other SIs (feet, grasps) place nothing. In the
-    scene's order of objects. Raises ReplayError for an SI the scene and the robot do not
-    have, or an object placed twice."""
-    owner = scene.interface_owner
-    known = set(owner) | set(scene.supports) | set(scene.robot.end_effectors)
-    found: dict[str, Latch] = {}
-    for a, b, r in pairs:
-        for name in (a, b):
-            if name not in known:
-                raise ReplayError(f"the latched pair {a}|{b} names {name!r}, which is no SI "
-                                  f"of {scene.name} or of the robot")
-        for interface, support in ((a, b), (b, a)):
-            if interface in owner and support in scene.supports:
-                object_id = owner[interface]
-                if object_id in found:
-                    raise ReplayError(f"{object_id} is latched twice ({found[object_id].support} "
-                                      f"and {support})")
-                found[object_id] = Latch(interface, support, int(r))
-    found.pop(held, None)
-    # In the scene's order, as ContactState.initial has them (the search visits them so).
-    return {o: found[o] for o in scene.objects if o in found}
 
 
 def replay_states(scene: Scene, start, events: list[LatchEvent],

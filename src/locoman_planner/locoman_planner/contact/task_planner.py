@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import logging
 import math
 
 import numpy as np
@@ -38,6 +39,8 @@ from locoman_planner.motion.timing import Trajectory
 # import them here, with the planner.
 __all__ = ["DUAL_ARM_TASK", "LOCO_MANIPULATION_TASK", "LOCOMOTION_TASK", "MANIPULATION_TASK",
            "PICK_RELOCATE_PLACE_TASK", "TaskGoal", "TaskOptions", "TaskPlanner", "TaskResult"]
+
+log = logging.getLogger(__name__)
 
 
 class TaskPlanner:
@@ -130,12 +133,20 @@ class TaskPlanner:
         goal = checked.value
         self._use_margin(goal.margin)
         self.paths.blocked = None
+        log.info("planning task %d in %s from %s on %s (seed %d, margin %g)", goal.task,
+                 self.scene.name, goal.start.grounded_end_effector, goal.start.base_support,
+                 goal.seed, goal.margin)
         outcome = self._plan_checked(goal, progress)
         if outcome.ok:
             for plan in (outcome.value.plan, *outcome.value.alternatives):
                 plan.margin = goal.margin
+            log.info("planned task %d: cost %.3f, %d steps, %.1f s of motion", goal.task,
+                     outcome.value.plan.cost, len(outcome.value.plan.steps),
+                     outcome.value.plan.trajectory.duration)
             return outcome
-        return refused_for_margin(outcome, goal.margin, self.paths.blocked)
+        refused = refused_for_margin(outcome, goal.margin, self.paths.blocked)
+        log.info("no plan for task %d: %s: %s", goal.task, refused.code.name, refused.message)
+        return refused
 
     def _use_margin(self, margin: float) -> None:
         """Plan the next motions with the path planner of ``margin``."""

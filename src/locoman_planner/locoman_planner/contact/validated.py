@@ -8,6 +8,7 @@ that asks the validator node over ROS. ROS-free.
 from __future__ import annotations
 
 import copy
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -18,6 +19,8 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
 from locoman_planner.contact.task_planner import TaskPlanner
 from locoman_common.errors import ErrorCode, Outcome
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -132,6 +135,7 @@ class _Validation:
         if not verdict.ok:
             return verdict
         self.attempts.append(f"{label}: {verdict.value.summary}")
+        log.info("validation of %s: %s", label, verdict.value.summary)
         self.last = verdict.value
         return Outcome.success(plan) if verdict.value.valid else None
 

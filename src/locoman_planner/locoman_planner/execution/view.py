@@ -17,7 +17,8 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.replay import ReplayError, replay_states
+from locoman_common.state import ReplayError
+from locoman_planner.contact.replay import replay_states
 from locoman_common.scene import Latch, Scene
 from locoman_common.spatial import mating_frame
 from locoman_common.state import Grasp, held_object_poses

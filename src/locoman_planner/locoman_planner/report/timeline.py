@@ -27,8 +27,8 @@ import pinocchio as pin
 import yaml
 
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.replay import (ReplayError, SampleState, object_latches_of,
-                                            replay_states)
+from locoman_common.state import ReplayError, object_latches_of
+from locoman_planner.contact.replay import SampleState, replay_states
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.config import ConfigError, read_text, yaml_problem
 from locoman_planner.model.dynamics import GroundedDynamics

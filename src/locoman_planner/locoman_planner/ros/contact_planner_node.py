@@ -35,6 +35,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 
+from locoman_planner.model.scene import load_scene
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
@@ -69,7 +70,7 @@ class ContactPlannerNode(LocomanNode):
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); it names its robot.")
-        self.scene = load_scene_parameter(self, scene_file)
+        self.scene = load_scene_parameter(self, scene_file, load_scene)
         sample_period = declare_float(
             self, "sample_period", 0.01, "Period of the plan's trajectory samples, s.", 0.001, 1.0,
             read_only=True)

@@ -18,7 +18,10 @@ from visualization_msgs.msg import MarkerArray
 
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
-from locoman_planner.contact.replay import ReplayError, object_latches_of, replay_states
+from locoman_common.ros.state_messages import (contact_state_from_msg, plan_start_from_msg,
+                                              world_contact_from_msg)
+from locoman_common.state import ReplayError
+from locoman_planner.contact.replay import replay_states
 from locoman_planner.contact.task_planner import TaskGoal
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.execution.world import WorldState as CoreWorldState
@@ -26,7 +29,7 @@ from locoman_planner.execution.world_check import RobotFields
 from locoman_common.scene import Latch as SceneLatch
 from locoman_common.scene import Scene
 from locoman_common.state import ContactState as CoreContactState
-from locoman_common.state import build_contact_state, held_object_poses
+from locoman_common.state import held_object_poses
 from locoman_planner.motion.timing import Trajectory
 from locoman_common.ros.durations import duration_msg, seconds
 from locoman_planner.ros.fields import set_fields
@@ -117,17 +120,6 @@ def trajectory_msg(joint_names: list[str], trajectory: Trajectory) -> JointTraje
     return msg
 
 
-def contact_state_from_msg(scene: Scene, msg: ContactState,
-                           objects: dict[str, SceneLatch] | None = None) -> Outcome:
-    """The core's contact state from a message, every id and number checked, with the
-    objects at ``objects`` (object id -> latch; None = the scene file's initial placement)
-    but for the one it holds; its base support must be free of them."""
-    return build_contact_state(
-        scene, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
-        list(msg.joint_state.name), list(msg.joint_state.position), msg.held_object,
-        msg.holding_end_effector, msg.grasp_interface, int(msg.tip_rotation_index), objects)
-
-
 def contact_state_msg(scene: Scene, state: CoreContactState) -> ContactState:
     msg = ContactState(grounded_end_effector=state.grounded_end_effector,
                        base_support=state.base_support,
@@ -173,20 +165,6 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
 
 def latches_msg(pairs) -> list[Latch]:
     return [Latch(interface_a=a, interface_b=b, rotation_index=int(r)) for a, b, r in pairs]
-
-
-def object_latches_from_msg(scene: Scene, latches: list[Latch],
-                            held: str = "") -> Outcome[dict[str, SceneLatch]]:
-    """Where a Latch[] (a plan's start_latches, a world state's latches) puts the objects,
-    every SI checked; ``held`` (the robot's held object, "" = none) stays off its support.
-    INVALID_GOAL with the reason when a pair names an unknown SI or places an object twice."""
-    try:
-        return Outcome.success(object_latches_of(
-            scene, [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in latches],
-            held))
-    except ReplayError as error:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"The latched pairs do not fit "
-                               f"{scene.name}: {error}.")
 
 
 def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
@@ -320,34 +298,6 @@ def start_pairs(msg: Plan) -> tuple[tuple[str, str, int], ...]:
     TaskPlan.start_latched has them; () for a plan made before the field."""
     return tuple(sorted((l.interface_a, l.interface_b, int(l.rotation_index))
                         for l in msg.start_latches))
-
-
-def plan_start_from_msg(scene: Scene, msg: Plan,
-                        world: dict[str, SceneLatch] | None = None) -> Outcome[CoreContactState]:
-    """A Plan message's start state: the robot as its start says, the objects where its
-    start_latches put them; a plan without start_latches (made before the field) starts
-    with them at ``world`` (object id -> latch), or the scene file's initial placement when
-    None."""
-    objects = world
-    if msg.start_latches:
-        placed = object_latches_from_msg(scene, msg.start_latches, msg.start.held_object)
-        if not placed.ok:
-            return Outcome.failure(placed.code, f"The plan's start_latches: {placed.message}")
-        objects = placed.value
-    return contact_state_from_msg(scene, msg.start, objects)
-
-
-def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContactState]:
-    """The robot's contact state in a world state message, with the objects where its
-    latches put them (an object latched to nothing but a hand is held); INVALID_GOAL with
-    the reason for another scene's or one that does not fit the scene."""
-    if msg.scene != scene.name:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"it is a state of the scene "
-                               f"{msg.scene!r}, not {scene.name!r}")
-    placed = object_latches_from_msg(scene, msg.latches, msg.robot.held_object)
-    if not placed.ok:
-        return placed
-    return contact_state_from_msg(scene, msg.robot, placed.value)
 
 
 # --- the executor's outputs and the operator's world state ---------------------------------

@@ -42,6 +42,7 @@ from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from locoman_common.errors import ErrorCode, Outcome
+from locoman_planner.model.scene import load_scene
 from locoman_planner.execution.player import PlayOptions, play
 from locoman_planner.execution.simulated import Tracking, simulated_plan
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView
@@ -110,7 +111,7 @@ class ExecutorNode(LocomanNode):
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); the world starts in it.")
-        self.scene = load_scene_parameter(self, scene_file)
+        self.scene = load_scene_parameter(self, scene_file, load_scene)
         self.rate = declare_float(self, "rate", 100.0,
                                   "Joint references (and /joint_states) per second, Hz.",
                                   1.0, 1000.0, read_only=True)

@@ -21,12 +21,13 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
 from locoman_common.errors import ErrorCode, Outcome
+from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN, kept_margins, margin_error
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
-from locoman_planner.ros.conversions import (contact_state_from_msg, margin_from_msg,
-                                             trajectory_msg)
+from locoman_common.ros.state_messages import contact_state_from_msg
+from locoman_planner.ros.conversions import margin_from_msg, trajectory_msg
 from locoman_common.ros.parameters import (ConfigurationError, apply_parameter_changes,
                                            declare_float, declare_string, load_scene_parameter)
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
@@ -38,7 +39,7 @@ class PathPlannerNode(LocomanNode):
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); it names its robot.")
-        self.scene = load_scene_parameter(self, scene_file)
+        self.scene = load_scene_parameter(self, scene_file, load_scene)
         self.max_planning_time = declare_float(
             self, "max_planning_time", 5.0,
             "Planning budget in s for a request whose max_planning_time is 0.", 0.01, 600.0)

@@ -13,7 +13,6 @@ from rclpy.node import Node
 
 from locoman_common.config import ConfigError
 from locoman_common.scene import Scene
-from locoman_planner.model.scene import load_scene
 
 
 class ConfigurationError(RuntimeError):
@@ -74,12 +73,13 @@ def resolve_config_path(value: str) -> Path:
     return path
 
 
-def load_scene_parameter(node: Node, value: str) -> Scene:
-    """Load the scene a node's ``scene_file`` parameter names, or stop the node with the
-    loader's message (file, key and problem)."""
+def load_scene_parameter(node: Node, value: str, load: Callable[[Path], Scene]) -> Scene:
+    """Load with ``load`` the scene a node's ``scene_file`` parameter names (the planner's
+    loader, or the validator's reader), or stop the node with the loader's message (file,
+    key and problem)."""
     path = resolve_config_path(value)
     try:
-        return load_scene(path)
+        return load(path)
     except ConfigError as error:
         raise ConfigurationError(f"{node.get_fully_qualified_name()}: parameter scene_file: "
                                  f"{error}") from error

@@ -7,6 +7,9 @@ path planner's and the validator's stop callbacks) and ends with NOT_AVAILABLE "
 down"; requests that arrive meanwhile are answered the same way. Once nothing is running,
 or after ``SHUTDOWN_GRACE`` s at most, the answers are given a moment to reach their
 clients, the executor stops and the process exits 0: within 2 s of the signal.
+
+Logging: the core logs with Python's ``logging`` (loggers named after its modules); a node
+bridges the records of locoman's packages to its rclpy logger, at their level.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from __future__ import annotations
 import ctypes
 import faulthandler
 import hashlib
+import logging
 import os
 import signal
 import sys
@@ -34,7 +38,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.ros.conversions import world_contact_from_msg
+from locoman_common.ros.state_messages import world_contact_from_msg
 from locoman_common.ros.parameters import ConfigurationError
 
 DEFAULT_NAMESPACE = "locoman"
@@ -70,11 +74,48 @@ class _StopRequested(Exception):
     """A signal arrived while the node was still being built."""
 
 
+CORE_LOGGERS = ("locoman_common", "locoman_planner", "locoman_validator")
+
+
+class RclpyLogHandler(logging.Handler):
+    """Forwards ``logging`` records to an rclpy logger at the same level (DEBUG, INFO,
+    WARNING, ERROR and above)."""
+
+    def __init__(self, ros_logger) -> None:
+        super().__init__()
+        self.ros_logger = ros_logger
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            message = f"{record.name}: {record.getMessage()}"
+            if record.levelno >= logging.ERROR:
+                self.ros_logger.error(message)
+            elif record.levelno >= logging.WARNING:
+                self.ros_logger.warning(message)
+            elif record.levelno >= logging.INFO:
+                self.ros_logger.info(message)
+            else:
+                self.ros_logger.debug(message)
+        except Exception:  # a log record must never break the work that logs it
+            self.handleError(record)
+
+
+def bridge_core_logging(ros_logger) -> None:
+    """Send the core's ``logging`` records (INFO and above) to ``ros_logger``, once per
+    process: a node's process holds one node."""
+    for name in CORE_LOGGERS:
+        logger = logging.getLogger(name)
+        logger.handlers = [RclpyLogHandler(ros_logger)]
+        logger.setLevel(logging.INFO)
+        logger.propagate = False
+
+
 class LocomanNode(Node):
     """A node that can be asked to stop while it works, and knows when it is idle."""
 
     def __init__(self, name: str) -> None:
         super().__init__(name, namespace=DEFAULT_NAMESPACE)
+        bridge_core_logging(self.get_logger())
         self.stopping = threading.Event()
         self._work_lock = threading.Lock()
         self._work = 0
