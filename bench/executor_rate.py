@@ -65,20 +65,20 @@ def main() -> int:
     import rclpy
     import yaml
     from builtin_interfaces.msg import Time
-    from locoman_msgs.action import ExecutePlan
-    from locoman_msgs.srv import SetWorldState
     from rclpy.action import get_action_names_and_types
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
-    from tf2_msgs.msg import TFMessage
 
+    from locoman_common.state import ContactState
+    from locoman_msgs.action import ExecutePlan
+    from locoman_msgs.srv import SetWorldState
     from locoman_planner.contact.progress import Progress
     from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
     from locoman_planner.execution.world import WorldState
     from locoman_planner.model.scene import load_scene
-    from locoman_common.state import ContactState
     from locoman_planner.ros.calls import call_action, call_service
     from locoman_planner.ros.conversions import plan_msg, world_state_msg
+    from tf2_msgs.msg import TFMessage
 
     config = yaml.safe_load((ROOT / "config" / "executor.yaml").read_text())
     rate = args.rate or float(config["/**/executor"]["ros__parameters"]["rate"])

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from builtin_interfaces.msg import Duration
-from hypothesis import strategies as st
-from locoman_msgs.srv import ValidatePlan
-
 from fuzz_strategies import SEQUENCE, Strategies, budgets, floats, integers, short
+from hypothesis import strategies as st
+
+from locoman_msgs.srv import ValidatePlan
 
 
 @dataclass

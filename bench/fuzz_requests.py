@@ -12,14 +12,14 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from fuzz_mutations import Goods, mutated_plan_requests, mutated_requests
+from fuzz_strategies import Strategies, short
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import seed as hypothesis_seed
 from hypothesis import strategies as st
+
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
-
-from fuzz_mutations import Goods, mutated_plan_requests, mutated_requests
-from fuzz_strategies import Strategies, short
 
 # Default budgets of the nodes (config/*.yaml) for a request whose max_planning_time is 0.
 DEFAULT_BUDGET = {"plan_path": 5.0, "plan_task": 30.0}

@@ -13,6 +13,7 @@ import math
 import re
 
 from hypothesis import strategies as st
+
 from locoman_msgs.msg import ContactState
 
 # The largest planning budget a fuzz request asks for, s.
@@ -72,7 +73,8 @@ class Strategies:
         near_misses = [i.upper() for i in self.ids[:8]] + [i + " " for i in self.ids[:8]]
         self.strings = st.one_of(st.sampled_from(self.ids), st.sampled_from(self.ids),
                                  st.sampled_from(near_misses + ["", " ", "/", "..", "\t"]),
-                                 st.text(st.characters(codec="utf-8", exclude_characters="\x00"), max_size=40))
+                                 st.text(st.characters(codec="utf-8", exclude_characters="\x00"),
+                                         max_size=40))
         self._cache: dict[str, st.SearchStrategy] = {}
 
     def of_kind(self, kind: str, name: str = "") -> st.SearchStrategy:

@@ -36,8 +36,8 @@ sys.path.insert(0, str(HERE))
 
 from rooted_urdf import collision_pairs, geometry_link, rooted_urdf  # noqa: E402
 
-from locoman_planner.model.scene import load_scene  # noqa: E402
 from locoman_common.state import ContactState  # noqa: E402
+from locoman_planner.model.scene import load_scene  # noqa: E402
 from locoman_planner.motion.joint_path import RrtOptions  # noqa: E402
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest  # noqa: E402
 from locoman_planner.motion.timing import TimingOptions, time_path  # noqa: E402

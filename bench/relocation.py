@@ -46,15 +46,19 @@ sys.path.insert(0, str(HERE))
 from tasks import TASKS, goal_of, scene_file  # noqa: E402
 from validation import as_input  # noqa: E402
 
+from locoman_common.scene import Latch  # noqa: E402
+from locoman_common.state import ContactState  # noqa: E402
 from locoman_planner.contact.loco_manipulation import base_candidates  # noqa: E402
 from locoman_planner.contact.manipulation import Task  # noqa: E402
 from locoman_planner.contact.plan import TaskPlan  # noqa: E402
 from locoman_planner.contact.progress import Progress  # noqa: E402
-from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK, TaskGoal,  # noqa: E402
-                                                  TaskOptions, TaskPlanner)
-from locoman_common.scene import Latch  # noqa: E402
-from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState  # noqa: E402
+from locoman_planner.contact.task_planner import (  # noqa: E402
+    LOCO_MANIPULATION_TASK,
+    TaskGoal,
+    TaskOptions,
+    TaskPlanner,
+)
+from locoman_planner.model.scene import load_scene  # noqa: E402
 from locoman_validator.simulate import ValidationOptions, Validator  # noqa: E402
 
 TASK = "PRP1"

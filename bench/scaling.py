@@ -24,11 +24,17 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import scenes  # noqa: E402  (bench/scenes.py)
-from locoman_planner.contact.progress import Progress  # noqa: E402
-from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK, LOCOMOTION_TASK,  # noqa: E402
-                                                  TaskGoal, TaskOptions, TaskPlanner)
-from locoman_planner.model.scene import load_scene  # noqa: E402
+
 from locoman_common.state import ContactState  # noqa: E402
+from locoman_planner.contact.progress import Progress  # noqa: E402
+from locoman_planner.contact.task_planner import (  # noqa: E402
+    LOCO_MANIPULATION_TASK,
+    LOCOMOTION_TASK,
+    TaskGoal,
+    TaskOptions,
+    TaskPlanner,
+)
+from locoman_planner.model.scene import load_scene  # noqa: E402
 
 
 @dataclass

@@ -24,10 +24,10 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 
+from locoman_common.state import build_contact_state  # noqa: E402
 from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner  # noqa: E402
 from locoman_planner.model.scene import load_scene  # noqa: E402
-from locoman_common.state import build_contact_state  # noqa: E402
 
 SCENES = ROOT / "config" / "scenes"
 WM_SCENE, MAR_SCENE = SCENES / "mosar_demonstrator.yaml", SCENES / "mirror_telescope.yaml"

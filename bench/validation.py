@@ -29,13 +29,12 @@ sys.path.insert(0, str(HERE))
 
 from tasks import ROOT, goal_of  # noqa: E402
 
+from locoman_common.errors import Outcome  # noqa: E402
 from locoman_planner.contact.progress import Progress  # noqa: E402
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner  # noqa: E402
 from locoman_planner.contact.validated import Verdict, plan_validated  # noqa: E402
-from locoman_common.errors import Outcome  # noqa: E402
 from locoman_planner.model.scene import load_scene  # noqa: E402
-from locoman_validator.simulate import (LatchCommand, PlanInput, ValidationOptions,  # noqa: E402
-                                        Validator)
+from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator  # noqa: E402
 
 PAPER = {"D1": 107.9, "D2": 91.4, "D3": 85.6, "D4": None, "D5": None}
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import yaml
 
+from locoman_common.state import build_contact_state
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import build_contact_state
 
 ROOT = Path(__file__).resolve().parents[1]
 scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs all of locoman's tests, from a fresh clone: set up (idempotent), then pytest.
+# Runs all of locoman's tests, from a fresh clone: set up (idempotent), the lint (ruff,
+# configured in ruff.toml), then pytest (test/test_layers.py checks the module graph).
 # Arguments go to pytest, e.g.:  scripts/test.sh -k interfaces -x
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -7,4 +8,5 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # shellcheck source=env.sh
 source "$root/scripts/env.sh"
 cd "$root"
+ruff check --quiet . || { echo "locoman test: ruff found the problems above" >&2; exit 1; }
 exec python -m pytest "$@"

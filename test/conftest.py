@@ -7,10 +7,10 @@ import os
 import pytest
 from ros_harness import ROOT, Launched
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 
 
 @pytest.fixture(scope="module")

@@ -113,7 +113,7 @@ def test_an_interrupted_campaign_resumes_from_its_log_and_completes(nodes, runs)
     assert [s["from_task"] for s in starts] == [0, 1]
     final = tasks_of(log)[-1]
     assert final["index"] == 1 and final["outcome"] == COMPLETED and final["validated"]
-    latches = {(l["interface_a"], l["interface_b"]) for l in final["world"]["latches"]}
+    latches = {(latch["interface_a"], latch["interface_b"]) for latch in final["world"]["latches"]}
     assert ("module_2/bottom", "client/c2") in latches
     # The second task was planned from where the first left the robot.
     second = yaml.safe_load(sorted(plans.glob("02_*.yaml"))[0].read_text())

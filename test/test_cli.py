@@ -14,8 +14,15 @@ import pytest
 import yaml
 from ros_harness import ROOT
 
-from locoman_planner.ros.exit_codes import BAD_INPUT, BROKEN_PIPE, INTERRUPTED, NO_PLAN, \
-    NO_SERVER, PLANNED, TERMINATED
+from locoman_planner.ros.exit_codes import (
+    BAD_INPUT,
+    BROKEN_PIPE,
+    INTERRUPTED,
+    NO_PLAN,
+    NO_SERVER,
+    PLANNED,
+    TERMINATED,
+)
 
 BIN = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner"
 LOCOMAN = str(BIN / "locoman")

@@ -7,12 +7,12 @@ import pytest
 from ros_harness import ROOT
 from validator_plans import as_input
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.loco_manipulation import base_candidates
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 from locoman_validator.simulate import ValidationOptions, Validator
 
 

@@ -12,18 +12,18 @@ import numpy as np
 import pytest
 import rclpy
 from action_msgs.msg import GoalStatus
-from locoman_msgs.action import ExecutePlan
-from locoman_msgs.msg import WorldState
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 from sensor_msgs.msg import JointState
 
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
+from locoman_msgs.action import ExecutePlan
+from locoman_msgs.msg import WorldState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_common.errors import ErrorCode
 from locoman_planner.execution.stop import position_at
-from locoman_common.state import ContactState
 from locoman_planner.ros.calls import call_action, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg
 

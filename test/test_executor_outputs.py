@@ -17,27 +17,27 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import rclpy
-from locoman_msgs.action import ExecutePlan
-from locoman_msgs.msg import Latch, WorldState
-from locoman_msgs.srv import SetWorldState
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.replay import replay_states
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_common.errors import ErrorCode
-from locoman_planner.execution.stop import position_at
-from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_common.scene import Latch as SceneLatch
 from locoman_common.spatial import mating_frame
 from locoman_common.state import ContactState
+from locoman_msgs.action import ExecutePlan
+from locoman_msgs.msg import Latch, WorldState
+from locoman_msgs.srv import SetWorldState
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.replay import replay_states
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.execution.stop import position_at
+from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.ros.calls import call_action, call_service, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg, world_state_msg
+from tf2_msgs.msg import TFMessage
 
 BIN = ROOT / "install" / "{0}" / "lib" / "{0}"
 NS, VALIDATOR_NS = "/exec_outputs", "/val_outputs"
@@ -214,8 +214,8 @@ def test_tf_chained_gives_the_plans_link_poses_at_a_joint_states_stamp(
 def _moved(world: WorldState, object_si: str, support: str, rotation_index: int) -> WorldState:
     """``world`` with the object of ``object_si`` latched there instead."""
     owner = object_si.split("/")[0] + "/"
-    world.latches = [l for l in world.latches if not (l.interface_a.startswith(owner)
-                                                      or l.interface_b.startswith(owner))]
+    world.latches = [latch for latch in world.latches if not (latch.interface_a.startswith(owner)
+                                                      or latch.interface_b.startswith(owner))]
     world.latches.append(Latch(interface_a=object_si, interface_b=support,
                                rotation_index=rotation_index))
     return world
@@ -249,8 +249,8 @@ def test_set_world_state_moves_the_markers_and_the_next_execute_checks_against_i
         markers = recorder.got[f"{NS}/scene_markers"][-1].markers
         index = list(scene.objects).index("module_1")
         marker = next(m for m in markers if m.ns == "objects" and m.id == index)
-        moved = next(l for l in now.latches if "module_1/bottom" in (l.interface_a,
-                                                                     l.interface_b))
+        moved = next(latch for latch in now.latches if "module_1/bottom" in (latch.interface_a,
+                                                                     latch.interface_b))
         assert moved.rotation_index == 2
         expected = scene.object_pose("module_1", SceneLatch("module_1/bottom", "client/c5", 2))
         p = marker.pose.position
@@ -285,8 +285,8 @@ def test_set_world_state_moves_the_markers_and_the_next_execute_checks_against_i
         final = result.value.result
         assert final.completed, final.error_message
         assert final.world.robot.base_support == "servicer/s3"
-        assert any("client/c5" in (l.interface_a, l.interface_b)
-                   for l in final.world.latches)  # module_1 stayed where it was set
+        assert any("client/c5" in (latch.interface_a, latch.interface_b)
+                   for latch in final.world.latches)  # module_1 stayed where it was set
     finally:
         client.destroy()
 

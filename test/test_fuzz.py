@@ -5,16 +5,16 @@ from __future__ import annotations
 
 import importlib.util
 import itertools
-from collections import Counter
 import sys
+from collections import Counter
 
 import pytest
 from hypothesis import HealthCheck, given, settings
+from rclpy.serialization import deserialize_message, serialize_message
+from ros_harness import ROOT
+
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
-from ros_harness import ROOT
-from rclpy.serialization import deserialize_message, serialize_message
-
 from locoman_planner.ros.conversions import fill_scene_response, plan_msg
 
 

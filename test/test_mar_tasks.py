@@ -13,11 +13,11 @@ import pytest
 import yaml
 from ros_harness import ROOT
 
+from locoman_common.state import build_contact_state
 from locoman_planner.contact.plan import MANIPULATION, TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import build_contact_state
 
 TASKS = ROOT / "config" / "tasks"
 BUDGET = 120.0  # s; generous on purpose (see the module's docstring)

@@ -10,12 +10,12 @@ import time
 
 import pytest
 from action_msgs.msg import GoalStatus
-from ros_harness import NODES, ROOT, Launched, wait_for
-from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.action import get_action_names_and_types
+from ros_harness import NODES, ROOT, Launched, wait_for
 
 from locoman_common.errors import ErrorCode
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from locoman_planner.ros.calls import call_action, call_service
 
 pytestmark = pytest.mark.ros
@@ -64,7 +64,7 @@ def test_get_scene_describes_the_configured_scene(launched, ros_node):
     s1 = next(s for s in scene.supports if s.id == "servicer/s1")
     assert s1.latched_to == "ee_a" and s1.pose.position.z == pytest.approx(0.2)
     assert ("module_3/bottom", "servicer/s6", 1) in [
-        (l.interface_a, l.interface_b, l.rotation_index) for l in scene.latches]
+        (latch.interface_a, latch.interface_b, latch.rotation_index) for latch in scene.latches]
     assert scene.end_effectors == ["ee_a", "ee_b"] and len(scene.joints) == 7
     assert scene.initial_state.base_support == "servicer/s1"
     assert list(scene.initial_state.joint_state.name) == list(scene.joints)

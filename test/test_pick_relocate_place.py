@@ -10,15 +10,19 @@ import pytest
 from ros_harness import ROOT
 from validator_plans import as_input
 
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
 from locoman_planner.contact.latches import moving_joints
 from locoman_planner.contact.plan import LOCOMOTION
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK,
-                                                  PICK_RELOCATE_PLACE_TASK, TaskGoal,
-                                                  TaskOptions, TaskPlanner)
-from locoman_common.errors import ErrorCode
+from locoman_planner.contact.task_planner import (
+    LOCO_MANIPULATION_TASK,
+    PICK_RELOCATE_PLACE_TASK,
+    TaskGoal,
+    TaskOptions,
+    TaskPlanner,
+)
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 from locoman_validator.simulate import ValidationOptions, Validator
 
 TILE, SLOT = "tile_01", "backplane/pp16p0"

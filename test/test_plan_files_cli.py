@@ -12,10 +12,10 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from ros_harness import ROOT
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_SERVER, PLANNED
 
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")
@@ -30,9 +30,9 @@ def locoman(*args: str) -> subprocess.CompletedProcess:
 def plan_file(tmp_path_factory):
     """MIRROR's L6 (one walking step), planned offline and written as `locoman plan
     --output` writes it."""
-    from locoman_planner.ros.output_files import write_plan
     from locoman_planner.ros.conversions import graph_msg, plan_msg
     from locoman_planner.ros.fields import to_data
+    from locoman_planner.ros.output_files import write_plan
 
     scene = load_scene(ROOT / "config" / "scenes" / "mirror_telescope.yaml")
     goal = TaskGoal(1, ContactState.initial(scene), target_support="backplane/pp1m1", seed=1,

@@ -10,13 +10,13 @@ import pytest
 import rclpy
 import yaml
 from action_msgs.msg import GoalStatus
-from locoman_msgs.action import PlanTask
 from rclpy.action import ActionClient
 from ros_harness import ROOT
 
 from locoman_common.errors import ErrorCode
-from locoman_planner.ros.calls import call_action
 from locoman_common.ros.durations import seconds
+from locoman_msgs.action import PlanTask
+from locoman_planner.ros.calls import call_action
 from locoman_planner.ros.fields import set_fields
 
 pytestmark = pytest.mark.ros
@@ -64,8 +64,8 @@ def walking_steps(plan_msg) -> int:
 
 @pytest.fixture(scope="module")
 def contact_planner(launched, ros_node):
-    from ros_harness import wait_for
     from rclpy.action import get_action_names_and_types
+    from ros_harness import wait_for
 
     assert wait_for(lambda: any(n == ACTION for n, _ in get_action_names_and_types(ros_node)), 30)
     return launched
@@ -304,8 +304,8 @@ def test_validate_measures_the_plans_robustness_when_asked(contact_planner, ros_
 def test_validate_without_a_validator_says_so(tmp_path, ros_node):
     import subprocess
 
-    from ros_harness import wait_for
     from rclpy.action import get_action_names_and_types
+    from ros_harness import wait_for
 
     exe = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "contact_planner"
     alone = subprocess.Popen([str(exe), "--ros-args", "-r", "__ns:=/alone", "--params-file",

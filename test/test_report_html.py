@@ -14,10 +14,10 @@ from browser import Browser, find_chromium, save
 from report_synthetic import synthetic_report
 from ros_harness import ROOT
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 from locoman_planner.report.data import ReportOptions, report_data
 from locoman_planner.report.figures import write_figures
 from locoman_planner.report.html import render_html, write_html

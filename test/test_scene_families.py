@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 from ros_harness import ROOT
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 
 sys.path.insert(0, str(ROOT / "bench"))

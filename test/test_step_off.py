@@ -7,12 +7,17 @@ from ros_harness import ROOT
 from test_pick_relocate_place import torso_start
 from validator_plans import as_input
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.plan import LOCOMOTION
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import (LOCO_MANIPULATION_TASK, LOCOMOTION_TASK,
-                                                  TaskGoal, TaskOptions, TaskPlanner)
+from locoman_planner.contact.task_planner import (
+    LOCO_MANIPULATION_TASK,
+    LOCOMOTION_TASK,
+    TaskGoal,
+    TaskOptions,
+    TaskPlanner,
+)
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 from locoman_validator.simulate import ValidationOptions, Validator
 
 

@@ -9,22 +9,29 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import yaml
-from locoman_msgs.action import PlanTask
 from ros_harness import ROOT
 from validator_plans import as_input
 
+from locoman_common.errors import Outcome
+from locoman_common.state import ContactState
+from locoman_msgs.action import PlanTask
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
-from locoman_common.errors import Outcome
 from locoman_planner.model import scene as scene_module
 from locoman_planner.model.collision import excluded_self_pairs
-from locoman_common.state import ContactState
 from locoman_planner.ros.conversions import task_goal_from_msg
 from locoman_planner.ros.fields import set_fields
-from locoman_validator.checks import (CLOSED_CHAIN_MOTION, COLLISION, DISCONTINUITY,
-                                      LATCH_MISMATCH, OBJECT_UNSUPPORTED, TORQUE_LIMIT,
-                                      VELOCITY_LIMIT, WRENCH_LIMIT)
+from locoman_validator.checks import (
+    CLOSED_CHAIN_MOTION,
+    COLLISION,
+    DISCONTINUITY,
+    LATCH_MISMATCH,
+    OBJECT_UNSUPPORTED,
+    TORQUE_LIMIT,
+    VELOCITY_LIMIT,
+    WRENCH_LIMIT,
+)
 from locoman_validator.simulate import ValidationOptions, Validator
 
 

@@ -14,20 +14,20 @@ import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from builtin_interfaces.msg import Time
-from locoman_msgs.action import PlanTask
-from locoman_msgs.msg import WorldState
-from locoman_msgs.srv import GetScene, PlanPath
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 
 from locoman_common.errors import ErrorCode
-from locoman_planner.execution.world import WorldState as CoreWorldState
+from locoman_common.ros.durations import seconds
 from locoman_common.scene import Latch
 from locoman_common.state import ContactState
+from locoman_msgs.action import PlanTask
+from locoman_msgs.msg import WorldState
+from locoman_msgs.srv import GetScene, PlanPath
+from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.conversions import contact_state_msg, world_state_msg
-from locoman_common.ros.durations import seconds
 
 pytestmark = pytest.mark.ros
 
@@ -121,7 +121,7 @@ def test_the_nodes_plan_and_check_in_the_latest_world_state(nodes, ros_node, sce
 
         # get_scene: the world, the module's new pose; the scene file's fields unchanged.
         now = call_service(ros_node, GetScene, f"{NS}/get_scene", GetScene.Request(), 30).value
-        pairs = {(l.interface_a, l.interface_b, l.rotation_index) for l in now.world.latches}
+        pairs = {(latch.interface_a, latch.interface_b, latch.rotation_index) for latch in now.world.latches}
         assert (f"{MODULE}/bottom", "client/c2", 1) in pairs
         assert now.world.robot.base_support == "servicer/s3"
         got = now.object_poses[i].position
@@ -145,8 +145,8 @@ def test_the_nodes_plan_and_check_in_the_latest_world_state(nodes, ros_node, sce
             [v.message for v in result.violations])
         assert result.error_code == ErrorCode.SUCCESS and result.validation_attempts
         assert not result.violations
-        starts = {(l.interface_a, l.interface_b, l.rotation_index)
-                  for l in result.plan.start_latches}
+        starts = {(latch.interface_a, latch.interface_b, latch.rotation_index)
+                  for latch in result.plan.start_latches}
         assert (f"{MODULE}/bottom", "client/c2", 1) in starts
         assert result.plan.start.base_support == "servicer/s3"
 

@@ -164,8 +164,8 @@ def main() -> None:
     for name, lines in scenes.items():
         path = Path(__file__).resolve().parent / f"{name}.yaml"
         path.write_text("\n".join(lines) + "\n")
-        print(f"wrote {path}: {sum(1 for l in lines if l.startswith('  - {id: backplane/'))} "
-              f"supports, {sum(1 for l in lines if l.startswith('  - id: tile_'))} tiles")
+        print(f"wrote {path}: {sum(1 for line in lines if line.startswith('  - {id: backplane/'))} "
+              f"supports, {sum(1 for line in lines if line.startswith('  - id: tile_'))} tiles")
 
 
 if __name__ == "__main__":

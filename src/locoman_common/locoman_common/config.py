@@ -15,7 +15,6 @@ from typing import Any
 
 import yaml
 
-
 MAX_FILE_BYTES = 16 * 1024 * 1024  # the committed scenes are 5-17 kB; a generated lattice
 # of 100 supports about 60 kB: a file this large is a mistake (a log, a mesh), not a scene
 

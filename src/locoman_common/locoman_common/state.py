@@ -102,8 +102,8 @@ class ContactState:
         pairs = [(self.grounded_end_effector, self.base_support, self.base_rotation_index)]
         pairs += [(f.end_effector, f.support, f.rotation_index) for f in feet]
         held = self.held_objects()
-        pairs += [(l.interface, l.support, l.rotation_index)
-                  for o, l in self.object_latches.items() if o not in held]
+        pairs += [(latch.interface, latch.support, latch.rotation_index)
+                  for o, latch in self.object_latches.items() if o not in held]
         pairs += [(g.end_effector, g.interface, g.rotation_index) for g in self.grasps()]
         return tuple(sorted((a, b, int(r)) for a, b, r in pairs))
 

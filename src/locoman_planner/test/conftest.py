@@ -24,9 +24,9 @@ def any_scene(request, wm_scene, mar_scene):
 @pytest.fixture(scope="session")
 def walk(wm_scene):
     """One walking step of the WM: ee_b from its start onto servicer/s3 (ee_a stays on s1)."""
+    from locoman_common.state import ContactState
     from locoman_planner.contact.progress import Progress
     from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-    from locoman_common.state import ContactState
 
     goal = TaskGoal(1, ContactState.initial(wm_scene), target_support="servicer/s3", seed=1)
     result = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(60))

@@ -13,10 +13,10 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_common.errors import ErrorCode
 from locoman_common.state import ContactState
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.report import bag_schemas
 from locoman_planner.report.bag import BagOptions, write_mcap
 from locoman_planner.report.timeline import Timeline
@@ -135,11 +135,12 @@ def test_ros2_reads_the_messages_with_its_own_types(written, d3):
     """rclpy's typesupport deserializes the bag's CDR into the installed message classes,
     with the plan's values and the same size as its own serialization: the schemas are
     the types ROS 2 publishes."""
-    from locoman_msgs.msg import LatchCommand
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
     from visualization_msgs.msg import MarkerArray
+
+    from locoman_msgs.msg import LatchCommand
 
     data, timeline = d3
     _, bag = written

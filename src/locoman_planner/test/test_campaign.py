@@ -6,12 +6,21 @@ import json
 from pathlib import Path
 
 import pytest
-
-from locoman_planner.execution.campaign import (COMPLETED, FAILED, STOPPED, CampaignLog,
-                                                CampaignLogError, TaskRecord, last_world,
-                                                load_campaign, resume_point, summary_table)
-from locoman_common.config import ConfigError
 from project_paths import ROOT
+
+from locoman_common.config import ConfigError
+from locoman_planner.execution.campaign import (
+    COMPLETED,
+    FAILED,
+    STOPPED,
+    CampaignLog,
+    CampaignLogError,
+    TaskRecord,
+    last_world,
+    load_campaign,
+    resume_point,
+    summary_table,
+)
 
 GOOD = """
 name: test_campaign

@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_planner.model.collision import DISTANCE_TOLERANCE
 from locoman_common.scene import Body
 from locoman_common.state import ContactState
 from locoman_common.urdf import Shape
+from locoman_planner.model.collision import DISTANCE_TOLERANCE
 from locoman_planner.motion.certified import CertifyOptions, certify_polyline
 from locoman_planner.motion.joint_path import segment_is_valid
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest

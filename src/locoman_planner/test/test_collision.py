@@ -8,13 +8,17 @@ import pinocchio as pin
 import pytest
 from project_paths import ROOT
 
-from locoman_planner.model.collision import (CollisionModel, coal_shape, excluded_self_pairs,
-                                            path_joints)
 from locoman_common.scene import Body
-from locoman_planner.model.scene import load_scene
-from locoman_common.state import Grasp
 from locoman_common.spatial import mating_frame, pose
+from locoman_common.state import Grasp
 from locoman_common.urdf import Shape
+from locoman_planner.model.collision import (
+    CollisionModel,
+    coal_shape,
+    excluded_self_pairs,
+    path_joints,
+)
+from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
 
 SCENES = ROOT / "config" / "scenes"

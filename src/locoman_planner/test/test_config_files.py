@@ -9,8 +9,8 @@ from project_paths import ROOT, WM_SCENE
 
 import locoman_common.config as config
 from locoman_common.config import ConfigError
-from locoman_planner.model.scene import load_scene
 from locoman_common.urdf import read_urdf
+from locoman_planner.model.scene import load_scene
 
 WM_ROBOT = ROOT / "config" / "robots" / "mosar_wm.yaml"
 WM_URDF = ROOT / "urdf" / "mosar_wm.urdf"

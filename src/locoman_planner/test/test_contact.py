@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
 from locoman_planner.contact.loco_manipulation import c_l
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import plan_validated
-from locoman_common.errors import ErrorCode
-from locoman_common.state import ContactState
 
 
 @pytest.fixture(scope="module")
@@ -190,8 +190,8 @@ def _fake_validator(accept_after: int, violation="broken"):
     seen = []
 
     def check(plan):
-        from locoman_planner.contact.validated import Verdict
         from locoman_common.errors import Outcome
+        from locoman_planner.contact.validated import Verdict
 
         seen.append(plan)
         valid = len(seen) > accept_after
@@ -357,8 +357,8 @@ def test_a_plan_found_but_not_validated_in_time_says_so(planner, wm_scene):
     progress = Progress(120)
 
     def out_of_budget(plan):  # the budget runs out while this plan is being validated
-        from locoman_planner.contact.validated import Verdict
         from locoman_common.errors import Outcome
+        from locoman_planner.contact.validated import Verdict
 
         progress.deadline = progress.started - 1.0
         return Outcome.success(Verdict(False, ["broken"], "1 violation"))

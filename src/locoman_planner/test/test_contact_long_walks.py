@@ -5,12 +5,12 @@ import pytest
 import yaml
 from project_paths import ROOT
 
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_common.errors import ErrorCode
 from locoman_planner.model.scene import load_scene
-from locoman_common.state import ContactState
 
 SUPPORTS, PITCH = 25, 1.0  # m
 

@@ -14,19 +14,18 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
+from project_paths import ROOT
 
+from locoman_common.errors import ErrorCode
+from locoman_common.spatial import mating_frame
+from locoman_common.state import ContactState, Grasp
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_common.errors import ErrorCode
 from locoman_planner.model.collision import CollisionModel
 from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.scene import load_scene
-from locoman_common.spatial import mating_frame
-from locoman_common.state import ContactState, Grasp
 from locoman_validator.checks import LATCH_MISMATCH, OBJECT_UNSUPPORTED
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
-
-from project_paths import ROOT
 
 SCENE = ROOT / "config" / "scenes" / "mirror_telescope_assembly.yaml"
 TORSO_SUPPORT = "backplane/pp3p0"

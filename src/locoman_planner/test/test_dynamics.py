@@ -6,9 +6,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from locoman_common.spatial import mating_frame, pose
 from locoman_common.state import Grasp
 from locoman_planner.model.dynamics import GroundedDynamics
-from locoman_common.spatial import mating_frame, pose
 
 G = 9.81
 

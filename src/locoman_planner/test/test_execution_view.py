@@ -9,11 +9,11 @@ import pinocchio as pin
 import pytest
 
 from locoman_common.errors import ErrorCode
-from locoman_planner.execution.stop import position_at
+from locoman_common.spatial import mating_frame
 from locoman_planner.execution.simulated import Tracking, simulated_plan
+from locoman_planner.execution.stop import position_at
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState
-from locoman_common.spatial import mating_frame
 from locoman_planner.report.bag_tf import object_frame
 
 

@@ -3,10 +3,10 @@ consistent with the plan it returned."""
 
 import pytest
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.graph import NOT_TRIED, PLANNED, SearchGraph
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_common.state import ContactState
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ import pinocchio as pin
 import pytest
 
 from locoman_common.errors import ErrorCode
-from locoman_planner.model.collision import CollisionModel
 from locoman_common.spatial import mating_frame, pose, se3_distance
+from locoman_planner.model.collision import CollisionModel
 from locoman_planner.motion.ik import IkOptions, latched_ready_target, solve_ik
 
 # (scene, moving end effector's SI link, a free support in reach, a support out of reach)

@@ -8,8 +8,12 @@ import pytest
 
 import locoman_planner.motion.joint_path as joint_path
 from locoman_common.errors import ErrorCode
-from locoman_planner.motion.joint_path import (PLANNERS, RrtOptions, plan_joint_path,
-                                               segment_is_valid)
+from locoman_planner.motion.joint_path import (
+    PLANNERS,
+    RrtOptions,
+    plan_joint_path,
+    segment_is_valid,
+)
 
 LOWER, UPPER = np.array([-2.0, -2.0]), np.array([2.0, 2.0])
 

@@ -21,13 +21,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_common.robot import EndEffector, RobotConfig, SiLimits
-from locoman_planner.model.robot import Robot
 from locoman_common.spatial import mating_frame
 from locoman_common.state import ContactState, Grasp
-from locoman_planner.motion.ik import (IkOptions, kinetostatic_key, least_loaded, null_space,
-                                       rest_ratios)
+from locoman_planner.model.dynamics import GroundedDynamics
+from locoman_planner.model.robot import Robot
+from locoman_planner.motion.ik import (
+    IkOptions,
+    kinetostatic_key,
+    least_loaded,
+    null_space,
+    rest_ratios,
+)
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 
 G = 9.81

@@ -6,12 +6,17 @@ import math
 import numpy as np
 import pytest
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.state import ContactState
-from locoman_planner.motion.margin import (DEFAULT_MARGIN, Floor, margin_error,
-                                           refused_for_margin, rest_floor)
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.motion.margin import (
+    DEFAULT_MARGIN,
+    Floor,
+    margin_error,
+    refused_for_margin,
+    rest_floor,
+)
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 
 G = 9.81

@@ -5,11 +5,11 @@ accepts; anything short of that is planned as usual."""
 import numpy as np
 import pytest
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.state import ContactState
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
 
 

@@ -5,10 +5,10 @@ the world it is given, and the report replays it with the module where it was.""
 import numpy as np
 import pytest
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_common.scene import Latch
 from locoman_common.state import ContactState
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.report.timeline import Timeline, load_plan_file
 
 MODULE = "module_2"
@@ -38,7 +38,7 @@ def test_start_latches_round_trip_through_the_message(wm_scene, moved, plan_back
     from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
 
     msg = plan_msg(wm_scene, plan_back)
-    pairs = {(l.interface_a, l.interface_b, l.rotation_index) for l in msg.start_latches}
+    pairs = {(latch.interface_a, latch.interface_b, latch.rotation_index) for latch in msg.start_latches}
     assert (f"{MODULE}/bottom", "client/c2", 1) in pairs
     assert ("ee_a", "servicer/s3", 1) in pairs
     assert len(pairs) == 1 + len(moved.object_latches)
@@ -57,9 +57,8 @@ def test_start_latches_round_trip_through_the_message(wm_scene, moved, plan_back
 
 
 def test_a_start_latch_with_an_unknown_si_is_refused(wm_scene, plan_back):
-    from locoman_msgs.msg import Latch as LatchMsg
-
     from locoman_common.errors import ErrorCode
+    from locoman_msgs.msg import Latch as LatchMsg
     from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
 
     msg = plan_msg(wm_scene, plan_back)
@@ -70,11 +69,10 @@ def test_a_start_latch_with_an_unknown_si_is_refused(wm_scene, plan_back):
 
 
 def test_the_validator_checks_it_against_the_world_it_is_given(wm_scene, moved, plan_back):
+    from locoman_planner.ros.conversions import plan_msg
     from locoman_validator.checks import START_MISMATCH
     from locoman_validator.node import plan_input_from_msg
     from locoman_validator.simulate import ValidationOptions, Validator
-
-    from locoman_planner.ros.conversions import plan_msg
 
     msg = plan_msg(wm_scene, plan_back)
     options = ValidationOptions()
@@ -98,9 +96,9 @@ def test_the_validator_checks_it_against_the_world_it_is_given(wm_scene, moved, 
 
 def test_the_report_replays_it_with_the_module_where_it_was(wm_scene, moved, plan_back,
                                                              tmp_path):
-    from locoman_planner.ros.output_files import write_plan
     from locoman_planner.ros.conversions import plan_msg
     from locoman_planner.ros.fields import to_data
+    from locoman_planner.ros.output_files import write_plan
 
     path = tmp_path / "back.yaml"
     data = to_data(plan_msg(wm_scene, plan_back))
@@ -134,8 +132,8 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
     from builtin_interfaces.msg import Time
 
     from locoman_common.errors import ErrorCode
-    from locoman_planner.execution.world import WorldState
     from locoman_common.ros.state_messages import world_contact_from_msg
+    from locoman_planner.execution.world import WorldState
     from locoman_planner.ros.conversions import world_state_msg
 
     freed = wm_scene.object_latches[MODULE].support
@@ -153,11 +151,10 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
 def test_get_scene_poses_a_held_module_at_the_hand(wm_scene, moved, plan_back):
     """get_scene's object_poses: a held module where the report's replay has it."""
     from builtin_interfaces.msg import Time
-    from locoman_msgs.srv import GetScene
 
+    from locoman_msgs.srv import GetScene
     from locoman_planner.execution.world import WorldState
-    from locoman_planner.ros.conversions import (fill_scene_response, plan_msg,
-                                                 world_state_msg)
+    from locoman_planner.ros.conversions import fill_scene_response, plan_msg, world_state_msg
     from locoman_planner.ros.fields import to_data
 
     timeline = Timeline.build(wm_scene, to_data(plan_msg(wm_scene, plan_back))).value
@@ -188,11 +185,10 @@ def test_a_plan_after_a_walk_starts_with_the_trailing_foot_latched(wm_scene, wal
     """After a walk both feet are latched: the next plan records the trailing one in its
     start_latches and unlatches it first; the validator, told so, finds that valid, and
     the executor's core plan has it in start_latched."""
+    from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
     from locoman_validator.checks import LATCH_STATE
     from locoman_validator.node import plan_input_from_msg
     from locoman_validator.simulate import ValidationOptions, Validator
-
-    from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
 
     # D3's place, after its walking step.
     goal = TaskGoal(2, walk.end, object_id="module_4", place_support="client/c1",
@@ -200,9 +196,9 @@ def test_a_plan_after_a_walk_starts_with_the_trailing_foot_latched(wm_scene, wal
     outcome = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(60))
     assert outcome.ok, outcome.message
     msg = plan_msg(wm_scene, outcome.value.plan)
-    trailing = next((l.interface_a, l.interface_b) for l in msg.start_latches
-                    if l.interface_a in wm_scene.robot.end_effectors
-                    and l.interface_a != msg.start.grounded_end_effector)
+    trailing = next((latch.interface_a, latch.interface_b) for latch in msg.start_latches
+                    if latch.interface_a in wm_scene.robot.end_effectors
+                    and latch.interface_a != msg.start.grounded_end_effector)
     assert trailing == ("ee_a", "servicer/s1")
     back = task_plan_from_msg(wm_scene, msg, dict(wm_scene.object_latches))
     assert back.ok and back.value.start_latched == outcome.value.plan.start_latched
@@ -238,9 +234,8 @@ def test_a_goal_or_an_old_plan_takes_the_objects_from_the_world(wm_scene, moved,
     """A goal's own start gives the robot only, and a plan without start_latches starts in
     the world given: both find module_2 where the world has it."""
     from locoman_msgs.action import PlanTask
-    from locoman_validator.node import plan_input_from_msg
-
     from locoman_planner.ros.conversions import contact_state_msg, plan_msg, task_goal_from_msg
+    from locoman_validator.node import plan_input_from_msg
 
     goal = PlanTask.Goal(task=1, start=contact_state_msg(wm_scene, moved),
                          target_support="servicer/s5")

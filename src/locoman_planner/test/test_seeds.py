@@ -7,8 +7,13 @@ import pytest
 from locoman_common.errors import ErrorCode
 from locoman_common.state import ContactState
 from locoman_planner.motion import joint_path
-from locoman_planner.motion.path_planner import (REQUEST_SEEDS, PathOptions, PathPlanner,
-                                                 PathRequest, _seeds)
+from locoman_planner.motion.path_planner import (
+    REQUEST_SEEDS,
+    PathOptions,
+    PathPlanner,
+    PathRequest,
+    _seeds,
+)
 
 EDGE_SEEDS = [0, 1, 2, 2147483561, 2147483562, 2147483563, 2147483646, 2147483647,
               2147483648, 4294967126, 4294967127, 4294967294, 4294967295]

@@ -11,11 +11,11 @@ import yaml
 from project_paths import MAR_SCENE, ROOT, WM_SCENE
 
 import locoman_planner.model.collision as collision
-from locoman_planner.model.collision import CollisionModel, object_collides, start_collisions
 from locoman_common.config import ConfigError
-from locoman_planner.model.scene import load_scene
 from locoman_common.spatial import mating_frame
 from locoman_common.state import ContactState
+from locoman_planner.model.collision import CollisionModel, object_collides, start_collisions
+from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 
 

@@ -5,8 +5,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from locoman_planner.motion.timing import (BriefPhases, LinesAndParabolas, TimingLaw,
-                                           TimingOptions, Trajectory, time_path)
+from locoman_planner.motion.timing import (
+    BriefPhases,
+    LinesAndParabolas,
+    TimingLaw,
+    TimingOptions,
+    Trajectory,
+    time_path,
+)
 
 VMAX = np.array([0.35, 0.35, 0.35])
 AMAX = np.array([0.5, 0.5, 0.5])

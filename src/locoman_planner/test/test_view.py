@@ -45,7 +45,6 @@ def test_cli_scene_explains_bad_input():
 
 def test_cli_scene_draws_a_colliding_start_and_says_the_nodes_refuse_it(tmp_path):
     import yaml
-
     from project_paths import ROOT
 
     data = yaml.safe_load(WM_SCENE.read_text())

@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.execution.world import WorldState
-from locoman_common.state import ContactState
 
 
 def _plan(scene, goal):
@@ -124,8 +124,7 @@ def test_a_start_that_takes_a_foot_as_latched_or_free_is_named(wm_scene, walk):
 # --- an operator's world state (execution.world_check) ------------------------------------
 
 from locoman_common.errors import ErrorCode  # noqa: E402
-from locoman_planner.execution.world_check import (RobotFields, checked_world,  # noqa: E402
-                                                   same_world)
+from locoman_planner.execution.world_check import RobotFields, checked_world, same_world  # noqa: E402
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner  # noqa: E402
 
 
@@ -186,24 +185,24 @@ def _without(latches, name):
 
 
 @pytest.mark.parametrize("change, culprit", [
-    (lambda r, l: (r, l + [("ee_b", "ee_a", 1)]), "ee_a"),
-    (lambda r, l: (r, l + [("module_1/top", "nowhere/s9", 1)]), "nowhere/s9"),
-    (lambda r, l: (r, l + [("module_1/top", "client/c1", 5)]), "rotation index 5"),
-    (lambda r, l: (r, l + [("module_1/top", "servicer/s1", 1)]), "latched twice"),
-    (lambda r, l: (r, l + [("module_1/top", "client/c1", 1)]), "one support"),
-    (lambda r, l: (r, _without(l, "module_3/bottom")), "module_3"),
-    (lambda r, l: (r, _without(l, "ee_a")), "servicer/s1"),
-    (lambda r, l: (dataclasses.replace(r, base_rotation_index=0), l), "1..4"),
-    (lambda r, l: (dataclasses.replace(r, grounded_end_effector="ee_z"), l), "ee_z"),
-    (lambda r, l: (dataclasses.replace(r, joint_names=[]), l), "every joint"),
-    (lambda r, l: (dataclasses.replace(r, positions=[p + 10.0 for p in r.positions]), l),
+    (lambda r, pairs: (r, pairs + [("ee_b", "ee_a", 1)]), "ee_a"),
+    (lambda r, pairs: (r, pairs + [("module_1/top", "nowhere/s9", 1)]), "nowhere/s9"),
+    (lambda r, pairs: (r, pairs + [("module_1/top", "client/c1", 5)]), "rotation index 5"),
+    (lambda r, pairs: (r, pairs + [("module_1/top", "servicer/s1", 1)]), "latched twice"),
+    (lambda r, pairs: (r, pairs + [("module_1/top", "client/c1", 1)]), "one support"),
+    (lambda r, pairs: (r, _without(pairs, "module_3/bottom")), "module_3"),
+    (lambda r, pairs: (r, _without(pairs, "ee_a")), "servicer/s1"),
+    (lambda r, pairs: (dataclasses.replace(r, base_rotation_index=0), pairs), "1..4"),
+    (lambda r, pairs: (dataclasses.replace(r, grounded_end_effector="ee_z"), pairs), "ee_z"),
+    (lambda r, pairs: (dataclasses.replace(r, joint_names=[]), pairs), "every joint"),
+    (lambda r, pairs: (dataclasses.replace(r, positions=[p + 10.0 for p in r.positions]), pairs),
      "outside its limits"),
-    (lambda r, l: (dataclasses.replace(r, held_object="module_4", holding_end_effector="ee_b",
+    (lambda r, pairs: (dataclasses.replace(r, held_object="module_4", holding_end_effector="ee_b",
                                        grasp_interface="module_4/top", tip_rotation_index=1),
-                   l), "module_4"),
-    (lambda r, l: (r, _without(l, "module_4/bottom") + [("ee_b", "module_4/top", 1)]),
+                   pairs), "module_4"),
+    (lambda r, pairs: (r, _without(pairs, "module_4/bottom") + [("ee_b", "module_4/top", 1)]),
      "held_object"),
-    (lambda r, l: (r, _without(l, "module_1/bottom") + [("module_1/top", "client/c1", 3)]),
+    (lambda r, pairs: (r, _without(pairs, "module_1/bottom") + [("module_1/top", "client/c1", 3)]),
      "collision"),
 ], ids=["two end effectors", "unknown SI", "rotation index", "support twice", "two supports",
         "floating", "grounding not latched", "base rotation", "unknown end effector",

@@ -1,8 +1,9 @@
 """What the validator reads: a plan, the options of the check, and the plan's well-formedness.
 
 A plan that cannot be simulated at all (another robot or scene, NaN or infinite values or
-values beyond MAX_MAGNITUDE, a latch command with an unknown SI, a rotation index outside 1..4, a latch time outside the
-trajectory, more points or seconds than configured) is refused as INVALID_GOAL with a
+values beyond MAX_MAGNITUDE, a latch command with an unknown SI, a rotation index outside
+1..4, a latch time outside the trajectory, more points or seconds than configured) is
+refused as INVALID_GOAL with a
 sentence; a plan that can be simulated but breaks a rule is reported by violations.
 Units: s, rad, rad/s, rad/s^2, m. Joint vectors are in the plan's own joint order.
 """

@@ -26,18 +26,23 @@ from dataclasses import fields
 
 import numpy as np
 from geometry_msgs.msg import Wrench
-from locoman_msgs.msg import Violation, WrenchProfile
-from locoman_msgs.srv import ValidatePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.scene import read_scene
-from locoman_common.ros.state_messages import plan_start_from_msg
 from locoman_common.ros.durations import duration_msg, seconds
-from locoman_common.ros.parameters import (ConfigurationError, apply_parameter_changes,
-                                           declare_float, declare_string, load_scene_parameter)
+from locoman_common.ros.parameters import (
+    ConfigurationError,
+    apply_parameter_changes,
+    declare_float,
+    declare_string,
+    load_scene_parameter,
+)
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
+from locoman_common.ros.state_messages import plan_start_from_msg
+from locoman_common.scene import read_scene
+from locoman_msgs.msg import Violation, WrenchProfile
+from locoman_msgs.srv import ValidatePlan
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
 
 # Parameter descriptions; every ValidationOptions field is a parameter of the same name.

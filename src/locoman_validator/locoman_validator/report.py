@@ -12,9 +12,17 @@ from typing import Protocol
 import numpy as np
 
 from locoman_common.scene import Scene
-from locoman_validator.checks import (COLLISION, SELF_COLLISION, JointLimits, Recorder,
-                                      Violation, check_joints, check_loads, check_torques,
-                                      check_tracking)
+from locoman_validator.checks import (
+    COLLISION,
+    SELF_COLLISION,
+    JointLimits,
+    Recorder,
+    Violation,
+    check_joints,
+    check_loads,
+    check_torques,
+    check_tracking,
+)
 from locoman_validator.geometry import GeometryContext, RobotGeometry
 from locoman_validator.inputs import PlanInput, ValidationOptions
 from locoman_validator.plant import Payload, RobotPlant, Stage

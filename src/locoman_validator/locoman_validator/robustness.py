@@ -16,8 +16,15 @@ import copy
 from dataclasses import dataclass, replace
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_validator.checks import (ACCELERATION_LIMIT, POSITION_LIMIT, TORQUE_LIMIT,
-                                      TRACKING_ERROR, VELOCITY_LIMIT, WRENCH_LIMIT, Violation)
+from locoman_validator.checks import (
+    ACCELERATION_LIMIT,
+    POSITION_LIMIT,
+    TORQUE_LIMIT,
+    TRACKING_ERROR,
+    VELOCITY_LIMIT,
+    WRENCH_LIMIT,
+    Violation,
+)
 from locoman_validator.inputs import PlanInput
 from locoman_validator.plant import RobotPlant
 

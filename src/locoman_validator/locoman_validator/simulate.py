@@ -35,8 +35,13 @@ import numpy as np
 
 from locoman_common.errors import Outcome
 from locoman_common.scene import Scene
-from locoman_validator.checks import (JointLimits, Recorder, Violation, check_joints,
-                                      check_trajectory)
+from locoman_validator.checks import (
+    JointLimits,
+    Recorder,
+    Violation,
+    check_joints,
+    check_trajectory,
+)
 from locoman_validator.geometry import RobotGeometry
 from locoman_validator.inputs import LatchCommand, PlanInput, ValidationOptions, check_plan
 from locoman_validator.plant import RobotPlant

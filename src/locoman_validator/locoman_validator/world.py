@@ -17,9 +17,16 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.scene import Latch, Scene
-from locoman_validator.checks import (CLOSED_CHAIN_MOTION, GROUNDING_LOST, LATCH_MISMATCH,
-                                      LATCH_STATE, NOT_AT_REST, OBJECT_UNSUPPORTED,
-                                      START_MISMATCH, Recorder)
+from locoman_validator.checks import (
+    CLOSED_CHAIN_MOTION,
+    GROUNDING_LOST,
+    LATCH_MISMATCH,
+    LATCH_STATE,
+    NOT_AT_REST,
+    OBJECT_UNSUPPORTED,
+    START_MISMATCH,
+    Recorder,
+)
 from locoman_validator.inputs import LatchCommand, PlanInput, ValidationOptions
 from locoman_validator.latches import LatchGraph
 from locoman_validator.mating import mated_pose, nearest_rotation_index

@@ -9,12 +9,21 @@ from validator_hand_plans import MAR_SCENE, command, standing, swing
 
 import locoman_validator.simulation as simulation
 import locoman_validator.stepping as stepping
-from locoman_planner.model.scene import load_scene
 from locoman_common.state import ContactState, Grasp
-from locoman_validator.checks import (ACCELERATION_LIMIT, GROUNDING_LOST, LATCH_STATE,
-                                      NOT_AT_REST, OBJECT_UNSUPPORTED, POSITION_LIMIT,
-                                      SELF_COLLISION, START_MISMATCH, TORQUE_LIMIT,
-                                      TRACKING_ERROR, WRENCH_LIMIT)
+from locoman_planner.model.scene import load_scene
+from locoman_validator.checks import (
+    ACCELERATION_LIMIT,
+    GROUNDING_LOST,
+    LATCH_STATE,
+    NOT_AT_REST,
+    OBJECT_UNSUPPORTED,
+    POSITION_LIMIT,
+    SELF_COLLISION,
+    START_MISMATCH,
+    TORQUE_LIMIT,
+    TRACKING_ERROR,
+    WRENCH_LIMIT,
+)
 from locoman_validator.simulate import ValidationOptions, Validator
 
 G = 9.81

@@ -4,13 +4,12 @@ planner's and the validator's nodes both read)."""
 
 from __future__ import annotations
 
-from locoman_msgs.msg import ContactState, Latch, Plan, WorldState
-
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.scene import Latch as SceneLatch
 from locoman_common.scene import Scene
 from locoman_common.state import ContactState as CoreContactState
 from locoman_common.state import ReplayError, build_contact_state, object_latches_of
+from locoman_msgs.msg import ContactState, Latch, Plan, WorldState
 
 
 def contact_state_from_msg(scene: Scene, msg: ContactState,
@@ -31,7 +30,7 @@ def object_latches_from_msg(scene: Scene, latches: list[Latch],
     INVALID_GOAL with the reason when a pair names an unknown SI or places an object twice."""
     try:
         return Outcome.success(object_latches_of(
-            scene, [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in latches],
+            scene, [(latch.interface_a, latch.interface_b, int(latch.rotation_index)) for latch in latches],
             held))
     except ReplayError as error:
         return Outcome.failure(ErrorCode.INVALID_GOAL, f"The latched pairs do not fit "

@@ -18,6 +18,7 @@ plan's cost is w_m c_m, c_m the largest torque ratio of the three motions.
 
 from __future__ import annotations
 
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.contact.goal import DUAL_ARM_TASK, TaskGoal, TaskResult
 from locoman_planner.contact.manipulation import check_object_move
 from locoman_planner.contact.manipulation_task import plan_in_bound_order
@@ -26,7 +27,6 @@ from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services, TaskKind, cost_shares
 from locoman_planner.contact.step_off import plan_onto_carrying_base
 from locoman_planner.contact.two_arms import ArmTask, DualCandidate, DualResult, TwoArmPlanner
-from locoman_common.errors import ErrorCode, Outcome
 
 
 def plan_dual_arm(services: Services, goal: TaskGoal, progress: Progress

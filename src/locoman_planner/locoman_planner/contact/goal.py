@@ -6,10 +6,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.plan import TaskPlan
-from locoman_common.state import ContactState
 from locoman_planner.motion.path_planner import PathOptions
 
 LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK = 1, 2, 3

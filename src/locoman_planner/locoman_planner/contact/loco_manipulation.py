@@ -16,6 +16,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Scene
+from locoman_common.spatial import ROTATION_INDICES
+from locoman_common.state import ContactState
 from locoman_planner.contact.goal import LOCO_MANIPULATION_TASK, TaskGoal, TaskResult
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.latches import Release
@@ -25,12 +29,14 @@ from locoman_planner.contact.manipulation_task import explain, manipulate
 from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
-from locoman_planner.contact.services import (Services, TaskKind, add_releases, add_walk,
-                                              grounding_of, manipulation_notes)
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.scene import Scene
-from locoman_common.spatial import ROTATION_INDICES
-from locoman_common.state import ContactState
+from locoman_planner.contact.services import (
+    Services,
+    TaskKind,
+    add_releases,
+    add_walk,
+    grounding_of,
+    manipulation_notes,
+)
 from locoman_planner.motion.ik import chain_reach
 
 _STOPS = (ErrorCode.CANCELED, ErrorCode.TIMED_OUT)

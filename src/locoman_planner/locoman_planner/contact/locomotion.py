@@ -40,11 +40,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.state import ContactState
 from locoman_planner.contact.graph import FAILED, NO_IK, NOT_TRIED, PLANNED, SearchGraph
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.state import ContactState
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
 

@@ -7,13 +7,18 @@ The plan's cost is the walk's: the sum over its steps of w_v c_v + w_e c_e.
 
 from __future__ import annotations
 
+from locoman_common.errors import Outcome
 from locoman_planner.contact.goal import LOCOMOTION_TASK, TaskGoal, TaskResult
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import LOCOMOTION
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.services import (Services, TaskKind, add_releases, add_walk,
-                                              grounding_of)
-from locoman_common.errors import Outcome
+from locoman_planner.contact.services import (
+    Services,
+    TaskKind,
+    add_releases,
+    add_walk,
+    grounding_of,
+)
 
 
 def plan_locomotion(services: Services, goal: TaskGoal, progress: Progress

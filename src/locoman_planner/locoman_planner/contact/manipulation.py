@@ -16,15 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.seeds import seed_for
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.model.collision import object_collides
 from locoman_common.scene import Latch
 from locoman_common.spatial import ROTATION_INDICES, mating_frame
 from locoman_common.state import ContactState, Grasp
-from locoman_planner.motion.ik import (kinetostatic_key, latched_ready_target, least_loaded,
-                                       solve_ik)
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.seeds import seed_for
+from locoman_planner.model.collision import object_collides
+from locoman_planner.motion.ik import kinetostatic_key, latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
 
 

@@ -9,15 +9,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Scene
+from locoman_common.state import ContactState
 from locoman_planner.contact.goal import MANIPULATION_TASK, TaskGoal, TaskResult
 from locoman_planner.contact.manipulation import ManipulationResult, Task
 from locoman_planner.contact.plan import MANIPULATION
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.services import (Services, TaskKind, add_releases,
-                                              manipulation_notes)
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.scene import Scene
-from locoman_common.state import ContactState
+from locoman_planner.contact.services import Services, TaskKind, add_releases, manipulation_notes
 
 
 def plan_manipulation(services: Services, goal: TaskGoal, progress: Progress

@@ -35,20 +35,19 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Latch
+from locoman_common.spatial import ROTATION_INDICES, mating_frame
+from locoman_common.state import ContactState, Grasp
 from locoman_planner.contact.goal import PICK_RELOCATE_PLACE_TASK, TaskGoal, TaskResult
 from locoman_planner.contact.locomotion import LocomotionPlanner, LocomotionResult
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.plan import LOCOMOTION, MANIPULATION
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
-from locoman_planner.contact.services import (Services, TaskKind, add_releases, add_walk,
-                                              cost_shares)
-from locoman_common.errors import ErrorCode, Outcome
+from locoman_planner.contact.services import Services, TaskKind, add_releases, add_walk, cost_shares
 from locoman_planner.model.collision import CollisionModel
 from locoman_planner.model.dynamics import GroundedDynamics
-from locoman_common.scene import Latch
-from locoman_common.spatial import ROTATION_INDICES, mating_frame
-from locoman_common.state import ContactState, Grasp
 from locoman_planner.motion.ik import chain_reach, latched_ready_target, least_loaded, solve_ik
 from locoman_planner.motion.path_planner import PathRequest, PlannedPath
 

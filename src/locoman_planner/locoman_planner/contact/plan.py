@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from locoman_planner.contact.latches import moving_joints
 from locoman_common.state import ContactState
+from locoman_planner.contact.latches import moving_joints
 from locoman_planner.motion.margin import Margins, kept_margins
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 from locoman_planner.motion.timing import Trajectory

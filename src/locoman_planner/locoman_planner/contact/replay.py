@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from locoman_planner.contact.plan import LatchEvent
 from locoman_common.scene import Latch, Scene
 from locoman_common.state import Grasp, ReplayError
+from locoman_planner.contact.plan import LatchEvent
 
 
 @dataclass(frozen=True)

@@ -15,21 +15,28 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from locoman_common.errors import Outcome
+from locoman_common.scene import Scene
+from locoman_common.state import ContactState
 from locoman_planner.contact.goal import TaskGoal, TaskOptions, TaskResult
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.latches import Release, latched_end_effectors, release_latches
-from locoman_planner.contact.locomotion import (LocomotionOptions, LocomotionPlanner,
-                                                LocomotionResult)
-from locoman_planner.contact.manipulation import (Candidate, ManipulationPlanner,
-                                                  ManipulationResult)
-from locoman_planner.contact.plan import (LOCOMOTION, MANIPULATION, PlanBuilder, TaskPlan,
-                                          concatenated)
+from locoman_planner.contact.locomotion import (
+    LocomotionOptions,
+    LocomotionPlanner,
+    LocomotionResult,
+)
+from locoman_planner.contact.manipulation import Candidate, ManipulationPlanner, ManipulationResult
+from locoman_planner.contact.plan import (
+    LOCOMOTION,
+    MANIPULATION,
+    PlanBuilder,
+    TaskPlan,
+    concatenated,
+)
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
-from locoman_common.errors import Outcome
 from locoman_planner.model.robot import Robot
-from locoman_common.scene import Scene
-from locoman_common.state import ContactState
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 
 

@@ -22,14 +22,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.state import ContactState
 from locoman_planner.contact.goal import TaskGoal, TaskResult
 from locoman_planner.contact.locomotion import LocomotionResult, WalkStep
 from locoman_planner.contact.plan import LOCOMOTION
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
 from locoman_planner.contact.services import KindPlan, Services, add_releases, add_walk, joined
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.state import ContactState
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathRequest
 

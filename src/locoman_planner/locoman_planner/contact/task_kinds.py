@@ -6,13 +6,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from locoman_planner.contact import (dual_arm, loco_manipulation, locomotion_task,
-                                     manipulation_task, pick_relocate_place)
+from locoman_common.errors import Outcome
+from locoman_planner.contact import (
+    dual_arm,
+    loco_manipulation,
+    locomotion_task,
+    manipulation_task,
+    pick_relocate_place,
+)
 from locoman_planner.contact.goal import TaskGoal, TaskResult
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services, TaskKind
 from locoman_planner.contact.step_off import plan_from_carrying_base
-from locoman_common.errors import Outcome
 
 # By number, in the order of the PlanTask action's constants (messages list them so).
 TASK_KINDS: dict[int, TaskKind] = {kind.task: kind for kind in (

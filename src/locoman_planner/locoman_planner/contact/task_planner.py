@@ -18,19 +18,25 @@ import math
 
 import numpy as np
 
-from locoman_planner.contact.goal import (DUAL_ARM_TASK, LOCO_MANIPULATION_TASK,
-                                          LOCOMOTION_TASK, MANIPULATION_TASK,
-                                          PICK_RELOCATE_PLACE_TASK, TaskGoal, TaskOptions,
-                                          TaskResult)
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Scene
+from locoman_common.spatial import ROTATION_INDICES
+from locoman_planner.contact.goal import (
+    DUAL_ARM_TASK,
+    LOCO_MANIPULATION_TASK,
+    LOCOMOTION_TASK,
+    MANIPULATION_TASK,
+    PICK_RELOCATE_PLACE_TASK,
+    TaskGoal,
+    TaskOptions,
+    TaskResult,
+)
 from locoman_planner.contact.latches import latched_end_effectors
 from locoman_planner.contact.manipulation import ManipulationPlanner
 from locoman_planner.contact.plan import TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services
 from locoman_planner.contact.task_kinds import TASK_KINDS, plan_kind
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.scene import Scene
-from locoman_common.spatial import ROTATION_INDICES
 from locoman_planner.motion.margin import margin_error, refused_for_margin
 from locoman_planner.motion.path_planner import PathPlanner
 from locoman_planner.motion.timing import Trajectory

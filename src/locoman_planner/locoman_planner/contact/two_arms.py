@@ -24,15 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Latch
+from locoman_common.spatial import ROTATION_INDICES, mating_frame
+from locoman_common.state import ContactState, Grasp
 from locoman_planner.contact.goal import TaskGoal
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
 from locoman_planner.contact.services import Services
-from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.model.collision import object_collides
-from locoman_common.scene import Latch
-from locoman_common.spatial import ROTATION_INDICES, mating_frame
-from locoman_common.state import ContactState, Grasp
 from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.ik import latched_ready_target, solve_ik
 from locoman_planner.motion.path_planner import PlannedPath, StateContext

@@ -13,12 +13,12 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.contact.goal import TaskGoal, TaskResult
 from locoman_planner.contact.plan import TaskPlan, slowed
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
 from locoman_planner.contact.task_planner import TaskPlanner
-from locoman_common.errors import ErrorCode, Outcome
 
 log = logging.getLogger(__name__)
 

@@ -1,8 +1,9 @@
 """Playing a plan on a robot, in real time or scaled: the executor's work loop, ROS-free.
 
 The robot is reached through one small interface (``Robot``): joint references out, latch
-commands out, the joint positions it rests at in. The simulated robot of the executor node is one implementation; a flight or
-ground controller is another (e.g. a JointTrajectoryController fed the references, and
+commands out, the joint positions it rests at in. The simulated robot of the executor node
+is one implementation; a flight or ground controller is another (e.g. a
+JointTrajectoryController fed the references, and
 the latch commands sent to the SIs' driver). The player sends the plan's reference at its
 ``rate``, each latch command at its time, and looks for a stop request at every period:
 then it slows the robot down along the plan's path within its acceleration limits
@@ -20,11 +21,11 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from locoman_planner.contact.plan import LatchEvent, TaskPlan
 from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Scene
+from locoman_planner.contact.plan import LatchEvent, TaskPlan
 from locoman_planner.execution.stop import StopOptions, at_time, position_at, stop_along_path
 from locoman_planner.execution.world import WorldState
-from locoman_common.scene import Scene
 
 
 class Robot(Protocol):

@@ -16,8 +16,8 @@ import dataclasses
 
 import numpy as np
 
-from locoman_planner.contact.plan import TaskPlan
 from locoman_common.errors import ErrorCode, Outcome
+from locoman_planner.contact.plan import TaskPlan
 from locoman_planner.execution.stop import position_at
 from locoman_planner.motion.timing import Trajectory
 

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
 SIGMA_AT_REST = 1e-12  # a rate of execution (plan s per s) this low is a stop
 
 

@@ -16,12 +16,11 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.contact.plan import LatchEvent
-from locoman_common.state import ReplayError
-from locoman_planner.contact.replay import replay_states
 from locoman_common.scene import Latch, Scene
 from locoman_common.spatial import mating_frame
-from locoman_common.state import Grasp, held_object_poses
+from locoman_common.state import Grasp, ReplayError, held_object_poses
+from locoman_planner.contact.plan import LatchEvent
+from locoman_planner.contact.replay import replay_states
 from locoman_planner.report.bag import BagOptions
 from locoman_planner.report.bag_scene import scene_markers
 from locoman_planner.report.bag_tf import TfTree, build_tree, object_frame

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.replay import replay_states
 from locoman_common.scene import Scene
 from locoman_common.state import ContactState
+from locoman_planner.contact.plan import LatchEvent
+from locoman_planner.contact.replay import replay_states
 
 JOINT_TOLERANCE = 1e-6  # rad: a plan's start matches the world within this (its own rounding)
 

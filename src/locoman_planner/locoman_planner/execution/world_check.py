@@ -14,10 +14,10 @@ from typing import Callable
 import numpy as np
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.execution.world import WorldState
 from locoman_common.scene import Latch, Scene
 from locoman_common.spatial import ROTATION_INDICES
 from locoman_common.state import ContactState, Grasp, build_contact_state
+from locoman_planner.execution.world import WorldState
 
 EE, OBJECT_SI, SUPPORT = "end effector", "object SI", "support"
 # Which kinds of SI may be latched together: a foot on the structure, a grasp, a module on

@@ -35,11 +35,11 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.robot import Robot, RootedModel
 from locoman_common.scene import Scene
 from locoman_common.spatial import mating_frame
 from locoman_common.state import Grasp, grasps_of
 from locoman_common.urdf import RobotTree, Shape
+from locoman_planner.model.robot import Robot, RootedModel
 
 
 def coal_shape(shape: Shape):

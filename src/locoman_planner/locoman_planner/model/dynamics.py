@@ -2,8 +2,9 @@
 
 Torques come from RNEA on the model rooted at the grounded end effector, with gravity
 expressed in the grounded SI's frame (the model's universe) and each held object as a
-payload on its holding end effector (two in a dual-arm state). The load on the grounded SI is the wrench the structure
-applies to the robot through it, in the SI's frame (z out of the end effector's face):
+payload on its holding end effector (two in a dual-arm state). The load on the grounded SI
+is the wrench the structure applies to the robot through it, in the SI's frame (z out of the
+end effector's face):
 the spatial forces transmitted by the joints next to the root, plus what holds up the
 bodies that ride on the root itself.
 """
@@ -15,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.model.robot import RootedModel
 from locoman_common.scene import Scene
 from locoman_common.state import Grasp, grasps_of
+from locoman_planner.model.robot import RootedModel
 
 
 @dataclass

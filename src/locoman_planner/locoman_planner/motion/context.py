@@ -9,10 +9,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from locoman_common.state import ContactState
 from locoman_planner.model.collision import CollisionContext
 from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.robot import RootedModel
-from locoman_common.state import ContactState
 from locoman_planner.motion.certified import CertifyOptions, certify_polyline, trajectory_reserve
 from locoman_planner.motion.loads import Loads, load_ratios
 

@@ -15,10 +15,10 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.model.dynamics import GroundedDynamics, RestDerivatives
 from locoman_common.robot import SiLimits
-from locoman_planner.model.robot import RootedModel
 from locoman_common.spatial import mating_frame
+from locoman_planner.model.dynamics import GroundedDynamics, RestDerivatives
+from locoman_planner.model.robot import RootedModel
 
 
 @dataclass

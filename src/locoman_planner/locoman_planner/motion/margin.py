@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_common.robot import SiLimits
+from locoman_planner.model.dynamics import GroundedDynamics
 
 # The default margin: the largest round fraction with which every shipped task still plans.
 # D3 holds module_4 at rest on a grounded SI whose axial load (the robot's and the module's

@@ -29,15 +29,20 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.model.collision import CollisionModel
-from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_common.scene import Scene
 from locoman_common.spatial import rotation_index_of
 from locoman_common.state import ContactState
+from locoman_planner.model.collision import CollisionModel
+from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.motion.cartesian import cartesian_line
 from locoman_planner.motion.context import StateContext, state_key
-from locoman_planner.motion.finish import (PlannedPath, Segment, planned_path, sample_window,
-                                           time_within_limits)
+from locoman_planner.motion.finish import (
+    PlannedPath,
+    Segment,
+    planned_path,
+    sample_window,
+    time_within_limits,
+)
 from locoman_planner.motion.goals import InterfaceGoals
 from locoman_planner.motion.ik import inside_limits
 from locoman_planner.motion.joint_path import plan_joint_path

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from locoman_planner.model.robot import Robot
 from locoman_common.state import ContactState
+from locoman_planner.model.robot import Robot
 from locoman_planner.motion.certified import CertifyOptions
 from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.joint_path import RrtOptions

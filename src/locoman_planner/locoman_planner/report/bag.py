@@ -206,6 +206,7 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
     from mcap.well_known import MessageEncoding, SchemaEncoding
     from mcap.writer import CompressionType, Writer
     from mcap_ros2 import __version__ as ros2_version
+
     # mcap_ros2's own Writer registers channels without metadata, and rosbag2 needs the
     # QoS on each: so its schema-driven encoder is used directly (the package is pinned).
     from mcap_ros2._dynamic import serialize_dynamic

@@ -12,8 +12,8 @@ import numpy as np
 
 from locoman_common.spatial import mating_frame
 from locoman_planner.report.bag_tf import object_frame
-from locoman_planner.report.timeline import pose7
 from locoman_planner.report.data import MARK_RADIUS
+from locoman_planner.report.timeline import pose7
 
 if TYPE_CHECKING:
     from locoman_common.scene import Scene, Support

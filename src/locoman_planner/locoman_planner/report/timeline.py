@@ -26,15 +26,19 @@ import numpy as np
 import pinocchio as pin
 import yaml
 
-from locoman_planner.contact.plan import LatchEvent
-from locoman_common.state import ReplayError, object_latches_of
-from locoman_planner.contact.replay import SampleState, replay_states
-from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.config import ConfigError, read_text, yaml_problem
-from locoman_planner.model.dynamics import GroundedDynamics
+from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.scene import Scene
 from locoman_common.spatial import mating_frame
-from locoman_common.state import build_contact_state, held_object_poses
+from locoman_common.state import (
+    ReplayError,
+    build_contact_state,
+    held_object_poses,
+    object_latches_of,
+)
+from locoman_planner.contact.plan import LatchEvent
+from locoman_planner.contact.replay import SampleState, replay_states
+from locoman_planner.model.dynamics import GroundedDynamics
 
 MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
 
@@ -264,12 +268,12 @@ def _start_objects(scene: Scene, plan: dict, held: str) -> dict | None:
     """Where the plan's start_latches put the objects (``held`` left out); None when it has
     none (a plan made before the field: the scene file's initial placement)."""
     entries = _list(plan, "start_latches")
-    if not all(isinstance(l, dict) for l in entries):
+    if not all(isinstance(latch, dict) for latch in entries):
         raise _PlanError("every entry of the plan's start_latches must be a mapping")
     if not entries:
         return None
-    pairs = [(str(l.get("interface_a", "")), str(l.get("interface_b", "")),
-              int(l.get("rotation_index", 0) or 0)) for l in entries]
+    pairs = [(str(latch.get("interface_a", "")), str(latch.get("interface_b", "")),
+              int(latch.get("rotation_index", 0) or 0)) for latch in entries]
     try:
         return object_latches_of(scene, pairs, held)
     except ReplayError as error:

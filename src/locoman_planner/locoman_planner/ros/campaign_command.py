@@ -20,23 +20,40 @@ import time
 from pathlib import Path
 
 import rclpy
-from locoman_msgs.action import ExecutePlan, PlanTask
-from locoman_msgs.msg import WorldState
-from locoman_msgs.srv import GetScene, SetWorldState
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
-from locoman_common.errors import ErrorCode
-from locoman_planner.execution.campaign import (COMPLETED, FAILED, STOPPED, Campaign,
-                                                CampaignLog, CampaignLogError, TaskRecord,
-                                                last_world, load_campaign, resume_point,
-                                                summary_table)
 from locoman_common.config import ConfigError
+from locoman_common.errors import ErrorCode
+from locoman_common.ros.durations import seconds
+from locoman_msgs.action import ExecutePlan, PlanTask
+from locoman_msgs.msg import WorldState
+from locoman_msgs.srv import GetScene, SetWorldState
+from locoman_planner.execution.campaign import (
+    COMPLETED,
+    FAILED,
+    STOPPED,
+    Campaign,
+    CampaignLog,
+    CampaignLogError,
+    TaskRecord,
+    last_world,
+    load_campaign,
+    resume_point,
+    summary_table,
+)
 from locoman_planner.ros.calls import call_service, send_goal, wait_for_result
 from locoman_planner.ros.campaign_progress import ProgressBars, record_line
-from locoman_common.ros.durations import seconds
-from locoman_planner.ros.exit_codes import (BAD_INPUT, INTERRUPTED, NO_PLAN, NO_SERVER, PLANNED,
-                                            TERMINATED, fail, interrupted_code)
+from locoman_planner.ros.exit_codes import (
+    BAD_INPUT,
+    INTERRUPTED,
+    NO_PLAN,
+    NO_SERVER,
+    PLANNED,
+    TERMINATED,
+    fail,
+    interrupted_code,
+)
 from locoman_planner.ros.fields import set_fields, to_data
 from locoman_planner.ros.output_files import save_plan
 
@@ -406,8 +423,10 @@ class _Runner:
 def _world_difference(now, expected) -> str:
     """How the world state message ``now`` differs from ``expected`` (a sentence, "" if
     alike): the robot's grounding, grasp, joints and every latched pair."""
-    pairs = lambda w: sorted((l.interface_a, l.interface_b, int(l.rotation_index))
-                             for l in w.latches)
+    def pairs(w):
+        return sorted((latch.interface_a, latch.interface_b, int(latch.rotation_index))
+                      for latch in w.latches)
+
     if now.scene != expected.scene:
         return f"the world is of scene {now.scene!r}, the log's of {expected.scene!r}."
     a, b = now.robot, expected.robot

@@ -29,12 +29,24 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from locoman_planner.ros import (campaign_command, plan_command, report_command, scene_command,
-                                 status_command, world_command)
-from locoman_planner.ros.arguments import WAIT
-from locoman_planner.ros.exit_codes import (BAD_INPUT, BROKEN_PIPE, EXIT_CODES, Terminated,
-                                            fail, interrupted_code)
 from locoman_common.ros.runtime import DEFAULT_NAMESPACE
+from locoman_planner.ros import (
+    campaign_command,
+    plan_command,
+    report_command,
+    scene_command,
+    status_command,
+    world_command,
+)
+from locoman_planner.ros.arguments import WAIT
+from locoman_planner.ros.exit_codes import (
+    BAD_INPUT,
+    BROKEN_PIPE,
+    EXIT_CODES,
+    Terminated,
+    fail,
+    interrupted_code,
+)
 
 
 def main(argv: list[str] | None = None) -> int:

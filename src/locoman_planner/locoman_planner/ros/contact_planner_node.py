@@ -29,29 +29,37 @@ import math
 import threading
 import time
 
-from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import GetScene, ValidatePlan
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 
-from locoman_planner.model.scene import load_scene
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.ros.parameters import (
+    ConfigurationError,
+    apply_parameter_changes,
+    declare_float,
+    declare_int,
+    declare_string,
+    load_scene_parameter,
+)
+from locoman_common.ros.runtime import LocomanNode, guarded, run_node
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import GetScene, ValidatePlan
+from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
-from locoman_planner.contact.locomotion import LocomotionOptions
-from locoman_common.errors import ErrorCode, Outcome
+from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN
 from locoman_planner.motion.path_planner import PathOptions
 from locoman_planner.motion.timing import TimingOptions
-from locoman_planner.ros.conversions import (fill_scene_response, graph_msg, plan_msg,
-                                             task_goal_from_msg)
-from locoman_common.ros.parameters import (ConfigurationError, apply_parameter_changes,
-                                           declare_float, declare_int, declare_string,
-                                           load_scene_parameter)
-from locoman_common.ros.runtime import LocomanNode, guarded, run_node
-
+from locoman_planner.ros.conversions import (
+    fill_scene_response,
+    graph_msg,
+    plan_msg,
+    task_goal_from_msg,
+)
 
 # s to wait for the validator's service to be discovered before a goal with validate fails.
 _VALIDATOR_DISCOVERY = 1.5

@@ -8,31 +8,44 @@ import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, TransformStamped, Vector3
-from locoman_msgs.action import PlanTask
-from locoman_msgs.msg import (ContactState, GraphEdge, GraphNode, Latch, LatchCommand,
-                              LocomotionGraph, Plan, PlanStep, SceneObject, Support, WorldState)
-from locoman_msgs.srv import GetScene
-from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
-from locoman_planner.contact.graph import SearchGraph
-from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
-from locoman_common.ros.state_messages import (contact_state_from_msg, plan_start_from_msg,
-                                              world_contact_from_msg)
-from locoman_common.state import ReplayError
-from locoman_planner.contact.replay import replay_states
-from locoman_planner.contact.task_planner import TaskGoal
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.execution.world import WorldState as CoreWorldState
-from locoman_planner.execution.world_check import RobotFields
+from locoman_common.ros.durations import duration_msg, seconds
+from locoman_common.ros.state_messages import (
+    contact_state_from_msg,
+    plan_start_from_msg,
+    world_contact_from_msg,
+)
 from locoman_common.scene import Latch as SceneLatch
 from locoman_common.scene import Scene
 from locoman_common.state import ContactState as CoreContactState
-from locoman_common.state import held_object_poses
+from locoman_common.state import ReplayError, held_object_poses
+from locoman_msgs.action import PlanTask
+from locoman_msgs.msg import (
+    ContactState,
+    GraphEdge,
+    GraphNode,
+    Latch,
+    LatchCommand,
+    LocomotionGraph,
+    Plan,
+    PlanStep,
+    SceneObject,
+    Support,
+    WorldState,
+)
+from locoman_msgs.srv import GetScene
+from locoman_planner.contact.graph import SearchGraph
+from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
+from locoman_planner.contact.replay import replay_states
+from locoman_planner.contact.task_planner import TaskGoal
+from locoman_planner.execution.world import WorldState as CoreWorldState
+from locoman_planner.execution.world_check import RobotFields
 from locoman_planner.motion.timing import Trajectory
-from locoman_common.ros.durations import duration_msg, seconds
 from locoman_planner.ros.fields import set_fields
+from tf2_msgs.msg import TFMessage
 
 
 def pose_msg(placement: pin.SE3) -> Pose:
@@ -78,9 +91,9 @@ def fill_scene_response(scene: Scene, response: GetScene.Response,
     response.latches = [Latch(interface_a=start.grounded_end_effector,
                               interface_b=start.base_support,
                               rotation_index=start.base_rotation_index)]
-    response.latches += [Latch(interface_a=l.interface, interface_b=l.support,
-                               rotation_index=l.rotation_index)
-                         for l in scene.object_latches.values()]
+    response.latches += [Latch(interface_a=latch.interface, interface_b=latch.support,
+                               rotation_index=latch.rotation_index)
+                         for latch in scene.object_latches.values()]
     response.end_effectors = list(robot.end_effectors)
     response.end_effector_interfaces = list(robot.end_effectors)  # an EE's SI has its id
     response.joints = list(robot.joint_names)
@@ -232,7 +245,7 @@ def with_objects(state: CoreContactState, object_latches: dict[str, SceneLatch]
     """``state`` with the objects where ``object_latches`` has them, but for the one it
     holds (modified in place, and returned)."""
     held = state.held_objects()
-    state.object_latches = {o: l for o, l in object_latches.items() if o not in held}
+    state.object_latches = {o: latch for o, latch in object_latches.items() if o not in held}
     return state
 
 
@@ -296,8 +309,8 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
 def start_pairs(msg: Plan) -> tuple[tuple[str, str, int], ...]:
     """A Plan message's start_latches as sorted (SI, SI, rotation index) pairs, as
     TaskPlan.start_latched has them; () for a plan made before the field."""
-    return tuple(sorted((l.interface_a, l.interface_b, int(l.rotation_index))
-                        for l in msg.start_latches))
+    return tuple(sorted((latch.interface_a, latch.interface_b, int(latch.rotation_index))
+                        for latch in msg.start_latches))
 
 
 # --- the executor's outputs and the operator's world state ---------------------------------
@@ -311,7 +324,7 @@ def robot_fields_from_msg(msg: ContactState) -> RobotFields:
 
 
 def world_latches_from_msg(msg: WorldState) -> list[tuple[str, str, int]]:
-    return [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in msg.latches]
+    return [(latch.interface_a, latch.interface_b, int(latch.rotation_index)) for latch in msg.latches]
 
 
 def marker_array_msg(data: dict) -> MarkerArray:

@@ -30,33 +30,38 @@ import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from locoman_msgs.action import ExecutePlan
-from locoman_msgs.msg import LatchCommand, WorldState
-from locoman_msgs.srv import SetWorldState, ValidatePlan
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
+from locoman_common.config import read_text
 from locoman_common.errors import ErrorCode, Outcome
-from locoman_planner.model.scene import load_scene
+from locoman_common.ros.durations import duration_msg
+from locoman_common.ros.parameters import declare_float, declare_string, load_scene_parameter
+from locoman_common.ros.runtime import LocomanNode, guarded, run_node
+from locoman_msgs.action import ExecutePlan
+from locoman_msgs.msg import LatchCommand, WorldState
+from locoman_msgs.srv import SetWorldState, ValidatePlan
 from locoman_planner.execution.player import PlayOptions, play
 from locoman_planner.execution.simulated import Tracking, simulated_plan
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.execution.world_check import checked_world, same_world
-from locoman_common.config import read_text
+from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
-from locoman_planner.ros.conversions import (marker_array_msg, motion_from_msg,
-                                             robot_fields_from_msg,
-                                             task_plan_from_msg, tf_msg,
-                                             world_latches_from_msg, world_state_msg)
-from locoman_common.ros.durations import duration_msg
-from locoman_common.ros.parameters import declare_float, declare_string, load_scene_parameter
-from locoman_common.ros.runtime import LocomanNode, guarded, run_node
+from locoman_planner.ros.conversions import (
+    marker_array_msg,
+    motion_from_msg,
+    robot_fields_from_msg,
+    task_plan_from_msg,
+    tf_msg,
+    world_latches_from_msg,
+    world_state_msg,
+)
+from tf2_msgs.msg import TFMessage
 
 FEEDBACK_PERIOD = 0.1  # s of wall time between feedback messages
 VALIDATOR_DISCOVERY = 5.0  # s to wait for the validator's service to appear

@@ -16,21 +16,26 @@ from __future__ import annotations
 
 import math
 
-from locoman_msgs.srv import PlanPath
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
 from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.ros.parameters import (
+    ConfigurationError,
+    apply_parameter_changes,
+    declare_float,
+    declare_string,
+    load_scene_parameter,
+)
+from locoman_common.ros.runtime import LocomanNode, guarded, run_node
+from locoman_common.ros.state_messages import contact_state_from_msg
+from locoman_msgs.srv import PlanPath
 from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN, kept_margins, margin_error
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 from locoman_planner.motion.timing import TimingOptions
-from locoman_common.ros.state_messages import contact_state_from_msg
 from locoman_planner.ros.conversions import margin_from_msg, trajectory_msg
-from locoman_common.ros.parameters import (ConfigurationError, apply_parameter_changes,
-                                           declare_float, declare_string, load_scene_parameter)
-from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 
 
 class PathPlannerNode(LocomanNode):

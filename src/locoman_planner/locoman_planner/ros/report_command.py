@@ -17,11 +17,12 @@ import os
 from pathlib import Path
 
 import yaml
+
+from locoman_common.config import ConfigError
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.ros.parameters import resolve_config_path
 from locoman_msgs.msg import Plan
 from locoman_msgs.srv import ValidatePlan
-
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.config import ConfigError
 from locoman_planner.model.scene import load_scene
 from locoman_planner.report.bag import BagOptions, write_mcap
 from locoman_planner.report.data import ReportOptions, report_data
@@ -32,7 +33,6 @@ from locoman_planner.ros.calls import call_service
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
 from locoman_planner.ros.fields import FieldError, set_fields, to_data
 from locoman_planner.ros.output_files import check_output
-from locoman_common.ros.parameters import resolve_config_path
 from locoman_validator.node import fill_response, plan_input_from_msg
 from locoman_validator.simulate import ValidationOptions, Validator
 
@@ -43,7 +43,8 @@ def add_parsers(commands, connection) -> None:
     """The `report` and `export` subcommands; ``connection``: the parser of --namespace and
     --timeout (for --validate)."""
     report = commands.add_parser(
-        "report", parents=[connection], help="an HTML report of a plan file (3D replay, plots, graph), PNG figures",
+        "report", parents=[connection],
+        help="an HTML report of a plan file (3D replay, plots, graph), PNG figures",
         description="Write a self-contained HTML report of a plan file (opens offline in any "
                     "browser): a 3D replay, joint torque/velocity/acceleration and SI-load "
                     "plots, the locomotion graph and the summary; --png-dir writes the plots "
