@@ -13,23 +13,30 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import logging
 import math
 
 import numpy as np
 
-from locoman_planner.contact.goal import (DUAL_ARM_TASK, LOCO_MANIPULATION_TASK,
-                                          LOCOMOTION_TASK, MANIPULATION_TASK,
-                                          PICK_RELOCATE_PLACE_TASK, TaskGoal, TaskOptions,
-                                          TaskResult)
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.scene import Scene
+from locoman_common.spatial import ROTATION_INDICES
+from locoman_planner.contact.goal import (
+    DUAL_ARM_TASK,
+    LOCO_MANIPULATION_TASK,
+    LOCOMOTION_TASK,
+    MANIPULATION_TASK,
+    PICK_RELOCATE_PLACE_TASK,
+    TaskGoal,
+    TaskOptions,
+    TaskResult,
+)
 from locoman_planner.contact.latches import latched_end_effectors
 from locoman_planner.contact.manipulation import ManipulationPlanner
 from locoman_planner.contact.plan import TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services
 from locoman_planner.contact.task_kinds import TASK_KINDS, plan_kind
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.scene import Scene
-from locoman_planner.model.spatial import ROTATION_INDICES
 from locoman_planner.motion.margin import margin_error, refused_for_margin
 from locoman_planner.motion.path_planner import PathPlanner
 from locoman_planner.motion.timing import Trajectory
@@ -38,6 +45,8 @@ from locoman_planner.motion.timing import Trajectory
 # import them here, with the planner.
 __all__ = ["DUAL_ARM_TASK", "LOCO_MANIPULATION_TASK", "LOCOMOTION_TASK", "MANIPULATION_TASK",
            "PICK_RELOCATE_PLACE_TASK", "TaskGoal", "TaskOptions", "TaskPlanner", "TaskResult"]
+
+log = logging.getLogger(__name__)
 
 
 class TaskPlanner:
@@ -130,12 +139,20 @@ class TaskPlanner:
         goal = checked.value
         self._use_margin(goal.margin)
         self.paths.blocked = None
+        log.info("planning task %d in %s from %s on %s (seed %d, margin %g)", goal.task,
+                 self.scene.name, goal.start.grounded_end_effector, goal.start.base_support,
+                 goal.seed, goal.margin)
         outcome = self._plan_checked(goal, progress)
         if outcome.ok:
             for plan in (outcome.value.plan, *outcome.value.alternatives):
                 plan.margin = goal.margin
+            log.info("planned task %d: cost %.3f, %d steps, %.1f s of motion", goal.task,
+                     outcome.value.plan.cost, len(outcome.value.plan.steps),
+                     outcome.value.plan.trajectory.duration)
             return outcome
-        return refused_for_margin(outcome, goal.margin, self.paths.blocked)
+        refused = refused_for_margin(outcome, goal.margin, self.paths.blocked)
+        log.info("no plan for task %d: %s: %s", goal.task, refused.code.name, refused.message)
+        return refused
 
     def _use_margin(self, margin: float) -> None:
         """Plan the next motions with the path planner of ``margin``."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import sys
 
-from locoman_planner.errors import code_name
+from locoman_common.errors import code_name
 from locoman_planner.execution.campaign import COMPLETED, TaskRecord
 
 

@@ -7,7 +7,7 @@ import argparse
 import math
 import sys
 
-from locoman_planner.model.config import ConfigError
+from locoman_common.config import ConfigError
 from locoman_planner.model.scene import load_scene, start_problem
 from locoman_planner.ros.exit_codes import BAD_INPUT, PLANNED, fail
 from locoman_planner.view import RobotPose, describe_scene, render_png

@@ -13,7 +13,7 @@ from rclpy.action import ActionClient
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from locoman_planner.ros.runtime import DEFAULT_NAMESPACE
+from locoman_common.ros.runtime import DEFAULT_NAMESPACE
 
 # Every endpoint a launch starts, relative to the nodes' namespace.
 SERVICES = {"plan_path": "locoman_msgs.srv.PlanPath",

@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from locoman_planner.errors import ErrorCode, Outcome
-from locoman_planner.model.robot import Robot
-from locoman_planner.model.scene_data import Latch, Scene
-from locoman_planner.model.spatial import ROTATION_INDICES, mating_frame
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.robot import RobotDescription
+from locoman_common.scene import Latch, Scene
+from locoman_common.spatial import ROTATION_INDICES, mating_frame
 
 
 @dataclass(frozen=True)
@@ -102,8 +102,8 @@ class ContactState:
         pairs = [(self.grounded_end_effector, self.base_support, self.base_rotation_index)]
         pairs += [(f.end_effector, f.support, f.rotation_index) for f in feet]
         held = self.held_objects()
-        pairs += [(l.interface, l.support, l.rotation_index)
-                  for o, l in self.object_latches.items() if o not in held]
+        pairs += [(latch.interface, latch.support, latch.rotation_index)
+                  for o, latch in self.object_latches.items() if o not in held]
         pairs += [(g.end_effector, g.interface, g.rotation_index) for g in self.grasps()]
         return tuple(sorted((a, b, int(r)) for a, b, r in pairs))
 
@@ -199,7 +199,7 @@ def _based_state(scene: Scene, grounded_end_effector: str, base_support: str,
                                         placed))
 
 
-def _joint_positions(robot: Robot, joint_names: list[str], positions: list[float]
+def _joint_positions(robot: RobotDescription, joint_names: list[str], positions: list[float]
                      ) -> Outcome[np.ndarray]:
     """Every joint's position (physical order, rad) from names and values."""
     q = robot.home.copy()
@@ -244,3 +244,33 @@ def _grasp(scene: Scene, state: ContactState, held_object: str, holding_end_effe
                                f"tip_rotation_index must be 1..4, not {tip_rotation_index}.")
     return Outcome.success(Grasp(held_object, holding_end_effector, grasp_interface,
                                  tip_rotation_index))
+
+
+class ReplayError(ValueError):
+    """The plan's latch commands or steps do not fit the scene or each other."""
+
+
+def object_latches_of(scene: Scene, pairs, held: str = "") -> dict[str, Latch]:
+    """Where the objects are, from latched pairs ((a, b, rotation index), either way round):
+    each pair of an object's SI with a support places that object; the object ``held`` (by
+    the robot, "" = none) and pairs of other SIs (feet, grasps) place nothing. In the
+    scene's order of objects. Raises ReplayError for an SI the scene and the robot do not
+    have, or an object placed twice."""
+    owner = scene.interface_owner
+    known = set(owner) | set(scene.supports) | set(scene.robot.end_effectors)
+    found: dict[str, Latch] = {}
+    for a, b, r in pairs:
+        for name in (a, b):
+            if name not in known:
+                raise ReplayError(f"the latched pair {a}|{b} names {name!r}, which is no SI "
+                                  f"of {scene.name} or of the robot")
+        for interface, support in ((a, b), (b, a)):
+            if interface in owner and support in scene.supports:
+                object_id = owner[interface]
+                if object_id in found:
+                    raise ReplayError(f"{object_id} is latched twice ({found[object_id].support} "
+                                      f"and {support})")
+                found[object_id] = Latch(interface, support, int(r))
+    found.pop(held, None)
+    # In the scene's order, as ContactState.initial has them (the search visits them so).
+    return {o: found[o] for o in scene.objects if o in found}
