@@ -14,6 +14,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
 from locoman_common.config import ConfigError
@@ -29,7 +30,8 @@ def declare_float(node: Node, name: str, default: float, description: str,
     descriptor = ParameterDescriptor(
         type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-    return float(node.declare_parameter(name, default, descriptor).value)
+    return float(_declared(node, name, default, descriptor, "a number with a decimal point "
+                           f"(e.g. {float(default)!r}) in [{low:g}, {high:g}]"))
 
 
 def declare_int(node: Node, name: str, default: int, description: str,
@@ -37,7 +39,17 @@ def declare_int(node: Node, name: str, default: int, description: str,
     descriptor = ParameterDescriptor(
         type=ParameterType.PARAMETER_INTEGER, description=description, read_only=read_only,
         integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-    return int(node.declare_parameter(name, default, descriptor).value)
+    return int(_declared(node, name, default, descriptor, f"an integer in [{low}, {high}]"))
+
+
+def _declared(node: Node, name: str, default, descriptor: ParameterDescriptor, wanted: str):
+    """The parameter's value; a value of the wrong type or out of range (from a parameter
+    file or ``-p``) stops the node with a sentence saying what is wanted, not a traceback."""
+    try:
+        return node.declare_parameter(name, default, descriptor).value
+    except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+        raise ConfigurationError(f"{node.get_fully_qualified_name()}: parameter {name} must be "
+                                 f"{wanted} ({error})") from error
 
 
 def declare_string(node: Node, name: str, default: str, description: str) -> str:
