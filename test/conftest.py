@@ -1,20 +1,23 @@
-"""Fixtures for cross-package tests: the nodes started by scripts/launch.sh, and a client."""
+"""Fixtures for cross-package tests: the nodes started by scripts/launch.sh, a client, and
+plans for the validation tests."""
 
 from __future__ import annotations
 
 import os
 
 import pytest
-from ros_harness import ROOT, Launched
+from ros_harness import Launched
 
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.model.scene import load_scene
 from locoman_planner.model.state import ContactState
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def launched(tmp_path_factory):
+    """scripts/launch.sh as it starts (namespace /locoman), once per run: the tests that use
+    it only send requests and goals, and leave the nodes as they found them. Its executor
+    publishes /robot_description and /tf_static on the session's domain until the end."""
     nodes = Launched(tmp_path_factory.mktemp("launch") / "nodes.log")
     yield nodes
     nodes.stop()
@@ -34,9 +37,9 @@ def ros_node():
 
 
 @pytest.fixture(scope="session")
-def scene():
+def scene(demonstrator):
     """The MOSAR demonstrator, for the validation tests."""
-    return load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
+    return demonstrator
 
 
 @pytest.fixture(scope="session")

@@ -19,11 +19,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 from sensor_msgs.msg import JointState
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.errors import ErrorCode
 from locoman_planner.execution.stop import position_at
-from locoman_planner.model.state import ContactState
 from locoman_planner.ros.calls import call_action, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg
 
@@ -50,14 +47,6 @@ def executor(ros_node, request):
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
-
-
-@pytest.fixture(scope="module")
-def walk(scene):
-    goal = TaskGoal(1, ContactState.initial(scene), target_support="servicer/s3", seed=1)
-    result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(60))
-    assert result.ok, result.message
-    return result.value.plan
 
 
 class Listener:

@@ -85,14 +85,6 @@ def validator(ros_node):
         _stop(process)
 
 
-@pytest.fixture(scope="module")
-def walk(scene):
-    goal = TaskGoal(1, ContactState.initial(scene), target_support="servicer/s3", seed=1)
-    result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(60))
-    assert result.ok, result.message
-    return result.value.plan
-
-
 class Recorder:
     """Every message of some topics, as the test's node receives them."""
 

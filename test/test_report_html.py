@@ -14,10 +14,6 @@ from browser import Browser, find_chromium, save
 from report_synthetic import synthetic_report
 from ros_harness import ROOT
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.model.scene import load_scene
-from locoman_planner.model.state import ContactState
 from locoman_planner.report.data import ReportOptions, report_data
 from locoman_planner.report.figures import write_figures
 from locoman_planner.report.html import render_html, write_html
@@ -37,7 +33,7 @@ def _chromium() -> str:
 
 
 @pytest.fixture(scope="module")
-def d3_data(tmp_path_factory):
+def d3_data(tmp_path_factory, scene, d3_result):
     """The paper's D3 (one walking step, then module_4 carried) with its locomotion graph
     and the offline validator's verdict and profiles, the plan written as the CLI writes it
     and read back with load_plan_file."""
@@ -47,21 +43,15 @@ def d3_data(tmp_path_factory):
     from locoman_planner.ros.fields import to_data
     from locoman_planner.ros.report_command import validate_offline
 
-    scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
-    goal = TaskGoal(3, ContactState.initial(scene), object_id="module_4",
-                    place_support="client/c1", place_rotation_index=1, seed=1,
-                    include_graph=True)
-    result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(120))
-    assert result.ok, result.message
     path = tmp_path_factory.mktemp("plan") / "D3_plan.yaml"
-    path.write_text(yaml.safe_dump(to_data(plan_msg(scene, result.value.plan))))
+    path.write_text(yaml.safe_dump(to_data(plan_msg(scene, d3_result.plan))))
     plan = load_plan_file(path)
     assert plan.ok, plan.message
     timeline = Timeline.build(scene, plan.value)
     assert timeline.ok, timeline.message
     validation = validate_offline(scene, plan.value)
     assert validation.ok, validation.message
-    graph = to_data(graph_msg(result.value.graph))
+    graph = to_data(graph_msg(d3_result.graph))
     return report_data(timeline.value, ReportOptions(), graph, validation.value, task=3)
 
 

@@ -36,23 +36,6 @@ def _ns(duration: dict) -> int:
     return duration["sec"] * 10 ** 9 + duration["nanosec"]
 
 
-@pytest.fixture(scope="module")
-def d3(wm_scene):
-    """The paper's D3 (one walking step, then module_4 carried to client/c1) as plan data,
-    as `locoman plan --output` writes it, and its Timeline."""
-    from locoman_planner.ros.conversions import plan_msg
-    from locoman_planner.ros.fields import to_data
-
-    goal = TaskGoal(3, ContactState.initial(wm_scene), object_id="module_4",
-                    place_support="client/c1", place_rotation_index=1, seed=1)
-    result = TaskPlanner(wm_scene, TaskOptions()).plan(goal, Progress(120))
-    assert result.ok, result.message
-    data = to_data(plan_msg(wm_scene, result.value.plan))
-    timeline = Timeline.build(wm_scene, data)
-    assert timeline.ok, timeline.message
-    return data, timeline.value
-
-
 class Bag:
     """A bag read back: its summary and every message in file order, decoded."""
 

@@ -128,10 +128,8 @@ def test_a_margin_above_the_static_floor_is_refused_naming_it(wm_scene, d3_goal)
         "no plan keeps a 0.05 margin")
 
 
-def test_the_default_margin_plans_d3_and_keeps_it(wm_scene, d3_goal):
-    outcome = TaskPlanner(wm_scene, TaskOptions()).plan(d3_goal, Progress(60))
-    assert outcome.ok, outcome.message
-    plan = outcome.value.plan
+def test_the_default_margin_plans_d3_and_keeps_it(wm_scene, d3_result):
+    plan = d3_result.plan
     assert plan.margin == DEFAULT_MARGIN
     kept = plan.kept_margins(wm_scene.robot.velocity_limit, wm_scene.robot.acceleration_limit)
     assert kept.smallest() >= DEFAULT_MARGIN - 1e-9

@@ -7,33 +7,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.errors import ErrorCode
 from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import ContactState
 from locoman_planner.report.timeline import Timeline, load_plan_file, pose7
 
 
-def plan_data(scene, goal):
-    """A plan as the CLI writes it (the Plan message as plain data)."""
-    from locoman_planner.ros.conversions import plan_msg
-    from locoman_planner.ros.fields import to_data
-
-    result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(120))
-    assert result.ok, result.message
-    return to_data(plan_msg(scene, result.value.plan))
-
-
 @pytest.fixture(scope="module")
-def d3(wm_scene):
-    """The paper's D3: one walking step, then module_4 (11 kg) from servicer/s5 to client/c1."""
-    data = plan_data(wm_scene, TaskGoal(3, ContactState.initial(wm_scene), object_id="module_4",
-                                        place_support="client/c1", place_rotation_index=1,
-                                        seed=1))
-    timeline = Timeline.build(wm_scene, data)
-    assert timeline.ok, timeline.message
-    return timeline.value
+def d3(d3):
+    """The paper's D3's Timeline: one walking step, then module_4 (11 kg) from servicer/s5 to
+    client/c1 (conftest.py)."""
+    return d3[1]
 
 
 def _at(timeline, time):

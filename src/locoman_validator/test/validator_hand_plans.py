@@ -11,7 +11,6 @@ from locoman_planner.model.state import ContactState
 from locoman_validator.simulate import LatchCommand, PlanInput
 
 ROOT = Path(__file__).resolve().parents[3]
-WM_SCENE = ROOT / "config" / "scenes" / "mosar_demonstrator.yaml"
 MAR_SCENE = ROOT / "config" / "scenes" / "mirror_telescope.yaml"
 PERIOD = 0.01  # s between samples
 
