@@ -1,206 +1,69 @@
-"""The paper's MAR tasks (config/tasks/L6..L10, M6..M10, LM6..LM10) planned through the core
-planner (no DDS): each succeeds, and its plan has the paper's shape (walking steps that
-alternate the arms, the latch commands of a pick and place, no closed chain moved).
+"""The paper's MAR tasks planned through the core planner (no DDS): each succeeds, and its
+plan has the paper's shape (walking steps that alternate the arms, the latch commands of a
+pick and place, no closed chain moved). The tasks and the checks are test/mar_plans.py's.
 
-Planned with a budget of 120 s, not the default 30 s, so that a loaded machine does not
-turn a success into TIMED_OUT: these tests check plans, not times (bench/tasks.py times
-them). Tests that take more than about 10 s are marked ``slow``.
+The suite plans the tasks that guard each shape: L6 (the paper's one-step graph), L7 (one
+step) and L9 (two steps, the arms alternating), M6..M10 (each arm and the torso, from either
+foot, a place of any rotation), and LM7 (a two-step relocation, then the torso's pick and
+place). The other walks and loco-manipulations (L8, L10, LM6, LM8..LM10) take minutes
+together and check the same shapes: bench/mar_task_shapes.py plans and checks all fifteen.
+Tests that take more than about 10 s are marked ``slow``.
 """
 
 from __future__ import annotations
 
+import functools
+
 import pytest
-import yaml
-from ros_harness import ROOT
+from mar_plans import (SCENE, check_loco_manipulation, check_locomotion, check_manipulation,
+                       plan_task)
 
-from locoman_planner.contact.plan import MANIPULATION, TaskPlan
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.scene import load_scene
-from locoman_planner.model.state import build_contact_state
-
-TASKS = ROOT / "config" / "tasks"
-BUDGET = 120.0  # s; generous on purpose (see the module's docstring)
-slow = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def scene():
-    return load_scene(ROOT / "config" / "scenes" / "mirror_telescope.yaml")
+    return load_scene(SCENE)
 
 
-def task_file(name: str) -> dict:
-    return yaml.safe_load((TASKS / f"{name}.yaml").read_text())
+@pytest.fixture(scope="module")
+def planned(scene):
+    """Each task file planned once for the module: name -> (goal, result)."""
+    return functools.cache(lambda name: plan_task(scene, name))
 
 
-def plan_task(scene, name: str):
-    """Plan the task file ``name`` as the contact_planner node would (a fresh planner)."""
-    data = task_file(name)
-    start = data.pop("start", {})
-    joints = start.get("joint_state", {})
-    state = build_contact_state(scene, start.get("grounded_end_effector", ""),
-                                start.get("base_support", ""), start.get("base_rotation_index", 0),
-                                joints.get("name", []), joints.get("position", []))
-    assert state.ok, state.message
-    goal = TaskGoal(start=state.value, **data)
-    goal.max_planning_time = BUDGET
-    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(BUDGET))
-    assert outcome.ok, f"{name}: {outcome.code.name}: {outcome.message}"
-    return goal, outcome.value
+# --- locomotion -----------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["L6", "L7", pytest.param("L9", marks=pytest.mark.slow)])
+def test_mar_locomotion_task_walks_to_its_target(scene, planned, name):
+    check_locomotion(scene, name, *planned(name))
 
 
-def check_timeline(plan: TaskPlan) -> None:
-    """Times increase, latches happen at rest, in order, with a rotation index 1..4."""
-    t = plan.trajectory.t
-    assert t[0] == 0.0 and all(b > a for a, b in zip(t, t[1:]))
-    times = [e.time for e in plan.latches]
-    assert times == sorted(times)
-    assert all(1 <= e.rotation_index <= 4 for e in plan.latches)
-    assert abs(plan.trajectory.v[-1]).max() == 0.0
-
-
-def walk_latches(scene, plan: TaskPlan):
-    """The latch commands of end effectors on supports, in order."""
-    return [e for e in plan.latches if e.interface_b in scene.supports
-            and e.interface_a in scene.robot.end_effectors]
-
-
-def check_walk(scene, goal: TaskGoal, plan: TaskPlan) -> None:
-    """Each step latches the other arm on a new support; the trailing arm unlatches from
-    its support before it moves (both latched to supports at most between steps)."""
-    steps = plan.walking_steps()
-    latches = walk_latches(scene, plan)
-    landed = [e.interface_a for e in latches if e.latch]
-    assert len(landed) == steps
-    assert landed[0] != goal.start.grounded_end_effector
-    assert all(a != b for a, b in zip(landed, landed[1:]))  # the arms alternate
-    assert set(landed) <= {"ee_l", "ee_r"}  # the torso never stands
-    unlatched = [e for e in latches if not e.latch]
-    # The start's free arm is in the air: every step but the first unlatches one first.
-    assert len(unlatched) == steps - 1
-    assert all(e.rotation_index in (1, 2, 3, 4) for e in latches)
-
-
-def supports_latched_at(scene, plan: TaskPlan, when: float) -> set[str]:
-    """End effectors latched to a support at time ``when`` (latch events before it)."""
-    latched = {plan.start.grounded_end_effector}
-    for event in plan.latches:
-        if event.time >= when:
-            break
-        if event.interface_a in scene.robot.end_effectors and event.interface_b in scene.supports:
-            (latched.add if event.latch else latched.discard)(event.interface_a)
-    return latched
-
-
-def check_pick_and_place(scene, goal: TaskGoal, plan: TaskPlan) -> None:
-    """The four latch commands of a pick and place, in order, and no closed chain: when the
-    manipulating end effector grasps, only the grounded end effector is on a support."""
-    obj = goal.object_id
-    manipulation = [e for e in plan.latches
-                    if e.interface_a.startswith(obj) or e.interface_b.startswith(obj)]
-    assert len(manipulation) == 4, [(e.interface_a, e.interface_b, e.latch) for e in manipulation]
-    grasp, lift, place, release = manipulation
-    ee = grasp.interface_a
-    assert ee in scene.robot.end_effectors and grasp.interface_b == f"{obj}/grasp" and grasp.latch
-    if goal.end_effector:
-        assert ee == goal.end_effector
-    start_support = scene.object_latches[obj].support
-    assert (lift.interface_a, lift.interface_b, lift.latch) == (f"{obj}/mount", start_support, False)
-    assert (place.interface_a, place.interface_b, place.latch) == (f"{obj}/mount",
-                                                                  goal.place_support, True)
-    if goal.place_rotation_index:
-        assert place.rotation_index == goal.place_rotation_index
-    assert (release.interface_a, release.interface_b, release.latch) == (ee, f"{obj}/grasp", False)
-    assert plan.end.object_latches[obj].support == goal.place_support
-    # No closed chain: when the grasp latches (and through the carry), the robot stands on
-    # its grounded end effector alone.
-    assert supports_latched_at(scene, plan, grasp.time + 1e-9) == {plan.end.grounded_end_effector}
-    grounded = {s.grounded_end_effector for s in plan.steps if s.phase == MANIPULATION}
-    assert grounded == {plan.end.grounded_end_effector} and ee not in grounded
-
-
-# --- locomotion: L6..L10 --------------------------------------------------------------------
-
-@pytest.mark.parametrize("name, steps", [
-    ("L6", 1),  # the paper's L6 is one step (a graph of 2 nodes)
-    ("L7", None),
-    pytest.param("L8", None, marks=slow),
-    pytest.param("L9", None, marks=slow),
-    pytest.param("L10", None, marks=slow),
-])
-def test_mar_locomotion_task_walks_to_its_target(scene, name, steps):
-    goal, result = plan_task(scene, name)
-    plan = result.plan
-    check_timeline(plan)
-    assert plan.end.base_support == goal.target_support
-    assert plan.walking_steps() >= 1 and (steps is None or plan.walking_steps() == steps)
-    check_walk(scene, goal, plan)
-    assert result.graph_nodes >= plan.walking_steps() + 1
-    assert plan.notes["steps"] == plan.walking_steps()
-
-
-def test_l6_is_the_papers_single_step_graph(scene):
+def test_l6_is_the_papers_single_step_graph(planned):
     """The paper's L6 graph has 2 nodes: the first candidate step is the target."""
-    _, result = plan_task(scene, "L6")
+    _, result = planned("L6")
     assert result.graph_nodes == 2
 
 
 # --- manipulation: M6..M10 ------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", ["M6", "M7", "M8", "M9", "M10"])
-def test_mar_manipulation_task_moves_the_tile_without_walking(scene, name):
-    goal, result = plan_task(scene, name)
-    plan = result.plan
-    check_timeline(plan)
-    assert plan.walking_steps() == 0
-    assert plan.end.base_support == goal.start.base_support
-    assert plan.end.grounded_end_effector == goal.start.grounded_end_effector
-    check_pick_and_place(scene, goal, plan)
-    assert len(plan.latches) == 4  # nothing latched or unlatched but the pick and place
-    # Up to max_alternatives + 1 plans (the paper's 3 or 4 candidates), cheapest first.
-    assert 1 <= 1 + len(result.alternatives) <= goal.max_alternatives + 1
-    costs = [plan.cost] + [p.cost for p in result.alternatives]
-    assert costs == sorted(costs)
-    for alternative in result.alternatives:
-        check_pick_and_place(scene, goal, alternative)
+def test_mar_manipulation_task_moves_the_tile_without_walking(scene, planned, name):
+    check_manipulation(scene, name, *planned(name))
 
 
-def test_torso_manipulation_plans_use_the_torso_and_keep_both_arms_off_the_tile(scene):
+def test_torso_manipulation_plans_use_the_torso_and_keep_both_arms_off_the_tile(planned):
     """M7 and M9 manipulate with torso_ee; neither arm touches the tile."""
     for name in ("M7", "M9"):
-        _, result = plan_task(scene, name)
+        _, result = planned(name)
         touching = {e.interface_a for e in result.plan.latches
                     if e.interface_b.startswith("tile_19/grasp")}
         assert touching == {"torso_ee"}
 
 
-# --- loco-manipulation: LM6..LM10 -----------------------------------------------------------
+# --- loco-manipulation ----------------------------------------------------------------------
 
-@pytest.mark.parametrize("name, relocates", [
-    # From LM6's start the tile is within reach if the carry is slowed down to the torque
-    # limits (the paper's fixed timing could not): eq. 2 then prefers not to walk.
-    pytest.param("LM6", None, marks=slow),
-    pytest.param("LM7", True, marks=slow),
-    pytest.param("LM8", True, marks=slow),
-    # LM9: the kinetostatic postures (issue 21) let the start base reach the tile, and eq. 2
-    # stops at that plan (cost 0.946 with seed 1) within its optimality gap of 1, before the
-    # relocation (0.844) it found before: a walk is no longer needed.
-    pytest.param("LM9", None, marks=slow),
-    pytest.param("LM10", True, marks=slow),
-])
-def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, name, relocates):
-    goal, result = plan_task(scene, name)
-    plan = result.plan
-    check_timeline(plan)
-    # The paper's LM plans relocate first; the walk comes before any manipulation.
-    if relocates:
-        assert plan.walking_steps() >= 1
-    elif not plan.walking_steps():
-        assert plan.end.base_support == goal.start.base_support
-    assert plan.notes["steps"] == plan.walking_steps() and plan.notes["base"] == plan.end.base_support
-    walk = [s for s in plan.steps if s.phase != MANIPULATION]
-    first_manipulation = min(s.start_time for s in plan.steps if s.phase == MANIPULATION)
-    assert max((s.end_time for s in walk), default=0.0) <= first_manipulation + 1e-9
-    check_pick_and_place(scene, goal, plan)
-    assert result.graph_nodes >= plan.walking_steps() + 1 or not plan.walking_steps()
-    assert result.candidates >= 1
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["LM7"])
+def test_mar_loco_manipulation_task_relocates_then_moves_the_tile(scene, planned, name):
+    check_loco_manipulation(scene, name, *planned(name))
