@@ -17,7 +17,10 @@ from locoman_planner.ros.cli import PLANNED
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")
 SCENE = ROOT / "config" / "scenes" / "mirror_telescope_assembly.yaml"
 NAMESPACE = "beyond"
-pytestmark = pytest.mark.ros
+# Far above what DA1 takes to plan and validate (25 s on a loaded 2-core machine, over the
+# node's default 30 s once the check is added), so that load does not turn it into TIMED_OUT.
+BUDGET = ("--max-time", "200")
+pytestmark = [pytest.mark.ros, pytest.mark.slow]  # DA1 plans in 25 s or more
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +39,7 @@ def locoman(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
 def dual_plan(nodes, tmp_path_factory):
     output = tmp_path_factory.mktemp("dual") / "DA1_plan.yaml"
     run = locoman("plan", "--goal-file", str(ROOT / "config" / "tasks" / "DA1.yaml"),
-                  "--validate", "--output", str(output))
+                  "--validate", "--output", str(output), *BUDGET)
     return run, output
 
 
@@ -69,6 +72,6 @@ def test_a_pick_relocate_place_goal_is_planned_and_validated_through_the_action(
     """From the scene's start, a base reaches both tile_18 and its slot: the plan picks
     and places without walking (carrying walks are tested without DDS, test_pick_relocate_place)."""
     run = locoman("plan", "{task: 4, object_id: tile_18, place_support: backplane/pp4p0, "
-                  "place_rotation_index: 1, seed: 1}", "--validate")
+                  "place_rotation_index: 1, seed: 1}", "--validate", *BUDGET)
     assert run.returncode == PLANNED, run.stdout + run.stderr
     assert "validation: " in run.stdout and "latch   tile_18/mount <-> backplane/pp4p0" in run.stdout

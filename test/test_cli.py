@@ -319,6 +319,7 @@ def test_no_plan_is_1_with_the_code(node):
     assert run.stdout.startswith("UNKNOWN_SUPPORT: ")
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_busy_is_3_and_a_plan_that_cannot_be_written_is_saved_elsewhere(node, tmp_path):
     folder = tmp_path / "gone"

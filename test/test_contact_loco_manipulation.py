@@ -33,6 +33,7 @@ def torso_after_a_walk(mar):
     return planner, goal, progress, outcome.value.plan
 
 
+@pytest.mark.slow
 def test_the_torso_manipulates_after_the_trailing_arm_is_unlatched(mar, torso_after_a_walk):
     _, _, _, plan = torso_after_a_walk
     assert plan.walking_steps() >= 1
@@ -50,6 +51,7 @@ def test_the_torso_manipulates_after_the_trailing_arm_is_unlatched(mar, torso_af
     assert trailing_step.end_time <= plan.latches[grasp].time
 
 
+@pytest.mark.slow
 def test_the_strict_validator_passes_it(mar, torso_after_a_walk):
     _, _, _, plan = torso_after_a_walk
     report = Validator(mar, ValidationOptions()).validate(as_input(mar, plan))
@@ -57,6 +59,7 @@ def test_the_strict_validator_passes_it(mar, torso_after_a_walk):
     assert report.value.valid, report.value.violations[:3]
 
 
+@pytest.mark.slow
 def test_the_base_search_costs_few_of_its_groundings_by_ik(torso_after_a_walk):
     """Lazy: IK only for groundings whose cheap bound w_l c_l could still win. The eager
     search ran IK for all of them (4 tip rotation indices each)."""

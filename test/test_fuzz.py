@@ -78,6 +78,7 @@ def test_the_request_sequence_is_seeded_and_mixed(goods):
     assert counts["get_scene"] == 120 // 13, counts
 
 
+@pytest.mark.slow
 def test_mutated_requests_build_and_serialize(goods):
     """Every mutation applies to its good request and gives a message that can be sent."""
     strategies = fuzz.Strategies(goods.ids)
@@ -112,6 +113,7 @@ def test_tracebacks_are_found_in_the_nodes_output():
     assert fuzz.tracebacks_in("[INFO] ready\n[WARN] goal rejected\n") == []
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_200_fuzz_requests_get_answers_and_no_failure(tmp_path):
     tally = fuzz.run(200, seed=11, workdir=tmp_path, progress=lambda _: None)

@@ -48,6 +48,7 @@ def test_loco_manipulation_cannot_reach_both_ends(gallery):
     assert "reach both" in outcome.message
 
 
+@pytest.mark.slow
 def test_the_tile_ends_on_its_slot_after_a_walk_holding_it(planned):
     _, plan = planned
     latch = plan.end.object_latches[TILE]
@@ -67,6 +68,7 @@ def test_the_tile_ends_on_its_slot_after_a_walk_holding_it(planned):
     assert "torso_ee" in {s.grounded_end_effector for s in carrying}
 
 
+@pytest.mark.slow
 def test_every_carrying_step_is_planned_with_the_tile_held(planned):
     """Each walking motion's contact state holds the tile: its collisions and loads are
     those of the robot with the payload. The step's recorded ratios are the loads of its
@@ -91,6 +93,7 @@ def test_every_carrying_step_is_planned_with_the_tile_held(planned):
                                                                  rel=1e-6)
 
 
+@pytest.mark.slow
 def test_the_holding_arm_holds_still_after_the_first_carrying_step(planned, gallery):
     """The carry posture: the first carrying step brings the arm there, the others keep it."""
     _, plan = planned
@@ -108,6 +111,7 @@ def test_the_holding_arm_holds_still_after_the_first_carrying_step(planned, gall
         assert np.ptp(q[window][:, arm], axis=0).max() == 0.0
 
 
+@pytest.mark.slow
 def test_the_strict_validator_passes_it(planned, gallery):
     _, plan = planned
     report = Validator(gallery, ValidationOptions()).validate(as_input(gallery, plan))
@@ -115,6 +119,7 @@ def test_the_strict_validator_passes_it(planned, gallery):
     assert report.value.valid, report.value.violations[:3]
 
 
+@pytest.mark.slow
 def test_the_plan_cost_is_its_walks_and_its_manipulation(planned):
     _, plan = planned
     walking = sum(s.cost for s in plan.steps if s.phase == LOCOMOTION)

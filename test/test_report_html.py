@@ -267,6 +267,7 @@ def test_synthetic_report_with_graph_and_validation(tmp_path):
         assert browser.requests == [], browser.requests
 
 
+@pytest.mark.slow
 def test_a_network_load_would_be_seen_and_refused(tmp_path):
     """The checks above can fail: a page that fetches is refused by the report's CSP (a
     console error), and without the CSP the request is recorded."""

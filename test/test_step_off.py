@@ -56,6 +56,7 @@ def test_an_arm_steps_off_the_torso_then_the_task_is_planned(assembly, goal):
     assert report.ok and report.value.valid, report.value.violations[:3]
 
 
+@pytest.mark.slow
 def test_a_dual_arm_task_from_an_arm_walks_and_steps_onto_the_torso(assembly):
     """DA1's goal from the scene's start (the MAR on ee_l, too far from the tiles for the
     torso to step there at once): a walk on the arms, the torso onto a support, then both

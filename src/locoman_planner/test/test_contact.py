@@ -383,6 +383,7 @@ def test_task_options_are_validated(bad):
         TaskOptions(**bad)
 
 
+@pytest.mark.slow
 def test_a_smaller_optimality_gap_never_gives_a_costlier_loco_manipulation(wm_scene):
     """gap inf is the paper's loop (the first plan found, bases in bound order); gap 0
     goes on until no grounding left can beat the best plan."""

@@ -80,6 +80,7 @@ def as_input(scene, plan, latches=None) -> PlanInput:
 
 # --- the plan --------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_two_tiles_placed_by_the_two_arms_in_one_plan(scene, planned):
     plan = planned
     assert plan.start.grounded_end_effector == plan.end.grounded_end_effector == "torso_ee"
@@ -104,6 +105,7 @@ def test_two_tiles_placed_by_the_two_arms_in_one_plan(scene, planned):
     assert plan.cost == pytest.approx(plan.notes["manipulation_cost"])  # w_manipulation 1
 
 
+@pytest.mark.slow
 def test_the_dual_arm_plan_validates_with_both_payloads(scene, planned, validator):
     report = validator.validate(as_input(scene, planned))
     assert report.ok, report.message
@@ -114,6 +116,7 @@ def test_the_dual_arm_plan_validates_with_both_payloads(scene, planned, validato
     assert report.value.max_wrench_ratio == pytest.approx(planned.max_wrench_ratio, rel=0.05)
 
 
+@pytest.mark.slow
 def test_a_grasp_latch_removed_is_refused(scene, planned, validator):
     arm, tile = planned.notes["arms"][1], planned.notes["objects"][1]
     latches = [LatchCommand(e.time, e.interface_a, e.interface_b, e.rotation_index, e.latch)
@@ -125,6 +128,7 @@ def test_a_grasp_latch_removed_is_refused(scene, planned, validator):
     assert (OBJECT_UNSUPPORTED, tile) in found
 
 
+@pytest.mark.slow
 def test_a_place_latch_moved_earlier_is_refused(scene, planned, validator):
     tile, place = planned.notes["objects"][0], planned.notes["place_supports"][0]
     # Moved to the rest where the tiles leave their parking supports, before the carry.
@@ -139,6 +143,7 @@ def test_a_place_latch_moved_earlier_is_refused(scene, planned, validator):
     assert LATCH_MISMATCH in codes
 
 
+@pytest.mark.slow
 def test_the_same_seed_gives_the_same_plan(scene, planner, planned):
     again = TaskPlanner(scene, TaskOptions()).plan(dual_goal(scene), Progress(120.0))
     assert again.ok, again.message
@@ -261,6 +266,7 @@ def test_both_held_objects_are_in_the_collision_model(scene):
         assert tuple(sorted((robot[holder], index))) not in pairs  # its own hand touches it
 
 
+@pytest.mark.slow
 def test_the_validator_refuses_one_tile_in_two_hands(scene, planned, validator):
     """A corrupted copy: the second arm latches onto the first arm's tile (its mount, free
     once off its support) instead of onto its own: LATCH_STATE, one object in two hands."""
