@@ -65,13 +65,13 @@ def main() -> int:
     import rclpy
     import yaml
     from builtin_interfaces.msg import Time
+    from locoman_msgs.action import ExecutePlan
+    from locoman_msgs.srv import SetWorldState
     from rclpy.action import get_action_names_and_types
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
     from locoman_common.state import ContactState
-    from locoman_msgs.action import ExecutePlan
-    from locoman_msgs.srv import SetWorldState
     from locoman_planner.contact.progress import Progress
     from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
     from locoman_planner.execution.world import WorldState

@@ -48,7 +48,6 @@ from pathlib import Path
 from typing import Callable
 
 import yaml
-
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import GetScene, PlanPath
 

@@ -16,7 +16,6 @@ from typing import Any, Callable
 from builtin_interfaces.msg import Duration
 from fuzz_strategies import SEQUENCE, Strategies, budgets, floats, integers, short
 from hypothesis import strategies as st
-
 from locoman_msgs.srv import ValidatePlan
 
 

@@ -15,12 +15,11 @@ from pathlib import Path
 from typing import Callable
 
 import rclpy
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
-
-from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -13,7 +13,6 @@ import math
 import re
 
 from hypothesis import strategies as st
-
 from locoman_msgs.msg import ContactState
 
 # The largest planning budget a fuzz request asks for, s.

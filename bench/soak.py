@@ -89,6 +89,7 @@ def main() -> int:
 
     from locoman_msgs.action import PlanTask
     from locoman_msgs.srv import PlanPath
+
     from locoman_planner.ros.fields import set_fields
 
     namespace = f"/locoman_soak_{os.getpid()}"

@@ -5,10 +5,9 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from rclpy.action import ActionClient
-
 from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import ContactState
+from rclpy.action import ActionClient
 
 
 def wait(node, send, seconds):  # a request sent just after discovery can be lost: resend

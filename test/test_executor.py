@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 import rclpy
 from action_msgs.msg import GoalStatus
+from locoman_msgs.action import ExecutePlan
+from locoman_msgs.msg import WorldState
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 from sensor_msgs.msg import JointState
 
 from locoman_common.errors import ErrorCode
-from locoman_msgs.action import ExecutePlan
-from locoman_msgs.msg import WorldState
 from locoman_planner.execution.stop import position_at
 from locoman_planner.ros.calls import call_action, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg

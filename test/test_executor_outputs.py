@@ -17,6 +17,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import rclpy
+from locoman_msgs.action import ExecutePlan
+from locoman_msgs.msg import Latch, WorldState
+from locoman_msgs.srv import SetWorldState
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 from sensor_msgs.msg import JointState
@@ -27,9 +30,6 @@ from locoman_common.errors import ErrorCode
 from locoman_common.scene import Latch as SceneLatch
 from locoman_common.spatial import mating_frame
 from locoman_common.state import ContactState
-from locoman_msgs.action import ExecutePlan
-from locoman_msgs.msg import Latch, WorldState
-from locoman_msgs.srv import SetWorldState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.replay import replay_states
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner

@@ -10,11 +10,11 @@ from collections import Counter
 
 import pytest
 from hypothesis import HealthCheck, given, settings
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.serialization import deserialize_message, serialize_message
 from ros_harness import ROOT
 
-from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from locoman_planner.ros.conversions import fill_scene_response, plan_msg
 
 

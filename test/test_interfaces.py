@@ -9,10 +9,6 @@ from pathlib import Path
 
 import pytest
 from builtin_interfaces.msg import Duration
-from rclpy.serialization import deserialize_message, serialize_message
-from trajectory_msgs.msg import JointTrajectoryPoint
-
-from locoman_common.errors import ErrorCode
 from locoman_msgs.action import ExecutePlan, PlanTask
 from locoman_msgs.msg import (
     ContactState,
@@ -26,6 +22,10 @@ from locoman_msgs.msg import (
     WrenchProfile,
 )
 from locoman_msgs.srv import GetScene, PlanPath, SetWorldState, ValidatePlan
+from rclpy.serialization import deserialize_message, serialize_message
+from trajectory_msgs.msg import JointTrajectoryPoint
+
+from locoman_common.errors import ErrorCode
 
 MSGS_DIR = Path(__file__).resolve().parents[1] / "src" / "locoman_msgs"
 RESULT_TYPES = [PlanTask.Result, PlanPath.Response, ValidatePlan.Response, GetScene.Response,

@@ -16,14 +16,14 @@ import pytest
 import rclpy
 import yaml
 from action_msgs.msg import GoalStatus
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import PlanPath, ValidatePlan
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.action import ActionClient
 from rclpy.parameter import Parameter, parameter_value_to_python
 from ros_harness import NODES, ROOT, Launched, pid_alive, wait_for
 
 from locoman_common.errors import ErrorCode
-from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import PlanPath, ValidatePlan
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.conversions import plan_msg
 

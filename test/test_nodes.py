@@ -10,12 +10,12 @@ import time
 
 import pytest
 from action_msgs.msg import GoalStatus
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from rclpy.action import get_action_names_and_types
 from ros_harness import NODES, ROOT, Launched, wait_for
 
 from locoman_common.errors import ErrorCode
-from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import GetScene, PlanPath, ValidatePlan
 from locoman_planner.ros.calls import call_action, call_service
 
 pytestmark = pytest.mark.ros

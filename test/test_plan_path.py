@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from locoman_msgs.msg import ContactState
+from locoman_msgs.srv import PlanPath
 from ros_harness import Launched, wait_for
 
 from locoman_common.errors import ErrorCode
 from locoman_common.ros.durations import seconds
-from locoman_msgs.msg import ContactState
-from locoman_msgs.srv import PlanPath
 from locoman_planner.ros.calls import call_service
 
 pytestmark = pytest.mark.ros

@@ -10,12 +10,12 @@ import pytest
 import rclpy
 import yaml
 from action_msgs.msg import GoalStatus
+from locoman_msgs.action import PlanTask
 from rclpy.action import ActionClient
 from ros_harness import ROOT
 
 from locoman_common.errors import ErrorCode
 from locoman_common.ros.durations import seconds
-from locoman_msgs.action import PlanTask
 from locoman_planner.ros.calls import call_action
 from locoman_planner.ros.fields import set_fields
 

@@ -9,12 +9,12 @@ import copy
 import pytest
 import yaml
 from action_msgs.msg import GoalStatus
-from ros_harness import ROOT
-
-from locoman_common.errors import ErrorCode
 from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import Violation
 from locoman_msgs.srv import ValidatePlan
+from ros_harness import ROOT
+
+from locoman_common.errors import ErrorCode
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.fields import set_fields
 

@@ -9,12 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import yaml
+from locoman_msgs.action import PlanTask
 from ros_harness import ROOT
 from validator_plans import as_input
 
 from locoman_common.errors import Outcome
 from locoman_common.state import ContactState
-from locoman_msgs.action import PlanTask
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated

@@ -14,6 +14,9 @@ import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from builtin_interfaces.msg import Time
+from locoman_msgs.action import PlanTask
+from locoman_msgs.msg import WorldState
+from locoman_msgs.srv import GetScene, PlanPath
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 
@@ -21,9 +24,6 @@ from locoman_common.errors import ErrorCode
 from locoman_common.ros.durations import seconds
 from locoman_common.scene import Latch
 from locoman_common.state import ContactState
-from locoman_msgs.action import PlanTask
-from locoman_msgs.msg import WorldState
-from locoman_msgs.srv import GetScene, PlanPath
 from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 from locoman_planner.ros.calls import call_action, call_service

@@ -118,12 +118,11 @@ def test_ros2_reads_the_messages_with_its_own_types(written, d3):
     """rclpy's typesupport deserializes the bag's CDR into the installed message classes,
     with the plan's values and the same size as its own serialization: the schemas are
     the types ROS 2 publishes."""
+    from locoman_msgs.msg import LatchCommand
     from rclpy.serialization import deserialize_message, serialize_message
     from sensor_msgs.msg import JointState
     from std_msgs.msg import String
     from visualization_msgs.msg import MarkerArray
-
-    from locoman_msgs.msg import LatchCommand
 
     data, timeline = d3
     _, bag = written

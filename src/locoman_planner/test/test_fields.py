@@ -5,10 +5,10 @@ import math
 
 import pytest
 import yaml
-from rosidl_parser import definition as idl
-
 from locoman_msgs.action import PlanTask
 from locoman_msgs.srv import PlanPath
+from rosidl_parser import definition as idl
+
 from locoman_planner.ros.fields import INTEGER_RANGES, FieldError, set_fields, to_data
 
 MESSAGES = [PlanTask.Goal, PlanPath.Request]

@@ -57,8 +57,9 @@ def test_start_latches_round_trip_through_the_message(wm_scene, moved, plan_back
 
 
 def test_a_start_latch_with_an_unknown_si_is_refused(wm_scene, plan_back):
-    from locoman_common.errors import ErrorCode
     from locoman_msgs.msg import Latch as LatchMsg
+
+    from locoman_common.errors import ErrorCode
     from locoman_planner.ros.conversions import plan_msg, task_plan_from_msg
 
     msg = plan_msg(wm_scene, plan_back)
@@ -151,8 +152,8 @@ def test_a_world_with_the_robot_on_a_support_a_module_has_left(wm_scene, moved):
 def test_get_scene_poses_a_held_module_at_the_hand(wm_scene, moved, plan_back):
     """get_scene's object_poses: a held module where the report's replay has it."""
     from builtin_interfaces.msg import Time
-
     from locoman_msgs.srv import GetScene
+
     from locoman_planner.execution.world import WorldState
     from locoman_planner.ros.conversions import fill_scene_response, plan_msg, world_state_msg
     from locoman_planner.ros.fields import to_data
@@ -234,6 +235,7 @@ def test_a_goal_or_an_old_plan_takes_the_objects_from_the_world(wm_scene, moved,
     """A goal's own start gives the robot only, and a plan without start_latches starts in
     the world given: both find module_2 where the world has it."""
     from locoman_msgs.action import PlanTask
+
     from locoman_planner.ros.conversions import contact_state_msg, plan_msg, task_goal_from_msg
     from locoman_validator.node import plan_input_from_msg
 

@@ -26,6 +26,8 @@ from dataclasses import fields
 
 import numpy as np
 from geometry_msgs.msg import Wrench
+from locoman_msgs.msg import Violation, WrenchProfile
+from locoman_msgs.srv import ValidatePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -41,8 +43,6 @@ from locoman_common.ros.parameters import (
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 from locoman_common.ros.state_messages import plan_start_from_msg
 from locoman_common.scene import read_scene
-from locoman_msgs.msg import Violation, WrenchProfile
-from locoman_msgs.srv import ValidatePlan
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
 
 # Parameter descriptions; every ValidationOptions field is a parameter of the same name.

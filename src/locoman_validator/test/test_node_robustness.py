@@ -12,10 +12,10 @@ pytest.importorskip("rclpy")
 
 import rclpy  # noqa: E402
 from builtin_interfaces.msg import Duration  # noqa: E402
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
-
 from locoman_msgs.msg import Plan  # noqa: E402
 from locoman_msgs.srv import ValidatePlan  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+
 from locoman_planner.ros.conversions import contact_state_msg  # noqa: E402
 from locoman_validator.inputs import ValidationOptions  # noqa: E402
 from locoman_validator.node import _DESCRIPTIONS, ValidatorNode  # noqa: E402

@@ -30,6 +30,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import rclpy
+from locoman_msgs.msg import WorldState
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
@@ -39,7 +40,6 @@ from rclpy.signals import SignalHandlerOptions
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.parameters import ConfigurationError
 from locoman_common.ros.state_messages import world_contact_from_msg
-from locoman_msgs.msg import WorldState
 
 DEFAULT_NAMESPACE = "locoman"
 

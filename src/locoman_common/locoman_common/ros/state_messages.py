@@ -4,12 +4,13 @@ planner's and the validator's nodes both read)."""
 
 from __future__ import annotations
 
+from locoman_msgs.msg import ContactState, Latch, Plan, WorldState
+
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.scene import Latch as SceneLatch
 from locoman_common.scene import Scene
 from locoman_common.state import ContactState as CoreContactState
 from locoman_common.state import ReplayError, build_contact_state, object_latches_of
-from locoman_msgs.msg import ContactState, Latch, Plan, WorldState
 
 
 def contact_state_from_msg(scene: Scene, msg: ContactState,

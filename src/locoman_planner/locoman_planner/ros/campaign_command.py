@@ -20,15 +20,15 @@ import time
 from pathlib import Path
 
 import rclpy
+from locoman_msgs.action import ExecutePlan, PlanTask
+from locoman_msgs.msg import WorldState
+from locoman_msgs.srv import GetScene, SetWorldState
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_common.config import ConfigError
 from locoman_common.errors import ErrorCode
 from locoman_common.ros.durations import seconds
-from locoman_msgs.action import ExecutePlan, PlanTask
-from locoman_msgs.msg import WorldState
-from locoman_msgs.srv import GetScene, SetWorldState
 from locoman_planner.execution.campaign import (
     COMPLETED,
     FAILED,

@@ -29,6 +29,8 @@ import math
 import threading
 import time
 
+from locoman_msgs.action import PlanTask
+from locoman_msgs.srv import GetScene, ValidatePlan
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
@@ -43,8 +45,6 @@ from locoman_common.ros.parameters import (
     load_scene_parameter,
 )
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
-from locoman_msgs.action import PlanTask
-from locoman_msgs.srv import GetScene, ValidatePlan
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskOptions, TaskPlanner

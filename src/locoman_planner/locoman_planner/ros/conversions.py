@@ -8,20 +8,6 @@ import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, TransformStamped, Vector3
-from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
-from visualization_msgs.msg import MarkerArray
-
-from locoman_common.errors import ErrorCode, Outcome
-from locoman_common.ros.durations import duration_msg, seconds
-from locoman_common.ros.state_messages import (
-    contact_state_from_msg,
-    plan_start_from_msg,
-    world_contact_from_msg,
-)
-from locoman_common.scene import Latch as SceneLatch
-from locoman_common.scene import Scene
-from locoman_common.state import ContactState as CoreContactState
-from locoman_common.state import ReplayError, held_object_poses
 from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import (
     ContactState,
@@ -37,6 +23,20 @@ from locoman_msgs.msg import (
     WorldState,
 )
 from locoman_msgs.srv import GetScene
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import MarkerArray
+
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.ros.durations import duration_msg, seconds
+from locoman_common.ros.state_messages import (
+    contact_state_from_msg,
+    plan_start_from_msg,
+    world_contact_from_msg,
+)
+from locoman_common.scene import Latch as SceneLatch
+from locoman_common.scene import Scene
+from locoman_common.state import ContactState as CoreContactState
+from locoman_common.state import ReplayError, held_object_poses
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
 from locoman_planner.contact.replay import replay_states

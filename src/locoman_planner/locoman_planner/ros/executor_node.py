@@ -30,6 +30,9 @@ import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from locoman_msgs.action import ExecutePlan
+from locoman_msgs.msg import LatchCommand, WorldState
+from locoman_msgs.srv import SetWorldState, ValidatePlan
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.qos import DurabilityPolicy, QoSProfile
@@ -42,9 +45,6 @@ from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.durations import duration_msg
 from locoman_common.ros.parameters import declare_float, declare_string, load_scene_parameter
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
-from locoman_msgs.action import ExecutePlan
-from locoman_msgs.msg import LatchCommand, WorldState
-from locoman_msgs.srv import SetWorldState, ValidatePlan
 from locoman_planner.execution.player import PlayOptions, play
 from locoman_planner.execution.simulated import Tracking, simulated_plan
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 
+from locoman_msgs.srv import PlanPath
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 
@@ -29,7 +30,6 @@ from locoman_common.ros.parameters import (
 )
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 from locoman_common.ros.state_messages import contact_state_from_msg
-from locoman_msgs.srv import PlanPath
 from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.ik import IkOptions
 from locoman_planner.motion.margin import DEFAULT_MARGIN, MAX_MARGIN, kept_margins, margin_error

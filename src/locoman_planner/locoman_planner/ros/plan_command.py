@@ -12,12 +12,12 @@ import time
 
 import rclpy
 import yaml
+from locoman_msgs.action import PlanTask
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
 from locoman_common.config import read_text, yaml_problem
 from locoman_common.errors import ErrorCode, code_name
-from locoman_msgs.action import PlanTask
 from locoman_planner.ros.arguments import BUDGET, COUNT, MARGIN, SEED, UINT32_MAX, WAIT
 from locoman_planner.ros.calls import send_goal, wait_for_result
 from locoman_planner.ros.exit_codes import (

@@ -3,9 +3,10 @@ cost, margins and timings, or the failure's code, sentence and first violations.
 
 from __future__ import annotations
 
+from locoman_msgs.action import PlanTask
+
 from locoman_common.errors import ErrorCode, code_name
 from locoman_common.ros.durations import seconds
-from locoman_msgs.action import PlanTask
 from locoman_planner.contact.plan import KINDS
 
 

@@ -17,12 +17,12 @@ import os
 from pathlib import Path
 
 import yaml
+from locoman_msgs.msg import Plan
+from locoman_msgs.srv import ValidatePlan
 
 from locoman_common.config import ConfigError
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.parameters import resolve_config_path
-from locoman_msgs.msg import Plan
-from locoman_msgs.srv import ValidatePlan
 from locoman_planner.model.scene import load_scene
 from locoman_planner.report.bag import BagOptions, write_mcap
 from locoman_planner.report.data import ReportOptions, report_data

@@ -6,11 +6,11 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 
+from locoman_msgs.action import ExecutePlan, PlanTask
+from locoman_msgs.srv import GetScene, PlanPath, SetWorldState, ValidatePlan
 from rclpy.node import Node
 
 from locoman_common.errors import ErrorCode, code_name
-from locoman_msgs.action import ExecutePlan, PlanTask
-from locoman_msgs.srv import GetScene, PlanPath, SetWorldState, ValidatePlan
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.exit_codes import NO_SERVER, PLANNED
 

@@ -18,12 +18,12 @@ import time
 
 import rclpy
 import yaml
+from locoman_msgs.msg import WorldState
+from locoman_msgs.srv import SetWorldState
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_common.errors import ErrorCode
-from locoman_msgs.msg import WorldState
-from locoman_msgs.srv import SetWorldState
 from locoman_planner.report.timeline import load_data_file
 from locoman_planner.ros.calls import call_service
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
