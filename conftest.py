@@ -41,8 +41,8 @@ def _plan(scene, goal):
 def d3_result(demonstrator):
     """The paper's D3 as config/tasks/D3.yaml asks it (one walking step, then module_4 from
     servicer/s5 onto client/c1), with its locomotion graph (recording it changes no plan)."""
+    from locoman_common.state import ContactState
     from locoman_planner.contact.task_planner import TaskGoal
-    from locoman_planner.model.state import ContactState
 
     return _plan(demonstrator, TaskGoal(3, ContactState.initial(demonstrator),
                                         object_id="module_4", place_support="client/c1",
@@ -52,8 +52,8 @@ def d3_result(demonstrator):
 @pytest.fixture(scope="session")
 def walk(demonstrator):
     """One walking step of the WM: ee_b from its start onto servicer/s3 (ee_a stays on s1)."""
+    from locoman_common.state import ContactState
     from locoman_planner.contact.task_planner import TaskGoal
-    from locoman_planner.model.state import ContactState
 
     return _plan(demonstrator, TaskGoal(1, ContactState.initial(demonstrator),
                                         target_support="servicer/s3", seed=1)).plan
