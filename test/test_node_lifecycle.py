@@ -27,7 +27,7 @@ from locoman_planner.errors import ErrorCode
 from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.conversions import plan_msg
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]  # goals planned, nodes killed and restarted
 
 NS = "life"
 KEEP = 3.0  # result_keep_time of the shared set, s
@@ -82,10 +82,18 @@ class _LonePlanner:
 
 
 @pytest.fixture
-def lone(tmp_path, request):
+def lone(tmp_path, request, ros_node):
+    """A contact_planner of its own, once it has answered a goal of this client: right after
+    discovery a goal's response can be lost (the server had not matched our reader yet), and
+    the goals these tests send must not be the first."""
     planner = _LonePlanner(tmp_path / "contact_planner.log", f"lone_{request.node.callspec.id}")
-    yield planner
-    planner.close()
+    try:
+        first = call_action(ros_node, PlanTask, f"/{planner.namespace}/plan_task",
+                            PlanTask.Goal(), 60)  # empty: INVALID_GOAL at once
+        assert first.ok, f"{first.message}\n{planner.output()}"
+        yield planner
+    finally:
+        planner.close()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])

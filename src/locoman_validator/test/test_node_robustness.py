@@ -23,11 +23,17 @@ from locoman_validator.node import _DESCRIPTIONS, ValidatorNode  # noqa: E402
 
 @pytest.fixture(scope="module")
 def node():
-    rclpy.init(domain_id=150 + os.getpid() % 80)  # alone on its domain
+    # Under pytest-xdist this process may have run the cross-package tests already, whose
+    # client keeps rclpy initialized on the session's domain (test/conftest.py): no request
+    # goes over DDS here, so that context serves as well.
+    owned = not rclpy.ok()
+    if owned:
+        rclpy.init(domain_id=150 + os.getpid() % 80)  # alone on its domain
     validator = ValidatorNode()
     yield validator
     validator.destroy_node()
-    rclpy.try_shutdown()
+    if owned:
+        rclpy.try_shutdown()
 
 
 def plan_msg(scene, plan) -> Plan:
