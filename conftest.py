@@ -1,8 +1,8 @@
 """Test-session settings and fixtures shared by every test directory.
 
 ROS 2 isolation: every node a test starts, and every client in this process, uses a domain
-id of this session's own and discovers peers on this machine only. Set here, before any test
-module imports rclpy.
+id of this session's own (of this worker's own, under pytest-xdist) and discovers peers on
+this machine only. Set here, before any test module imports rclpy.
 
 Plans that several directories' tests read are planned once per run here (session scope):
 the tests only read them.
@@ -13,7 +13,18 @@ from pathlib import Path
 
 import pytest
 
-os.environ["ROS_DOMAIN_ID"] = str(20 + os.getpid() % 80)
+
+def _domain_id() -> int:
+    """20..99, from this run's process; pytest-xdist's workers (children of the run's
+    process, numbered gw0, gw1, ...) take consecutive ids, so no two share one."""
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker is None:
+        return 20 + os.getpid() % 80
+    count = int(os.environ["PYTEST_XDIST_WORKER_COUNT"])
+    return 20 + (os.getppid() * count + int(worker.removeprefix("gw"))) % 80
+
+
+os.environ["ROS_DOMAIN_ID"] = str(_domain_id())
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_STATIC_PEERS", None)
 

@@ -7,4 +7,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 # shellcheck source=env.sh
 source "$root/scripts/env.sh"
 cd "$root"
-exec python -m pytest "$@"
+# Two processes (this machine's two cores), each given a whole test file at a time: a file's
+# tests run in their order and share its module fixtures, and each process has a ROS domain
+# of its own (conftest.py). `-n 0` runs everything in this process.
+exec python -m pytest -n 2 --dist loadfile "$@"
