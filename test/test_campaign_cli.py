@@ -23,6 +23,7 @@ from locoman_planner.ros.campaign_command import BAD_INPUT, DONE, INTERRUPTED, T
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")
 CAMPAIGNS = ROOT / "config" / "campaigns"
 NAMESPACE = "campaign"
+pytestmark = pytest.mark.slow  # a launched set, motions executed in real time
 
 
 @pytest.fixture(scope="module")
@@ -73,7 +74,6 @@ def test_a_task_that_fails_ends_the_campaign_with_its_sentence_logged(nodes, tmp
     assert "UNKNOWN_OBJECT" in run.stderr and "not run" in run.stdout
 
 
-@pytest.mark.slow
 def test_an_interrupted_campaign_resumes_from_its_log_and_completes(nodes, runs):
     log, plans = runs / "demo.jsonl", runs / "plans"
     args = [str(CAMPAIGNS / "mosar_walk_and_place.yaml"), "--log", str(log), "--plans", str(plans)]
@@ -123,7 +123,6 @@ def test_an_interrupted_campaign_resumes_from_its_log_and_completes(nodes, runs)
     assert second["start"]["joint_state"]["position"] == after_walk["joint_state"]["position"]
 
 
-@pytest.mark.slow
 def test_a_resume_is_refused_when_the_world_moved_since_the_log(nodes, runs, tmp_path):
     """A log that stops after the walk, while the world has the module placed since."""
     lines = (runs / "demo.jsonl").read_text().splitlines()
@@ -136,7 +135,6 @@ def test_a_resume_is_refused_when_the_world_moved_since_the_log(nodes, runs, tmp
     assert len(tasks_of(log)) == 1  # nothing was run or logged
 
 
-@pytest.mark.slow
 def test_a_resume_after_the_executor_restarted_restores_the_logged_world(nodes, runs, tmp_path):
     """The executor dies and is started again (scripts/launch.sh respawns it) with the scene
     file's world; the campaign resumes after the walk: the world the log's last motion left

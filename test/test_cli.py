@@ -378,6 +378,7 @@ def test_ctrl_c_or_sigterm_cancels_the_goal(node, sig, code):
     assert run.returncode == NO_PLAN, run.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.ros
 def test_a_server_killed_mid_goal_ends_the_wait(tmp_path):
     doomed = Node("/cli_doomed", tmp_path / "doomed.log")

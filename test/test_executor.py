@@ -25,6 +25,7 @@ from locoman_planner.ros.calls import call_action, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg
 
 EXE = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "executor"
+pytestmark = pytest.mark.slow  # motions executed in real time
 
 
 @pytest.fixture

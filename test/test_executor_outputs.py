@@ -42,6 +42,7 @@ from locoman_planner.ros.conversions import plan_msg, world_state_msg
 BIN = ROOT / "install" / "{0}" / "lib" / "{0}"
 NS, VALIDATOR_NS = "/exec_outputs", "/val_outputs"
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+pytestmark = pytest.mark.slow  # motions executed in real time, in file order
 
 
 def _start(command: list[str]) -> subprocess.Popen:

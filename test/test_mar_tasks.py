@@ -47,7 +47,8 @@ def test_l6_is_the_papers_single_step_graph(planned):
 
 # --- manipulation: M6..M10 ------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", ["M6", "M7", "M8", "M9", "M10"])
+@pytest.mark.parametrize("name", ["M6", "M7", "M8", "M9",
+                                  pytest.param("M10", marks=pytest.mark.slow)])
 def test_mar_manipulation_task_moves_the_tile_without_walking(scene, planned, name):
     check_manipulation(scene, name, *planned(name))
 

@@ -101,6 +101,7 @@ def _all_ready(nodes: Launched, ns: str) -> bool:
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
                          ids=["SIGINT", "SIGTERM"])
+@pytest.mark.slow
 def test_launch_script_stops_every_node(tmp_path, sig, status):
     # Readiness from this launch's own log, in a namespace of its own: the graph may still
     # list the endpoints of the previous parametrization's nodes, and a signal sent on that
@@ -137,6 +138,7 @@ def test_launch_script_signaled_while_it_starts_exits_143_and_leaves_nothing(tmp
     assert "]: ready" not in nodes.output()  # it stopped before any node was up
 
 
+@pytest.mark.slow
 def test_namespace_remap_moves_every_endpoint(tmp_path, ros_node):
     nodes = Launched(tmp_path / "nodes.log", "-r", "__ns:=/other")
     try:
@@ -153,6 +155,7 @@ def test_namespace_remap_moves_every_endpoint(tmp_path, ros_node):
         _expect_clean_stop(nodes, signal.SIGTERM, 143, "other")
 
 
+@pytest.mark.slow
 def test_launch_script_without_respawn_stops_the_others_when_one_node_dies(tmp_path):
     nodes = Launched(tmp_path / "nodes.log", "--no-respawn", "-r", "__ns:=/dietest")
     try:

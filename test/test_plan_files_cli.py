@@ -90,6 +90,7 @@ def test_export_of_a_file_that_is_no_plan_says_so(tmp_path):
     assert not (tmp_path / "out.mcap").exists()
 
 
+@pytest.mark.slow
 def test_report_writes_the_html_and_the_figures(plan_file, tmp_path):
     path, _ = plan_file
     html, figures = tmp_path / "L6.html", tmp_path / "figures"

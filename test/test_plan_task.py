@@ -71,6 +71,7 @@ def contact_planner(launched, ros_node):
     return launched
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, steps", [("D1", 0), ("D2", 0), ("D3", 1), ("D4", 3), ("D5", 3)])
 def test_paper_task_succeeds_end_to_end_and_validates_clean(contact_planner, ros_node, name,
                                                            steps):
@@ -131,6 +132,7 @@ def test_manipulation_returns_cost_ordered_candidate_plans(contact_planner, ros_
     assert len({r[0] for r in chosen}) == len(chosen)  # one plan per tip rotation index
 
 
+@pytest.mark.slow
 def test_same_seed_same_plan(contact_planner, ros_node):
     first = plan(ros_node, goal_from_file("D4"))[1].plan
     second = plan(ros_node, goal_from_file("D4"))[1].plan
@@ -138,6 +140,7 @@ def test_same_seed_same_plan(contact_planner, ros_node):
         [list(p.positions) for p in second.trajectory.points]
 
 
+@pytest.mark.slow
 def test_feedback_comes_often_and_cancel_is_honoured(contact_planner, ros_node):
     client = ActionClient(ros_node, PlanTask, ACTION)
     try:
@@ -168,6 +171,7 @@ def test_feedback_comes_often_and_cancel_is_honoured(contact_planner, ros_node):
         client.destroy()
 
 
+@pytest.mark.slow
 def test_a_second_goal_is_rejected_while_one_runs(contact_planner, ros_node):
     client = ActionClient(ros_node, PlanTask, ACTION)
     try:
@@ -245,7 +249,9 @@ FAILURES = {
 }
 
 
-@pytest.mark.parametrize("case", list(FAILURES), ids=lambda c: c.replace(" ", "_"))
+# D3 refused for its margin searches every posture first: slow.
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c.startswith("WRENCH")
+                                  else c for c in FAILURES], ids=lambda c: c.replace(" ", "_"))
 def test_each_failure_is_produced_by_a_goal_built_for_it(contact_planner, ros_node, case):
     goal, code, phrase = FAILURES[case]
     status, result = plan(ros_node, goal)
@@ -255,6 +261,7 @@ def test_each_failure_is_produced_by_a_goal_built_for_it(contact_planner, ros_no
     assert len(result.plan.trajectory.points) == 0
 
 
+@pytest.mark.slow
 def test_cli_plans_a_task_file_and_writes_the_plan(contact_planner, tmp_path):
     import subprocess
     import sys
@@ -275,6 +282,7 @@ def test_cli_plans_a_task_file_and_writes_the_plan(contact_planner, tmp_path):
     assert bad.returncode == 2 and "no field 'target_suport'" in bad.stderr
 
 
+@pytest.mark.slow
 def test_validate_runs_the_validation_layer_and_says_what_it_tried(contact_planner, ros_node):
     status, result = plan(ros_node, goal_from_file("D3", validate=True), timeout=120)
     assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
@@ -283,6 +291,7 @@ def test_validate_runs_the_validation_layer_and_says_what_it_tried(contact_plann
     assert walking_steps(result.plan) == 1
 
 
+@pytest.mark.slow
 def test_validate_measures_the_plans_robustness_when_asked(contact_planner, ros_node):
     """One walking step, validated, then bisected on the plant's weight (several heavier
     simulations: a budget to match): a fraction in [0, 0.5] to 0.005 and the limit that
@@ -301,6 +310,7 @@ def test_validate_measures_the_plans_robustness_when_asked(contact_planner, ros_
     assert status == GoalStatus.STATUS_SUCCEEDED and not plain.robustness_measured
 
 
+@pytest.mark.slow
 def test_validate_without_a_validator_says_so(tmp_path, ros_node):
     import subprocess
 

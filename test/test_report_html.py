@@ -140,6 +140,7 @@ def test_write_html_is_atomic(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.html"]
 
 
+@pytest.mark.slow
 def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
     executable = _chromium()
     path = tmp_path / "D3_report.html"
@@ -214,6 +215,7 @@ def test_d3_report_renders_offline_in_chromium(d3_data, tmp_path):
         assert browser.requests == [], browser.requests
 
 
+@pytest.mark.slow
 def test_synthetic_report_with_graph_and_validation(tmp_path):
     """A graph, a verdict with a violation and simulated curves: all drawn; clicking the
     violation seeks the replay to its time; the slider follows."""

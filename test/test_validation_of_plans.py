@@ -179,6 +179,7 @@ def test_planner_and_validator_leave_out_the_same_self_collision_pairs(scene, va
     assert planner == left_out and len(left_out) >= 5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("task", ["D1", "D2", "D3", "D4", "D5"])
 def test_each_paper_task_planned_with_validate_passes_the_strict_validator(scene, validator,
                                                                             task):

@@ -29,7 +29,7 @@ from locoman_planner.ros.calls import call_action, call_service
 from locoman_planner.ros.conversions import contact_state_msg, world_state_msg
 from locoman_planner.ros.durations import seconds
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.slow]  # three nodes of its own, a validated goal
 
 NS = "/world_nodes"
 MODULE = "module_2"

@@ -160,6 +160,7 @@ def test_static_bound_never_exceeds_the_planned_cost(planner, wm_scene):
         assert candidate.bound <= planned.value.cost + 1e-9
 
 
+@pytest.mark.slow
 def test_a_heavier_module_is_too_heavy_where_a_lighter_one_is_not(planner, wm_scene):
     start = _at(wm_scene, "servicer/s3")
     heavy = planner.plan(TaskGoal(2, start, object_id="module_3", place_support="client/c2"),
@@ -397,6 +398,7 @@ def test_a_smaller_optimality_gap_never_gives_a_costlier_loco_manipulation(wm_sc
     assert costs[0.0] <= costs[1.0] + 1e-12 and costs[1.0] <= costs[float("inf")] + 1e-12
 
 
+@pytest.mark.slow
 def test_a_search_with_a_plan_stops_improving_it_when_time_is_kept_for_validation(
         planner, wm_scene):
     """improve_until: once a plan is found, the search returns it from then on (without a

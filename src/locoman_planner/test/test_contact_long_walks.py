@@ -41,6 +41,7 @@ def beam(tmp_path_factory):
     return beam_scene(tmp_path_factory.mktemp("beam"))
 
 
+@pytest.mark.slow
 def test_a_walk_of_more_than_20_steps_plans(beam):
     """24 steps of 1 m (the WM reaches 1.6 m, so it cannot skip a support): the old
     max_branch_cost of 20 pruned every branch before the end of the beam."""

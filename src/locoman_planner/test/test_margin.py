@@ -115,6 +115,7 @@ def d3_goal(wm_scene):
                     place_support="client/c1", place_rotation_index=1, seed=1)
 
 
+@pytest.mark.slow
 def test_a_margin_above_the_static_floor_is_refused_naming_it(wm_scene, d3_goal):
     """Whatever the posture, the WM standing on the servicer's top holds its own 14 kg and
     module_4's 11 kg through the grounded SI's axis: 25 x 9.81 = 245.3 N, 0.981 of the

@@ -183,6 +183,7 @@ def test_get_scene_poses_a_held_module_at_the_hand(wm_scene, moved, plan_back):
         assert np.linalg.norm(got[:3] - wm_scene.object_pose(MODULE, latch).translation) > 0.01
 
 
+@pytest.mark.slow
 def test_a_plan_after_a_walk_starts_with_the_trailing_foot_latched(wm_scene, walk):
     """After a walk both feet are latched: the next plan records the trailing one in its
     start_latches and unlatches it first; the validator, told so, finds that valid, and

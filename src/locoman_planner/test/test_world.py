@@ -71,6 +71,7 @@ def test_a_walk_leaves_what_its_latch_commands_say(wm_scene, walk):
     assert after.difference(walk.end) == ""
 
 
+@pytest.mark.slow
 def test_a_plan_from_the_world_after_a_walk_records_its_trailing_foot(wm_scene, walk):
     """The next plan starts with ee_a still latched on servicer/s1: its start's latched
     pairs are the world's, the trailing foot included, and it unlatches that foot before it

@@ -111,6 +111,7 @@ def test_the_feed_forward_moves_the_load_to_the_new_foot_while_both_hold(scene):
     assert load("ee_b", 0.75) == pytest.approx(weight / 2, rel=0.05)
 
 
+@pytest.mark.slow
 def test_robustness_brackets_the_largest_uncertainty_a_plan_survives(scene):
     # Gravity scaled so that the most loaded limit (a drive's torque or an SI's load, both
     # proportional to the weight at rest) is at 0.9 of itself: with integral action a plant
