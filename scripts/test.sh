@@ -9,4 +9,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 source "$root/scripts/env.sh"
 cd "$root"
 ruff check --quiet . || { echo "locoman test: ruff found the problems above" >&2; exit 1; }
-exec python -m pytest "$@"
+# Two processes (this machine's two cores), each given a whole test file at a time: a file's
+# tests run in their order and share its module fixtures, and each process has a ROS domain
+# of its own (conftest.py). `-n 0` runs everything in this process.
+exec python -m pytest -n 2 --dist loadfile "$@"
