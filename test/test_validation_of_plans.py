@@ -179,8 +179,10 @@ def test_planner_and_validator_leave_out_the_same_self_collision_pairs(scene, va
     assert planner == left_out and len(left_out) >= 5
 
 
+# D3 walks and manipulates. bench/validation.py plans all five paper tasks this way and
+# prints each verdict, and test_plan_task validates all five through the nodes.
 @pytest.mark.slow
-@pytest.mark.parametrize("task", ["D1", "D2", "D3", "D4", "D5"])
+@pytest.mark.parametrize("task", ["D3"])
 def test_each_paper_task_planned_with_validate_passes_the_strict_validator(scene, validator,
                                                                             task):
     # The task file as the node reads it (its own seed).
