@@ -8,9 +8,9 @@ import os
 import pytest
 from ros_harness import Launched
 
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.model.state import ContactState
 
 
 @pytest.fixture(scope="session")

@@ -11,10 +11,10 @@ from __future__ import annotations
 import yaml
 from ros_harness import ROOT
 
+from locoman_common.state import build_contact_state
 from locoman_planner.contact.plan import MANIPULATION, TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner, TaskResult
-from locoman_planner.model.state import build_contact_state
 
 TASKS = ROOT / "config" / "tasks"
 SCENE = ROOT / "config" / "scenes" / "mirror_telescope.yaml"

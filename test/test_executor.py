@@ -19,7 +19,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 from ros_harness import ROOT, wait_for
 from sensor_msgs.msg import JointState
 
-from locoman_planner.errors import ErrorCode
+from locoman_common.errors import ErrorCode
 from locoman_planner.execution.stop import position_at
 from locoman_planner.ros.calls import call_action, send_goal, wait_for_result
 from locoman_planner.ros.conversions import plan_msg

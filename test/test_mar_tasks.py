@@ -15,8 +15,7 @@ from __future__ import annotations
 import functools
 
 import pytest
-from mar_plans import (SCENE, check_loco_manipulation, check_locomotion, check_manipulation,
-                       plan_task)
+from mar_plans import SCENE, check_loco_manipulation, check_locomotion, check_manipulation, plan_task
 
 from locoman_planner.model.scene import load_scene
 

@@ -13,10 +13,10 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
-from locoman_planner.errors import ErrorCode
-from locoman_planner.model.state import ContactState
 from locoman_planner.report import bag_schemas
 from locoman_planner.report.bag import BagOptions, write_mcap
 from locoman_planner.report.timeline import Timeline
@@ -390,7 +390,7 @@ def test_tf_messages_hash_is_computed_as_rosidl_does():
     type, the way that reproduces an installed message of the same shape exactly."""
     made = bag_schemas.sequence_of("visualization_msgs/msg/MarkerArray",
                                    "visualization_msgs/msg/Marker", "markers")
-    assert bag_schemas._rihs01(made) == bag_schemas.type_hash(
+    assert bag_schemas.rihs01(made) == bag_schemas.type_hash(
         "visualization_msgs/msg/MarkerArray")
     assert bag_schemas.type_hash("tf2_msgs/msg/TFMessage").startswith("RIHS01_")
 

@@ -3,13 +3,14 @@
 import numpy as np
 import pytest
 
+from locoman_common.errors import ErrorCode
+from locoman_common.state import ContactState
+from locoman_planner.contact.loco_manipulation import c_l
 from locoman_planner.contact.locomotion import LocomotionOptions
 from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import plan_validated
-from locoman_planner.errors import ErrorCode
-from locoman_planner.model.state import ContactState
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +31,8 @@ def test_relocation_cost_of_eq_2_by_hand(planner, wm_scene):
     goal = planner.check_goal(TaskGoal(3, ContactState.initial(wm_scene), object_id="module_4",
                                        place_support="client/c1")).value
     b_start = wm_scene.supports["servicer/s1"].pose.translation
-    c_l = planner._c_l(goal, Task("module_4", "client/c1"), "servicer/s3", b_start)
-    assert c_l == pytest.approx(0.4 / np.sqrt(1 + 0.1375 ** 2), rel=1e-12)
+    cost = c_l(wm_scene, goal, Task("module_4", "client/c1"), "servicer/s3", b_start)
+    assert cost == pytest.approx(0.4 / np.sqrt(1 + 0.1375 ** 2), rel=1e-12)
 
 
 def test_locomotion_cost_is_the_papers_sum(planner, wm_scene):
@@ -190,8 +191,8 @@ def _fake_validator(accept_after: int, violation="broken"):
     seen = []
 
     def check(plan):
+        from locoman_common.errors import Outcome
         from locoman_planner.contact.validated import Verdict
-        from locoman_planner.errors import Outcome
 
         seen.append(plan)
         valid = len(seen) > accept_after
@@ -340,7 +341,7 @@ def test_a_motion_that_drags_a_latched_end_effector_is_refused(mar_scene):
     pick = planner.paths.plan(PathRequest(walked, goal_interface="tile_19/grasp",
                                           moving_end_effector="torso_ee", seed=1))
     assert pick.ok, pick.message
-    builder = planner._builder(walked)
+    builder = planner.services().builder(walked)
     with pytest.raises(ValueError, match="closed chain"):
         builder.motion(pick.value, 2, 0, "ee_r")
     robot = mar_scene.robot
@@ -357,8 +358,8 @@ def test_a_plan_found_but_not_validated_in_time_says_so(planner, wm_scene):
     progress = Progress(120)
 
     def out_of_budget(plan):  # the budget runs out while this plan is being validated
+        from locoman_common.errors import Outcome
         from locoman_planner.contact.validated import Verdict
-        from locoman_planner.errors import Outcome
 
         progress.deadline = progress.started - 1.0
         return Outcome.success(Verdict(False, ["broken"], "1 violation"))
@@ -368,7 +369,7 @@ def test_a_plan_found_but_not_validated_in_time_says_so(planner, wm_scene):
     assert result.value.attempts and result.value.violations == ["broken"]
 
     def validator_too_slow(plan):
-        from locoman_planner.errors import Outcome
+        from locoman_common.errors import Outcome
         return Outcome.failure(ErrorCode.TIMED_OUT, "The validator did not answer within 60 s.")
     result = plan_validated(planner, goal, Progress(120), validator_too_slow)
     assert result.code == ErrorCode.TIMED_OUT

@@ -21,12 +21,18 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from locoman_common.robot import EndEffector, RobotConfig, SiLimits
+from locoman_common.spatial import mating_frame
+from locoman_common.state import ContactState, Grasp
 from locoman_planner.model.dynamics import GroundedDynamics
-from locoman_planner.model.robot import EndEffector, Robot, RobotConfig, SiLimits
-from locoman_planner.model.spatial import mating_frame
-from locoman_planner.model.state import ContactState, Grasp
-from locoman_planner.motion.ik import (IkOptions, kinetostatic_key, least_loaded, null_space,
-                                       rest_ratios)
+from locoman_planner.model.robot import Robot
+from locoman_planner.motion.ik import (
+    IkOptions,
+    kinetostatic_key,
+    least_loaded,
+    null_space,
+    rest_ratios,
+)
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner, PathRequest
 
 G = 9.81
@@ -202,12 +208,12 @@ def test_rotation_indices_are_ordered_by_the_static_torque_and_repeat(wm_scene, 
     planner = PathPlanner(wm_scene, PathOptions(ik=IkOptions(kinetostatic=kinetostatic)))
     request = PathRequest(ContactState.initial(wm_scene), goal_interface="servicer/s3", seed=4)
     context = planner.context(request.start)
-    goals = planner._interface_goals(request, context, "ee_b", math.inf)
+    goals = planner.goals.find(request, context, "ee_b", math.inf)
     assert goals.ok and len(goals.value) > 1, goals.message
     torque = [context.dynamics.torque_ratio(context.dynamics.torques(approach[-1]))
               for _, _, _, approach in goals.value]
     assert torque == sorted(torque)
     again = PathPlanner(wm_scene, PathOptions(ik=IkOptions(kinetostatic=kinetostatic)))
-    repeat = again._interface_goals(request, again.context(request.start), "ee_b", math.inf)
+    repeat = again.goals.find(request, again.context(request.start), "ee_b", math.inf)
     assert [g[1] for g in repeat.value] == [g[1] for g in goals.value]
     assert all(np.array_equal(a[2], b[2]) for a, b in zip(repeat.value, goals.value))

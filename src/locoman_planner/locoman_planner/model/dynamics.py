@@ -2,8 +2,9 @@
 
 Torques come from RNEA on the model rooted at the grounded end effector, with gravity
 expressed in the grounded SI's frame (the model's universe) and each held object as a
-payload on its holding end effector (two in a dual-arm state). The load on the grounded SI is the wrench the structure
-applies to the robot through it, in the SI's frame (z out of the end effector's face):
+payload on its holding end effector (two in a dual-arm state). The load on the grounded SI
+is the wrench the structure applies to the robot through it, in the SI's frame (z out of the
+end effector's face):
 the spatial forces transmitted by the joints next to the root, plus what holds up the
 bodies that ride on the root itself.
 """
@@ -15,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from locoman_common.scene import Scene
+from locoman_common.state import Grasp, grasps_of
 from locoman_planner.model.robot import RootedModel
-from locoman_planner.model.scene import Scene
-from locoman_planner.model.state import Grasp, grasps_of
 
 
 @dataclass
@@ -77,10 +78,6 @@ class GroundedDynamics:
         self._root_force = self.root_inertia * (-self.model.gravity)
 
     @property
-    def holds_object(self) -> bool:
-        return bool(self._payloads)
-
-    @property
     def grasp_count(self) -> int:
         return len(self._payloads)
 
@@ -134,11 +131,6 @@ class GroundedDynamics:
         SI against its own limits), for the last ``torques`` call; 0 when nothing is held."""
         return max((limits.ratio(w) for limits, w in zip(self._grasp_limits,
                                                          self.grasp_wrenches())), default=0.0)
-
-    def latched_si_ratio(self) -> float:
-        """Largest load ratio over the robot's latched SIs (grounded and grasps), for the
-        last ``torques`` call."""
-        return max(self.si_wrench_ratio(), self.grasp_wrench_ratio())
 
     def rest_derivatives(self, q: np.ndarray) -> RestDerivatives:
         """The static loads holding still at ``q`` (rad, model order), with their

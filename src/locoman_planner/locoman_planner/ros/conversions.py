@@ -7,25 +7,45 @@ import copy
 import numpy as np
 import pinocchio as pin
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, Vector3
+from geometry_msgs.msg import Pose, TransformStamped, Vector3
 from locoman_msgs.action import PlanTask
-from locoman_msgs.msg import (ContactState, GraphEdge, GraphNode, Latch, LatchCommand,
-                              LocomotionGraph, Plan, PlanStep, SceneObject, Support, WorldState)
+from locoman_msgs.msg import (
+    ContactState,
+    GraphEdge,
+    GraphNode,
+    Latch,
+    LatchCommand,
+    LocomotionGraph,
+    Plan,
+    PlanStep,
+    SceneObject,
+    Support,
+    WorldState,
+)
 from locoman_msgs.srv import GetScene
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+from visualization_msgs.msg import MarkerArray
 
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.ros.durations import duration_msg, seconds
+from locoman_common.ros.state_messages import (
+    contact_state_from_msg,
+    plan_start_from_msg,
+    world_contact_from_msg,
+)
+from locoman_common.scene import Latch as SceneLatch
+from locoman_common.scene import Scene
+from locoman_common.state import ContactState as CoreContactState
+from locoman_common.state import ReplayError, held_object_poses
 from locoman_planner.contact.graph import SearchGraph
 from locoman_planner.contact.plan import KINDS, LatchEvent, Step, TaskPlan
-from locoman_planner.contact.replay import ReplayError, object_latches_of, replay_states
+from locoman_planner.contact.replay import replay_states
 from locoman_planner.contact.task_planner import TaskGoal
-from locoman_planner.errors import ErrorCode, Outcome
 from locoman_planner.execution.world import WorldState as CoreWorldState
-from locoman_planner.model.scene import Latch as SceneLatch
-from locoman_planner.model.scene import Scene
-from locoman_planner.model.state import ContactState as CoreContactState
-from locoman_planner.model.state import build_contact_state, held_object_poses
-from locoman_planner.ros.durations import duration_msg, seconds
+from locoman_planner.execution.world_check import RobotFields
 from locoman_planner.motion.timing import Trajectory
+from locoman_planner.ros.fields import set_fields
+from tf2_msgs.msg import TFMessage
 
 
 def pose_msg(placement: pin.SE3) -> Pose:
@@ -71,9 +91,9 @@ def fill_scene_response(scene: Scene, response: GetScene.Response,
     response.latches = [Latch(interface_a=start.grounded_end_effector,
                               interface_b=start.base_support,
                               rotation_index=start.base_rotation_index)]
-    response.latches += [Latch(interface_a=l.interface, interface_b=l.support,
-                               rotation_index=l.rotation_index)
-                         for l in scene.object_latches.values()]
+    response.latches += [Latch(interface_a=latch.interface, interface_b=latch.support,
+                               rotation_index=latch.rotation_index)
+                         for latch in scene.object_latches.values()]
     response.end_effectors = list(robot.end_effectors)
     response.end_effector_interfaces = list(robot.end_effectors)  # an EE's SI has its id
     response.joints = list(robot.joint_names)
@@ -111,17 +131,6 @@ def trajectory_msg(joint_names: list[str], trajectory: Trajectory) -> JointTraje
                                        accelerations=a.tolist(), time_from_start=duration_msg(t))
                   for t, q, v, a in zip(trajectory.t, trajectory.q, trajectory.v, trajectory.a)]
     return msg
-
-
-def contact_state_from_msg(scene: Scene, msg: ContactState,
-                           objects: dict[str, SceneLatch] | None = None) -> Outcome:
-    """The core's contact state from a message, every id and number checked, with the
-    objects at ``objects`` (object id -> latch; None = the scene file's initial placement)
-    but for the one it holds; its base support must be free of them."""
-    return build_contact_state(
-        scene, msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
-        list(msg.joint_state.name), list(msg.joint_state.position), msg.held_object,
-        msg.holding_end_effector, msg.grasp_interface, int(msg.tip_rotation_index), objects)
 
 
 def contact_state_msg(scene: Scene, state: CoreContactState) -> ContactState:
@@ -169,20 +178,6 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
 
 def latches_msg(pairs) -> list[Latch]:
     return [Latch(interface_a=a, interface_b=b, rotation_index=int(r)) for a, b, r in pairs]
-
-
-def object_latches_from_msg(scene: Scene, latches: list[Latch],
-                            held: str = "") -> Outcome[dict[str, SceneLatch]]:
-    """Where a Latch[] (a plan's start_latches, a world state's latches) puts the objects,
-    every SI checked; ``held`` (the robot's held object, "" = none) stays off its support.
-    INVALID_GOAL with the reason when a pair names an unknown SI or places an object twice."""
-    try:
-        return Outcome.success(object_latches_of(
-            scene, [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in latches],
-            held))
-    except ReplayError as error:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"The latched pairs do not fit "
-                               f"{scene.name}: {error}.")
 
 
 def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
@@ -250,7 +245,7 @@ def with_objects(state: CoreContactState, object_latches: dict[str, SceneLatch]
     """``state`` with the objects where ``object_latches`` has them, but for the one it
     holds (modified in place, and returned)."""
     held = state.held_objects()
-    state.object_latches = {o: l for o, l in object_latches.items() if o not in held}
+    state.object_latches = {o: latch for o, latch in object_latches.items() if o not in held}
     return state
 
 
@@ -314,44 +309,14 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
 def start_pairs(msg: Plan) -> tuple[tuple[str, str, int], ...]:
     """A Plan message's start_latches as sorted (SI, SI, rotation index) pairs, as
     TaskPlan.start_latched has them; () for a plan made before the field."""
-    return tuple(sorted((l.interface_a, l.interface_b, int(l.rotation_index))
-                        for l in msg.start_latches))
-
-
-def plan_start_from_msg(scene: Scene, msg: Plan,
-                        world: dict[str, SceneLatch] | None = None) -> Outcome[CoreContactState]:
-    """A Plan message's start state: the robot as its start says, the objects where its
-    start_latches put them; a plan without start_latches (made before the field) starts
-    with them at ``world`` (object id -> latch), or the scene file's initial placement when
-    None."""
-    objects = world
-    if msg.start_latches:
-        placed = object_latches_from_msg(scene, msg.start_latches, msg.start.held_object)
-        if not placed.ok:
-            return Outcome.failure(placed.code, f"The plan's start_latches: {placed.message}")
-        objects = placed.value
-    return contact_state_from_msg(scene, msg.start, objects)
-
-
-def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContactState]:
-    """The robot's contact state in a world state message, with the objects where its
-    latches put them (an object latched to nothing but a hand is held); INVALID_GOAL with
-    the reason for another scene's or one that does not fit the scene."""
-    if msg.scene != scene.name:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"it is a state of the scene "
-                               f"{msg.scene!r}, not {scene.name!r}")
-    placed = object_latches_from_msg(scene, msg.latches, msg.robot.held_object)
-    if not placed.ok:
-        return placed
-    return contact_state_from_msg(scene, msg.robot, placed.value)
+    return tuple(sorted((latch.interface_a, latch.interface_b, int(latch.rotation_index))
+                        for latch in msg.start_latches))
 
 
 # --- the executor's outputs and the operator's world state ---------------------------------
 
-def robot_fields_from_msg(msg: ContactState):
+def robot_fields_from_msg(msg: ContactState) -> RobotFields:
     """The robot's part of a world state message, as execution.world_check reads it."""
-    from locoman_planner.execution.world_check import RobotFields
-
     return RobotFields(msg.grounded_end_effector, msg.base_support, int(msg.base_rotation_index),
                        list(msg.joint_state.name), [float(v) for v in msg.joint_state.position],
                        msg.held_object, msg.holding_end_effector, msg.grasp_interface,
@@ -359,26 +324,19 @@ def robot_fields_from_msg(msg: ContactState):
 
 
 def world_latches_from_msg(msg: WorldState) -> list[tuple[str, str, int]]:
-    return [(l.interface_a, l.interface_b, int(l.rotation_index)) for l in msg.latches]
+    return [(latch.interface_a, latch.interface_b, int(latch.rotation_index)) for latch in msg.latches]
 
 
-def marker_array_msg(data: dict):
+def marker_array_msg(data: dict) -> MarkerArray:
     """A visualization_msgs/MarkerArray from report.bag_scene's plain data."""
-    from visualization_msgs.msg import MarkerArray
-
-    from locoman_planner.ros.fields import set_fields
-
     msg = MarkerArray()
     set_fields(msg, data)
     return msg
 
 
-def tf_msg(edges, stamp):
+def tf_msg(edges, stamp: Time) -> TFMessage:
     """A tf2_msgs/TFMessage of report.bag_tf edges (one pose each, (7,) or (1, 7)) at
     ``stamp`` (builtin_interfaces/Time)."""
-    from geometry_msgs.msg import TransformStamped
-    from tf2_msgs.msg import TFMessage
-
     message = TFMessage()
     for edge in edges:
         x, y, z, qx, qy, qz, qw = (float(v) for v in np.asarray(edge.poses).reshape(-1)[:7])

@@ -38,23 +38,30 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
-from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
-from locoman_planner.errors import ErrorCode, Outcome
+from locoman_common.config import read_text
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.ros.durations import duration_msg
+from locoman_common.ros.parameters import declare_float, declare_string, load_scene_parameter
+from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 from locoman_planner.execution.player import PlayOptions, play
 from locoman_planner.execution.simulated import Tracking, simulated_plan
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.execution.world_check import checked_world, same_world
-from locoman_planner.model.config import read_text
-from locoman_planner.ros.conversions import (marker_array_msg, motion_from_msg,
-                                             robot_fields_from_msg,
-                                             task_plan_from_msg, tf_msg,
-                                             world_latches_from_msg, world_state_msg)
-from locoman_planner.ros.durations import duration_msg
-from locoman_planner.ros.parameters import declare_float, declare_string, load_scene_parameter
-from locoman_planner.ros.runtime import LocomanNode, guarded, run_node
+from locoman_planner.model.scene import load_scene
+from locoman_planner.motion.path_planner import PathOptions, PathPlanner
+from locoman_planner.ros.conversions import (
+    marker_array_msg,
+    motion_from_msg,
+    robot_fields_from_msg,
+    task_plan_from_msg,
+    tf_msg,
+    world_latches_from_msg,
+    world_state_msg,
+)
+from tf2_msgs.msg import TFMessage
 
 FEEDBACK_PERIOD = 0.1  # s of wall time between feedback messages
 VALIDATOR_DISCOVERY = 5.0  # s to wait for the validator's service to appear
@@ -109,7 +116,7 @@ class ExecutorNode(LocomanNode):
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); the world starts in it.")
-        self.scene = load_scene_parameter(self, scene_file)
+        self.scene = load_scene_parameter(self, scene_file, load_scene)
         self.rate = declare_float(self, "rate", 100.0,
                                   "Joint references (and /joint_states) per second, Hz.",
                                   1.0, 1000.0, read_only=True)
@@ -203,8 +210,6 @@ class ExecutorNode(LocomanNode):
                                    f"The world state is of the scene {msg.scene}; this executor "
                                    f"runs {self.scene.name}.")
         if self._paths is None:
-            from locoman_planner.motion.path_planner import PathOptions, PathPlanner
-
             self._paths = PathPlanner(self.scene, PathOptions())
         world = checked_world(self.scene, robot_fields_from_msg(msg.robot),
                               world_latches_from_msg(msg), self.world.revision + 1,

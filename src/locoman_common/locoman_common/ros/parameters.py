@@ -7,12 +7,18 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType, SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 
-from locoman_planner.model.config import ConfigError
-from locoman_planner.model.scene import Scene, load_scene
+from locoman_common.config import ConfigError
+from locoman_common.scene import Scene
 
 
 class ConfigurationError(RuntimeError):
@@ -24,7 +30,8 @@ def declare_float(node: Node, name: str, default: float, description: str,
     descriptor = ParameterDescriptor(
         type=ParameterType.PARAMETER_DOUBLE, description=description, read_only=read_only,
         floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-    return float(node.declare_parameter(name, default, descriptor).value)
+    return float(_declared(node, name, default, descriptor, "a number with a decimal point "
+                           f"(e.g. {float(default)!r}) in [{low:g}, {high:g}]"))
 
 
 def declare_int(node: Node, name: str, default: int, description: str,
@@ -32,7 +39,17 @@ def declare_int(node: Node, name: str, default: int, description: str,
     descriptor = ParameterDescriptor(
         type=ParameterType.PARAMETER_INTEGER, description=description, read_only=read_only,
         integer_range=[IntegerRange(from_value=low, to_value=high, step=1)])
-    return int(node.declare_parameter(name, default, descriptor).value)
+    return int(_declared(node, name, default, descriptor, f"an integer in [{low}, {high}]"))
+
+
+def _declared(node: Node, name: str, default, descriptor: ParameterDescriptor, wanted: str):
+    """The parameter's value; a value of the wrong type or out of range (from a parameter
+    file or ``-p``) stops the node with a sentence saying what is wanted, not a traceback."""
+    try:
+        return node.declare_parameter(name, default, descriptor).value
+    except (InvalidParameterTypeException, InvalidParameterValueException) as error:
+        raise ConfigurationError(f"{node.get_fully_qualified_name()}: parameter {name} must be "
+                                 f"{wanted} ({error})") from error
 
 
 def declare_string(node: Node, name: str, default: str, description: str) -> str:
@@ -73,12 +90,13 @@ def resolve_config_path(value: str) -> Path:
     return path
 
 
-def load_scene_parameter(node: Node, value: str) -> Scene:
-    """Load the scene a node's ``scene_file`` parameter names, or stop the node with the
-    loader's message (file, key and problem)."""
+def load_scene_parameter(node: Node, value: str, load: Callable[[Path], Scene]) -> Scene:
+    """Load with ``load`` the scene a node's ``scene_file`` parameter names (the planner's
+    loader, or the validator's reader), or stop the node with the loader's message (file,
+    key and problem)."""
     path = resolve_config_path(value)
     try:
-        return load_scene(path)
+        return load(path)
     except ConfigError as error:
         raise ConfigurationError(f"{node.get_fully_qualified_name()}: parameter scene_file: "
                                  f"{error}") from error

@@ -37,6 +37,14 @@ class ErrorCode(IntEnum):
     INTERNAL_ERROR = 19
 
 
+def code_name(code: int) -> str:
+    """The name of an error code (e.g. "NO_PATH"), or its number when it is none of ours."""
+    try:
+        return ErrorCode(code).name
+    except ValueError:
+        return str(code)
+
+
 @dataclass(frozen=True)
 class Outcome(Generic[T]):
     """A value, or the reason there is none: ``code`` SUCCESS with ``value``, or a failure."""
@@ -61,11 +69,3 @@ class Outcome(Generic[T]):
             raise ValueError("a failure needs a message a person can act on")
         return Outcome(code, message, None)
 
-
-def not_available(layer: str) -> Outcome:
-    """The answer of an endpoint whose layer is not built yet."""
-    return Outcome.failure(
-        ErrorCode.NOT_AVAILABLE,
-        f"The {layer} is not available yet in this version of locoman; "
-        "this endpoint answers but cannot do the work.",
-    )
