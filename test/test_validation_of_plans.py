@@ -13,12 +13,12 @@ from locoman_msgs.action import PlanTask
 from ros_harness import ROOT
 from validator_plans import as_input
 
+from locoman_common import scene as scene_module
 from locoman_common.errors import Outcome
 from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import Verdict, plan_validated
-from locoman_planner.model import scene as scene_module
 from locoman_planner.model.collision import excluded_self_pairs
 from locoman_planner.ros.conversions import task_goal_from_msg
 from locoman_planner.ros.fields import set_fields
