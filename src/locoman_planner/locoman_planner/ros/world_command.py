@@ -23,7 +23,7 @@ from locoman_msgs.srv import SetWorldState
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
-from locoman_common.errors import ErrorCode
+from locoman_common.errors import ErrorCode, code_name
 from locoman_planner.report.timeline import load_data_file
 from locoman_planner.ros.calls import call_service
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
@@ -68,7 +68,7 @@ def world_command(node: Node, args: argparse.Namespace) -> int:
         response = answer.value
         if response.error_code != ErrorCode.SUCCESS:
             code = NO_SERVER if response.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
-            return fail(f"{ErrorCode(response.error_code).name}: {response.error_message}",
+            return fail(f"{code_name(response.error_code)}: {response.error_message}",
                         code, "world")
         world = response.world
     else:
