@@ -126,36 +126,37 @@ def certify_polyline(collision: CollisionContext, points: np.ndarray, options: C
         return Certificate(True, evaluations, distances)
     rates = _product(np.abs(steps), radii[active].T)  # (segments, pairs): m per segment
     kept, measured, floor = kept[active], measured[active], floor[active]
+    if measured.min() < options.min_clearance:
+        return Certificate(False, evaluations, distances, 0, 0.0, float(measured.min()))
     cumulative = np.vstack([np.zeros(len(active)), np.cumsum(rates, axis=0)])
-    total = cumulative[-1]  # as ``here`` sums it, so that a pair done moving tests so
+    # A pair still moves while the accumulated bound ``here`` is below its total (as
+    # ``here`` sums it, so that a pair done moving tests so).
+    moving_until = cumulative[-1] - 1e-15
     segments = len(steps)
-    # Per pair: the clearance measured last, the accumulated bound where it was, and the
-    # budget below which it is measured again.
-    measured_at = np.zeros(len(active))
+    # Per pair, in accumulated bound (m): where its clearance measured last is used up,
+    # and past where it is measured again (its budget left is below its floor there).
+    reach = measured
+    trigger = reach - floor
     i, f = 0, 0.0
     while True:
         here = cumulative[i] + f * rates[i]
-        budget = measured - (here - measured_at)
-        moving = total - here > 1e-15
-        stale = moving & (budget < floor)
+        stale = (here > trigger) & (here < moving_until)
         if stale.any():
             if evaluations >= options.max_evaluations:
                 return Certificate(False, evaluations, distances, i, f, float("nan"))
             evaluations += 1
             indices = np.flatnonzero(stale)
             collision.place(points[i] + f * steps[i])
-            measured[indices] = collision.pair_clearances(active[indices]) - kept[indices]
-            measured_at[indices] = here[indices]
-            budget[indices] = measured[indices]
-            floor[indices] = np.maximum(options.refresh_fraction * measured[indices],
-                                        options.min_clearance)
+            fresh = collision.pair_clearances(active[indices]) - kept[indices]
             distances += len(indices)
-        if budget.min() < options.min_clearance:  # cheap test first: rarely true
-            low = np.where(moving, budget, np.inf).min()
-            if low < options.min_clearance:
-                return Certificate(False, evaluations, distances, i, f, float(low))
-        limit = here + np.maximum(budget, 0.0)
-        i, f, done = _advance(cumulative, rates, i, limit, segments)
+            # Only a pair measured here can be below the least clearance: every other
+            # moving pair's budget is at least its floor.
+            if fresh.min() < options.min_clearance:
+                return Certificate(False, evaluations, distances, i, f, float(fresh.min()))
+            reach[indices] = here[indices] + fresh
+            trigger[indices] = reach[indices] - np.maximum(options.refresh_fraction * fresh,
+                                                           options.min_clearance)
+        i, f, done = _advance(cumulative, rates, i, np.maximum(reach, here), segments)
         if done:
             return Certificate(True, evaluations, distances)
 
@@ -167,14 +168,15 @@ def _advance(cumulative: np.ndarray, rates: np.ndarray, i: int, limit: np.ndarra
     # Most advances end within a few vertices (timed trajectories: one or two of their
     # 10 ms samples), so the first window is small and later ones grow.
     start, window = i + 1, 4
+    pairs = cumulative.shape[1]
     while start <= segments:
         stop = min(segments + 1, start + window)
-        over = (cumulative[start:stop] > limit).any(axis=1)
-        if over.any():
-            vertex = start + int(over.argmax())  # the first vertex some pair cannot reach
-            segment = vertex - 1
+        over = cumulative[start:stop] > limit
+        first = int(over.argmax())  # row-major: in the first vertex some pair cannot reach
+        if over.flat[first]:
+            segment = start + first // pairs - 1
             rate = rates[segment]
-            room = np.divide(limit - cumulative[segment], rate, out=np.full(len(rate), np.inf),
+            room = np.divide(limit - cumulative[segment], rate, out=np.full(pairs, np.inf),
                              where=rate > 0)
             return segment, min(max(float(room.min()), 0.0), 1.0), False
         start, window = stop, window * 4

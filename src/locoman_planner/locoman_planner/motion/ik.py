@@ -169,30 +169,36 @@ def _descend(model, data, frame, chain, target, q, lower, upper, options) -> boo
     A start that has stopped improving (stuck against a joint limit, or the target out of
     reach) is abandoned early: unreachable targets are the common case in contact search.
     """
-    best, since_best = np.inf, 0
+    best, since_best = math.inf, 0
+    position_tolerance2 = options.position_tolerance ** 2
+    rotation_tolerance2 = options.rotation_tolerance ** 2
+    damped = options.damping * np.eye(6)
     for _ in range(options.max_iterations):
-        pin.forwardKinematics(model, data, q)
+        pin.computeJointJacobians(model, data, q)  # and the forward kinematics
         current = pin.updateFramePlacement(model, data, frame)
         error = pin.log6(current.actInv(target)).vector  # in the frame, [linear, angular]
-        if (np.linalg.norm(error[:3]) < options.position_tolerance
-                and np.linalg.norm(error[3:]) < options.rotation_tolerance):
+        # Plain floats: numpy's per-call cost is most of this loop's time.
+        e0, e1, e2, e3, e4, e5 = error.tolist()
+        linear2, angular2 = e0 * e0 + e1 * e1 + e2 * e2, e3 * e3 + e4 * e4 + e5 * e5
+        if linear2 < position_tolerance2 and angular2 < rotation_tolerance2:
             return True
-        size = float(np.linalg.norm(error))
+        size = math.sqrt(linear2 + angular2)
         if size < 0.95 * best:
             best, since_best = size, 0
         else:
             since_best += 1
             if since_best >= options.patience:
                 return False
-        jacobian = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL)[:, chain]
+        jacobian = pin.getFrameJacobian(model, data, frame, pin.LOCAL)[:, chain]
         # Jlog6 maps joint motion to the change of the log error; near convergence it is
         # the identity, and the plain Jacobian is good enough.
-        jjt = jacobian @ jacobian.T + options.damping * np.eye(6)
-        step = jacobian.T @ np.linalg.solve(jjt, error)
-        largest = np.max(np.abs(step))
+        step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damped, error)
+        largest = float(np.abs(step).max())
         if largest > options.max_step:
             step *= options.max_step / largest
-        q[chain] = np.clip(q[chain] + step, lower, upper)
+        moved = q[chain]
+        moved += step
+        q[chain] = np.minimum(np.maximum(moved, lower), upper)
     return False
 
 
