@@ -160,7 +160,7 @@ def main() -> int:
           f"{'polyline':>9} {'plan_path':>10}")
     print(f"{'':30} {'[ms]':>9} {'[ms]':>11} {'':>9} {'[rad]':>9} {'[rad]':>9} {'[s]':>9} "
           f"{'[s]':>8} {'':>6} {'[s]':>9} {'[ms]':>10}")
-    speedups, duration_ratios, ours_all, peers_all = [], [], [], []
+    speedups, duration_ratios, ours_all, peers_all, longer = [], [], [], [], 0
     for row in rows:
         peer = peers[row["name"]]
         t_ours = median(o["time"] for o in row["ours"]) * 1e3
@@ -173,10 +173,12 @@ def main() -> int:
         polyline = median(peer["toppra_polyline"])
         ratio = duration / topp
         speedups.append(t_peer / t_ours)
+        our_length = median(o["length"] for o in row["ours"])
         duration_ratios.append(ratio)
         peer_length = median(p["length"] for p in solved) if solved else float("nan")
+        longer += our_length > 1.01 * peer_length
         print(f"{row['name']:30} {t_ours:9.1f} {t_peer:11.1f} {t_peer / t_ours:8.1f}x "
-              f"{median(o['length'] for o in row['ours']):9.2f} {peer_length:9.2f} "
+              f"{our_length:9.2f} {peer_length:9.2f} "
               f"{duration:9.2f} {topp:8.2f} {ratio:6.2f} {polyline:9.2f} "
               f"{median(row['full']) * 1e3:10.1f}"
               + ("" if len(solved) == len(peer["runs"]) else
@@ -184,7 +186,10 @@ def main() -> int:
     overall = median(peers_all) / median(ours_all)
     print()
     print(f"planning: locoman median {median(ours_all) * 1e3:.1f} ms, pyroboplan median "
-          f"{median(peers_all) * 1e3:.1f} ms: {overall:.1f}x faster (target: at least 10x)")
+          f"{median(peers_all) * 1e3:.1f} ms: {overall:.1f}x faster (target: at least 10x); "
+          f"slowest problem {min(speedups):.1f}x (target: at least 3x on every problem)")
+    print(f"length: locoman's median joint path longer than pyroboplan's by more than 1 % on "
+          f"{longer} of {len(rows)} problems (target: none)")
     print(f"duration: locoman / TOPP-RA (spline through the same waypoints), median "
           f"{median(duration_ratios):.3f}, worst {max(duration_ratios):.3f} "
           "(target: within 1.10)")

@@ -87,8 +87,9 @@ def print_header(title: str, size_name: str) -> None:
           f"{'cands':>6} {'steps':>6} {'latches':>7} {'cost':>7}  result")
 
 
-# Issue 10's targets on this 2-core machine, s: walks of 20 and 40 steps.
-TARGET = {("beam", 20): 20.0, ("beam", 40): 60.0}
+# Targets on this 2-core machine, s: issue 10's walk of 20 steps, issue 23's walk of 40
+# steps and loco-manipulation on a lattice of 100 supports.
+TARGET = {("beam", 20): 20.0, ("beam", 40): 10.0, ("lattice", 100): 30.0}
 
 
 def print_run(r: Run) -> None:

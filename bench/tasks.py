@@ -38,17 +38,17 @@ PAPER = {"D1": 229.1, "D2": 187.8, "D3": 63.4 + 6605.0 + 38.1, "D4": 2019.4, "D5
          "M6": 146.5, "M7": 161.9, "M8": 186.0, "M9": 204.3, "M10": 197.6,
          "LM6": 3355.6 + 55.5, "LM7": 1959.8 + 266.9, "LM8": 2184.1 + 206.9,
          "LM9": 2245.9 + 480.6, "LM10": 3070.6 + 5101.4}
-# Targets on this 2-core machine, s (issue 10's).
-TARGET = {"D1": 1.0, "D2": 1.0, "D3": 3.0, "D4": 3.0, "D5": 1.0,
-          **{f"L{k}": 5.0 for k in range(6, 11)}, **{f"M{k}": 2.0 for k in range(6, 11)},
-          **{f"LM{k}": 10.0 for k in range(6, 11)}}
+# Targets on this 2-core machine, s (issue 23's).
+TARGET = {"D1": 0.5, "D2": 0.5, "D3": 1.0, "D4": 1.0, "D5": 0.5,
+          **{f"L{k}": 2.5 for k in range(6, 11)}, **{f"M{k}": 1.0 for k in range(6, 11)},
+          **{f"LM{k}": 5.0 for k in range(6, 11)}, "PRP1": 5.0, "DA1": 5.0}
 # The paper's shape: locomotion graph nodes (D4, D5, L, LM) and candidate plans (M).
 PAPER_SHAPE = {"D4": "17 nodes", "D5": "11 nodes", "L6": "2 nodes", "L7": "26 nodes",
                "L8": "47 nodes", "L9": "71 nodes", "L10": "112 nodes", "M6": "3 plans",
                "M7": "3 plans", "M8": "4 plans", "M9": "4 plans", "M10": "4 plans",
                "LM6": "2 nodes", "LM7": "22 nodes", "LM8": "19 nodes", "LM9": "23 nodes",
                "LM10": "98 nodes"}
-# Issue 14's tasks: no paper figure, no target yet.
+# Issue 14's tasks: no paper figure (their targets are issue 23's).
 BEYOND = ("PRP1", "DA1")
 TASKS = ROOT / "config" / "tasks"
 SCENE_LINE = "# scene: "
@@ -95,8 +95,8 @@ def main() -> int:
     scenes = {}
     print(f"{'task':5} {'locoman [s]':>12} {'paper [s]':>10} {'speed-up':>10} {'target [s]':>11} "
           f"{'steps':>6} {'latches':>8} {'cost':>7} {'torque':>7} {'nodes':>6} {'expand':>6} "
-          f"{'cands':>6} {'plans':>6} {'paper':>10}  solved")
-    failures = []
+          f"{'cands':>6} {'plans':>6} {'paper':>10}  solved  met")
+    failures, met = [], 0
     for name in names:
         path = scene_file(name)
         if path not in scenes:
@@ -127,8 +127,13 @@ def main() -> int:
         else:
             paper = f"{'beyond the paper':>21}"  # no figure, so no ratio (both columns)
         target = f"{TARGET[name]:11.1f}" if name in TARGET else f"{'-':>11}"
+        within = name in TARGET and solved == args.seeds and t <= TARGET[name]
+        met += within
         print(f"{name:5} {t:12.2f} {paper} {target} {shape} "
-              f"{PAPER_SHAPE.get(name, ''):>10}  {solved}/{args.seeds}", flush=True)
+              f"{PAPER_SHAPE.get(name, ''):>10}  {solved}/{args.seeds}  "
+              f"{'yes' if within else 'no':>4}", flush=True)
+    print(f"within the target: {met} of {sum(n in TARGET for n in names)} tasks "
+          "(median time, every seed solved)")
     for failure in failures:
         print("failed:", failure)
     return 0

@@ -85,6 +85,7 @@ def main() -> int:
           "collision pairs); each figure below is one validation")
     print(f"{'task':5} {'plan [s]':>9} {'locoman [s]':>12} {'paper [s]':>10} {'speed-up':>9} "
           f"{'valid':>6} {'torque':>7} {'SI load':>8} {'clearance':>10}")
+    speedups = []
     for name, paper in PAPER.items():
         outcome = planner.plan(goal_of(scene, ROOT / "config" / "tasks" / f"{name}.yaml", 1),
                                Progress(60.0))
@@ -101,9 +102,14 @@ def main() -> int:
             times.append(time.perf_counter() - began)
         median = statistics.median(times)
         ratio = f"{paper / median:8.0f}x" if paper else f"{'-':>9}"
+        if paper:
+            speedups.append(paper / median)
         print(f"{name:5} {t.duration:9.1f} {median:12.2f} {paper or float('nan'):10.1f} {ratio} "
               f"{str(report.valid):>6} {report.max_torque_ratio:7.3f} "
               f"{report.max_wrench_ratio:8.3f} {report.min_clearance:9.3f}m")
+    if speedups:
+        print(f"speed-up over the paper: {min(speedups):.0f}x to {max(speedups):.0f}x "
+              "(target: at least 300x on every task)")
     validated(scene, TaskPlanner(scene, TaskOptions()), validator)
     return 0
 
