@@ -17,6 +17,10 @@ from locoman_planner.motion.certified import CertifyOptions, certify_polyline, t
 from locoman_planner.motion.loads import Loads, load_ratios
 
 
+# Samples (of 10 ms: 0.1 s) between the sample checks before a trajectory's certificate.
+FAST_FAIL_STRIDE = 10
+
+
 @dataclass
 class StateContext:
     """Everything planning needs for one contact state, built once and cached."""
@@ -43,8 +47,11 @@ class StateContext:
 
     def trajectory_is_free(self, q: np.ndarray, period: float) -> bool:
         """Every sample of a timed trajectory (samples, joints; model order) ``period`` s
-        apart passes the sample check, and the motion between them is certified free."""
-        if not all(self.is_valid(x) for x in q):
+        apart, and the motion between them, is certified free. The first sample passes the
+        sample check (the pairs no motion changes keep its verdict), and the certificate
+        covers the others; every ``FAST_FAIL_STRIDE``-th sample is checked first, only so
+        that a trajectory through an obstacle fails fast."""
+        if not all(self.is_valid(x) for x in q[::FAST_FAIL_STRIDE]):
             return False
         reserve = trajectory_reserve(self.collision, self.max_acceleration, period)
         return certify_polyline(self.collision, q, self.certify, reserve).free
