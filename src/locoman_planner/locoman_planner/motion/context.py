@@ -16,7 +16,6 @@ from locoman_planner.model.robot import RootedModel
 from locoman_planner.motion.certified import CertifyOptions, certify_polyline, trajectory_reserve
 from locoman_planner.motion.loads import Loads, load_ratios
 
-
 # Samples (of 10 ms: 0.1 s) between the sample checks before a trajectory's certificate.
 FAST_FAIL_STRIDE = 10
 
