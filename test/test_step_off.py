@@ -88,3 +88,39 @@ def test_a_dual_arm_task_from_an_arm_walks_and_steps_onto_the_torso(assembly):
         assert plan.end.object_latches[tile].support == place
     report = Validator(assembly, ValidationOptions()).validate(as_input(assembly, plan))
     assert report.ok and report.value.valid, report.value.violations[:3]
+
+
+@pytest.mark.slow
+def test_the_torso_steps_on_from_the_next_base_when_the_nearest_fails(assembly, monkeypatch):
+    """DA1's goal from the scene's start, with the torso's step refused from the first base
+    the walk reaches (as if no IK solution put it on its support from there): the search
+    walks to the next base instead of giving up on the torso's best support."""
+    import yaml
+
+    from locoman_common.errors import ErrorCode, Outcome
+    from locoman_planner.contact import step_off
+
+    refused: list[tuple[str, str]] = []  # (base, torso's support) of the refused steps
+    stepped: list[tuple[str, str]] = []  # those of the steps made
+    step = step_off._step
+
+    def refuse_first_base(services, goal, state, moving, support, tag, progress):
+        if tag == "step on" and (not refused or refused[0][0] == state.base_support):
+            refused.append((state.base_support, support))
+            return Outcome.failure(ErrorCode.NO_IK_SOLUTION, "refused by the test")
+        outcome = step(services, goal, state, moving, support, tag, progress)
+        if tag == "step on" and outcome.ok:
+            stepped.append((state.base_support, support))
+        return outcome
+
+    monkeypatch.setattr(step_off, "_step", refuse_first_base)
+    goal = yaml.safe_load((ROOT / "config" / "tasks" / "DA1.yaml").read_text())
+    goal.pop("start")
+    outcome = TaskPlanner(assembly, TaskOptions()).plan(
+        TaskGoal(start=ContactState.initial(assembly), **goal), Progress(300))
+    assert outcome.ok, outcome.message
+    assert refused, "the test's refusal was never asked"
+    # The next step tried is onto the support it was refused, from another base.
+    (base, support), = refused
+    assert stepped and stepped[0][1] == support and stepped[0][0] != base
+    assert outcome.value.plan.notes["stepped_on"] == "torso_ee"

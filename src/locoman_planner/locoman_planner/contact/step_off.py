@@ -144,7 +144,8 @@ def plan_onto_carrying_base(services: Services, goal: TaskGoal, progress: Progre
     the carrying base (the torso) steps onto a free support first, the one nearest the
     farthest of the two objects and two places (from which both arms reach them, by the
     chains' length bounds), after a walk on the arms (as LOCOMOTION) to the free support
-    nearest it, if the torso does not reach it from the start base; then
+    nearest it that the torso can step from (the next nearest when it cannot), if the
+    torso does not reach it from the start base; then
     ``plan_there`` plans the goal from the torso (releasing the arm it stood on). The next
     support is tried when that fails."""
     robot, scene = services.robot, services.scene
@@ -205,26 +206,45 @@ def _onto(services: Services, goal: TaskGoal, support: str, torso: str, step_cac
     target = scene.supports[support].pose.translation
     step = {a: chain_reach(robot.rooted(a), robot.end_effectors[torso].interface_link)
             for a in (e.id for e in robot.end_effectors.values() if e.groundable)}
-    builder = services.builder(start)
-    state, walk, cost = start, None, 0.0
-    if np.linalg.norm(scene.supports[start.base_support].pose.translation - target) > \
+    if np.linalg.norm(scene.supports[start.base_support].pose.translation - target) <= \
             step[start.grounded_end_effector]:
-        # Nearest the torso's support first: the reach bound is loose, a close base is not.
-        bases = sorted((float(np.linalg.norm(s.pose.translation - target)), s.id)
-                       for s in scene.supports.values()
-                       if s.id != support and not start.occupant(s.id)
-                       and s.id not in (goal.place_support, goal.second_place_support)
-                       and np.linalg.norm(s.pose.translation - target) <= min(step.values()))
-        if not bases:
-            return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
-                                   f"No support lets the torso reach {support}.")
-        walked = services.walk(goal, start, bases[0][1], "", progress, step_cache)
-        if not walked.ok:
-            return walked
-        walk, pre_releases = walked.value
-        add_releases(builder, pre_releases, LOCOMOTION, 0, start.grounded_end_effector)
+        return _step_onto(services, goal, start, None, [], support, torso, progress)
+    # The bases the torso's support is within reach of, nearest first (the reach bound is
+    # loose, a close base is not): the walk to each and the step from there, until one works.
+    bases = sorted((float(np.linalg.norm(s.pose.translation - target)), s.id)
+                   for s in scene.supports.values()
+                   if s.id != support and not start.occupant(s.id)
+                   and s.id not in (goal.place_support, goal.second_place_support)
+                   and np.linalg.norm(s.pose.translation - target) <= min(step.values()))
+    if not bases:
+        return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
+                               f"No support lets the torso reach {support}.")
+    first = None
+    for _, base in bases:
+        walked = services.walk(goal, start, base, "", progress, step_cache)
+        if walked.ok:
+            walk, pre_releases = walked.value
+            reached = _step_onto(services, goal, walk.end, walk, pre_releases, support, torso,
+                                 progress)
+        else:
+            reached = walked
+        if reached.ok or reached.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
+            return reached
+        first = first or reached
+    return first
+
+
+def _step_onto(services: Services, goal: TaskGoal, state: ContactState,
+               walk: LocomotionResult | None, pre_releases: list, support: str, torso: str,
+               progress: Progress):
+    """``_onto``'s plan from ``state``, where ``walk`` (None: none) and the releases before
+    it have taken the robot: the step of ``torso`` onto ``support``."""
+    builder = services.builder(goal.start)
+    cost = 0.0
+    if walk is not None:
+        add_releases(builder, pre_releases, LOCOMOTION, 0, goal.start.grounded_end_effector)
         add_walk(builder, walk, 0)
-        state, cost = walk.end, walk.cost
+        cost = walk.cost
     progress.stage = "step onto the torso"
     stepped = _step(services, goal, state, torso, support, "step on", progress)
     if not stepped.ok:
