@@ -170,6 +170,10 @@ def _descend(model, data, frame, chain, target, q, lower, upper, options) -> boo
     reach) is abandoned early: unreachable targets are the common case in contact search.
     """
     best, since_best = math.inf, 0
+    # A chain of consecutive q indices, in order (the usual case), indexes by a slice:
+    # views, not copies. ``lower`` and ``upper`` are in the chain's order.
+    if len(chain) and np.array_equal(chain, np.arange(chain[0], chain[0] + len(chain))):
+        chain = slice(int(chain[0]), int(chain[0]) + len(chain))
     position_tolerance2 = options.position_tolerance ** 2
     rotation_tolerance2 = options.rotation_tolerance ** 2
     damped = options.damping * np.eye(6)
@@ -193,12 +197,10 @@ def _descend(model, data, frame, chain, target, q, lower, upper, options) -> boo
         # Jlog6 maps joint motion to the change of the log error; near convergence it is
         # the identity, and the plain Jacobian is good enough.
         step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damped, error)
-        largest = float(np.abs(step).max())
+        largest = max(float(step.max()), -float(step.min()))
         if largest > options.max_step:
             step *= options.max_step / largest
-        moved = q[chain]
-        moved += step
-        q[chain] = np.minimum(np.maximum(moved, lower), upper)
+        q[chain] = np.minimum(np.maximum(q[chain] + step, lower), upper)
     return False
 
 
