@@ -12,7 +12,6 @@ from locoman_planner.motion.joint_path import (
     PLANNERS,
     RrtOptions,
     plan_joint_path,
-    segment_is_valid,
 )
 
 LOWER, UPPER = np.array([-2.0, -2.0]), np.array([2.0, 2.0])
@@ -66,11 +65,18 @@ def test_shortcutting_pulls_the_path_tight_through_the_gap():
 
 def test_with_only_sample_checks_a_shortcut_may_cut_the_walls_corner():
     """Why motions need their own check: without it, OMPL checks edges every
-    ``resolution`` rad, and a shortcut can clip the wall between two samples."""
-    outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(), seed=3)
-    assert outcome.ok
-    assert all(segment_is_valid(a, b, wall_with_gap, 0.02)
-               for a, b in zip(outcome.value[:-1], outcome.value[1:]))
+    ``resolution`` rad only, and an edge (a shortcut, or half of a subdivided one, never
+    checked at its own samples) can clip the wall's corner. Every vertex is valid on every
+    seed; on some seed, some edge crosses the wall outside the gap."""
+    clipped = 0
+    for seed in range(8):
+        outcome = plan_joint_path(LOWER, UPPER, START, GOAL, wall_with_gap, RrtOptions(),
+                                  seed=seed)
+        assert outcome.ok, outcome.message
+        path = outcome.value
+        assert all(wall_with_gap(q) for q in path)
+        clipped += sum(not wall_motion(a, b) for a, b in zip(path[:-1], path[1:]))
+    assert clipped > 0
 
 
 @pytest.mark.parametrize("name", sorted(PLANNERS))

@@ -187,16 +187,20 @@ def _seed(seed: int) -> None:
 def _shorten(simplifier, path, options: RrtOptions, stop: Callable[[], bool]) -> None:
     """Shortcut ``path`` until a round shortens it by less than ``simplify_tolerance`` (a
     fraction of its length), for ``simplify_rounds`` at most. A round: subdividing every
-    edge gives the shortcuts vertices to slide along, rope shortcutting pulls the path
-    tight around obstacles, partial shortcuts straighten some joints at a
-    time (what one whole-vector shortcut cannot), vertex reduction drops waypoints no
-    longer needed. Deterministic: OMPL's generator is seeded per query."""
+    edge gives the shortcuts vertices to slide along, partial shortcuts straighten some
+    joints at a time (what one whole-vector shortcut cannot), vertex reduction drops
+    waypoints no longer needed. The first round starts with rope shortcutting, which pulls
+    the path tight around obstacles: later rounds gain little from it for most of the
+    sample checks (measured on bench/path_planning.py: a quarter fewer checks, and paths as
+    short or shorter, without it after the first round). Deterministic: OMPL's generator is
+    seeded per query."""
     length = path.length()
-    for _ in range(options.simplify_rounds):
+    for round_ in range(options.simplify_rounds):
         if stop():
             break
         path.subdivide()  # midpoints to slide: corners move towards the obstacles' edges
-        simplifier.ropeShortcutPath(path)
+        if round_ == 0:
+            simplifier.ropeShortcutPath(path)
         simplifier.partialShortcutPath(path)
         simplifier.reduceVertices(path)
         shorter = path.length()
