@@ -230,7 +230,8 @@ def _onto(services: Services, goal: TaskGoal, support: str, torso: str, step_cac
             reached = walked
         if reached.ok or reached.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
             return reached
-        first = first or reached
+        if first is None:
+            first = reached  # the nearest base's failure says the most
     return first
 
 
