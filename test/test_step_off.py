@@ -2,6 +2,7 @@
 an arm steps off onto a support first, the torso is released, and the task goes on from
 there; the strict validator passes the whole plan."""
 
+import numpy as np
 import pytest
 from ros_harness import ROOT
 from test_pick_relocate_place import torso_start
@@ -86,6 +87,18 @@ def test_a_dual_arm_task_from_an_arm_walks_and_steps_onto_the_torso(assembly):
     for tile, place in (("tile_17", goal["place_support"]),
                         ("tile_19", goal["second_place_support"])):
         assert plan.end.object_latches[tile].support == place
+    # The cost is eq. 2's: w_l c_l(b) with b the torso's support, sigma the centroid of both
+    # tiles and both places; plus w_m c_m (both weights 1).
+    start = ContactState.initial(assembly)
+    points = [assembly.object_pose(t, start.object_latches[t]).translation
+              for t in ("tile_17", "tile_19")]
+    points += [assembly.supports[goal[k]].pose.translation
+               for k in ("place_support", "second_place_support")]
+    b_start = assembly.supports[start.base_support].pose.translation
+    b = assembly.supports[onto.interface_b].pose.translation
+    c_l = np.linalg.norm(b - b_start) / np.linalg.norm(np.mean(points, axis=0) - b_start)
+    assert plan.cost == pytest.approx(c_l + plan.notes["manipulation_cost"], rel=1e-9)
+    assert plan.cost == pytest.approx(sum(s.cost for s in plan.steps), rel=1e-9)
     report = Validator(assembly, ValidationOptions()).validate(as_input(assembly, plan))
     assert report.ok and report.value.valid, report.value.violations[:3]
 
@@ -98,22 +111,22 @@ def test_the_torso_steps_on_from_the_next_base_when_the_nearest_fails(assembly, 
     import yaml
 
     from locoman_common.errors import ErrorCode, Outcome
-    from locoman_planner.contact import step_off
+    from locoman_planner.contact import torso_support
 
     refused: list[tuple[str, str]] = []  # (base, torso's support) of the refused steps
     stepped: list[tuple[str, str]] = []  # those of the steps made
-    step = step_off._step
+    step = torso_support.step_to
 
-    def refuse_first_base(services, goal, state, moving, support, tag, progress):
+    def refuse_first_base(services, goal, state, moving, support, tag, progress, r=0):
         if tag == "step on" and (not refused or refused[0][0] == state.base_support):
             refused.append((state.base_support, support))
             return Outcome.failure(ErrorCode.NO_IK_SOLUTION, "refused by the test")
-        outcome = step(services, goal, state, moving, support, tag, progress)
+        outcome = step(services, goal, state, moving, support, tag, progress, r)
         if tag == "step on" and outcome.ok:
             stepped.append((state.base_support, support))
         return outcome
 
-    monkeypatch.setattr(step_off, "_step", refuse_first_base)
+    monkeypatch.setattr(torso_support, "step_to", refuse_first_base)
     goal = yaml.safe_load((ROOT / "config" / "tasks" / "DA1.yaml").read_text())
     goal.pop("start")
     outcome = TaskPlanner(assembly, TaskOptions()).plan(

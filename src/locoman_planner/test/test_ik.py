@@ -170,3 +170,28 @@ def test_least_loaded_keeps_the_pose_and_holds_still_with_less_torque(wm_scene, 
                                                      spread=0.3, count=24) if valid(q)]
     assert neighbours
     assert min(torque(q) for q in neighbours) >= torque(settled) - 0.005
+
+
+def test_with_the_first_joints_held_the_reach_is_measured_from_the_first_that_moves(wm_scene):
+    """Joints held at the seed (``movable``) fix the origin of the first joint that moves:
+    a target whose last joint would be 0.1 m beyond the links after it is refused at once,
+    though the whole chain could put the end effector there."""
+    rooted, _, _ = _setup(wm_scene)
+    model, link = rooted.model, "ee_b_si"
+    q = rooted.to_model(wm_scene.initial.q)
+    joints = rooted.chain_joints(link)
+    held = 3
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    first = data.oMi[joints[held]].translation
+    inner = sum(np.linalg.norm(model.jointPlacements[j].translation) for j in joints[held + 1:])
+    to_last = model.frames[rooted.frame_id(link)].placement.inverse()
+    toward = -first / np.linalg.norm(first)  # back across the grounded SI: within the chain
+    target = pin.SE3(np.eye(3), first + toward * (inner + 0.1)) * to_last.inverse()
+    movable = np.array([model.joints[j].idx_q for j in joints[held:]])
+    refused = solve_ik(rooted, link, target, q, IkOptions(), np.random.default_rng(0),
+                       movable=movable)
+    assert refused.code == ErrorCode.NO_IK_SOLUTION
+    assert f"beyond the {inner:.3f} m" in refused.message
+    whole = solve_ik(rooted, link, target, q, IkOptions(), np.random.default_rng(0))
+    assert "beyond" not in whole.message

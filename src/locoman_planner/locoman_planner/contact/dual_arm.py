@@ -3,7 +3,8 @@ moving its own object in the same plan.
 
 The robot stands on a carrying_base end effector (the torso). From a start on an arm, the
 torso first steps onto a support from which both arms reach their objects and places,
-after a walk if needed (contact/step_off.py), and the plan below follows.
+after a walk if needed, the support searched by eq. 2's cost (contact/torso_support.py),
+and the plan below follows.
 
 Each arm's candidates, and the pairs of them that hold together, come from
 contact/two_arms.py. Pairs are planned in bound order: one joint motion of both arms to
@@ -18,6 +19,8 @@ plan's cost is w_m c_m, c_m the largest torque ratio of the three motions.
 
 from __future__ import annotations
 
+import numpy as np
+
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.contact.goal import DUAL_ARM_TASK, TaskGoal, TaskResult
 from locoman_planner.contact.manipulation import check_object_move
@@ -25,30 +28,25 @@ from locoman_planner.contact.manipulation_task import plan_in_bound_order
 from locoman_planner.contact.plan import MANIPULATION, TaskPlan
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services, TaskKind, cost_shares
-from locoman_planner.contact.step_off import plan_onto_carrying_base
+from locoman_planner.contact.torso_support import plan_onto_carrying_base
 from locoman_planner.contact.two_arms import ArmTask, DualCandidate, DualResult, TwoArmPlanner
 
 
-def plan_dual_arm(services: Services, goal: TaskGoal, progress: Progress
-                  ) -> Outcome[TaskResult]:
+def plan_dual_arm(services: Services, goal: TaskGoal, progress: Progress,
+                  posture: np.ndarray | None = None) -> Outcome[TaskResult]:
     """The DUAL_ARM_MANIPULATION plan of a checked goal (and up to ``max_alternatives``
-    others), or why there is none."""
+    others), or why there is none; ``posture`` as TwoArmPlanner's."""
     progress.stage = "dual-arm candidates"
     checked = _check(services, goal)
     if not checked.ok:
         return checked
     if not services.robot.end_effectors[goal.start.grounded_end_effector].carrying_base:
-        return plan_onto_carrying_base(services, goal, progress, plan_dual_arm)
-    assignments = checked.value
-    dual = TwoArmPlanner(services, goal, progress)
+        return plan_onto_carrying_base(services, goal, progress, dual_bound, plan_dual_arm)
+    dual = TwoArmPlanner(services, goal, progress, posture)
     failures: list[Outcome] = []
-    candidates: list[DualCandidate] = []
-    for tasks in assignments:
-        found = dual.candidates(tasks, failures)
-        if progress.should_stop():
-            return progress.stopped()
-        candidates += found
-    candidates.sort(key=lambda c: c.bound)
+    candidates = _candidates(dual, checked.value, failures)
+    if progress.should_stop():
+        return progress.stopped()
     progress.stage = "dual-arm planning"
     wanted = goal.max_alternatives + 1
     results: list[DualResult] = plan_in_bound_order(candidates, dual.plan, wanted,
@@ -69,6 +67,36 @@ def plan_dual_arm(services: Services, goal: TaskGoal, progress: Progress
         return _explain(failures, goal)
     plans = [_assemble(services, goal, result) for result in results[:wanted]]
     return Outcome.success(TaskResult(plans[0], plans[1:], 0, progress.candidates_evaluated))
+
+
+def dual_bound(services: Services, goal: TaskGoal, progress: Progress) -> Outcome[float]:
+    """The static bound of c_m of the goal's best pair of candidates from its start on a
+    carrying base (the shared joints where they start), or why it has none."""
+    checked = _check(services, goal)
+    if not checked.ok:
+        return checked
+    dual = TwoArmPlanner(services, goal, progress)
+    failures: list[Outcome] = []
+    candidates = _candidates(dual, checked.value, failures)
+    if candidates:
+        return Outcome.success(candidates[0].bound)
+    if progress.should_stop():
+        return progress.stopped()
+    reasons = [dual.unreachable[o] for o in (goal.object_id, goal.second_object_id)
+               if o in dual.unreachable]
+    return reasons[0] if reasons else _explain(failures, goal)
+
+
+def _candidates(dual: TwoArmPlanner, assignments: list[tuple[ArmTask, ArmTask]],
+                failures: list[Outcome]) -> list[DualCandidate]:
+    """The pairs of candidates of every assignment, by their static bound."""
+    candidates: list[DualCandidate] = []
+    for tasks in assignments:
+        candidates += dual.candidates(tasks, failures)
+        if dual.progress.should_stop():
+            break
+    candidates.sort(key=lambda c: c.bound)
+    return candidates
 
 
 def _check(services: Services, goal: TaskGoal) -> Outcome[list[tuple[ArmTask, ArmTask]]]:

@@ -1,17 +1,15 @@
-"""Moving between standing on an arm and standing on a carrying base (the MAR's torso).
+"""Stepping off a carrying base (the MAR's torso) onto an arm.
 
-- A paper task from a start on the torso (as a dual-arm task leaves the robot): an arm steps
-  onto a free support within its reach (not the task's place), the one nearest the task's
-  goal (the target support, or midway between the object and its place) that it can latch
-  on, and the robot then stands on that arm. The task is planned from there as usual: its
-  first motion releases the torso (unlatched, then retreated along its support's axis), as
-  any trailing foot that a motion would drag. The step costs as a walking step
-  (w_v c_v + w_e c_e).
-- A dual-arm task from a start on an arm: the torso steps onto a support from which both
-  arms reach their objects and places (after a walk on the arms if it cannot reach it from
-  where the robot stands), then the task is planned from the torso.
+A paper task from a start on the torso (as a dual-arm task leaves the robot): an arm steps
+onto a free support within its reach (not the task's place), the one nearest the task's
+goal (the target support, or midway between the object and its place) that it can latch
+on, and the robot then stands on that arm. The task is planned from there as usual: its
+first motion releases the torso (unlatched, then retreated along its support's axis), as
+any trailing foot that a motion would drag. The step costs as a walking step
+(w_v c_v + w_e c_e).
 
-Either way the plan is the step followed by the task's own plan, on one timeline.
+The plan is the step followed by the task's own plan, on one timeline. The other way, onto
+the torso for a dual-arm task from an arm, is contact/torso_support.py.
 """
 
 from __future__ import annotations
@@ -29,7 +27,7 @@ from locoman_planner.contact.locomotion import LocomotionResult, WalkStep
 from locoman_planner.contact.plan import LOCOMOTION
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
-from locoman_planner.contact.services import KindPlan, Services, add_releases, add_walk, joined
+from locoman_planner.contact.services import Services, add_releases, add_walk, joined
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathRequest
 
@@ -50,10 +48,11 @@ def plan_from_carrying_base(services: Services, goal: TaskGoal, progress: Progre
     return joined(prefix, rest)
 
 
-def _step(services: Services, goal: TaskGoal, state: ContactState, moving: str, support: str,
-          tag: str, progress: Progress):
-    """(releases, the motion, the state after it, its c_e): ``moving`` onto ``support`` from
-    ``state``, once what the motion would drag is released; or why not."""
+def step_to(services: Services, goal: TaskGoal, state: ContactState, moving: str,
+            support: str, tag: str, progress: Progress, rotation_index: int = 0):
+    """(the state once what the motion would drag is released, the releases, the motion,
+    the state after it, its c_e): ``moving`` onto ``support`` from ``state`` at
+    ``rotation_index`` (0: the least static torque); or why not."""
     paths = services.paths
     freed = services.freed(state, moving)
     if not freed.ok:
@@ -61,6 +60,7 @@ def _step(services: Services, goal: TaskGoal, state: ContactState, moving: str, 
     state, releases = freed.value
     path = paths.plan(PathRequest(
         state, goal_interface=support, moving_end_effector=moving, cartesian_approach=True,
+        goal_rotation_index=rotation_index,
         max_planning_time=min(services.locomotion_options(goal).step_planning_time,
                               progress.remaining()),
         seed=seed_for(goal.seed, tag, state.base_support, support, moving)),
@@ -112,7 +112,7 @@ def _step_off(services: Services, goal: TaskGoal, progress: Progress):
         if progress.should_stop():
             return progress.stopped()
         progress.stage = "step off the torso"
-        stepped = _step(services, goal, start, arm, support, "step off", progress)
+        stepped = step_to(services, goal, start, arm, support, "step off", progress)
         if not stepped.ok:
             failures.append(stepped)
             continue
@@ -136,126 +136,3 @@ def _step_off(services: Services, goal: TaskGoal, progress: Progress):
     first = failures[0]
     return Outcome.failure(first.code, f"No arm can step off {start.grounded_end_effector}: "
                                        f"{first.message}")
-
-
-def plan_onto_carrying_base(services: Services, goal: TaskGoal, progress: Progress,
-                            plan_there: KindPlan) -> Outcome[TaskResult]:
-    """The plan of a DUAL_ARM_MANIPULATION goal whose start stands on an arm:
-    the carrying base (the torso) steps onto a free support first, the one nearest the
-    farthest of the two objects and two places (from which both arms reach them, by the
-    chains' length bounds), after a walk on the arms (as LOCOMOTION) to the free support
-    nearest it that the torso can step from (the next nearest when it cannot), if the
-    torso does not reach it from the start base; then
-    ``plan_there`` plans the goal from the torso (releasing the arm it stood on). The next
-    support is tried when that fails."""
-    robot, scene = services.robot, services.scene
-    start = goal.start
-    arms = [e.id for e in robot.end_effectors.values() if e.groundable]
-    points = []
-    for object_id, place in ((goal.object_id, goal.place_support),
-                             (goal.second_object_id, goal.second_place_support)):
-        latch = start.object_latches[object_id]  # (the goal is checked)
-        points += [scene.object_pose(object_id, latch).translation,
-                   scene.supports[place].pose.translation]
-    places = {goal.place_support, goal.second_place_support}
-    candidates = []
-    for torso in (e.id for e in robot.end_effectors.values() if e.carrying_base):
-        arm_reach = min(chain_reach(robot.rooted(torso), robot.end_effectors[a].interface_link)
-                        for a in arms)
-        for support in scene.supports.values():
-            if start.occupant(support.id) or support.id in places:
-                continue
-            farthest = max(float(np.linalg.norm(support.pose.translation - p)) for p in points)
-            if farthest <= arm_reach:
-                candidates.append((farthest, support.id, torso))
-    candidates.sort()
-    failures = []
-    step_cache: dict = {}
-    for _, support, torso in candidates:
-        if progress.should_stop():
-            return progress.stopped()
-        reached = _onto(services, goal, support, torso, step_cache, progress)
-        if not reached.ok:
-            if reached.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
-                return reached
-            failures.append(reached)
-            continue
-        prefix, end = reached.value
-        rest = plan_there(services, dataclasses.replace(goal, start=end), progress)
-        if not rest.ok:
-            if rest.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
-                return rest
-            failures.append(rest)
-            continue
-        return joined(prefix, rest)
-    if not failures:
-        return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
-                               f"No free support lets both arms of {robot.name}, standing on "
-                               "its torso there, reach both objects and both places.")
-    first = failures[0]
-    return Outcome.failure(first.code, f"The torso cannot stand where the two arms do the "
-                                       f"task: {first.message}")
-
-
-def _onto(services: Services, goal: TaskGoal, support: str, torso: str, step_cache: dict,
-          progress: Progress):
-    """(the plan that ends with ``torso`` latched on ``support``, the state there): a walk
-    on the arms first when the torso cannot reach it from the start base."""
-    robot, scene = services.robot, services.scene
-    start = goal.start
-    target = scene.supports[support].pose.translation
-    step = {a: chain_reach(robot.rooted(a), robot.end_effectors[torso].interface_link)
-            for a in (e.id for e in robot.end_effectors.values() if e.groundable)}
-    if np.linalg.norm(scene.supports[start.base_support].pose.translation - target) <= \
-            step[start.grounded_end_effector]:
-        return _step_onto(services, goal, start, None, [], support, torso, progress)
-    # The bases the torso's support is within reach of, nearest first (the reach bound is
-    # loose, a close base is not): the walk to each and the step from there, until one works.
-    bases = sorted((float(np.linalg.norm(s.pose.translation - target)), s.id)
-                   for s in scene.supports.values()
-                   if s.id != support and not start.occupant(s.id)
-                   and s.id not in (goal.place_support, goal.second_place_support)
-                   and np.linalg.norm(s.pose.translation - target) <= min(step.values()))
-    if not bases:
-        return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE,
-                               f"No support lets the torso reach {support}.")
-    first = None
-    for _, base in bases:
-        walked = services.walk(goal, start, base, "", progress, step_cache)
-        if walked.ok:
-            walk, pre_releases = walked.value
-            reached = _step_onto(services, goal, walk.end, walk, pre_releases, support, torso,
-                                 progress)
-        else:
-            reached = walked
-        if reached.ok or reached.code in (ErrorCode.CANCELED, ErrorCode.TIMED_OUT):
-            return reached
-        if first is None:
-            first = reached  # the nearest base's failure says the most
-    return first
-
-
-def _step_onto(services: Services, goal: TaskGoal, state: ContactState,
-               walk: LocomotionResult | None, pre_releases: list, support: str, torso: str,
-               progress: Progress):
-    """``_onto``'s plan from ``state``, where ``walk`` (None: none) and the releases before
-    it have taken the robot: the step of ``torso`` onto ``support``."""
-    builder = services.builder(goal.start)
-    cost = 0.0
-    if walk is not None:
-        add_releases(builder, pre_releases, LOCOMOTION, 0, goal.start.grounded_end_effector)
-        add_walk(builder, walk, 0)
-        cost = walk.cost
-    progress.stage = "step onto the torso"
-    stepped = _step(services, goal, state, torso, support, "step on", progress)
-    if not stepped.ok:
-        return stepped
-    state, releases, planned, end, c_e = stepped.value
-    options = services.locomotion_options(goal)
-    index = len(walk.steps) if walk is not None else 0
-    add_releases(builder, releases, LOCOMOTION, index, state.grounded_end_effector)
-    onto = WalkStep(state.grounded_end_effector, torso, "", 0, support,
-                    planned.goal_rotation_index, planned, options.w_edge * c_e)
-    add_walk(builder, LocomotionResult([onto], end, onto.cost, 2), index)
-    notes = {"steps": index + 1, "stepped_on": torso}
-    return Outcome.success((builder.build(copy.deepcopy(end), cost + onto.cost, notes), end))

@@ -90,7 +90,10 @@ class DualResult:
 class TwoArmPlanner:
     """The candidates and plans of one dual-arm goal, from its start on the torso."""
 
-    def __init__(self, services: Services, goal: TaskGoal, progress: Progress) -> None:
+    def __init__(self, services: Services, goal: TaskGoal, progress: Progress,
+                 posture: np.ndarray | None = None) -> None:
+        """``posture`` (physical order, rad): where the joints shared by the two arms' chains
+        (the torso's) stand while the arms pick and place; None: where they start."""
         self.goal, self.progress = goal, progress
         self.paths = services.paths
         self.scene, self.robot = services.scene, services.robot
@@ -98,6 +101,9 @@ class TwoArmPlanner:
         self.free = self.paths.context(self.start)
         self.rooted = self.free.rooted
         self.q0 = self.rooted.to_model(self.start.q)
+        self.shared = self._shared_joints()
+        self.posture = self.q0[self.shared] if posture is None else \
+            self.rooted.to_model(posture)[self.shared]
         self.rng = np.random.default_rng(seed_for(goal.seed, "dual-arm ik"))
         # object -> why no arm found a candidate for it (its first failure), while none has
         self.unreachable: dict[str, Outcome] = {}
@@ -105,16 +111,30 @@ class TwoArmPlanner:
 
     # --- joints -----------------------------------------------------------------------
 
+    def _chain(self, ee: str) -> np.ndarray:
+        return self.rooted.chain_q_indices(self.robot.end_effectors[ee].interface_link)
+
+    def _shared_joints(self) -> np.ndarray:
+        """Model q indices on the chains of two or more of the free end effectors."""
+        chains = [self._chain(e) for e in self.robot.end_effectors
+                  if e != self.start.grounded_end_effector]
+        counts = np.bincount(np.concatenate(chains), minlength=self.rooted.model.nq) \
+            if chains else np.zeros(self.rooted.model.nq, dtype=int)
+        return np.flatnonzero(counts > 1)
+
     def own_joints(self, ee: str) -> np.ndarray:
         """Model q indices that move ``ee`` and not the other arm: the joints shared by the
-        two chains (the torso's) stay where they start, so that the arms' solutions combine."""
-        link = self.robot.end_effectors[ee].interface_link
-        mine = self.rooted.chain_q_indices(link)
-        others = [self.rooted.chain_q_indices(self.robot.end_effectors[e].interface_link)
-                  for e in self.robot.end_effectors
+        two chains (the torso's) stay at the posture, so that the arms' solutions combine."""
+        others = [self._chain(e) for e in self.robot.end_effectors
                   if e not in (ee, self.start.grounded_end_effector)]
         shared = np.concatenate(others) if others else np.array([], dtype=int)
-        return np.setdiff1d(mine, shared)
+        return np.setdiff1d(self._chain(ee), shared)
+
+    def posed(self, q: np.ndarray) -> np.ndarray:
+        """``q`` (model order) with the shared joints at the posture."""
+        out = q.copy()
+        out[self.shared] = self.posture
+        return out
 
     def combine(self, q: np.ndarray, *parts: tuple[str, np.ndarray]) -> np.ndarray:
         """``q`` (model order) with each (arm, q') taking that arm's own joints from q'."""
@@ -202,7 +222,8 @@ class TwoArmPlanner:
                 self.progress.candidates_evaluated += 1
                 ready = latched_ready_target(self.free.base_pose, grasp_pose, r_t)
                 pick = self._approach(self.free, task.end_effector, ready,
-                                      grasp_pose.rotation[:, 2], self.q0, lambda line: True)
+                                      grasp_pose.rotation[:, 2], self.posed(self.q0),
+                                      lambda line: True)
                 if not pick.ok:
                     failures.append(Outcome.failure(
                         pick.code, f"{task.end_effector} cannot reach {grasp_interface} "
@@ -282,7 +303,7 @@ class TwoArmPlanner:
             return Outcome.failure(ErrorCode.TARGET_IN_COLLISION,
                                    f"{oa.id} on {a.task.place_support} and {ob.id} on "
                                    f"{b.task.place_support} would collide with each other.")
-        pick = self.combine_lines(self.q0, [(a.task.end_effector, a.pick_line),
+        pick = self.combine_lines(self.posed(self.q0), [(a.task.end_effector, a.pick_line),
                                             (b.task.end_effector, b.pick_line)])
         if not all(self.free.is_valid(q) for q in pick):
             return Outcome.failure(ErrorCode.TARGET_IN_COLLISION,
@@ -376,8 +397,8 @@ class TwoArmPlanner:
         back, releases = retreat.value
         before = [("retreat", back, name(i for _, i, _ in releases), "")] if back is not None else []
         q_from = back[-1] if back is not None else self.q0
-        approach = self.combine_lines(q_from, [(a.task.end_effector, a.pick_line),
-                                               (b.task.end_effector, b.pick_line)])
+        approach = self.combine_lines(self.posed(q_from), [(a.task.end_effector, a.pick_line),
+                                                           (b.task.end_effector, b.pick_line)])
         start = self.start
         pick = self._joint_motion(self.free, start, arms, before, q_from, approach[0],
                                   (before[0][2] if before else "", ""),

@@ -121,6 +121,15 @@ def solve_ik(rooted: RootedModel, link: str, target: pin.SE3, q_seed: np.ndarray
     pinned = pinned_ends(rooted, link)
     if pinned is not None:
         first, to_last, inner = pinned
+        joints = rooted.chain_joints(link)
+        moving = [k for k, j in enumerate(joints) if model.joints[j].idx_q in chain]
+        if moving and moving[0] > 0:
+            # The joints before the first that moves keep q_seed's values: its origin is
+            # fixed too, and only the links after it span the distance to the last joint.
+            pin.forwardKinematics(model, data, q_seed)
+            first = data.oMi[joints[moving[0]]].translation.copy()
+            inner = sum(float(np.linalg.norm(model.jointPlacements[j].translation))
+                        for j in joints[moving[0] + 1:])
         last = (target * to_last).translation
         slack = options.position_tolerance + options.rotation_tolerance * float(
             np.linalg.norm(to_last.translation)) + 1e-9
