@@ -213,6 +213,36 @@ def lattice(n: int, pitch: float = 0.6, clutter: float = 0.25, seed: int = 1,
                             "posts": posts, "clutter": clutter, "seed": seed, "robot": robot})
 
 
+def carry_corner(leg: int = 8, pitch: float = 0.6, robot: str = "mar") -> Generated:
+    """An L of two plates (tops at z = 0), three rows of supports each at ``pitch``: leg a
+    along -x from the corner's 3 x 3, leg b along +y, ``leg`` supports a row beyond it. A
+    module sits at leg a's far end and its place is at leg b's, so a carry from one to the
+    other turns the corner (nothing is in the L's open quadrant). The robot starts two
+    pitches from the module."""
+    if leg < 2:
+        raise ValueError("each leg needs at least 2 supports a row")
+    cells = {"leg_a": [(i, j) for i in range(-leg - 1, 2) for j in range(-1, 2)],
+             "leg_b": [(i, j) for i in range(-1, 2) for j in range(2, leg + 2)]}
+    scene = _skeleton(f"carry_corner_{leg}_{robot}", robot, "")
+    name = {}
+    for body, points in cells.items():
+        xs, ys = [i * pitch for i, _ in points], [j * pitch for _, j in points]
+        cx, cy = (min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2
+        scene["bodies"].append({"id": body, "pose": _pose(cx, cy, -0.05), "shape": {"box": [
+            round(max(xs) - min(xs) + 0.4, 6), round(max(ys) - min(ys) + 0.4, 6), 0.1]}})
+        for i, j in points:
+            name[i, j] = f"{body}/x{i + leg + 1:02d}y{j + 1:02d}"
+            scene["supports"].append({"id": name[i, j], "body": body,
+                                      "pose": _pose(i * pitch - cx, j * pitch - cy, 0.05),
+                                      "si_type": "hotdock"})
+    start, module, place = name[-leg + 1, 0], name[-leg - 1, 0], name[0, leg + 1]
+    scene["initial_state"]["base_support"] = start
+    scene["objects"].append(_module("module_1", module))
+    return Generated(scene, start, object_id="module_1", place=place,
+                     notes={"family": "carry_corner", "leg": leg, "pitch": pitch,
+                            "robot": robot})
+
+
 def main() -> int:
     out = Path(sys.argv[1]) if len(sys.argv) > 1 else None
     for generated in (beam(6), u_benches(3), wall_gap(3), lattice(20)):

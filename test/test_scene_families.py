@@ -10,9 +10,15 @@ import numpy as np
 import pytest
 from ros_harness import ROOT
 
+from locoman_common.errors import ErrorCode
 from locoman_common.state import ContactState
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.contact.task_planner import (
+    PICK_RELOCATE_PLACE_TASK,
+    TaskGoal,
+    TaskOptions,
+    TaskPlanner,
+)
 from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 
@@ -27,6 +33,7 @@ FAMILIES = {
     "lattice_50": lambda: scenes.lattice(50, seed=3),
     "lattice_100": lambda: scenes.lattice(100),
     "beam_mar": lambda: scenes.beam(5, pitch=1.2, robot="mar"),
+    "carry_corner": lambda: scenes.carry_corner(4),
 }
 
 
@@ -73,6 +80,37 @@ def test_a_five_step_beam_walk_takes_one_step_per_support(tmp_path):
     assert plan.walking_steps() == 5 and plan.end.base_support == generated.target
     landed = [e.interface_b for e in plan.latches if e.latch]
     assert landed == [f"beam/s{k:03d}" for k in range(1, 6)]
+
+
+def test_a_walk_across_a_gap_no_step_spans_fails_at_once_and_says_why(tmp_path):
+    """Supports 5 m apart, beyond the WM's 2.3 m span: no chain of supports within a step's
+    reach links the start to the target, so the search answers NO_CONTACT_SEQUENCE before
+    planning a step, with the reach it used."""
+    generated = scenes.beam(3, pitch=5.0)
+    scene = load_scene(generated.write(tmp_path))
+    goal = TaskGoal(1, ContactState.initial(scene), target_support=generated.target, seed=1)
+    progress = Progress(120)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, progress)
+    assert outcome.code == ErrorCode.NO_CONTACT_SEQUENCE
+    assert "No chain of free supports" in outcome.message and "m standing on ee_a" in outcome.message
+    assert progress.candidates_evaluated == 0 and progress.nodes_expanded == 0
+
+
+def test_a_pick_relocate_place_turns_the_corner_of_an_l(tmp_path):
+    """The module at one end of an L, its place at the other: no base reaches both, and the
+    carry walk turns the corner; the plan ends with the module on its place."""
+    generated = scenes.carry_corner(6)
+    scene = load_scene(generated.write(tmp_path))
+    goal = TaskGoal(PICK_RELOCATE_PLACE_TASK, ContactState.initial(scene),
+                    object_id=generated.object_id, place_support=generated.place, seed=1)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(120))
+    assert outcome.ok, f"{outcome.code.name}: {outcome.message}"
+    plan = outcome.value.plan
+    assert plan.end.object_latches[generated.object_id].support == generated.place
+    assert plan.walking_steps() >= 2
+    carried = [e for e in plan.latches if e.latch and e.interface_b in scene.supports
+               and e.time > plan.latches[0].time]
+    assert {e.interface_b.split("/")[0] for e in carried} == {"leg_a", "leg_b"}
 
 
 @pytest.mark.slow

@@ -1,6 +1,9 @@
 """The contact-planning layer in the core: costs by hand, the shape of plans, bounds."""
 
+from types import SimpleNamespace
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from locoman_common.errors import ErrorCode
@@ -11,6 +14,7 @@ from locoman_planner.contact.manipulation import Task
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.contact.validated import plan_validated
+from locoman_planner.contact.walk_bounds import remaining_c_v
 
 
 @pytest.fixture(scope="module")
@@ -415,3 +419,31 @@ def test_a_search_with_a_plan_stops_improving_it_when_time_is_kept_for_validatio
     assert first.ok, first.message
     assert 1 + len(full.value.alternatives) > 1 and first.value.alternatives == []
     assert first.value.plan.cost >= full.value.plan.cost - 1e-9
+
+
+def _line_of_supports(*xs):
+    """A scene-like object with supports s0, s1, ... at (x, 0, 0) m."""
+    return SimpleNamespace(supports={
+        f"s{k}": SimpleNamespace(pose=pin.SE3(np.eye(3), np.array([x, 0.0, 0.0])))
+        for k, x in enumerate(xs)})
+
+
+def test_the_c_v_left_is_the_cheapest_walk_over_the_supports_in_reach():
+    """Supports at x = 0, 1, 2, 3 m, the target at 3, steps of at most 1.5 m: from 2 the
+    last step costs 0; from 1, c_v = 1/2 onto 2, then 0; from 0, 2/3 + 1/2. A support 10 m
+    away has no walk; with 2 occupied, 1 has none either (3 is 2 m away)."""
+    scene = _line_of_supports(0.0, 1.0, 2.0, 3.0, 10.0)
+    reach = {"a": 1.5, "b": 1.5}
+    left = remaining_c_v(scene, "s3", ["a", "b"], ("a", "b"), reach, set())
+    for ee in "ab":
+        assert left[ee, "s3"] == 0.0 and left[ee, "s2"] == pytest.approx(0.0)
+        assert left[ee, "s1"] == pytest.approx(0.5)
+        assert left[ee, "s0"] == pytest.approx(2 / 3 + 1 / 2)
+        assert (ee, "s4") not in left
+    blocked = remaining_c_v(scene, "s3", ["a", "b"], ("a", "b"), reach, {"s2"})
+    assert ("a", "s1") not in blocked and ("a", "s0") not in blocked
+    # Standing on b, only a 1.0 m step: from 0 the walk must land on 1 first, a on it
+    # (b reaches 1.5 m from there); the bound follows whose turn it is.
+    uneven = remaining_c_v(scene, "s3", ["a", "b"], ("a", "b"), {"a": 1.5, "b": 1.0}, set())
+    assert uneven["b", "s0"] == pytest.approx(2 / 3 + 1 / 2)  # a moves 0 -> 1 (b grounded)
+    assert uneven["a", "s1"] == pytest.approx(1 / 2)  # b moves 1 -> 2, a moves 2 -> 3

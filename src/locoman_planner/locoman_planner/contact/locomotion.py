@@ -15,8 +15,10 @@ drops it if no goal configuration exists, or raises the bound to the static torq
 least loaded goal; when it comes out first again, its motion is planned (collision-free
 path, torque and SI-load checks), and the resulting node goes back into the queue with its
 true cost. Each key also holds a lower bound of the c_v still to pay after the step
-(``_remaining_c_v``: the base moves at most a chain's reach per step), an A* heuristic,
-consistent, so no node is expanded before its cheapest known cost; ``search_weight`` > 1
+(``remaining_c_v``: the cheapest c_v of a walk over the graph of the supports within a
+step's reach of each other, which turns where the structure does), an A* heuristic,
+consistent, so no node is expanded before its cheapest known cost; a state from which that
+graph has no way to the target is not queued, and a start with none fails at once; ``search_weight`` > 1
 weights the unknown part of a key (weighted A*, the carry walk's). Every key is a lower
 bound of the cost of the plans under it (with a weight, the end test divides it out): once a walk to
 the goal is known, the search ends as soon as nothing left can be cheaper (by more than
@@ -45,6 +47,7 @@ from locoman_common.state import ContactState
 from locoman_planner.contact.graph import FAILED, NO_IK, NOT_TRIED, PLANNED, SearchGraph
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.seeds import seed_for
+from locoman_planner.contact.walk_bounds import remaining_c_v
 from locoman_planner.motion.ik import chain_reach
 from locoman_planner.motion.path_planner import PathPlanner, PathRequest, PlannedPath
 
@@ -145,23 +148,6 @@ class LocomotionResult:
     graph_nodes: int
 
 
-def _remaining_c_v(reach: float):
-    """A lower bound on the c_v still to pay from a base ``d`` m from the target, as a
-    function of ``d``: no step moves the base farther than ``reach`` (m), so the cheapest
-    conceivable walk steps ``reach`` closer each time, paying (d - reach) / d, until the
-    target is within reach (its last step costs 0). Consistent: no step from d to d' costs
-    less than d' / d + bound(d') - bound(d), so a node is expanded at its cheapest cost."""
-    step = reach * (1 + 1e-9) + 1e-9  # the reach test's own slack, and then some
-
-    def bound(d: float) -> float:
-        total = 0.0
-        while d > step:
-            total += (d - step) / d
-            d -= step
-        return total
-    return bound
-
-
 class LocomotionPlanner:
     """One search at a time. ``step_cache``, shared by the searches of one goal, keeps the
     outcome of every step planned with its full time budget: a step from the same state
@@ -215,7 +201,17 @@ class LocomotionPlanner:
             return Outcome.success(LocomotionResult([], start, 0.0, 1))
         if groundings is not None and not groundings:
             return Outcome.failure(ErrorCode.NO_CONTACT_SEQUENCE, f"No way to stand on {target}.")
-        return _Search(self, goal, walkers, seed, progress, graph).run(root)
+        search = _Search(self, goal, (start.grounded_end_effector, other), seed, progress,
+                         graph, start)
+        if (start.grounded_end_effector, start.base_support) not in search.to_go:
+            reach = ", ".join(f"{r:.2f} m standing on {ee}" for ee, r in search.reach.items())
+            return Outcome.failure(
+                ErrorCode.NO_CONTACT_SEQUENCE,
+                f"No chain of free supports, each within a step's reach of the last ({reach}), "
+                f"leads from {start.base_support} to {target}"
+                + (f" with {target_end_effector}" if target_end_effector else "")
+                + ": no walk exists, whatever the motions.")
+        return search.run(root)
 
     def _request(self, parent: _Node, support_id: str, r: int, seed: int,
                  progress: Progress) -> PathRequest:
@@ -304,8 +300,9 @@ class _Search:
     (``closed``: (grounded end effector, support)) and the cheapest walk to the target found
     (``best``)."""
 
-    def __init__(self, planner: LocomotionPlanner, target: _Target, walkers: list[str],
-                 seed: int, progress: Progress, graph: SearchGraph | None) -> None:
+    def __init__(self, planner: LocomotionPlanner, target: _Target, pair: tuple[str, str],
+                 seed: int, progress: Progress, graph: SearchGraph | None,
+                 root_state: ContactState) -> None:
         self.planner, self.target, self.seed = planner, target, seed
         self.progress, self.graph = progress, graph
         self.scene, self.options = planner.scene, planner.options
@@ -317,8 +314,11 @@ class _Search:
         self.graph_nodes = 1
         robot = planner.robot
         self.reach = {ee: chain_reach(robot.rooted(ee), robot.end_effectors[o].interface_link)
-                      for ee in walkers for o in walkers if o != ee}
-        self.to_go = _remaining_c_v(max(self.reach.values()))
+                      for ee, o in (pair, pair[::-1])}
+        occupied = {latch.support for latch in root_state.object_latches.values()}
+        enders = [ee for ee in pair if target.final_indices(ee)]
+        self.to_go = remaining_c_v(self.scene, target.support, enders, pair, self.reach,
+                                   occupied)
         self.pruned = 0  # nodes not expanded because their cost passed max_branch_cost
         self.best: _Node | None = None  # the cheapest goal node reached so far
 
@@ -393,9 +393,12 @@ class _Search:
             distance = float(np.linalg.norm(support.pose.translation - base))
             if distance > self.reach[grounded] + 1e-9:
                 continue
+            to_go = self.to_go.get((node.other, support.id))
+            if to_go is None:
+                continue  # no walk to the target from there
             left = float(np.linalg.norm(support.pose.translation - self.goal_position))
             c_v = left / max(base_distance, 1e-9)
-            h = options.w_vertex * self.to_go(left)
+            h = options.w_vertex * to_go
             # The edge cost is not known yet; holding still before the step is a part of
             # it, the same for every step from this node.
             rest = options.w_vertex * c_v + options.w_edge * at_rest + h
