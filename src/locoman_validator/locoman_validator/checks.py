@@ -134,12 +134,14 @@ def check_torques(recorder: Recorder, limits: JointLimits, times: np.ndarray,
 
 
 def check_tracking(recorder: Recorder, names: list[str], times: np.ndarray, q: np.ndarray,
-                   q_ref: np.ndarray, tolerance: float) -> None:
+                   q_ref: np.ndarray, tolerance: float) -> float:
+    """Tracking errors past ``tolerance`` (rad); the largest error over the tolerance."""
     error = q - q_ref
     for j, name in enumerate(names):
         recorder.first(TRACKING_ERROR, times, error[:, j], np.abs(error[:, j]) > tolerance, name,
                        tolerance, lambda x, n=name: f"{n} departs from its reference by "
                                                     f"{abs(x):.4f} rad.")
+    return float(np.max(np.abs(error)) / tolerance) if error.size and tolerance > 0 else 0.0
 
 
 def check_trajectory(recorder: Recorder, names: list[str], t: np.ndarray, q: np.ndarray,

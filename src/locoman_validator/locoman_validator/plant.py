@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from locoman_validator.dispersion import PlantSample, dispersed_urdf, friction
 from locoman_validator.rooting import rooted_urdf
 
 LOCAL = pin.ReferenceFrame.LOCAL
@@ -65,12 +66,17 @@ class _Tree:
 
 class RobotPlant:
     """The free-floating robot of one URDF, with masses and inertias ``mass_scale`` times
-    the URDF's (immutable after construction)."""
+    the URDF's, or dispersed as ``sample`` says (links, payloads, joint friction), immutable
+    after construction."""
 
     def __init__(self, urdf: Path, joint_names: list[str], interface_links: dict[str, str],
-                 gravity: np.ndarray, mass_scale: float = 1.0) -> None:
+                 gravity: np.ndarray, mass_scale: float = 1.0,
+                 sample: PlantSample | None = None) -> None:
         self.urdf = Path(urdf)
         self.text = self.urdf.read_text(encoding="utf-8")  # as the planner reads it
+        self.sample = sample
+        if sample is not None:
+            self.text = dispersed_urdf(self.text, sample)
         self.joint_names = list(joint_names)
         self.interface_links = dict(interface_links)
         self.gravity = np.asarray(gravity, dtype=float)
@@ -120,6 +126,8 @@ class RobotPlant:
             frame = model.frames[model.getFrameId(self.interface_links[payload.end_effector])]
             placement = frame.placement * payload.in_si
             inertia = self.scaled(payload.inertia)
+            if self.sample is not None:
+                inertia = self.sample.payload(inertia)
             model.appendBodyToJoint(frame.parentJoint, inertia, placement)
             held.append((frame.parentJoint, placement.act(inertia), frame.placement))
         return model, held
@@ -149,8 +157,10 @@ class Stage:
     heavier one for ``model_uncertainty``), both carrying the payloads, and the anchors."""
 
     def __init__(self, nominal: RobotPlant, actual: RobotPlant, payloads: tuple[Payload, ...],
-                 anchors: list[Anchor], controller: Anchor, previous: Anchor | None = None
-                 ) -> None:
+                 anchors: list[Anchor], controller: Anchor, previous: Anchor | None = None,
+                 dt: float = 1e-3) -> None:
+        """``dt`` (s): the integration step (friction is bounded by what stops a joint in
+        one)."""
         self.payloads, self.anchors, self.controller = payloads, anchors, controller
         rooted = nominal.rooted(controller.interface)
         self.rooted = rooted
@@ -203,6 +213,11 @@ class Stage:
         # forward dynamics would give back the controller's accelerations exactly.
         self.exact = actual is nominal and len(anchors) == 1 \
             and anchors[0].interface == controller.interface
+        # The plant's joint friction (its sample's, physical order) and the orders to it.
+        self._friction = actual.sample
+        self._dt = dt
+        self._physical_of_plant = actual.model_of_physical
+        self._plant_of_physical = actual.physical_of_model
 
     def control(self, q: np.ndarray, v: np.ndarray, a: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray]:
@@ -242,6 +257,19 @@ class Stage:
         the whole acceleration, and each anchor's constraint wrench (SI frame)."""
         tau = self._tau
         tau[6:] = torques
+        if self._friction is not None:
+            # Friction opposes the velocity the step would reach without it (so that it
+            # brings a joint to rest, never past it): a first solve without friction.
+            a, _ = self._solve(q, v, tau)
+            joints = self._physical_of_plant
+            inertia = np.diag(pin.crba(self.plant_model, self.plant_data, q))[6:]
+            tau = tau.copy()
+            tau[6:] -= friction(self._friction, (v[6:] + a[6:] * self._dt)[joints],
+                                inertia[joints], self._dt)[self._plant_of_physical]
+        return self._solve(q, v, tau)
+
+    def _solve(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+               ) -> tuple[np.ndarray, list[np.ndarray]]:
         if not self.anchors:
             return pin.aba(self.plant_model, self.plant_data, q, v, tau).copy(), []
         a = pin.constraintDynamics(self.plant_model, self.plant_data, q, v, tau,

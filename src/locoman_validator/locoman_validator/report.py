@@ -38,6 +38,7 @@ class Report:
     max_wrench_ratio: float = 0.0
     max_velocity_ratio: float = 0.0
     max_acceleration_ratio: float = 0.0
+    max_tracking_ratio: float = 0.0  # the largest tracking error over its tolerance
     min_clearance: float = float("inf")  # m, the arm's (see GeometryContext.clearance)
     clearance_pair: str = ""
     simulated_duration: float = 0.0
@@ -113,7 +114,8 @@ class ReportWriter:
         report.max_acceleration_ratio = max(report.max_acceleration_ratio, acceleration)
         report.max_torque_ratio = max(report.max_torque_ratio,
                                       check_torques(recorder, limits, times, taus, options))
-        check_tracking(recorder, limits.names, times, qs, q_refs, options.tracking_tolerance)
+        report.max_tracking_ratio = max(report.max_tracking_ratio, check_tracking(
+            recorder, limits.names, times, qs, q_refs, options.tracking_tolerance))
         loaded = [(self.load_subject(world, anchor.interface), self.si_limits[anchor.interface],
                    anchor_loads[:, i]) for i, anchor in enumerate(stage.anchors)]
         loaded += [(f"{p.end_effector}|{self.grasp_interface(world, p)}",

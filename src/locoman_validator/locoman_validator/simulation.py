@@ -19,7 +19,7 @@ from locoman_validator.inputs import PlanInput
 from locoman_validator.plant import LOCAL, Payload, Stage
 from locoman_validator.reference import tracked_reference
 from locoman_validator.report import Report, ReportWriter, ValidatorModels
-from locoman_validator.stepping import Steps, free_steps, held_steps, settle
+from locoman_validator.stepping import Sensing, Steps, free_steps, held_steps, settle
 from locoman_validator.world import Replay, World
 
 CHUNK = 20000  # simulation steps checked at once (bounds the memory of a long plan)
@@ -45,6 +45,10 @@ class Simulation:
         # carried across chunks and latch states.
         self.integral = np.zeros(len(validator.limits.names))
         self.transfer_start = 0.0  # s: when the transfer of the current stage began
+        sample = validator.actual.sample
+        self.sensing = None if sample is None or (not sample.sensor_sigma and not sample.delay) \
+            else Sensing(sample.sensor_sigma, sample.delay,
+                         np.random.default_rng(sample.noise_seed))
 
     # --- the simulation -----------------------------------------------------------------
 
@@ -54,7 +58,8 @@ class Simulation:
                                                     scene.objects[o].inertia), in_si)
                          for o, (ee, in_si) in sorted(world.carried.items()))
         stage = Stage(self.models.nominal, self.models.actual, payloads, world.anchors,
-                      world.controller, world.transfer[0] if world.transfer else None)
+                      world.controller, world.transfer[0] if world.transfer else None,
+                      1.0 / self.options.rate)
         return stage, GeometryContext(self.models.geometry, scene, world.fixed, world.carried)
 
     def simulate(self) -> Outcome[None]:
@@ -247,7 +252,7 @@ class Simulation:
         if free:
             done, q, v, z = free_steps(options, stage, steps, q, v, reference, targets,
                                        still_until, effort, dt, first, z, blend,
-                                       self.integral_old[to_rooted])
+                                       self.integral_old[to_rooted], self.sensing)
         self.integral = z[to_physical]
         if done:
             k = done - 1

@@ -10,6 +10,8 @@ Joint vectors in the controller's rooted order unless named plant order.
 
 from __future__ import annotations
 
+from collections import deque
+
 import numpy as np
 import pinocchio as pin
 
@@ -32,6 +34,30 @@ class Steps:
         self.free_q = np.empty((count, stage.plant_model.nq))
         self.z = np.empty((count, nj))  # the controller's integral before each step
         self.held = count  # steps before this one ran on the held model
+
+
+class Sensing:
+    """A dispersed plant's sensing and actuation: the controller reads joint positions with
+    the sensor's noise (``sigma`` rad, drawn from ``rng`` step by step), and its torques act
+    ``delay`` control steps later (the first torque acts until then). The pending torques
+    are kept in physical order, across latch states."""
+
+    def __init__(self, sigma: float, delay: int, rng: np.random.Generator) -> None:
+        self.sigma, self.delay, self.rng = sigma, delay, rng
+        self.pending: deque[np.ndarray] = deque()
+
+    def read(self, q: np.ndarray) -> np.ndarray:
+        if not self.sigma:
+            return q
+        return q + self.sigma * self.rng.standard_normal(len(q))
+
+    def act(self, tau: np.ndarray, to_physical: np.ndarray, to_rooted: np.ndarray
+            ) -> np.ndarray:
+        """The torque (rooted order) the drives apply at this step, ``tau`` asked now."""
+        self.pending.append(tau[to_physical].copy())
+        while len(self.pending) > self.delay + 1:
+            self.pending.popleft()
+        return self.pending[0][to_rooted]
 
 
 def held_steps(options: ValidationOptions, stage: Stage, steps: Steps, q: np.ndarray,
@@ -85,13 +111,15 @@ def held_steps(options: ValidationOptions, stage: Stage, steps: Steps, q: np.nda
 def free_steps(options: ValidationOptions, stage: Stage, steps: Steps, q: np.ndarray,
                v: np.ndarray, reference: np.ndarray, targets: np.ndarray,
                still_until: np.ndarray, effort: np.ndarray, dt: float, first: int,
-               z: np.ndarray, blend: np.ndarray | None, z_old: np.ndarray
+               z: np.ndarray, blend: np.ndarray | None, z_old: np.ndarray,
+               sensing: Sensing | None = None
                ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
     """The free-floating plant under constraints, from step ``first`` (plant state;
     recorded in rooted order), from the integral ``z`` (rooted order); ``blend``: the
     new base's share of the feed-forward at each step during a transfer, the old base's
-    model asking with the integral ``z_old`` it had at the transfer. Returns the
-    steps that ran, the state and the integral after them."""
+    model asking with the integral ``z_old`` it had at the transfer; ``sensing``: the
+    noise and delay of a dispersed plant (None: exact and at once). Returns the steps
+    that ran, the state and the integral after them."""
     kp, kd, ki, half_dt = options.kp, options.kd, options.ki, 0.5 * dt
     z = z.copy()
     Z = steps.z
@@ -109,16 +137,21 @@ def free_steps(options: ValidationOptions, stage: Stage, steps: Steps, q: np.nda
     integrating = 1.0 if len(stage.anchors) == 1 else 0.0
     count = len(reference)
     k = first
+    rooted_of_physical = stage.rooted.physical_of_model
+    physical_of_rooted = stage.rooted.model_of_physical
     while k < count:
         qr, vr = q[7:][to_rooted], v[6:][to_rooted]
         Q[k], V[k], F[k], Z[k] = qr, vr, q, z
-        error = targets[k] - qr
-        pd = reference[k] - kp * qr - kd * vr
-        tau, _ = control(qr, vr, pd + ki * z)
+        read = qr if sensing is None else sensing.read(qr)
+        error = targets[k] - read
+        pd = reference[k] - kp * read - kd * vr
+        tau, _ = control(read, vr, pd + ki * z)
         share = 1.0 if blend is None else blend[k]
         if share < 1.0:
-            old = stage.control_previous(qr, vr, pd + ki * z_old)
+            old = stage.control_previous(read, vr, pd + ki * z_old)
             tau = old + share * (tau - old)
+        if sensing is not None:
+            tau = sensing.act(tau, physical_of_rooted, rooted_of_physical)
         T[k] = tau
         acceleration, wrenches = forward(q, v, np.clip(tau, -effort, effort)[to_plant])
         A[k] = acceleration[6:][to_rooted]
@@ -127,8 +160,8 @@ def free_steps(options: ValidationOptions, stage: Stage, steps: Steps, q: np.nda
         if stage.payloads:
             G[k] = stage.plant_grasps(q, v, acceleration)
         end = still_until[k]
-        if blend is not None and blend[k] < 1.0:
-            end = k  # the torques change during a transfer: no fixed point
+        if (blend is not None and blend[k] < 1.0) or sensing is not None:
+            end = k  # the torques change (a transfer, noise, a delay): no fixed point
         if end > k and np.abs(v).max() < STILL_VELOCITY \
                 and np.abs(acceleration).max() < STILL_ACCELERATION \
                 and (np.abs(tau) <= effort).all() \

@@ -1,12 +1,21 @@
 """Dispersed plants: seeded by (seed, k) alone, magnitudes as asked, inertias by hand."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from locoman_validator.dispersion import DispersionOptions, dispersed, sample_plant
+from locoman_validator.dispersion import (
+    DispersionOptions,
+    PlantSample,
+    dispersed,
+    dispersed_urdf,
+    friction,
+    inertial_links,
+    sample_plant,
+)
 
 
 def test_a_sample_depends_only_on_the_seed_and_its_index():
@@ -59,3 +68,31 @@ def test_a_dispersed_body_by_hand():
 def test_bad_magnitudes_are_refused(bad):
     with pytest.raises(ValueError, match=next(iter(bad))):
         DispersionOptions(**bad)
+
+
+def test_friction_by_hand():
+    """Viscous 0.5 N m s/rad at 2 rad/s is 1 N m; Coulomb 0.3 N m at 1 rad/s is 0.3 N m
+    (tanh(1e4) = 1); at 1e-6 rad/s, a joint of 0.01 kg m^2 stopped within 1 ms needs only
+    1e-5 N m, so Coulomb friction gives no more."""
+    sample = PlantSample(1, 0, np.ones(1), np.zeros((1, 3)), 1.0, np.array([0.5, 0.0, 0.0]),
+                         np.array([0.0, 0.3, 0.3]), 0.0, 0)
+    torques = friction(sample, np.array([2.0, 1.0, 1e-6]), np.full(3, 0.01), 1e-3)
+    assert torques[0] == pytest.approx(1.0)
+    assert torques[1] == pytest.approx(0.3)
+    assert torques[2] == pytest.approx(1e-6 * 0.01 / 1e-3)
+
+
+def test_a_dispersed_urdf_scales_the_robots_mass(scene):
+    """Every link 20 % heavier: the WM's 14 kg become 16.8 kg; each centre of mass moved
+    by (0, 0, 0.01) m."""
+    urdf = Path(scene.robot.config.urdf).read_text()
+    links = inertial_links(urdf)
+    sample = PlantSample(1, 0, np.full(links, 1.2), np.tile([0.0, 0.0, 0.01], (links, 1)), 1.0,
+                         np.zeros(7), np.zeros(7), 0.0, 0)
+    before = pin.buildModelFromXML(urdf)
+    after = pin.buildModelFromXML(dispersed_urdf(urdf, sample))
+    mass = sum(i.mass for i in before.inertias)
+    assert mass == pytest.approx(14.0)
+    assert sum(i.mass for i in after.inertias) == pytest.approx(1.2 * mass)
+    # The first body (one link with its inertial): its centre of mass 1 cm higher.
+    assert np.allclose(after.inertias[1].lever - before.inertias[1].lever, [0, 0, 0.01])
