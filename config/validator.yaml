@@ -47,3 +47,10 @@
     # Bounds on one request: longest plan (s) and most trajectory points.
     max_plan_duration: 3600.0
     max_points: 1000000.0
+    # Dispersion studies (ValidatePlan's dispersions; docs/dispersions.md): the Dask
+    # scheduler that runs their samples ("" = a cluster of this machine's cores, started at
+    # the first study), how long to wait for it to answer (s), and the most samples one
+    # request may ask for.
+    dask_scheduler: ""
+    dask_timeout: 10.0
+    max_dispersions: 10000

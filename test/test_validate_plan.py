@@ -74,3 +74,39 @@ def test_a_wrong_rotation_index_is_a_latch_mismatch(d4_plan, ros_node):
     mismatch = [v for v in response.violations if v.code == Violation.LATCH_MISMATCH]
     assert mismatch and mismatch[0].time == pytest.approx(
         command.time_from_start.sec + command.time_from_start.nanosec * 1e-9, abs=1e-6)
+
+
+@pytest.mark.slow
+def test_a_dispersion_study_comes_back_in_the_response(d4_plan, ros_node):
+    """Two dispersed plants, on the cluster the validator starts on this machine."""
+    outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
+                           ValidatePlan.Request(plan=d4_plan, dispersions=2, dispersion_seed=3),
+                           10, 300)
+    assert outcome.ok, outcome.message
+    response = outcome.value
+    assert response.error_code == ErrorCode.SUCCESS, response.error_message
+    assert response.valid and response.dispersions_run
+    assert response.dispersion_samples == 2 and response.dispersion_retried == 0
+    assert list(response.dispersion_worst_names) == ["torque", "wrench", "velocity",
+                                                     "acceleration", "tracking"]
+    assert all(r > 0 for r in response.dispersion_worst_ratios[:2])
+    failing = response.dispersion_samples - response.dispersion_valid
+    assert (response.dispersion_first_failing >= 0) == (failing > 0)
+    assert all(0 < c <= 2 for c in response.dispersion_violation_counts)
+
+
+@pytest.mark.parametrize("fields, says", [
+    ({"dispersions": 10_001}, "max_dispersions"),
+    ({"dispersions": 2, "magnitude_names": ["mass_sigma"], "magnitude_values": [-0.1]},
+     "mass_sigma"),
+    ({"dispersions": 2, "magnitude_names": ["com_sigma"], "magnitude_values": [float("nan")]},
+     "com_sigma"),
+    ({"dispersions": 2, "magnitude_names": ["mass"], "magnitude_values": [0.1]},
+     "magnitude_names"),
+])
+def test_a_bad_dispersion_request_is_an_invalid_goal(d4_plan, ros_node, fields, says):
+    outcome = call_service(ros_node, ValidatePlan, "/locoman/validate_plan",
+                           ValidatePlan.Request(plan=d4_plan, **fields), 10, 60)
+    assert outcome.ok, outcome.message
+    assert outcome.value.error_code == ErrorCode.INVALID_GOAL
+    assert says in outcome.value.error_message and not outcome.value.dispersions_run

@@ -10,7 +10,9 @@ world) that places an object elsewhere is START_MISMATCH naming it.
 
 On request (measure_robustness) it also measures how much model error the plan survives
 (``Validator.robustness``: the plant heavier by up to 50 %, bisected to 0.5 %) and names
-the limit that binds first.
+the limit that binds first. With ``dispersions`` > 0 it runs a dispersion study of the plan
+(``study.run_study``) on the Dask cluster at ``dask_scheduler`` ("" = a LocalCluster of this
+machine's cores, started at the first study and kept), and answers its reduction.
 
 Its parameters can be set at run time (the next request uses them), except scene_file,
 model_uncertainty and contact_penetration, which the plant and its collision model are
@@ -31,19 +33,23 @@ from locoman_msgs.srv import ValidatePlan
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from locoman_common.cluster import close_client, open_client
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.durations import duration_msg, seconds
 from locoman_common.ros.parameters import (
     ConfigurationError,
     apply_parameter_changes,
     declare_float,
+    declare_int,
     declare_string,
     load_scene_parameter,
 )
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 from locoman_common.ros.state_messages import plan_start_from_msg
 from locoman_common.scene import read_scene
+from locoman_validator.dispersion import DispersionOptions
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
+from locoman_validator.study import RATIOS, StudyResult, run_study
 
 # Parameter descriptions; every ValidationOptions field is a parameter of the same name.
 _DESCRIPTIONS = {
@@ -94,6 +100,18 @@ class ValidatorNode(LocomanNode):
         except ValueError as error:
             raise ConfigurationError(f"validator parameters: {error}") from error
         self.validator = Validator(self.scene, self.options)
+        self.dask_scheduler = declare_string(
+            self, "dask_scheduler", "",
+            "Dask scheduler of dispersion studies (tcp://host:8786); \"\" = a cluster started "
+            "on this machine (one worker per core) at the first study.")
+        self.max_dispersions = declare_int(
+            self, "max_dispersions", 10_000, "Most dispersions one request may ask for.", 1,
+            10_000_000)
+        self.dask_timeout = declare_float(
+            self, "dask_timeout", 10.0, "Seconds to wait for dask_scheduler to answer.", 0.1,
+            600.0)
+        self._client = None  # the cluster's client, made at the first study
+        self._stale_client = False
         apply_parameter_changes(self, self._apply)
         # The world plans are checked in: the latest world state's object placement, the
         # scene file's until one came.
@@ -110,6 +128,12 @@ class ValidatorNode(LocomanNode):
         self.options = ValidationOptions(**{
             f.name: (int(values[f.name]) if isinstance(getattr(defaults, f.name), int)
                      else float(values[f.name])) for f in fields(ValidationOptions)})
+        if "dask_scheduler" in values:  # (declared after the first call)
+            if values["dask_scheduler"] != self.dask_scheduler:
+                self._stale_client = True  # the next study connects to the new one
+            self.dask_scheduler = str(values["dask_scheduler"])
+            self.dask_timeout = float(values["dask_timeout"])
+            self.max_dispersions = int(values["max_dispersions"])
 
     def _on_world(self, state, _message) -> None:
         self._world = state.object_latches  # one assignment: a request reads it once
@@ -135,12 +159,14 @@ class ValidatorNode(LocomanNode):
         if not outcome.ok:
             response.valid = False
             return response
-        report, measured = outcome.value
+        report, measured, study = outcome.value
         fill_response(response, report, self.scene.robot.joint_names, request.include_profiles)
         if measured is not None:
             response.robustness_measured = True
             response.robustness = float(measured.robustness)
             response.robustness_binding = measured.sentence()
+        if study is not None:
+            fill_study(response, study)
         return response
 
     def _stoppable(self, work) -> Outcome:
@@ -161,18 +187,76 @@ class ValidatorNode(LocomanNode):
         return box["outcome"]
 
     def _run(self, request: ValidatePlan.Request) -> Outcome:
+        magnitudes = self._magnitudes(request)
+        if not magnitudes.ok:
+            return magnitudes
         plan_input = plan_input_from_msg(self.scene, request.plan,
                                          self.validator.options.max_points, self._world)
         if not plan_input.ok:
             return plan_input
+        client = self._cluster() if request.dispersions else Outcome.success(None)
+        if not client.ok:
+            return client
         validated = self.validator.validate(plan_input.value, profiles=request.include_profiles,
                                             should_stop=self.stopping.is_set)
-        if not validated.ok or not request.measure_robustness:
-            return validated if not validated.ok else Outcome.success((validated.value, None))
-        measured = self.validator.robustness(plan_input.value, should_stop=self.stopping.is_set)
-        if not measured.ok:
-            return measured
-        return Outcome.success((validated.value, measured.value))
+        if not validated.ok:
+            return validated
+        measured = None
+        if request.measure_robustness:
+            measured = self.validator.robustness(plan_input.value,
+                                                 should_stop=self.stopping.is_set)
+            if not measured.ok:
+                return measured
+            measured = measured.value
+        study = None
+        if request.dispersions:
+            study = run_study(self.validator, plan_input.value, magnitudes.value,
+                              int(request.dispersions), int(request.dispersion_seed),
+                              client.value, should_stop=self.stopping.is_set)
+            if not study.ok:
+                return study
+            study = study.value
+        return Outcome.success((validated.value, measured, study))
+
+    def _magnitudes(self, request: ValidatePlan.Request) -> Outcome[DispersionOptions]:
+        """The study's magnitudes, or INVALID_GOAL with why."""
+        if request.dispersions > self.max_dispersions:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"dispersions is {request.dispersions}, more than "
+                                   f"max_dispersions ({self.max_dispersions}); ask for fewer, "
+                                   "or raise the validator's max_dispersions.")
+        names, values = list(request.magnitude_names), list(request.magnitude_values)
+        known = [f.name for f in fields(DispersionOptions)]
+        if len(names) != len(values) or any(n not in known for n in names):
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   "magnitude_names and magnitude_values must pair names of "
+                                   f"{', '.join(known)} with values, one each.")
+        try:
+            return Outcome.success(DispersionOptions(**{
+                n: (int(v) if n == "delay_max" and float(v).is_integer() else float(v))
+                for n, v in zip(names, values)}))
+        except ValueError as error:
+            return Outcome.failure(ErrorCode.INVALID_GOAL, f"A dispersion magnitude: {error}.")
+
+    def _cluster(self) -> Outcome:
+        """The cluster's client, connected at the first study (NOT_AVAILABLE when its
+        scheduler does not answer)."""
+        if self._stale_client and self._client is not None:
+            close_client(self._client)
+            self._client = None
+        self._stale_client = False
+        if self._client is None:
+            opened = open_client(self.dask_scheduler, self.dask_timeout)
+            if not opened.ok:
+                return opened
+            self._client = opened.value
+        return Outcome.success(self._client)
+
+    def destroy_node(self):
+        if self._client is not None:
+            close_client(self._client)
+            self._client = None
+        return super().destroy_node()
 
 
 def plan_input_from_msg(scene, plan, max_points: int,
@@ -257,6 +341,24 @@ def fill_response(response: ValidatePlan.Response, report, joint_names: list[str
             entry.wrench.append(message)
         response.wrench_profiles = list(wrenches.values())
     return response
+
+
+def fill_study(response: ValidatePlan.Response, study: StudyResult) -> None:
+    """A dispersion study's reduction in ``response``."""
+    response.dispersions_run = True
+    response.dispersion_samples = study.samples
+    response.dispersion_valid = study.valid
+    response.dispersion_retried = study.retried
+    codes = sorted(study.by_code)
+    response.dispersion_violation_codes = codes
+    response.dispersion_violation_counts = [study.by_code[c] for c in codes]
+    response.dispersion_worst_names = list(RATIOS)
+    response.dispersion_worst_ratios = [float(study.worst[n][0]) for n in RATIOS]
+    response.dispersion_worst_samples = [int(study.worst[n][1]) for n in RATIOS]
+    response.dispersion_first_failing = study.first_failing
+    response.dispersion_first_violations = [
+        Violation(code=v.code, time=float(v.time), subject=v.subject, value=float(v.value),
+                  limit=float(v.limit), message=v.message) for v in study.first_violations]
 
 
 def main(args: list[str] | None = None) -> int:

@@ -257,15 +257,17 @@ class Stage:
         the whole acceleration, and each anchor's constraint wrench (SI frame)."""
         tau = self._tau
         tau[6:] = torques
-        if self._friction is not None:
-            # Friction opposes the velocity the step would reach without it (so that it
-            # brings a joint to rest, never past it): a first solve without friction.
+        sample, joints = self._friction, self._physical_of_plant
+        if sample is not None and sample.coulomb.any():
+            # Coulomb friction opposes the velocity the step would reach without it (so
+            # that it brings a joint to rest, never past it): a first solve without it.
             a, _ = self._solve(q, v, tau)
-            joints = self._physical_of_plant
             inertia = np.diag(pin.crba(self.plant_model, self.plant_data, q))[6:]
             tau = tau.copy()
-            tau[6:] -= friction(self._friction, (v[6:] + a[6:] * self._dt)[joints],
-                                inertia[joints], self._dt)[self._plant_of_physical]
+            tau[6:] -= friction(sample, (v[6:] + a[6:] * self._dt)[joints], inertia[joints],
+                                self._dt)[self._plant_of_physical]
+        elif sample is not None and sample.viscous.any():
+            tau[6:] -= (sample.viscous * v[6:][joints])[self._plant_of_physical]
         return self._solve(q, v, tau)
 
     def _solve(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray

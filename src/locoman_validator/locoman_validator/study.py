@@ -4,8 +4,9 @@ often it succeeds and its worst case, in this process or on a Dask cluster.
 The work of a study is its samples. Each runs on a worker as ``run_sample``: the worker
 builds the validator once per scene from the files sent with the work (``SceneFiles``: the
 scene, its robot file and its URDF, so that a worker needs no checkout of them) and keeps it
-for the next samples. The scene files and the plan go to the cluster once (scattered); a
-sample's task carries only its index. Verdicts are small and are reduced as they arrive
+for the next samples. The scene files and the plan go to the cluster once, as the result of
+a task of their own (so that the scheduler can make them again if the worker that holds
+them dies); a sample's task carries only its index. Verdicts are small and are reduced as they arrive
 (``StudyResult.add``): no profile of any sample is kept. A worker that dies mid-study has its
 samples run again elsewhere by the scheduler, and the result counts them (``retried``: the
 samples whose task was on a worker when it died).
@@ -62,14 +63,18 @@ class SceneFiles:
             digest.update(name.encode() + b"\0" + data + b"\0")
         return digest.hexdigest()
 
-    def read(self) -> Scene:
-        """The scene, read from a copy of the files in a folder of this process's own."""
+    def materialize(self) -> Path:
+        """A copy of the files in a new folder of this process's own: the scene file's path."""
         folder = Path(tempfile.mkdtemp(prefix=f"locoman_scene_{self.key[:12]}_"))
         for name, data in self.files:
             path = folder / name
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_bytes(data)
-        return read_scene(folder / self.scene)
+        return folder / self.scene
+
+    def read(self) -> Scene:
+        """The scene, read from a copy of the files (the validator's reading)."""
+        return read_scene(self.materialize())
 
 
 def _common_parts(paths: list[Path]) -> list[str]:
@@ -175,11 +180,12 @@ def run_sample(files: SceneFiles, validation: ValidationOptions, plan: PlanInput
 
 
 def run_study(validator: Validator, plan: PlanInput, options: DispersionOptions, count: int,
-              seed: int, client=None, on_progress: Callable[[int, int], None] | None = None,
+              seed: int, client=None,
+              on_progress: Callable[[SampleVerdict, int, int], None] | None = None,
               should_stop: Callable[[], bool] | None = None) -> Outcome[StudyResult]:
     """Validate ``plan`` on ``count`` dispersed plants (samples 0..count-1 of ``seed``): on
-    the Dask ``client``'s cluster, or in this process when it is None. ``on_progress(done,
-    count)`` after each sample; CANCELED within a second once ``should_stop()`` is true."""
+    the Dask ``client``'s cluster, or in this process when it is None. ``on_progress(verdict,
+    done, count)`` after each sample; CANCELED within a second once ``should_stop()`` is true."""
     result = StudyResult()
     if client is None:
         for k in range(count):
@@ -190,7 +196,7 @@ def run_study(validator: Validator, plan: PlanInput, options: DispersionOptions,
                 return verdict
             result.add(verdict.value)
             if on_progress is not None:
-                on_progress(result.samples, count)
+                on_progress(verdict.value, result.samples, count)
         return Outcome.success(result)
     return _on_cluster(client, validator, plan, options, count, seed, result, on_progress,
                        should_stop)
@@ -199,7 +205,8 @@ def run_study(validator: Validator, plan: PlanInput, options: DispersionOptions,
 def _on_cluster(client, validator: Validator, plan: PlanInput, options: DispersionOptions,
                 count: int, seed: int, result: StudyResult, on_progress, should_stop
                 ) -> Outcome[StudyResult]:
-    files, shared_plan = client.scatter([SceneFiles.of(validator.scene), plan], broadcast=True)
+    files, shared_plan = (client.submit(_kept, value, pure=False)
+                          for value in (SceneFiles.of(validator.scene), plan))
     study = hashlib.sha256(f"{time.time_ns()}:{seed}:{count}".encode()).hexdigest()[:12]
     futures = [client.submit(run_sample, files, validator.options, shared_plan, options, seed,
                              k, key=f"locoman-sample-{study}-{k}", pure=False)
@@ -219,7 +226,7 @@ def _on_cluster(client, validator: Validator, plan: PlanInput, options: Dispersi
                 result.add(verdict.value)
                 finished.append(future)
                 if on_progress is not None:
-                    on_progress(result.samples, count)
+                    on_progress(verdict.value, result.samples, count)
             if len(finished) >= RELEASE_EVERY or (pending.is_empty() and finished):
                 result.retried += _retried(client, [f.key for f in finished])
                 finished.clear()
@@ -228,6 +235,11 @@ def _on_cluster(client, validator: Validator, plan: PlanInput, options: Dispersi
     finally:
         del futures
     return Outcome.success(result)
+
+
+def _kept(value):
+    """A task whose result is its argument: data the scheduler can make again."""
+    return value
 
 
 def _retried(client, keys: list[str]) -> int:

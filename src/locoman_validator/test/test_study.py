@@ -54,6 +54,6 @@ def test_a_study_in_this_process_repeats_sample_by_sample(scene, validator):
     alone = verdict_of(validator, plan, options, 11, 2)
     assert alone.value.ratios[0] <= first.value.worst["torque"][0]
     seen = []
-    canceled = run_study(validator, plan, options, 4, 11, on_progress=lambda d, n: seen.append(d),
+    canceled = run_study(validator, plan, options, 4, 11, on_progress=lambda v, d, n: seen.append(d),
                          should_stop=lambda: len(seen) >= 2)
     assert canceled.code.name == "CANCELED" and seen == [1, 2]

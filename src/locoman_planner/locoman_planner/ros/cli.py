@@ -10,9 +10,12 @@
     locoman campaign FILE   plan, validate and execute a campaign's tasks one after another
                         (config/campaigns/); --resume continues an interrupted one
     locoman world [--set FILE]  print the executor's world state (YAML), or set it
+    locoman validate PLAN [--dispersions N]   a plan file's verdict offline, and how often
+                        it holds on N dispersed plants (on a Dask cluster: --scheduler ADDR)
+    locoman batch GOAL... [--seeds N]   plan goal files on a Dask cluster (no nodes needed)
 
-"scene", "report" and "export" work offline ("report --validate" asks the validator node);
-"status", "plan", "campaign" and "world" talk to the nodes over ROS 2.
+"scene", "report", "export", "validate" and "batch" work offline ("report --validate" asks
+the validator node); "status", "plan", "campaign" and "world" talk to the nodes over ROS 2.
 
 Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2 program.
 """
@@ -31,11 +34,13 @@ from rclpy.utilities import remove_ros_args
 
 from locoman_common.ros.runtime import DEFAULT_NAMESPACE
 from locoman_planner.ros import (
+    batch_command,
     campaign_command,
     plan_command,
     report_command,
     scene_command,
     status_command,
+    validate_command,
     world_command,
 )
 from locoman_planner.ros.arguments import WAIT
@@ -77,6 +82,10 @@ def _main(argv: list[str]) -> int:
         return scene_command.scene_command(args)
     if args.command == "export":
         return report_command.export_command(args)
+    if args.command == "validate":
+        return validate_command.validate_command(args)
+    if args.command == "batch":
+        return batch_command.batch_command(args)
     if args.command == "report" and args.validate != "node":
         return report_command.report_command(args, node_factory=None)
     # Ctrl-C must reach us as KeyboardInterrupt with ROS still up, so that the goal can be
@@ -129,6 +138,8 @@ def _parser() -> argparse.ArgumentParser:
     report_command.add_parsers(commands, connection)
     campaign_command.add_parser(commands, connection)
     world_command.add_parser(commands, connection)
+    validate_command.add_parser(commands)
+    batch_command.add_parser(commands)
     return parser
 
 

@@ -82,7 +82,7 @@ def report_command(args, node_factory) -> int:
         problem = f"--png-dir {args.png_dir} is not a directory"
     if problem:
         return fail(problem, BAD_INPUT, "report")
-    loaded = _load(args)
+    loaded = load_plan_and_scene(args)
     if not loaded.ok:
         return fail(loaded.message, BAD_INPUT, "report")
     scene, timeline = loaded.value
@@ -130,7 +130,7 @@ def export_command(args) -> int:
                              if math.isfinite(args.start_time) else -1)
     except ValueError as error:
         return fail(f"--start-time {args.start_time:g}: {error}", BAD_INPUT, "export")
-    loaded = _load(args)
+    loaded = load_plan_and_scene(args)
     if not loaded.ok:
         return fail(loaded.message, BAD_INPUT, "export")
     _, timeline = loaded.value
@@ -141,7 +141,7 @@ def export_command(args) -> int:
     return PLANNED
 
 
-def _load(args) -> Outcome:
+def load_plan_and_scene(args) -> Outcome:
     """(scene, timeline) of the plan file, or why not."""
     plan = load_plan_file(args.plan_file)
     if not plan.ok:
@@ -205,23 +205,11 @@ def validate_offline(scene, plan: dict) -> Outcome[dict]:
     state here: the plan is checked in the world it records it starts in (its
     start_latches; a plan without them, in the scene file's initial placement), not against
     where the objects are now."""
-    names = {f.name for f in dataclasses.fields(ValidationOptions)}
-    try:
-        with open(resolve_config_path(VALIDATOR_PARAMETERS)) as f:
-            sections = yaml.safe_load(f) or {}
-        parameters = next(iter(sections.values()))["ros__parameters"]
-        options = ValidationOptions(**{k: v for k, v in parameters.items() if k in names})
-    except (OSError, yaml.YAMLError, KeyError, StopIteration, TypeError, ValueError) as error:
-        return Outcome.failure(ErrorCode.INVALID_GOAL,
-                               f"cannot read the validator's parameters {VALIDATOR_PARAMETERS}: "
-                               f"{error}")
-    message = _plan_message(plan)
-    if not message.ok:
-        return message
-    plan_input = plan_input_from_msg(scene, message.value, options.max_points, world=None)
-    if not plan_input.ok:
-        return plan_input
-    outcome = Validator(scene, options).validate(plan_input.value, profiles=True)
+    prepared = offline_input(scene, plan)
+    if not prepared.ok:
+        return prepared
+    options, plan_input = prepared.value
+    outcome = Validator(scene, options).validate(plan_input, profiles=True)
     if not outcome.ok:
         return outcome
     tolerances = options.tolerances()
@@ -229,6 +217,37 @@ def validate_offline(scene, plan: dict) -> Outcome[dict]:
                                      tolerance_values=[float(v) for v in tolerances.values()])
     fill_response(response, outcome.value, scene.robot.joint_names, True)
     return Outcome.success(to_data(response))
+
+
+def validator_options() -> Outcome[ValidationOptions]:
+    """The validator's options from config/validator.yaml, or why not."""
+    names = {f.name for f in dataclasses.fields(ValidationOptions)}
+    try:
+        with open(resolve_config_path(VALIDATOR_PARAMETERS)) as f:
+            sections = yaml.safe_load(f) or {}
+        parameters = next(iter(sections.values()))["ros__parameters"]
+        return Outcome.success(
+            ValidationOptions(**{k: v for k, v in parameters.items() if k in names}))
+    except (OSError, yaml.YAMLError, KeyError, StopIteration, TypeError, ValueError) as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"cannot read the validator's parameters {VALIDATOR_PARAMETERS}: "
+                               f"{error}")
+
+
+def offline_input(scene, plan: dict) -> Outcome:
+    """(the validator's options from config/validator.yaml, the plan file's PlanInput),
+    or why not."""
+    read = validator_options()
+    if not read.ok:
+        return read
+    options = read.value
+    message = _plan_message(plan)
+    if not message.ok:
+        return message
+    plan_input = plan_input_from_msg(scene, message.value, options.max_points, world=None)
+    if not plan_input.ok:
+        return plan_input
+    return Outcome.success((options, plan_input.value))
 
 
 def _plan_message(plan: dict) -> Outcome:

@@ -1,0 +1,150 @@
+"""`locoman validate`: a plan file's verdict, and how often it holds on robots that differ
+from the model (a dispersion study, on a Dask cluster).
+
+    locoman validate PLAN [--scene FILE] [--dispersions N] [--seed S] [--scheduler ADDR]
+                          [--magnitude NAME=VALUE ...]
+
+Offline: the validator runs in this process with config/validator.yaml's parameters, and the
+study's samples on a cluster started on this machine (one worker per core), or on the
+cluster whose scheduler is at --scheduler (docs/dispersions.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+
+from locoman_common.cluster import close_client, open_client
+from locoman_common.errors import ErrorCode
+from locoman_planner.report.data import VIOLATION_NAMES
+from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
+from locoman_planner.ros.report_command import load_plan_and_scene, offline_input
+from locoman_validator.dispersion import DispersionOptions
+from locoman_validator.simulate import Validator
+from locoman_validator.study import RATIOS, StudyResult, run_study
+
+MAX_DISPERSIONS = 10_000  # as the validator node's max_dispersions
+
+
+def add_parser(commands) -> None:
+    validate = commands.add_parser(
+        "validate", help="a plan file's verdict, and a dispersion study of it",
+        description="Validate a plan file offline (config/validator.yaml's parameters); with "
+                    "--dispersions N, also on N dispersed plants (masses, centres of mass, "
+                    "payload, friction, sensor noise, delay) on a Dask cluster, and print "
+                    "how many are valid and the worst case.")
+    validate.add_argument("plan_file", metavar="PLAN", help="a plan file (locoman plan --output)")
+    validate.add_argument("--scene", metavar="FILE",
+                          help="the plan's scene file (default: config/scenes/<plan's scene>.yaml)")
+    validate.add_argument("--dispersions", type=int, default=0, metavar="N",
+                          help=f"dispersed plants to validate on (0..{MAX_DISPERSIONS}; "
+                               "default 0: the nominal plant only)")
+    validate.add_argument("--seed", type=int, default=1, metavar="S",
+                          help="the study's seed: sample k depends only on (S, k) (default 1)")
+    validate.add_argument("--scheduler", default="", metavar="ADDR",
+                          help="a Dask scheduler (tcp://host:8786); default: a cluster on "
+                               "this machine, one worker per core")
+    validate.add_argument("--workers", type=int, default=0, metavar="N",
+                          help="workers of the cluster on this machine (default: one per core)")
+    validate.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                          help="seconds to wait for --scheduler to answer (default 10)")
+    names = ", ".join(f.name for f in dataclasses.fields(DispersionOptions))
+    validate.add_argument("--magnitude", action="append", default=[], metavar="NAME=VALUE",
+                          help=f"a dispersion magnitude other than its default ({names})")
+
+
+def validate_command(args) -> int:
+    problem = _check(args)
+    if problem:
+        return fail(problem, BAD_INPUT, "validate")
+    magnitudes = _magnitudes(args.magnitude)
+    if isinstance(magnitudes, str):
+        return fail(magnitudes, BAD_INPUT, "validate")
+    loaded = load_plan_and_scene(args)
+    if not loaded.ok:
+        return fail(loaded.message, BAD_INPUT, "validate")
+    scene, timeline = loaded.value
+    prepared = offline_input(scene, timeline.plan)
+    if not prepared.ok:
+        return fail(prepared.message, BAD_INPUT, "validate")
+    options, plan = prepared.value
+    validator = Validator(scene, options)
+    nominal = validator.validate(plan)
+    if not nominal.ok:
+        return fail(nominal.message, BAD_INPUT, "validate")
+    report = nominal.value
+    print(f"nominal plant: {'valid' if report.valid else f'{len(report.violations)} violations'}"
+          f" (torque {report.max_torque_ratio:.3f}, SI load {report.max_wrench_ratio:.3f} of "
+          "their limits)")
+    for violation in report.violations[:5]:
+        print(f"  {VIOLATION_NAMES.get(violation.code, violation.code)} at "
+              f"{violation.time:.2f} s: {violation.message}")
+    if not args.dispersions:
+        return PLANNED if report.valid else NO_PLAN
+    client = open_client(args.scheduler, args.connect_timeout, args.workers)
+    if not client.ok:
+        return fail(client.message, NO_SERVER, "validate")
+    try:
+        where = args.scheduler or f"{len(client.value.scheduler_info()['workers'])} local workers"
+        print(f"dispersions: {args.dispersions} samples, seed {args.seed}, on {where}")
+        study = run_study(validator, plan, magnitudes, args.dispersions, args.seed,
+                          client.value, on_progress=_progress)
+    finally:
+        close_client(client.value)
+    print(file=sys.stderr)
+    if not study.ok:
+        code = NO_SERVER if study.code == ErrorCode.NOT_AVAILABLE else NO_PLAN
+        return fail(study.message, code, "validate")
+    print_study(study.value)
+    return PLANNED if report.valid and study.value.valid == study.value.samples else NO_PLAN
+
+
+def print_study(result: StudyResult) -> None:
+    """The table of a study's results."""
+    print(f"valid: {result.valid} of {result.samples} ({100 * result.pass_rate:.1f} %); "
+          f"samples run again after a worker was lost: {result.retried}")
+    if result.by_code:
+        print(f"{'violation':22} samples")
+        for code, count in sorted(result.by_code.items(), key=lambda item: -item[1]):
+            print(f"{VIOLATION_NAMES.get(code, str(code)):22} {count}")
+    print(f"{'worst ratio':22} {'of its limit':>12}  sample")
+    for name in RATIOS:
+        ratio, index = result.worst[name]
+        print(f"{name:22} {ratio:12.3f}  {index}")
+    if result.first_failing >= 0:
+        print(f"first failing sample: {result.first_failing}")
+        for violation in result.first_violations[:5]:
+            print(f"  {VIOLATION_NAMES.get(violation.code, violation.code)} at "
+                  f"{violation.time:.2f} s: {violation.message}")
+
+
+def _check(args) -> str:
+    if not 0 <= args.dispersions <= MAX_DISPERSIONS:
+        return f"--dispersions must be 0 to {MAX_DISPERSIONS}, not {args.dispersions}"
+    if not args.connect_timeout > 0:
+        return f"--connect-timeout must be > 0, not {args.connect_timeout}"
+    if args.workers < 0:
+        return f"--workers must be >= 0, not {args.workers}"
+    return ""
+
+
+def _magnitudes(pairs: list[str]) -> DispersionOptions | str:
+    """The study's magnitudes from NAME=VALUE pairs, or why not."""
+    values = {}
+    names = {f.name: f.type for f in dataclasses.fields(DispersionOptions)}
+    for pair in pairs:
+        name, _, text = pair.partition("=")
+        if name not in names or not text:
+            return f"--magnitude {pair}: give NAME=VALUE, NAME one of {', '.join(names)}"
+        try:
+            values[name] = int(text) if name == "delay_max" else float(text)
+        except ValueError:
+            return f"--magnitude {pair}: {text} is not a number"
+    try:
+        return DispersionOptions(**values)
+    except ValueError as error:
+        return f"--magnitude: {error}"
+
+
+def _progress(verdict, done: int, total: int) -> None:
+    print(f"\r  {done}/{total} samples", end="", file=sys.stderr, flush=True)
