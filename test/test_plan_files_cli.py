@@ -8,6 +8,7 @@ from __future__ import annotations
 import subprocess
 
 import pytest
+import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from ros_harness import ROOT
@@ -141,3 +142,40 @@ def test_report_validated_by_a_node_that_is_not_there_is_3(plan_file, tmp_path):
                   "--namespace", "/nobody_here", "--timeout", "1")
     assert run.returncode == NO_SERVER, run.stderr
     assert "/nobody_here/validate_plan" in run.stderr and not (tmp_path / "r.html").exists()
+
+
+@pytest.mark.slow
+def test_validate_runs_a_dispersion_study_and_the_report_shows_it(plan_file, tmp_path):
+    path, _ = plan_file
+    out = tmp_path / "L6_study.yaml"
+    done = locoman("validate", str(path), "--dispersions", "3", "--seed", "4", "--workers",
+                   "1", "--output", str(out))
+    assert done.returncode in (PLANNED, 1), done.stderr
+    assert "nominal plant: valid" in done.stdout and "valid: " in done.stdout
+    assert "worst ratio" in done.stdout and f"wrote {out}" in done.stdout
+    study = yaml.safe_load(out.read_text())["dispersions"]
+    assert study["samples"] == 3 and study["seed"] == 4 and 0 <= study["valid"] <= 3
+    assert (done.returncode == PLANNED) == (study["valid"] == 3)
+    html = tmp_path / "L6.html"
+    reported = locoman("report", str(out), "--html", str(html))
+    assert reported.returncode == PLANNED, reported.stderr
+    assert '"dispersions":{"samples":3,' in html.read_text()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--dispersions", "20000"], "--dispersions must be 0 to 10000"),
+    (["--dispersions", "2", "--magnitude", "mass_sigma=-1"], "mass_sigma must be"),
+    (["--dispersions", "2", "--magnitude", "mass=1"], "NAME one of"),
+    (["--output", "x.yaml"], "give --dispersions N too"),
+])
+def test_validate_refuses_bad_input_before_any_work(plan_file, args, says):
+    path, _ = plan_file
+    done = locoman("validate", str(path), *args)
+    assert done.returncode == BAD_INPUT and says in done.stderr
+
+
+def test_validate_names_a_scheduler_that_does_not_answer(plan_file):
+    path, _ = plan_file
+    done = locoman("validate", str(path), "--dispersions", "2", "--scheduler",
+                   "tcp://127.0.0.1:9", "--connect-timeout", "1")
+    assert done.returncode == NO_SERVER and "tcp://127.0.0.1:9" in done.stderr

@@ -70,6 +70,8 @@ def report_data(timeline: Timeline, options: ReportOptions, graph: dict | None =
         "graph": None if not graph or not graph.get("nodes") else _graph(scene, graph),
         "summary": _summary(timeline, task),
         "validation": None if validation is None else _validation(validation),
+        # A dispersion study the plan file holds (locoman validate --output), as written.
+        "dispersions": plan.get("dispersions"),
     }
 
 

@@ -37,6 +37,7 @@ from locoman_validator.node import fill_response, plan_input_from_msg
 from locoman_validator.simulate import ValidationOptions, Validator
 
 VALIDATOR_PARAMETERS = "config/validator.yaml"
+STUDY_KEY = "dispersions"  # a plan file's dispersion study, written by locoman validate
 
 
 def add_parsers(commands, connection) -> None:
@@ -253,7 +254,8 @@ def offline_input(scene, plan: dict) -> Outcome:
 def _plan_message(plan: dict) -> Outcome:
     message = Plan()
     try:
-        set_fields(message, plan)
+        # A dispersion study's results (locoman validate --output) are not Plan fields.
+        set_fields(message, {k: v for k, v in plan.items() if k != STUDY_KEY})
     except FieldError as error:
         return Outcome.failure(ErrorCode.INVALID_GOAL, f"the plan file: {error}")
     return Outcome.success(message)

@@ -18,7 +18,8 @@ from locoman_common.cluster import close_client, open_client
 from locoman_common.errors import ErrorCode
 from locoman_planner.report.data import VIOLATION_NAMES
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
-from locoman_planner.ros.report_command import load_plan_and_scene, offline_input
+from locoman_planner.ros.output_files import check_output, save_plan
+from locoman_planner.ros.report_command import STUDY_KEY, load_plan_and_scene, offline_input
 from locoman_validator.dispersion import DispersionOptions
 from locoman_validator.simulate import Validator
 from locoman_validator.study import RATIOS, StudyResult, run_study
@@ -48,6 +49,9 @@ def add_parser(commands) -> None:
                           help="workers of the cluster on this machine (default: one per core)")
     validate.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                           help="seconds to wait for --scheduler to answer (default 10)")
+    validate.add_argument("--output", metavar="FILE",
+                          help="write the plan file again here, with the study's results "
+                               "(locoman report shows them)")
     names = ", ".join(f.name for f in dataclasses.fields(DispersionOptions))
     validate.add_argument("--magnitude", action="append", default=[], metavar="NAME=VALUE",
                           help=f"a dispersion magnitude other than its default ({names})")
@@ -96,6 +100,13 @@ def validate_command(args) -> int:
         code = NO_SERVER if study.code == ErrorCode.NOT_AVAILABLE else NO_PLAN
         return fail(study.message, code, "validate")
     print_study(study.value)
+    if args.output:
+        written, why = save_plan({**timeline.plan, STUDY_KEY: study_data(
+            study.value, magnitudes, args.seed)}, args.output)
+        if why:
+            print(f"locoman validate: {why}", file=sys.stderr)
+        if written:
+            print(f"wrote {written}")
     return PLANNED if report.valid and study.value.valid == study.value.samples else NO_PLAN
 
 
@@ -118,9 +129,26 @@ def print_study(result: StudyResult) -> None:
                   f"{violation.time:.2f} s: {violation.message}")
 
 
+def study_data(result: StudyResult, magnitudes: DispersionOptions, seed: int) -> dict:
+    """A study's results as a plan file keeps them (plain data)."""
+    return {"samples": result.samples, "valid": result.valid, "seed": seed,
+            "retried": result.retried, "magnitudes": dataclasses.asdict(magnitudes),
+            "by_violation": {VIOLATION_NAMES.get(code, str(code)): count
+                             for code, count in sorted(result.by_code.items())},
+            "worst": {name: {"ratio": float(ratio), "sample": index}
+                      for name, (ratio, index) in result.worst.items()},
+            "first_failing": result.first_failing}
+
+
 def _check(args) -> str:
     if not 0 <= args.dispersions <= MAX_DISPERSIONS:
         return f"--dispersions must be 0 to {MAX_DISPERSIONS}, not {args.dispersions}"
+    if args.output and not args.dispersions:
+        return "--output writes a study's results: give --dispersions N too"
+    if args.output:
+        problem = check_output(args.output, "--output")
+        if problem:
+            return problem
     if not args.connect_timeout > 0:
         return f"--connect-timeout must be > 0, not {args.connect_timeout}"
     if args.workers < 0:

@@ -156,6 +156,17 @@
                          viol.map(x => x.time)));
       } else box.append(el('p', {class: 'note'}, 'none'));
     }
+    const d = DATA.dispersions;
+    if (d) {
+      box.append(el('h3', {}, `Dispersion study: ${d.valid} of ${d.samples} valid ` +
+                              `(${fmt(100 * d.valid / Math.max(d.samples, 1), 1)} %), seed ${d.seed}`));
+      box.append(table(['magnitude', 'value'], Object.entries(d.magnitudes || {})));
+      box.append(table(['worst', 'ratio of its limit', 'sample'],
+                       Object.entries(d.worst || {}).map(([k, x]) => [k, fmt(x.ratio, 4), x.sample])));
+      box.append(table(['violation', 'samples'], Object.entries(d.by_violation || {})));
+      box.append(el('p', {}, `first failing sample: ${d.first_failing < 0 ? 'none' : d.first_failing}` +
+                             `; samples run again: ${d.retried}`));
+    }
     const steps = s.steps || [];
     box.append(el('h3', {}, `Steps (${steps.length}, click one to see it)`));
     box.append(table(['#', 'kind', 'phase', 'contact', 'start [s]', 'end [s]', 'grounded', 'moving', 'from', 'to',
