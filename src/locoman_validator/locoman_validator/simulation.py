@@ -103,6 +103,10 @@ class Simulation:
                     self.hand_over(stage, q, v, self.released_load(stage, q, released)
                                    + (self.taken_load(stage, previous, q) if taken else 0.0))
                 self.last, previous, carried = None, stage, set(world.carried)
+                if self.sensing is not None:
+                    # The controller that sends a latch command hands over in the same
+                    # period: its delay applies within a latch state, not across it.
+                    self.sensing.pending.clear()
                 q, v, ok = self.segment(stage, geometry, world, q, v, begin, boundary)
                 if self.should_stop is not None and self.should_stop():
                     return Outcome.failure(ErrorCode.CANCELED, "Validation was canceled.")

@@ -8,6 +8,7 @@ from validator_hand_plans import standing
 
 from locoman_common.state import ContactState, Grasp
 from locoman_validator.dispersion import DispersionOptions, PlantSample, inertial_links
+from locoman_validator.stepping import Sensing
 from locoman_validator.study import on_plant, run_study, verdict_of, with_sample
 
 
@@ -57,3 +58,16 @@ def test_a_study_in_this_process_repeats_sample_by_sample(scene, validator):
     canceled = run_study(validator, plan, options, 4, 11, on_progress=lambda v, d, n: seen.append(d),
                          should_stop=lambda: len(seen) >= 2)
     assert canceled.code.name == "CANCELED" and seen == [1, 2]
+
+
+def test_a_delay_of_two_samples_applies_each_torque_two_steps_late():
+    """Torques asked 1, 2, 3, 4 (one joint): applied 1, 1, 1, 2 (the first acts until the
+    delay has passed); the sensor adds noise of the sigma asked to what it reads."""
+    order = np.array([0])
+    sensing = Sensing(0.0, 2, np.random.default_rng(0))
+    applied = [float(sensing.act(np.array([t]), order, order)[0]) for t in (1.0, 2.0, 3.0, 4.0)]
+    assert applied == [1.0, 1.0, 1.0, 2.0]
+    assert np.array_equal(sensing.read(np.zeros(3)), np.zeros(3))
+    noisy = Sensing(1e-3, 0, np.random.default_rng(0))
+    readings = np.array([noisy.read(np.zeros(2)) for _ in range(5000)])
+    assert abs(readings.std() - 1e-3) < 5e-5 and abs(readings.mean()) < 5e-5
