@@ -37,7 +37,8 @@ class Request:
     def bound(self, message) -> float:
         """Seconds after which no answer is a hang: the request's own budget (or the node's
         default for 0) with a margin of 3x plus 20 s; for a validation 60 s plus 0.1 s per
-        second of plan (the validator simulates it at 1 kHz, about 50x faster than real time)."""
+        second of plan (the validator simulates it at 1 kHz, about 50x faster than real time),
+        for the nominal plant and for each dispersion asked."""
         if self.endpoint == "get_scene":
             return 20.0
         if self.endpoint == "validate_plan":
@@ -46,7 +47,8 @@ class Request:
             if len(points):
                 t = points[-1].time_from_start
                 last = t.sec + t.nanosec * 1e-9
-            return 60.0 + 0.1 * min(max(last, 0.0), 3600.0)
+            return 60.0 + 0.1 * min(max(last, 0.0), 3600.0) * (1 + min(message.dispersions,
+                                                                       10_000))
         budget = message.max_planning_time
         if budget == 0.0:
             budget = DEFAULT_BUDGET[self.endpoint]
