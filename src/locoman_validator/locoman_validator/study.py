@@ -208,32 +208,36 @@ def _on_cluster(client, validator: Validator, plan: PlanInput, options: Dispersi
     files, shared_plan = (client.submit(_kept, value, pure=False)
                           for value in (SceneFiles.of(validator.scene), plan))
     study = hashlib.sha256(f"{time.time_ns()}:{seed}:{count}".encode()).hexdigest()[:12]
-    futures = [client.submit(run_sample, files, validator.options, shared_plan, options, seed,
-                             k, key=f"locoman-sample-{study}-{k}", pure=False)
-               for k in range(count)]
-    pending = as_completed(futures, loop=client.loop)
-    finished: list = []
+    futures = {k: client.submit(run_sample, files, validator.options, shared_plan, options,
+                                seed, k, key=f"locoman-sample-{study}-{k}", pure=False)
+               for k in range(count)}
+    pending = as_completed(list(futures.values()), loop=client.loop)
+    finished: list[int] = []  # samples answered whose retry counts are not read yet
     try:
         while not pending.is_empty():
             if should_stop is not None and should_stop():
-                client.cancel(futures)
                 return Outcome.failure(ErrorCode.CANCELED, "The dispersion study was canceled.")
             for future in pending.next_batch(block=False) or []:
-                verdict = future.result()
+                try:
+                    verdict = future.result()
+                except Exception as error:  # a worker's exception, raised here by Dask
+                    return Outcome.failure(ErrorCode.INTERNAL_ERROR,
+                                           f"A dispersion sample failed on a worker: {error!r}")
                 if not verdict.ok:
-                    client.cancel(futures)
                     return verdict
                 result.add(verdict.value)
-                finished.append(future)
+                finished.append(verdict.value.index)
                 if on_progress is not None:
                     on_progress(verdict.value, result.samples, count)
             if len(finished) >= RELEASE_EVERY or (pending.is_empty() and finished):
-                result.retried += _retried(client, [f.key for f in finished])
+                result.retried += _retried(client, [futures[k].key for k in finished])
+                for k in finished:
+                    del futures[k]  # its result is reduced: let Dask forget it
                 finished.clear()
             if not pending.is_empty():
                 time.sleep(0.05)
     finally:
-        del futures
+        client.cancel([*futures.values(), files, shared_plan])
     return Outcome.success(result)
 
 
