@@ -119,7 +119,8 @@ def test_the_nodes_plan_and_check_in_the_latest_world_state(nodes, ros_node, sce
                                              GetScene.Request(), 10).value.world.revision == 1,
                         30), "the contact planner never got the world state"
 
-        # get_scene: the world, the module's new pose; the scene file's fields unchanged.
+        # get_scene: the world, the module's new pose and latch; the scene file's initial
+        # latches stay in latches.
         now = call_service(ros_node, GetScene, f"{NS}/get_scene", GetScene.Request(), 30).value
         pairs = {(latch.interface_a, latch.interface_b, latch.rotation_index) for latch in now.world.latches}
         assert (f"{MODULE}/bottom", "client/c2", 1) in pairs
@@ -127,9 +128,16 @@ def test_the_nodes_plan_and_check_in_the_latest_world_state(nodes, ros_node, sce
         got = now.object_poses[i].position
         new_pose = scene.object_pose(MODULE, moved.contact.object_latches[MODULE]).translation
         assert np.allclose([got.x, got.y, got.z], new_pose, atol=1e-9)
-        assert now.objects[i].latched_to == [
-            scene.object_latches[MODULE].support if n == scene.object_latches[MODULE].interface
-            else "" for n in now.objects[i].interfaces]
+        assert now.objects[i].latched_to == ["client/c2" if n == f"{MODULE}/bottom" else ""
+                                             for n in now.objects[i].interfaces]
+        supports = {s.id: s.latched_to for s in now.supports}
+        assert supports["client/c2"] == f"{MODULE}/bottom"
+        assert supports[scene.object_latches[MODULE].support] == ""
+        got = now.objects[i].pose.position
+        assert np.allclose([got.x, got.y, got.z], new_pose, atol=1e-9)
+        initially = {(latch.interface_a, latch.interface_b) for latch in now.latches}
+        assert (scene.object_latches[MODULE].interface,
+                scene.object_latches[MODULE].support) in initially
 
         # A validated goal for the moved module, from the world (no start): back to its
         # scene-file support. Checked in the scene file's world, its start would mismatch.

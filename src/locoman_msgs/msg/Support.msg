@@ -13,6 +13,6 @@ string si_type
 # Pose of the SI's mating frame in the scene's world frame (z out of the mating face).
 geometry_msgs/Pose pose
 
-# What is latched to the support in the scene's initial state: an object's SI, an end
-# effector, or "" when free.
+# What is latched to the support: an object's SI, an end effector, or "" when free. In
+# GetScene: now, as its world says (the scene file's initial state before a world state came).
 string latched_to

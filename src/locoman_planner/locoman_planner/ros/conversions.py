@@ -70,23 +70,31 @@ def initial_contact_state(scene: Scene) -> ContactState:
 
 def fill_scene_response(scene: Scene, response: GetScene.Response,
                         world: WorldState | None = None) -> GetScene.Response:
-    """The scene file's scene, robot and initial state, and the scene as it is now: ``world``
-    (the latest world state message, already checked by world_contact_from_msg; None = none
-    came, the scene file's initial state) and each object's pose in it."""
+    """The scene, the robot, and the scene as it is now: ``world`` (the latest world state
+    message, already checked by world_contact_from_msg; None = none came, the scene file's
+    initial state). Supports' and objects' latched_to and the objects' poses are the
+    world's; initial_state and latches keep the scene file's initial state."""
     robot = scene.robot
     response.robot, response.scene, response.frame_id = robot.name, scene.name, scene.frame_id
     response.gravity = Vector3(x=float(scene.gravity[0]), y=float(scene.gravity[1]),
                                z=float(scene.gravity[2]))
+    now = world_contact_from_msg(scene, world) if world is not None else None
+    if now is None or not now.ok:
+        world = world_state_msg(scene, CoreWorldState.initial(scene), Time())
+        now = Outcome.success(CoreContactState.initial(scene))
+    response.world = world
+    poses = object_poses_now(scene, now.value)
+    partner = {}  # each latched SI -> what it is latched to, in the world
+    for latch in world.latches:
+        partner[latch.interface_a], partner[latch.interface_b] = latch.interface_b, latch.interface_a
     response.supports = [
         Support(id=s.id, body=s.body, si_type=s.si_type, pose=pose_msg(s.pose),
-                latched_to=scene.occupant(s.id)) for s in scene.supports.values()]
-    response.objects = []
-    for obj in scene.objects.values():
-        latch = scene.object_latches[obj.id]
-        response.objects.append(SceneObject(
-            id=obj.id, mass=float(obj.mass), pose=pose_msg(scene.object_pose(obj.id)),
-            interfaces=list(obj.interfaces),
-            latched_to=[latch.support if i == latch.interface else "" for i in obj.interfaces]))
+                latched_to=partner.get(s.id, "")) for s in scene.supports.values()]
+    response.objects = [
+        SceneObject(id=obj.id, mass=float(obj.mass), pose=pose_msg(poses[obj.id]),
+                    interfaces=list(obj.interfaces),
+                    latched_to=[partner.get(i, "") for i in obj.interfaces])
+        for obj in scene.objects.values()]
     start = scene.initial
     response.latches = [Latch(interface_a=start.grounded_end_effector,
                               interface_b=start.base_support,
@@ -98,12 +106,6 @@ def fill_scene_response(scene: Scene, response: GetScene.Response,
     response.end_effector_interfaces = list(robot.end_effectors)  # an EE's SI has its id
     response.joints = list(robot.joint_names)
     response.initial_state = initial_contact_state(scene)
-    now = world_contact_from_msg(scene, world) if world is not None else None
-    if now is None or not now.ok:
-        world = world_state_msg(scene, CoreWorldState.initial(scene), Time())
-        now = Outcome.success(CoreContactState.initial(scene))
-    response.world = world
-    poses = object_poses_now(scene, now.value)
     response.object_poses = [pose_msg(poses[o]) for o in scene.objects]
     return response
 
