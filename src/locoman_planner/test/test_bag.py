@@ -441,3 +441,17 @@ def test_check_tree_refuses_two_parents_cycles_and_loose_frames():
                          ([("a", "world")], "root frame")):
         with pytest.raises(TreeError, match=words):
             check_tree("world", edges)
+
+
+@pytest.mark.parametrize("type_name, jazzy", [
+    ("tf2_msgs/msg/TFMessage",
+     "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"),
+    ("sensor_msgs/msg/JointState",
+     "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"),
+    ("trajectory_msgs/msg/JointTrajectory",
+     "RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e"),
+])
+def test_the_bags_type_hashes_are_jazzys(type_name, jazzy):
+    """The topic_type_hash the bag writes for each type is ROS 2 Jazzy's own (issue 25
+    quotes them from Jazzy): the vendored tf2_msgs/TFMessage's as well as the wheels'."""
+    assert bag_schemas.type_hash(type_name) == jazzy
