@@ -54,6 +54,13 @@ class DispersionOptions:
         if int(self.delay_max) != self.delay_max:
             raise ValueError(f"delay_max must be a whole number of samples, not {self.delay_max}")
 
+    @classmethod
+    def of(cls, values: dict[str, float]) -> DispersionOptions:
+        """The options with ``values`` (by name, as numbers: a request's or a command
+        line's) in place of the defaults; ValueError when one is not a magnitude's."""
+        return cls(**{name: (int(value) if name == "delay_max" and float(value).is_integer()
+                             else float(value)) for name, value in values.items()})
+
     @property
     def nominal(self) -> bool:
         """True when every magnitude is 0: each sample is the model itself."""

@@ -232,9 +232,7 @@ class ValidatorNode(LocomanNode):
                                    "magnitude_names and magnitude_values must pair names of "
                                    f"{', '.join(known)} with values, one each.")
         try:
-            return Outcome.success(DispersionOptions(**{
-                n: (int(v) if n == "delay_max" and float(v).is_integer() else float(v))
-                for n, v in zip(names, values)}))
+            return Outcome.success(DispersionOptions.of(dict(zip(names, values))))
         except ValueError as error:
             return Outcome.failure(ErrorCode.INVALID_GOAL, f"A dispersion magnitude: {error}.")
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import heapq
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,6 +148,36 @@ def base_candidates(scene: Scene, goal: TaskGoal, task: Task) -> list[Grounding]
     return queue
 
 
+def search_groundings(queue: list[Grounding], progress: Progress, gap: float,
+                      best_cost: Callable[[], float | None],
+                      cost: Callable[[Grounding, list[Grounding]], None],
+                      attempt: Callable[[Grounding], Outcome | None]) -> Outcome | None:
+    """The lazy best-first loop of eq. 2 over a heap of groundings: one whose bound is not
+    known yet is costed (``cost`` pushes it back with its bound, or drops it), one that is
+    is tried in full (``attempt``: None to go on, or the failure that stops the search).
+    It ends when nothing left can beat ``best_cost()`` (the best plan's, None: none yet) by
+    more than ``gap``, or the time to improve is over. The failure that ends it before any
+    plan was found (canceled, out of time), or None."""
+    while queue:
+        if best_cost() is not None and progress.done_improving():
+            break
+        if progress.should_stop():
+            return progress.stopped()
+        entry = heapq.heappop(queue)
+        best = best_cost()
+        if best is not None and entry.key >= best / (1.0 + gap):
+            break  # nothing left can beat the best plan found (by more than the gap)
+        if entry.bound is None:
+            cost(entry, queue)
+            continue
+        stopped = attempt(entry)
+        if stopped is not None:
+            if best_cost() is not None:
+                break
+            return stopped
+    return None
+
+
 class _Search:
     """The best-first search of one loco-manipulation over its groundings, and what it has
     learnt: the feasible groundings of each base, those tried, the walks' planned steps
@@ -165,24 +196,10 @@ class _Search:
         self.graph = SearchGraph() if goal.include_graph else None  # shared by every walk
 
     def run(self, queue: list[Grounding]) -> Outcome[TaskResult]:
-        progress, gap = self.progress, self.services.options.optimality_gap
-        while queue:
-            if self.best is not None and progress.done_improving():
-                break
-            if progress.should_stop():
-                return progress.stopped()
-            entry = heapq.heappop(queue)
-            if self.best is not None and entry.key >= self.best.cost / (1.0 + gap):
-                break  # nothing left can beat the best plan found (by more than the gap)
-            if entry.bound is None:
-                self.cost(entry, queue)
-                continue
-            stopped = self.attempt(entry)
-            if stopped is not None:
-                if self.best is not None:
-                    break
-                return stopped
-        return self.answer()
+        stopped = search_groundings(
+            queue, self.progress, self.services.options.optimality_gap,
+            lambda: None if self.best is None else self.best.cost, self.cost, self.attempt)
+        return stopped if stopped is not None else self.answer()
 
     def cost(self, entry: Grounding, queue: list[Grounding]) -> None:
         """Cost the grounding's manipulation (IK at grasp and place); back into the queue

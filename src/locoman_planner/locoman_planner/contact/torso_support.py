@@ -30,7 +30,7 @@ from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.spatial import ROTATION_INDICES
 from locoman_common.state import ContactState
 from locoman_planner.contact.goal import TaskGoal, TaskResult
-from locoman_planner.contact.loco_manipulation import Grounding
+from locoman_planner.contact.loco_manipulation import Grounding, search_groundings
 from locoman_planner.contact.locomotion import LocomotionResult, WalkStep
 from locoman_planner.contact.plan import LOCOMOTION, TaskPlan
 from locoman_planner.contact.progress import Progress
@@ -114,24 +114,10 @@ class _Search:
         self.best: tuple[float, Outcome[TaskResult]] | None = None
 
     def run(self, queue: list[Grounding]) -> Outcome[TaskResult]:
-        progress, gap = self.progress, self.services.options.optimality_gap
-        while queue:
-            if self.best is not None and progress.done_improving():
-                break
-            if progress.should_stop():
-                return progress.stopped()
-            entry = heapq.heappop(queue)
-            if self.best is not None and entry.key >= self.best[0] / (1.0 + gap):
-                break  # nothing left can beat the best plan found (by more than the gap)
-            if entry.bound is None:
-                self.cost(entry, queue)
-                continue
-            stopped = self.attempt(entry)
-            if stopped is not None:
-                if self.best is not None:
-                    break
-                return stopped
-        return self.answer()
+        stopped = search_groundings(
+            queue, self.progress, self.services.options.optimality_gap,
+            lambda: None if self.best is None else self.best[0], self.cost, self.attempt)
+        return stopped if stopped is not None else self.answer()
 
     def standing(self, entry: Grounding) -> ContactState:
         """The start as if the torso stood as ``entry`` says, the robot at home."""

@@ -159,17 +159,17 @@ def _check(args) -> str:
 def _magnitudes(pairs: list[str]) -> DispersionOptions | str:
     """The study's magnitudes from NAME=VALUE pairs, or why not."""
     values = {}
-    names = {f.name: f.type for f in dataclasses.fields(DispersionOptions)}
+    names = [f.name for f in dataclasses.fields(DispersionOptions)]
     for pair in pairs:
         name, _, text = pair.partition("=")
         if name not in names or not text:
             return f"--magnitude {pair}: give NAME=VALUE, NAME one of {', '.join(names)}"
         try:
-            values[name] = int(text) if name == "delay_max" else float(text)
+            values[name] = float(text)
         except ValueError:
             return f"--magnitude {pair}: {text} is not a number"
     try:
-        return DispersionOptions(**values)
+        return DispersionOptions.of(values)
     except ValueError as error:
         return f"--magnitude: {error}"
 
