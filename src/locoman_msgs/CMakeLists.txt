@@ -27,6 +27,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ValidatePlan.srv"
   "srv/GetScene.srv"
   "srv/SetWorldState.srv"
+  "srv/CommandLatch.srv"
   "action/PlanTask.action"
   "action/ExecutePlan.action"
   DEPENDENCIES builtin_interfaces geometry_msgs sensor_msgs trajectory_msgs action_msgs

@@ -24,6 +24,8 @@ setup(
             "path_planner = locoman_planner.ros.path_planner_node:main",
             "executor = locoman_planner.ros.executor_node:main",
             "locoman = locoman_planner.ros.cli:main",
+            "mock_controller = locoman_planner.ros.mock_robot:controller_main",
+            "mock_si_driver = locoman_planner.ros.mock_robot:si_driver_main",
         ],
     },
 )

@@ -35,6 +35,8 @@ class ErrorCode(IntEnum):
     TARGET_IN_COLLISION = 17
     NOT_AVAILABLE = 18
     INTERNAL_ERROR = 19
+    CONTROLLER_FAILED = 20
+    LATCH_FAILED = 21
 
 
 def code_name(code: int) -> str:

@@ -31,28 +31,72 @@ def call_service(node: Node, srv_type, name: str, request, timeout: float,
     response."""
     client = node.create_client(srv_type, name)
     try:
-        if not client.wait_for_service(timeout_sec=timeout):
-            return Outcome.failure(ErrorCode.NOT_AVAILABLE,
-                                   f"No service {name} within {timeout:g} s; are the nodes running "
-                                   "(scripts/launch.sh) on this ROS_DOMAIN_ID?")
-        # As for goals (see send_goal), a request sent right after discovery can be lost:
-        # our services are pure (the same request, the same answer), so it is sent again
-        # while nothing has come back; the first answer wins.
-        answer_timeout = timeout if answer_timeout is None else answer_timeout
-        deadline = time.monotonic() + answer_timeout
-        futures, last_sent = [], 0.0
-        while time.monotonic() < deadline:
-            if not futures or time.monotonic() - last_sent > max(5.0, answer_timeout / 4):
-                futures.append(client.call_async(request))
-                last_sent = time.monotonic()
-            rclpy.spin_once(node, timeout_sec=0.05)
-            done = [f for f in futures if f.done()]
-            if done:
-                return Outcome.success(done[0].result())
-        return Outcome.failure(ErrorCode.TIMED_OUT,
-                               f"{name} did not answer within {answer_timeout:g} s.")
+        call = ServiceCall(node, client, name, request)
+        found = call.start(timeout)
+        if not found.ok:
+            return found
+        return call.wait(timeout if answer_timeout is None else answer_timeout)
     finally:
         node.destroy_client(client)
+
+
+class ServiceCall:
+    """One request to a service, sent again while nothing has come back.
+
+    As for goals (see send_goal), a request sent right after discovery can be lost: our
+    services are pure (the same request, the same answer), so it is sent again every
+    ``max(5 s, a quarter of the wait)``; the first answer wins.
+    """
+
+    def __init__(self, node: Node, client, name: str, request) -> None:
+        self.node, self.client, self.name, self.request = node, client, name, request
+        self.futures: list = []
+        self.last_sent = 0.0
+
+    def start(self, timeout: float) -> Outcome:
+        """Wait at most ``timeout`` s for the service, then send the request."""
+        if not self.client.wait_for_service(timeout_sec=timeout):
+            return Outcome.failure(ErrorCode.NOT_AVAILABLE,
+                                   f"No service {self.name} within {timeout:g} s; are the "
+                                   "nodes running (scripts/launch.sh) on this ROS_DOMAIN_ID?")
+        self._send()
+        return Outcome.success(None)
+
+    def answer(self):
+        """The first answer, or None."""
+        return next((f.result() for f in self.futures if f.done()), None)
+
+    def wait(self, timeout: float, resend_every: float | None = None,
+             max_sends: int | None = None, gone_after: float = GONE_AFTER) -> Outcome:
+        """Spin until an answer comes (its Outcome's value), ``timeout`` s pass, or the
+        service has been gone from the ROS graph for ``gone_after`` s. The request is sent
+        again every ``resend_every`` s (default: the longer of 5 s and a quarter of the
+        wait), ``max_sends`` times in all at most."""
+        resend_every = max(5.0, timeout / 4) if resend_every is None else resend_every
+        now = time.monotonic()
+        deadline, last_seen = now + timeout, now
+        while self.answer() is None and now < deadline:
+            if self.client.service_is_ready():
+                last_seen = now
+            elif now - last_seen > gone_after:
+                return Outcome.failure(ErrorCode.NOT_AVAILABLE,
+                                       f"{self.name} went away before it answered (gone from "
+                                       f"the ROS graph for {gone_after:g} s); restart the "
+                                       "nodes and ask again.")
+            if now - self.last_sent > resend_every and (max_sends is None
+                                                        or len(self.futures) < max_sends):
+                self._send()
+            rclpy.spin_once(self.node, timeout_sec=0.05)
+            now = time.monotonic()
+        answer = self.answer()
+        if answer is None:
+            return Outcome.failure(ErrorCode.TIMED_OUT,
+                                   f"{self.name} did not answer within {timeout:g} s.")
+        return Outcome.success(answer)
+
+    def _send(self) -> None:
+        self.futures.append(self.client.call_async(self.request))
+        self.last_sent = time.monotonic()
 
 
 def call_action(node: Node, action_type, name: str, goal, timeout: float,
@@ -82,15 +126,16 @@ def call_action(node: Node, action_type, name: str, goal, timeout: float,
 
 
 def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout: float,
-                    gone_after: float = GONE_AFTER, cancel_when=None) -> Outcome:
+                    gone_after: float = GONE_AFTER, cancel_when=None,
+                    cancel_on_timeout: bool = True) -> Outcome:
     """Spin until an accepted goal's result comes, the server is gone, or ``timeout`` (s).
 
     The Outcome's value is the GetResult response. A server that has been missing from the
     ROS graph for ``gone_after`` s is gone (NOT_AVAILABLE): its goal will never end. DDS
     notices a killed process only when its lease runs out (5 s for locoman's nodes, see
     ros/runtime.py; 20 s with Fast DDS's defaults), so that case ends about ``gone_after`` s
-    after that. On TIMED_OUT the goal is canceled
-    (waiting at most 2 s for the server to agree). When ``cancel_when()`` becomes true the
+    after that. On TIMED_OUT the goal is canceled (waiting at most 2 s for the server to
+    agree) unless ``cancel_on_timeout`` is false. When ``cancel_when()`` becomes true the
     goal is canceled and its result (CANCELED, or whatever it ended with) awaited as usual.
     """
     deadline = time.monotonic() + timeout
@@ -108,6 +153,9 @@ def wait_for_result(node: Node, client: ActionClient, handle, name: str, timeout
                                    f"from the ROS graph for {gone_after:g} s); restart the "
                                    "nodes and send the goal again.")
         if now > deadline:
+            if not cancel_on_timeout:
+                return Outcome.failure(ErrorCode.TIMED_OUT,
+                                       f"{name} returned no result within {timeout:g} s.")
             cancel = handle.cancel_goal_async()
             rclpy.spin_until_future_complete(node, cancel, timeout_sec=2.0)
             return Outcome.failure(ErrorCode.TIMED_OUT,

@@ -19,12 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-import rclpy
-from locoman_msgs.action import ExecutePlan, PlanTask
+from locoman_msgs.action import PlanTask
 from locoman_msgs.msg import WorldState
-from locoman_msgs.srv import GetScene, SetWorldState
-from rclpy.action import ActionClient
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_common.config import ConfigError
 from locoman_common.errors import ErrorCode
@@ -42,8 +38,8 @@ from locoman_planner.execution.campaign import (
     resume_point,
     summary_table,
 )
-from locoman_planner.ros.calls import call_service, send_goal, wait_for_result
 from locoman_planner.ros.campaign_progress import ProgressBars, record_line
+from locoman_planner.ros.client import LocomanClient, LocomanError, Refused, TimedOut
 from locoman_planner.ros.exit_codes import (
     BAD_INPUT,
     INTERRUPTED,
@@ -165,7 +161,7 @@ class _Runner:
                  records: list[TaskRecord]) -> None:
         self.node, self.args, self.campaign, self.goals = node, args, campaign, goals
         self.log, self.records = log, records
-        self.namespace = args.namespace.rstrip("/")
+        self.client = LocomanClient(node, args.namespace, args.timeout)
         self.bars = ProgressBars(len(campaign.tasks))
         self.world = None  # the latest WorldState message from the executor
         self.plan = None  # the plan of the task being run
@@ -177,39 +173,25 @@ class _Runner:
         """("", 0) when the nodes plan in the campaign's scene and the world is where the
         log's last completed task left it (restored when the executor started afresh);
         else (why, exit code)."""
-        scene = call_service(self.node, GetScene, f"{self.namespace}/get_scene",
-                             GetScene.Request(), self.args.timeout)
-        if not scene.ok:
-            return scene.message, NO_SERVER
-        planned_in = scene.value.scene
+        try:
+            planned_in = self.client.get_scene().scene
+        except LocomanError as error:
+            return error.message, NO_SERVER
         if self.campaign.scene and planned_in != self.campaign.scene:
             return (f"the nodes plan in scene {planned_in!r}; campaign {self.campaign.name!r} "
                     f"is for {self.campaign.scene!r}: start them on its scene file (scripts/"
                     f"launch.sh -p scene_file:=config/scenes/{self.campaign.scene}.yaml)",
                     BAD_INPUT)
-        self.node.create_subscription(
-            WorldState, f"{self.namespace}/world_state", self._on_world,
-            QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        if any(t.execute for t in self.campaign.tasks[first:]):
-            if not self._wait_for_world():
-                return (f"no world state on {self.namespace}/world_state within "
-                        f"{self.args.timeout:g} s: is the executor running (scripts/launch.sh "
-                        "starts it)?", NO_SERVER)
         logged = last_world(self.records)
+        if not any(t.execute for t in self.campaign.tasks[first:]) and logged is None:
+            return "", 0
+        try:
+            self.world = self.client.world_state()
+        except LocomanError as error:
+            return error.message, NO_SERVER
         if logged is None:
             return "", 0
         return self._check_world(logged, first)
-
-    def _on_world(self, message) -> None:
-        self.world = message
-
-    def _wait_for_world(self, newer_than: int = -1) -> bool:
-        deadline = time.monotonic() + self.args.timeout
-        while time.monotonic() < deadline:
-            if self.world is not None and int(self.world.revision) > newer_than:
-                return True
-            rclpy.spin_once(self.node, timeout_sec=0.05)
-        return False
 
     def _check_world(self, logged: dict, first: int) -> tuple[str, int]:
         expected = WorldState()
@@ -226,14 +208,12 @@ class _Runner:
                     "Something moved the robot or an object since; set the world state as "
                     "it is (locoman world --set) and resume, or start a new log.", BAD_INPUT)
         # A fresh executor (revision 0) has the scene file's world: the log's is restored.
-        answer = call_service(self.node, SetWorldState, f"{self.namespace}/set_world_state",
-                              SetWorldState.Request(world=expected), self.args.timeout)
-        if not answer.ok:
-            return f"cannot restore the logged world state: {answer.message}", NO_SERVER
-        if answer.value.error_code != ErrorCode.SUCCESS:
-            return (f"the executor refused the logged world state: "
-                    f"{answer.value.error_message}", BAD_INPUT)
-        self.world = answer.value.world
+        try:
+            self.world = self.client.set_world_state(expected)
+        except Refused as error:
+            return f"the executor refused the logged world state: {error.message}", BAD_INPUT
+        except LocomanError as error:
+            return f"cannot restore the logged world state: {error.message}", NO_SERVER
         self.bars.say("locoman campaign: the executor had started afresh; the world state "
                       "the log's last motion left is restored")
         return "", 0
@@ -293,35 +273,20 @@ class _Runner:
         return record
 
     def _plan(self, index: int, record: TaskRecord, stop: _Stop, show) -> bool:
-        goal = self.goals[index]
-        name = f"{self.namespace}/plan_task"
-        client = ActionClient(self.node, PlanTask, name)
         show("planning")
-
-        def on_feedback(message) -> None:
-            f = message.feedback
-            show(f"{f.stage} ({f.elapsed:.1f} s)")
-
+        planning = None
         try:
-            if not client.wait_for_server(timeout_sec=self.args.timeout):
-                return self._failed(record, ErrorCode.NOT_AVAILABLE,
-                                    f"no action server {name}; start the nodes")
-            handle = send_goal(self.node, client, goal, on_feedback, self.args.timeout)
-            if handle is None or not handle.accepted:
-                return self._failed(record, ErrorCode.NOT_AVAILABLE,
-                                    f"{name} did not accept the goal (busy with another?)")
-            try:
-                outcome = wait_for_result(self.node, client, handle, name, float("inf"),
-                                          cancel_when=lambda: stop.requested)
-            except KeyboardInterrupt as interrupt:
-                self._interrupt(interrupt)
-                outcome = wait_for_result(self.node, client, handle, name, 10.0,
-                                          cancel_when=lambda: True)
-        finally:
-            client.destroy()
-        if not outcome.ok:
-            return self._failed(record, outcome.code, outcome.message)
-        result = outcome.value.result
+            planning = self.client.plan_task(
+                self.goals[index], lambda f: show(f"{f.stage} ({f.elapsed:.1f} s)"))
+            result = planning.result(cancel_when=lambda: stop.requested)
+        except KeyboardInterrupt as interrupt:
+            self._interrupt(interrupt)
+            result = planning.cancel(10.0) if planning is not None else None
+            if result is None:
+                return self._failed(record, ErrorCode.TIMED_OUT,
+                                    f"{planning.name} did not end the canceled goal in 10 s")
+        except LocomanError as error:
+            return self._failed(record, error.code, error.message)
         record.planning_time = float(result.planning_time)
         record.validation_time = float(result.validation_time)
         if result.error_code == ErrorCode.CANCELED and (stop.requested or self.interrupted):
@@ -335,7 +300,7 @@ class _Runner:
         record.motion_time = seconds(plan.trajectory.points[-1].time_from_start)
         record.max_torque_ratio = float(plan.max_torque_ratio)
         record.max_wrench_ratio = float(plan.max_wrench_ratio)
-        record.validated = bool(goal.validate)
+        record.validated = bool(self.goals[index].validate)
         self.plan = plan
         if self.args.plans:
             self._write_plan(index, record)
@@ -354,57 +319,43 @@ class _Runner:
     def _execute(self, index: int, record: TaskRecord, show) -> None:
         task = self.campaign.tasks[index]
         scale = self.args.time_scale if self.args.time_scale is not None else task.time_scale
-        name = f"{self.namespace}/execute_plan"
-        client = ActionClient(self.node, ExecutePlan, name)
         duration = max(record.motion_time, 1e-9)
         show(f"executing ({record.motion_time:.1f} s of motion, time scale {scale:g})", 0.0)
 
-        def on_feedback(message) -> None:
-            f = message.feedback
+        def on_feedback(f) -> None:
             show(f"executing {f.plan_time:5.1f}/{duration:.1f} s, step "
                  f"{f.step_index + 1}/{record.steps}", f.plan_time / duration)
 
-        began = time.monotonic()
+        began, execution = time.monotonic(), None
         try:
-            if not client.wait_for_server(timeout_sec=self.args.timeout):
-                self._failed(record, ErrorCode.NOT_AVAILABLE,
-                             f"no action server {name}; start the executor")
-                return
-            handle = send_goal(self.node, client,
-                               ExecutePlan.Goal(plan=self.plan, time_scale=scale,
-                                                simulate=task.simulate),
-                               on_feedback, self.args.timeout)
-            if handle is None or not handle.accepted:
-                self._failed(record, ErrorCode.NOT_AVAILABLE,
-                             f"{name} did not accept the plan (executing another?)")
-                return
+            execution = self.client.execute_plan(self.plan, scale, task.simulate, on_feedback)
             try:
-                outcome = wait_for_result(self.node, client, handle, name, float("inf"))
+                result = execution.result()
             except KeyboardInterrupt as interrupt:
                 # Stop the robot now, along its path; the world state says where it rests.
                 self._interrupt(interrupt)
                 self.bars.say("locoman campaign: stopping the robot")
-                outcome = wait_for_result(self.node, client, handle, name, 60.0,
-                                          cancel_when=lambda: True)
-        finally:
-            client.destroy()
+                result = execution.cancel(60.0)
+                if result is None:
+                    raise TimedOut(ErrorCode.TIMED_OUT, "the executor did not stop the robot "
+                                   "within 60 s") from None
+        except LocomanError as error:
+            record.execution_time = time.monotonic() - began
+            self._failed(record, error.code, "the executor went away during the motion"
+                         if error.code == ErrorCode.NOT_AVAILABLE and execution is not None
+                         else f"the executor: {error.message}")
+            return
         record.execution_time = time.monotonic() - began
-        self._executed(record, outcome)
-        if self.interrupted and outcome.ok and not outcome.value.result.completed:
+        self._executed(record, result)
+        if self.interrupted and not result.completed:
             record.outcome = STOPPED
-            record.message = (f"the robot was stopped at {outcome.value.result.plan_time:.2f} "
+            record.message = (f"the robot was stopped at {result.plan_time:.2f} "
                               f"s of {duration:.2f} s")
 
     def _interrupt(self, interrupt: KeyboardInterrupt) -> None:
         self.interrupted = interrupted_code(interrupt)
 
-    def _executed(self, record: TaskRecord, outcome) -> None:
-        if not outcome.ok:
-            self._failed(record, outcome.code,
-                         f"the executor: {outcome.message}" if outcome.code !=
-                         ErrorCode.NOT_AVAILABLE else "the executor went away during the motion")
-            return
-        result = outcome.value.result
+    def _executed(self, record: TaskRecord, result) -> None:
         record.executed = True
         record.max_tracking_error = float(result.max_tracking_error)
         record.world = to_data(result.world)

@@ -11,11 +11,15 @@
                         (config/campaigns/); --resume continues an interrupted one
     locoman world [--set FILE]  print the executor's world state (YAML), or set it
     locoman validate PLAN [--dispersions N]   a plan file's verdict offline, and how often
-                        it holds on N dispersed plants (on a Dask cluster: --scheduler ADDR)
+                        it holds on N dispersed plants (on a Dask cluster: --scheduler ADDR);
+                        --node: the validator node's verdict
+    locoman execute PLAN [--time-scale S]   execute a plan file on the executor; Ctrl-C
+                        stops the robot along its path
     locoman batch GOAL... [--seeds N]   plan goal files on a Dask cluster (no nodes needed)
 
-"scene", "report", "export", "validate" and "batch" work offline ("report --validate" asks
-the validator node); "status", "plan", "campaign" and "world" talk to the nodes over ROS 2.
+"scene", "report", "export", "validate" and "batch" work offline ("report --validate" and
+"validate --node" ask the validator node); "status", "plan", "execute", "campaign" and
+"world" talk to the nodes over ROS 2.
 
 Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2 program.
 """
@@ -36,6 +40,7 @@ from locoman_common.ros.runtime import DEFAULT_NAMESPACE
 from locoman_planner.ros import (
     batch_command,
     campaign_command,
+    execute_command,
     plan_command,
     report_command,
     scene_command,
@@ -82,7 +87,7 @@ def _main(argv: list[str]) -> int:
         return scene_command.scene_command(args)
     if args.command == "export":
         return report_command.export_command(args)
-    if args.command == "validate":
+    if args.command == "validate" and not args.node:
         return validate_command.validate_command(args)
     if args.command == "batch":
         return batch_command.batch_command(args)
@@ -107,6 +112,10 @@ def _main(argv: list[str]) -> int:
             return report_command.report_command(args, node_factory=lambda: node)
         if args.command == "world":
             return world_command.world_command(node, args)
+        if args.command == "validate":
+            return validate_command.validate_command(args, node)
+        if args.command == "execute":
+            return execute_command.execute_command(node, args)
         return BAD_INPUT
     except KeyboardInterrupt as stop:
         return interrupted_code(stop)
@@ -138,7 +147,8 @@ def _parser() -> argparse.ArgumentParser:
     report_command.add_parsers(commands, connection)
     campaign_command.add_parser(commands, connection)
     world_command.add_parser(commands, connection)
-    validate_command.add_parser(commands)
+    validate_command.add_parser(commands, connection)
+    execute_command.add_parser(commands, connection)
     batch_command.add_parser(commands)
     return parser
 

@@ -43,7 +43,12 @@ from visualization_msgs.msg import MarkerArray
 from locoman_common.config import read_text
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.durations import duration_msg
-from locoman_common.ros.parameters import declare_float, declare_string, load_scene_parameter
+from locoman_common.ros.parameters import (
+    ConfigurationError,
+    declare_float,
+    declare_string,
+    load_scene_parameter,
+)
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 from locoman_planner.execution.player import PlayOptions, play
 from locoman_planner.execution.simulated import Tracking, simulated_plan
@@ -52,6 +57,7 @@ from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.execution.world_check import checked_world, same_world
 from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
+from locoman_planner.ros.controller_robot import ControllerOptions, ControllerRobot
 from locoman_planner.ros.conversions import (
     marker_array_msg,
     motion_from_msg,
@@ -66,6 +72,7 @@ from tf2_msgs.msg import TFMessage
 FEEDBACK_PERIOD = 0.1  # s of wall time between feedback messages
 VALIDATOR_DISCOVERY = 5.0  # s to wait for the validator's service to appear
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+ROBOT_INTERFACES = ("simulated", "follow_joint_trajectory")
 
 
 class SimulatedRobot:
@@ -133,6 +140,16 @@ class ExecutorNode(LocomanNode):
             self, "validator_timeout", 120.0,
             "Longest wait (s) for the validator to simulate a plan of a goal with simulate.",
             1.0, 3600.0)
+        self.robot_interface = declare_string(
+            self, "robot_interface", "simulated",
+            "simulated: the executor plays plans on a simulated robot. follow_joint_trajectory: "
+            "it sends each motion segment between latch commands to controller_action "
+            "(ros2_control's joint_trajectory_controller) and each latch command to "
+            "si_driver_service (docs/ros2_control.md).")
+        if self.robot_interface not in ROBOT_INTERFACES:
+            raise ConfigurationError(f"{self.get_fully_qualified_name()}: parameter "
+                                     f"robot_interface must be one of {ROBOT_INTERFACES}, not "
+                                     f"{self.robot_interface!r}")
         self.world = CoreWorldState.initial(self.scene)
         self.view = WorldView(self.scene)
         self._paths = None  # the planner's start check, built at the first set_world_state
@@ -145,6 +162,15 @@ class ExecutorNode(LocomanNode):
         self.markers = self.create_publisher(MarkerArray, "scene_markers", LATCHED)
         self.robot_description = self.create_publisher(String, "/robot_description", LATCHED)
         self._validator = self.create_client(ValidatePlan, validator, callback_group=group)
+        self._controller = None
+        if self.robot_interface == "follow_joint_trajectory":
+            self._controller = ControllerRobot(
+                self, declare_string(self, "controller_action",
+                                     "/joint_trajectory_controller/follow_joint_trajectory",
+                                     "The robot's FollowJointTrajectory action."),
+                declare_string(self, "si_driver_service", "/si_driver/command_latch",
+                               "The SI driver's CommandLatch service."),
+                self.scene.robot.joint_names, controller_options(self), group)
         self._busy = threading.Lock()
         self._action = ActionServer(
             self, ExecutePlan, "execute_plan", execute_callback=self._execute,
@@ -267,6 +293,13 @@ class ExecutorNode(LocomanNode):
                                   self.world.contact.object_latches)
         if not plan.ok:
             return plan
+        if self._controller is not None:
+            if handle.request.simulate:
+                return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                       "simulate is for the simulated robot; this executor "
+                                       "drives a real one (robot_interface "
+                                       "follow_joint_trajectory).")
+            return self._drive(handle, plan.value, scale, result)
         reference = plan.value.trajectory
         names = list(self.scene.robot.joint_names)
         tracking = Tracking(reference, names)
@@ -316,6 +349,41 @@ class ExecutorNode(LocomanNode):
         result.max_tracking_error, result.tracking_joint = tracking.error, tracking.joint
         return played
 
+    def _drive(self, handle, plan, scale: float, result: ExecutePlan.Result) -> Outcome:
+        """Execute through the robot's controller and SI driver; the world state is what
+        they report, whatever the outcome."""
+        difference = self.world.difference(plan.start, latched=plan.start_latched)
+        if difference:
+            return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan does not start where "
+                                                           f"the robot is: {difference}")
+        began, last = time.time_ns(), [0.0]
+        steps = [(s.start_time, s.grounded_end_effector) for s in plan.steps]
+        played = PlayedContact(self.scene, self.world, steps)
+        tracking = Tracking(plan.trajectory, list(self.scene.robot.joint_names))
+
+        def on_progress(tau: float, q: np.ndarray, latches_done: list) -> None:
+            tracking.add(tau, q)
+            now = time.monotonic()
+            if now - last[0] >= FEEDBACK_PERIOD:
+                last[0] = now
+                played.events = latches_done
+                self.publish_view(played.at(tau), q, self.stamp(time.time()), markers=False)
+                index = sum(1 for s in plan.steps if s.start_time <= tau) - 1
+                handle.publish_feedback(ExecutePlan.Feedback(
+                    plan_time=tau, step_index=max(0, index),
+                    latch_commands_sent=sum(1 for e in plan.latches if e.time <= tau)))
+
+        outcome, executed = self._controller.execute(
+            self.scene, self.world, plan, handle.request.plan, scale,
+            lambda: handle.is_cancel_requested or self.stopping.is_set(), on_progress)
+        if executed.world is not None:
+            self.world = executed.world
+            self._publish_world()
+        result.completed, result.plan_time = executed.completed, executed.plan_time
+        result.started = self.stamp_ns(began)
+        result.max_tracking_error, result.tracking_joint = tracking.error, tracking.joint
+        return outcome
+
     def _simulate(self, handle, plan) -> Outcome:
         """The plan with the validator's simulated motion as its trajectory. Called from the
         action's thread, it waits on the answer without spinning (the executor's other
@@ -363,6 +431,26 @@ class ExecutorNode(LocomanNode):
         if not motion.ok:
             return motion
         return simulated_plan(plan, *motion.value)
+
+
+def controller_options(node) -> ControllerOptions:
+    """The follow_joint_trajectory backend's options, from the node's parameters."""
+    return ControllerOptions(
+        path_tolerance=declare_float(node, "controller_path_tolerance", 0.05,
+                                     "Path tolerance (rad, every joint) of each segment's "
+                                     "goal; 0: the controller's own.", 0.0, 10.0),
+        goal_tolerance=declare_float(node, "controller_goal_tolerance", 0.01,
+                                     "Goal tolerance (rad, every joint) at each segment's "
+                                     "end; 0: the controller's own.", 0.0, 10.0),
+        goal_time_tolerance=declare_float(node, "controller_goal_time_tolerance", 1.0,
+                                          "Time (s) past a segment's end to reach its goal "
+                                          "tolerance.", 0.0, 60.0),
+        found_within=declare_float(node, "controller_timeout", 5.0,
+                                   "Longest wait (s) for the controller and the SI driver to "
+                                   "be found and to accept a goal.", 0.1, 600.0),
+        latch_within=declare_float(node, "latch_timeout", 30.0,
+                                   "Longest wait (s) for the SI driver's answer to a latch "
+                                   "command.", 0.1, 600.0))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -5,21 +5,18 @@ locomotion graph (--graph). Ctrl-C or SIGTERM cancels the goal."""
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
 
-import rclpy
 import yaml
 from locoman_msgs.action import PlanTask
-from rclpy.action import ActionClient
 from rclpy.node import Node
 
 from locoman_common.config import read_text, yaml_problem
 from locoman_common.errors import ErrorCode, code_name
 from locoman_planner.ros.arguments import BUDGET, COUNT, MARGIN, SEED, UINT32_MAX, WAIT
-from locoman_planner.ros.calls import send_goal, wait_for_result
+from locoman_planner.ros.client import GoalHandle, LocomanClient, LocomanError, TimedOut
 from locoman_planner.ros.exit_codes import (
     BAD_INPUT,
     EXIT_CODES,
@@ -98,16 +95,11 @@ def plan_command(node: Node, args: argparse.Namespace) -> int:
         goal = build_goal(args)
     except ValueError as error:  # FieldError included
         return fail(str(error), BAD_INPUT)
-    name = f"{args.namespace.rstrip('/')}/plan_task"
-    client = ActionClient(node, PlanTask, name)
-    if not client.wait_for_server(timeout_sec=args.timeout):
-        return fail(f"no action server {name} within {args.timeout:g} s; are the nodes "
-                    "running (scripts/launch.sh) on this ROS_DOMAIN_ID?", NO_SERVER)
+    client = LocomanClient(node, args.namespace, args.timeout)
     live = sys.stderr.isatty()
     last = [0.0]
 
-    def on_feedback(message) -> None:
-        f = message.feedback
+    def on_feedback(f) -> None:
         text = (f"{f.stage:24} nodes {f.nodes_expanded:4}  candidates {f.candidates_evaluated:4}"
                 f"  best cost {f.best_cost:7.3f}  elapsed {f.elapsed:6.1f} s")
         if live:
@@ -117,30 +109,23 @@ def plan_command(node: Node, args: argparse.Namespace) -> int:
             print(text, file=sys.stderr, flush=True)
 
     began = time.monotonic()
-    handle = None
+    planning = None
     try:
-        handle = send_goal(node, client, goal, on_feedback, args.timeout)
-        if handle is None:
-            return fail(f"{name} neither accepted nor rejected the goal within "
-                        f"{args.timeout:g} s; is the node overloaded or stuck?", NO_SERVER)
-        if not handle.accepted:
-            return fail(f"{name} is busy: it rejected the goal because it plans one goal at "
-                        "a time; send it again when the running goal is done", NO_SERVER)
-        result_timeout = args.result_timeout if args.result_timeout is not None else math.inf
-        outcome = wait_for_result(node, client, handle, name, result_timeout)
+        planning = client.plan_task(goal, on_feedback)
+        result = planning.result(args.result_timeout)
+    except TimedOut:
+        planning.cancel()
+        print(f"TIMED_OUT: no result within --result-timeout {args.result_timeout:g} s; "
+              "the goal was canceled")
+        return NO_PLAN
+    except LocomanError as error:
+        return fail(error.message, NO_SERVER)
     except KeyboardInterrupt as stop:
-        if handle is not None and handle.accepted:
-            _cancel(node, client, handle, name)
+        if planning is not None:
+            _cancel(planning)
         return interrupted_code(stop)
     if live:
         print(file=sys.stderr)
-    if not outcome.ok:
-        if outcome.code == ErrorCode.TIMED_OUT:
-            print(f"TIMED_OUT: no result within --result-timeout {args.result_timeout:g} s; "
-                  "the goal was canceled")
-            return NO_PLAN
-        return fail(outcome.message, NO_SERVER)
-    result = outcome.value.result
     print(describe_result(result, time.monotonic() - began))
     if result.error_code != ErrorCode.SUCCESS:
         return NO_SERVER if result.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
@@ -176,19 +161,14 @@ def build_goal(args: argparse.Namespace) -> PlanTask.Goal:
     return goal
 
 
-def _cancel(node: Node, client: ActionClient, handle, name: str) -> None:
+def _cancel(planning: GoalHandle) -> None:
     """After Ctrl-C: cancel the goal and wait a little for it to end (a second Ctrl-C stops
     waiting)."""
-    print(f"\nlocoman plan: canceling the goal on {name}", file=sys.stderr)
+    print(f"\nlocoman plan: canceling the goal on {planning.name}", file=sys.stderr)
     try:
-        cancel = handle.cancel_goal_async()
-        rclpy.spin_until_future_complete(node, cancel, timeout_sec=5.0)
-        outcome = wait_for_result(node, client, handle, name, 5.0)
-        if outcome.ok:
-            print(f"locoman plan: the goal ended: "
-                  f"{code_name(outcome.value.result.error_code)}", file=sys.stderr)
-        else:
-            print(f"locoman plan: {outcome.message}", file=sys.stderr)
+        result = planning.cancel()
+        print("locoman plan: " + (f"the goal ended: {code_name(result.error_code)}" if result
+                                  else "the goal did not end within 5 s"), file=sys.stderr)
     except KeyboardInterrupt:
         pass
 

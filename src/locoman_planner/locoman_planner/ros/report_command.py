@@ -29,7 +29,7 @@ from locoman_planner.report.data import ReportOptions, report_data
 from locoman_planner.report.figures import write_figures
 from locoman_planner.report.html import write_html
 from locoman_planner.report.timeline import Timeline, load_data_file, load_plan_file
-from locoman_planner.ros.calls import call_service
+from locoman_planner.ros.client import LocomanClient, LocomanError
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
 from locoman_planner.ros.fields import FieldError, set_fields, to_data
 from locoman_planner.ros.output_files import check_output
@@ -184,20 +184,40 @@ def _task_of(timeline) -> int:
 
 
 def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
-    message = _plan_message(plan)
+    message = plan_message(plan)
     if not message.ok:
         return message
-    name = f"{args.namespace.rstrip('/')}/validate_plan"
     # A long plan takes the validator seconds per minute of plan: wait for that too.
-    answer = call_service(node, ValidatePlan, name,
-                          ValidatePlan.Request(plan=message.value, include_profiles=True),
-                          args.timeout, max(args.timeout, 120.0))
-    if not answer.ok:
-        return answer
-    response = answer.value
+    try:
+        response = LocomanClient(node, args.namespace, args.timeout).validate_plan(
+            message.value, include_profiles=True).result(max(args.timeout, 120.0))
+    except LocomanError as error:
+        return Outcome.failure(ErrorCode(error.code), error.message)
     if response.error_code != ErrorCode.SUCCESS:
         return Outcome.failure(ErrorCode(response.error_code), response.error_message)
     return Outcome.success(to_data(response))
+
+
+def plan_for_nodes(client: LocomanClient, path: str) -> Outcome[Plan]:
+    """The plan file at ``path`` as a Plan message, checked to be of the scene the nodes
+    plan in; INVALID_GOAL (a sentence naming the file) or NOT_AVAILABLE otherwise."""
+    data = load_plan_file(path)
+    if not data.ok:
+        return data
+    message = plan_message(data.value)
+    if not message.ok:
+        return Outcome.failure(message.code, message.message.replace("the plan file", path, 1))
+    try:
+        scene = client.get_scene().scene
+    except LocomanError as error:
+        return Outcome.failure(ErrorCode(error.code), error.message)
+    if message.value.scene != scene:
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"{path} is a plan for scene {message.value.scene!r}; the nodes "
+                               f"plan in {scene!r} (start them on its scene file: scripts/"
+                               f"launch.sh -p scene_file:=config/scenes/"
+                               f"{message.value.scene or 'SCENE'}.yaml)")
+    return message
 
 
 def validate_offline(scene, plan: dict) -> Outcome[dict]:
@@ -242,7 +262,7 @@ def offline_input(scene, plan: dict) -> Outcome:
     if not read.ok:
         return read
     options = read.value
-    message = _plan_message(plan)
+    message = plan_message(plan)
     if not message.ok:
         return message
     plan_input = plan_input_from_msg(scene, message.value, options.max_points, world=None)
@@ -251,7 +271,8 @@ def offline_input(scene, plan: dict) -> Outcome:
     return Outcome.success((options, plan_input.value))
 
 
-def _plan_message(plan: dict) -> Outcome:
+def plan_message(plan: dict) -> Outcome[Plan]:
+    """A plan file's data as a Plan message, or INVALID_GOAL naming the bad field."""
     message = Plan()
     try:
         # A dispersion study's results (locoman validate --output) are not Plan fields.

@@ -3,10 +3,12 @@ from the model (a dispersion study, on a Dask cluster).
 
     locoman validate PLAN [--scene FILE] [--dispersions N] [--seed S] [--scheduler ADDR]
                           [--magnitude NAME=VALUE ...]
+    locoman validate PLAN --node [--dispersions N] [--seed S] [--magnitude NAME=VALUE ...]
 
 Offline: the validator runs in this process with config/validator.yaml's parameters, and the
 study's samples on a cluster started on this machine (one worker per core), or on the
-cluster whose scheduler is at --scheduler (docs/dispersions.md).
+cluster whose scheduler is at --scheduler (docs/dispersions.md). With --node, the validator
+node gives its verdict (and runs the study on its own dask_scheduler, or in process).
 """
 
 from __future__ import annotations
@@ -15,11 +17,17 @@ import dataclasses
 import sys
 
 from locoman_common.cluster import close_client, open_client
-from locoman_common.errors import ErrorCode
+from locoman_common.errors import ErrorCode, code_name
 from locoman_planner.report.data import VIOLATION_NAMES
+from locoman_planner.ros.client import LocomanClient, LocomanError
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
 from locoman_planner.ros.output_files import check_output, save_plan
-from locoman_planner.ros.report_command import STUDY_KEY, load_plan_and_scene, offline_input
+from locoman_planner.ros.report_command import (
+    STUDY_KEY,
+    load_plan_and_scene,
+    offline_input,
+    plan_for_nodes,
+)
 from locoman_validator.dispersion import DispersionOptions
 from locoman_validator.simulate import Validator
 from locoman_validator.study import RATIOS, StudyResult, run_study
@@ -27,13 +35,21 @@ from locoman_validator.study import RATIOS, StudyResult, run_study
 MAX_DISPERSIONS = 10_000  # as the validator node's max_dispersions
 
 
-def add_parser(commands) -> None:
+def add_parser(commands, connection) -> None:
+    """The `validate` subcommand; ``connection``: the parser of --namespace and --timeout."""
     validate = commands.add_parser(
-        "validate", help="a plan file's verdict, and a dispersion study of it",
+        "validate", parents=[connection],
+        help="a plan file's verdict, and a dispersion study of it",
         description="Validate a plan file offline (config/validator.yaml's parameters); with "
                     "--dispersions N, also on N dispersed plants (masses, centres of mass, "
                     "payload, friction, sensor noise, delay) on a Dask cluster, and print "
-                    "how many are valid and the worst case.")
+                    "how many are valid and the worst case. With --node, the validator node's "
+                    "verdict instead (the nodes must plan in the plan's scene).",
+        epilog="exit codes: 0 valid (on every sample), 1 not valid, 2 bad input (an "
+               "unreadable plan file, or one for another scene), 3 no validator node or "
+               "Dask cluster")
+    validate.add_argument("--node", action="store_true",
+                          help="ask the validator node (/locoman/validate_plan) for its verdict")
     validate.add_argument("plan_file", metavar="PLAN", help="a plan file (locoman plan --output)")
     validate.add_argument("--scene", metavar="FILE",
                           help="the plan's scene file (default: config/scenes/<plan's scene>.yaml)")
@@ -57,13 +73,16 @@ def add_parser(commands) -> None:
                           help=f"a dispersion magnitude other than its default ({names})")
 
 
-def validate_command(args) -> int:
+def validate_command(args, node=None) -> int:
+    """Validate offline, or by the validator node (``node``: a client node, with --node)."""
     problem = _check(args)
     if problem:
         return fail(problem, BAD_INPUT, "validate")
     magnitudes = _magnitudes(args.magnitude)
     if isinstance(magnitudes, str):
         return fail(magnitudes, BAD_INPUT, "validate")
+    if args.node:
+        return _by_node(LocomanClient(node, args.namespace, args.timeout), args, magnitudes)
     loaded = load_plan_and_scene(args)
     if not loaded.ok:
         return fail(loaded.message, BAD_INPUT, "validate")
@@ -110,6 +129,47 @@ def validate_command(args) -> int:
     return PLANNED if report.valid and study.value.valid == study.value.samples else NO_PLAN
 
 
+def _by_node(client: LocomanClient, args, magnitudes: DispersionOptions) -> int:
+    plan = plan_for_nodes(client, args.plan_file)
+    if not plan.ok:
+        code = NO_SERVER if plan.code == ErrorCode.NOT_AVAILABLE else BAD_INPUT
+        return fail(plan.message, code, "validate")
+    fields = {"dispersions": args.dispersions, "dispersion_seed": args.seed}
+    if args.magnitude:
+        values = dataclasses.asdict(magnitudes)
+        fields.update(magnitude_names=list(values), magnitude_values=list(values.values()))
+    try:
+        validation = client.validate_plan(plan.value, **fields)
+        print(f"locoman validate: asked {validation.name}", file=sys.stderr)
+        response = validation.result()
+    except LocomanError as error:
+        return fail(error.message, NO_SERVER, "validate")
+    if response.error_code != ErrorCode.SUCCESS:
+        code = NO_SERVER if response.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
+        return fail(f"{code_name(response.error_code)}: {response.error_message}", code,
+                    "validate")
+    print(f"validator node: {'valid' if response.valid else f'{len(response.violations)} violations'}")
+    for name, value in (("torque", response.max_torque_ratio),
+                        ("SI load", response.max_wrench_ratio),
+                        ("velocity", response.max_velocity_ratio),
+                        ("acceleration", response.max_acceleration_ratio)):
+        print(f"  {name:13} {value:6.3f} of its limit (margin {1 - value:+.3f})")
+    print(f"  clearance     {response.min_clearance:6.4f} m ({response.clearance_pair or '-'})")
+    for violation in response.violations[:5]:
+        print(f"  {VIOLATION_NAMES.get(violation.code, violation.code)} at "
+              f"{violation.time:.2f} s: {violation.message}")
+    valid = response.valid
+    if response.dispersions_run:
+        print(f"dispersions: valid {response.dispersion_valid} of "
+              f"{response.dispersion_samples}; samples run again: {response.dispersion_retried}")
+        for name, ratio, index in zip(response.dispersion_worst_names,
+                                      response.dispersion_worst_ratios,
+                                      response.dispersion_worst_samples):
+            print(f"  worst {name:22} {ratio:8.3f}  sample {index}")
+        valid = valid and response.dispersion_valid == response.dispersion_samples
+    return PLANNED if valid else NO_PLAN
+
+
 def print_study(result: StudyResult) -> None:
     """The table of a study's results."""
     print(f"valid: {result.valid} of {result.samples} ({100 * result.pass_rate:.1f} %); "
@@ -143,6 +203,9 @@ def study_data(result: StudyResult, magnitudes: DispersionOptions, seed: int) ->
 def _check(args) -> str:
     if not 0 <= args.dispersions <= MAX_DISPERSIONS:
         return f"--dispersions must be 0 to {MAX_DISPERSIONS}, not {args.dispersions}"
+    if args.node and (args.output or args.scheduler or args.scene or args.workers):
+        return ("--node asks the validator node: --output, --scene, --scheduler and "
+                "--workers are for offline validation")
     if args.output and not args.dispersions:
         return "--output writes a study's results: give --dispersions N too"
     if args.output:

@@ -14,18 +14,14 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
-import rclpy
 import yaml
 from locoman_msgs.msg import WorldState
-from locoman_msgs.srv import SetWorldState
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from locoman_common.errors import ErrorCode, code_name
 from locoman_planner.report.timeline import load_data_file
-from locoman_planner.ros.calls import call_service
+from locoman_planner.ros.client import LocomanClient, LocomanError, Refused
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
 from locoman_planner.ros.fields import FieldError, set_fields, to_data
 from locoman_planner.ros.output_files import check_output, write_plan
@@ -50,49 +46,25 @@ def world_command(node: Node, args: argparse.Namespace) -> int:
         problem = check_output(args.output)
         if problem:
             return fail(problem, BAD_INPUT, "world")
-    namespace = args.namespace.rstrip("/")
-    if args.set_file:
+    client = LocomanClient(node, args.namespace, args.timeout)
+    try:
+        if not args.set_file:
+            return _show(to_data(client.world_state()), args.output, PLANNED, BAD_INPUT)
         data = load_data_file(args.set_file, "world state file", "robot",
                               "locoman world --output FILE")
         if not data.ok:
             return fail(data.message, BAD_INPUT, "world")
-        request = SetWorldState.Request()
+        world = WorldState()
         try:
-            set_fields(request.world, data.value)
+            set_fields(world, data.value)
         except FieldError as error:
             return fail(f"{args.set_file}: {error}", BAD_INPUT, "world")
-        name = f"{namespace}/set_world_state"
-        answer = call_service(node, SetWorldState, name, request, args.timeout)
-        if not answer.ok:
-            return fail(answer.message, NO_SERVER, "world")
-        response = answer.value
-        if response.error_code != ErrorCode.SUCCESS:
-            code = NO_SERVER if response.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
-            return fail(f"{code_name(response.error_code)}: {response.error_message}",
-                        code, "world")
-        world = response.world
-    else:
-        world = _latest(node, WorldState, f"{namespace}/world_state", args.timeout)
-        if world is None:
-            return fail(f"no world state on {namespace}/world_state within {args.timeout:g} "
-                        "s; is the executor running (scripts/launch.sh) on this "
-                        "ROS_DOMAIN_ID?", NO_SERVER, "world")
-    return _show(to_data(world), args.output, PLANNED, BAD_INPUT)
-
-
-def _latest(node, message_type, topic: str, timeout: float):
-    """The latest message of a transient-local topic, or None within ``timeout`` s."""
-    box = []
-    subscription = node.create_subscription(
-        message_type, topic, box.append,
-        QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    try:
-        deadline = time.monotonic() + timeout
-        while not box and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
-        return box[-1] if box else None
-    finally:
-        node.destroy_subscription(subscription)
+        return _show(to_data(client.set_world_state(world)), args.output, PLANNED, BAD_INPUT)
+    except Refused as error:
+        code = NO_SERVER if error.code == ErrorCode.NOT_AVAILABLE else NO_PLAN
+        return fail(f"{code_name(error.code)}: {error.message}", code, "world")
+    except LocomanError as error:
+        return fail(error.message, NO_SERVER, "world")
 
 
 def _show(data: dict, output: str | None, done: int, bad: int) -> int:

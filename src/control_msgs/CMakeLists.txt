@@ -1,0 +1,23 @@
+# control_msgs/action/FollowJointTrajectory (with JointTolerance and JointComponentTolerance)
+# only, as ros-controls/control_msgs 5.8.0 (branch jazzy) defines them: the action of
+# ros2_control's joint_trajectory_controller. No wheel ships control_msgs; the same
+# definitions give the same types (and type hashes), so a Jazzy controller takes our goals.
+cmake_minimum_required(VERSION 3.16)
+project(control_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(action_msgs REQUIRED)
+find_package(builtin_interfaces REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/JointComponentTolerance.msg"
+  "msg/JointTolerance.msg"
+  "action/FollowJointTrajectory.action"
+  DEPENDENCIES action_msgs builtin_interfaces std_msgs trajectory_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
