@@ -10,7 +10,7 @@ import time
 import pytest
 import yaml
 from locoman_msgs.msg import WorldState
-from ros_harness import ROOT
+from ros_harness import ROOT, wait_for
 
 from locoman_common.errors import ErrorCode
 from locoman_planner.ros.client import LocomanClient, LocomanError, NotAvailable, Refused, TimedOut
@@ -30,8 +30,7 @@ def client(launched, ros_node):
 def test_a_plan_handle_reports_feedback_then_its_result(client):
     seen = []
     planning = client.plan_task(task("D3"), on_feedback=seen.append)
-    while not planning.done():
-        time.sleep(0.02)
+    assert wait_for(planning.done, 120, 0.01)
     result = planning.result(timeout=1.0)
     assert result.error_code == ErrorCode.SUCCESS, result.error_message
     assert seen and planning.feedback() is seen[-1]
@@ -47,11 +46,11 @@ def test_a_short_wait_for_a_result_times_out_and_the_goal_goes_on(client):
 
 
 def test_cancel_ends_a_plan_as_canceled(client):
-    planning = client.plan_task(task("LM8", max_planning_time=60.0))
-    while planning.feedback() is None:
-        time.sleep(0.02)
+    # Three alternatives keep the planner at work for seconds after its first feedback.
+    planning = client.plan_task(task("D3", seed=11, max_alternatives=3))
+    assert wait_for(planning.feedback, 60, 0.01)
     result = planning.cancel()
-    assert result is not None and result.error_code == ErrorCode.CANCELED
+    assert result is not None and result.error_code == ErrorCode.CANCELED, result
 
 
 def test_the_validator_answers_through_a_handle(client):

@@ -22,7 +22,7 @@ def run_example(name: str, *args: str, timeout: float = 180.0) -> subprocess.Com
                           text=True, cwd=ROOT, timeout=timeout)
 
 
-@pytest.mark.parametrize("name", ["plan_core.py", "plan_nodes.py"])
+@pytest.mark.parametrize("name", ["plan_core.py", "plan_nodes.py", "client_d3.py"])
 def test_each_example_is_at_most_40_lines(name):
     assert len((EXAMPLES / name).read_text().splitlines()) <= MAX_LINES
 
@@ -37,9 +37,16 @@ def test_the_core_example_plans_d1():
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_the_nodes_example_plans_d1_through_the_action(tmp_path):
+def test_the_nodes_examples_plan_d1_and_plan_validate_and_execute_d3(tmp_path):
     with launched_and_ready(tmp_path / "nodes.log", NAMESPACE):
         run = run_example("plan_nodes.py", f"/{NAMESPACE}")
+        client = run_example("client_d3.py", f"/{NAMESPACE}")
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stdout.startswith("plan found: mosar_wm in mosar_demonstrator"), run.stdout
     assert "4 latch commands" in run.stdout and "Traceback" not in run.stderr
+    # The client example: D3's plan (one step, then the manipulation), valid, executed.
+    assert client.returncode == 0, client.stdout + client.stderr
+    lines = client.stdout.splitlines()
+    assert lines[0].startswith("planned: ") and "6 latch commands" in lines[0], lines
+    assert lines[1].startswith("validated: valid"), lines
+    assert lines[2] == "executed: completed True; the robot stands ee_b on servicer/s3", lines

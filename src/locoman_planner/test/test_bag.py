@@ -343,7 +343,10 @@ def test_latch_events_and_the_scene_markers(written, d3, wm_scene):
 
 def test_the_same_plan_gives_the_same_bytes_and_tf_can_be_thinned(d3, tmp_path):
     _, timeline = d3
-    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    # The same name in two places (the file's name is in its rosbag2 metadata).
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    a, b = tmp_path / "a" / "plan.mcap", tmp_path / "b" / "plan.mcap"
     assert write_mcap(timeline, a, BagOptions(start_time_ns=5)).ok
     assert write_mcap(timeline, b, BagOptions(start_time_ns=5)).ok
     assert a.read_bytes() == b.read_bytes()
@@ -455,3 +458,91 @@ def test_the_bags_type_hashes_are_jazzys(type_name, jazzy):
     """The topic_type_hash the bag writes for each type is ROS 2 Jazzy's own (issue 25
     quotes them from Jazzy): the vendored tf2_msgs/TFMessage's as well as the wheels'."""
     assert bag_schemas.type_hash(type_name) == jazzy
+
+
+def test_the_file_carries_rosbag2s_metadata_record_and_statistics(written, d3):
+    """As a bag recorded on Jazzy: a "rosbag2" metadata record (ROS_DISTRO, and the bag's
+    metadata.yaml as serialized_metadata), and a Statistics record that counts every
+    channel's messages."""
+    data, _ = d3
+    summary, bag = written
+    path = summary.path
+    with open(path, "rb") as f:
+        records = list(make_reader(f).iter_metadata())
+    (record,) = [r for r in records if r.name == "rosbag2"]
+    assert record.metadata["ROS_DISTRO"] == "jazzy"
+    information = yaml.safe_load(record.metadata["serialized_metadata"])
+    assert information["ros_distro"] == "jazzy" and information["version"] == 9
+    assert information["storage_identifier"] == "mcap"
+    assert information["relative_file_paths"] == [path.name]
+    by_topic = {t["topic_metadata"]["name"]: t for t in information["topics_with_message_count"]}
+    assert {t: e["message_count"] for t, e in by_topic.items()} == summary.message_counts
+    assert information["message_count"] == sum(summary.message_counts.values())
+    stats = bag.summary.statistics
+    assert stats.message_count == information["message_count"]
+    channels = {c.id: c.topic for c in bag.summary.channels.values()}
+    assert {channels[i]: n for i, n in stats.channel_message_counts.items()} == \
+        summary.message_counts
+
+
+def test_a_bag_directory_is_read_back_by_rosbags(d3, tmp_path):
+    """`locoman export --bag-dir`'s bag, read by an independent reader (the rosbags
+    package, with its own Jazzy type store; our LatchCommand from the bag's schema):
+    metadata.yaml, every connection's type, hash and QoS, and the messages against the
+    plan."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    from locoman_planner.report.bag import write_bag_dir
+
+    data, _ = d3
+    written = write_bag_dir(d3[1], tmp_path / "d3_bag", BagOptions(start_time_ns=START_NS))
+    assert written.ok, written.message
+    assert sorted(p.name for p in (tmp_path / "d3_bag").iterdir()) == ["d3_bag_0.mcap",
+                                                                       "metadata.yaml"]
+    with AnyReader([tmp_path / "d3_bag"],
+                   default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert reader.message_count == sum(written.value.message_counts.values())
+        assert reader.start_time == START_NS
+        connections = {c.topic: c for c in reader.connections}
+        assert {t: c.msgtype for t, c in connections.items()} == TOPICS
+        for topic, connection in connections.items():
+            assert connection.digest == bag_schemas.type_hash(TOPICS[topic])
+            (qos,) = connection.ext.offered_qos_profiles
+            assert qos.durability.name.lower() == (
+                "volatile" if topic in ("/joint_states", "/tf") else "transient_local")
+        read = {topic: [(stamp, reader.deserialize(raw, c.msgtype)) for c, stamp, raw
+                        in reader.messages(connections=[connections[topic]])]
+                for topic in ("/joint_states", "/locoman/latch_events")}
+    names, points = data["trajectory"]["joint_names"], data["trajectory"]["points"]
+    assert len(read["/joint_states"]) == len(points)
+    for (stamp, state), point in zip(read["/joint_states"], points):
+        assert stamp == START_NS + _ns(point["time_from_start"])
+        order = [list(state.name).index(n) for n in names]
+        assert [float(state.position[i]) for i in order] == point["positions"]
+    events = [(stamp, e.interface_a, e.interface_b, e.rotation_index, e.latch)
+              for stamp, e in read["/locoman/latch_events"]]
+    assert events == [(START_NS + _ns(c["time_from_start"]), c["interface_a"], c["interface_b"],
+                       c["rotation_index"], c["latch"]) for c in data["latch_commands"]]
+
+
+# The type hashes of control_msgs 5.8.0 (ros-controls/control_msgs, branch jazzy), whose
+# definitions src/control_msgs vendors byte for byte, as rosidl computed them from that
+# release's files when they were vendored.
+FOLLOW_JOINT_TRAJECTORY = "RIHS01_738ebcb7a2d7cfa42f9f1001cc99ce3a4383d1cfe508015d9be8485e4b1c66f6"
+JOINT_TOLERANCE = "RIHS01_c254f9cece0f3b733017b6990fd46d1326e25242d6b8844398c97d9a88e7d648"
+
+
+def test_the_vendored_control_msgs_hash_as_jazzys_release():
+    """JointTolerance's hash computed here from its description (bag_schemas), and
+    FollowJointTrajectory's as the build's rosidl generator wrote it."""
+    import json
+
+    from ament_index_python.packages import get_package_share_directory
+
+    assert bag_schemas.type_hash("control_msgs/msg/JointTolerance") == JOINT_TOLERANCE
+    share = get_package_share_directory("control_msgs")
+    generated = json.loads(open(f"{share}/action/FollowJointTrajectory.json").read())
+    hashes = {h["type_name"]: h["hash_string"] for h in generated["type_hashes"]}
+    assert hashes["control_msgs/action/FollowJointTrajectory"] == FOLLOW_JOINT_TRAJECTORY
+    assert hashes["control_msgs/msg/JointTolerance"] == JOINT_TOLERANCE

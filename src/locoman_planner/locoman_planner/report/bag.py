@@ -14,8 +14,11 @@ Topics (bag time = ``start_time_ns`` + the plan's time):
                       -> every link by its joint, world -> ``object/<id>``; every trajectory
                       point, or thinned to ``tf_rate``
   /locoman/latch_events  locoman_msgs/msg/LatchCommand at each latch command's time
-The file appears whole or not at all (written beside the path and renamed); the same
-timeline and options give the same bytes.
+The file carries rosbag2's own metadata record ("rosbag2": serialized_metadata, the
+metadata.yaml that `ros2 bag record` writes, and ROS_DISTRO jazzy) and a Statistics record,
+as a bag recorded on Jazzy does. write_bag_dir writes the bag as a rosbag2 directory: the
+.mcap and its metadata.yaml beside it. A file appears whole or not at all (written beside
+its path and renamed); the same timeline and options give the same bytes.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import yaml
 
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_planner.report import bag_cdr, bag_schemas
@@ -54,6 +58,8 @@ TOPICS = {
     "/locoman/latch_events": (LATCH_COMMAND, True, 10),
 }
 _MAX_START_NS = (2 ** 31 - 1) * 10 ** 9  # builtin_interfaces/Time's sec is an int32
+ROS_DISTRO = "jazzy"
+METADATA_VERSION = 9  # rosbag2's metadata.yaml on Jazzy
 
 
 @dataclass
@@ -135,7 +141,8 @@ def write_mcap(timeline: Timeline, path: Path | str, options: BagOptions | None 
                                                        f"{error.strerror or error}")
     try:
         with os.fdopen(descriptor, "wb") as stream:
-            counts, first, last = _write(stream, timeline, options, tree, rows, schemas)
+            counts, first, last = _write(stream, timeline, options, tree, rows, schemas,
+                                         path.name)
             stream.flush()
             os.fsync(stream.fileno())
         umask = os.umask(0)
@@ -200,7 +207,7 @@ def _transforms(edges: list[Edge], header_stamp: dict) -> list[dict]:
 
 
 def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: np.ndarray,
-           schemas: dict[str, str]) -> tuple[dict[str, int], int, int]:
+           schemas: dict[str, str], file_name: str) -> tuple[dict[str, int], int, int]:
     # Imported here: mcap's writer (its compressors) takes a quarter of a second to load,
     # and only `locoman export` needs it.
     from mcap.well_known import MessageEncoding, SchemaEncoding
@@ -266,9 +273,64 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
         put("/locoman/scene", ns, message)
     for ns, event in events[event_next:]:
         put("/locoman/latch_events", ns, _latch_message(event))
-    writer.finish()
     last = max([bag_time(options, float(timeline.t[-1]))] + [ns for ns, _ in events])
+    information = rosbag2_metadata(file_name, counts, start, last)
+    writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+        information["rosbag2_bagfile_information"], sort_keys=False), "ROS_DISTRO": ROS_DISTRO})
+    writer.finish()  # with its Statistics record (message counts per channel, times)
     return counts, start, last
+
+
+def rosbag2_metadata(file_name: str, counts: dict[str, int], first: int, last: int) -> dict:
+    """rosbag2's metadata.yaml (version 9, Jazzy) of a bag of one file ``file_name`` with
+    ``counts`` messages per topic (of TOPICS) from bag time ``first`` to ``last`` (ns)."""
+    total, span = sum(counts.values()), last - first
+    topics = [{"topic_metadata": {
+        "name": topic, "type": type_name, "serialization_format": "cdr",
+        "offered_qos_profiles": yaml.safe_load(bag_schemas.offered_qos(depth, latched)),
+        "type_description_hash": bag_schemas.type_hash(type_name)},
+        "message_count": counts[topic]} for topic, (type_name, latched, depth) in TOPICS.items()]
+    return {"rosbag2_bagfile_information": {
+        "version": METADATA_VERSION, "storage_identifier": "mcap",
+        "duration": {"nanoseconds": span}, "starting_time": {"nanoseconds_since_epoch": first},
+        "message_count": total, "topics_with_message_count": topics,
+        "compression_format": "", "compression_mode": "",
+        "relative_file_paths": [file_name],
+        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": first},
+                   "duration": {"nanoseconds": span}, "message_count": total}],
+        "custom_data": {}, "ros_distro": ROS_DISTRO}}
+
+
+def write_bag_dir(timeline: Timeline, directory: Path | str, options: BagOptions | None = None
+                  ) -> Outcome[BagSummary]:
+    """Write ``timeline`` as a rosbag2 bag directory, as `ros2 bag record -s mcap` leaves
+    one: ``directory``/<its name>_0.mcap and metadata.yaml (created if missing; an existing
+    bag in it is replaced)."""
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"cannot make the bag directory "
+                                                       f"{directory}: {error.strerror or error}")
+    name = f"{directory.resolve().name or 'bag'}_0.mcap"
+    written = write_mcap(timeline, directory / name, options)
+    if not written.ok:
+        return written
+    summary = written.value
+    information = rosbag2_metadata(name, summary.message_counts, summary.start_ns,
+                                   summary.end_ns)
+    try:
+        _replace_text(directory / "metadata.yaml", yaml.safe_dump(information, sort_keys=False))
+    except OSError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"cannot write {directory}/metadata.yaml"
+                                                       f": {error.strerror or error}")
+    return written
+
+
+def _replace_text(path: Path, text: str) -> None:
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(text)
+    os.replace(partial, path)
 
 
 def _latch_message(event: LatchEvent) -> dict:

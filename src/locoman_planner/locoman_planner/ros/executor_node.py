@@ -46,6 +46,7 @@ from locoman_common.ros.durations import duration_msg
 from locoman_common.ros.parameters import (
     ConfigurationError,
     declare_float,
+    declare_int,
     declare_string,
     load_scene_parameter,
 )
@@ -67,6 +68,7 @@ from locoman_planner.ros.conversions import (
     world_latches_from_msg,
     world_state_msg,
 )
+from locoman_planner.ros.foxglove_view import FoxgloveView
 from tf2_msgs.msg import TFMessage
 
 FEEDBACK_PERIOD = 0.1  # s of wall time between feedback messages
@@ -154,13 +156,21 @@ class ExecutorNode(LocomanNode):
         self.view = WorldView(self.scene)
         self._paths = None  # the planner's start check, built at the first set_world_state
         group = ReentrantCallbackGroup()
-        self.world_states = self.create_publisher(WorldState, "world_state", LATCHED)
-        self.joint_states = self.create_publisher(JointState, "/joint_states", 10)
-        self.latch_events = self.create_publisher(LatchCommand, "latch_events", 10)
-        self.tf = self.create_publisher(TFMessage, "/tf", 100)
-        self.tf_static = self.create_publisher(TFMessage, "/tf_static", LATCHED)
-        self.markers = self.create_publisher(MarkerArray, "scene_markers", LATCHED)
-        self.robot_description = self.create_publisher(String, "/robot_description", LATCHED)
+        port = declare_int(self, "foxglove_port", 0,
+                           "Port of a Foxglove WebSocket server with the executor's topics, "
+                           "live (0: none).", 0, 65535, read_only=True)
+        host = declare_string(self, "foxglove_host", "127.0.0.1",
+                              "Address the Foxglove server binds to (0.0.0.0: every "
+                              "interface; it has no authentication).")
+        self.foxglove = FoxgloveView(self.get_fully_qualified_name(), host, port) \
+            if port else None
+        self.world_states = self._publisher(WorldState, "world_state", LATCHED)
+        self.joint_states = self._publisher(JointState, "/joint_states", 10)
+        self.latch_events = self._publisher(LatchCommand, "latch_events", 10)
+        self.tf = self._publisher(TFMessage, "/tf", 100)
+        self.tf_static = self._publisher(TFMessage, "/tf_static", LATCHED)
+        self.markers = self._publisher(MarkerArray, "scene_markers", LATCHED)
+        self.robot_description = self._publisher(String, "/robot_description", LATCHED)
         self._validator = self.create_client(ValidatePlan, validator, callback_group=group)
         self._controller = None
         if self.robot_interface == "follow_joint_trajectory":
@@ -184,8 +194,23 @@ class ExecutorNode(LocomanNode):
         contact = Contact.of(self.world.contact)
         self.tf_static.publish(tf_msg(self.view.tree(contact, self.world.contact.q).static, now))
         self._publish_world()
+        if self.foxglove is not None:
+            self.get_logger().info(f"Foxglove: ws://{host}:{self.foxglove.port}")
         self.get_logger().info(f"ready: execute_plan, set_world_state, world_state "
-                               f"({self.scene.name}, {self.scene.robot.name})")
+                               f"({self.scene.name}, {self.scene.robot.name}; robot "
+                               f"{self.robot_interface})")
+
+    def _publisher(self, message_type, topic: str, qos):
+        """A publisher, mirrored to the Foxglove view when there is one."""
+        publisher = self.create_publisher(message_type, topic, qos)
+        if self.foxglove is None:
+            return publisher
+        return self.foxglove.mirror(publisher, latched=qos is LATCHED)
+
+    def destroy_node(self) -> None:
+        if self.foxglove is not None:
+            self.foxglove.stop()
+        super().destroy_node()
 
     @staticmethod
     def stamp(wall: float) -> Time:

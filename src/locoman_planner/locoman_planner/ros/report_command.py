@@ -24,7 +24,7 @@ from locoman_common.config import ConfigError
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.parameters import resolve_config_path
 from locoman_planner.model.scene import load_scene
-from locoman_planner.report.bag import BagOptions, write_mcap
+from locoman_planner.report.bag import BagOptions, write_bag_dir, write_mcap
 from locoman_planner.report.data import ReportOptions, report_data
 from locoman_planner.report.figures import write_figures
 from locoman_planner.report.html import write_html
@@ -65,7 +65,11 @@ def add_parsers(commands, connection) -> None:
         description="Write a plan file as a ROS 2 bag in MCAP: /joint_states, /tf, "
                     "/tf_static, /robot_description, /locoman/latch_events, /locoman/scene.")
     export.add_argument("plan_file", metavar="PLAN", help="a plan file (locoman plan --output)")
-    export.add_argument("--mcap", metavar="OUT.mcap", required=True, help="the bag to write")
+    target = export.add_mutually_exclusive_group(required=True)
+    target.add_argument("--mcap", metavar="OUT.mcap", help="the bag to write, one MCAP file")
+    target.add_argument("--bag-dir", metavar="DIR",
+                        help="write a rosbag2 bag directory: DIR/<DIR>_0.mcap and its "
+                             "metadata.yaml (as `ros2 bag record -s mcap` does)")
     export.add_argument("--scene", metavar="FILE",
                         help="the plan's scene file (default: config/scenes/<plan's scene>.yaml)")
     export.add_argument("--start-time", type=float, default=0.0, metavar="S",
@@ -123,7 +127,9 @@ def report_command(args, node_factory) -> int:
 
 
 def export_command(args) -> int:
-    problem = check_output(args.mcap, "--mcap", (".mcap",))
+    problem = check_output(args.mcap, "--mcap", (".mcap",)) if args.mcap else ""
+    if args.bag_dir and os.path.exists(args.bag_dir) and not os.path.isdir(args.bag_dir):
+        problem = f"--bag-dir {args.bag_dir} is a file, not a directory"
     if problem:
         return fail(problem, BAD_INPUT, "export")
     try:
@@ -135,10 +141,12 @@ def export_command(args) -> int:
     if not loaded.ok:
         return fail(loaded.message, BAD_INPUT, "export")
     _, timeline = loaded.value
-    written = write_mcap(timeline, args.mcap, options)
+    written = write_mcap(timeline, args.mcap, options) if args.mcap else \
+        write_bag_dir(timeline, args.bag_dir, options)
     if not written.ok:
         return fail(written.message, NO_PLAN, "export")
-    print(f"wrote {args.mcap}: {written.value}")
+    where = args.mcap or f"{written.value.path} and {Path(args.bag_dir) / 'metadata.yaml'}"
+    print(f"wrote {where}: {written.value}")
     return PLANNED
 
 
