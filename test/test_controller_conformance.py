@@ -6,6 +6,8 @@ person can read."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 import yaml
 from builtin_interfaces.msg import Duration
@@ -24,6 +26,10 @@ from locoman_planner.ros.conversions import plan_msg
 TASKS = ROOT / "config" / "tasks"
 SHIPPED = sorted(p.stem for p in TASKS.glob("*.yaml"))
 BUDGET = 120.0  # s: generous, so that a loaded machine does not turn a plan into TIMED_OUT
+# The first plan found (the paper's loop), not the search for a cheaper one (bench/tasks.py
+# times that): the trajectory's form comes from the same timing layer whichever plan wins,
+# and the 22 tasks take a quarter of the time.
+OPTIONS = TaskOptions(optimality_gap=math.inf)
 
 
 def point(t: float, q: list[float], v: list[float] | None = None) -> JointTrajectoryPoint:
@@ -113,15 +119,17 @@ def test_every_shipped_tasks_trajectory_and_segments_pass_the_controllers_rules(
     assert state.ok, state.message
     data.pop("validate", None)
     goal = TaskGoal(start=state.value, **{**data, "max_planning_time": BUDGET})
-    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(BUDGET))
+    outcome = TaskPlanner(scene, OPTIONS).plan(goal, Progress(BUDGET))
     assert outcome.ok, f"{name}: {outcome.code.name}: {outcome.message}"
-    message = plan_msg(scene, outcome.value.plan)
     robot_joints = list(scene.robot.joint_names)
-    assert sorted(message.trajectory.joint_names) == sorted(robot_joints)
-    assert trajectory_problems(message.trajectory, robot_joints) == []
-    steps = controller_steps(outcome.value.plan.trajectory.t, outcome.value.plan.latches)
-    motions = [s.motion for s in steps if s.motion]
-    assert len([s for s in steps if s.latch]) == len(message.latch_commands)
-    assert motions[0].start == 0.0 and motions[-1].end == outcome.value.plan.trajectory.t[-1]
-    for segment in motions:
-        assert trajectory_problems(segment_msg(message.trajectory, segment), robot_joints) == []
+    for plan in [outcome.value.plan, *outcome.value.alternatives]:  # all it returns
+        message = plan_msg(scene, plan)
+        assert sorted(message.trajectory.joint_names) == sorted(robot_joints)
+        assert trajectory_problems(message.trajectory, robot_joints) == []
+        steps = controller_steps(plan.trajectory.t, plan.latches)
+        motions = [s.motion for s in steps if s.motion]
+        assert len([s for s in steps if s.latch]) == len(message.latch_commands)
+        assert motions[0].start == 0.0 and motions[-1].end == plan.trajectory.t[-1]
+        for segment in motions:
+            assert trajectory_problems(segment_msg(message.trajectory, segment),
+                                       robot_joints) == []

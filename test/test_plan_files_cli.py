@@ -179,3 +179,42 @@ def test_validate_names_a_scheduler_that_does_not_answer(plan_file):
     done = locoman("validate", str(path), "--dispersions", "2", "--scheduler",
                    "tcp://127.0.0.1:9", "--connect-timeout", "1")
     assert done.returncode == NO_SERVER and "tcp://127.0.0.1:9" in done.stderr
+
+
+@pytest.fixture(scope="module")
+def d1_file(d1, tmp_path_factory):
+    """The paper's D1 (the session's plan) as a plan file of the nodes' scene."""
+    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.fields import to_data
+    from locoman_planner.ros.output_files import write_plan
+
+    scene = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
+    path = tmp_path_factory.mktemp("d1") / "D1_plan.yaml"
+    write_plan(to_data(plan_msg(scene, d1)), str(path))
+    return path
+
+
+@pytest.mark.ros
+def test_validate_by_the_node_prints_its_verdict_and_margins(launched, d1_file):
+    run = locoman("validate", str(d1_file), "--node", "--timeout", "60")
+    assert run.returncode == PLANNED, run.stdout + run.stderr
+    lines = run.stdout.splitlines()
+    assert lines[0] == "validator node: valid"
+    assert any(line.strip().startswith("torque") and "margin +" in line for line in lines)
+    assert any(line.strip().startswith("clearance") for line in lines)
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("command", [["validate", "--node"], ["execute"]])
+def test_a_plan_for_another_scene_or_no_plan_is_one_line_and_2(launched, plan_file, tmp_path,
+                                                              command):
+    other, _ = plan_file  # MIRROR's L6; the nodes run the MOSAR demonstrator
+    run = locoman(*command, str(other), "--timeout", "60")
+    assert run.returncode == BAD_INPUT, run.stdout + run.stderr
+    (line,) = run.stderr.strip().splitlines()[-1:]
+    assert "is a plan for scene 'mirror_telescope'" in line and "mosar_demonstrator" in line
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("trajectory: [1, 2\n")
+    run = locoman(*command, str(broken), "--timeout", "60")
+    assert run.returncode == BAD_INPUT and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert str(broken) in run.stderr and "Traceback" not in run.stderr

@@ -10,8 +10,10 @@ test; each test starts the stand-ins it needs and resets the world to the scene'
 from __future__ import annotations
 
 import contextlib
+import signal
 import subprocess
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -137,6 +139,40 @@ def test_a_controller_abort_ends_the_goal_with_its_code_and_words(client, world,
     reported = np.array(result.world.robot.joint_state.position)
     first = np.array(plan.trajectory.points[0].positions)
     assert np.max(np.abs(reported - first)) > 0.15
+
+
+def test_a_goal_tolerance_missed_at_a_segments_end_aborts(client, world, walk, demonstrator):
+    """0.02 rad off all along: inside the path tolerance (0.05 rad), outside the goal
+    tolerance (0.01 rad) once the first segment ends and goal_time_tolerance (1 s) passes."""
+    plan = plan_msg(demonstrator, walk)
+    with controller("position_offset:=0.02"), si_driver():
+        result = client.execute_plan(plan, time_scale=SCALE).result(60)
+    assert result.error_code == ErrorCode.CONTROLLER_FAILED
+    assert "GOAL_TOLERANCE_VIOLATED" in result.error_message, result.error_message
+
+
+def test_the_cli_executes_a_plan_file_and_ctrl_c_stops_it(started_executor, world, walk,
+                                                         demonstrator, tmp_path):
+    from locoman_planner.ros.fields import to_data
+    from locoman_planner.ros.output_files import write_plan
+
+    path = tmp_path / "walk.yaml"
+    write_plan(to_data(plan_msg(demonstrator, walk)), str(path))
+    locoman = [str(BIN / "locoman"), "execute", str(path), "--namespace", NS, "--timeout", "30"]
+    with controller(), si_driver():
+        done = subprocess.run([*locoman, "--time-scale", "10"], capture_output=True,
+                              text=True, timeout=120, cwd=ROOT)
+        assert done.returncode == 0, done.stdout + done.stderr
+        assert done.stdout.startswith("SUCCESS: executed"), done.stdout
+        started_executor[0].set_world_state(started_executor[1])
+        running = subprocess.Popen([*locoman, "--time-scale", "1"], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        time.sleep(5.0)  # the command starts (about 2 s), then into the motion
+        running.send_signal(signal.SIGINT)
+        out, err = running.communicate(timeout=60)
+    assert running.returncode == 130, out + err
+    assert "stopping the robot along its path" in err and "Traceback" not in err
+    assert out.startswith("CANCELED: ") and "stopped at" in out, out
 
 
 def test_a_controller_that_rejects_a_segment_moves_nothing(client, world, walk, demonstrator):

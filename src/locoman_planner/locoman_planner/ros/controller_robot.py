@@ -30,6 +30,7 @@ from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointTolerance
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.durations import duration_msg, seconds
+from locoman_common.ros.parameters import declare_float
 from locoman_planner.contact.plan import LatchEvent, TaskPlan
 from locoman_planner.execution.segments import TIME_TOLERANCE, controller_steps
 from locoman_planner.execution.world import WorldState
@@ -70,6 +71,26 @@ class Executed:
     completed: bool
     plan_time: float
     world: WorldState | None
+
+
+def declared_options(node) -> ControllerOptions:
+    """The follow_joint_trajectory backend's options, from the node's parameters."""
+    return ControllerOptions(
+        path_tolerance=declare_float(node, "controller_path_tolerance", 0.05,
+                                     "Path tolerance (rad, every joint) of each segment's "
+                                     "goal; 0: the controller's own.", 0.0, 10.0),
+        goal_tolerance=declare_float(node, "controller_goal_tolerance", 0.01,
+                                     "Goal tolerance (rad, every joint) at each segment's "
+                                     "end; 0: the controller's own.", 0.0, 10.0),
+        goal_time_tolerance=declare_float(node, "controller_goal_time_tolerance", 1.0,
+                                          "Time (s) past a segment's end to reach its goal "
+                                          "tolerance.", 0.0, 60.0),
+        found_within=declare_float(node, "controller_timeout", 5.0,
+                                   "Longest wait (s) for the controller and the SI driver to "
+                                   "be found and to accept a goal.", 0.1, 600.0),
+        latch_within=declare_float(node, "latch_timeout", 30.0,
+                                   "Longest wait (s) for the SI driver's answer to a latch "
+                                   "command.", 0.1, 600.0))
 
 
 class ControllerRobot:

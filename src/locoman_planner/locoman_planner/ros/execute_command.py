@@ -42,7 +42,8 @@ def execute_command(node, args: argparse.Namespace) -> int:
         return fail(f"--time-scale {args.time_scale:g} must be in (0, 1000]", BAD_INPUT,
                     "execute")
     client = LocomanClient(node, args.namespace, args.timeout)
-    plan = plan_for_nodes(client, args.plan_file)
+    # The executor's scene: its world state says it (no other node is needed).
+    plan = plan_for_nodes(args.plan_file, lambda: client.world_state().scene)
     if not plan.ok:
         code = NO_SERVER if plan.code == ErrorCode.NOT_AVAILABLE else BAD_INPUT
         return fail(plan.message, code, "execute")

@@ -58,7 +58,7 @@ from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.execution.world_check import checked_world, same_world
 from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
-from locoman_planner.ros.controller_robot import ControllerOptions, ControllerRobot
+from locoman_planner.ros.controller_robot import ControllerRobot, declared_options
 from locoman_planner.ros.conversions import (
     marker_array_msg,
     motion_from_msg,
@@ -180,7 +180,7 @@ class ExecutorNode(LocomanNode):
                                      "The robot's FollowJointTrajectory action."),
                 declare_string(self, "si_driver_service", "/si_driver/command_latch",
                                "The SI driver's CommandLatch service."),
-                self.scene.robot.joint_names, controller_options(self), group)
+                self.scene.robot.joint_names, declared_options(self), group)
         self._busy = threading.Lock()
         self._action = ActionServer(
             self, ExecutePlan, "execute_plan", execute_callback=self._execute,
@@ -456,26 +456,6 @@ class ExecutorNode(LocomanNode):
         if not motion.ok:
             return motion
         return simulated_plan(plan, *motion.value)
-
-
-def controller_options(node) -> ControllerOptions:
-    """The follow_joint_trajectory backend's options, from the node's parameters."""
-    return ControllerOptions(
-        path_tolerance=declare_float(node, "controller_path_tolerance", 0.05,
-                                     "Path tolerance (rad, every joint) of each segment's "
-                                     "goal; 0: the controller's own.", 0.0, 10.0),
-        goal_tolerance=declare_float(node, "controller_goal_tolerance", 0.01,
-                                     "Goal tolerance (rad, every joint) at each segment's "
-                                     "end; 0: the controller's own.", 0.0, 10.0),
-        goal_time_tolerance=declare_float(node, "controller_goal_time_tolerance", 1.0,
-                                          "Time (s) past a segment's end to reach its goal "
-                                          "tolerance.", 0.0, 60.0),
-        found_within=declare_float(node, "controller_timeout", 5.0,
-                                   "Longest wait (s) for the controller and the SI driver to "
-                                   "be found and to accept a goal.", 0.1, 600.0),
-        latch_within=declare_float(node, "latch_timeout", 30.0,
-                                   "Longest wait (s) for the SI driver's answer to a latch "
-                                   "command.", 0.1, 600.0))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -206,9 +206,10 @@ def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
     return Outcome.success(to_data(response))
 
 
-def plan_for_nodes(client: LocomanClient, path: str) -> Outcome[Plan]:
+def plan_for_nodes(path: str, scene_now) -> Outcome[Plan]:
     """The plan file at ``path`` as a Plan message, checked to be of the scene the nodes
-    plan in; INVALID_GOAL (a sentence naming the file) or NOT_AVAILABLE otherwise."""
+    run, which ``scene_now()`` gives (it may raise LocomanError); INVALID_GOAL (a
+    sentence naming the file) or the error's code otherwise."""
     data = load_plan_file(path)
     if not data.ok:
         return data
@@ -216,13 +217,13 @@ def plan_for_nodes(client: LocomanClient, path: str) -> Outcome[Plan]:
     if not message.ok:
         return Outcome.failure(message.code, message.message.replace("the plan file", path, 1))
     try:
-        scene = client.get_scene().scene
+        scene = scene_now()
     except LocomanError as error:
         return Outcome.failure(ErrorCode(error.code), error.message)
     if message.value.scene != scene:
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"{path} is a plan for scene {message.value.scene!r}; the nodes "
-                               f"plan in {scene!r} (start them on its scene file: scripts/"
+                               f"run {scene!r} (start them on its scene file: scripts/"
                                f"launch.sh -p scene_file:=config/scenes/"
                                f"{message.value.scene or 'SCENE'}.yaml)")
     return message

@@ -130,7 +130,7 @@ def validate_command(args, node=None) -> int:
 
 
 def _by_node(client: LocomanClient, args, magnitudes: DispersionOptions) -> int:
-    plan = plan_for_nodes(client, args.plan_file)
+    plan = plan_for_nodes(args.plan_file, lambda: client.get_scene().scene)
     if not plan.ok:
         code = NO_SERVER if plan.code == ErrorCode.NOT_AVAILABLE else BAD_INPUT
         return fail(plan.message, code, "validate")
