@@ -45,9 +45,10 @@ def task_file(name: str) -> dict:
     return yaml.safe_load((TASKS / f"{name}.yaml").read_text())
 
 
-def plan_task(scene, name: str) -> tuple[TaskGoal, TaskResult]:
-    """Plan the task file ``name`` as the contact_planner node would (a fresh planner)."""
+def task_goal(scene, name: str) -> TaskGoal:
+    """The TaskGoal of the task file ``name`` in ``scene``, with the budget BUDGET."""
     data = task_file(name)
+    data.pop("validate", None)
     start = data.pop("start", {})
     joints = start.get("joint_state", {})
     state = build_contact_state(scene, start.get("grounded_end_effector", ""),
@@ -56,7 +57,15 @@ def plan_task(scene, name: str) -> tuple[TaskGoal, TaskResult]:
     assert state.ok, state.message
     goal = TaskGoal(start=state.value, **data)
     goal.max_planning_time = BUDGET
-    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(BUDGET))
+    return goal
+
+
+def plan_task(scene, name: str, options: TaskOptions | None = None
+              ) -> tuple[TaskGoal, TaskResult]:
+    """Plan the task file ``name`` as the contact_planner node would (a fresh planner, with
+    ``options``: the node's defaults unless given)."""
+    goal = task_goal(scene, name)
+    outcome = TaskPlanner(scene, options or TaskOptions()).plan(goal, Progress(BUDGET))
     assert outcome.ok, f"{name}: {outcome.code.name}: {outcome.message}"
     return goal, outcome.value
 

@@ -89,6 +89,16 @@ def pid_alive(pid: int) -> bool:
         return False
 
 
+def stop_process(process: subprocess.Popen, timeout: float = 15.0) -> None:
+    """SIGTERM, then SIGKILL if it still runs ``timeout`` s later."""
+    process.terminate()
+    try:
+        process.wait(timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+
+
 def wait_for(predicate, timeout: float, period: float = 0.2):
     deadline = time.monotonic() + timeout
     while True:

@@ -9,15 +9,13 @@ from __future__ import annotations
 import math
 
 import pytest
-import yaml
 from builtin_interfaces.msg import Duration
+from mar_plans import plan_task
 from ros_harness import ROOT
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from locoman_common.state import build_contact_state
 from locoman_planner.contact.plan import LatchEvent
-from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
+from locoman_planner.contact.task_planner import TaskOptions
 from locoman_planner.execution.segments import MotionSegment, controller_steps
 from locoman_planner.model.scene import load_scene
 from locoman_planner.ros.controller_rules import segment_msg, trajectory_problems
@@ -25,7 +23,6 @@ from locoman_planner.ros.conversions import plan_msg
 
 TASKS = ROOT / "config" / "tasks"
 SHIPPED = sorted(p.stem for p in TASKS.glob("*.yaml"))
-BUDGET = 120.0  # s: generous, so that a loaded machine does not turn a plan into TIMED_OUT
 # The first plan found (the paper's loop), not the search for a cheaper one (bench/tasks.py
 # times that): the trajectory's form comes from the same timing layer whichever plan wins,
 # and the 22 tasks take a quarter of the time.
@@ -110,19 +107,9 @@ def scenes():
 def test_every_shipped_tasks_trajectory_and_segments_pass_the_controllers_rules(name, scenes):
     path = scene_of(name)
     scene = scenes.setdefault(path, load_scene(path))
-    data = yaml.safe_load((TASKS / f"{name}.yaml").read_text())
-    start = data.pop("start", {})
-    joints = start.get("joint_state", {})
-    state = build_contact_state(scene, start.get("grounded_end_effector", ""),
-                                start.get("base_support", ""), start.get("base_rotation_index", 0),
-                                joints.get("name", []), joints.get("position", []))
-    assert state.ok, state.message
-    data.pop("validate", None)
-    goal = TaskGoal(start=state.value, **{**data, "max_planning_time": BUDGET})
-    outcome = TaskPlanner(scene, OPTIONS).plan(goal, Progress(BUDGET))
-    assert outcome.ok, f"{name}: {outcome.code.name}: {outcome.message}"
+    _, result = plan_task(scene, name, OPTIONS)
     robot_joints = list(scene.robot.joint_names)
-    for plan in [outcome.value.plan, *outcome.value.alternatives]:  # all it returns
+    for plan in [result.plan, *result.alternatives]:  # all it returns
         message = plan_msg(scene, plan)
         assert sorted(message.trajectory.joint_names) == sorted(robot_joints)
         assert trajectory_problems(message.trajectory, robot_joints) == []

@@ -16,7 +16,7 @@ from locoman_msgs.action import ExecutePlan
 from locoman_msgs.msg import WorldState
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from ros_harness import ROOT, wait_for
+from ros_harness import ROOT, stop_process, wait_for
 from sensor_msgs.msg import JointState
 
 from locoman_common.errors import ErrorCode
@@ -42,12 +42,7 @@ def executor(ros_node, request):
                                     for n, _ in get_action_names_and_types(ros_node)), 60)
         yield ns
     finally:
-        process.terminate()
-        try:
-            process.wait(15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+        stop_process(process)
 
 
 class Listener:

@@ -21,7 +21,7 @@ from locoman_msgs.action import ExecutePlan
 from locoman_msgs.msg import Latch, WorldState
 from locoman_msgs.srv import SetWorldState
 from rclpy.qos import DurabilityPolicy, QoSProfile
-from ros_harness import ROOT, wait_for
+from ros_harness import ROOT, stop_process, wait_for
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
@@ -49,15 +49,6 @@ def _start(command: list[str]) -> subprocess.Popen:
     return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def _stop(process: subprocess.Popen) -> None:
-    process.terminate()
-    try:
-        process.wait(15)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        process.wait()
-
-
 @pytest.fixture(scope="module")
 def executor(ros_node):
     process = _start([str(BIN).format("locoman_planner") + "/executor", "--ros-args",
@@ -70,7 +61,7 @@ def executor(ros_node):
                                     for n, _ in get_action_names_and_types(ros_node)), 60)
         yield NS
     finally:
-        _stop(process)
+        stop_process(process)
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +74,7 @@ def validator(ros_node):
                         dict(ros_node.get_service_names_and_types()), 60)
         yield VALIDATOR_NS
     finally:
-        _stop(process)
+        stop_process(process)
 
 
 class Recorder:

@@ -13,7 +13,7 @@ import subprocess
 
 import pytest
 from rclpy.serialization import deserialize_message
-from ros_harness import ROOT
+from ros_harness import ROOT, stop_process
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
@@ -40,14 +40,6 @@ def executor(port: int) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def stop(process: subprocess.Popen) -> str:
-    process.terminate()
-    try:
-        out, _ = process.communicate(timeout=15)
-    except subprocess.TimeoutExpired:
-        process.kill()
-        out, _ = process.communicate()
-    return out
 
 
 async def watch(port: int, topic: str, started, wanted: int) -> tuple[dict, list[bytes]]:
@@ -96,7 +88,8 @@ def test_a_foxglove_client_receives_joint_states_while_a_plan_executes(ros_node,
                                                          time_scale=10.0)), 20))
         result = executing[0].result(60)
     finally:
-        output = stop(process)
+        stop_process(process)
+        output = process.stdout.read()
     assert result.error_code == ErrorCode.SUCCESS and result.completed, output
     assert {"/tf", "/tf_static", "/joint_states", "/robot_description",
             f"{NS}/scene_markers", f"{NS}/latch_events"} <= set(channels)
@@ -117,7 +110,8 @@ def test_a_foxglove_port_in_use_stops_the_executor_at_start():
         try:
             status = process.wait(60)
         finally:
-            output = stop(process)
+            stop_process(process)
+        output = process.stdout.read()
     assert status == 1, output
     assert "cannot serve Foxglove on 127.0.0.1" in output and "in use" in output
     assert "Traceback" not in output

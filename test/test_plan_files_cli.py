@@ -204,6 +204,15 @@ def test_validate_by_the_node_prints_its_verdict_and_margins(launched, d1_file):
     assert any(line.strip().startswith("clearance") for line in lines)
 
 
+def test_validate_with_no_node_running_validates_offline(plan_file):
+    path, _ = plan_file
+    run = locoman("validate", str(path), "--namespace", "/nobody_validates", "--timeout", "1")
+    assert run.returncode == PLANNED, run.stdout + run.stderr
+    assert "no validator node on /nobody_validates/validate_plan; validating offline" in \
+        run.stderr
+    assert run.stdout.startswith("nominal plant: valid")
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("command", [["validate", "--node"], ["execute"]])
 def test_a_plan_for_another_scene_or_no_plan_is_one_line_and_2(launched, plan_file, tmp_path,
@@ -212,7 +221,7 @@ def test_a_plan_for_another_scene_or_no_plan_is_one_line_and_2(launched, plan_fi
     run = locoman(*command, str(other), "--timeout", "60")
     assert run.returncode == BAD_INPUT, run.stdout + run.stderr
     (line,) = run.stderr.strip().splitlines()[-1:]
-    assert "is a plan for scene 'mirror_telescope'" in line and "mosar_demonstrator" in line
+    assert "mirror_telescope" in line and "mosar_demonstrator" in line, line
     broken = tmp_path / "broken.yaml"
     broken.write_text("trajectory: [1, 2\n")
     run = locoman(*command, str(broken), "--timeout", "60")

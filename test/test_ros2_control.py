@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 import pytest
-from ros_harness import ROOT, wait_for
+from ros_harness import ROOT, stop_process, wait_for
 
 from locoman_common.errors import ErrorCode
 from locoman_common.ros.durations import seconds
@@ -46,12 +46,7 @@ def started(executable: str, *ros_args: str, ready: str = "ready"):
         assert process.poll() is None, "".join(process.lines)
         yield process
     finally:
-        process.terminate()
-        try:
-            process.wait(15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+        stop_process(process)
 
 
 def controller(*params: str):

@@ -265,6 +265,13 @@ def plan_input_from_msg(scene, plan, max_points: int,
     must match; a plan without start_latches is taken to start there. None: offline, with
     no world state to compare with, the plan is checked in the world it records (its
     start_latches; without them, the scene file's initial placement)."""
+    # Another robot's or another scene's plan is named as such before its start is read
+    # (check_plan says it again): its start names SIs this scene does not have.
+    if (plan.robot and plan.robot != scene.robot.name) or (plan.scene and plan.scene != scene.name):
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"The plan is {plan.robot or 'a robot'}'s in the scene "
+                               f"{plan.scene or '(none)'}; this validator checks "
+                               f"{scene.robot.name}'s plans in {scene.name}.")
     state = plan_start_from_msg(scene, plan, world)
     if not state.ok:
         return state

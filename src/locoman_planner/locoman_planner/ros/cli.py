@@ -10,16 +10,16 @@
     locoman campaign FILE   plan, validate and execute a campaign's tasks one after another
                         (config/campaigns/); --resume continues an interrupted one
     locoman world [--set FILE]  print the executor's world state (YAML), or set it
-    locoman validate PLAN [--dispersions N]   a plan file's verdict offline, and how often
-                        it holds on N dispersed plants (on a Dask cluster: --scheduler ADDR);
-                        --node: the validator node's verdict
+    locoman validate PLAN [--dispersions N]   a plan file's verdict (the validator node's,
+                        or offline when none runs), and how often it holds on N dispersed
+                        plants (on a Dask cluster: --scheduler ADDR)
     locoman execute PLAN [--time-scale S]   execute a plan file on the executor; Ctrl-C
                         stops the robot along its path
     locoman batch GOAL... [--seeds N]   plan goal files on a Dask cluster (no nodes needed)
 
-"scene", "report", "export", "validate" and "batch" work offline ("report --validate" and
-"validate --node" ask the validator node); "status", "plan", "execute", "campaign" and
-"world" talk to the nodes over ROS 2.
+"scene", "report", "export" and "batch" work offline ("report --validate" asks the
+validator node); "validate" asks the validator node if it runs (--offline: never);
+"status", "plan", "execute", "campaign" and "world" talk to the nodes over ROS 2.
 
 Arguments after --ros-args are ROS arguments (e.g. remappings), as for any ROS 2 program.
 """
@@ -87,7 +87,7 @@ def _main(argv: list[str]) -> int:
         return scene_command.scene_command(args)
     if args.command == "export":
         return report_command.export_command(args)
-    if args.command == "validate" and not args.node:
+    if args.command == "validate" and validate_command.offline(args):
         return validate_command.validate_command(args)
     if args.command == "batch":
         return batch_command.batch_command(args)

@@ -38,6 +38,8 @@ from locoman_planner.ros.calls import ServiceCall, send_goal, wait_for_result
 from locoman_planner.ros.fields import set_fields
 
 CANCEL_WAIT = 5.0  # s a cancel waits for the server to agree
+_SERVICE_TYPES = {"get_scene": GetScene, "set_world_state": SetWorldState,
+                  "validate_plan": ValidatePlan}
 
 
 class LocomanError(RuntimeError):
@@ -215,6 +217,14 @@ class LocomanClient:
 
     def name(self, endpoint: str) -> str:
         return f"{self.namespace}/{endpoint}"
+
+    def has_service(self, endpoint: str, timeout: float) -> bool:
+        """Whether the service ``endpoint`` is on the ROS graph within ``timeout`` s."""
+        client = self.node.create_client(_SERVICE_TYPES[endpoint], self.name(endpoint))
+        try:
+            return client.wait_for_service(timeout_sec=timeout)
+        finally:
+            self.node.destroy_client(client)
 
     # --- the long calls -------------------------------------------------------------------
 

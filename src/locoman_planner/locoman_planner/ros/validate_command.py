@@ -1,14 +1,16 @@
 """`locoman validate`: a plan file's verdict, and how often it holds on robots that differ
 from the model (a dispersion study, on a Dask cluster).
 
-    locoman validate PLAN [--scene FILE] [--dispersions N] [--seed S] [--scheduler ADDR]
-                          [--magnitude NAME=VALUE ...]
-    locoman validate PLAN --node [--dispersions N] [--seed S] [--magnitude NAME=VALUE ...]
+    locoman validate PLAN [--node | --offline] [--dispersions N] [--seed S]
+                          [--magnitude NAME=VALUE ...] [--scene FILE] [--scheduler ADDR]
 
-Offline: the validator runs in this process with config/validator.yaml's parameters, and the
-study's samples on a cluster started on this machine (one worker per core), or on the
-cluster whose scheduler is at --scheduler (docs/dispersions.md). With --node, the validator
-node gives its verdict (and runs the study on its own dask_scheduler, or in process).
+By the node: the validator node (/locoman/validate_plan) gives its verdict, and runs a study
+on its own dask_scheduler. Offline: the validator runs in this process with
+config/validator.yaml's parameters, and the study's samples on a cluster started on this
+machine (one worker per core), or on the cluster whose scheduler is at --scheduler
+(docs/dispersions.md). By default the node is asked when it is on the ROS graph, else the
+plan is validated offline; the first line says which. --scene, --scheduler, --workers and
+--output are offline options.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import sys
 from locoman_common.cluster import close_client, open_client
 from locoman_common.errors import ErrorCode, code_name
 from locoman_planner.report.data import VIOLATION_NAMES
+from locoman_planner.report.timeline import load_plan_file
 from locoman_planner.ros.client import LocomanClient, LocomanError
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
 from locoman_planner.ros.output_files import check_output, save_plan
@@ -26,13 +29,14 @@ from locoman_planner.ros.report_command import (
     STUDY_KEY,
     load_plan_and_scene,
     offline_input,
-    plan_for_nodes,
+    plan_message,
 )
 from locoman_validator.dispersion import DispersionOptions
 from locoman_validator.simulate import Validator
 from locoman_validator.study import RATIOS, StudyResult, run_study
 
 MAX_DISPERSIONS = 10_000  # as the validator node's max_dispersions
+NODE_LOOK = 3.0  # s to look for the validator node on the ROS graph before going offline
 
 
 def add_parser(commands, connection) -> None:
@@ -40,16 +44,19 @@ def add_parser(commands, connection) -> None:
     validate = commands.add_parser(
         "validate", parents=[connection],
         help="a plan file's verdict, and a dispersion study of it",
-        description="Validate a plan file offline (config/validator.yaml's parameters); with "
+        description="A plan file's verdict from the validator node, or offline when no node "
+                    "answers (or with --offline; config/validator.yaml's parameters); with "
                     "--dispersions N, also on N dispersed plants (masses, centres of mass, "
-                    "payload, friction, sensor noise, delay) on a Dask cluster, and print "
-                    "how many are valid and the worst case. With --node, the validator node's "
-                    "verdict instead (the nodes must plan in the plan's scene).",
+                    "payload, friction, sensor noise, delay) on a Dask cluster, and how many "
+                    "are valid and the worst case.",
         epilog="exit codes: 0 valid (on every sample), 1 not valid, 2 bad input (an "
                "unreadable plan file, or one for another scene), 3 no validator node or "
                "Dask cluster")
-    validate.add_argument("--node", action="store_true",
-                          help="ask the validator node (/locoman/validate_plan) for its verdict")
+    where = validate.add_mutually_exclusive_group()
+    where.add_argument("--node", action="store_true",
+                       help="ask the validator node (/locoman/validate_plan); exit 3 if none")
+    where.add_argument("--offline", action="store_true",
+                       help="validate in this process, whether a node runs or not")
     validate.add_argument("plan_file", metavar="PLAN", help="a plan file (locoman plan --output)")
     validate.add_argument("--scene", metavar="FILE",
                           help="the plan's scene file (default: config/scenes/<plan's scene>.yaml)")
@@ -73,16 +80,25 @@ def add_parser(commands, connection) -> None:
                           help=f"a dispersion magnitude other than its default ({names})")
 
 
+def offline(args) -> bool:
+    """Whether the command validates offline for certain (no ROS needed)."""
+    return args.offline or any((args.scene, args.scheduler, args.workers, args.output))
+
+
 def validate_command(args, node=None) -> int:
-    """Validate offline, or by the validator node (``node``: a client node, with --node)."""
+    """Validate by the validator node, or offline (``node``: a client node; None: offline)."""
     problem = _check(args)
     if problem:
         return fail(problem, BAD_INPUT, "validate")
     magnitudes = _magnitudes(args.magnitude)
     if isinstance(magnitudes, str):
         return fail(magnitudes, BAD_INPUT, "validate")
-    if args.node:
-        return _by_node(LocomanClient(node, args.namespace, args.timeout), args, magnitudes)
+    if node is not None:
+        client = LocomanClient(node, args.namespace, args.timeout)
+        if args.node or client.has_service("validate_plan", min(args.timeout, NODE_LOOK)):
+            return _by_node(client, args, magnitudes)
+        print(f"locoman validate: no validator node on {client.name('validate_plan')}; "
+              "validating offline", file=sys.stderr)
     loaded = load_plan_and_scene(args)
     if not loaded.ok:
         return fail(loaded.message, BAD_INPUT, "validate")
@@ -130,10 +146,11 @@ def validate_command(args, node=None) -> int:
 
 
 def _by_node(client: LocomanClient, args, magnitudes: DispersionOptions) -> int:
-    plan = plan_for_nodes(args.plan_file, lambda: client.get_scene().scene)
+    data = load_plan_file(args.plan_file)
+    plan = plan_message(data.value) if data.ok else data
     if not plan.ok:
-        code = NO_SERVER if plan.code == ErrorCode.NOT_AVAILABLE else BAD_INPUT
-        return fail(plan.message, code, "validate")
+        return fail(plan.message.replace("the plan file", args.plan_file, 1), BAD_INPUT,
+                    "validate")
     fields = {"dispersions": args.dispersions, "dispersion_seed": args.seed}
     if args.magnitude:
         values = dataclasses.asdict(magnitudes)
@@ -145,7 +162,10 @@ def _by_node(client: LocomanClient, args, magnitudes: DispersionOptions) -> int:
     except LocomanError as error:
         return fail(error.message, NO_SERVER, "validate")
     if response.error_code != ErrorCode.SUCCESS:
-        code = NO_SERVER if response.error_code == ErrorCode.NOT_AVAILABLE else NO_PLAN
+        # INVALID_GOAL: the plan is not one this validator can check (another scene, a
+        # start off the world): bad input, as offline.
+        code = {ErrorCode.NOT_AVAILABLE: NO_SERVER, ErrorCode.INVALID_GOAL: BAD_INPUT}.get(
+            ErrorCode(response.error_code), NO_PLAN)
         return fail(f"{code_name(response.error_code)}: {response.error_message}", code,
                     "validate")
     print(f"validator node: {'valid' if response.valid else f'{len(response.violations)} violations'}")
@@ -203,7 +223,7 @@ def study_data(result: StudyResult, magnitudes: DispersionOptions, seed: int) ->
 def _check(args) -> str:
     if not 0 <= args.dispersions <= MAX_DISPERSIONS:
         return f"--dispersions must be 0 to {MAX_DISPERSIONS}, not {args.dispersions}"
-    if args.node and (args.output or args.scheduler or args.scene or args.workers):
+    if args.node and offline(args):
         return ("--node asks the validator node: --output, --scene, --scheduler and "
                 "--workers are for offline validation")
     if args.output and not args.dispersions:
