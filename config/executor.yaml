@@ -14,3 +14,12 @@
     validator_service: validate_plan
     # Longest wait (s) for the validator to simulate a plan of a goal with simulate.
     validator_timeout: 120.0
+    # simulated: plays plans on the simulated robot above. follow_joint_trajectory: drives a
+    # ros2_control robot (its parameters: config/executor_ros2_control.yaml and
+    # docs/ros2_control.md).
+    robot_interface: simulated
+    # A Foxglove WebSocket server of the executor's topics, live: its port (0: none) and the
+    # address it binds to (it has no authentication: keep it on 127.0.0.1 unless the
+    # network is yours).
+    foxglove_port: 0
+    foxglove_host: 127.0.0.1
