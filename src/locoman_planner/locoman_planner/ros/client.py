@@ -14,8 +14,9 @@ Result's error_code and error_message. A failure to talk to the nodes raises a L
 busy or gone; TimedOut when a wait runs out; Refused when a service says no. No call waits
 without a bound except result() with no timeout, which waits as long as the server lives.
 
-The client spins its node inside its calls: give it a node that nothing else spins (by
-default it makes its own, and close() destroys it). Not for use inside a node's callback.
+Call rclpy.init() first. The client spins its node inside its calls: give it a node that
+nothing else spins (by default it makes its own, and close() destroys it). Not for use
+inside a node's callback.
 """
 
 from __future__ import annotations
@@ -177,7 +178,7 @@ class ServiceHandle:
         self.destroy()
         return answer
 
-    def cancel(self, timeout: float = 0.0):
+    def cancel(self) -> None:
         self.destroy()
 
     def destroy(self) -> None:
