@@ -110,7 +110,8 @@ def test_a_cancel_mid_motion_is_passed_on_and_the_world_is_where_the_robot_holds
         client, world, walk, demonstrator):
     plan = plan_msg(demonstrator, walk)
     with controller(), si_driver():
-        executing = client.execute_plan(plan, time_scale=SCALE)
+        # At 2 (not SCALE): the rest of the walk lasts seconds, a cancel comes well before.
+        executing = client.execute_plan(plan, time_scale=2.0)
         assert wait_for(lambda: (executing.feedback() or 0) and
                         executing.feedback().plan_time > 2.0, 60, 0.01)
         result = executing.cancel(30)
@@ -162,9 +163,15 @@ def test_the_cli_executes_a_plan_file_and_ctrl_c_stops_it(started_executor, worl
         started_executor[0].set_world_state(started_executor[1])
         running = subprocess.Popen([*locoman, "--time-scale", "1"], stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        time.sleep(5.0)  # the command starts (about 2 s), then into the motion
+        progress: list[str] = []  # its stderr: a progress line once the robot moves
+        reader = threading.Thread(target=lambda: progress.extend(running.stderr), daemon=True)
+        reader.start()
+        assert wait_for(lambda: any(line.startswith("executing") for line in progress), 60)
+        time.sleep(1.0)  # into the motion (10.8 s of it)
         running.send_signal(signal.SIGINT)
-        out, err = running.communicate(timeout=60)
+        running.wait(60)
+        reader.join(10)
+        out, err = running.stdout.read(), "".join(progress)
     assert running.returncode == 130, out + err
     assert "stopping the robot along its path" in err and "Traceback" not in err
     assert out.startswith("CANCELED: ") and "stopped at" in out, out
