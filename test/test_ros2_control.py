@@ -177,6 +177,15 @@ def test_the_cli_executes_a_plan_file_and_ctrl_c_stops_it(started_executor, worl
     assert out.startswith("CANCELED: ") and "stopped at" in out, out
 
 
+def test_a_controller_that_never_ends_a_segment_is_canceled_in_time(client, world, walk,
+                                                                   demonstrator):
+    plan = plan_msg(demonstrator, walk)
+    with controller("hang:=true"), si_driver():
+        result = client.execute_plan(plan, time_scale=SCALE).result(60)
+    assert result.error_code == ErrorCode.CONTROLLER_FAILED and not result.completed
+    assert "did not end motion segment" in result.error_message, result.error_message
+
+
 def test_a_controller_that_rejects_a_segment_moves_nothing(client, world, walk, demonstrator):
     plan = plan_msg(demonstrator, walk)
     # A controller of other joints: the goal names joints it does not have, and is refused.

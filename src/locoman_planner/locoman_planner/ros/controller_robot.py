@@ -37,6 +37,7 @@ from locoman_planner.execution.world import WorldState
 from locoman_planner.ros.controller_rules import segment_msg, trajectory_problems
 
 POLL = 0.02  # s between looks at a stop request while waiting
+GONE_AFTER = 5.0  # s a controller may be missing from the ROS graph before it counts as gone
 RESULT_NAMES = {0: "SUCCESSFUL", -1: "INVALID_GOAL", -2: "INVALID_JOINTS",
                 -3: "OLD_HEADER_TIMESTAMP", -4: "PATH_TOLERANCE_VIOLATED",
                 -5: "GOAL_TOLERANCE_VIOLATED"}
@@ -202,23 +203,38 @@ class _Run:
                                    "log for why); the robot did not start it.")
         self.sent = True
         future = got.get_result_async()
+        # A controller that neither ends nor leaves is given the segment's time, its goal
+        # time tolerance and the wait for an answer, then canceled.
+        allowed = (segment.end - segment.start) / self.scale + \
+            robot.options.goal_time_tolerance + robot.options.found_within
+        now = time.monotonic()
+        deadline, last_seen, overdue = now + allowed, now, False
         while not future.done():
-            if self.should_stop() and not self.stopped:
-                self.stopped = True
+            now = time.monotonic()
+            if (self.should_stop() or now > deadline) and not self.stopped:
+                self.stopped, overdue = True, now > deadline
                 got.cancel_goal_async()
-            if not robot.action.server_is_ready():
+            if robot.action.server_is_ready():
+                last_seen = now
+            elif now - last_seen > GONE_AFTER:
                 return Outcome.failure(ErrorCode.NOT_AVAILABLE,
                                        f"The controller on {robot.action_name} went away "
                                        f"during the motion at {self.plan_time:.2f} s.")
             time.sleep(POLL)
         answer = future.result()
-        if answer.status == GoalStatus.STATUS_SUCCEEDED and not self.stopped:
+        code = answer.result.error_code
+        if answer.status == GoalStatus.STATUS_SUCCEEDED and code == 0:
             self.plan_time = segment.end
             return Outcome.success(None)
+        if overdue:
+            return Outcome.failure(ErrorCode.CONTROLLER_FAILED,
+                                   f"The controller on {robot.action_name} did not end motion "
+                                   f"segment {segment.start:.2f}-{segment.end:.2f} s within "
+                                   f"{allowed:.1f} s (its duration, goal_time_tolerance and "
+                                   "controller_timeout); it was canceled.")
         if answer.status == GoalStatus.STATUS_CANCELED or self.stopped:
             self.stopped = True
             return Outcome.success(None)
-        code = answer.result.error_code
         return Outcome.failure(ErrorCode.CONTROLLER_FAILED,
                                f"The controller aborted the motion at {self.plan_time:.2f} s "
                                f"of plan time: {RESULT_NAMES.get(code, code)} ({code}): "

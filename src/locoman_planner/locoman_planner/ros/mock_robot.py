@@ -9,7 +9,8 @@ with PATH_TOLERANCE_VIOLATED when the actual position leaves a goal's path toler
 moving, and at the end succeeds within the goal tolerance or aborts with
 GOAL_TOLERANCE_VIOLATED after goal_time_tolerance. Its actual positions are the desired ones
 plus ``position_offset`` (rad), and from ``disturb_after`` s into a goal plus
-``disturbance`` (rad), to exercise the tolerances. A cancel holds where it is.
+``disturbance`` (rad), to exercise the tolerances; with ``hang`` it never ends a goal (a
+stuck controller). A cancel holds where it is.
 
 ``mock_si_driver`` serves locoman_msgs CommandLatch: every pair latches or unlatches after
 ``latch_duration`` s, except the pairs of ``fail_pairs`` ("a|b"), which answer
@@ -57,6 +58,7 @@ class MockController(LocomanNode):
         self.disturbance = declare_float(self, "disturbance", 0.0,
                                          "Extra actual position error, rad, every joint.",
                                          -10, 10)
+        self.hang = self.declare_parameter("hang", False).value  # never end a goal itself
         self.q = None  # where the robot is: the last goal's actual position
         self.goals = 0
         self._lock = threading.Lock()
@@ -102,7 +104,7 @@ class MockController(LocomanNode):
             if handle.is_cancel_requested:
                 handle.canceled()
                 return Result(error_code=Result.SUCCESSFUL, error_string="canceled: holding")
-            moving = elapsed < times[-1]
+            moving = elapsed < times[-1] or self.hang
             if moving and np.any((path > 0) & (np.abs(error) > path)):
                 return self._abort(handle, Result.PATH_TOLERANCE_VIOLATED, error, path)
             if not moving:
