@@ -9,6 +9,10 @@
     controller_action: /joint_trajectory_controller/follow_joint_trajectory
     # The SI driver's service (locoman_msgs/srv/CommandLatch).
     si_driver_service: /si_driver/command_latch
+    # The robot's measured joints (its joint_state_broadcaster), and how far (rad) they may
+    # be from a plan's start before anything is sent.
+    joint_states_topic: /joint_states
+    controller_start_tolerance: 0.01
     # Each segment's path and goal tolerances (rad, every joint; 0: the controller's own)
     # and the time past a segment's end to reach its goal tolerance (s).
     controller_path_tolerance: 0.05

@@ -21,6 +21,7 @@ from ros_harness import ROOT, stop_process, wait_for
 
 from locoman_common.errors import ErrorCode
 from locoman_common.ros.durations import seconds
+from locoman_common.state import ContactState
 from locoman_planner.model.scene import load_scene
 from locoman_planner.ros.client import LocomanClient
 from locoman_planner.ros.conversions import plan_msg
@@ -49,9 +50,16 @@ def started(executable: str, *ros_args: str, ready: str = "ready"):
         stop_process(process)
 
 
-def controller(*params: str):
-    joints = ",".join(load_scene(ROOT / "config/scenes/mosar_demonstrator.yaml").robot.joint_names)
+SCENE = load_scene(ROOT / "config" / "scenes" / "mosar_demonstrator.yaml")
+START = ContactState.initial(SCENE).q  # where the scene file has the robot, rad
+
+
+def controller(*params: str, off: float = 0.0):
+    """The stand-in controller, its robot at the scene's start (``off`` rad from it)."""
+    joints = ",".join(SCENE.robot.joint_names)
+    start = ",".join(repr(float(x) + off) for x in START)
     return started("mock_controller", "-p", f"joints:=[{joints}]", "-p", f"action_name:={ACTION}",
+                   "-p", f"initial_positions:=[{start}]",
                    *[arg for p in params for arg in ("-p", p)])
 
 
@@ -158,9 +166,10 @@ def test_the_cli_executes_a_plan_file_and_ctrl_c_stops_it(started_executor, worl
     with controller(), si_driver():
         done = subprocess.run([*locoman, "--time-scale", "10"], capture_output=True,
                               text=True, timeout=120, cwd=ROOT)
-        assert done.returncode == 0, done.stdout + done.stderr
-        assert done.stdout.startswith("SUCCESS: executed"), done.stdout
-        started_executor[0].set_world_state(started_executor[1])
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.startswith("SUCCESS: executed"), done.stdout
+    started_executor[0].set_world_state(started_executor[1])
+    with controller(), si_driver():  # the robot back at the start
         running = subprocess.Popen([*locoman, "--time-scale", "1"], stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True, cwd=ROOT)
         progress: list[str] = []  # its stderr: a progress line once the robot moves
@@ -188,12 +197,22 @@ def test_a_controller_that_never_ends_a_segment_is_canceled_in_time(client, worl
 
 def test_a_controller_that_rejects_a_segment_moves_nothing(client, world, walk, demonstrator):
     plan = plan_msg(demonstrator, walk)
-    # A controller of other joints: the goal names joints it does not have, and is refused.
-    with started("mock_controller", "-p", "joints:=[a1,a2,a3,a4,a5,a6,a7]", "-p",
-                 f"action_name:={ACTION}"), si_driver():
+    # A controller that is not active refuses every goal.
+    with controller("active:=false"), si_driver():
         result = client.execute_plan(plan, time_scale=SCALE).result(60)
     assert result.error_code == ErrorCode.CONTROLLER_FAILED and "rejected" in result.error_message
     assert result.world.revision == world.revision and result.plan_time == 0.0
+
+
+def test_a_robot_away_from_the_plans_start_is_refused_before_anything_is_sent(
+        client, world, walk, demonstrator):
+    plan = plan_msg(demonstrator, walk)
+    with controller(off=0.05), si_driver() as driver:
+        result = client.execute_plan(plan, time_scale=SCALE).result(60)
+    assert result.error_code == ErrorCode.INVALID_GOAL, result.error_message
+    assert "0.0500 rad from the plan's start" in result.error_message
+    assert result.world.revision == world.revision
+    assert not any("latch " in line for line in driver.lines)
 
 
 def test_a_failed_latch_ends_the_goal_and_the_pair_stays_unlatched(client, world, walk,

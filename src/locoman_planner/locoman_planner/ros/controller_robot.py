@@ -25,6 +25,7 @@ from action_msgs.msg import GoalStatus
 from locoman_msgs.msg import LatchCommand
 from locoman_msgs.srv import CommandLatch
 from rclpy.action import ActionClient
+from sensor_msgs.msg import JointState
 
 from control_msgs.action import FollowJointTrajectory
 from control_msgs.msg import JointTolerance
@@ -49,16 +50,20 @@ LATCH_RESULTS = {0: "DONE", 1: "NOT_MATED", 2: "MECHANISM_FAILED", 3: "UNKNOWN_I
 class ControllerOptions:
     """``path_tolerance`` and ``goal_tolerance`` (rad, every joint; 0: the controller's
     own), ``goal_time_tolerance`` (s past a segment's end to reach its goal tolerance),
-    ``found_within`` (s for the controller and the driver to be there and to accept),
-    ``latch_within`` (s for the driver to answer a command)."""
+    ``found_within`` (s for the controller and the driver to be there and to accept, and for
+    a joint state to come), ``latch_within`` (s for the driver to answer a command),
+    ``start_tolerance`` (rad: how far the measured joints may be from the plan's start
+    before anything is sent; the controller would jump there)."""
     path_tolerance: float = 0.05
     goal_tolerance: float = 0.01
     goal_time_tolerance: float = 1.0
     found_within: float = 5.0
     latch_within: float = 30.0
+    start_tolerance: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("path_tolerance", "goal_tolerance", "goal_time_tolerance"):
+        for name in ("path_tolerance", "goal_tolerance", "goal_time_tolerance",
+                     "start_tolerance"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0")
         if not (self.found_within > 0.0 and self.latch_within > 0.0):
@@ -91,16 +96,26 @@ def declared_options(node) -> ControllerOptions:
                                    "be found and to accept a goal.", 0.1, 600.0),
         latch_within=declare_float(node, "latch_timeout", 30.0,
                                    "Longest wait (s) for the SI driver's answer to a latch "
-                                   "command.", 0.1, 600.0))
+                                   "command.", 0.1, 600.0),
+        start_tolerance=declare_float(node, "controller_start_tolerance", 0.01,
+                                      "Largest distance (rad, any joint) of the measured joints "
+                                      "from a plan's start; farther, nothing is sent.",
+                                      0.0, 10.0))
 
 
 class ControllerRobot:
     """The robot of ``joint_names`` (physical order) behind the controller action
-    ``action`` and the SI driver service ``service`` of ``node``."""
+    ``action`` and the SI driver service ``service`` of ``node``; its measured joints on
+    ``joint_states`` (the robot's joint_state_broadcaster)."""
 
-    def __init__(self, node, action: str, service: str, joint_names: list[str],
-                 options: ControllerOptions, group) -> None:
+    def __init__(self, node, action: str, service: str, joint_states: str,
+                 joint_names: list[str], options: ControllerOptions, group) -> None:
         self.node, self.names, self.options = node, list(joint_names), options
+        self._measured: tuple[float, np.ndarray] | None = None  # (when, positions)
+        self._index = {name: k for k, name in enumerate(self.names)}
+        self.joint_states_topic = node.resolve_topic_name(joint_states)
+        node.create_subscription(JointState, joint_states, self._on_joint_state, 10,
+                                 callback_group=group)
         self.action = ActionClient(node, FollowJointTrajectory, action, callback_group=group)
         self.driver = node.create_client(CommandLatch, service, callback_group=group)
         self.action_name = node.resolve_service_name(action)
@@ -132,6 +147,9 @@ class ControllerRobot:
         missing = self._missing(any(s.latch for s in steps))
         if missing:
             return Outcome.failure(ErrorCode.NOT_AVAILABLE, missing), run.executed(False)
+        off = self._off_start(plan.trajectory.q[0])
+        if off:
+            return off, run.executed(False)
         for step, goal in zip(steps, goals):
             if should_stop():
                 return Outcome.success(None), run.executed(False)
@@ -150,6 +168,45 @@ class ControllerRobot:
             return (f"No SI driver answers on {self.service_name} within {wait:g} s "
                     "(si_driver_service); the plan has latch commands. Nothing moved.")
         return ""
+
+    def _on_joint_state(self, message: JointState) -> None:
+        found = [(self._index[n], p) for n, p in zip(message.name, message.position)
+                 if n in self._index]
+        if len(found) == len(self.names):
+            q = np.empty(len(self.names))
+            for k, p in found:
+                q[k] = p
+            self._measured = (time.monotonic(), q)
+
+    def measured_since(self, since: float, wait: float) -> np.ndarray | None:
+        """The joints (physical order, rad) of a joint state received after ``since``
+        (time.monotonic()), waiting at most ``wait`` s; None if none came."""
+        while self._measured is None or self._measured[0] < since:
+            if time.monotonic() - since > wait:
+                return None
+            time.sleep(POLL / 4)
+        return self._measured[1].copy()
+
+    def _off_start(self, start: np.ndarray) -> Outcome | None:
+        """A failure when no fresh joint state of every joint comes within found_within, or
+        when the robot is farther than start_tolerance from ``start``; None otherwise."""
+        wait = self.options.found_within
+        measured = self.measured_since(time.monotonic(), wait)
+        if measured is None:
+            return Outcome.failure(ErrorCode.NOT_AVAILABLE,
+                                   f"No joint state of every joint on {self.joint_states_topic} "
+                                   f"within {wait:g} s (joint_states_topic); is the "
+                                   "joint_state_broadcaster active? Nothing moved.")
+        gap = np.abs(measured - np.asarray(start, dtype=float))
+        worst = int(np.argmax(gap))
+        if gap[worst] > self.options.start_tolerance:
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   f"The robot is {gap[worst]:.4f} rad from the plan's start "
+                                   f"at {self.names[worst]} (controller_start_tolerance "
+                                   f"{self.options.start_tolerance:g} rad); nothing was sent. "
+                                   "Set the world state as the robot is (locoman world --set) "
+                                   "and plan again.")
+        return None
 
     def goal(self, trajectory) -> FollowJointTrajectory.Goal:
         options = self.options
@@ -222,6 +279,11 @@ class _Run:
                                        f"during the motion at {self.plan_time:.2f} s.")
             time.sleep(POLL)
         answer = future.result()
+        # Where the robot rests now: a joint state after the goal's end, which the last
+        # feedback (on another topic, another thread) may not be.
+        rested = robot.measured_since(time.monotonic(), robot.options.found_within)
+        if rested is not None:
+            self.q = rested
         code = answer.result.error_code
         if answer.status == GoalStatus.STATUS_SUCCEEDED and code == 0:
             self.plan_time = segment.end

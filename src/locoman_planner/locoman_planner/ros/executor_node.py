@@ -172,15 +172,7 @@ class ExecutorNode(LocomanNode):
         self.markers = self._publisher(MarkerArray, "scene_markers", LATCHED)
         self.robot_description = self._publisher(String, "/robot_description", LATCHED)
         self._validator = self.create_client(ValidatePlan, validator, callback_group=group)
-        self._controller = None
-        if self.robot_interface == "follow_joint_trajectory":
-            self._controller = ControllerRobot(
-                self, declare_string(self, "controller_action",
-                                     "/joint_trajectory_controller/follow_joint_trajectory",
-                                     "The robot's FollowJointTrajectory action."),
-                declare_string(self, "si_driver_service", "/si_driver/command_latch",
-                               "The SI driver's CommandLatch service."),
-                self.scene.robot.joint_names, declared_options(self), group)
+        self._controller = self._real_robot(group)
         self._busy = threading.Lock()
         self._action = ActionServer(
             self, ExecutePlan, "execute_plan", execute_callback=self._execute,
@@ -199,6 +191,20 @@ class ExecutorNode(LocomanNode):
         self.get_logger().info(f"ready: execute_plan, set_world_state, world_state "
                                f"({self.scene.name}, {self.scene.robot.name}; robot "
                                f"{self.robot_interface})")
+
+    def _real_robot(self, group) -> ControllerRobot | None:
+        """The ros2_control backend (robot_interface follow_joint_trajectory), or None."""
+        if self.robot_interface != "follow_joint_trajectory":
+            return None
+        return ControllerRobot(
+            self, declare_string(self, "controller_action",
+                                 "/joint_trajectory_controller/follow_joint_trajectory",
+                                 "The robot's FollowJointTrajectory action."),
+            declare_string(self, "si_driver_service", "/si_driver/command_latch",
+                           "The SI driver's CommandLatch service."),
+            declare_string(self, "joint_states_topic", "/joint_states",
+                           "The robot's measured joints (its joint_state_broadcaster)."),
+            self.scene.robot.joint_names, declared_options(self), group)
 
     def _publisher(self, message_type, topic: str, qos):
         """A publisher, mirrored to the Foxglove view when there is one."""

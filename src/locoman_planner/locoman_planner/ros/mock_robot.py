@@ -1,7 +1,8 @@
 """Stand-ins for a real robot's control stack, to try the executor's follow_joint_trajectory
 backend without hardware (and to test it): a trajectory controller and an SI driver.
 
-``mock_controller`` serves control_msgs FollowJointTrajectory as ros2_control's
+``mock_controller`` publishes /joint_states (from ``initial_positions``, then where each goal
+left it) and serves control_msgs FollowJointTrajectory as ros2_control's
 joint_trajectory_controller (Jazzy) does: it refuses a goal that breaks that controller's
 acceptance rules (ros/controller_rules.py), follows an accepted trajectory at ``rate`` Hz
 (linear in position between points), reports feedback (desired, actual, error), aborts
@@ -27,6 +28,7 @@ from locoman_msgs.srv import CommandLatch
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectoryPoint
 
 from control_msgs.action import FollowJointTrajectory
@@ -59,7 +61,14 @@ class MockController(LocomanNode):
                                          "Extra actual position error, rad, every joint.",
                                          -10, 10)
         self.hang = self.declare_parameter("hang", False).value  # never end a goal itself
-        self.q = None  # where the robot is: the last goal's actual position
+        # false: refuse every goal, as a controller that is not active does
+        self.active = self.declare_parameter("active", True).value
+        start = self.declare_parameter("initial_positions", Parameter.Type.DOUBLE_ARRAY).value
+        # Where the robot is (rad, in ``joints`` order), published on /joint_states at the
+        # rate as a joint_state_broadcaster does; None until known.
+        self.q = np.array(start, dtype=float) if start else None
+        self._states = self.create_publisher(JointState, "/joint_states", 10)
+        self.create_timer(1.0 / self.rate, self._publish_state)
         self.goals = 0
         self._lock = threading.Lock()
         self._server = ActionServer(self, FollowJointTrajectory, action,
@@ -69,7 +78,16 @@ class MockController(LocomanNode):
         self.get_logger().info(f"ready: {self.resolve_service_name(action)} for "
                                f"{len(self.joints)} joints")
 
+    def _publish_state(self) -> None:
+        if self.q is not None:
+            message = JointState(name=self.joints, position=self.q.tolist())
+            message.header.stamp = self.get_clock().now().to_msg()
+            self._states.publish(message)
+
     def _on_goal(self, goal) -> GoalResponse:
+        if not self.active:
+            self.get_logger().error("Can't accept new action goals. Controller is not running.")
+            return GoalResponse.REJECT
         problems = trajectory_problems(goal.trajectory, self.joints)
         if problems:
             self.get_logger().error(f"Rejected the goal: {'; '.join(problems)}")
