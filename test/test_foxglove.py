@@ -25,6 +25,8 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 EXE = ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "executor"
 NS = "/foxglove_test"
 MESSAGE_DATA = 0x01  # Foxglove WebSocket protocol: a binary message on a subscription
+SERVED = {"/tf", "/tf_static", "/joint_states", "/robot_description", f"{NS}/scene_markers",
+          f"{NS}/latch_events", f"{NS}/world_state"}
 
 
 def free_port() -> int:
@@ -57,8 +59,10 @@ async def watch(port: int, topic: str, started, wanted: int) -> tuple[dict, list
         except OSError:
             await asyncio.sleep(0.2)
     async with connection as ws:
+        # One advertise of every channel, or one each when the client came while the
+        # executor was still making them.
         channels = {}
-        while topic not in channels:
+        while not SERVED <= set(channels):
             message = json.loads(await asyncio.wait_for(ws.recv(), 30))
             if message["op"] == "advertise":
                 channels.update({c["topic"]: c for c in message["channels"]})
@@ -91,8 +95,7 @@ def test_a_foxglove_client_receives_joint_states_while_a_plan_executes(ros_node,
         stop_process(process)
         output = process.stdout.read()
     assert result.error_code == ErrorCode.SUCCESS and result.completed, output
-    assert {"/tf", "/tf_static", "/joint_states", "/robot_description",
-            f"{NS}/scene_markers", f"{NS}/latch_events"} <= set(channels)
+    assert set(channels) == SERVED
     assert channels["/joint_states"]["schemaName"] == "sensor_msgs/msg/JointState"
     assert channels["/joint_states"]["encoding"] == "cdr"
     states = [deserialize_message(p, JointState) for p in payloads[7]]
