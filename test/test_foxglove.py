@@ -88,8 +88,9 @@ def test_a_foxglove_client_receives_joint_states_while_a_plan_executes(ros_node,
         executing = []
         channels, payloads = asyncio.run(watch(
             port, "/joint_states",
+            # At 2: seconds of motion, hundreds of joint states, on a loaded machine too.
             lambda: executing.append(client.execute_plan(plan_msg(demonstrator, walk),
-                                                         time_scale=10.0)), 20))
+                                                         time_scale=2.0)), 10))
         result = executing[0].result(60)
     finally:
         stop_process(process)
