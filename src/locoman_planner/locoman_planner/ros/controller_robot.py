@@ -3,10 +3,12 @@ to the robot's trajectory controller and SI driver, segment by segment.
 
 Each motion segment between two latch commands (execution.segments) goes to ros2_control's
 joint_trajectory_controller as one control_msgs FollowJointTrajectory goal, each latch
-command to the SI driver (locoman_msgs CommandLatch), each awaited before the next. The
-world state is built from what the robot reports: the controller's actual positions (its
-feedback) and the driver's measured latch state, never from the plan alone. A cancel is
-passed on to the controller, which then holds where it is (its own stop). Units: s, rad.
+command to the SI driver (locoman_msgs CommandLatch), each awaited before the next. Nothing
+is sent unless the robot's measured joints (its joint states) are at the plan's start. The
+world state is built from what the robot reports: its joint states after each goal (the
+controller's feedback while it moves) and the driver's measured latch state, never from the
+plan alone. A cancel is passed on to the controller, which then holds where it is (its own
+stop). Units: s, rad.
 
 It runs in the executor's action thread and never spins: the futures complete on the
 executor's other threads (a reentrant group), and it waits on events.
@@ -125,8 +127,8 @@ class ControllerRobot:
                 should_stop: Callable[[], bool], on_progress: Callable[[float, np.ndarray, list], None],
                 ) -> tuple[Outcome, Executed]:
         """Run ``plan`` (its message ``plan_msg``) from ``world`` at ``scale`` (plan s per
-        wall s). The Outcome is SUCCESS (also when stopped: Executed.completed says),
-        or NOT_AVAILABLE, CONTROLLER_FAILED or LATCH_FAILED with a sentence; Executed is
+        wall s). The Outcome is SUCCESS (also when stopped: Executed.completed says), or
+        INVALID_GOAL, NOT_AVAILABLE, CONTROLLER_FAILED or LATCH_FAILED with a sentence; Executed is
         where the robot ended, as it reported, in every case. ``on_progress(plan time, the
         measured positions, the latch commands done)`` follows the controller's feedback."""
         run = _Run(self, scene, world, plan, scale, should_stop, on_progress)
