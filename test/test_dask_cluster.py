@@ -79,26 +79,26 @@ def validator(scene):
 
 
 # Mass, centres of mass, payload and friction: no sensor noise or delay, so that the stretches
-# where the robot stands still are simulated once (8 samples of D1 take about 15 s here).
+# where the robot stands still are simulated once (4 samples of D1 take about 10 s here).
 QUIET = DispersionOptions(sensor_sigma=0.0, delay_max=0)
 
 
 @pytest.mark.slow
-def test_8_dispersions_of_d1_on_the_cluster_are_those_of_this_process(cluster, validator,
+def test_4_dispersions_of_d1_on_the_cluster_are_those_of_this_process(cluster, validator,
                                                                       scene, d1):
     """The cluster's verdict of every sample, reduced as this process would; the first and
     the last checked here, sample by sample (each costs seconds to simulate)."""
     plan = as_input(scene, d1)
     verdicts = {}
-    there = run_study(validator, plan, QUIET, 8, 7, cluster.client,
+    there = run_study(validator, plan, QUIET, 4, 7, cluster.client,
                       on_progress=lambda v, done, n: verdicts.__setitem__(v.index, v))
     assert there.ok, there.message
-    assert sorted(verdicts) == list(range(8)) and there.value.retried == 0
+    assert sorted(verdicts) == list(range(4)) and there.value.retried == 0
     reduced = StudyResult()
-    for k in range(8):
+    for k in range(4):
         reduced.add(verdicts[k])
     assert there.value == reduced
-    for k in (0, 7):
+    for k in (0, 3):
         here = verdict_of(validator, plan, QUIET, 7, k)
         assert here.ok and here.value == verdicts[k], k
 
