@@ -114,7 +114,7 @@ class ControllerRobot:
                  joint_names: list[str], options: ControllerOptions, group) -> None:
         self.node, self.names, self.options = node, list(joint_names), options
         self._measured: tuple[float, np.ndarray] | None = None  # (when, positions)
-        self._index = {name: k for k, name in enumerate(self.names)}
+        self.index = {name: k for k, name in enumerate(self.names)}  # name -> physical order
         self.joint_states_topic = node.resolve_topic_name(joint_states)
         node.create_subscription(JointState, joint_states, self._on_joint_state, 10,
                                  callback_group=group)
@@ -172,8 +172,8 @@ class ControllerRobot:
         return ""
 
     def _on_joint_state(self, message: JointState) -> None:
-        found = [(self._index[n], p) for n, p in zip(message.name, message.position)
-                 if n in self._index]
+        found = [(self.index[n], p) for n, p in zip(message.name, message.position)
+                 if n in self.index]
         if len(found) == len(self.names):
             q = np.empty(len(self.names))
             for k, p in found:
@@ -305,7 +305,7 @@ class _Run:
                                f"{answer.result.error_string or 'no reason given'}.")
 
     def _feedback(self, segment):
-        index = {name: k for k, name in enumerate(self.robot.names)}
+        index = self.robot.index
 
         def on_feedback(message) -> None:
             f = message.feedback

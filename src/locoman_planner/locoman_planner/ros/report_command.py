@@ -206,16 +206,24 @@ def _validate_by_node(node, args, plan: dict) -> Outcome[dict]:
     return Outcome.success(to_data(response))
 
 
-def plan_for_nodes(path: str, scene_now) -> Outcome[Plan]:
-    """The plan file at ``path`` as a Plan message, checked to be of the scene the nodes
-    run, which ``scene_now()`` gives (it may raise LocomanError); INVALID_GOAL (a
-    sentence naming the file) or the error's code otherwise."""
+def plan_file_message(path: str) -> Outcome[Plan]:
+    """The plan file at ``path`` as a Plan message, or INVALID_GOAL naming the file."""
     data = load_plan_file(path)
     if not data.ok:
         return data
     message = plan_message(data.value)
     if not message.ok:
         return Outcome.failure(message.code, message.message.replace("the plan file", path, 1))
+    return message
+
+
+def plan_for_nodes(path: str, scene_now) -> Outcome[Plan]:
+    """The plan file at ``path`` as a Plan message, checked to be of the scene the nodes
+    run, which ``scene_now()`` gives (it may raise LocomanError); INVALID_GOAL (a
+    sentence naming the file) or the error's code otherwise."""
+    message = plan_file_message(path)
+    if not message.ok:
+        return message
     try:
         scene = scene_now()
     except LocomanError as error:

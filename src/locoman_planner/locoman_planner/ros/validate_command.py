@@ -21,7 +21,6 @@ import sys
 from locoman_common.cluster import close_client, open_client
 from locoman_common.errors import ErrorCode, code_name
 from locoman_planner.report.data import VIOLATION_NAMES
-from locoman_planner.report.timeline import load_plan_file
 from locoman_planner.ros.client import LocomanClient, LocomanError
 from locoman_planner.ros.exit_codes import BAD_INPUT, NO_PLAN, NO_SERVER, PLANNED, fail
 from locoman_planner.ros.output_files import check_output, save_plan
@@ -29,7 +28,7 @@ from locoman_planner.ros.report_command import (
     STUDY_KEY,
     load_plan_and_scene,
     offline_input,
-    plan_message,
+    plan_file_message,
 )
 from locoman_validator.dispersion import DispersionOptions
 from locoman_validator.simulate import Validator
@@ -146,11 +145,9 @@ def validate_command(args, node=None) -> int:
 
 
 def _by_node(client: LocomanClient, args, magnitudes: DispersionOptions) -> int:
-    data = load_plan_file(args.plan_file)
-    plan = plan_message(data.value) if data.ok else data
+    plan = plan_file_message(args.plan_file)
     if not plan.ok:
-        return fail(plan.message.replace("the plan file", args.plan_file, 1), BAD_INPUT,
-                    "validate")
+        return fail(plan.message, BAD_INPUT, "validate")
     fields = {"dispersions": args.dispersions, "dispersion_seed": args.seed}
     if args.magnitude:
         values = dataclasses.asdict(magnitudes)
