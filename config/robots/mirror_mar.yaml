@@ -18,3 +18,53 @@ si_load_limits:
 # 1.3 m above the support, the right arm folded above the backplane (found collision-free
 # in the telescope scene).
 home: {arm_l_j2: -0.26, arm_l_j3: 1.1, arm_l_j4: 1.13, arm_l_j5: -0.79, arm_l_j6: -0.25, arm_r_j2: -0.52, arm_r_j3: 0.94, arm_r_j4: 1.58, arm_r_j5: 0.45, arm_r_j6: 0.07}
+# The MAR as modules (issue 26): the torso and two arms, each arm latched by its base SI
+# to a mount SI on a hexagonal face of the torso. ASSUMPTIONS (MIRROR's published data is
+# silent): the base and mount SIs are HOTDOCKs with the load limits above, massless here
+# (their masses are in the links: the shoulder blocks, the J1 housings of 1.0 kg each, are
+# part of the torso link's inertia in the URDF, so they stay with the torso: an arm off the
+# robot weighs 15 kg, the torso module 20 kg); the mount SI is the shoulder block's top,
+# 0.16875 m out of the face on the J1 axis, which is where the arm's base SI meets it.
+modules:
+  - id: torso
+    links: [torso, torso_ee, torso_ee_si]
+    interfaces:
+      - id: torso_mount_l
+        link: torso
+        si_type: hotdock
+        pose: {xyz: [0.21650635094611, 0.375, 0.153093108923949],
+               rpy: [-1.18319964013972, 0.490882678289311, -0.333473172251832]}
+      - id: torso_mount_r
+        link: torso
+        si_type: hotdock
+        pose: {xyz: [0.21650635094611, -0.375, 0.153093108923949],
+               rpy: [1.18319964013972, 0.490882678289312, 0.333473172251832]}
+  - id: arm_l
+    links: [arm_l_l1, arm_l_l2, arm_l_l3, arm_l_l4, arm_l_l5, arm_l_l6, ee_l, ee_l_si]
+    # In J1's frame: 0.16875 m below the joint, z out of the face (towards the torso).
+    base: {id: arm_l_base, si_type: hotdock,
+           pose: {xyz: [0.0, 0.0, -0.16875], rpy: [3.141592653589793, 0.0, 0.0]}}
+  - id: arm_r
+    links: [arm_r_l1, arm_r_l2, arm_r_l3, arm_r_l4, arm_r_l5, arm_r_l6, ee_r, ee_r_si]
+    base: {id: arm_r_base, si_type: hotdock,
+           pose: {xyz: [0.0, 0.0, -0.16875], rpy: [3.141592653589793, 0.0, 0.0]}}
+# The assemblies the robot may take; the first is the URDF's. A scene picks one
+# (`assembly:`), the default is the first.
+assemblies:
+  - id: mar  # torso + arm_l + arm_r
+    modules: [torso, arm_l, arm_r]
+    mates:
+      - {a: torso_mount_l, b: arm_l_base, rotation_index: 1}
+      - {a: torso_mount_r, b: arm_r_base, rotation_index: 1}
+  - id: torso_arm_l  # the right arm parked
+    modules: [torso, arm_l]
+    mates:
+      - {a: torso_mount_l, b: arm_l_base, rotation_index: 1}
+  - id: torso_arm_r  # the left arm parked
+    modules: [torso, arm_r]
+    mates:
+      - {a: torso_mount_r, b: arm_r_base, rotation_index: 1}
+  - id: in_series  # arm_l + arm_r base to base, the torso parked: a 14-DoF walker
+    modules: [arm_l, arm_r]
+    mates:
+      - {a: arm_l_base, b: arm_r_base, rotation_index: 1}

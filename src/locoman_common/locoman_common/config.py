@@ -122,6 +122,17 @@ class Section:
             self.fail(f"must be a list of {size} finite numbers, not {value!r}", key)
         return tuple(float(v) for v in value)
 
+    def strings(self, key: str) -> list[str]:
+        """A non-empty list of distinct non-empty strings (names)."""
+        value = self._get(key, None, True)
+        if (not isinstance(value, list) or not value
+                or any(not isinstance(v, str) or not v for v in value)):
+            self.fail(f"must be a non-empty list of names, not {value!r}", key)
+        repeated = sorted({v for v in value if value.count(v) > 1})
+        if repeated:
+            self.fail(f"names {repeated[0]!r} twice", key)
+        return list(value)
+
     def section(self, key: str, required: bool = True) -> Section | None:
         value = self._get(key, None, required)
         if value is None:

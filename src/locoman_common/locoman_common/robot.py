@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from locoman_common.config import ConfigError, load_yaml, unique_ids
-from locoman_common.urdf import RobotTree, read_urdf
+from locoman_common.config import ConfigError, load_yaml, read_text, unique_ids
+from locoman_common.modules import ModularRobot, assembled_tree, read_modules
+from locoman_common.urdf import RobotTree, read_urdf, urdf_of_tree
 
 
 @dataclass(frozen=True)
@@ -73,9 +74,20 @@ class RobotConfig:
     si_limits: dict[str, SiLimits]  # by SI type
     home: dict[str, float]  # rad, by joint name
     file: Path
+    modular: ModularRobot | None = None  # its modules, if the file describes them
+    assembly: str | None = None  # which of modular's assemblies this robot is
+    # Every end effector of every module, on the robot or not (end_effectors: the free ones
+    # of this assembly).
+    all_end_effectors: dict[str, EndEffector] | None = None
+
+    @property
+    def urdf_assembly(self) -> bool:
+        """Whether the robot is its URDF as it is (not modular, or the URDF's assembly)."""
+        return self.modular is None or self.assembly == self.modular.urdf_assembly
 
 
-def load_robot_config(path: Path) -> RobotConfig:
+def load_robot_config(path: Path, assembly: str | None = None) -> RobotConfig:
+    """A robot file; for a modular robot, as ``assembly`` (default: the URDF's)."""
     top = load_yaml(path, "robot file")
     name = top.string("name")
     urdf = top.path("urdf")
@@ -101,13 +113,32 @@ def load_robot_config(path: Path) -> RobotConfig:
         entry.done()
     limits.done()
     home = top.mapping("home", required=False)
+    modular = None
+    if top.has("modules") or top.has("assemblies"):
+        modular = read_modules(top, read_urdf(urdf), {ee.id: ee for ee in end_effectors})
     top.done()
     for ee in end_effectors:
         if ee.si_type not in si_limits:
             top.fail(f"end effector {ee.id!r} has SI type {ee.si_type!r}, which has no "
                      "entry in si_load_limits", "end_effectors")
-    config = RobotConfig(name, urdf, {ee.id: ee for ee in end_effectors}, per_joint, si_limits,
-                         {}, Path(path))
+    everything = {ee.id: ee for ee in end_effectors}
+    config = RobotConfig(name, urdf, everything, per_joint, si_limits, {}, Path(path), modular,
+                         None, everything)
+    if modular is None and assembly is not None:
+        raise ConfigError(f"{path}: robot {name!r} describes no modules, so it has no "
+                          f"assembly {assembly!r}")
+    if modular is not None:
+        config.assembly = assembly or modular.urdf_assembly
+        if config.assembly not in modular.assemblies:
+            raise ConfigError(f"{path}: robot {name!r} has no assembly {config.assembly!r} "
+                              f"(it allows: {', '.join(modular.assemblies)})")
+        chosen = modular.assemblies[config.assembly]
+        config.end_effectors = {
+            ee.id: ee for ee in end_effectors
+            if modular.interfaces[ee.id].module in chosen.modules and not chosen.mate_of(ee.id)}
+        if not any(ee.can_ground for ee in config.end_effectors.values()):
+            raise ConfigError(f"{path}: assembly {config.assembly!r} has no free end effector "
+                              "that can ground it")
     config.acceleration_limits["*"] = default_acceleration
     for joint, value in home.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
@@ -124,15 +155,18 @@ class RobotDescription:
 
     def __init__(self, config: RobotConfig) -> None:
         self.config = config
-        self.tree: RobotTree = read_urdf(config.urdf)
+        urdf_tree = read_urdf(config.urdf)
+        self.tree: RobotTree = urdf_tree if config.modular is None else assembled_tree(
+            urdf_tree, config.modular, config.assembly)
         self.name = config.name
+        every_joint = {j.name for j in urdf_tree.revolute_joints()}
         joints = self.tree.revolute_joints()
         self.joint_names: list[str] = [j.name for j in joints]
         self.lower = np.array([j.lower for j in joints])
         self.upper = np.array([j.upper for j in joints])
         self.velocity_limit = np.array([j.velocity for j in joints])
         self.effort_limit = np.array([j.effort for j in joints])
-        unknown = sorted(set(config.acceleration_limits) - set(self.joint_names) - {"*"})
+        unknown = sorted(set(config.acceleration_limits) - every_joint - {"*"})
         if unknown:
             raise ConfigError(f"{config.file}: acceleration_limits: unknown joint {unknown[0]!r}")
         default = config.acceleration_limits["*"]
@@ -143,10 +177,21 @@ class RobotDescription:
                 if link not in self.tree.links:
                     raise ConfigError(f"{config.file}: end effector {ee.id!r}: link {link!r} "
                                       f"is not in {config.urdf.name}")
-        unknown = sorted(set(config.home) - set(self.joint_names))
+        unknown = sorted(set(config.home) - every_joint)
         if unknown:
             raise ConfigError(f"{config.file}: home: unknown joint {unknown[0]!r}")
         self.home = np.array([config.home.get(n, 0.0) for n in self.joint_names])
+
+    @property
+    def assembly(self) -> str | None:
+        return self.config.assembly
+
+    @cached_property
+    def urdf_text(self) -> str:
+        """The robot's URDF: the file's, or for another assembly its tree's."""
+        if self.config.urdf_assembly:
+            return read_text(self.config.urdf, "URDF")
+        return urdf_of_tree(self.tree)
 
     @property
     def end_effectors(self) -> dict[str, EndEffector]:

@@ -129,7 +129,9 @@ def read_scene(path: Path | str,
     robot_file = top.path("robot")
     gravity = np.array(top.vector("gravity", 3))
     frame_id = top.string("frame_id", "world")
-    robot = make_robot(load_robot_config(robot_file))
+    # A modular robot's assembly (default: its URDF's).
+    assembly = top.string("assembly") if top.has("assembly") else None
+    robot = make_robot(load_robot_config(robot_file, assembly))
     bodies = _bodies(top)
     supports = _supports(top, bodies)
     objects, latches, owner = _objects(top, bodies, supports)

@@ -177,3 +177,50 @@ def read_urdf(path: Path) -> RobotTree:
                                 "velocity > 0")
         joints.append(joint)
     return RobotTree(root.get("name"), links, joints)
+
+
+def _numbers(values) -> str:
+    return " ".join(repr(float(v)) for v in values)
+
+
+def _origin_xml(placement: pin.SE3) -> str:
+    return (f'<origin xyz="{_numbers(placement.translation)}" '
+            f'rpy="{_numbers(pin.rpy.matrixToRpy(placement.rotation))}"/>')
+
+
+def _geometry_xml(shape: Shape) -> str:
+    if shape.kind == "box":
+        return f'<box size="{_numbers(shape.dims)}"/>'
+    if shape.kind == "cylinder":
+        return f'<cylinder radius="{float(shape.dims[0])!r}" length="{float(shape.dims[1])!r}"/>'
+    return f'<sphere radius="{float(shape.dims[0])!r}"/>'
+
+
+def urdf_of_tree(tree: RobotTree) -> str:
+    """URDF text of ``tree`` (what ``read_urdf`` reads back): inertials about the link frame's
+    axes at the centre of mass, collision primitives (each also its visual)."""
+    out = ['<?xml version="1.0"?>', f'<robot name="{tree.name}">']
+    for link in tree.links.values():
+        out.append(f'  <link name="{link.name}">')
+        if link.inertia is not None:
+            i = [[float(v) for v in row] for row in link.inertia.inertia]
+            out += ["    <inertial>", f'      <origin xyz="{_numbers(link.inertia.lever)}"/>',
+                    f'      <mass value="{float(link.inertia.mass)!r}"/>',
+                    f'      <inertia ixx="{i[0][0]!r}" ixy="{i[0][1]!r}" ixz="{i[0][2]!r}" '
+                    f'iyy="{i[1][1]!r}" iyz="{i[1][2]!r}" izz="{i[2][2]!r}"/>', "    </inertial>"]
+        for shape, placement in link.collisions:
+            for tag in ("visual", "collision"):
+                out += [f"    <{tag}>", f"      {_origin_xml(placement)}",
+                        f"      <geometry>{_geometry_xml(shape)}</geometry>", f"    </{tag}>"]
+        out.append("  </link>")
+    for joint in tree.joints:
+        out += [f'  <joint name="{joint.name}" type="{joint.kind}">',
+                f'    <parent link="{joint.parent}"/>', f'    <child link="{joint.child}"/>',
+                f"    {_origin_xml(joint.origin)}"]
+        if joint.kind == "revolute":
+            out += [f'    <axis xyz="{_numbers(joint.axis)}"/>',
+                    f'    <limit lower="{float(joint.lower)!r}" upper="{float(joint.upper)!r}" '
+                    f'effort="{float(joint.effort)!r}" velocity="{float(joint.velocity)!r}"/>']
+        out.append("  </joint>")
+    out.append("</robot>")
+    return "\n".join(out) + "\n"

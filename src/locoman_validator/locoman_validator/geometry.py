@@ -46,8 +46,8 @@ class RobotGeometry:
     def __init__(self, plant: RobotPlant, home: np.ndarray, penetration: float) -> None:
         self.plant = plant
         self.penetration = penetration
-        self.model = pin.buildGeomFromUrdf(plant.model, str(plant.urdf),
-                                           pin.GeometryType.COLLISION)
+        self.model = pin.buildGeomFromUrdfString(plant.model, plant.source_text,
+                                                 pin.GeometryType.COLLISION)
         frames = plant.model.frames
         self.links = [frames[g.parentFrame].name for g in self.model.geometryObjects]
         self.self_pairs = self._checked_pairs(home)

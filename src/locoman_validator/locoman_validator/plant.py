@@ -71,9 +71,12 @@ class RobotPlant:
 
     def __init__(self, urdf: Path, joint_names: list[str], interface_links: dict[str, str],
                  gravity: np.ndarray, mass_scale: float = 1.0,
-                 sample: PlantSample | None = None) -> None:
+                 sample: PlantSample | None = None, text: str | None = None) -> None:
+        """``text``: the URDF to build (an assembly's); default: the file ``urdf``'s."""
         self.urdf = Path(urdf)
-        self.text = self.urdf.read_text(encoding="utf-8")  # as the planner reads it
+        # as the planner reads it
+        self.source_text = self.urdf.read_text(encoding="utf-8") if text is None else text
+        self.text = self.source_text
         self.sample = sample
         if sample is not None:
             self.text = dispersed_urdf(self.text, sample)

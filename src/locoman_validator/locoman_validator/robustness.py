@@ -83,7 +83,7 @@ def with_uncertainty(validator, uncertainty: float):
     nominal = validator.nominal
     other.actual = nominal if uncertainty == 0 else RobotPlant(
         nominal.urdf, nominal.joint_names, nominal.interface_links, nominal.gravity,
-        1.0 + uncertainty)
+        1.0 + uncertainty, text=nominal.source_text)
     return other
 
 

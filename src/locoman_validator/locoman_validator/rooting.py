@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 
-def _origin(element: ET.Element | None) -> pin.SE3:
+def element_origin(element: ET.Element | None) -> pin.SE3:
     if element is None:
         return pin.SE3.Identity()
     xyz = [float(x) for x in element.get("xyz", "0 0 0").split()]
@@ -24,7 +24,7 @@ def _origin(element: ET.Element | None) -> pin.SE3:
     return pin.SE3(pin.rpy.rpyToMatrix(*rpy), np.array(xyz))
 
 
-def _set_origin(parent: ET.Element, placement: pin.SE3) -> None:
+def set_origin(parent: ET.Element, placement: pin.SE3) -> None:
     element = parent.find("origin")
     if element is None:
         element = ET.SubElement(parent, "origin")
@@ -51,17 +51,17 @@ def rooted_urdf(text: str, root: str) -> str:
         for joint in touching[link]:
             parent, child = joint.find("parent"), joint.find("child")
             if parent.get("link") == link and child.get("link") not in shift:
-                _set_origin(joint, to_new * _origin(joint.find("origin")))
+                set_origin(joint, to_new * element_origin(joint.find("origin")))
                 shift[child.get("link")] = pin.SE3.Identity()
                 frontier.append(child.get("link"))
             elif child.get("link") == link and parent.get("link") not in shift:
                 other = parent.get("link")
-                origin = _origin(joint.find("origin"))
+                origin = element_origin(joint.find("origin"))
                 if joint.get("type") == "fixed":
-                    _set_origin(joint, to_new * origin.inverse())
+                    set_origin(joint, to_new * origin.inverse())
                     shift[other] = pin.SE3.Identity()
                 else:
-                    _set_origin(joint, to_new)
+                    set_origin(joint, to_new)
                     axis = joint.find("axis")
                     u = np.array([float(x) for x in (axis.get("xyz") if axis is not None
                                                      else "1 0 0").split()])
@@ -80,5 +80,5 @@ def rooted_urdf(text: str, root: str) -> str:
         to_new = shift[name].inverse()
         for part in ("inertial", "visual", "collision"):
             for element in link.findall(part):
-                _set_origin(element, to_new * _origin(element.find("origin")))
+                set_origin(element, to_new * element_origin(element.find("origin")))
     return ET.tostring(robot, encoding="unicode")

@@ -33,8 +33,10 @@ import copy
 
 import numpy as np
 
+from locoman_common.config import read_text
 from locoman_common.errors import Outcome
 from locoman_common.scene import Scene
+from locoman_validator.assembly import assembled_urdf
 from locoman_validator.checks import (
     JointLimits,
     Recorder,
@@ -61,9 +63,11 @@ class Validator:
         config = scene.robot.config
         names = list(scene.robot.joint_names)
         interface_links = {ee.id: ee.interface_link for ee in config.end_effectors.values()}
-        self.nominal = RobotPlant(config.urdf, names, interface_links, scene.gravity)
+        text = assembled_urdf(read_text(config.urdf, "URDF"), config.modular, config.assembly)
+        self.nominal = RobotPlant(config.urdf, names, interface_links, scene.gravity, text=text)
         self.actual = self.nominal if options.model_uncertainty == 0 else RobotPlant(
-            config.urdf, names, interface_links, scene.gravity, 1.0 + options.model_uncertainty)
+            config.urdf, names, interface_links, scene.gravity, 1.0 + options.model_uncertainty,
+            text=text)
         home = np.array([config.home.get(n, 0.0) for n in names])
         self.geometry = RobotGeometry(self.nominal, home, options.contact_penetration)
         default = config.acceleration_limits["*"]

@@ -148,7 +148,7 @@ def on_plant(validator: Validator, sample: PlantSample) -> Validator:
     other = copy.copy(validator)
     other.actual = RobotPlant(nominal.urdf, nominal.joint_names, nominal.interface_links,
                               nominal.gravity, 1.0 + validator.options.model_uncertainty,
-                              sample)
+                              sample, nominal.source_text)
     return other
 
 

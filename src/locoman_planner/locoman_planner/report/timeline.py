@@ -337,7 +337,7 @@ def _kinematics(scene: Scene, plan: dict, t, q, v, a, events, states) -> Timelin
             object_h[k, i] = last_object_pose[object_id].homogeneous
     return Timeline(scene, plan, t, list(robot.joint_names), q, v, a, events, states, links,
                     pose7(link_h), object_ids, pose7(object_h), pose7(base_h), tau, si_wrench,
-                    joint_chains(robot), read_text(robot.config.urdf, "URDF"), [], {})
+                    joint_chains(robot), robot.urdf_text, [], {})
 
 
 def joint_chains(robot) -> list[Chain]:

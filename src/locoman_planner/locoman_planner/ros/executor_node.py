@@ -40,7 +40,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
-from locoman_common.config import read_text
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.durations import duration_msg
 from locoman_common.ros.parameters import (
@@ -180,8 +179,7 @@ class ExecutorNode(LocomanNode):
             callback_group=group)
         self._set_service = self.create_service(SetWorldState, "set_world_state",
                                                 self._set_world, callback_group=group)
-        self.robot_description.publish(String(data=read_text(self.scene.robot.config.urdf,
-                                                             "URDF")))
+        self.robot_description.publish(String(data=self.scene.robot.urdf_text))
         now = self.stamp(time.time())
         contact = Contact.of(self.world.contact)
         self.tf_static.publish(tf_msg(self.view.tree(contact, self.world.contact.q).static, now))
