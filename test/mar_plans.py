@@ -41,6 +41,16 @@ RELOCATES = {
 }
 
 
+def scene_of(name: str):
+    """The scene a task file names on its first line ("# scene: config/scenes/X.yaml"),
+    else the WM's for D*, the MAR's telescope for the paper's other tasks."""
+    first = (TASKS / f"{name}.yaml").read_text().splitlines()[0]
+    if first.startswith("# scene: "):
+        return ROOT / first.removeprefix("# scene: ").split()[0]
+    return ROOT / "config" / "scenes" / ("mosar_demonstrator.yaml" if name.startswith("D")
+                                         else "mirror_telescope.yaml")
+
+
 def task_file(name: str) -> dict:
     return yaml.safe_load((TASKS / f"{name}.yaml").read_text())
 

@@ -10,7 +10,7 @@ import math
 
 import pytest
 from builtin_interfaces.msg import Duration
-from mar_plans import plan_task
+from mar_plans import plan_task, scene_of
 from ros_harness import ROOT
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
@@ -85,16 +85,6 @@ def test_a_segment_starts_at_zero_and_scales_with_the_time_scale():
         [(0, 0), (1, 0)]
     assert list(goal.points[0].velocities) == [0.15, 0.15]
     assert trajectory_problems(goal, ["a", "b"]) == []
-
-
-def scene_of(name: str):
-    """The scene a task file names on its first line ("# scene: config/scenes/X.yaml"),
-    else the WM's for D*, the MAR's telescope for the paper's other tasks."""
-    first = (TASKS / f"{name}.yaml").read_text().splitlines()[0]
-    if first.startswith("# scene: "):
-        return ROOT / first.removeprefix("# scene: ").split()[0]
-    return ROOT / "config" / "scenes" / ("mosar_demonstrator.yaml" if name.startswith("D")
-                                         else "mirror_telescope.yaml")
 
 
 @pytest.fixture(scope="module")

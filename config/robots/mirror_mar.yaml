@@ -20,11 +20,11 @@ si_load_limits:
 home: {arm_l_j2: -0.26, arm_l_j3: 1.1, arm_l_j4: 1.13, arm_l_j5: -0.79, arm_l_j6: -0.25, arm_r_j2: -0.52, arm_r_j3: 0.94, arm_r_j4: 1.58, arm_r_j5: 0.45, arm_r_j6: 0.07}
 # The MAR as modules (issue 26): the torso and two arms, each arm latched by its base SI
 # to a mount SI on a hexagonal face of the torso. ASSUMPTIONS (MIRROR's published data is
-# silent): the base and mount SIs are HOTDOCKs with the load limits above, massless here
-# (their masses are in the links: the shoulder blocks, the J1 housings of 1.0 kg each, are
-# part of the torso link's inertia in the URDF, so they stay with the torso: an arm off the
-# robot weighs 15 kg, the torso module 20 kg); the mount SI is the shoulder block's top,
-# 0.16875 m out of the face on the J1 axis, which is where the arm's base SI meets it.
+# silent): the base and mount SIs are HOTDOCKs with the load limits above; the mount SI is
+# the top of the shoulder block (the J1 housing), 0.16875 m out of the face on the J1 axis,
+# where the arm's base SI meets it; the shoulder block (1.0 kg, a sphere of 0.05625 m 0.07875 m
+# below J1) is the arm's ("carried" by its base): the URDF counts it in the torso link, so
+# an arm off the torso takes it along. An arm weighs 16 kg, the torso module 18 kg.
 modules:
   - id: torso
     links: [torso, torso_ee, torso_ee_si]
@@ -43,11 +43,15 @@ modules:
     links: [arm_l_l1, arm_l_l2, arm_l_l3, arm_l_l4, arm_l_l5, arm_l_l6, ee_l, ee_l_si]
     # In J1's frame: 0.16875 m below the joint, z out of the face (towards the torso).
     base: {id: arm_l_base, si_type: hotdock,
-           pose: {xyz: [0.0, 0.0, -0.16875], rpy: [3.141592653589793, 0.0, 0.0]}}
+           pose: {xyz: [0.0, 0.0, -0.16875], rpy: [3.141592653589793, 0.0, 0.0]},
+           carried: {mass: 1.0, xyz: [0.0, 0.0, -0.07875],
+                     inertia: {ixx: 0.001265625, iyy: 0.001265625, izz: 0.001265625}}}
   - id: arm_r
     links: [arm_r_l1, arm_r_l2, arm_r_l3, arm_r_l4, arm_r_l5, arm_r_l6, ee_r, ee_r_si]
     base: {id: arm_r_base, si_type: hotdock,
-           pose: {xyz: [0.0, 0.0, -0.16875], rpy: [3.141592653589793, 0.0, 0.0]}}
+           pose: {xyz: [0.0, 0.0, -0.16875], rpy: [3.141592653589793, 0.0, 0.0]},
+           carried: {mass: 1.0, xyz: [0.0, 0.0, -0.07875],
+                     inertia: {ixx: 0.001265625, iyy: 0.001265625, izz: 0.001265625}}}
 # The assemblies the robot may take; the first is the URDF's. A scene picks one
 # (`assembly:`), the default is the first.
 assemblies:
@@ -56,12 +60,14 @@ assemblies:
     mates:
       - {a: torso_mount_l, b: arm_l_base, rotation_index: 1}
       - {a: torso_mount_r, b: arm_r_base, rotation_index: 1}
-  - id: torso_arm_l  # the right arm parked
+  - id: torso_arm_l  # the right arm parked: it walks on its arm and its torso
     modules: [torso, arm_l]
+    walks_on: [ee_l, torso_ee]
     mates:
       - {a: torso_mount_l, b: arm_l_base, rotation_index: 1}
   - id: torso_arm_r  # the left arm parked
     modules: [torso, arm_r]
+    walks_on: [ee_r, torso_ee]
     mates:
       - {a: torso_mount_r, b: arm_r_base, rotation_index: 1}
   - id: in_series  # arm_l + arm_r base to base, the torso parked: a 14-DoF walker

@@ -46,6 +46,10 @@ class Interface:
     pose: pin.SE3
     si_type: str
     end_effector: bool = False  # an end effector's SI: its link is the SI frame
+    # A base's share of its root joint's parent link (in the URDF's assembly, in that
+    # link's inertia): kg, about the root joint frame. It leaves the parent link and rides on
+    # the base wherever the module is not on its URDF mate.
+    carried: pin.Inertia | None = None
 
 
 @dataclass(frozen=True)
@@ -68,6 +72,9 @@ class Assembly:
     id: str
     modules: tuple[str, ...]  # the first is the root
     mates: tuple[Mate, ...]
+    # The end effectors it walks on (None: those the robot file makes groundable): a
+    # one-arm MAR walks on its arm and its torso.
+    walks_on: tuple[str, ...] | None = None
 
     def mate_of(self, interface: str) -> Mate | None:
         return next((m for m in self.mates if interface in (m.a, m.b)), None)
@@ -105,8 +112,13 @@ def read_modules(top: Section, tree: RobotTree, end_effectors: dict) -> ModularR
     robot = ModularRobot(modules, interfaces, {})
     for section in top.sections("assemblies"):
         assembly = Assembly(section.string("id"), tuple(section.strings("modules")),
-                            tuple(_mate(s) for s in section.sections("mates", required=False)))
+                            tuple(_mate(s) for s in section.sections("mates", required=False)),
+                            tuple(section.strings("walks_on")) if section.has("walks_on")
+                            else None)
         section.done()
+        for ee in assembly.walks_on or ():
+            if ee not in end_effectors:
+                section.fail(f"unknown end effector {ee!r}", "walks_on")
         if assembly.id in robot.assemblies:
             section.fail(f"duplicate assembly id {assembly.id!r}", "id")
         problem = assembly_problem(robot, assembly)
@@ -130,11 +142,26 @@ def _pose(section: Section | None) -> pin.SE3:
 
 
 def _interface(section: Section, module: str, link: str | None) -> Interface:
+    carried = None
+    if link is None and section.has("carried"):
+        entry = section.section("carried")
+        inertia = entry.section("inertia")
+        carried = pin.Inertia(entry.number("mass", low=0.0, strict_low=True),
+                              np.array(entry.vector("xyz", 3)),
+                              np.diag([inertia.number(k, low=0.0) for k in ("ixx", "iyy", "izz")]))
+        inertia.done()
+        entry.done()
     interface = Interface(section.string("id"), module, link,
                           _pose(section.section("pose", required=False)),
-                          section.string("si_type"))
+                          section.string("si_type"), carried=carried)
     section.done()
     return interface
+
+
+def without(inertia: pin.Inertia, part: pin.Inertia) -> pin.Inertia:
+    """``inertia`` less ``part`` (both about one frame): its dynamic parameters are linear."""
+    return pin.Inertia.FromDynamicParameters(inertia.toDynamicParameters()
+                                             - part.toDynamicParameters())
 
 
 def _modules(top: Section, tree: RobotTree) -> tuple[dict[str, Module], dict[str, Interface]]:
@@ -274,7 +301,7 @@ def _check_urdf_assembly(top: Section, robot: ModularRobot, tree: RobotTree) -> 
         distance, angle = se3_distance(placed, base_in_parent(tree, robot, module))
         if distance > MATE_TOLERANCE or angle > MATE_TOLERANCE:
             top.fail(f"assembly {first.id!r} is the URDF's, but its mate {mate.a}-{mate.b} "
-                     f"puts {joiner!r} {distance:.3g} m and {angle:.3g} rad from where the URDF "
+                     f"puts {joiner!r} {distance:.3f} m and {angle:.3f} rad from where the URDF "
                      "has it", "assemblies")
 
 
@@ -297,10 +324,16 @@ def assembled_tree(tree: RobotTree, robot: ModularRobot, assembly_id: str) -> Ro
     joints = []
     for joint in tree.joints:
         child = module_of[joint.child]
+        module = robot.modules[child]
+        base = robot.interfaces[module.base] if module.base else None
+        if joint.name == module.root_joint and base.carried is not None \
+                and base.id not in kept_ends and module_of[joint.parent] in present:
+            parent = links[joint.parent]
+            links[joint.parent] = replace(parent, inertia=without(
+                parent.inertia, joint.origin.act(base.carried)))
         if child not in present:
             continue
-        if child in hung and joint.name == robot.modules[child].root_joint:
-            base = robot.interfaces[robot.modules[child].base]
+        if child in hung and joint.name == module.root_joint:
             joints.append(replace(joint, parent=base.id, origin=base.pose.inverse()))
         elif module_of[joint.parent] in present:
             joints.append(joint)
@@ -311,7 +344,8 @@ def assembled_tree(tree: RobotTree, robot: ModularRobot, assembly_id: str) -> Ro
         if interface.end_effector:
             frame_link[interface.id] = interface.link
             continue
-        links[interface.id] = LinkSpec(interface.id)
+        links[interface.id] = LinkSpec(interface.id, None if interface.carried is None
+                                       else interface.pose.actInv(interface.carried))
         frame_link[interface.id] = interface.id
         if interface.link is not None:
             joints.append(JointSpec(f"{interface.id}_joint", "fixed", interface.link,

@@ -7,7 +7,7 @@ rooted at each end effector.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -134,7 +134,8 @@ def load_robot_config(path: Path, assembly: str | None = None) -> RobotConfig:
                               f"(it allows: {', '.join(modular.assemblies)})")
         chosen = modular.assemblies[config.assembly]
         config.end_effectors = {
-            ee.id: ee for ee in end_effectors
+            ee.id: ee if chosen.walks_on is None else replace(ee, groundable=ee.id in chosen.walks_on)
+            for ee in end_effectors
             if modular.interfaces[ee.id].module in chosen.modules and not chosen.mate_of(ee.id)}
         if not any(ee.can_ground for ee in config.end_effectors.values()):
             raise ConfigError(f"{path}: assembly {config.assembly!r} has no free end effector "

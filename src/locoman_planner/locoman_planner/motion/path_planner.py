@@ -144,8 +144,10 @@ class PathPlanner:
                 return Outcome.failure(ErrorCode.INVALID_GOAL,
                                        f"{requested} is the grounded end effector; it cannot move.")
             return Outcome.success(requested)
-        for ee in ees.values():
-            if ee.groundable and ee.id != state.grounded_end_effector:
+        # A walking foot first (the paper's modes); else any other, such as the torso's of a
+        # one-arm MAR, which stands on its arm.
+        for ee in sorted(ees.values(), key=lambda e: not e.groundable):
+            if ee.id != state.grounded_end_effector:
                 return Outcome.success(ee.id)
         return Outcome.failure(ErrorCode.INVALID_GOAL, "No end effector is free to move.")
 
