@@ -70,7 +70,7 @@ assemblies:
     walks_on: [ee_r, torso_ee]
     mates:
       - {a: torso_mount_r, b: arm_r_base, rotation_index: 1}
-  - id: in_series  # arm_l + arm_r base to base, the torso parked: a 14-DoF walker
+  - id: in_series  # the torso parked, arm_r's base on ee_l: a 14-DoF walker on arm_l's base and ee_r
     modules: [arm_l, arm_r]
     mates:
-      - {a: arm_l_base, b: arm_r_base, rotation_index: 1}
+      - {a: ee_l, b: arm_r_base, rotation_index: 1}

@@ -3,7 +3,8 @@
 A modular robot file splits its URDF's links into modules (for MIRROR: the torso and two
 arms). A module that hangs from another in the URDF has one *root joint* (the joint from
 the other module into it; an arm's J1) and a *base* SI, given in that joint's frame (at
-the joint's zero, on the parent side). Other SIs of a module (the torso's arm mounts) sit
+the joint's zero, on the parent side). A base that no mate holds is an end effector of the
+assembly (its body: the root joint's child), so an in-series walker stands on it. Other SIs of a module (the torso's arm mounts) sit
 on one of its links. An end effector's SI is an interface too, under the end effector's id.
 
 An *assembly* names its modules and its *mates*: SI ``a`` latched to SI ``b`` with a
@@ -58,6 +59,7 @@ class Module:
     links: tuple[str, ...]
     base: str | None  # its base interface's id (a module with a root joint has one)
     root_joint: str | None  # the URDF joint from another module into this one
+    root_link: str | None = None  # that joint's child: the module's first body
 
 
 @dataclass(frozen=True)
@@ -210,7 +212,8 @@ def _modules(top: Section, tree: RobotTree) -> tuple[dict[str, Module], dict[str
         if not into and module.base is not None:
             top.fail(f"module {module.id!r} holds the URDF's root, so it has no root joint for "
                      "a base to be given in", "modules")
-        modules[module.id] = replace(module, root_joint=into[0].name if into else None)
+        modules[module.id] = replace(module, root_joint=into[0].name if into else None,
+                                     root_link=into[0].child if into else None)
     return modules, interfaces
 
 

@@ -133,10 +133,16 @@ def load_robot_config(path: Path, assembly: str | None = None) -> RobotConfig:
             raise ConfigError(f"{path}: robot {name!r} has no assembly {config.assembly!r} "
                               f"(it allows: {', '.join(modular.assemblies)})")
         chosen = modular.assemblies[config.assembly]
+        free = [ee for ee in end_effectors
+                if modular.interfaces[ee.id].module in chosen.modules and not chosen.mate_of(ee.id)]
+        for module_id in chosen.modules:
+            module = modular.modules[module_id]
+            if module.base and not chosen.mate_of(module.base):
+                free.append(EndEffector(module.base, module.root_link, module.base,
+                                        modular.interfaces[module.base].si_type, True))
         config.end_effectors = {
             ee.id: ee if chosen.walks_on is None else replace(ee, groundable=ee.id in chosen.walks_on)
-            for ee in end_effectors
-            if modular.interfaces[ee.id].module in chosen.modules and not chosen.mate_of(ee.id)}
+            for ee in free}
         if not any(ee.can_ground for ee in config.end_effectors.values()):
             raise ConfigError(f"{path}: assembly {config.assembly!r} has no free end effector "
                               "that can ground it")

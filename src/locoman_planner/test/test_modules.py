@@ -79,17 +79,19 @@ def test_each_assembly_has_its_modules_joints_end_effectors_and_mass():
     # A parked arm takes its 15 kg away; the torso keeps the shoulder blocks (J1 housings).
     assert mar.total_mass - one_arm.total_mass == pytest.approx(ARM_MASS, abs=1e-12)
     walker = _robot("in_series")
-    assert set(walker.end_effectors) == {"ee_l", "ee_r"}
+    # arm_l's free base is a foot; ee_l holds arm_r's base.
+    assert set(walker.end_effectors) == {"arm_l_base", "ee_r"}
+    assert walker.end_effectors["arm_l_base"].link == "arm_l_l1"
     assert walker.nq == 14 and walker.total_mass == pytest.approx(2 * ARM_MASS, abs=1e-12)
 
 
 def test_the_straight_walker_is_two_arms_long_with_its_end_faces_opposed():
     walker = _robot("in_series")
-    rooted = walker.rooted("ee_l")
+    rooted = walker.rooted("arm_l_base")
     data = rooted.model.createData()
     pin.framesForwardKinematics(rooted.model, data, np.zeros(walker.nq))
     tip = pin.SE3(data.oMf[rooted.frame_id("ee_r_si")])  # a copy: oMf is overwritten
-    # ee_l's SI z points out of its face, away from its arm: the arm runs along -z.
+    # The base SI's z points out of its face, away from its arm: the arms run along -z.
     assert np.allclose(tip.translation, [0.0, 0.0, -2 * ARM_LENGTH], atol=1e-12)
     assert np.allclose(tip.rotation, np.diag([1.0, -1.0, -1.0]), atol=1e-12)
     # A quarter turn of arm_r's J1 turns ee_r's face a quarter turn about the common axis.
@@ -141,11 +143,11 @@ def test_the_planners_urdf_of_an_assembly_reads_back_as_its_tree(tmp_path):
 def test_the_walkers_grounded_si_carries_both_arms_weight_at_rest(mar_scene):
     walker = _robot("in_series")
     scene = dataclasses.replace(mar_scene, robot=walker)
-    rooted = walker.rooted("ee_l")
+    rooted = walker.rooted("arm_l_base")
     base = pin.SE3(np.diag([1.0, -1.0, -1.0]), np.zeros(3))  # on a support facing up
     dynamics = GroundedDynamics(rooted, scene, base)
     rng = np.random.default_rng(2)
-    weight = 2 * ARM_MASS * np.linalg.norm(scene.gravity)  # 30 kg at g/20: 14.7 N
+    weight = 2 * ARM_MASS * np.linalg.norm(scene.gravity)  # 32 kg at g/20: 15.7 N
     for _ in range(3):
         dynamics.torques(rooted.to_model(rng.uniform(walker.lower, walker.upper)))
         force = base.rotation @ dynamics.si_wrench().linear
@@ -169,6 +171,8 @@ def _assembly(data, name):
     (lambda d: _assembly(d, "in_series")["modules"].append("arm_x"), "unknown module 'arm_x'"),
     (lambda d: _assembly(d, "in_series")["mates"][0].update(b="ee_r"),
      "'arm_r' would join by 'ee_r', which is not its base"),
+    (lambda d: _assembly(d, "in_series")["mates"][0].update(a="torso_mount_l"),
+     "'torso_mount_l' is on module 'torso', which is not in the assembly"),
     (lambda d: _assembly(d, "torso_arm_l")["mates"].append(
         {"a": "torso_mount_r", "b": "arm_l_base", "rotation_index": 1}),
      "interface 'arm_l_base' is mated twice"),
@@ -207,5 +211,7 @@ def test_a_scene_picks_its_robots_assembly(tmp_path):
     assert set(scene.robot.end_effectors) == {"ee_l", "torso_ee"}
     with pytest.raises(ConfigError, match="no assembly 'nope'"):
         load_scene(_scene_file(tmp_path, "nope"))
-    with pytest.raises(ConfigError, match="has no joint 'torso_j1'"):
-        load_scene(_scene_file(tmp_path, "in_series", "{torso_j1: 0.1}"))
+    with pytest.raises(ConfigError, match="has no joint 'arm_r_j2'"):  # the parked arm's
+        load_scene(_scene_file(tmp_path, "torso_arm_l", "{arm_r_j2: 0.1}"))
+    with pytest.raises(ConfigError, match="has no end effector 'ee_l' .it has ee_r, arm_l_base"):
+        load_scene(_scene_file(tmp_path, "in_series"))  # ee_l holds arm_r there
