@@ -116,7 +116,19 @@ def tile_lines(k: int, i: int, j: int) -> list[str]:
     ]
 
 
-def gallery_lines() -> list[str]:
+# The gallery again for two other assemblies of the MAR (issue 26): a one-arm MAR (the
+# right arm parked elsewhere) and the in-series walker (the torso parked elsewhere), each
+# with its start: (assembly, the end effector it stands on, its joints or {} for home).
+GALLERY_ASSEMBLIES = {
+    "mirror_gallery_one_arm": ("torso_arm_l", "ee_l", "{}"),
+    # Upright, both arms straight up (the MAR's home folds them against the backplane).
+    "mirror_gallery_in_series": ("in_series", "arm_l_base", "{" + ", ".join(
+        f"arm_{side}_j{i}: 0.0" for side in "lr" for i in range(2, 7)) + "}"),
+}
+
+
+def gallery_lines(name: str = "mirror_gallery", assembly: str = "", grounded: str = "ee_l",
+                  joints: str = "{}") -> list[str]:
     points = [(i, j) for j in (-1, 0, 1) for i in range(GALLERY_COLUMNS)]
     xs = [position(i, j)[0] for i, j in points]
     low, high = min(xs) - 0.5, max(xs) + 0.5
@@ -127,8 +139,11 @@ def gallery_lines() -> list[str]:
         f"# its lattice ({len(points)} supports, 0.6 m pitch), with one tile parked at one end and",
         f"# its slot {support_id(*GALLERY_SLOT)} {slot_x:g} m away: no single base of the MAR",
         "# reaches both (pick-relocate-place, issue 14). Gravity g/20.",
-        "name: mirror_gallery",
+        *([f"# The MAR as its assembly {assembly} (issue 26; config/robots/mirror_mar.yaml)."]
+          if assembly else []),
+        f"name: {name}",
         "robot: ../robots/mirror_mar.yaml",
+        *([f"assembly: {assembly}"] if assembly else []),
         f"gravity: [0.0, 0.0, {-GRAVITY:.6g}]",
         "",
         "bodies:",
@@ -150,17 +165,22 @@ def gallery_lines() -> list[str]:
               *tile_lines(1, *GALLERY_TILE),
               "",
               "initial_state:",
-              "  grounded_end_effector: ee_l",
+              f"  grounded_end_effector: {grounded}",
               f"  base_support: {support_id(2, 0)}",
-              "  base_rotation_index: 1",
-              "  # The robot's home: the torso 1.3 m up, the right arm folded clear of the backplane.",
-              "  joint_positions: {}  # all joints at the robot's home"]
+              "  base_rotation_index: 1"]
+    if assembly:
+        lines.append(f"  joint_positions: {joints}  # the other joints at the robot's home")
+    else:
+        lines += ["  # The robot's home: the torso 1.3 m up, the right arm folded clear of the "
+                  "backplane.", "  joint_positions: {}  # all joints at the robot's home"]
     return lines
 
 
 def main() -> None:
     scenes = {name: scene_lines(name, empty, parked) for name, (empty, parked) in SCENES.items()}
     scenes["mirror_gallery"] = gallery_lines()
+    for name, (assembly, grounded, joints) in GALLERY_ASSEMBLIES.items():
+        scenes[name] = gallery_lines(name, assembly, grounded, joints)
     for name, lines in scenes.items():
         path = Path(__file__).resolve().parent / f"{name}.yaml"
         path.write_text("\n".join(lines) + "\n")

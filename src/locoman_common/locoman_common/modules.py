@@ -4,8 +4,9 @@ A modular robot file splits its URDF's links into modules (for MIRROR: the torso
 arms). A module that hangs from another in the URDF has one *root joint* (the joint from
 the other module into it; an arm's J1) and a *base* SI, given in that joint's frame (at
 the joint's zero, on the parent side). A base that no mate holds is an end effector of the
-assembly (its body: the root joint's child), so an in-series walker stands on it. Other SIs of a module (the torso's arm mounts) sit
-on one of its links. An end effector's SI is an interface too, under the end effector's id.
+assembly (its body: the root joint's child), so an in-series walker stands on it. Other SIs
+of a module (the torso's arm mounts) sit on one of its links. An end effector's SI is an
+interface too, under the end effector's id.
 
 An *assembly* names its modules and its *mates*: SI ``a`` latched to SI ``b`` with a
 rotation index, so that ``b``'s frame is ``mating_frame(a's frame, rotation_index)`` (z
