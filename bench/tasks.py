@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark of the contact-planning layer on the paper's tasks: the WM's D1..D5 and the
 MAR's L6..L10, M6..M10 and LM6..LM10; and on issue 14's, beyond the paper: PRP1
-(pick-relocate-place) and DA1 (dual-arm manipulation); and issue 26's: A1..A5, the tasks
+(pick-relocate-place) and DA1 (dual-arm manipulation); and issue 26's: A1..A6, the tasks
 of the MAR's other assemblies (the in-series walker, the one-arm MAR).
 
 Plans each task file of config/tasks/ with the core's TaskPlanner (what the contact_planner
@@ -50,7 +50,7 @@ PAPER_SHAPE = {"D4": "17 nodes", "D5": "11 nodes", "L6": "2 nodes", "L7": "26 no
                "LM6": "2 nodes", "LM7": "22 nodes", "LM8": "19 nodes", "LM9": "23 nodes",
                "LM10": "98 nodes"}
 # Issue 14's tasks: no paper figure (their targets are issue 23's).
-BEYOND = ("PRP1", "DA1", "A1", "A2", "A3", "A4", "A5")
+BEYOND = ("PRP1", "DA1", "A1", "A2", "A3", "A4", "A5", "A6")
 TASKS = ROOT / "config" / "tasks"
 SCENE_LINE = "# scene: "
 
@@ -87,7 +87,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--only", nargs="*",
-                        help="task names (default: the paper's 20, then PRP1, DA1, A1..A5)")
+                        help="task names (default: the paper's 20, then PRP1, DA1, A1..A6)")
     args = parser.parse_args()
     names = args.only or [*PAPER, *BEYOND]
     unknown = [n for n in names if not (TASKS / f"{n}.yaml").is_file()]

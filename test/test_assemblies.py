@@ -11,6 +11,7 @@ from mar_plans import BUDGET, check_timeline, plan_task, scene_of
 from ros_harness import ROOT
 from validator_plans import as_input
 
+from locoman_common.errors import ErrorCode
 from locoman_common.state import build_contact_state
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
@@ -19,7 +20,7 @@ from locoman_planner.ros.controller_rules import trajectory_problems
 from locoman_planner.ros.conversions import plan_msg
 from locoman_validator.simulate import ValidationOptions, Validator
 
-ASSEMBLY_TASKS = ["A1", "A2", "A3", "A4", "A5"]
+ASSEMBLY_TASKS = ["A1", "A2", "A3", "A4", "A5", "A6"]
 UPRIGHT = "{" + ", ".join(f"arm_{s}_j{i}: 0.0" for s in "lr" for i in range(2, 7)) + "}"
 
 
@@ -59,7 +60,7 @@ def test_each_assembly_task_is_planned_on_its_assembly_and_validated(name, scene
         assert any(a == "torso_ee" for a, _ in latched)
     if name == "A4":  # standing on its only arm, it manipulates with the torso
         assert ("torso_ee", f"{goal.object_id}/grasp") in latched
-    if name == "A1":  # the walker stands on arm_l's base at one end
+    if name in ("A1", "A6"):  # the walker stands on arm_l's base at one end
         assert any(a == "arm_l_base" for a, _ in latched)
     _valid(scene, plan)
 
@@ -96,3 +97,22 @@ def test_a_second_layout_for_the_assemblies(tmp_path, assembly, grounded, joints
     assert latched[-1][1] == goal.get("target_support", goal.get("place_support"))
     _valid(scene, plan)
 
+
+
+@pytest.mark.slow
+def test_the_portal_stops_the_mar_and_not_the_walker():
+    """A6's walk through the portal: the MAR fails it (first), the in-series walker plans it
+    (test_each_assembly_task_is_planned_on_its_assembly_and_validated[A6] validates it)."""
+    mar = load_scene(ROOT / "config" / "scenes" / "mirror_portal.yaml")
+    torso = mar.robot.tree.links["torso"].collisions
+    assert [shape.kind for shape, _ in torso] == ["sphere"]
+    top = mar.bodies["portal_top"]
+    opening = top.pose.translation[2] - top.shape.dims[2] / 2  # the backplane's top is z = 0
+    assert opening == pytest.approx(0.85)
+    assert 2 * torso[0][0].dims[0] > opening  # by hand: 0.918 m of torso, 0.85 m of opening
+    start = build_contact_state(mar, "", "", 0, [], [])
+    goal = TaskGoal(start=start.value, task=1, target_support="backplane/pp8p0", seed=1,
+                    max_planning_time=20.0)
+    outcome = TaskPlanner(mar, TaskOptions()).plan(goal, Progress(20.0))
+    assert not outcome.ok
+    assert outcome.code in (ErrorCode.TIMED_OUT, ErrorCode.NO_CONTACT_SEQUENCE, ErrorCode.NO_PATH)

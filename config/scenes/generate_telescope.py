@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Writes mirror_telescope.yaml and mirror_telescope_assembly.yaml, the MIRROR telescope scenes,
-and mirror_gallery.yaml, a long strip of the same backplane: too regular to write by hand.
+and mirror_gallery.yaml, a long strip of the same backplane: too regular to write by hand;
+and the gallery for the MAR's other assemblies and with a portal across it (issue 26).
 
 Published: "a large-scale modular telescope made of hexagonal mirror tiles", g/20. The rest
 is ASSUMPTION (../../../shared/design/robots-and-scenes.md): tiles 1.0 m across flats, 12 kg,
@@ -127,8 +128,21 @@ GALLERY_ASSEMBLIES = {
 }
 
 
+# A portal across the gallery (issue 26): a wall 0.6 m thick at x = -2.8 m, from 3 m below
+# the backplane to 3.5 m above it and 6 m wide, with an opening over the strip 2.4 m wide and
+# 0.85 m high. The MAR's torso (its collision sphere is 0.918 m across) cannot pass it; the
+# in-series walker's arms can.
+PORTAL = [
+    "  # The portal: a wall with an opening over the strip, 0.85 m high.",
+    "  - {id: portal_top, pose: {xyz: [-2.8, 0.0, 2.175]}, shape: {box: [0.6, 6.0, 2.65]}}",
+    "  - {id: portal_left, pose: {xyz: [-2.8, 2.1, -1.25]}, shape: {box: [0.6, 1.8, 3.6]}}",
+    "  - {id: portal_right, pose: {xyz: [-2.8, -2.1, -1.25]}, shape: {box: [0.6, 1.8, 3.6]}}",
+    "  - {id: portal_bottom, pose: {xyz: [-2.8, 0.0, -1.6]}, shape: {box: [0.6, 2.4, 3.0]}}",
+]
+
+
 def gallery_lines(name: str = "mirror_gallery", assembly: str = "", grounded: str = "ee_l",
-                  joints: str = "{}") -> list[str]:
+                  joints: str = "{}", extra_bodies: tuple[str, ...] = ()) -> list[str]:
     points = [(i, j) for j in (-1, 0, 1) for i in range(GALLERY_COLUMNS)]
     xs = [position(i, j)[0] for i, j in points]
     low, high = min(xs) - 0.5, max(xs) + 0.5
@@ -148,8 +162,11 @@ def gallery_lines(name: str = "mirror_gallery", assembly: str = "", grounded: st
         "",
         "bodies:",
         "  # The backplane: top face at z = 0.",
-        f"  - {{id: backplane, pose: {{xyz: [{(low + high) / 2:.6g}, 0.0, -0.05]}}, "
+        # Centred on the supports, which are centred on x = 0 (until issue 26 the box sat
+        # 5.7 m off, under half the strip).
+        f"  - {{id: backplane, pose: {{xyz: [0.0, 0.0, -0.05]}}, "
         f"shape: {{box: [{high - low:.6g}, 2.4, 0.1]}}}}",
+        *extra_bodies,
         "",
         "supports:",
     ]
@@ -181,6 +198,10 @@ def main() -> None:
     scenes["mirror_gallery"] = gallery_lines()
     for name, (assembly, grounded, joints) in GALLERY_ASSEMBLIES.items():
         scenes[name] = gallery_lines(name, assembly, grounded, joints)
+    scenes["mirror_portal"] = gallery_lines("mirror_portal", extra_bodies=tuple(PORTAL))
+    scenes["mirror_portal_in_series"] = gallery_lines(
+        "mirror_portal_in_series", *GALLERY_ASSEMBLIES["mirror_gallery_in_series"],
+        extra_bodies=tuple(PORTAL))
     for name, lines in scenes.items():
         path = Path(__file__).resolve().parent / f"{name}.yaml"
         path.write_text("\n".join(lines) + "\n")

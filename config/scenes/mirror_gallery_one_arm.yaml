@@ -11,7 +11,7 @@ gravity: [0.0, 0.0, -0.4905]
 
 bodies:
   # The backplane: top face at z = 0.
-  - {id: backplane, pose: {xyz: [5.7, 0.0, -0.05]}, shape: {box: [13, 2.4, 0.1]}}
+  - {id: backplane, pose: {xyz: [0.0, 0.0, -0.05]}, shape: {box: [13, 2.4, 0.1]}}
 
 supports:
   - {id: backplane/pp0m1, body: backplane, pose: {xyz: [-6, -0.519615, 0.05]}, si_type: hotdock}

@@ -37,6 +37,10 @@ class ErrorCode(IntEnum):
     INTERNAL_ERROR = 19
     CONTROLLER_FAILED = 20
     LATCH_FAILED = 21
+    UNKNOWN_MODULE = 22
+    MODULE_ALREADY_THERE = 23
+    ASSEMBLY_NOT_ALLOWED = 24
+    UNSUPPORTED = 25
 
 
 def code_name(code: int) -> str:

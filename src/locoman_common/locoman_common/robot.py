@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.config import ConfigError, load_yaml, read_text, unique_ids
-from locoman_common.modules import ModularRobot, assembled_tree, read_modules
+from locoman_common.modules import Assembly, ModularRobot, assembled_tree, read_modules
 from locoman_common.urdf import RobotTree, read_urdf, urdf_of_tree
 
 
@@ -128,21 +128,11 @@ def load_robot_config(path: Path, assembly: str | None = None) -> RobotConfig:
         raise ConfigError(f"{path}: robot {name!r} describes no modules, so it has no "
                           f"assembly {assembly!r}")
     if modular is not None:
-        config.assembly = assembly or modular.urdf_assembly
-        if config.assembly not in modular.assemblies:
-            raise ConfigError(f"{path}: robot {name!r} has no assembly {config.assembly!r} "
+        chosen = assembly or modular.urdf_assembly
+        if chosen not in modular.assemblies:
+            raise ConfigError(f"{path}: robot {name!r} has no assembly {chosen!r} "
                               f"(it allows: {', '.join(modular.assemblies)})")
-        chosen = modular.assemblies[config.assembly]
-        free = [ee for ee in end_effectors
-                if modular.interfaces[ee.id].module in chosen.modules and not chosen.mate_of(ee.id)]
-        for module_id in chosen.modules:
-            module = modular.modules[module_id]
-            if module.base and not chosen.mate_of(module.base):
-                free.append(EndEffector(module.base, module.root_link, module.base,
-                                        modular.interfaces[module.base].si_type, True))
-        config.end_effectors = {
-            ee.id: ee if chosen.walks_on is None else replace(ee, groundable=ee.id in chosen.walks_on)
-            for ee in free}
+        config = as_assembly(config, modular.assemblies[chosen])
         if not any(ee.can_ground for ee in config.end_effectors.values()):
             raise ConfigError(f"{path}: assembly {config.assembly!r} has no free end effector "
                               "that can ground it")
@@ -154,6 +144,26 @@ def load_robot_config(path: Path, assembly: str | None = None) -> RobotConfig:
         config.home[joint] = float(value)
     return config
 
+
+
+def as_assembly(config: RobotConfig, assembly: Assembly) -> RobotConfig:
+    """``config`` as another assembly of its modules: one of the file's, or one made here
+    (a parked module on its own); its end effectors are the assembly's free SIs that are
+    end effectors or bases (``walks_on`` decides which walk)."""
+    modular = config.modular
+    if assembly.id not in modular.assemblies:
+        modular = replace(modular, assemblies={**modular.assemblies, assembly.id: assembly})
+    free = [ee for ee in config.all_end_effectors.values()
+            if modular.interfaces[ee.id].module in assembly.modules and not assembly.mate_of(ee.id)]
+    for module_id in assembly.modules:
+        module = modular.modules[module_id]
+        if module.base and not assembly.mate_of(module.base):
+            free.append(EndEffector(module.base, module.root_link, module.base,
+                                    modular.interfaces[module.base].si_type, True))
+    walks_on = assembly.walks_on
+    return replace(config, modular=modular, assembly=assembly.id, end_effectors={
+        ee.id: ee if walks_on is None else replace(ee, groundable=ee.id in walks_on)
+        for ee in free})
 
 
 class RobotDescription:

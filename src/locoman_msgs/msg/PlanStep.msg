@@ -11,11 +11,12 @@ uint8 UNLATCH = 5   # the robot rests while an unlatch command executes
 # Phases of the task that a segment belongs to.
 uint8 PHASE_LOCOMOTION = 1    # the robot relocates its base (a walking step)
 uint8 PHASE_MANIPULATION = 2  # the robot picks or places an object, its base fixed
+uint8 PHASE_RECONFIGURATION = 3  # a module of the robot latches to it or unlatches from it
 
 # One of TRANSFER, APPROACH, RETREAT, LATCH, UNLATCH.
 uint8 kind
 
-# One of PHASE_LOCOMOTION, PHASE_MANIPULATION.
+# One of PHASE_LOCOMOTION, PHASE_MANIPULATION, PHASE_RECONFIGURATION.
 uint8 phase
 
 # Index (0-based) of the contact transition this segment belongs to: one walking step, one

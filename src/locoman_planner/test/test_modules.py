@@ -107,7 +107,8 @@ def test_the_straight_walker_is_two_arms_long_with_its_end_faces_opposed():
 def test_the_validators_urdf_of_an_assembly_moves_as_the_planners_tree(assembly):
     robot = _robot(assembly)
     config = robot.config
-    text = assembled_urdf(read_text(config.urdf), config.modular, assembly)
+    text = assembled_urdf(read_text(config.urdf), config.modular,
+                          config.modular.assemblies[assembly])
     model = pin.buildModelFromXML(text)
     data = model.createData()
     assert sorted(model.names[1:]) == sorted(robot.joint_names)

@@ -18,7 +18,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 
-from locoman_common.modules import ModularRobot, join_order
+from locoman_common.modules import Assembly, ModularRobot, join_order
 from locoman_validator.rooting import element_origin, set_origin
 
 _HALF_TURN_X = pin.SE3(pin.utils.rotate("x", math.pi), pin.utils.zero(3))
@@ -65,11 +65,10 @@ def _fixed(robot: ET.Element, name: str, parent: str, child: str, placement: pin
     set_origin(joint, placement)
 
 
-def assembled_urdf(text: str, modular: ModularRobot | None, assembly_id: str | None) -> str:
-    """The URDF of assembly ``assembly_id`` (``text`` itself for the URDF's own)."""
-    if modular is None or assembly_id == modular.urdf_assembly:
+def assembled_urdf(text: str, modular: ModularRobot | None, assembly: Assembly | None) -> str:
+    """The URDF of ``assembly`` (``text`` itself for the URDF's own, or with no modules)."""
+    if modular is None or assembly is None or assembly.id == modular.urdf_assembly:
         return text
-    assembly = modular.assemblies[assembly_id]
     present = set(assembly.modules)
     module_of = {link: m.id for m in modular.modules.values() for link in m.links}
     original = {frozenset((m.a, m.b)): m.rotation_index

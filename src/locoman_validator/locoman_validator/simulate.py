@@ -50,6 +50,7 @@ from locoman_validator.plant import RobotPlant
 from locoman_validator.report import Report
 from locoman_validator.robustness import Robustness, robustness
 from locoman_validator.simulation import Simulation
+from locoman_validator.split import check_split, split_commands
 
 __all__ = ["LatchCommand", "PlanInput", "Report", "Robustness", "ValidationOptions", "Validator",
            "Violation", "held_one_period"]
@@ -63,7 +64,9 @@ class Validator:
         config = scene.robot.config
         names = list(scene.robot.joint_names)
         interface_links = {ee.id: ee.interface_link for ee in config.end_effectors.values()}
-        text = assembled_urdf(read_text(config.urdf, "URDF"), config.modular, config.assembly)
+        text = assembled_urdf(read_text(config.urdf, "URDF"), config.modular,
+                              config.modular.assemblies[config.assembly] if config.modular
+                              else None)
         self.nominal = RobotPlant(config.urdf, names, interface_links, scene.gravity, text=text)
         self.actual = self.nominal if options.model_uncertainty == 0 else RobotPlant(
             config.urdf, names, interface_links, scene.gravity, 1.0 + options.model_uncertainty,
@@ -85,6 +88,12 @@ class Validator:
         """Simulate ``plan`` and report every constraint it breaks; INVALID_GOAL when it
         cannot be simulated, CANCELED when ``should_stop()`` turns true."""
         options = self.options
+        # A detach's last command unlatches a module's mate: split.py checks it, after the
+        # motion (simulated on this assembly's plant) and the other commands.
+        on_mates, others = split_commands(self.scene.robot.config, plan.latches)
+        if on_mates:
+            plan = copy.copy(plan)
+            plan.latches = others
         checked = check_plan(self.scene, plan, options)
         if not checked.ok:
             return checked
@@ -110,6 +119,9 @@ class Validator:
         outcome = run.simulate()
         if not outcome.ok:
             return outcome
+        if on_mates:
+            check_split(self.scene, plan, on_mates, options.rest_velocity_tolerance, recorder,
+                        report)
         report.violations = recorder.violations()
         return Outcome.success(report)
 

@@ -16,7 +16,7 @@ from locoman_planner.motion.margin import Margins, kept_margins
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 from locoman_planner.motion.timing import Trajectory
 
-LOCOMOTION, MANIPULATION = 1, 2  # phases, as PlanStep.PHASE_*
+LOCOMOTION, MANIPULATION, RECONFIGURATION = 1, 2, 3  # phases, as PlanStep.PHASE_*
 KINDS = {"transfer": 1, "approach": 2, "retreat": 3, "latch": 4, "unlatch": 5}  # as PlanStep
 
 
@@ -167,11 +167,12 @@ class PlanBuilder:
 
     def latch(self, interface_a: str, interface_b: str, rotation_index: int, latch: bool,
               phase: int, contact_index: int, grounded: str, moving: str = "",
-              cost: float = 0.0) -> None:
+              cost: float = 0.0, rest_load: tuple[float, float] | None = None) -> None:
         """A latch command now (a latch: after ``settle_time`` at rest, for the robot to come
         to rest within the latch's capture before it closes), then a rest while it
         executes; the step covers both. Until a latch completes the robot is carried as in
-        the motion before it; after an unlatch, as in the next."""
+        the motion before it; after an unlatch, as in the next, or as ``rest_load`` says
+        (its torque and SI load ratios: a plan's last unlatch, with no motion after it)."""
         begin = self.now
         if latch and self.settle_time > 0:
             self.trajectory = self.trajectory.then(
@@ -191,6 +192,8 @@ class PlanBuilder:
                 raise ValueError("a latch rest needs a motion before it")
             step.max_torque_ratio = self._last_motion.end_rest.torque
             step.max_wrench_ratio = self._last_motion.end_rest.wrench
+        elif rest_load is not None:
+            step.max_torque_ratio, step.max_wrench_ratio = rest_load
         else:
             self._waiting.append(step)
         self.steps.append(step)

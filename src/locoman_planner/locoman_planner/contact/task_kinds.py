@@ -13,6 +13,7 @@ from locoman_planner.contact import (
     locomotion_task,
     manipulation_task,
     pick_relocate_place,
+    reconfigure,
 )
 from locoman_planner.contact.goal import TaskGoal, TaskResult
 from locoman_planner.contact.progress import Progress
@@ -22,7 +23,7 @@ from locoman_planner.contact.step_off import plan_from_carrying_base
 # By number, in the order of the PlanTask action's constants (messages list them so).
 TASK_KINDS: dict[int, TaskKind] = {kind.task: kind for kind in (
     locomotion_task.KIND, manipulation_task.KIND, loco_manipulation.KIND,
-    pick_relocate_place.KIND, dual_arm.KIND)}
+    pick_relocate_place.KIND, dual_arm.KIND, reconfigure.KIND)}
 
 
 def plan_kind(services: Services, goal: TaskGoal, progress: Progress,

@@ -27,6 +27,7 @@ from locoman_planner.contact.goal import (
     LOCOMOTION_TASK,
     MANIPULATION_TASK,
     PICK_RELOCATE_PLACE_TASK,
+    RECONFIGURE_TASK,
     TaskGoal,
     TaskOptions,
     TaskResult,
@@ -119,7 +120,7 @@ class TaskPlanner:
                 return Outcome.failure(ErrorCode.TARGET_OCCUPIED,
                                        f"The support {goal.target_support} is already latched to "
                                        f"{occupant}.")
-        else:
+        elif goal.task != RECONFIGURE_TASK:  # contact/reconfigure.py checks its own
             if not goal.object_id or not goal.place_support:
                 return Outcome.failure(ErrorCode.INVALID_GOAL,
                                        "A manipulation goal needs object_id and place_support.")

@@ -209,7 +209,8 @@ def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
         w_locomotion=float(goal.w_locomotion), w_manipulation=float(goal.w_manipulation),
         max_planning_time=float(goal.max_planning_time), seed=int(goal.seed),
         max_alternatives=int(goal.max_alternatives), include_graph=bool(goal.include_graph),
-        margin=margin_from_msg(goal.margin)))
+        margin=margin_from_msg(goal.margin), reconfiguration=int(goal.reconfiguration),
+        module_id=goal.module_id))
 
 
 # PlanTask's and PlanPath's margin field: this value (the field's default) asks for the
