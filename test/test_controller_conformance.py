@@ -22,7 +22,8 @@ from locoman_planner.ros.controller_rules import segment_msg, trajectory_problem
 from locoman_planner.ros.conversions import plan_msg
 
 TASKS = ROOT / "config" / "tasks"
-# The assembly tasks (A*, issue 26) are checked against the same rules in test_assemblies.
+# The assembly tasks (A*, issue 26) are checked against the same rules in test_assemblies;
+# R1 (a detach) is here: its last segment ends at the unlatch of a module's mate.
 SHIPPED = sorted(p.stem for p in TASKS.glob("*.yaml") if not p.stem.startswith("A"))
 # The first plan found (the paper's loop), not the search for a cheaper one (bench/tasks.py
 # times that): the trajectory's form comes from the same timing layer whichever plan wins,

@@ -25,7 +25,7 @@ from locoman_planner.ros.conversions import plan_msg
 from locoman_planner.ros.fields import to_data
 
 MIRROR_TASKS = sorted(p.stem for p in TASKS.glob("*.yaml")
-                      if scene_of(p.stem).name.startswith("mirror") and not p.stem.startswith("A"))
+                      if scene_of(p.stem).name.startswith("mirror") and p.stem[0] not in "AR")
 # The first plan found, as in test_controller_conformance: identity does not need the
 # search for a cheaper plan, which would repeat the same computations for longer.
 OPTIONS = TaskOptions(optimality_gap=math.inf)

@@ -54,7 +54,14 @@ def replay_states(scene: Scene, start, events: list[LatchEvent],
         add(grasp.end_effector, grasp.interface, grasp.rotation_index)
     for a, b, r in latched:
         add(a, b, r)
+    modular = scene.robot.config.modular
     for event in events:
+        if modular is not None and {event.interface_a, event.interface_b} <= set(modular.interfaces) \
+                and not {event.interface_a, event.interface_b} & set(ees):
+            raise ReplayError(f"the latch command at {event.time:.3f} s changes the robot's "
+                              f"assembly ({event.interface_a} with {event.interface_b}): a "
+                              "reconfiguration (RECONFIGURE) is planned and validated, but not "
+                              "yet replayed, reported or executed")
         for name in (event.interface_a, event.interface_b):
             if name not in ees and name not in owner and name not in scene.supports:
                 raise ReplayError(f"the latch command at {event.time:.3f} s names {name!r}, "
