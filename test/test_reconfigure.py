@@ -1,6 +1,7 @@
-"""RECONFIGURE's DETACH (issue 26): the MAR parks an arm on a support and releases it,
-planned and validated on two layouts, with the loads after the split checked by hand, and
-each bad goal refused with its own code before any search."""
+"""RECONFIGURE (issue 26). DETACH: the MAR parks an arm on a support and releases it,
+planned and validated on two layouts. ATTACH: the one-arm MAR takes the parked arm back.
+The loads after each are checked by hand, each bad goal is refused with its own code before
+any search, and the validator catches broken reconfiguration plans."""
 
 from __future__ import annotations
 
@@ -9,16 +10,17 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
+import yaml
 from mar_plans import BUDGET
 from ros_harness import ROOT
 from validator_plans import as_input
 
 from locoman_common.errors import ErrorCode
+from locoman_common.modules import parked
 from locoman_common.robot import as_assembly
 from locoman_common.state import build_contact_state
-from locoman_planner.contact.goal import DETACH, RECONFIGURE_TASK
+from locoman_planner.contact.goal import ATTACH, DETACH, RECONFIGURE_TASK
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.reconfigure import parked
 from locoman_planner.contact.task_planner import TaskGoal, TaskOptions, TaskPlanner
 from locoman_planner.model.dynamics import GroundedDynamics
 from locoman_planner.model.robot import Robot
@@ -118,7 +120,109 @@ def test_a_bad_detach_is_refused_before_any_search(scenes, scene_name, fields, c
     assert outcome.value is None
 
 
-def test_a_reconfiguration_other_than_detach_is_refused(scenes):
-    outcome = _plan(_scene(scenes, "mirror_gallery"), reconfiguration=2, module_id="arm_r",
+def test_a_reconfiguration_other_than_detach_or_attach_is_refused(scenes):
+    outcome = _plan(_scene(scenes, "mirror_gallery"), reconfiguration=3, module_id="arm_r",
                     place_support="backplane/pp4p0")
-    assert outcome.code == ErrorCode.INVALID_GOAL and "DETACH (1)" in outcome.message
+    assert outcome.code == ErrorCode.INVALID_GOAL and "DETACH (1) or ATTACH (2)" in \
+        outcome.message
+
+
+@pytest.fixture(scope="module")
+def detached(scenes, tmp_path_factory):
+    """R1's detach on the gallery, and the scene it leaves: the one-arm MAR where the plan
+    ends, arm_r parked on backplane/pp4p0 with its joints where the plan left them."""
+    scene = _scene(scenes, "mirror_gallery")
+    outcome = _plan(scene, reconfiguration=DETACH, module_id="arm_r",
+                    place_support="backplane/pp4p0")
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    rotation = next(e.rotation_index for e in plan.latches if e.interface_a == "ee_r")
+    q = dict(zip(scene.robot.joint_names, plan.end.q.tolist()))
+    arm = {k: v for k, v in q.items() if k.startswith("arm_r_")}
+    rest = {k: v for k, v in q.items() if not k.startswith("arm_r_")}
+    text = (SCENES / "mirror_gallery_one_arm.yaml").read_text().replace(
+        "robot: ../robots/mirror_mar.yaml",
+        f"robot: {(ROOT / 'config' / 'robots' / 'mirror_mar.yaml').as_posix()}")
+    text = text.replace("joint_positions: {}", "joint_positions: " +
+                        yaml.safe_dump(rest, default_flow_style=True).strip())
+    parked_entry = {"module": "arm_r", "joint_positions": arm, "latched_to": {
+        "interface": "ee_r", "support": "backplane/pp4p0", "rotation_index": rotation}}
+    text = text.replace("initial_state:", "parked_modules:\n  - " + yaml.safe_dump(
+        parked_entry, default_flow_style=True).strip() + "\n\ninitial_state:")
+    path = tmp_path_factory.mktemp("attach") / "gallery_arm_r_parked.yaml"
+    path.write_text(text)
+    return plan, load_scene(path)
+
+
+def test_a_parked_module_is_bodies_and_a_support_of_the_scene(detached):
+    _, scene = detached
+    assert set(scene.parked) == {"arm_r"}
+    shapes = [b for b in scene.bodies if b.startswith("arm_r:")]
+    assert len(shapes) == 10  # arm_r's collision primitives: links l1..l6 and ee_r
+    assert scene.supports["arm_r_base"].si_type == "hotdock"
+    # The base faces away from the arm's first link: its SI is 0.16875 m from J1.
+    j1 = scene.bodies["arm_r:arm_r_l1:0"].pose  # the shoulder block's cylinder, centred
+    assert np.linalg.norm(scene.supports["arm_r_base"].pose.translation - j1.translation) == \
+        pytest.approx(0.16875 / 2, abs=1e-9)
+
+
+@pytest.mark.slow
+def test_an_attach_takes_the_parked_arm_back(detached):
+    detach_plan, scene = detached
+    outcome = _plan(scene, reconfiguration=ATTACH, module_id="arm_r")
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    latches = [(e.interface_a, e.interface_b, e.latch) for e in plan.latches]
+    assert latches == [("torso_mount_r", "arm_r_base", True),
+                       ("ee_r", "backplane/pp4p0", False)]
+    assert plan.notes["assembly"] == "mar"
+    report = Validator(scene, ValidationOptions()).validate(as_input(scene, plan))
+    assert report.ok, report.message
+    assert report.value.valid, report.value.violations[:3]
+    # By hand: the one-arm MAR's 34 kg on ee_l before; the whole MAR's 50 kg after.
+    robot = scene.robot
+    q_of = {**dict(zip(robot.joint_names, plan.end.q)), **scene.parked["arm_r"].positions}
+    pose = plan.end.base_pose(scene)
+    g = scene.gravity
+    assert np.allclose(_weight_on(robot, scene, "ee_l", pose, q_of), -(50.0 - ARM_MASS) * g,
+                       atol=1e-9)
+    whole = Robot(as_assembly(robot.config, robot.config.modular.assemblies["mar"]))
+    assert np.allclose(_weight_on(whole, scene, "ee_l", pose, q_of), -50.0 * g, atol=1e-9)
+    # Broken: without its last unlatch the attach is no reconfiguration the validator knows;
+    # latched 5 cm off the base, the latch does not close.
+    report = Validator(scene, ValidationOptions()).validate(
+        dataclasses.replace(as_input(scene, plan), latches=as_input(scene, plan).latches[:1]))
+    assert [v.code for v in report.value.violations] == [12]  # LATCH_STATE
+    moved = dataclasses.replace(scene, supports={**scene.supports, "arm_r_base": dataclasses.replace(
+        scene.supports["arm_r_base"], pose=pin.SE3(np.eye(3), np.array([0.0, 0.05, 0.0]))
+        * scene.supports["arm_r_base"].pose)})
+    report = Validator(moved, ValidationOptions()).validate(as_input(moved, plan))
+    assert 10 in [v.code for v in report.value.violations]  # LATCH_MISMATCH
+
+
+def test_a_detach_whose_arm_never_latches_leaves_it_unsupported(detached):
+    plan, _ = detached
+    scene = load_scene(SCENES / "mirror_gallery.yaml")
+    broken = as_input(scene, plan)
+    broken.latches = [c for c in broken.latches if c.interface_a != "ee_r"]
+    report = Validator(scene, ValidationOptions()).validate(broken)
+    assert report.ok, report.message
+    assert 13 in [v.code for v in report.value.violations]  # OBJECT_UNSUPPORTED
+
+
+@pytest.mark.parametrize("fields, code, words", [
+    ({"module_id": "arm_l"}, ErrorCode.MODULE_ALREADY_THERE, "arm_l is already on the robot"),
+    ({"module_id": "torso"}, ErrorCode.MODULE_ALREADY_THERE, "torso is already on the robot"),
+    ({"module_id": "arm_x"}, ErrorCode.UNKNOWN_MODULE, "no module 'arm_x'"),
+])
+def test_a_bad_attach_is_refused_before_any_search(detached, fields, code, words):
+    _, scene = detached
+    outcome = _plan(scene, reconfiguration=ATTACH, **fields)
+    assert outcome.code == code and words in outcome.message, outcome.message
+
+
+def test_an_attach_of_a_module_not_parked_in_the_scene_is_refused(scenes):
+    outcome = _plan(_scene(scenes, "mirror_gallery_one_arm"), reconfiguration=ATTACH,
+                    module_id="arm_r")
+    assert outcome.code == ErrorCode.UNKNOWN_MODULE
+    assert "arm_r is not parked in the scene mirror_gallery_one_arm" in outcome.message

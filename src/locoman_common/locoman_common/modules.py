@@ -309,14 +309,18 @@ def _check_urdf_assembly(top: Section, robot: ModularRobot, tree: RobotTree) -> 
                      "has it", "assemblies")
 
 
+def parked(module: str) -> Assembly:
+    """A module off the robot, on its own."""
+    return Assembly(f"{module} (parked)", (module,), ())
+
+
 def urdf_mates(robot: ModularRobot) -> dict[frozenset, int]:
     return {frozenset((m.a, m.b)): m.rotation_index
             for m in robot.assemblies[robot.urdf_assembly].mates}
 
 
-def assembled_tree(tree: RobotTree, robot: ModularRobot, assembly_id: str) -> RobotTree:
-    """The kinematic tree of an assembly (the rules in the module docstring)."""
-    assembly = robot.assemblies[assembly_id]
+def assembled_tree(tree: RobotTree, robot: ModularRobot, assembly: Assembly) -> RobotTree:
+    """The kinematic tree of ``assembly`` (the rules in the module docstring)."""
     present = set(assembly.modules)
     module_of = robot.module_of_link()
     original = urdf_mates(robot)

@@ -173,8 +173,9 @@ class RobotDescription:
     def __init__(self, config: RobotConfig) -> None:
         self.config = config
         urdf_tree = read_urdf(config.urdf)
+        self.full_tree = urdf_tree  # every module's links, as the URDF has them
         self.tree: RobotTree = urdf_tree if config.modular is None else assembled_tree(
-            urdf_tree, config.modular, config.assembly)
+            urdf_tree, config.modular, config.modular.assemblies[config.assembly])
         self.name = config.name
         every_joint = {j.name for j in urdf_tree.revolute_joints()}
         joints = self.tree.revolute_joints()

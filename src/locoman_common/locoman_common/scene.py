@@ -18,9 +18,10 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.config import ConfigError, Section, load_yaml, unique_ids
+from locoman_common.modules import assembled_tree, parked
 from locoman_common.robot import RobotConfig, RobotDescription, load_robot_config
 from locoman_common.spatial import ROTATION_INDICES, mating_frame, pose
-from locoman_common.urdf import Shape
+from locoman_common.urdf import Shape, link_poses
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,16 @@ class InitialState:
     q: np.ndarray  # physical joint order, rad
 
 
+@dataclass(frozen=True)
+class ParkedModule:
+    """A module of a modular robot off the robot: latched to a support by one of its SIs
+    (``latch.interface``), its joints locked at ``positions`` (rad, by name). Its collision
+    shapes are bodies of the scene ("<module>:<link>:<k>"), its base SI a support (its id)."""
+    module: str
+    latch: Latch
+    positions: dict[str, float]
+
+
 @dataclass
 class Scene:
     name: str
@@ -89,6 +100,7 @@ class Scene:
     initial: InitialState
     frame_id: str = "world"
     interface_owner: dict[str, str] = field(default_factory=dict)  # object SI id -> object
+    parked: dict[str, ParkedModule] = field(default_factory=dict)  # by module id
 
     def object_pose(self, object_id: str, latch: Latch | None = None) -> pin.SE3:
         """World pose of an object latched by ``latch`` (default: its initial latch)."""
@@ -135,12 +147,13 @@ def read_scene(path: Path | str,
     bodies = _bodies(top)
     supports = _supports(top, bodies)
     objects, latches, owner = _objects(top, bodies, supports)
+    parked = _parked_modules(top, robot, bodies, supports)
     ee, base, rotation, positions = _initial_state(top, robot, supports)
     top.done()
     q = _start_positions(path, robot, positions)
     _check_occupancy(path, base, ee, latches)
     return Scene(name, path, robot, gravity, bodies, supports, objects, latches,
-                 InitialState(ee, base, rotation, q), frame_id, owner)
+                 InitialState(ee, base, rotation, q), frame_id, owner, parked)
 
 
 def _bodies(top: Section) -> dict[str, Body]:
@@ -165,6 +178,54 @@ def _supports(top: Section, bodies: dict[str, Body]) -> dict[str, Support]:
         section.done()
     unique_ids(supports, "support", top, "supports")
     return {s.id: s for s in supports}
+
+
+def _parked_modules(top: Section, robot: RobotDescription, bodies: dict[str, Body],
+                    supports: dict[str, Support]) -> dict[str, ParkedModule]:
+    """The ``parked_modules`` of a modular robot's scene; each one's shapes join ``bodies``
+    and its base SI ``supports``."""
+    found = {}
+    modular = robot.config.modular
+    for section in top.sections("parked_modules", required=False):
+        module = section.string("module")
+        if modular is None or module not in modular.modules:
+            section.fail(f"{robot.name} has no module {module!r}", "module")
+        if module in modular.assemblies[robot.assembly].modules or module in found:
+            section.fail(f"module {module!r} is on the robot (assembly {robot.assembly}) or "
+                         "parked twice", "module")
+        entry = section.section("latched_to")
+        latch = Latch(entry.string("interface"), entry.string("support"),
+                      entry.integer("rotation_index", ROTATION_INDICES))
+        entry.done()
+        sis = {i.id: i for i in modular.interfaces.values()
+               if i.module == module and (i.end_effector or i.link is None)}
+        if latch.interface not in sis:
+            section.fail(f"{latch.interface!r} is no SI of module {module!r} (its SIs: "
+                         f"{', '.join(sis)})", "latched_to")
+        if latch.support not in supports:
+            section.fail(f"support {latch.support!r} is not among the scene's supports",
+                         "latched_to")
+        positions = {k: float(v) for k, v in section.mapping("joint_positions", False).items()}
+        tree = assembled_tree(robot.full_tree, modular, parked(module))
+        joints = {j.name for j in tree.revolute_joints()}
+        unknown = sorted(set(positions) - joints)
+        if unknown:
+            section.fail(f"module {module!r} has no joint {unknown[0]!r}", "joint_positions")
+        positions = {n: positions.get(n, robot.config.home.get(n, 0.0)) for n in sorted(joints)}
+        section.done()
+        root = sis[latch.interface].link if sis[latch.interface].end_effector else latch.interface
+        placed = mating_frame(supports[latch.support].pose, latch.rotation_index)
+        poses = link_poses(tree, root, positions)
+        for name, link in tree.links.items():
+            for k, (shape, shape_pose) in enumerate(link.collisions):
+                body = f"{module}:{name}:{k}"
+                bodies[body] = Body(body, placed * poses[name] * shape_pose, shape)
+        base = modular.modules[module].base
+        if base and base != latch.interface:
+            supports[base] = Support(base, f"{module}:{modular.modules[module].root_link}:0",
+                                     placed * poses[base], modular.interfaces[base].si_type)
+        found[module] = ParkedModule(module, latch, positions)
+    return found
 
 
 def _objects(top: Section, bodies: dict[str, Body], supports: dict[str, Support]

@@ -224,3 +224,27 @@ def urdf_of_tree(tree: RobotTree) -> str:
         out.append("  </joint>")
     out.append("</robot>")
     return "\n".join(out) + "\n"
+
+
+def link_poses(tree: RobotTree, root: str, positions: dict[str, float]) -> dict[str, pin.SE3]:
+    """Every link's frame in the frame of link ``root``, the revolute joints at
+    ``positions`` (rad, by name; 0 where none is given), walking the tree both ways."""
+    neighbours: dict[str, list[tuple[JointSpec, bool]]] = {name: [] for name in tree.links}
+    for joint in tree.joints:
+        neighbours[joint.parent].append((joint, True))
+        neighbours[joint.child].append((joint, False))
+    poses = {root: pin.SE3.Identity()}
+    stack = [root]
+    while stack:
+        link = stack.pop()
+        for joint, forward in neighbours[link]:
+            other = joint.child if forward else joint.parent
+            if other in poses:
+                continue
+            motion = joint.origin
+            if joint.kind == "revolute":
+                turn = pin.exp3(joint.axis * positions.get(joint.name, 0.0))
+                motion = joint.origin * pin.SE3(turn, np.zeros(3))
+            poses[other] = poses[link] * (motion if forward else motion.inverse())
+            stack.append(other)
+    return poses

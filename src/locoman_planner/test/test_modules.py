@@ -37,7 +37,7 @@ def _monolithic() -> Robot:
 def test_the_urdfs_assembly_is_the_urdf_number_for_number():
     urdf = read_urdf(ROOT / "urdf" / "mirror_mar.urdf")
     config = load_robot_config(MAR_FILE)
-    tree = assembled_tree(urdf, config.modular, config.assembly)
+    tree = assembled_tree(urdf, config.modular, config.modular.assemblies[config.assembly])
     assert list(tree.links) == list(urdf.links)
     for name, link in urdf.links.items():
         other = tree.links[name]

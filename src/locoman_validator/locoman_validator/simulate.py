@@ -88,9 +88,9 @@ class Validator:
         """Simulate ``plan`` and report every constraint it breaks; INVALID_GOAL when it
         cannot be simulated, CANCELED when ``should_stop()`` turns true."""
         options = self.options
-        # A detach's last command unlatches a module's mate: split.py checks it, after the
-        # motion (simulated on this assembly's plant) and the other commands.
-        on_mates, others = split_commands(self.scene.robot.config, plan.latches)
+        # A reconfiguration's last commands latch or unlatch modules: split.py checks them,
+        # after the motion (simulated on this assembly's plant) and the other commands.
+        on_mates, others = split_commands(self.scene, plan.latches)
         if on_mates:
             plan = copy.copy(plan)
             plan.latches = others
@@ -120,8 +120,7 @@ class Validator:
         if not outcome.ok:
             return outcome
         if on_mates:
-            check_split(self.scene, plan, on_mates, options.rest_velocity_tolerance, recorder,
-                        report)
+            check_split(self.scene, plan, on_mates, options, recorder, report)
         report.violations = recorder.violations()
         return Outcome.success(report)
 

@@ -1,17 +1,25 @@
-"""A module's latch change (issue 26): a plan that detaches a module ends with the unlatch of
-the mate that holds the module by its base (RECONFIGURE's DETACH). The plan's motion is
-simulated as any other, on the plant of the assembly it starts in; the mate's unlatch is
-checked here, on plants of the validator's own (``assembly.assembled_urdf``) for the two
-parts it leaves:
+"""A module's latch changes (issue 26), which end a RECONFIGURE plan:
 
-- it is an unlatch, the plan's last command and its only one on a module, and the robot
-  rests from it to the end (LATCH_STATE, NOT_AT_REST);
-- the rest of the robot still has an end effector latched to a support (GROUNDING_LOST),
-  and so has the module (OBJECT_UNSUPPORTED);
-- each part, held at rest by its latched SI (with several, the first: the one the plan's
-  commands latched first), loads that SI within its limits (WRENCH_LIMIT) and needs joint
-  torques within the drives' limits (TORQUE_LIMIT; a parked module's joints hold by brakes:
-  ASSUMPTION, up to the same limits). Both ratios count in the report's maxima.
+- a detach ends with the unlatch of the mate that holds a module by its base;
+- an attach ends with the latch of a free SI of the robot to a parked module's base (a mate
+  of another assembly the robot file allows), then the unlatch of the module from its
+  support.
+
+The plan's motion is simulated as any other, on the plant of the assembly it starts in;
+these commands are checked here, on plants of the validator's own
+(``assembly.assembled_urdf``) for what they leave:
+
+- they are the plan's last commands, and the robot rests from the first of them to the end
+  (LATCH_STATE, NOT_AT_REST);
+- an attach's latch closes on the base: the robot's SI is within the latch tolerances of
+  the base's mating pose (LATCH_MISMATCH);
+- each part left keeps an end effector latched to a support (GROUNDING_LOST for the robot,
+  OBJECT_UNSUPPORTED for a parked module);
+- each part, held at rest by its latched SI (with several, the first latched), loads that
+  SI within its limits (WRENCH_LIMIT) and needs joint torques within the drives' limits
+  (TORQUE_LIMIT; a parked module's joints hold by brakes: ASSUMPTION, up to the same
+  limits). Both ratios count in the report's maxima. While an attach's two latches both
+  hold (a closed chain at rest) the loads are not computed.
 """
 
 from __future__ import annotations
@@ -20,13 +28,13 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.config import read_text
-from locoman_common.modules import Assembly, Mate, ModularRobot, join_order
-from locoman_common.robot import RobotConfig
+from locoman_common.modules import Assembly, Mate, join_order
 from locoman_common.scene import Scene
-from locoman_common.spatial import mating_frame
+from locoman_common.spatial import mating_frame, se3_distance
 from locoman_validator.assembly import assembled_urdf
 from locoman_validator.checks import (
     GROUNDING_LOST,
+    LATCH_MISMATCH,
     LATCH_STATE,
     NOT_AT_REST,
     OBJECT_UNSUPPORTED,
@@ -38,47 +46,85 @@ from locoman_validator.checks import (
 from locoman_validator.plant import RobotPlant
 
 
-def module_mates(config: RobotConfig) -> dict[frozenset, Mate]:
-    """The mates of the robot's assembly, by their two SIs (none for a robot of one URDF)."""
-    if config.modular is None:
-        return {}
-    return {frozenset((m.a, m.b)): m for m in config.modular.assemblies[config.assembly].mates}
+def _pair(command) -> frozenset:
+    return frozenset((command.interface_a, command.interface_b))
 
 
-def split_commands(config: RobotConfig, commands: list) -> tuple[list, list]:
-    """(the commands on a mate of the assembly, the others)."""
-    mates = module_mates(config)
-    on_mates = [c for c in commands if frozenset((c.interface_a, c.interface_b)) in mates]
-    return on_mates, [c for c in commands if c not in on_mates]
+def split_commands(scene: Scene, commands: list) -> tuple[list, list]:
+    """(the commands on modules: on a mate of any assembly of the robot file, or between a
+    parked module's SI and its support; the others)."""
+    modular = scene.robot.config.modular
+    if modular is None:
+        return [], list(commands)
+    pairs = {frozenset((m.a, m.b)) for a in modular.assemblies.values() for m in a.mates}
+    pairs |= {frozenset((p.latch.interface, p.latch.support)) for p in scene.parked.values()}
+    on_modules = [c for c in commands if _pair(c) in pairs]
+    return on_modules, [c for c in commands if c not in on_modules]
 
 
-def check_split(scene: Scene, plan, commands: list, rest_tolerance: float, recorder: Recorder,
+def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
                 report) -> None:
-    """Check the mate commands ``commands`` of ``plan`` (PlanInput, joints in the robot's
-    order) as the module docstring says, adding violations to ``recorder`` and the parts'
-    ratios to ``report``. ``rest_tolerance`` (rad/s): the fastest joint at rest."""
-    mates = module_mates(scene.robot.config)
-    last = max((c.time for c in plan.latches), default=0.0)
-    for command in commands:
-        pair = f"{command.interface_a}|{command.interface_b}"
-        if command.latch or command.time < last or len(commands) > 1:
-            recorder.add(LATCH_STATE, command.time, pair, 0.0, 0.0,
-                         f"{pair}: a module's SI changes only by the unlatch that ends a "
-                         "detach (the plan's last command, the only one on a module).")
+    """Check the module commands ``commands`` of ``plan`` (PlanInput, joints in the robot's
+    order, its other commands in ``plan.latches``) as the module docstring says, adding
+    violations to ``recorder`` and the parts' ratios to ``report``. ``options``: the
+    validator's (rest and latch tolerances)."""
+    config = scene.robot.config
+    assembly = config.modular.assemblies[config.assembly]
+    mates = {frozenset((m.a, m.b)): m for m in assembly.mates}
+    commands = sorted(commands, key=lambda c: c.time)
+    first = commands[0]
+    subject = " then ".join(f"{c.interface_a}|{c.interface_b}" for c in commands)
+    detach = len(commands) == 1 and not first.latch and _pair(first) in mates
+    parked = next((p for p in scene.parked.values()
+                   if len(commands) == 2 and _pair(commands[1]) ==
+                   frozenset((p.latch.interface, p.latch.support)) and not commands[1].latch
+                   and first.latch and config.modular.modules[p.module].base in _pair(first)),
+                  None)
+    if first.time < max((c.time for c in plan.latches), default=0.0) or \
+            (not detach and parked is None):
+        recorder.add(LATCH_STATE, first.time, subject, 0.0, 0.0,
+                     f"{subject}: a module latches or unlatches only as a RECONFIGURE plan "
+                     "ends: a detach's unlatch, or an attach's latch then its unlatch from "
+                     "the support.")
+        return
+    after = np.asarray(plan.t) >= first.time - 1e-9
+    v = np.gradient(plan.q, plan.t, axis=0) if plan.v is None else np.asarray(plan.v)
+    speed = float(np.abs(v[after]).max()) if after.any() else 0.0
+    if speed > options.rest_velocity_tolerance:
+        recorder.add(NOT_AT_REST, first.time, subject, speed, options.rest_velocity_tolerance,
+                     f"{subject}: a module latches or unlatches while a joint moves at "
+                     f"{speed:.4f} rad/s.")
+    positions = dict(zip(scene.robot.joint_names, np.asarray(plan.q)[-1].tolist()))
+    latched = _latched_at_end(scene, plan)
+    if detach:
+        mate = mates[_pair(first)]
+        joiner = next(j for m, j, _ in join_order(config.modular, assembly) if m == mate)
+        module = config.modular.interfaces[joiner].module
+        rest = Assembly("rest", tuple(m for m in assembly.modules if m != module),
+                        tuple(m for m in assembly.mates if m != mate))
+        parts = [(rest, GROUNDING_LOST, "the rest of the robot"),
+                 (Assembly("parked", (module,), ()), OBJECT_UNSUPPORTED, module)]
+    else:
+        mate = Mate(first.interface_a, first.interface_b, first.rotation_index)
+        _check_closing(scene, plan, first, parked, options, recorder)
+        positions.update(parked.positions)
+        joined = Assembly("joined", (*assembly.modules, parked.module), (*assembly.mates, mate))
+        parts = [(joined, GROUNDING_LOST, "the robot")]
+    text = read_text(config.urdf, "URDF")
+    for part, code, what in parts:
+        anchors = [x for x in latched if config.modular.interfaces[x[0]].module in part.modules]
+        if not anchors:
+            recorder.add(code, float(plan.t[-1]), subject, 0.0, 0.0,
+                         f"After {subject}, {what} ({' + '.join(part.modules)}) has no SI "
+                         "latched to the structure.")
             continue
-        after = np.asarray(plan.t) >= command.time - 1e-9
-        v = np.gradient(plan.q, plan.t, axis=0) if plan.v is None else np.asarray(plan.v)
-        speed = float(np.abs(v[after]).max()) if after.any() else 0.0
-        if speed > rest_tolerance:
-            recorder.add(NOT_AT_REST, command.time, pair, speed, rest_tolerance,
-                         f"{pair} unlatches while a joint moves at {speed:.4f} rad/s.")
-        mate = mates[frozenset((command.interface_a, command.interface_b))]
-        _check_parts(scene, plan, mate, recorder, report)
+        _check_held(scene, plan, part, anchors[0], assembled_urdf(text, config.modular, part),
+                    positions, recorder, report)
 
 
 def _latched_at_end(scene: Scene, plan) -> list[tuple[str, str, int]]:
-    """(end effector, support, rotation index) of every end effector latched to a support
-    after the plan's commands, first latched first."""
+    """(end effector, support, rotation index) of every end effector of the robot latched
+    to a support after the plan's commands, first latched first."""
     ees, supports = scene.robot.end_effectors, scene.supports
     start = plan.start
     latched = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
@@ -93,34 +139,39 @@ def _latched_at_end(scene: Scene, plan) -> list[tuple[str, str, int]]:
     return latched
 
 
-def _check_parts(scene: Scene, plan, mate: Mate, recorder: Recorder, report) -> None:
+def _check_closing(scene: Scene, plan, command, parked, options, recorder: Recorder) -> None:
+    """An attach's latch: the robot's SI at the base's mating pose, within the tolerances."""
+    config = scene.robot.config
+    base = config.modular.modules[parked.module].base
+    mover = command.interface_b if command.interface_a == base else command.interface_a
+    grounded = plan.start
+    text = assembled_urdf(read_text(config.urdf, "URDF"), config.modular,
+                          config.modular.assemblies[config.assembly])
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    k = int(np.searchsorted(plan.t, command.time - 1e-9))
+    q = np.array([float(np.asarray(plan.q)[k][scene.robot.joint_index(n)])
+                  for n in model.names[1:]])
+    pin.framesForwardKinematics(model, data, q)
+    ee_link = config.end_effectors[grounded.grounded_end_effector].interface_link
+    in_ground = data.oMf[model.getFrameId(ee_link)].actInv(data.oMf[model.getFrameId(mover)])
+    ground = mating_frame(scene.supports[grounded.base_support].pose,
+                          grounded.base_rotation_index)
+    wanted = mating_frame(scene.supports[base].pose, command.rotation_index)
+    distance, angle = se3_distance(ground * in_ground, wanted)
+    if distance > options.latch_position_tolerance or angle > options.latch_angle_tolerance:
+        recorder.add(LATCH_MISMATCH, command.time, f"{mover}|{base}", distance,
+                     options.latch_position_tolerance,
+                     f"{mover} latches {base} {distance * 1000:.1f} mm and {angle:.3f} rad off "
+                     "its mating pose.")
+
+
+def _check_held(scene: Scene, plan, part: Assembly, anchor, text: str,
+                positions: dict[str, float], recorder: Recorder, report) -> None:
+    """The SI load and joint torques of ``part`` held at rest by ``anchor``, its joints at
+    ``positions`` (rad, by name)."""
     config = scene.robot.config
     modular = config.modular
-    assembly = modular.assemblies[config.assembly]
-    joiner = next(j for m, j, _ in join_order(modular, assembly) if m == mate)
-    module = modular.interfaces[joiner].module
-    rest = Assembly("rest", tuple(m for m in assembly.modules if m != module),
-                    tuple(m for m in assembly.mates if m != mate))
-    latched = _latched_at_end(scene, plan)
-    time = float(plan.t[-1])
-    text = read_text(config.urdf, "URDF")
-    for part, code, what in ((rest, GROUNDING_LOST, "the rest of the robot"),
-                             (Assembly("parked", (module,), ()), OBJECT_UNSUPPORTED, module)):
-        anchors = [x for x in latched if modular.interfaces[x[0]].module in part.modules]
-        if not anchors:
-            recorder.add(code, time, f"{mate.a}|{mate.b}", 0.0, 0.0,
-                         f"After {mate.a} unlatches from {mate.b}, {what} "
-                         f"({' + '.join(part.modules)}) has no SI latched to the structure.")
-            continue
-        _check_held(scene, plan, modular, part, anchors[0], assembled_urdf(text, modular, part),
-                    recorder, report)
-
-
-def _check_held(scene: Scene, plan, modular: ModularRobot, part: Assembly, anchor,
-                text: str, recorder: Recorder, report) -> None:
-    """The SI load and joint torques of ``part`` held at rest by ``anchor`` at the plan's
-    last positions."""
-    config = scene.robot.config
     ee, support, rotation = anchor
     link = config.all_end_effectors[ee].interface_link if ee in config.all_end_effectors \
         else ee  # a free base is its own SI link
@@ -131,23 +182,22 @@ def _check_held(scene: Scene, plan, modular: ModularRobot, part: Assembly, ancho
     pose = mating_frame(scene.supports[support].pose, rotation)
     model.gravity = pin.Motion(pose.rotation.T @ scene.gravity, np.zeros(3))
     q = pin.neutral(model)
-    final = {n: float(plan.q[-1][scene.robot.joint_index(n)]) for n in names}
     order = [names[i] for i in tree.physical_of_model]
-    q[7:] = [final[n] for n in order]
+    q[7:] = [positions[n] for n in order]
     generalized = pin.rnea(model, model.createData(), q, np.zeros(model.nv), np.zeros(model.nv))
     time = float(plan.t[-1])
+    what = " + ".join(part.modules)
     limits = config.si_limits[modular.interfaces[ee].si_type]
     ratios = limits.component_ratios(generalized[:6])
     report.max_wrench_ratio = max(report.max_wrench_ratio, max(ratios))
     for component, ratio in zip(limits.COMPONENTS, ratios):
         if ratio > 1.0 + PRECISION:
             recorder.add(WRENCH_LIMIT, time, f"{ee} ({component})", ratio, 1.0,
-                         f"Parked after the detach, {' + '.join(part.modules)} loads {ee} to "
+                         f"At rest after the reconfiguration, {what} loads {ee} to "
                          f"{ratio:.0%} of its {component} limit.")
-    effort = model.effortLimit[6:]
-    for name, tau, limit in zip(order, generalized[6:], effort):
+    for name, tau, limit in zip(order, generalized[6:], model.effortLimit[6:]):
         report.max_torque_ratio = max(report.max_torque_ratio, abs(tau) / limit)
         if abs(tau) > limit * (1 + PRECISION):
             recorder.add(TORQUE_LIMIT, time, name, float(tau), float(limit),
-                         f"After the detach, {name} must hold {abs(tau):.1f} N m at rest; its "
-                         f"limit is {limit:.1f}.")
+                         f"At rest after the reconfiguration, {name} must hold "
+                         f"{abs(tau):.1f} N m; its limit is {limit:.1f}.")

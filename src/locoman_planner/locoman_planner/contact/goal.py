@@ -15,7 +15,7 @@ from locoman_planner.motion.path_planner import PathOptions
 LOCOMOTION_TASK, MANIPULATION_TASK, LOCO_MANIPULATION_TASK = 1, 2, 3
 # Beyond the paper (issue 14): carry the object while walking; two arms, two objects.
 PICK_RELOCATE_PLACE_TASK, DUAL_ARM_TASK, RECONFIGURE_TASK = 4, 5, 6
-DETACH = 1  # RECONFIGURE's reconfigurations, as the PlanTask action's constants
+DETACH, ATTACH = 1, 2  # RECONFIGURE's reconfigurations, as the PlanTask action's constants
 
 
 @dataclass
@@ -46,7 +46,7 @@ class TaskGoal:
     include_graph: bool = False  # record the locomotion graph (TaskResult.graph)
     # The fraction of every limit to keep free, in [0, 0.5); None = the path options' margin.
     margin: float | None = None
-    # RECONFIGURE: DETACH (1), and the module it concerns.
+    # RECONFIGURE: DETACH (1) or ATTACH (2), and the module it concerns.
     reconfiguration: int = 0
     module_id: str = ""
 

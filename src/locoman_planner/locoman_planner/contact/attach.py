@@ -1,0 +1,135 @@
+"""RECONFIGURE's ATTACH (contact/reconfigure.py): take a parked module back.
+
+The scene has the module parked (its ``parked_modules``): latched to a support by one of
+its SIs, its joints locked, its shapes bodies of the scene and its base SI a support. A
+free SI of the robot (a mount of the torso, or a free end effector) moves onto the module's
+base in one motion from where the robot stands (the path-planning layer: transfer and
+Cartesian approach; no walk), and latches. Then the module's SI unlatches from its
+support, at rest. Which SI, and with which rotation index, is the mate that the robot file
+allows: an assembly of the robot's modules and the module whose mates are the robot's and
+one more, from a free SI of the robot to the module's base.
+
+Checked before any search, each with its own code: no such module, or not parked in the
+scene (UNKNOWN_MODULE); the module already on the robot (MODULE_ALREADY_THERE); no
+assembly allowing it (ASSEMBLY_NOT_ALLOWED); the robot standing on the SI that would move
+(UNSUPPORTED).
+
+While both latches hold the robot rests: a closed chain, whose loads are statically
+indeterminate and not computed. After the module's unlatch, the robot with the module
+stands on its grounded SI; its SI load and joint torques at rest are kept within
+(1 - margin) of the limits (contact/module_loads.py). The plan ends there; its ``notes``
+name the assembly after it and the module's joint positions, now the robot's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.modules import Mate
+from locoman_common.robot import EndEffector
+from locoman_common.scene import ParkedModule
+from locoman_planner.contact.goal import TaskGoal, TaskResult
+from locoman_planner.contact.module_loads import part_loads
+from locoman_planner.contact.plan import RECONFIGURATION
+from locoman_planner.contact.progress import Progress
+from locoman_planner.contact.services import Services
+from locoman_planner.model.robot import Robot
+from locoman_planner.motion.path_planner import PathPlanner
+from locoman_planner.motion.path_request import PathRequest
+
+
+@dataclass(frozen=True)
+class Attach:
+    """A checked ATTACH: the module, where it is parked, the mate that will hold it (``a``:
+    the robot's SI that moves, ``b``: the module's base), and the assembly after it."""
+    module: str
+    parked: ParkedModule
+    mate: Mate
+    after: str
+
+
+def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[Attach]:
+    """The ATTACH of ``goal`` checked against the robot's assembly and the scene."""
+    modular, module_id = robot.config.modular, goal.module_id
+    if modular is None or module_id not in modular.modules:
+        known = f" (its modules: {', '.join(modular.modules)})" if modular else \
+            ": its robot file describes no modules"
+        return Outcome.failure(ErrorCode.UNKNOWN_MODULE,
+                               f"{robot.name} has no module {module_id!r}{known}.")
+    assembly = modular.assemblies[robot.assembly]
+    if module_id in assembly.modules:
+        return Outcome.failure(ErrorCode.MODULE_ALREADY_THERE, f"{module_id} is already on "
+                               f"the robot: the assembly {robot.assembly} is "
+                               f"{' + '.join(assembly.modules)}.")
+    parked = scene.parked.get(module_id)
+    if parked is None:
+        return Outcome.failure(ErrorCode.UNKNOWN_MODULE, f"{module_id} is not parked in the "
+                               f"scene {scene.name} (its parked_modules: "
+                               f"{', '.join(scene.parked) or 'none'}).")
+    base = modular.modules[module_id].base
+    if parked.latch.interface == base:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{module_id} is parked by its base, "
+                               "which then cannot latch to the robot.")
+    ours = {(frozenset((m.a, m.b)), m.rotation_index) for m in assembly.mates}
+    for after in modular.assemblies.values():
+        theirs = {(frozenset((m.a, m.b)), m.rotation_index): m for m in after.mates}
+        extra = [m for key, m in theirs.items() if key not in ours]
+        if set(after.modules) != set(assembly.modules) | {module_id} or \
+                not ours <= set(theirs) or len(extra) != 1 or base not in (extra[0].a, extra[0].b):
+            continue
+        mover = extra[0].a if extra[0].b == base else extra[0].b
+        if mover == goal.start.grounded_end_effector:
+            return Outcome.failure(ErrorCode.UNSUPPORTED, f"The robot stands on {mover}, which "
+                                   f"would latch {module_id}'s base: step off it first.")
+        return Outcome.success(Attach(module_id, parked,
+                                      Mate(mover, base, extra[0].rotation_index), after.id))
+    return Outcome.failure(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"{robot.config.file.name} allows no "
+                           f"assembly of {' + '.join(assembly.modules)} with {module_id} "
+                           f"latched by its base to a free SI of the robot.")
+
+
+def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
+    """The ATTACH plan of a goal, or why there is none."""
+    robot, scene = services.robot, services.scene
+    checked = check_attach(robot, scene, goal)
+    if not checked.ok:
+        return checked
+    attach = checked.value
+    paths = services.paths
+    mover = attach.mate.a
+    if mover not in robot.end_effectors:
+        # A mount moves as an end effector that cannot ground the robot.
+        interface = robot.config.modular.interfaces[mover]
+        variant = Robot(replace(robot.config, end_effectors={
+            **robot.config.end_effectors,
+            mover: EndEffector(mover, interface.link, mover, interface.si_type, False)}))
+        paths = PathPlanner(replace(scene, robot=variant), paths.options)
+    progress.stage = "attach motion"
+    planned = paths.plan(PathRequest(goal.start, goal_interface=attach.mate.b,
+                                     goal_rotation_index=attach.mate.rotation_index,
+                                     moving_end_effector=mover,
+                                     max_planning_time=progress.remaining(), seed=goal.seed),
+                         progress.should_stop)
+    if not planned.ok:
+        return planned
+    end = replace(goal.start, q=planned.value.trajectory.q[-1].copy())
+    positions = {**dict(zip(robot.joint_names, end.q)), **attach.parked.positions}
+    loads = part_loads(robot, scene, [(robot.config.modular.assemblies[attach.after],
+                                       end.grounded_end_effector, end.base_pose(scene))],
+                       positions, paths.ceiling, "After the attach")
+    if not loads.ok:
+        return loads
+    cost = planned.value.max_torque_ratio
+    builder = services.builder(goal.start)
+    grounded = end.grounded_end_effector
+    builder.motion(planned.value, RECONFIGURATION, 0, grounded, cost)
+    builder.latch(mover, attach.mate.b, attach.mate.rotation_index, True, RECONFIGURATION, 0,
+                  grounded, mover)
+    latch = attach.parked.latch
+    builder.latch(latch.interface, latch.support, latch.rotation_index, False, RECONFIGURATION,
+                  1, grounded, rest_load=loads.value)
+    plan = builder.build(end, cost, {"assembly": attach.after, "attached_module": attach.module,
+                                     "attached_by": mover,
+                                     "module_positions": dict(attach.parked.positions)})
+    return Outcome.success(TaskResult(plan, [], 1, progress.candidates_evaluated))
