@@ -2,12 +2,13 @@
 """Benchmark of the contact-planning layer on the paper's tasks: the WM's D1..D5 and the
 MAR's L6..L10, M6..M10 and LM6..LM10; and on issue 14's, beyond the paper: PRP1
 (pick-relocate-place) and DA1 (dual-arm manipulation); and issue 26's: A1..A6, the tasks
-of the MAR's other assemblies (the in-series walker, the one-arm MAR), and R1, a detach.
+of the MAR's other assemblies (the in-series walker, the one-arm MAR), and R1 and R2, a
+detach and an attach.
 
 Plans each task file of config/tasks/ with the core's TaskPlanner (what the contact_planner
 node runs), several seeds, and prints the median planning time beside the paper's
 (CoppeliaSim, ../shared/design/robots-and-scenes.md) and the ratio, with the plan's shape.
-The paper has no figure for PRP1, DA1, the A tasks and R1: "beyond the paper" stands in its
+The paper has no figure for PRP1, DA1, the A and R tasks: "beyond the paper" stands in its
 place, and no ratio. A task that fails is printed with the planner's code and message, as it is.
 
 Usage:  source scripts/env.sh && python bench/tasks.py [--seeds 3] [--only L6 M7 PRP1 ...]
@@ -50,7 +51,7 @@ PAPER_SHAPE = {"D4": "17 nodes", "D5": "11 nodes", "L6": "2 nodes", "L7": "26 no
                "LM6": "2 nodes", "LM7": "22 nodes", "LM8": "19 nodes", "LM9": "23 nodes",
                "LM10": "98 nodes"}
 # Issue 14's tasks: no paper figure (their targets are issue 23's).
-BEYOND = ("PRP1", "DA1", "A1", "A2", "A3", "A4", "A5", "A6", "R1")
+BEYOND = ("PRP1", "DA1", "A1", "A2", "A3", "A4", "A5", "A6", "R1", "R2")
 TASKS = ROOT / "config" / "tasks"
 SCENE_LINE = "# scene: "
 
@@ -87,7 +88,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--only", nargs="*",
-                        help="task names (default: the paper's 20, then PRP1, DA1, A1..A6, R1)")
+                        help="task names (default: the paper's 20, then PRP1, DA1, A1..A6, R1, R2)")
     args = parser.parse_args()
     names = args.only or [*PAPER, *BEYOND]
     unknown = [n for n in names if not (TASKS / f"{n}.yaml").is_file()]

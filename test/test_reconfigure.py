@@ -6,11 +6,11 @@ any search, and the validator catches broken reconfiguration plans."""
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 
 import numpy as np
 import pinocchio as pin
 import pytest
-import yaml
 from mar_plans import BUDGET
 from ros_harness import ROOT
 from validator_plans import as_input
@@ -127,31 +127,28 @@ def test_a_reconfiguration_other_than_detach_or_attach_is_refused(scenes):
         outcome.message
 
 
+def _generator():
+    spec = importlib.util.spec_from_file_location("generate_parked",
+                                                  SCENES / "generate_parked.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.fixture(scope="module")
-def detached(scenes, tmp_path_factory):
-    """R1's detach on the gallery, and the scene it leaves: the one-arm MAR where the plan
-    ends, arm_r parked on backplane/pp4p0 with its joints where the plan left them."""
-    scene = _scene(scenes, "mirror_gallery")
-    outcome = _plan(scene, reconfiguration=DETACH, module_id="arm_r",
-                    place_support="backplane/pp4p0")
+def detached(scenes):
+    """R1's detach on the gallery, and the scene it leaves (mirror_gallery_arm_r_parked:
+    the one-arm MAR where the plan ends, arm_r parked on backplane/pp4p0 with its joints
+    where the plan left them)."""
+    outcome = _plan(_scene(scenes, "mirror_gallery"), reconfiguration=DETACH,
+                    module_id="arm_r", place_support="backplane/pp4p0")
     assert outcome.ok, outcome.message
-    plan = outcome.value.plan
-    rotation = next(e.rotation_index for e in plan.latches if e.interface_a == "ee_r")
-    q = dict(zip(scene.robot.joint_names, plan.end.q.tolist()))
-    arm = {k: v for k, v in q.items() if k.startswith("arm_r_")}
-    rest = {k: v for k, v in q.items() if not k.startswith("arm_r_")}
-    text = (SCENES / "mirror_gallery_one_arm.yaml").read_text().replace(
-        "robot: ../robots/mirror_mar.yaml",
-        f"robot: {(ROOT / 'config' / 'robots' / 'mirror_mar.yaml').as_posix()}")
-    text = text.replace("joint_positions: {}", "joint_positions: " +
-                        yaml.safe_dump(rest, default_flow_style=True).strip())
-    parked_entry = {"module": "arm_r", "joint_positions": arm, "latched_to": {
-        "interface": "ee_r", "support": "backplane/pp4p0", "rotation_index": rotation}}
-    text = text.replace("initial_state:", "parked_modules:\n  - " + yaml.safe_dump(
-        parked_entry, default_flow_style=True).strip() + "\n\ninitial_state:")
-    path = tmp_path_factory.mktemp("attach") / "gallery_arm_r_parked.yaml"
-    path.write_text(text)
-    return plan, load_scene(path)
+    return outcome.value.plan, _scene(scenes, "mirror_gallery_arm_r_parked")
+
+
+def test_the_parked_scene_is_what_r1_leaves():
+    assert (SCENES / "mirror_gallery_arm_r_parked.yaml").read_text() == \
+        _generator().parked_scene_text(), "run python config/scenes/generate_parked.py"
 
 
 def test_a_parked_module_is_bodies_and_a_support_of_the_scene(detached):

@@ -96,11 +96,6 @@ class ModularRobot:
     def module_of_link(self) -> dict[str, str]:
         return {link: m.id for m in self.modules.values() for link in m.links}
 
-    def mass(self, tree: RobotTree, module: str) -> float:
-        """The module's mass (kg) as the URDF gives its links."""
-        return sum(tree.links[name].inertia.mass for name in self.modules[module].links
-                   if tree.links[name].inertia is not None)
-
 
 def read_modules(top: Section, tree: RobotTree, end_effectors: dict) -> ModularRobot:
     """The ``modules`` and ``assemblies`` sections of a robot file, checked against its URDF

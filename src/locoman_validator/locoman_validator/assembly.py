@@ -18,7 +18,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 
-from locoman_common.modules import Assembly, ModularRobot, join_order
+from locoman_common.modules import Assembly, ModularRobot, join_order, urdf_mates
 from locoman_validator.rooting import element_origin, set_origin
 
 _HALF_TURN_X = pin.SE3(pin.utils.rotate("x", math.pi), pin.utils.zero(3))
@@ -70,9 +70,8 @@ def assembled_urdf(text: str, modular: ModularRobot | None, assembly: Assembly |
     if modular is None or assembly is None or assembly.id == modular.urdf_assembly:
         return text
     present = set(assembly.modules)
-    module_of = {link: m.id for m in modular.modules.values() for link in m.links}
-    original = {frozenset((m.a, m.b)): m.rotation_index
-                for m in modular.assemblies[modular.urdf_assembly].mates}
+    module_of = modular.module_of_link()
+    original = urdf_mates(modular)
     as_in_urdf = {end for m in assembly.mates
                   if original.get(frozenset((m.a, m.b))) == m.rotation_index
                   for end in (m.a, m.b)}
