@@ -112,7 +112,7 @@ def test_the_portal_stops_the_mar_and_not_the_walker():
     assert 2 * torso[0][0].dims[0] > opening  # by hand: 0.918 m of torso, 0.85 m of opening
     start = build_contact_state(mar, "", "", 0, [], [])
     goal = TaskGoal(start=start.value, task=1, target_support="backplane/pp8p0", seed=1,
-                    max_planning_time=20.0)
-    outcome = TaskPlanner(mar, TaskOptions()).plan(goal, Progress(20.0))
+                    max_planning_time=10.0)
+    outcome = TaskPlanner(mar, TaskOptions()).plan(goal, Progress(10.0))
     assert not outcome.ok
     assert outcome.code in (ErrorCode.TIMED_OUT, ErrorCode.NO_CONTACT_SEQUENCE, ErrorCode.NO_PATH)

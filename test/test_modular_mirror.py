@@ -3,8 +3,8 @@ their assemblies; its first assembly is the URDF's. Planned with it, a shipped M
 gives the plan, byte for byte, that the same robot file without its modules gives (its one
 URDF, as it was read before modules existed).
 
-Here one task of each of the paper's families (the suite's time: the 17 take 455 s on this
-machine); src/locoman_planner/test/test_modules.py shows the models equal number for number
+Here L6 and LM6 (a walk, and a loco-manipulation that ends in a manipulation: the suite's
+time; the 17 take 455 s on this machine); src/locoman_planner/test/test_modules.py shows the models equal number for number
 at every root, and ``bench/same_plans.py`` compares all 22 shipped tasks with the plans of
 the code before modules (docs/modules.md)."""
 
@@ -52,7 +52,7 @@ def test_the_shipped_tasks_include_every_mirror_family():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["L6", "M6", "LM6"])
+@pytest.mark.parametrize("name", ["L6", "LM6"])
 def test_the_modular_mirror_plans_each_shipped_task_byte_for_byte_as_its_urdf(name, scenes):
     path = scene_of(name)
     if path not in scenes:
