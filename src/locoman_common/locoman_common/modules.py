@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.config import Section, unique_ids
-from locoman_common.spatial import ROTATION_INDICES, mating_frame, pose, se3_distance
+from locoman_common.spatial import ROTATION_INDICES, mating_frame, se3_distance, section_pose
 from locoman_common.urdf import JointSpec, LinkSpec, RobotTree
 
 _X_AXIS = np.array([1.0, 0.0, 0.0])  # a fixed joint's (unused) axis
@@ -130,15 +130,6 @@ def read_modules(top: Section, tree: RobotTree, end_effectors: dict) -> ModularR
     return robot
 
 
-def _pose(section: Section | None) -> pin.SE3:
-    if section is None:
-        return pin.SE3.Identity()
-    placement = pose(section.vector("xyz", 3, (0.0, 0.0, 0.0)),
-                     section.vector("rpy", 3, (0.0, 0.0, 0.0)))
-    section.done()
-    return placement
-
-
 def _interface(section: Section, module: str, link: str | None) -> Interface:
     carried = None
     if link is None and section.has("carried"):
@@ -150,7 +141,7 @@ def _interface(section: Section, module: str, link: str | None) -> Interface:
         inertia.done()
         entry.done()
     interface = Interface(section.string("id"), module, link,
-                          _pose(section.section("pose", required=False)),
+                          section_pose(section.section("pose", required=False)),
                           section.string("si_type"), carried=carried)
     section.done()
     return interface

@@ -20,7 +20,7 @@ import pinocchio as pin
 from locoman_common.config import ConfigError, Section, load_yaml, unique_ids
 from locoman_common.modules import assembled_tree, parked
 from locoman_common.robot import RobotConfig, RobotDescription, load_robot_config
-from locoman_common.spatial import ROTATION_INDICES, mating_frame, pose
+from locoman_common.spatial import ROTATION_INDICES, mating_frame, section_pose
 from locoman_common.urdf import Shape, link_poses
 
 
@@ -159,7 +159,7 @@ def read_scene(path: Path | str,
 def _bodies(top: Section) -> dict[str, Body]:
     bodies = []
     for section in top.sections("bodies"):
-        bodies.append(Body(section.string("id"), _pose(section.section("pose", False)),
+        bodies.append(Body(section.string("id"), section_pose(section.section("pose", False)),
                            _shape(section.section("shape"))))
         section.done()
     unique_ids(bodies, "body", top, "bodies")
@@ -172,7 +172,7 @@ def _supports(top: Section, bodies: dict[str, Body]) -> dict[str, Support]:
         body = section.string("body")
         if body not in bodies:
             section.fail(f"body {body!r} is not among the scene's bodies", "body")
-        local = _pose(section.section("pose", False))
+        local = section_pose(section.section("pose", False))
         supports.append(Support(section.string("id"), body, bodies[body].pose * local,
                                 section.string("si_type")))
         section.done()
@@ -258,7 +258,7 @@ def _object(section: Section, supports: dict[str, Support], owner: dict[str, str
         inertia = solid_inertia(shape, mass)
     interfaces = {}
     for entry in section.sections("interfaces"):
-        interface = ObjectInterface(entry.string("id"), _pose(entry.section("pose", False)),
+        interface = ObjectInterface(entry.string("id"), section_pose(entry.section("pose", False)),
                                     entry.string("si_type"))
         if interface.id in interfaces or interface.id in owner or interface.id in supports:
             entry.fail(f"duplicate interface id {interface.id!r}", "id")
@@ -332,15 +332,6 @@ def _check_occupancy(path: Path, base: str, ee: str, latches: dict[str, Latch]) 
             raise ConfigError(f"{path}: objects: {object_id} is latched to {latch.support}, "
                               f"which {taken[latch.support]} already occupies")
         taken[latch.support] = object_id
-
-
-def _pose(section: Section | None) -> pin.SE3:
-    if section is None:
-        return pin.SE3.Identity()
-    result = pose(section.vector("xyz", 3, (0.0, 0.0, 0.0)),
-                  section.vector("rpy", 3, (0.0, 0.0, 0.0)))
-    section.done()
-    return result
 
 
 def _shape(section: Section) -> Shape:

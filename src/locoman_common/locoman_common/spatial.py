@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from locoman_common.config import Section
+
 ROTATION_INDICES = (1, 2, 3, 4)
 
 
@@ -17,6 +19,17 @@ def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 def pose(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> pin.SE3:
     return pin.SE3(rpy_matrix(*rpy), np.asarray(xyz, dtype=float))
+
+
+def section_pose(section: Section | None) -> pin.SE3:
+    """The pose a file gives as {xyz, rpy} (either key may be left out; no section: the
+    identity)."""
+    if section is None:
+        return pin.SE3.Identity()
+    result = pose(section.vector("xyz", 3, (0.0, 0.0, 0.0)),
+                  section.vector("rpy", 3, (0.0, 0.0, 0.0)))
+    section.done()
+    return result
 
 
 def rot_z(angle: float) -> pin.SE3:
