@@ -3,10 +3,10 @@ their assemblies; its first assembly is the URDF's. Planned with it, a shipped M
 gives the plan, byte for byte, that the same robot file without its modules gives (its one
 URDF, as it was read before modules existed).
 
-Here L6 and LM6 (a walk, and a loco-manipulation that ends in a manipulation: the suite's
-time; the 17 take 455 s on this machine); src/locoman_planner/test/test_modules.py shows the models equal number for number
-at every root, and ``bench/same_plans.py`` compares all 22 shipped tasks with the plans of
-the code before modules (docs/modules.md)."""
+Here L6 and LM6 (a walk, and a loco-manipulation that ends in a manipulation), for the
+suite's time: the 17 take 455 s on this machine. src/locoman_planner/test/test_modules.py
+shows the models equal number for number at every root, and ``bench/same_plans.py``
+compares all 22 shipped tasks with the plans of the code before modules (docs/modules.md)."""
 
 from __future__ import annotations
 

@@ -11,6 +11,7 @@ import importlib.util
 import numpy as np
 import pinocchio as pin
 import pytest
+import yaml
 from mar_plans import BUDGET
 from ros_harness import ROOT
 from validator_plans import as_input
@@ -95,6 +96,52 @@ def test_a_detach_parks_the_arm_and_releases_it(scenes, scene_name, place):
                        atol=1e-9)
 
 
+@pytest.mark.slow
+def test_a_detach_of_the_arm_the_robot_stands_on_grounds_the_rest_first(scenes):
+    scene = _scene(scenes, "mirror_gallery")
+    outcome = _plan(scene, reconfiguration=DETACH, module_id="arm_l",
+                    place_support="backplane/pp4p0")
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    latches = [(e.interface_a, e.interface_b, e.latch) for e in plan.latches]
+    assert latches[-2:] == [("ee_r", "backplane/pp4p0", True),
+                            ("torso_mount_l", "arm_l_base", False)]
+    assert plan.notes["assembly"] == "torso_arm_r"
+    assert (plan.notes["parked_by"], plan.notes["parked_on"]) == ("ee_l", "backplane/pp2p0")
+    assert plan.end.grounded_end_effector == "ee_r"
+    report = Validator(scene, ValidationOptions()).validate(as_input(scene, plan))
+    assert report.ok, report.message
+    assert report.value.valid, report.value.violations[:3]
+    # By hand: arm_l stays on ee_l with its 16 kg, the rest's 34 kg stand on ee_r.
+    robot, g = scene.robot, scene.gravity
+    q_of = dict(zip(robot.joint_names, plan.end.q))
+    rest = Robot(as_assembly(robot.config, robot.config.modular.assemblies["torso_arm_r"]))
+    assert np.allclose(_weight_on(rest, scene, "ee_r", plan.end.base_pose(scene), q_of),
+                       -(50.0 - ARM_MASS) * g, atol=1e-9)
+    arm = Robot(as_assembly(robot.config, parked("arm_l")))
+    on_ee_l = plan.start.base_pose(scene)
+    assert np.allclose(_weight_on(arm, scene, "ee_l", on_ee_l, q_of), -ARM_MASS * g, atol=1e-9)
+
+
+def test_a_detach_that_would_leave_the_rest_unsupported_is_refused(tmp_path):
+    """With ee_r not a foot of the MAR, the robot standing on ee_l has nothing to stand on
+    without arm_l."""
+    data = yaml.safe_load((ROOT / "config" / "robots" / "mirror_mar.yaml").read_text())
+    data["urdf"] = str(ROOT / "urdf" / "mirror_mar.urdf")
+    data["assemblies"][0]["walks_on"] = ["ee_l"]
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(yaml.safe_dump(data))
+    text = (SCENES / "mirror_gallery.yaml").read_text().replace(
+        "robot: ../robots/mirror_mar.yaml", f"robot: {robot.as_posix()}")
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    outcome = _plan(load_scene(path), reconfiguration=DETACH, module_id="arm_l",
+                    place_support="backplane/pp4p0")
+    assert outcome.code == ErrorCode.UNSUPPORTED, outcome.message
+    assert "stands on ee_l, on arm_l, and arm_r + torso has no free end effector" in \
+        outcome.message
+
+
 @pytest.mark.parametrize("scene_name, fields, code, words", [
     ("mirror_gallery", {"module_id": "arm_x", "place_support": "backplane/pp4p0"},
      ErrorCode.UNKNOWN_MODULE, "no module 'arm_x'"),
@@ -105,9 +152,8 @@ def test_a_detach_parks_the_arm_and_releases_it(scenes, scene_name, place):
     ("mirror_gallery", {"module_id": "torso", "place_support": "backplane/pp4p0"},
      ErrorCode.ASSEMBLY_NOT_ALLOWED, "arm_l, arm_r hang from torso"),
     ("mirror_gallery_in_series", {"module_id": "arm_l", "place_support": "backplane/pp4p0"},
-     ErrorCode.ASSEMBLY_NOT_ALLOWED, "arm_r hang from arm_l"),
-    ("mirror_gallery", {"module_id": "arm_l", "place_support": "backplane/pp4p0"},
-     ErrorCode.UNSUPPORTED, "stands on ee_l, on arm_l"),
+     ErrorCode.ASSEMBLY_NOT_ALLOWED, "Without arm_l the robot would be arm_r, which "
+     "mirror_mar.yaml does not allow"),
     ("mirror_gallery", {"module_id": "arm_r", "place_support": "backplane/nowhere"},
      ErrorCode.UNKNOWN_SUPPORT, "No support 'backplane/nowhere'"),
     ("mirror_gallery", {"module_id": "arm_r", "place_support": "backplane/pp0p0"},

@@ -1,19 +1,22 @@
 """RECONFIGURE's DETACH (contact/reconfigure.py): park a module on a support and release it.
 
-The module's free end effector walks onto the support (the locomotion search, that end
-effector being the one that must end there; the robot may walk on it on the way), then the
-mate that holds the module by its base unlatches, at rest. The robot goes on standing on an
-end effector of the rest of it. Checked before any search, each with its own code: an
-unknown module (UNKNOWN_MODULE); a module that is not on the robot (MODULE_ALREADY_THERE);
-a module that others hang from, or a rest that the robot file does not allow as an assembly
-(ASSEMBLY_NOT_ALLOWED); a robot standing on the module itself (UNSUPPORTED: the rest would
-be left with no SI on the structure; walk onto another end effector first).
+First the robot grounds so that both parts will be held. If it does not stand on the module,
+the module's free end effector walks onto the support and parks it there. If it stands on
+the module, the module stays where it stands, and an end effector of the rest walks onto
+the support. Either is the locomotion search, with that end effector as the one that must
+end there (the robot may walk on others on the way). Then the mate that holds the module
+unlatches, at rest. Checked before any search, each with its own code: an unknown module
+(UNKNOWN_MODULE); a module that is not on the robot (MODULE_ALREADY_THERE); a module with
+more than one mate (others hang from it), or a rest that the robot file does not allow as
+an assembly (ASSEMBLY_NOT_ALLOWED); a robot standing on the module whose rest has no free
+end effector that can ground it (UNSUPPORTED: the rest would be left with no SI on the
+structure).
 
-After the unlatch both parts hold still: the rest of the robot on its grounded SI, the
-module on the SI it is parked with (its joints hold by brakes: ASSUMPTION, up to their
-drives' torque limits). Their SI loads and joint torques are kept within (1 - margin) of
-the limits (contact/module_loads.py); the unlatch rest reports the larger ratios. The plan
-ends on that unlatch; its ``notes`` name the assembly after it and where the module is.
+After the unlatch both parts hold still, each on its SI: the rest of the robot, and the
+module with its joints held by brakes (ASSUMPTION: up to their drives' torque limits).
+Their SI loads and joint torques are kept within (1 - margin) of the limits
+(contact/module_loads.py); the unlatch rest reports the larger ratios. The plan ends on
+that unlatch; its ``notes`` name the assembly after it and where the module is.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from dataclasses import dataclass, replace
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.modules import Mate, parked
 from locoman_planner.contact.goal import TaskGoal, TaskResult
-from locoman_planner.contact.module_loads import part_loads, si_pose
+from locoman_planner.contact.module_loads import part_loads
 from locoman_planner.contact.plan import LOCOMOTION, RECONFIGURATION
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services, add_releases, add_walk
@@ -33,11 +36,13 @@ from locoman_planner.model.robot import Robot
 @dataclass(frozen=True)
 class Detach:
     """A checked DETACH: the module, the mate that holds it, the assembly the rest is, and
-    the module's end effector that parks it."""
+    the end effector that walks onto the support: the module's (it parks there), or, when
+    the robot stands on the module, the rest's (it grounds there first)."""
     module: str
     mate: Mate
     after: str
-    parking: str
+    walker: str
+    parks: bool  # the walker is the module's
 
 
 def _fail(code: ErrorCode, message: str) -> Outcome:
@@ -58,15 +63,14 @@ def check_detach(robot: Robot, scene, goal: TaskGoal) -> Outcome[Detach]:
     if module_id not in assembly.modules:
         return _fail(ErrorCode.MODULE_ALREADY_THERE, f"{module_id} is already off the robot: "
                      f"the assembly {robot.assembly} is {' + '.join(assembly.modules)}.")
-    module = modular.modules[module_id]
-    mate = assembly.mate_of(module.base) if module.base else None
-    holding = [m for m in assembly.mates if m != mate and module_id in
-               (modular.interfaces[m.a].module, modular.interfaces[m.b].module)]
-    if mate is None or holding:
-        others = sorted({modular.interfaces[e].module for m in holding for e in (m.a, m.b)}
-                        - {module_id}) or [m for m in assembly.modules if m != module_id]
+    held = [m for m in assembly.mates
+            if module_id in (modular.interfaces[m.a].module, modular.interfaces[m.b].module)]
+    if len(held) != 1:
+        others = sorted({modular.interfaces[e].module for m in held for e in (m.a, m.b)}
+                        - {module_id})
         return _fail(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"{', '.join(others)} hang from "
                      f"{module_id}: without it they would not be one robot.")
+    mate = held[0]
     rest = {m for m in assembly.modules if m != module_id}
     mates = {(frozenset((m.a, m.b)), m.rotation_index) for m in assembly.mates if m != mate}
     after = next((a for a in modular.assemblies.values() if set(a.modules) == rest and
@@ -76,24 +80,28 @@ def check_detach(robot: Robot, scene, goal: TaskGoal) -> Outcome[Detach]:
                      f"{' + '.join(sorted(rest))}, which {robot.config.file.name} does not "
                      f"allow (its assemblies: {', '.join(modular.assemblies)}).")
     grounded = goal.start.grounded_end_effector
-    if modular.interfaces[grounded].module == module_id:
-        return _fail(ErrorCode.UNSUPPORTED, f"The robot stands on {grounded}, on {module_id}: "
-                     f"detaching {module_id} would leave {' + '.join(sorted(rest))} with no "
-                     "SI on the structure. Walk onto an end effector of the rest first.")
-    parking = [ee for ee in robot.end_effectors
-               if modular.interfaces[ee].module == module_id and ee != grounded]
-    if not parking:
+    on_module = modular.interfaces[grounded].module == module_id
+    walkers = [ee.id for ee in robot.end_effectors.values() if ee.id != grounded
+               and (modular.interfaces[ee.id].module == module_id) != on_module
+               and (ee.groundable or not on_module)]
+    if not walkers:
+        if on_module:
+            return _fail(ErrorCode.UNSUPPORTED, f"The robot stands on {grounded}, on "
+                         f"{module_id}, and {' + '.join(sorted(rest))} has no free end "
+                         f"effector to stand on: detaching {module_id} would leave it with no "
+                         "SI on the structure.")
         return _fail(ErrorCode.INVALID_GOAL, f"{module_id} has no free end effector to be "
                      "parked by.")
     if goal.place_support not in scene.supports:
         return _fail(ErrorCode.UNKNOWN_SUPPORT, f"No support {goal.place_support!r} in the "
                      f"scene {scene.name}." if goal.place_support else
-                     "A DETACH needs a place_support to park the module on.")
+                     f"A DETACH needs a place_support (where {module_id} is parked, or, with "
+                     f"the robot standing on it, where the rest stands).")
     occupant = goal.start.occupant(goal.place_support)
-    if occupant and occupant not in parking:
+    if occupant and occupant not in walkers:
         return _fail(ErrorCode.TARGET_OCCUPIED, f"The support {goal.place_support} is already "
                      f"latched to {occupant}.")
-    return Outcome.success(Detach(module_id, mate, after.id, parking[0]))
+    return Outcome.success(Detach(module_id, mate, after.id, walkers[0], not on_module))
 
 
 def plan_detach(services: Services, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
@@ -108,21 +116,30 @@ def plan_detach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
         return freed
     start, releases = freed.value
     walked = services.walk_from(goal, start, goal.place_support, goal.seed, progress,
-                                goal.place_rotation_index, detach.parking)
+                                goal.place_rotation_index, detach.walker)
     if not walked.ok:
         return walked
-    # After the walk both feet are latched; the rest of the robot stands on the one that
-    # did not move last (the module's end effector moved last, onto the support).
+    # After the walk both feet are latched: the walker on the support, the other foot where
+    # it stood for the last step. One holds the module, the other the rest.
     steps = walked.value.steps
-    end = replace(steps[-1].path.state if steps else start, q=walked.value.end.q.copy())
+    last = walked.value.end
+    other = replace(steps[-1].path.state if steps else start, q=last.q.copy())
+    module_side, rest_side = (last, other) if detach.parks else (other, last)
     robot, scene = services.robot, services.scene
+    modules_of = robot.config.modular.interfaces
+    if modules_of[module_side.grounded_end_effector].module != detach.module or \
+            modules_of[rest_side.grounded_end_effector].module == detach.module:
+        return _fail(ErrorCode.NO_CONTACT_SEQUENCE, f"The walk to {goal.place_support} ends "
+                     f"with no foot on {detach.module} and one on the rest.")
     loads = part_loads(robot, scene, [
-        (robot.config.modular.assemblies[detach.after], end.grounded_end_effector,
-         end.base_pose(scene)),
-        (parked(detach.module), detach.parking, si_pose(robot, scene, end, detach.parking))],
-        dict(zip(robot.joint_names, end.q)), services.paths.ceiling, "After the detach")
+        (robot.config.modular.assemblies[detach.after], rest_side.grounded_end_effector,
+         rest_side.base_pose(scene)),
+        (parked(detach.module), module_side.grounded_end_effector,
+         module_side.base_pose(scene))],
+        dict(zip(robot.joint_names, last.q)), services.paths.ceiling, "After the detach")
     if not loads.ok:
         return loads
+    end = rest_side
     builder = services.builder(goal.start)
     add_releases(builder, releases, LOCOMOTION, 0, goal.start.grounded_end_effector)
     index = add_walk(builder, walked.value, 0)
@@ -131,7 +148,7 @@ def plan_detach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
                   end.grounded_end_effector, rest_load=loads.value)
     plan = builder.build(end, walked.value.cost, {
         "steps": len(walked.value.steps), "assembly": detach.after,
-        "parked_module": detach.module, "parked_by": detach.parking,
-        "parked_on": goal.place_support})
+        "parked_module": detach.module, "parked_by": module_side.grounded_end_effector,
+        "parked_on": module_side.base_support})
     return Outcome.success(TaskResult(plan, [], walked.value.graph_nodes,
                                       progress.candidates_evaluated))

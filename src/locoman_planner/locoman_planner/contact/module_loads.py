@@ -43,11 +43,3 @@ def part_loads(robot: Robot, scene: Scene, parts: list[tuple[Assembly, str, pin.
         torque, wrench = max(torque, ratio), max(wrench, load)
     return Outcome.success((torque, wrench))
 
-
-def si_pose(robot: Robot, scene: Scene, state, end_effector: str) -> pin.SE3:
-    """World pose of ``end_effector``'s SI in contact state ``state`` (at its q)."""
-    rooted = robot.rooted(state.grounded_end_effector)
-    data = rooted.model.createData()
-    pin.framesForwardKinematics(rooted.model, data, rooted.to_model(state.q))
-    return state.base_pose(scene) * data.oMf[rooted.frame_id(
-        robot.end_effectors[end_effector].interface_link)]
