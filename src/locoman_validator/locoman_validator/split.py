@@ -14,7 +14,8 @@ these commands are checked here, on plants of the validator's own
 - an attach's latch closes on the base: the robot's SI is within the latch tolerances of
   the base's mating pose (LATCH_MISMATCH);
 - each part left keeps an end effector latched to a support (GROUNDING_LOST for the robot,
-  OBJECT_UNSUPPORTED for a parked module);
+  OBJECT_UNSUPPORTED for a parked module; a detach's parts are the two sides of its mate,
+  the robot the side of more modules);
 - each part, held at rest by its latched SI (with several, the first latched), loads that
   SI within its limits (WRENCH_LIMIT) and needs joint torques within the drives' limits
   (TORQUE_LIMIT; a parked module's joints hold by brakes: ASSUMPTION, up to the same
@@ -97,13 +98,7 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
     positions = dict(zip(scene.robot.joint_names, np.asarray(plan.q)[-1].tolist()))
     latched = _latched_at_end(scene, plan)
     if detach:
-        mate = mates[_pair(first)]
-        joiner = next(j for m, j, _ in join_order(config.modular, assembly) if m == mate)
-        module = config.modular.interfaces[joiner].module
-        rest = Assembly("rest", tuple(m for m in assembly.modules if m != module),
-                        tuple(m for m in assembly.mates if m != mate))
-        parts = [(rest, GROUNDING_LOST, "the rest of the robot"),
-                 (Assembly("parked", (module,), ()), OBJECT_UNSUPPORTED, module)]
+        parts = _parts(scene, assembly, mates[_pair(first)])
     else:
         mate = Mate(first.interface_a, first.interface_b, first.rotation_index)
         _check_closing(scene, plan, first, parked, options, recorder)
@@ -120,6 +115,31 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
             continue
         _check_held(scene, plan, part, anchors[0], assembled_urdf(text, config.modular, part),
                     positions, recorder, report)
+
+
+def _parts(scene: Scene, assembly: Assembly, mate: Mate) -> list:
+    """The two assemblies ``assembly`` falls into without ``mate`` (the modules that joined
+    through it, rooted where they joined; the others), each with the violation code of its
+    losing all support: GROUNDING_LOST for the robot (the part of more modules; of as many,
+    the one with the root), OBJECT_UNSUPPORTED for the module parked."""
+    modular = scene.robot.config.modular
+    order = join_order(modular, assembly)
+    joiner = next(j for m, j, _ in order if m == mate)
+    below = [modular.interfaces[joiner].module]
+    for m, j, other in order:
+        if m != mate and modular.interfaces[other].module in below:
+            below.append(modular.interfaces[j].module)
+    rest = [m for m in assembly.modules if m not in below]
+    found = []
+    for name, modules in (("detached", below), ("rest", rest)):
+        inside = tuple(m for m in assembly.mates if m != mate and
+                       modular.interfaces[m.a].module in modules)
+        robot_side = len(modules) > len(rest if modules is below else below) or \
+            (len(below) == len(rest) and modules is rest)
+        found.append((Assembly(name, tuple(modules), inside),
+                      GROUNDING_LOST if robot_side else OBJECT_UNSUPPORTED,
+                      "the robot" if robot_side else " + ".join(modules)))
+    return found
 
 
 def _latched_at_end(scene: Scene, plan) -> list[tuple[str, str, int]]:
