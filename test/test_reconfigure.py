@@ -236,6 +236,15 @@ def test_an_attach_takes_the_parked_arm_back(detached):
     report = Validator(scene, ValidationOptions()).validate(
         dataclasses.replace(as_input(scene, plan), latches=as_input(scene, plan).latches[:1]))
     assert [v.code for v in report.value.violations] == [12]  # LATCH_STATE
+    wrong = as_input(scene, plan)
+    wrong.latches = [dataclasses.replace(wrong.latches[0], interface_a="ee_l"),
+                     *wrong.latches[1:]]
+    report = Validator(scene, ValidationOptions()).validate(wrong)  # the robot's own foot
+    assert report.ok and 10 in [v.code for v in report.value.violations]  # LATCH_MISMATCH
+    wrong.latches = [dataclasses.replace(wrong.latches[0], interface_a="ee_r"),
+                     *wrong.latches[1:]]
+    report = Validator(scene, ValidationOptions()).validate(wrong)  # the arm's own SI: no mate
+    assert report.code == ErrorCode.INVALID_GOAL and "names 'ee_r'" in report.message
     moved = dataclasses.replace(scene, supports={**scene.supports, "arm_r_base": dataclasses.replace(
         scene.supports["arm_r_base"], pose=pin.SE3(np.eye(3), np.array([0.0, 0.05, 0.0]))
         * scene.supports["arm_r_base"].pose)})

@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from locoman_common.config import read_text
-from locoman_common.modules import Assembly, Mate, join_order
+from locoman_common.modules import Assembly, Mate, assembly_problem, join_order
 from locoman_common.scene import Scene
 from locoman_common.spatial import mating_frame, se3_distance
 from locoman_validator.assembly import assembled_urdf
@@ -101,9 +101,15 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
         parts = _parts(scene, assembly, mates[_pair(first)])
     else:
         mate = Mate(first.interface_a, first.interface_b, first.rotation_index)
+        joined = Assembly("joined", (*assembly.modules, parked.module), (*assembly.mates, mate))
+        problem = assembly_problem(config.modular, joined)
+        if problem:
+            recorder.add(LATCH_STATE, first.time, subject, 0.0, 0.0,
+                         f"{subject}: the robot with {parked.module} would be no assembly of "
+                         f"its modules: {problem}.")
+            return
         _check_closing(scene, plan, first, parked, options, recorder)
         positions.update(parked.positions)
-        joined = Assembly("joined", (*assembly.modules, parked.module), (*assembly.mates, mate))
         parts = [(joined, GROUNDING_LOST, "the robot")]
     text = read_text(config.urdf, "URDF")
     for part, code, what in parts:
