@@ -7,7 +7,10 @@ from locoman_msgs.action import PlanTask
 
 from locoman_common.errors import ErrorCode, code_name
 from locoman_common.ros.durations import seconds
-from locoman_planner.contact.plan import KINDS
+from locoman_planner.contact.plan import KINDS, LOCOMOTION, MANIPULATION, RECONFIGURATION
+
+# PlanStep's phases, as the summary names them.
+PHASES = {LOCOMOTION: "walk", MANIPULATION: "manipulate", RECONFIGURATION: "reconfigure"}
 
 
 def describe_result(result: PlanTask.Result, planning_seconds: float) -> str:
@@ -20,7 +23,7 @@ def describe_result(result: PlanTask.Result, planning_seconds: float) -> str:
         return "\n".join([f"{code_name(result.error_code)}: {result.error_message}", *tried,
                           *violations])
     plan = result.plan
-    walking = {s.contact_index for s in plan.steps if s.phase == 1}
+    walking = {s.contact_index for s in plan.steps if s.phase == LOCOMOTION}
     kinds = {code: name for name, code in KINDS.items()}
     lines = [f"SUCCESS: {plan.robot} in {plan.scene}",
              f"  walking steps: {len(walking)}; segments: {len(plan.steps)}; "
@@ -29,7 +32,7 @@ def describe_result(result: PlanTask.Result, planning_seconds: float) -> str:
         if step.kind in (KINDS["latch"], KINDS["unlatch"]):
             continue  # its latch command is listed below
         lines.append(f"    {seconds(step.start_time):7.2f}-{seconds(step.end_time):7.2f} s "
-                     f"{'walk' if step.phase == 1 else 'manipulate':10} {kinds[step.kind]:8} "
+                     f"{PHASES.get(step.phase, '?'):10} {kinds[step.kind]:8} "
                      f"{'+'.join(step.moving_end_effectors) or step.moving_end_effector:8} "
                      f"{step.from_interface or '-':16} -> "
                      f"{step.to_interface or '-':16} torque {step.max_torque_ratio:.3f}")
