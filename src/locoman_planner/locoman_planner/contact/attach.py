@@ -12,7 +12,8 @@ one more, from a free SI of the robot to the module's base.
 Checked before any search, each with its own code: no such module, or not parked in the
 scene (UNKNOWN_MODULE); the module already on the robot (MODULE_ALREADY_THERE); no
 assembly allowing it (ASSEMBLY_NOT_ALLOWED); the robot standing on the SI that would move
-(UNSUPPORTED).
+(UNSUPPORTED); that SI latched elsewhere, a walk's trailing foot (INVALID_GOAL: it is not
+released first).
 
 While both latches hold the robot rests: a closed chain, whose loads are statically
 indeterminate and not computed. After the module's unlatch, the robot with the module
@@ -30,6 +31,7 @@ from locoman_common.modules import Mate
 from locoman_common.robot import EndEffector
 from locoman_common.scene import ParkedModule
 from locoman_planner.contact.goal import TaskGoal, TaskResult
+from locoman_planner.contact.latches import latched_end_effectors
 from locoman_planner.contact.module_loads import part_loads
 from locoman_planner.contact.plan import RECONFIGURATION
 from locoman_planner.contact.progress import Progress
@@ -98,6 +100,12 @@ def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
     attach = checked.value
     paths = services.paths
     mover = attach.mate.a
+    latched = {latch.end_effector: latch.support
+               for latch in latched_end_effectors(paths, goal.start)}
+    if mover in latched:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{mover} is latched to "
+                               f"{latched[mover]}; an attach moves a free SI (a walk that "
+                               f"ends on another end effector frees it).")
     if mover not in robot.end_effectors:
         # A mount moves as an end effector that cannot ground the robot.
         interface = robot.config.modular.interfaces[mover]
