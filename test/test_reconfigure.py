@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from mar_plans import BUDGET
+from mar_plans import BUDGET, plan_task
 from ros_harness import ROOT
 from validator_plans import as_input
 
@@ -278,3 +278,32 @@ def test_an_attach_of_a_module_not_parked_in_the_scene_is_refused(scenes):
                     module_id="arm_r")
     assert outcome.code == ErrorCode.UNKNOWN_MODULE
     assert "arm_r is not parked in the scene mirror_gallery_one_arm" in outcome.message
+
+
+def test_an_attach_tries_every_way_the_robot_file_allows_and_says_why_each_failed(tmp_path):
+    """A robot file that also lets torso_ee take arm_r's base: from A3's end (standing on
+    ee_l, torso_ee still latched on backplane/pp5p0) with arm_r parked far away, neither way
+    works, and the answer gives each one's reason."""
+    _, walked = plan_task(load_scene(SCENES / "mirror_gallery_one_arm.yaml"), "A3")
+    data = yaml.safe_load((ROOT / "config" / "robots" / "mirror_mar.yaml").read_text())
+    data["urdf"] = str(ROOT / "urdf" / "mirror_mar.urdf")
+    data["assemblies"].append({"id": "arm_r_on_torso_ee", "modules": ["torso", "arm_l", "arm_r"],
+                               "mates": [{"a": "torso_mount_l", "b": "arm_l_base",
+                                          "rotation_index": 1},
+                                         {"a": "torso_ee", "b": "arm_r_base",
+                                          "rotation_index": 1}]})
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(yaml.safe_dump(data))
+    text = (SCENES / "mirror_gallery_one_arm.yaml").read_text().replace(
+        "robot: ../robots/mirror_mar.yaml", f"robot: {robot.as_posix()}").replace(
+        "initial_state:", "parked_modules:\n  - {module: arm_r, latched_to: {interface: ee_r, "
+        "support: backplane/pp15p0, rotation_index: 1}}\n\ninitial_state:")
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    scene = load_scene(path)
+    goal = TaskGoal(task=RECONFIGURE_TASK, start=walked.plan.end, reconfiguration=ATTACH,
+                    module_id="arm_r", seed=1)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(30.0))
+    assert outcome.code == ErrorCode.NO_IK_SOLUTION, outcome.message
+    assert "By torso_mount_r: No way onto arm_r_base" in outcome.message
+    assert "By torso_ee: torso_ee is latched to backplane/pp5p0" in outcome.message

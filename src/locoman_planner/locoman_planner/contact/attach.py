@@ -7,7 +7,8 @@ base in one motion from where the robot stands (the path-planning layer: transfe
 Cartesian approach; no walk), and latches. Then the module's SI unlatches from its
 support, at rest. Which SI, and with which rotation index, is the mate that the robot file
 allows: an assembly of the robot's modules and the module whose mates are the robot's and
-one more, from a free SI of the robot to the module's base.
+one more, from a free SI of the robot to the module's base; with several such assemblies,
+each way is planned and the cheapest kept (the motion's largest torque ratio).
 
 Checked before any search, each with its own code: no such module, or not parked in the
 scene (UNKNOWN_MODULE); the module already on the robot (MODULE_ALREADY_THERE); no
@@ -51,8 +52,9 @@ class Attach:
     after: str
 
 
-def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[Attach]:
-    """The ATTACH of ``goal`` checked against the robot's assembly and the scene."""
+def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
+    """The ways to do the ATTACH of ``goal`` (one per assembly that allows it), checked
+    against the robot's assembly and the scene."""
     modular, module_id = robot.config.modular, goal.module_id
     if modular is None or module_id not in modular.modules:
         known = f" (its modules: {', '.join(modular.modules)})" if modular else \
@@ -74,6 +76,7 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[Attach]:
         return Outcome.failure(ErrorCode.INVALID_GOAL, f"{module_id} is parked by its base, "
                                "which then cannot latch to the robot.")
     ours = {(frozenset((m.a, m.b)), m.rotation_index) for m in assembly.mates}
+    found = []
     for after in modular.assemblies.values():
         theirs = {(frozenset((m.a, m.b)), m.rotation_index): m for m in after.mates}
         extra = [m for key, m in theirs.items() if key not in ours]
@@ -81,27 +84,51 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[Attach]:
                 not ours <= set(theirs) or len(extra) != 1 or base not in (extra[0].a, extra[0].b):
             continue
         mover = extra[0].a if extra[0].b == base else extra[0].b
-        if mover == goal.start.grounded_end_effector:
-            return Outcome.failure(ErrorCode.UNSUPPORTED, f"The robot stands on {mover}, which "
-                                   f"would latch {module_id}'s base: step off it first.")
-        return Outcome.success(Attach(module_id, parked,
-                                      Mate(mover, base, extra[0].rotation_index), after.id))
-    return Outcome.failure(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"{robot.config.file.name} allows no "
-                           f"assembly of {' + '.join(assembly.modules)} with {module_id} "
-                           f"latched by its base to a free SI of the robot.")
+        found.append(Attach(module_id, parked, Mate(mover, base, extra[0].rotation_index),
+                            after.id))
+    if not found:
+        return Outcome.failure(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"{robot.config.file.name} allows "
+                               f"no assembly of {' + '.join(assembly.modules)} with {module_id} "
+                               f"latched by its base to a free SI of the robot.")
+    free = [a for a in found if a.mate.a != goal.start.grounded_end_effector]
+    if not free:
+        return Outcome.failure(ErrorCode.UNSUPPORTED, f"The robot stands on "
+                               f"{found[0].mate.a}, which would latch {module_id}'s base: step "
+                               "off it first.")
+    return Outcome.success(free)
 
 
 def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
-    """The ATTACH plan of a goal, or why there is none."""
-    robot, scene = services.robot, services.scene
-    checked = check_attach(robot, scene, goal)
+    """The ATTACH plan of a goal (the cheapest of its ways, by the torque ratio of the
+    motion), or why there is none (the first way's failure)."""
+    checked = check_attach(services.robot, services.scene, goal)
     if not checked.ok:
         return checked
-    attach = checked.value
-    paths = services.paths
-    mover = attach.mate.a
     latched = {latch.end_effector: latch.support
-               for latch in latched_end_effectors(paths, goal.start)}
+               for latch in latched_end_effectors(services.paths, goal.start)}
+    best, failures = None, []
+    for attach in checked.value:
+        progress.candidates_evaluated += 1
+        outcome = _plan_one(services, goal, progress, attach, latched)
+        if outcome.ok and (best is None or outcome.value.cost < best.cost):
+            best = outcome.value
+        elif not outcome.ok:
+            failures.append(outcome)
+        if progress.should_stop():
+            break
+    if best is None:
+        if len(failures) > 1:  # each way's reason, the first way's code
+            return Outcome.failure(failures[0].code, "No way to attach it: " + " ".join(
+                f"By {a.mate.a}: {f.message}" for a, f in zip(checked.value, failures)))
+        return failures[0] if failures else progress.stopped()
+    return Outcome.success(TaskResult(best, [], 1, progress.candidates_evaluated))
+
+
+def _plan_one(services: Services, goal: TaskGoal, progress: Progress, attach: Attach,
+              latched: dict[str, str]):
+    """The plan of one way to attach (Outcome[TaskPlan])."""
+    robot, scene, paths = services.robot, services.scene, services.paths
+    mover = attach.mate.a
     if mover in latched:
         return Outcome.failure(ErrorCode.INVALID_GOAL, f"{mover} is latched to "
                                f"{latched[mover]}; an attach moves a free SI (a walk that "
@@ -125,7 +152,7 @@ def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
     positions = {**dict(zip(robot.joint_names, end.q)), **attach.parked.positions}
     loads = part_loads(robot, scene, [(robot.config.modular.assemblies[attach.after],
                                        end.grounded_end_effector, end.base_pose(scene))],
-                       positions, paths.ceiling, "After the attach")
+                       positions, services.paths.ceiling, "After the attach")
     if not loads.ok:
         return loads
     cost = planned.value.max_torque_ratio
@@ -137,7 +164,6 @@ def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
     latch = attach.parked.latch
     builder.latch(latch.interface, latch.support, latch.rotation_index, False, RECONFIGURATION,
                   1, grounded, rest_load=loads.value)
-    plan = builder.build(end, cost, {"assembly": attach.after, "attached_module": attach.module,
-                                     "attached_by": mover,
-                                     "module_positions": dict(attach.parked.positions)})
-    return Outcome.success(TaskResult(plan, [], 1, progress.candidates_evaluated))
+    return Outcome.success(builder.build(end, cost, {
+        "assembly": attach.after, "attached_module": attach.module, "attached_by": mover,
+        "module_positions": dict(attach.parked.positions)}))
