@@ -79,6 +79,7 @@ class RobotConfig:
     # Every end effector of every module, on the robot or not (end_effectors: the free ones
     # of this assembly).
     all_end_effectors: dict[str, EndEffector] | None = None
+    urdf_tree: RobotTree | None = None  # the URDF as read for the modules (read once)
 
     @property
     def urdf_assembly(self) -> bool:
@@ -113,9 +114,10 @@ def load_robot_config(path: Path, assembly: str | None = None) -> RobotConfig:
         entry.done()
     limits.done()
     home = top.mapping("home", required=False)
-    modular = None
+    modular = tree = None
     if top.has("modules") or top.has("assemblies"):
-        modular = read_modules(top, read_urdf(urdf), {ee.id: ee for ee in end_effectors})
+        tree = read_urdf(urdf)
+        modular = read_modules(top, tree, {ee.id: ee for ee in end_effectors})
     top.done()
     for ee in end_effectors:
         if ee.si_type not in si_limits:
@@ -123,7 +125,7 @@ def load_robot_config(path: Path, assembly: str | None = None) -> RobotConfig:
                      "entry in si_load_limits", "end_effectors")
     everything = {ee.id: ee for ee in end_effectors}
     config = RobotConfig(name, urdf, everything, per_joint, si_limits, {}, Path(path), modular,
-                         None, everything)
+                         None, everything, tree)
     if modular is None and assembly is not None:
         raise ConfigError(f"{path}: robot {name!r} describes no modules, so it has no "
                           f"assembly {assembly!r}")
@@ -172,7 +174,7 @@ class RobotDescription:
 
     def __init__(self, config: RobotConfig) -> None:
         self.config = config
-        urdf_tree = read_urdf(config.urdf)
+        urdf_tree = config.urdf_tree or read_urdf(config.urdf)
         self.full_tree = urdf_tree  # every module's links, as the URDF has them
         self.tree: RobotTree = urdf_tree if config.modular is None else assembled_tree(
             urdf_tree, config.modular, config.modular.assemblies[config.assembly])

@@ -97,6 +97,7 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
                      f"{speed:.4f} rad/s.")
     positions = dict(zip(scene.robot.joint_names, np.asarray(plan.q)[-1].tolist()))
     latched = _latched_at_end(scene, plan)
+    text = read_text(config.urdf, "URDF")
     if detach:
         parts = _parts(scene, assembly, mates[_pair(first)])
     else:
@@ -108,10 +109,10 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
                          f"{subject}: the robot with {parked.module} would be no assembly of "
                          f"its modules: {problem}.")
             return
-        _check_closing(scene, plan, first, parked, options, recorder)
+        _check_closing(scene, plan, first, parked, assembled_urdf(text, config.modular, assembly),
+                       options, recorder)
         positions.update(parked.positions)
         parts = [(joined, GROUNDING_LOST, "the robot")]
-    text = read_text(config.urdf, "URDF")
     for part, code, what in parts:
         anchors = [x for x in latched if config.modular.interfaces[x[0]].module in part.modules]
         if not anchors:
@@ -165,14 +166,14 @@ def _latched_at_end(scene: Scene, plan) -> list[tuple[str, str, int]]:
     return latched
 
 
-def _check_closing(scene: Scene, plan, command, parked, options, recorder: Recorder) -> None:
-    """An attach's latch: the robot's SI at the base's mating pose, within the tolerances."""
+def _check_closing(scene: Scene, plan, command, parked, text: str, options,
+                   recorder: Recorder) -> None:
+    """An attach's latch: the robot's SI at the base's mating pose, within the tolerances;
+    ``text``: the URDF of the robot's assembly."""
     config = scene.robot.config
     base = config.modular.modules[parked.module].base
     mover = command.interface_b if command.interface_a == base else command.interface_a
     grounded = plan.start
-    text = assembled_urdf(read_text(config.urdf, "URDF"), config.modular,
-                          config.modular.assemblies[config.assembly])
     model = pin.buildModelFromXML(text)
     data = model.createData()
     k = int(np.searchsorted(plan.t, command.time - 1e-9))
