@@ -216,8 +216,7 @@ def test_an_attach_takes_the_parked_arm_back(detached):
     assert outcome.ok, outcome.message
     plan = outcome.value.plan
     latches = [(e.interface_a, e.interface_b, e.latch) for e in plan.latches]
-    assert latches == [("torso_mount_r", "arm_r_base", True),
-                       ("ee_r", "backplane/pp4p0", False)]
+    assert latches == [("torso_mount_r", "arm_r_base", True)]  # ee_r stays on its support
     assert plan.notes["assembly"] == "mar"
     report = Validator(scene, ValidationOptions()).validate(as_input(scene, plan))
     assert report.ok, report.message
@@ -231,10 +230,14 @@ def test_an_attach_takes_the_parked_arm_back(detached):
                        atol=1e-9)
     whole = Robot(as_assembly(robot.config, robot.config.modular.assemblies["mar"]))
     assert np.allclose(_weight_on(whole, scene, "ee_l", pose, q_of), -50.0 * g, atol=1e-9)
-    # Broken: without its last unlatch the attach is no reconfiguration the validator knows;
-    # latched 5 cm off the base, the latch does not close.
-    report = Validator(scene, ValidationOptions()).validate(
-        dataclasses.replace(as_input(scene, plan), latches=as_input(scene, plan).latches[:1]))
+    # Broken: the arm's SI unlatched from its support too is no reconfiguration the
+    # validator knows; latched 5 cm off the base, the latch does not close.
+    extra = as_input(scene, plan)
+    extra.latches = [*extra.latches, dataclasses.replace(
+        extra.latches[0], time=extra.latches[0].time + 2.0, interface_a="ee_r",
+        interface_b="backplane/pp4p0", rotation_index=scene.parked["arm_r"].latch.rotation_index,
+        latch=False)]
+    report = Validator(scene, ValidationOptions()).validate(extra)
     assert [v.code for v in report.value.violations] == [12]  # LATCH_STATE
     wrong = as_input(scene, plan)
     wrong.latches = [dataclasses.replace(wrong.latches[0], interface_a="ee_l"),

@@ -22,6 +22,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GraphNode.msg"
   "msg/GraphEdge.msg"
   "msg/LocomotionGraph.msg"
+  "msg/ParkedModule.msg"
   "msg/WorldState.msg"
   "srv/PlanPath.srv"
   "srv/ValidatePlan.srv"

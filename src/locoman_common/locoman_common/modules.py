@@ -295,6 +295,28 @@ def _check_urdf_assembly(top: Section, robot: ModularRobot, tree: RobotTree) -> 
                      "has it", "assemblies")
 
 
+def assembly_of(robot: ModularRobot, module: str, mates: dict[frozenset, int]
+                ) -> Assembly | None:
+    """The robot file's assembly of the modules that ``mates`` (latched pairs of module
+    SIs, with their rotation index) hold together with ``module``, with exactly those
+    mates; None when the file allows no such assembly."""
+    joined, grown = {module}, True
+    while grown:
+        grown = False
+        for pair in mates:
+            owners = {robot.interfaces[name].module for name in pair}
+            if owners & joined and not owners <= joined:
+                joined |= owners
+                grown = True
+    held = {pair: r for pair, r in mates.items()
+            if robot.interfaces[next(iter(pair))].module in joined}
+    for assembly in robot.assemblies.values():
+        if set(assembly.modules) == joined and held == {
+                frozenset((m.a, m.b)): m.rotation_index for m in assembly.mates}:
+            return assembly
+    return None
+
+
 def parked(module: str) -> Assembly:
     """A module off the robot, on its own."""
     return Assembly(f"{module} (parked)", (module,), ())

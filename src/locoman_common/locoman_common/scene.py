@@ -131,12 +131,17 @@ class Scene:
 
 
 def read_scene(path: Path | str,
-               make_robot: Callable[[RobotConfig], RobotDescription] = RobotDescription) -> Scene:
+               make_robot: Callable[[RobotConfig], RobotDescription] = RobotDescription,
+               changes: dict | None = None) -> Scene:
     """Read and check a scene file, and the robot configuration it names (its robot made
-    by ``make_robot``). The initial state must be within the joint limits; whether it is
-    free of collisions is not checked here."""
+    by ``make_robot``). ``changes``: top-level keys, in the file's schema, that replace the
+    file's (``rearranged``). The initial state must be within the joint limits; whether it
+    is free of collisions is not checked here."""
     path = Path(path)
     top = load_yaml(path, "scene file")
+    if changes:
+        top.data = {**{k: v for k, v in top.data.items() if k not in changes},
+                    **{k: v for k, v in changes.items() if v is not None}}
     name = top.string("name")
     robot_file = top.path("robot")
     gravity = np.array(top.vector("gravity", 3))
@@ -154,6 +159,53 @@ def read_scene(path: Path | str,
     _check_occupancy(path, base, ee, latches)
     return Scene(name, path, robot, gravity, bodies, supports, objects, latches,
                  InitialState(ee, base, rotation, q), frame_id, owner, parked)
+
+
+def rearranged(scene: Scene, assembly: str, parked_modules: tuple[ParkedModule, ...],
+               grounding: tuple[str, str, int], positions: dict[str, float],
+               object_latches: dict[str, Latch],
+               make_robot: Callable[[RobotConfig], RobotDescription] = RobotDescription
+               ) -> Scene:
+    """``scene``'s file read again as a reconfiguration left it (issue 26): its modular
+    robot in ``assembly``, the modules ``parked_modules`` off it, the robot starting
+    grounded as ``grounding`` says (end effector, support, rotation index) at joint
+    ``positions`` (rad, by name) and the objects on the supports of ``object_latches`` (a
+    held object stays where the file has it). ConfigError when they do not fit the file.
+    Each arrangement (file, assembly, parked modules, kind of robot) is read once, with
+    the start and object latches of the first time: a goal and a world state give their
+    own."""
+    key = (scene.file, assembly, make_robot, tuple(sorted(
+        (p.module, p.latch, tuple(sorted(p.positions.items()))) for p in parked_modules)))
+    if key not in _ARRANGED:
+        _ARRANGED[key] = _read_arranged(scene, assembly, parked_modules, grounding, positions,
+                                        object_latches, make_robot)
+    return _ARRANGED[key]
+
+
+_ARRANGED: dict[tuple, Scene] = {}
+
+
+def _read_arranged(scene, assembly, parked_modules, grounding, positions, object_latches,
+                   make_robot) -> Scene:
+    top = load_yaml(scene.file, "scene file")
+    objects = [{**entry, "latched_to": _latch_data(object_latches[entry.get("id")])}
+               if isinstance(entry, dict) and entry.get("id") in object_latches else entry
+               for entry in top.data.get("objects") or []]
+    changes = {
+        "assembly": assembly,
+        "parked_modules": [{"module": p.module, "latched_to": _latch_data(p.latch),
+                            "joint_positions": dict(p.positions)} for p in parked_modules]
+        or None,
+        "objects": objects or None,
+        "initial_state": {"grounded_end_effector": grounding[0], "base_support": grounding[1],
+                          "base_rotation_index": grounding[2],
+                          "joint_positions": dict(positions)}}
+    return read_scene(scene.file, make_robot, changes)
+
+
+def _latch_data(latch: Latch) -> dict:
+    return {"interface": latch.interface, "support": latch.support,
+            "rotation_index": latch.rotation_index}
 
 
 def _bodies(top: Section) -> dict[str, Body]:

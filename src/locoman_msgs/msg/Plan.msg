@@ -63,3 +63,9 @@ float64 velocity_margin
 float64 acceleration_margin
 float64 torque_margin
 float64 wrench_margin
+
+# A modular robot's assembly at the plan's start, and the modules parked then (issue 26):
+# the robot its trajectory drives. "" and [] for a robot without modules, and in plans made
+# before these fields (the scene file's assembly).
+string assembly
+ParkedModule[] parked_modules

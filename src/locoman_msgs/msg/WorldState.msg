@@ -15,3 +15,8 @@ ContactState robot
 
 # Every pair of SIs latched now: the robot's feet and grasps, and each object on its support.
 Latch[] latches
+
+# A modular robot's assembly now (its robot file's assemblies; issue 26) and the modules
+# parked off it. A reconfiguration plan changes them; "" and [] for a robot without modules.
+string assembly
+ParkedModule[] parked_modules

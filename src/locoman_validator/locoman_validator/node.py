@@ -45,7 +45,7 @@ from locoman_common.ros.parameters import (
     load_scene_parameter,
 )
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
-from locoman_common.ros.state_messages import plan_start_from_msg
+from locoman_common.ros.state_messages import plan_scene_from_msg, plan_start_from_msg
 from locoman_common.scene import read_scene
 from locoman_validator.dispersion import DispersionOptions
 from locoman_validator.simulate import LatchCommand, PlanInput, ValidationOptions, Validator
@@ -99,7 +99,8 @@ class ValidatorNode(LocomanNode):
             self._apply(values)
         except ValueError as error:
             raise ConfigurationError(f"validator parameters: {error}") from error
-        self.validator = Validator(self.scene, self.options)
+        # The scene file's validator, and one per arrangement a reconfiguration left.
+        self._validators = {id(self.scene): Validator(self.scene, self.options)}
         self.dask_scheduler = declare_string(
             self, "dask_scheduler", "",
             "Dask scheduler of dispersion studies (tcp://host:8786); \"\" = a cluster started "
@@ -135,7 +136,7 @@ class ValidatorNode(LocomanNode):
             self.dask_timeout = float(values["dask_timeout"])
             self.max_dispersions = int(values["max_dispersions"])
 
-    def _on_world(self, state, _message) -> None:
+    def _on_world(self, state, _message, _scene) -> None:
         self._world = state.object_latches  # one assignment: a request reads it once
 
     def _validate(self, request: ValidatePlan.Request, response: ValidatePlan.Response):
@@ -145,22 +146,22 @@ class ValidatorNode(LocomanNode):
     def _answer(self, request: ValidatePlan.Request, response: ValidatePlan.Response):
         began = time.monotonic()
         # Read once: a parameter set during this request applies from the next one.
-        self.validator.options = self.options
+        options = self.options
         outcome = (self.shutting_down("validator") if self.stopping.is_set()
-                   else self._stoppable(lambda: self._run(request)))
+                   else self._stoppable(lambda: self._run(request, options)))
         if self.stopping.is_set() and not outcome.ok:  # cut short: not the request's answer
             outcome = self.shutting_down("validator")
         response.error_code = int(outcome.code)
         response.error_message = outcome.message
         response.validation_time = time.monotonic() - began
-        tolerances = self.validator.options.tolerances()
+        tolerances = options.tolerances()
         response.tolerance_names = list(tolerances)
         response.tolerance_values = [float(v) for v in tolerances.values()]
         if not outcome.ok:
             response.valid = False
             return response
-        report, measured, study = outcome.value
-        fill_response(response, report, self.scene.robot.joint_names, request.include_profiles)
+        report, measured, study, scene = outcome.value
+        fill_response(response, report, scene.robot.joint_names, request.include_profiles)
         if measured is not None:
             response.robustness_measured = True
             response.robustness = float(measured.robustness)
@@ -186,37 +187,45 @@ class ValidatorNode(LocomanNode):
                 return self.shutting_down("validator")
         return box["outcome"]
 
-    def _run(self, request: ValidatePlan.Request) -> Outcome:
+    def _run(self, request: ValidatePlan.Request, options: ValidationOptions) -> Outcome:
+        """(report, robustness or None, study or None, the scene the plan starts in)."""
         magnitudes = self._magnitudes(request)
         if not magnitudes.ok:
             return magnitudes
-        plan_input = plan_input_from_msg(self.scene, request.plan,
-                                         self.validator.options.max_points, self._world)
+        scene = plan_scene_from_msg(self.scene, request.plan)
+        if not scene.ok:
+            return scene
+        scene = scene.value
+        if id(scene) not in self._validators:
+            self._validators[id(scene)] = Validator(scene, options)
+        validator = self._validators[id(scene)]
+        validator.options = options
+        plan_input = plan_input_from_msg(scene, request.plan, options.max_points, self._world)
         if not plan_input.ok:
             return plan_input
         client = self._cluster() if request.dispersions else Outcome.success(None)
         if not client.ok:
             return client
-        validated = self.validator.validate(plan_input.value, profiles=request.include_profiles,
+        validated = validator.validate(plan_input.value, profiles=request.include_profiles,
                                             should_stop=self.stopping.is_set)
         if not validated.ok:
             return validated
         measured = None
         if request.measure_robustness:
-            measured = self.validator.robustness(plan_input.value,
+            measured = validator.robustness(plan_input.value,
                                                  should_stop=self.stopping.is_set)
             if not measured.ok:
                 return measured
             measured = measured.value
         study = None
         if request.dispersions:
-            study = run_study(self.validator, plan_input.value, magnitudes.value,
+            study = run_study(validator, plan_input.value, magnitudes.value,
                               int(request.dispersions), int(request.dispersion_seed),
                               client.value, should_stop=self.stopping.is_set)
             if not study.ok:
                 return study
             study = study.value
-        return Outcome.success((validated.value, measured, study))
+        return Outcome.success((validated.value, measured, study, scene))
 
     def _magnitudes(self, request: ValidatePlan.Request) -> Outcome[DispersionOptions]:
         """The study's magnitudes, or INVALID_GOAL with why."""

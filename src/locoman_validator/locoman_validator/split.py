@@ -2,15 +2,15 @@
 
 - a detach ends with the unlatch of the mate that holds a module by its base;
 - an attach ends with the latch of a free SI of the robot to a parked module's base (a mate
-  of another assembly the robot file allows), then the unlatch of the module from its
-  support.
+  of another assembly the robot file allows); the module stays latched to its support, a
+  second foot of the robot, until its next motion.
 
 The plan's motion is simulated as any other, on the plant of the assembly it starts in;
 these commands are checked here, on plants of the validator's own
 (``assembly.assembled_urdf``) for what they leave:
 
-- they are the plan's last commands, and the robot rests from the first of them to the end
-  (LATCH_STATE, NOT_AT_REST);
+- it is the plan's last command, and the robot rests from it to the end (LATCH_STATE,
+  NOT_AT_REST);
 - an attach's latch closes on the base: the robot's SI is within the latch tolerances of
   the base's mating pose (LATCH_MISMATCH);
 - each part left keeps an end effector latched to a support (GROUNDING_LOST for the robot,
@@ -19,8 +19,9 @@ these commands are checked here, on plants of the validator's own
 - each part, held at rest by its latched SI (with several, the first latched), loads that
   SI within its limits (WRENCH_LIMIT) and needs joint torques within the drives' limits
   (TORQUE_LIMIT; a parked module's joints hold by brakes: ASSUMPTION, up to the same
-  limits). Both ratios count in the report's maxima. While an attach's two latches both
-  hold (a closed chain at rest) the loads are not computed.
+  limits). Both ratios count in the report's maxima. After an attach the robot rests on
+  two SIs (a closed chain, statically indeterminate): its loads are computed held by its
+  grounded SI alone, as its next motion, which unlatches the module's SI, holds it.
 """
 
 from __future__ import annotations
@@ -77,16 +78,14 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
     subject = " then ".join(f"{c.interface_a}|{c.interface_b}" for c in commands)
     detach = len(commands) == 1 and not first.latch and _pair(first) in mates
     parked = next((p for p in scene.parked.values()
-                   if len(commands) == 2 and _pair(commands[1]) ==
-                   frozenset((p.latch.interface, p.latch.support)) and not commands[1].latch
-                   and first.latch and config.modular.modules[p.module].base in _pair(first)),
-                  None)
+                   if len(commands) == 1 and first.latch
+                   and config.modular.modules[p.module].base in _pair(first)), None)
     if first.time < max((c.time for c in plan.latches), default=0.0) or \
             (not detach and parked is None):
         recorder.add(LATCH_STATE, first.time, subject, 0.0, 0.0,
                      f"{subject}: a module latches or unlatches only as a RECONFIGURE plan "
-                     "ends: a detach's unlatch, or an attach's latch then its unlatch from "
-                     "the support.")
+                     "ends: a detach's unlatch of a mate, or an attach's latch onto a parked "
+                     "module's base.")
         return
     after = np.asarray(plan.t) >= first.time - 1e-9
     v = np.gradient(plan.q, plan.t, axis=0) if plan.v is None else np.asarray(plan.v)

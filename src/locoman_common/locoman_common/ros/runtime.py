@@ -39,7 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.parameters import ConfigurationError
-from locoman_common.ros.state_messages import world_contact_from_msg
+from locoman_common.ros.state_messages import world_contact_from_msg, world_scene_from_msg
 
 DEFAULT_NAMESPACE = "locoman"
 
@@ -140,15 +140,18 @@ class LocomanNode(Node):
 
     def follow_world_state(self, scene, take: Callable) -> None:
         """Subscribe to world_state (transient local: the latest one comes at once). Each one
-        of ``scene`` goes to ``take(state, message)``, ``state`` the core's contact state with
-        the objects where it has them; another scene's, or one that does not fit the scene,
-        is ignored with the reason logged."""
+        of ``scene`` (the scene file's) goes to ``take(state, message, now)``, ``now`` the
+        scene it is in (``scene``, or ``scene`` as a reconfiguration left it) and ``state``
+        the core's contact state in it, with the objects where it has them; another scene's,
+        or one that does not fit the scene, is ignored with the reason logged."""
         def on_world(message: WorldState) -> None:
-            state = world_contact_from_msg(scene, message)
+            now = world_scene_from_msg(scene, message) if message.scene == scene.name \
+                else Outcome.success(scene)  # another scene's: world_contact_from_msg says so
+            state = world_contact_from_msg(now.value, message) if now.ok else now
             if not state.ok:
                 self.get_logger().warning(f"world state ignored: {state.message}")
                 return
-            take(state.value, message)
+            take(state.value, message, now.value)
 
         self._world_subscription = self.create_subscription(
             WorldState, "world_state", on_world,

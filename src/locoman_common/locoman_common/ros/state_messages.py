@@ -4,11 +4,14 @@ planner's and the validator's nodes both read)."""
 
 from __future__ import annotations
 
-from locoman_msgs.msg import ContactState, Latch, Plan, WorldState
+from locoman_msgs.msg import ContactState, Latch, ParkedModule, Plan, WorldState
+from sensor_msgs.msg import JointState
 
+from locoman_common.config import ConfigError
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.scene import Latch as SceneLatch
-from locoman_common.scene import Scene
+from locoman_common.scene import ParkedModule as CoreParkedModule
+from locoman_common.scene import Scene, rearranged
 from locoman_common.state import ContactState as CoreContactState
 from locoman_common.state import ReplayError, build_contact_state, object_latches_of
 
@@ -64,3 +67,72 @@ def world_contact_from_msg(scene: Scene, msg: WorldState) -> Outcome[CoreContact
     if not placed.ok:
         return placed
     return contact_state_from_msg(scene, msg.robot, placed.value)
+
+
+# --- a modular robot's arrangement (issue 26) ----------------------------------------------
+
+def parked_modules_msg(scene: Scene) -> list[ParkedModule]:
+    """The modules parked in ``scene``, as ParkedModule messages."""
+    return [ParkedModule(module=p.module, latched_to=Latch(
+        interface_a=p.latch.interface, interface_b=p.latch.support,
+        rotation_index=int(p.latch.rotation_index)),
+        joint_state=JointState(name=list(p.positions), position=list(p.positions.values())))
+        for p in scene.parked.values()]
+
+
+def assembly_name(scene: Scene) -> str:
+    """The scene's robot's assembly; "" for a robot without modules."""
+    return (scene.robot.assembly or "") if scene.robot.config.modular else ""
+
+
+def arranged_scene_from_msg(scene: Scene, assembly: str, parked: list[ParkedModule],
+                            robot: ContactState, latches: list[Latch]) -> Outcome[Scene]:
+    """The scene a message's robot is in (a world state's, a plan's start): ``scene``, the
+    scene file's, when ``assembly`` is "" or the file's with the same parked modules; else
+    the file read again with that assembly and those parked modules, the robot as
+    ``robot`` has it and the objects where ``latches`` put them
+    (locoman_common.scene.rearranged). INVALID_GOAL and why when they do not fit."""
+    modules = tuple(CoreParkedModule(
+        p.module, SceneLatch(p.latched_to.interface_a, p.latched_to.interface_b,
+                             int(p.latched_to.rotation_index)),
+        {n: float(v) for n, v in zip(p.joint_state.name, p.joint_state.position)})
+        for p in parked)
+    if not assembly or (assembly == assembly_name(scene)
+                        and sorted(modules, key=_module) == sorted(scene.parked.values(), key=_module)):
+        return Outcome.success(scene)
+    if scene.robot.config.modular is None:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{scene.robot.name} has no modules, "
+                               f"so no assembly {assembly!r}.")
+    # Only the objects' pairs: the others may name SIs of modules the file has elsewhere.
+    owner = scene.interface_owner
+    placed = object_latches_from_msg(
+        scene, [x for x in latches if x.interface_a in owner or x.interface_b in owner],
+        robot.held_object)
+    if not placed.ok:
+        return placed
+    try:
+        return Outcome.success(rearranged(
+            scene, assembly, modules,
+            (robot.grounded_end_effector, robot.base_support, int(robot.base_rotation_index)),
+            {n: float(v) for n, v in zip(robot.joint_state.name, robot.joint_state.position)},
+            placed.value, type(scene.robot)))
+    except ConfigError as error:
+        return Outcome.failure(ErrorCode.INVALID_GOAL, f"The robot as assembly {assembly!r} "
+                               f"with {len(modules)} parked module(s) does not fit "
+                               f"{scene.name}: {error}")
+
+
+def _module(parked: CoreParkedModule) -> str:
+    return parked.module
+
+
+def world_scene_from_msg(scene: Scene, msg: WorldState) -> Outcome[Scene]:
+    """The scene a world state message is in (``arranged_scene_from_msg``)."""
+    return arranged_scene_from_msg(scene, msg.assembly, list(msg.parked_modules), msg.robot,
+                                   list(msg.latches))
+
+
+def plan_scene_from_msg(scene: Scene, msg: Plan) -> Outcome[Scene]:
+    """The scene a Plan message starts in (``arranged_scene_from_msg``)."""
+    return arranged_scene_from_msg(scene, msg.assembly, list(msg.parked_modules), msg.start,
+                                   list(msg.start_latches))

@@ -4,8 +4,10 @@ The scene has the module parked (its ``parked_modules``): latched to a support b
 its SIs, its joints locked, its shapes bodies of the scene and its base SI a support. A
 free SI of the robot (a mount of the torso, or a free end effector) moves onto the module's
 base in one motion from where the robot stands (the path-planning layer: transfer and
-Cartesian approach; no walk), and latches. Then the module's SI unlatches from its
-support, at rest. Which SI, and with which rotation index, is the mate that the robot file
+Cartesian approach; no walk), and latches, at rest. The module's SI stays latched to its
+support: the robot stands on two SIs, as after a walk, and its next motion unlatches that
+one and retreats it (contact/latches.py), so that it never leaves the structure without a
+retreat. Which SI, and with which rotation index, is the mate that the robot file
 allows: an assembly of the robot's modules and the module whose mates are the robot's and
 one more, from a free SI of the robot to the module's base; with several such assemblies,
 each way is planned and the cheapest kept (the motion's largest torque ratio).
@@ -17,10 +19,11 @@ assembly allowing it (ASSEMBLY_NOT_ALLOWED); the robot standing on the SI that w
 released first).
 
 While both latches hold the robot rests: a closed chain, whose loads are statically
-indeterminate and not computed. After the module's unlatch, the robot with the module
-stands on its grounded SI; its SI load and joint torques at rest are kept within
-(1 - margin) of the limits (contact/module_loads.py). The plan ends there; its ``notes``
-name the assembly after it and the module's joint positions, now the robot's.
+indeterminate. What is kept within (1 - margin) of the limits is the robot with the module
+held by its grounded SI alone, as it is once its next motion has unlatched the module's SI:
+its SI load and joint torques at rest (contact/module_loads.py). The plan ends on the
+latch; its ``notes`` name the assembly after it and the module's joint positions, now the
+robot's.
 """
 
 from __future__ import annotations
@@ -160,10 +163,7 @@ def _plan_one(services: Services, goal: TaskGoal, progress: Progress, attach: At
     grounded = end.grounded_end_effector
     builder.motion(planned.value, RECONFIGURATION, 0, grounded, cost)
     builder.latch(mover, attach.mate.b, attach.mate.rotation_index, True, RECONFIGURATION, 0,
-                  grounded, mover)
-    latch = attach.parked.latch
-    builder.latch(latch.interface, latch.support, latch.rotation_index, False, RECONFIGURATION,
-                  1, grounded, rest_load=loads.value)
+                  grounded, mover, rest_load=loads.value)
     return Outcome.success(builder.build(end, cost, {
         "assembly": attach.after, "attached_module": attach.module, "attached_by": mover,
         "module_positions": dict(attach.parked.positions)}))

@@ -4,7 +4,7 @@ A latch command at time T holds from the first time at or after T (to 1e-9 s). T
 grounded end effector at a time is the one of the plan step that covers it; its support and
 rotation index are what it is latched to then. Every latched pair is kept, so that a state
 also says what else is latched (a trailing foot after a walk, a grasp not yet released
-from its support).
+from its support, a mate between a modular robot's modules that a reconfiguration made).
 """
 
 from __future__ import annotations
@@ -54,16 +54,11 @@ def replay_states(scene: Scene, start, events: list[LatchEvent],
         add(grasp.end_effector, grasp.interface, grasp.rotation_index)
     for a, b, r in latched:
         add(a, b, r)
-    modular = scene.robot.config.modular
+    modules = scene.robot.config.modular.interfaces if scene.robot.config.modular else {}
     for event in events:
-        if modular is not None and {event.interface_a, event.interface_b} <= set(modular.interfaces) \
-                and not {event.interface_a, event.interface_b} & set(ees):
-            raise ReplayError(f"the latch command at {event.time:.3f} s changes the robot's "
-                              f"assembly ({event.interface_a} with {event.interface_b}): a "
-                              "reconfiguration (RECONFIGURE) is planned and validated, but not "
-                              "yet replayed, reported or executed")
         for name in (event.interface_a, event.interface_b):
-            if name not in ees and name not in owner and name not in scene.supports:
+            if name not in ees and name not in owner and name not in scene.supports \
+                    and name not in modules:
                 raise ReplayError(f"the latch command at {event.time:.3f} s names {name!r}, "
                                  f"which is no SI of {scene.name} or of the robot")
     grounded = start.grounded_end_effector

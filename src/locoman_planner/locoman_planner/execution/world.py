@@ -18,6 +18,7 @@ from locoman_common.scene import Scene
 from locoman_common.state import ContactState
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import replay_states
+from locoman_planner.execution.reassembly import mates_after, reassembled
 
 JOINT_TOLERANCE = 1e-6  # rad: a plan's start matches the world within this (its own rounding)
 
@@ -26,28 +27,47 @@ JOINT_TOLERANCE = 1e-6  # rad: a plan's start matches the world within this (its
 class WorldState:
     """``contact``: the robot's grounding, joints, grasp and the objects' latches;
     ``latched``: every latched pair (a, b, rotation index), sorted; ``revision``: how many
-    times the world has changed since the scene file."""
+    times the world has changed since the scene file; ``rearranged``: the scene as a
+    reconfiguration left it (a modular robot's assembly and parked modules;
+    execution.reassembly), None while it is the scene file's."""
     contact: ContactState
     latched: tuple[tuple[str, str, int], ...]
     revision: int = 0
+    rearranged: Scene | None = None
 
     @staticmethod
     def initial(scene: Scene) -> WorldState:
         contact = ContactState.initial(scene)
         return WorldState(contact, contact.latched_pairs())
 
+    def scene(self, file_scene: Scene) -> Scene:
+        """The scene the robot is in now: the scene file's (``file_scene``), or the one a
+        reconfiguration left."""
+        return self.rearranged or file_scene
+
     def at(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
            time: float, q: np.ndarray) -> WorldState:
-        """The world once a plan that starts here has run to ``time`` (s) with the robot at
-        joint positions ``q`` (physical order): its latch ``events`` up to ``time`` done,
-        grounded as its ``steps`` ((start time, grounded end effector)) say. Raises
+        """The world once a plan that starts here (in ``scene``, this world's) has run to
+        ``time`` (s) with the robot at joint positions ``q`` (physical order): its latch
+        ``events`` up to ``time`` done, grounded as its ``steps`` ((start time, grounded end
+        effector)) say, in the assembly its latch commands leave. Raises
         contact.replay.ReplayError when the plan does not fit the scene."""
+        # A parked module's latch is the scene's, not the world's; it is replayed too, for
+        # an attach to keep it (the module's SI stays latched: a foot of the robot then).
+        parked = tuple((p.latch.interface, p.latch.support, p.latch.rotation_index)
+                       for p in scene.parked.values())
         state = replay_states(scene, self.contact, events, steps, np.array([time]),
-                              self.latched)[0]
+                              self.latched + parked)[0]
         contact = ContactState(state.grounded_end_effector, state.base_support,
                                state.base_rotation_index, np.array(q, dtype=float),
                                state.grasp, dict(state.object_latches), state.further_grasps)
-        return WorldState(contact, state.latched, self.revision + 1)
+        mates = mates_after(scene, events, time)
+        if mates is None:
+            return WorldState(contact, tuple(x for x in state.latched if x not in parked),
+                              self.revision + 1, self.rearranged)
+        after, contact, latched = reassembled(scene, contact, state.latched, mates)
+        return WorldState(contact, latched, self.revision + 1,
+                          self.rearranged if after is scene else after)
 
     def after(self, scene: Scene, events: list[LatchEvent], steps: list[tuple[float, str]],
               duration: float, end: ContactState) -> WorldState:

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from locoman_common.config import ConfigError
-from locoman_common.scene import Scene, read_scene
+from locoman_common.scene import Latch, ParkedModule, Scene, read_scene, rearranged
 from locoman_planner.model.collision import start_collisions
 from locoman_planner.model.robot import Robot
 
@@ -24,6 +24,15 @@ def load_scene(path: Path | str, check_start: bool = True) -> Scene:
     if problem:
         raise ConfigError(f"{scene.file}: {problem}")
     return scene
+
+
+def rearranged_scene(scene: Scene, assembly: str, parked_modules: tuple[ParkedModule, ...],
+                     grounding: tuple[str, str, int], positions: dict[str, float],
+                     object_latches: dict[str, Latch]) -> Scene:
+    """``scene`` as a reconfiguration left it (``locoman_common.scene.rearranged``), with
+    the planner's robot."""
+    return rearranged(scene, assembly, parked_modules, grounding, positions, object_latches,
+                      Robot)
 
 
 def start_problem(scene: Scene) -> str:

@@ -276,6 +276,10 @@ class _Runner:
         show("planning")
         planning = None
         try:
+            if self.world is not None and not self._planner_caught_up():
+                return self._failed(record, ErrorCode.TIMED_OUT,
+                                    f"the planner did not take up the world state of revision "
+                                    f"{self.world.revision} within {self.args.timeout:g} s")
             planning = self.client.plan_task(
                 self.goals[index], lambda f: show(f"{f.stage} ({f.elapsed:.1f} s)"))
             result = planning.result(cancel_when=lambda: stop.requested)
@@ -304,6 +308,18 @@ class _Runner:
         self.plan = plan
         if self.args.plans:
             self._write_plan(index, record)
+        return True
+
+    def _planner_caught_up(self) -> bool:
+        """Whether the planner plans from the executor's latest world state (its revision),
+        waiting up to the client's timeout: it takes a reconfiguration's world up in seconds
+        (it builds the new assembly's model), and a goal sent before would plan from the
+        world before."""
+        deadline = time.monotonic() + self.args.timeout
+        while int(self.client.get_scene().world.revision) < int(self.world.revision):
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.1)
         return True
 
     def _write_plan(self, index: int, record: TaskRecord) -> None:
@@ -373,13 +389,19 @@ class _Runner:
 
 def _world_difference(now, expected) -> str:
     """How the world state message ``now`` differs from ``expected`` (a sentence, "" if
-    alike): the robot's grounding, grasp, joints and every latched pair."""
+    alike): the robot's assembly and parked modules, grounding, grasp, joints and every
+    latched pair."""
     def pairs(w):
         return sorted((latch.interface_a, latch.interface_b, int(latch.rotation_index))
                       for latch in w.latches)
 
     if now.scene != expected.scene:
         return f"the world is of scene {now.scene!r}, the log's of {expected.scene!r}."
+    parked = [sorted((p.module, p.latched_to.interface_b) for p in w.parked_modules)
+              for w in (now, expected)]
+    if (now.assembly, parked[0]) != (expected.assembly, parked[1]):
+        return (f"the robot is assembly {now.assembly!r} with {parked[0] or 'no'} parked "
+                f"modules; the log has {expected.assembly!r} with {parked[1] or 'no'}.")
     a, b = now.robot, expected.robot
     if (a.grounded_end_effector, a.base_support, int(a.base_rotation_index), a.held_object) != \
             (b.grounded_end_effector, b.base_support, int(b.base_rotation_index), b.held_object):

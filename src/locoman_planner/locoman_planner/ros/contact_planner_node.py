@@ -103,6 +103,8 @@ class ContactPlannerNode(LocomanNode):
         except ValueError as error:
             raise ConfigurationError(f"{self.get_fully_qualified_name()}: {error}") from error
         self.planner = TaskPlanner(self.scene, self._options)
+        # The scene file's planner, and one per arrangement a reconfiguration left.
+        self._planners = {id(self.scene): self.planner}
         apply_parameter_changes(self, self._apply)
         self._busy = threading.Lock()
         self._active: tuple | None = None  # (goal handle, Progress) of the goal being planned
@@ -120,8 +122,9 @@ class ContactPlannerNode(LocomanNode):
         self._validator = self.create_client(ValidatePlan, "validate_plan",
                                              callback_group=ReentrantCallbackGroup())
         # A goal with no start plans from the latest world state (the executor's), once one
-        # has come; until then from the scene file's initial state.
-        self._world = None
+        # has come; until then from the scene file's initial state. (contact state, the
+        # scene it is in: the file's, or as a reconfiguration left it)
+        self._world: tuple | None = None
         self._world_message = None  # the same, as it came (for get_scene)
         self.follow_world_state(self.scene, self._on_world)
         self._scene_service = self.create_service(
@@ -187,9 +190,9 @@ class ContactPlannerNode(LocomanNode):
         self._options = options
         self._validation = (values["validation_reserve"], values["validation_timeout"])
 
-    def _on_world(self, state, message) -> None:
+    def _on_world(self, state, message, scene) -> None:
         # One assignment each: a goal reads _world once, get_scene _world_message once.
-        self._world = state
+        self._world = (state, scene)
         self._world_message = message
 
     def _on_goal(self, _goal: PlanTask.Goal) -> GoalResponse:
@@ -221,15 +224,18 @@ class ContactPlannerNode(LocomanNode):
 
     def _run_goal(self, handle, result: PlanTask.Result) -> None:
         goal = handle.request
+        world, scene = self._world or (None, self.scene)
         # The options of this goal: parameters set while it runs apply from the next one.
-        planner = copy.copy(self.planner)
+        if id(scene) not in self._planners:
+            self._planners[id(scene)] = TaskPlanner(scene, self._options)
+        planner = copy.copy(self._planners[id(scene)])
         planner.options = self._options
         budget = goal.max_planning_time or planner.options.max_planning_time
         progress = Progress(budget, canceled=lambda: (handle.is_cancel_requested
                                                       or self.stopping.is_set()))
         self._active = (handle, progress)
         outcome = (self.shutting_down("planner") if self.stopping.is_set()
-                   else guarded(self, lambda: self._plan(planner, goal, progress)))
+                   else guarded(self, lambda: self._plan(planner, goal, progress, world)))
         result.error_code = int(outcome.code)
         result.error_message = outcome.message
         result.planning_time = progress.elapsed
@@ -246,8 +252,8 @@ class ContactPlannerNode(LocomanNode):
                 result.robustness_measured = True
                 result.robustness, result.robustness_binding = planned.robustness
         if outcome.ok:
-            result.plan = plan_msg(self.scene, planned.plan)
-            result.alternatives = [plan_msg(self.scene, p) for p in planned.alternatives]
+            result.plan = plan_msg(scene, planned.plan)
+            result.alternatives = [plan_msg(scene, p) for p in planned.alternatives]
             result.alternatives_validated = planned.alternative_flags()
             if planned.graph is not None:
                 result.graph = graph_msg(planned.graph)
@@ -273,8 +279,11 @@ class ContactPlannerNode(LocomanNode):
         else:
             handle.abort()
 
-    def _plan(self, planner: TaskPlanner, goal: PlanTask.Goal, progress: Progress) -> Outcome:
-        task_goal = task_goal_from_msg(self.scene, goal, self._world)
+    def _plan(self, planner: TaskPlanner, goal: PlanTask.Goal, progress: Progress,
+              world) -> Outcome:
+        """Plan ``goal`` in the planner's scene, from ``world`` (a contact state; None: the
+        scene file's start) unless the goal gives a start."""
+        task_goal = task_goal_from_msg(planner.scene, goal, world)
         if not task_goal.ok:
             return task_goal
         if not goal.validate:
@@ -290,11 +299,11 @@ class ContactPlannerNode(LocomanNode):
         robustness = bool(goal.measure_robustness)
         return plan_validated(planner, task_goal.value, progress,
                               lambda plan: self._validate_remote(plan, progress, timeout,
-                                                                 robustness),
+                                                                 robustness, planner.scene),
                               validation_reserve=reserve)
 
     def _validate_remote(self, plan, progress: Progress, timeout: float,
-                         robustness: bool = False) -> Outcome[Verdict]:
+                         robustness: bool, scene) -> Outcome[Verdict]:
         """Ask the validator node about a plan. Called from the action's thread, it waits on
         the answer without spinning (the executor's other threads deliver it), and gives up
         as soon as the goal is canceled or out of time, or the validator leaves the graph."""
@@ -306,7 +315,7 @@ class ContactPlannerNode(LocomanNode):
                 "(scripts/launch.sh does) or send the goal with validate false.")
         asked = self._validator_servers(name)
         future = self._validator.call_async(ValidatePlan.Request(
-            plan=plan_msg(self.scene, plan), measure_robustness=robustness))
+            plan=plan_msg(scene, plan), measure_robustness=robustness))
         answered = threading.Event()
         future.add_done_callback(lambda _: answered.set())
         deadline = time.monotonic() + timeout
@@ -352,7 +361,9 @@ class ContactPlannerNode(LocomanNode):
         return {bytes(info.endpoint_gid) for info in infos}
 
     def _get_scene(self, _request: GetScene.Request, response: GetScene.Response):
-        fill_scene_response(self.scene, response, self._world_message)
+        world = self._world
+        fill_scene_response(self.scene if world is None else world[1], response,
+                            self._world_message)
         response.error_code = int(ErrorCode.SUCCESS)
         return response
 

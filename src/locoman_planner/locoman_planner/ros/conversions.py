@@ -29,7 +29,9 @@ from visualization_msgs.msg import MarkerArray
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.durations import duration_msg, seconds
 from locoman_common.ros.state_messages import (
+    assembly_name,
     contact_state_from_msg,
+    parked_modules_msg,
     plan_start_from_msg,
     world_contact_from_msg,
 )
@@ -175,6 +177,7 @@ def plan_msg(scene: Scene, plan: TaskPlan) -> Plan:
     # A plan made by the planner records its start's pairs; one built otherwise, what its
     # start implies.
     msg.start_latches = latches_msg(plan.start_latched or plan.start.latched_pairs())
+    msg.assembly, msg.parked_modules = assembly_name(scene), parked_modules_msg(scene)
     return msg
 
 
@@ -237,10 +240,13 @@ def graph_msg(graph: SearchGraph) -> LocomotionGraph:
 
 
 def world_state_msg(scene: Scene, world: CoreWorldState, stamp) -> WorldState:
+    """The world state message of ``world``, whose scene file's scene is ``scene``."""
+    now = world.scene(scene)
     return WorldState(stamp=stamp, revision=int(world.revision), scene=scene.name,
-                      robot=contact_state_msg(scene, world.contact),
+                      robot=contact_state_msg(now, world.contact),
                       latches=[Latch(interface_a=a, interface_b=b, rotation_index=int(r))
-                               for a, b, r in world.latched])
+                               for a, b, r in world.latched],
+                      assembly=assembly_name(now), parked_modules=parked_modules_msg(now))
 
 
 def with_objects(state: CoreContactState, object_latches: dict[str, SceneLatch]
@@ -263,6 +269,10 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"The plan is for {msg.robot or '?'} in {msg.scene or '?'}; this "
                                f"executor runs {robot.name} in {scene.name}.")
+    if msg.assembly and msg.assembly != assembly_name(scene):
+        return Outcome.failure(ErrorCode.INVALID_GOAL,
+                               f"The plan is for {robot.name} as assembly {msg.assembly}; the "
+                               f"robot is {assembly_name(scene)} now.")
     names = list(msg.trajectory.joint_names)
     points = msg.trajectory.points
     if sorted(names) != sorted(robot.joint_names) or not points:

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -50,7 +51,9 @@ from locoman_common.ros.parameters import (
     load_scene_parameter,
 )
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
+from locoman_common.ros.state_messages import world_scene_from_msg
 from locoman_planner.execution.player import PlayOptions, play
+from locoman_planner.execution.reassembly import mates_after
 from locoman_planner.execution.simulated import Tracking, simulated_plan
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState as CoreWorldState
@@ -124,7 +127,7 @@ class ExecutorNode(LocomanNode):
         scene_file = declare_string(
             self, "scene_file", "config/scenes/mosar_demonstrator.yaml",
             "Scene YAML (absolute, or relative to the project root); the world starts in it.")
-        self.scene = load_scene_parameter(self, scene_file, load_scene)
+        self.file_scene = load_scene_parameter(self, scene_file, load_scene)
         self.rate = declare_float(self, "rate", 100.0,
                                   "Joint references (and /joint_states) per second, Hz.",
                                   1.0, 1000.0, read_only=True)
@@ -151,9 +154,8 @@ class ExecutorNode(LocomanNode):
             raise ConfigurationError(f"{self.get_fully_qualified_name()}: parameter "
                                      f"robot_interface must be one of {ROBOT_INTERFACES}, not "
                                      f"{self.robot_interface!r}")
-        self.world = CoreWorldState.initial(self.scene)
-        self.view = WorldView(self.scene)
-        self._paths = None  # the planner's start check, built at the first set_world_state
+        self.world = CoreWorldState.initial(self.file_scene)
+        self._paths = {}  # the planner's start check per scene, built at set_world_state
         group = ReentrantCallbackGroup()
         port = declare_int(self, "foxglove_port", 0,
                            "Port of a Foxglove WebSocket server with the executor's topics, "
@@ -179,16 +181,27 @@ class ExecutorNode(LocomanNode):
             callback_group=group)
         self._set_service = self.create_service(SetWorldState, "set_world_state",
                                                 self._set_world, callback_group=group)
-        self.robot_description.publish(String(data=self.scene.robot.urdf_text))
-        now = self.stamp(time.time())
-        contact = Contact.of(self.world.contact)
-        self.tf_static.publish(tf_msg(self.view.tree(contact, self.world.contact.q).static, now))
+        self._publish_robot()
         self._publish_world()
         if self.foxglove is not None:
             self.get_logger().info(f"Foxglove: ws://{host}:{self.foxglove.port}")
         self.get_logger().info(f"ready: execute_plan, set_world_state, world_state "
                                f"({self.scene.name}, {self.scene.robot.name}; robot "
                                f"{self.robot_interface})")
+
+    @property
+    def scene(self):
+        """The scene the robot is in now: the scene file's, or as a reconfiguration left it
+        (its assembly and parked modules)."""
+        return self.world.scene(self.file_scene)
+
+    def _publish_robot(self) -> None:
+        """/robot_description and /tf_static of the robot's assembly now."""
+        self.view = WorldView(self.scene)
+        self.robot_description.publish(String(data=self.scene.robot.urdf_text))
+        contact = Contact.of(self.world.contact)
+        self.tf_static.publish(tf_msg(self.view.tree(contact, self.world.contact.q).static,
+                                      self.stamp(time.time())))
 
     def _real_robot(self, group) -> ControllerRobot | None:
         """The ros2_control backend (robot_interface follow_joint_trajectory), or None."""
@@ -227,9 +240,12 @@ class ExecutorNode(LocomanNode):
         return Time(sec=nanoseconds // 10**9, nanosec=nanoseconds % 10**9)
 
     def _publish_world(self) -> None:
-        """The world state, and the view of it (/tf, scene_markers)."""
+        """The world state, and the view of it (/tf, scene_markers); the robot's
+        description too when a reconfiguration changed its assembly."""
+        if self.view.scene is not self.scene:
+            self._publish_robot()
         stamp = self.stamp(time.time())
-        self.world_states.publish(world_state_msg(self.scene, self.world, stamp))
+        self.world_states.publish(world_state_msg(self.file_scene, self.world, stamp))
         self.publish_view(Contact.of(self.world.contact), self.world.contact.q, stamp, True)
 
     def publish_view(self, contact: Contact, q: np.ndarray, stamp: Time, markers: bool) -> None:
@@ -252,7 +268,7 @@ class ExecutorNode(LocomanNode):
             finally:
                 self._busy.release()
         response.error_code, response.error_message = int(outcome.code), outcome.message
-        response.world = world_state_msg(self.scene, self.world, self.stamp(time.time()))
+        response.world = world_state_msg(self.file_scene, self.world, self.stamp(time.time()))
         if not outcome.ok:
             self.get_logger().warning(f"set_world_state refused: {outcome.message}")
         return response
@@ -260,19 +276,25 @@ class ExecutorNode(LocomanNode):
     def _take_world(self, msg: WorldState) -> Outcome:
         """Check an operator's world and make it the world state (the same world again
         changes nothing, so that a request sent twice counts once)."""
-        if msg.scene and msg.scene != self.scene.name:
+        if msg.scene and msg.scene != self.file_scene.name:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    f"The world state is of the scene {msg.scene}; this executor "
-                                   f"runs {self.scene.name}.")
-        if self._paths is None:
-            self._paths = PathPlanner(self.scene, PathOptions())
-        world = checked_world(self.scene, robot_fields_from_msg(msg.robot),
+                                   f"runs {self.file_scene.name}.")
+        scene = world_scene_from_msg(self.file_scene, msg)
+        if not scene.ok:
+            return scene
+        scene = scene.value
+        if id(scene) not in self._paths:
+            self._paths[id(scene)] = PathPlanner(scene, PathOptions())
+        paths = self._paths[id(scene)]
+        world = checked_world(scene, robot_fields_from_msg(msg.robot),
                               world_latches_from_msg(msg), self.world.revision + 1,
-                              lambda state: self._paths.check_state(state, "start"))
+                              lambda state: paths.check_state(state, "start"))
         if not world.ok:
             return world
-        if not same_world(self.world, world.value):
-            self.world = world.value
+        taken = replace(world.value, rearranged=None if scene is self.file_scene else scene)
+        if not same_world(self.world, taken):
+            self.world = taken
             self._publish_world()
             self.get_logger().info(f"world state set by an operator (revision "
                                    f"{self.world.revision})")
@@ -299,7 +321,7 @@ class ExecutorNode(LocomanNode):
         outcome = guarded(self, lambda: self._play(handle, scale, result))
         result.error_code = int(outcome.code)
         result.error_message = outcome.message
-        result.world = world_state_msg(self.scene, self.world, self.stamp(time.time()))
+        result.world = world_state_msg(self.file_scene, self.world, self.stamp(time.time()))
         if outcome.ok and not result.completed:
             result.error_code = int(ErrorCode.CANCELED)
             result.error_message = (f"Stopped at {result.plan_time:.2f} s of plan time: "
@@ -381,6 +403,12 @@ class ExecutorNode(LocomanNode):
     def _drive(self, handle, plan, scale: float, result: ExecutePlan.Result) -> Outcome:
         """Execute through the robot's controller and SI driver; the world state is what
         they report, whatever the outcome."""
+        if self.scene is not self.file_scene or mates_after(self.scene, plan.latches,
+                                                             plan.trajectory.t[-1]):
+            return Outcome.failure(ErrorCode.INVALID_GOAL,
+                                   "A reconfiguration (and a plan for an assembly it left) is "
+                                   "executed on the simulated robot only: the controller "
+                                   "drives the joints of the scene file's assembly.")
         difference = self.world.difference(plan.start, latched=plan.start_latched)
         if difference:
             return Outcome.failure(ErrorCode.INVALID_GOAL, "The plan does not start where "

@@ -70,10 +70,11 @@ class PathPlannerNode(LocomanNode):
         if margin_error(self.margin):
             raise ConfigurationError(f"{self.get_fully_qualified_name()}: "
                                      f"{margin_error(self.margin)}")
-        self._planners: dict[tuple[bool, float], PathPlanner] = {}
+        self._planners: dict[tuple[int, bool, float], PathPlanner] = {}
         apply_parameter_changes(self, self._apply)
-        # Where the objects are: the latest world state's, the scene file's until one came.
-        self._objects = dict(self.scene.object_latches)
+        # Where the objects are and the scene the robot is in (the file's, or as a
+        # reconfiguration left it): the latest world state's, the scene file's until one came.
+        self._world = (dict(self.scene.object_latches), self.scene)
         self.follow_world_state(self.scene, self._on_world)
         self._service = self.create_service(
             PlanPath, "plan_path", self._plan_path,
@@ -86,18 +87,18 @@ class PathPlannerNode(LocomanNode):
         self.max_planning_time = float(values["max_planning_time"])
         self.margin = float(values["margin"])
 
-    def _on_world(self, state, _message) -> None:
+    def _on_world(self, state, _message, scene) -> None:
         # The world's held object is on no support: a request that holds nothing finds
         # it nowhere (the request's start says what the robot holds).
-        self._objects = state.object_latches  # one assignment: a request reads it once
+        self._world = (state.object_latches, scene)  # one assignment: a request reads it once
 
-    def _planner(self, jerk_limited: bool, margin: float) -> PathPlanner:
-        key = (jerk_limited, margin)
+    def _planner(self, scene, jerk_limited: bool, margin: float) -> PathPlanner:
+        key = (id(scene), jerk_limited, margin)
         if key not in self._planners:
             timing = TimingOptions(sample_period=self.sample_period, jerk_limited=jerk_limited,
                                    jerk_limit=self.jerk_limit)
             self._planners[key] = PathPlanner(
-                self.scene, PathOptions(timing=timing, approach_distance=self.approach_distance,
+                scene, PathOptions(timing=timing, approach_distance=self.approach_distance,
                                         ik=IkOptions(kinetostatic=self.kinetostatic),
                                         margin=margin))
         return self._planners[key]
@@ -107,19 +108,20 @@ class PathPlannerNode(LocomanNode):
             return self._answer(request, response)
 
     def _answer(self, request: PlanPath.Request, response: PlanPath.Response):
+        objects, scene = self._world
         outcome = (self.shutting_down("path planner") if self.stopping.is_set()
-                   else guarded(self, lambda: self._plan(request)))
+                   else guarded(self, lambda: self._plan(request, objects, scene)))
         if self.stopping.is_set() and not outcome.ok:  # cut short: not the request's answer
             outcome = self.shutting_down("path planner")
         response.error_code = int(outcome.code)
         response.error_message = outcome.message
         if outcome.ok:
             planned = outcome.value
-            response.trajectory = trajectory_msg(self.scene.robot.joint_names, planned.trajectory)
+            response.trajectory = trajectory_msg(scene.robot.joint_names, planned.trajectory)
             response.max_torque_ratio = planned.max_torque_ratio
             response.max_wrench_ratio = planned.max_wrench_ratio
             response.planning_time = planned.planning_time
-            robot, trajectory = self.scene.robot, planned.trajectory
+            robot, trajectory = scene.robot, planned.trajectory
             kept = kept_margins(trajectory.v, trajectory.a, robot.velocity_limit,
                                 robot.acceleration_limit, planned.max_torque_ratio,
                                 planned.max_wrench_ratio)
@@ -129,8 +131,9 @@ class PathPlannerNode(LocomanNode):
             response.torque_margin, response.wrench_margin = kept.torque, kept.wrench
         return response
 
-    def _plan(self, request: PlanPath.Request) -> Outcome:
-        state = contact_state_from_msg(self.scene, request.start, self._objects)
+    def _plan(self, request: PlanPath.Request, objects: dict, scene) -> Outcome:
+        """Plan ``request`` in ``scene`` (the world's), with the objects at ``objects``."""
+        state = contact_state_from_msg(scene, request.start, objects)
         if not state.ok:
             return state
         budget = request.max_planning_time or self.max_planning_time
@@ -142,7 +145,7 @@ class PathPlannerNode(LocomanNode):
             if request.goal_interface:
                 return Outcome.failure(ErrorCode.INVALID_GOAL,
                                        "Give goal_joint_positions or goal_interface, not both.")
-            names = list(request.start.joint_state.name) or list(self.scene.robot.joint_names)
+            names = list(request.start.joint_state.name) or list(scene.robot.joint_names)
             if len(request.goal_joint_positions) != len(names):
                 return Outcome.failure(
                     ErrorCode.INVALID_GOAL,
@@ -151,9 +154,9 @@ class PathPlannerNode(LocomanNode):
             if not all(math.isfinite(v) for v in request.goal_joint_positions):
                 return Outcome.failure(ErrorCode.INVALID_GOAL,
                                        "goal_joint_positions has a NaN or infinite value.")
-            goal_q = self.scene.robot.home.copy()
+            goal_q = scene.robot.home.copy()
             for name, value in zip(names, request.goal_joint_positions):
-                goal_q[self.scene.robot.joint_index(name)] = value
+                goal_q[scene.robot.joint_index(name)] = value
         elif not request.goal_interface:
             return Outcome.failure(ErrorCode.INVALID_GOAL,
                                    "Give a goal: goal_joint_positions or goal_interface.")
@@ -168,7 +171,7 @@ class PathPlannerNode(LocomanNode):
             moving_end_effector=request.moving_end_effector,
             cartesian_approach=bool(request.cartesian_approach), max_planning_time=budget,
             seed=int(request.seed))
-        return self._planner(bool(request.jerk_limited), margin).plan(
+        return self._planner(scene, bool(request.jerk_limited), margin).plan(
             core_request, should_stop=self.stopping.is_set)
 
 

@@ -23,6 +23,7 @@ from locoman_msgs.srv import ValidatePlan
 from locoman_common.config import ConfigError
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.ros.parameters import resolve_config_path
+from locoman_common.ros.state_messages import plan_scene_from_msg
 from locoman_planner.model.scene import load_scene
 from locoman_planner.report.bag import BagOptions, write_bag_dir, write_mcap
 from locoman_planner.report.data import ReportOptions, report_data
@@ -168,6 +169,13 @@ def load_plan_and_scene(args) -> Outcome:
     except ConfigError as error:
         hint = "" if args.scene else " (give the plan's scene file with --scene)"
         return Outcome.failure(ErrorCode.INVALID_GOAL, f"{error}{hint}")
+    message = plan_message(plan.value)
+    if message.ok:  # a bad field is the timeline's to name
+        # A plan for an assembly that a reconfiguration left is drawn in that arrangement.
+        arranged = plan_scene_from_msg(scene, message.value)
+        if not arranged.ok:
+            return Outcome.failure(arranged.code, f"{args.plan_file}: {arranged.message}")
+        scene = arranged.value
     timeline = Timeline.build(scene, plan.value)
     if not timeline.ok:
         return Outcome.failure(timeline.code, f"{args.plan_file}: {timeline.message}")
