@@ -546,3 +546,34 @@ def test_the_vendored_control_msgs_hash_as_jazzys_release():
     hashes = {h["type_name"]: h["hash_string"] for h in generated["type_hashes"]}
     assert hashes["control_msgs/action/FollowJointTrajectory"] == FOLLOW_JOINT_TRAJECTORY
     assert hashes["control_msgs/msg/JointTolerance"] == JOINT_TOLERANCE
+
+
+def test_a_detachs_bag_and_report_show_the_assembly_it_leaves(tmp_path):
+    """R1 on the gallery: the MAR parks arm_r and the torso's mount unlatches it. The
+    timeline and the report name the change at the unlatch; the bag publishes the one-arm
+    MAR's URDF then, after the whole MAR's at the start."""
+    from project_paths import ROOT
+
+    from locoman_planner.contact.goal import DETACH, RECONFIGURE_TASK
+    from locoman_planner.model.scene import load_scene
+    from locoman_planner.report.data import ReportOptions, report_data
+    from locoman_planner.ros.conversions import plan_msg
+    from locoman_planner.ros.fields import to_data
+
+    scene = load_scene(ROOT / "config" / "scenes" / "mirror_gallery.yaml")
+    goal = TaskGoal(RECONFIGURE_TASK, ContactState.initial(scene), seed=1,
+                    reconfiguration=DETACH, module_id="arm_r", place_support="backplane/pp4p0")
+    result = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(60))
+    assert result.ok, result.message
+    timeline = Timeline.build(scene, to_data(plan_msg(scene, result.value.plan))).value
+    unlatch = result.value.plan.latches[-1].time
+    assert timeline.assembly_changes() == [(unlatch, "torso_arm_l")]
+    summary = report_data(timeline, ReportOptions())["summary"]
+    assert summary["assembly"] == f"mar \u2192 torso_arm_l at {unlatch:.2f} s"
+    outcome = write_mcap(timeline, tmp_path / "R1.mcap", BagOptions(start_time_ns=START_NS))
+    assert outcome.ok, outcome.message
+    (first, whole), (then, one_arm) = Bag(tmp_path / "R1.mcap").on("/robot_description")
+    assert whole.data == timeline.urdf_text and first.log_time == START_NS
+    assert then.log_time == START_NS + round(unlatch * 1e9)
+    assert "arm_r_j1" in whole.data and "arm_r_j1" not in one_arm.data
+    assert "arm_l_j1" in one_arm.data

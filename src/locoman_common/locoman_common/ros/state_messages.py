@@ -91,18 +91,18 @@ def arranged_scene_from_msg(scene: Scene, assembly: str, parked: list[ParkedModu
     scene file's, when ``assembly`` is "" or the file's with the same parked modules; else
     the file read again with that assembly and those parked modules, the robot as
     ``robot`` has it and the objects where ``latches`` put them
-    (locoman_common.scene.rearranged). INVALID_GOAL and why when they do not fit."""
+    (locoman_common.scene.rearranged). INVALID_GOAL and why when they do not fit; a scene
+    whose robot has no modules is returned as it is."""
     modules = tuple(CoreParkedModule(
         p.module, SceneLatch(p.latched_to.interface_a, p.latched_to.interface_b,
                              int(p.latched_to.rotation_index)),
         {n: float(v) for n, v in zip(p.joint_state.name, p.joint_state.position)})
         for p in parked)
-    if not assembly or (assembly == assembly_name(scene)
-                        and sorted(modules, key=_module) == sorted(scene.parked.values(), key=_module)):
+    # A robot without modules: another robot's message, which the caller's checks name.
+    if not assembly or scene.robot.config.modular is None or (
+            assembly == assembly_name(scene)
+            and sorted(modules, key=_module) == sorted(scene.parked.values(), key=_module)):
         return Outcome.success(scene)
-    if scene.robot.config.modular is None:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{scene.robot.name} has no modules, "
-                               f"so no assembly {assembly!r}.")
     # Only the objects' pairs: the others may name SIs of modules the file has elsewhere.
     owner = scene.interface_owner
     placed = object_latches_from_msg(

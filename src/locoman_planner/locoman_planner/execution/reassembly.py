@@ -13,6 +13,8 @@ ROS-free. Units: rad.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from locoman_common.modules import assembly_of
 from locoman_common.scene import Latch, ParkedModule, Scene
 from locoman_common.state import ContactState, ReplayError
@@ -40,6 +42,24 @@ def mates_after(scene: Scene, events: list[LatchEvent], time: float
         else:
             mates.pop(pair, None)
     return mates if changed else None
+
+
+def assembly_changes(scene: Scene, events: list[LatchEvent],
+                     grounded_at: Callable[[float], str]) -> list[tuple[float, str]]:
+    """Each time (s) one of ``events`` makes or breaks a mate, with the robot's assembly
+    after it (as ``reassembled`` finds it; "" when the robot file allows none), the robot
+    standing on ``grounded_at(time)``. Empty for a plan that keeps its assembly."""
+    modular = scene.robot.config.modular
+    changes = []
+    for event in events:
+        mates = mates_after(scene, [event], event.time)
+        if mates is None:
+            continue
+        done = mates_after(scene, [e for e in events if e.time <= event.time], event.time)
+        module = modular.interfaces[grounded_at(event.time)].module
+        assembly = assembly_of(modular, module, done)
+        changes.append((event.time, assembly.id if assembly else ""))
+    return changes
 
 
 def reassembled(scene: Scene, contact: ContactState, latched: tuple[tuple[str, str, int], ...],

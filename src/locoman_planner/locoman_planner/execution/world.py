@@ -103,6 +103,9 @@ class WorldState:
             return ("The start has " + (f"{_pair(extra[0])} latched, which the robot has not"
                                         if extra else f"{_pair(missing[0])} unlatched, but "
                                         "the robot has it latched") + ".")
+        if len(start.q) != len(now.q):
+            return (f"The start has {len(start.q)} joints, the robot {len(now.q)}: it is for "
+                    "another assembly.")
         gap = np.abs(np.asarray(start.q, dtype=float) - now.q)
         if gap.size and gap.max() > tolerance:
             i = int(np.argmax(gap))

@@ -164,9 +164,9 @@ def _refuse(sentence: str) -> Outcome:
 
 def same_world(a: WorldState, b: WorldState) -> bool:
     """Whether two world states describe the same world (their revisions aside): the same
-    grounding, grasp and object latches, joints within world.JOINT_TOLERANCE, the same
-    latched pairs (in either order)."""
+    arrangement (a reconfiguration's scene, or the file's), grounding, grasp and object
+    latches, joints within world.JOINT_TOLERANCE, the same latched pairs (in either order)."""
     def pairs(world: WorldState) -> set:
         return {(frozenset((x, y)), r) for x, y, r in world.latched}
 
-    return not a.difference(b.contact) and pairs(a) == pairs(b)
+    return a.rearranged is b.rearranged and not a.difference(b.contact) and pairs(a) == pairs(b)

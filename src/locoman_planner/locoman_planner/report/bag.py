@@ -3,7 +3,8 @@ messages, "ros2msg" schemas with their full definitions, QoS metadata on every c
 that `ros2 bag info`, `ros2 bag play` and Foxglove open it as it is.
 
 Topics (bag time = ``start_time_ns`` + the plan's time):
-  /robot_description  std_msgs/msg/String, the URDF, once at the start (latched)
+  /robot_description  std_msgs/msg/String, the URDF, once at the start (latched), and the
+                      new assembly's at each latch command that changes a modular robot's
   /tf_static          tf2_msgs/msg/TFMessage, once at the start (latched): the URDF's fixed
                       joints and every support's frame ``support/<id>`` in world
   /locoman/scene      visualization_msgs/msg/MarkerArray, at the start and at every latch
@@ -35,6 +36,7 @@ import numpy as np
 import yaml
 
 from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.robot import RobotDescription, as_assembly
 from locoman_planner.report import bag_cdr, bag_schemas
 from locoman_planner.report.bag_scene import scene_markers
 from locoman_planner.report.bag_tf import Edge, TfTree, TreeError, build_tree
@@ -243,6 +245,11 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
 
     start = options.start_time_ns
     put("/robot_description", start, {"data": timeline.urdf_text})
+    # A reconfiguration: the URDF of each assembly it makes, when it makes it.
+    config = timeline.scene.robot.config
+    descriptions = [(bag_time(options, time_s), {"data": RobotDescription(
+        as_assembly(config, config.modular.assemblies[name])).urdf_text})
+        for time_s, name in timeline.assembly_changes() if name]
     put("/tf_static", start, {"transforms": _transforms(tree.static, stamp(start))})
     markers = [(start, scene_markers(timeline.scene, stamp(start), options.support_radius,
                                      options.support_thickness))]
@@ -254,10 +261,13 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
     names = [name.encode() for name in timeline.joint_names]
     tf = bag_cdr.TfEncoder([(e.parent.encode(), e.child.encode()) for e in tree.dynamic])
     tf_poses = np.stack([e.poses for e in tree.dynamic], axis=1)  # (rows, edges, 7)
-    marker_next, event_next = 0, 0
+    marker_next, event_next, description_next = 0, 0, 0
     for k, t in enumerate(timeline.t):
         ns = bag_time(options, float(t))
         # what happens at or before this point goes first, in time order
+        while description_next < len(descriptions) and descriptions[description_next][0] <= ns:
+            put("/robot_description", *descriptions[description_next])
+            description_next += 1
         while marker_next < len(markers) and markers[marker_next][0] <= ns:
             put("/locoman/scene", *markers[marker_next])
             marker_next += 1
@@ -269,7 +279,9 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
                                                      timeline.tau[k]))
         if k in tf_at:
             put("/tf", ns, tf.encode(ns, tf_poses[tf_at[k]]))
-    for ns, message in markers[marker_next:]:  # events after the last point
+    for ns, message in descriptions[description_next:]:  # events after the last point
+        put("/robot_description", ns, message)
+    for ns, message in markers[marker_next:]:
         put("/locoman/scene", ns, message)
     for ns, event in events[event_next:]:
         put("/locoman/latch_events", ns, _latch_message(event))

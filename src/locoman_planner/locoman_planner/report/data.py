@@ -272,7 +272,11 @@ def _summary(timeline: Timeline, task: int) -> dict:
               "cost": s.cost}
              for s in timeline.segments]
     walking = {s["contact_index"] for s in steps if s["phase"] == "locomotion"}
-    return {"task": TASK_NAMES.get(task, ""), **timeline.figures,
+    # A modular robot's assembly, and where a reconfiguration changes it.
+    assembly = " \u2192 ".join([timeline.scene.robot.assembly or "", *(
+        f"{name or 'no allowed assembly'} at {time:.2f} s"
+        for time, name in timeline.assembly_changes())])
+    return {"task": TASK_NAMES.get(task, ""), **timeline.figures, "assembly": assembly,
             "walking_steps": len(walking), "segments": len(steps), "steps": steps,
             "latch_commands": [{"time": e.time, "a": e.interface_a, "b": e.interface_b,
                                 "rotation_index": e.rotation_index, "latch": e.latch}

@@ -38,6 +38,7 @@ from locoman_common.state import (
 )
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import SampleState, replay_states
+from locoman_planner.execution.reassembly import assembly_changes
 from locoman_planner.model.dynamics import GroundedDynamics
 
 MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
@@ -96,6 +97,18 @@ class Timeline:
     @property
     def duration(self) -> float:
         return float(self.t[-1])
+
+    def assembly_changes(self) -> list[tuple[float, str]]:
+        """Each time (s) a latch command changes a modular robot's assembly, with the
+        assembly after it ("" when the robot file allows none); empty for any other plan."""
+        if self.scene.robot.config.modular is None:
+            return []
+
+        def grounded_at(time: float) -> str:
+            return next((s.grounded_end_effector for s in reversed(self.segments)
+                         if s.start <= time + 1e-9), self.segments[0].grounded_end_effector)
+
+        return assembly_changes(self.scene, self.latch_events, grounded_at)
 
     @staticmethod
     def build(scene: Scene, plan: dict) -> Outcome[Timeline]:

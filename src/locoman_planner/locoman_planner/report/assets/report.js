@@ -130,7 +130,8 @@
     const verdict = !v ? el('span', {class: 'verdict none'}, 'not validated')
       : el('span', {class: `verdict ${v.valid ? 'valid' : 'invalid'}`}, v.valid ? 'VALID' : 'INVALID');
     const margin = r => `${fmt(r)} (margin ${fmt(100 * (1 - r), 1)} %)`;
-    const kv = [['task', s.task], ['cost', fmt(s.cost, 4)], ['walking steps', s.walking_steps],
+    const kv = [['task', s.task], ...(s.assembly ? [['assembly', s.assembly]] : []),
+                ['cost', fmt(s.cost, 4)], ['walking steps', s.walking_steps],
                 ['segments', s.segments], ['max torque ratio', margin(s.max_torque_ratio)],
                 ['max SI load ratio', margin(s.max_wrench_ratio)],
                 ['margin planned', s.margin == null ? '-' : `${fmt(100 * s.margin, 1)} % of every limit`],
