@@ -158,6 +158,9 @@ def test_a_detach_that_would_leave_the_rest_unsupported_is_refused(tmp_path):
      ErrorCode.UNKNOWN_SUPPORT, "No support 'backplane/nowhere'"),
     ("mirror_gallery", {"module_id": "arm_r", "place_support": "backplane/pp0p0"},
      ErrorCode.TARGET_OCCUPIED, "already latched to tile_01/mount"),
+    ("mirror_gallery", {"module_id": "arm_r", "place_support": "backplane/pp4p0",
+                        "assembly": "in_series"},
+     ErrorCode.ASSEMBLY_NOT_ALLOWED, "Without arm_r the robot is torso_arm_l, not in_series"),
 ])
 def test_a_bad_detach_is_refused_before_any_search(scenes, scene_name, fields, code, words):
     scene = _scene(scenes, scene_name)
@@ -269,6 +272,8 @@ def test_a_detach_whose_arm_never_latches_leaves_it_unsupported(detached):
     ({"module_id": "arm_l"}, ErrorCode.MODULE_ALREADY_THERE, "arm_l is already on the robot"),
     ({"module_id": "torso"}, ErrorCode.MODULE_ALREADY_THERE, "torso is already on the robot"),
     ({"module_id": "arm_x"}, ErrorCode.UNKNOWN_MODULE, "no module 'arm_x'"),
+    ({"module_id": "arm_r", "assembly": "in_series"}, ErrorCode.ASSEMBLY_NOT_ALLOWED,
+     "allows no assembly as in_series of torso + arm_l with arm_r"),
 ])
 def test_a_bad_attach_is_refused_before_any_search(detached, fields, code, words):
     _, scene = detached
@@ -309,4 +314,16 @@ def test_an_attach_tries_every_way_the_robot_file_allows_and_says_why_each_faile
     outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(30.0))
     assert outcome.code == ErrorCode.NO_IK_SOLUTION, outcome.message
     assert "By torso_mount_r: No way onto arm_r_base" in outcome.message
-    assert "By torso_ee: torso_ee is latched to backplane/pp5p0" in outcome.message
+    # torso_ee, the walk's trailing foot, would be unlatched first; it cannot reach either.
+    assert "By torso_ee: No way onto arm_r_base" in outcome.message
+    assert "that torso_ee_si can reach" in outcome.message
+
+
+def test_a_detach_that_would_leave_the_rest_touching_the_module_is_refused(scenes):
+    """On backplane/pp1p0 the parked arm's shoulder block would overlap the torso's collision
+    sphere where the detach leaves it: the next goal could not start there."""
+    outcome = _plan(_scene(scenes, "mirror_gallery"), reconfiguration=DETACH, module_id="arm_r",
+                    place_support="backplane/pp1p0")
+    assert outcome.code == ErrorCode.TARGET_IN_COLLISION, outcome.message
+    assert "torso with body:arm_r:arm_r_l1:0" in outcome.message
+    assert "Park it on another support" in outcome.message

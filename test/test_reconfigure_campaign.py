@@ -73,7 +73,7 @@ def test_attach_walk_and_detach_leave_the_world_in_the_assembly_they_made(nodes,
     assert planned[0]["assembly"] == "torso_arm_l" and planned[0]["parked_modules"]
     assert len(planned[0]["trajectory"]["joint_names"]) == 8
     world = attach["world"]
-    assert (world["assembly"], world["parked_modules"]) == ("mar", [])
+    assert (world["assembly"], world["parked_modules"]) == ("", [])  # "": the URDF's own
     parked = planned[0]["parked_modules"][0]
     joints = positions(world["robot"])
     assert len(joints) == 15
@@ -81,7 +81,7 @@ def test_attach_walk_and_detach_leave_the_world_in_the_assembly_they_made(nodes,
                                               parked["joint_state"]["position"]))
     assert ("ee_r", "backplane/pp4p0", parked["latched_to"]["rotation_index"]) in pairs(world)
     # The walk: planned for the whole MAR from there; it unlatches ee_r first.
-    assert planned[1]["assembly"] == "mar" and len(planned[1]["trajectory"]["joint_names"]) == 15
+    assert planned[1]["assembly"] == "" and len(planned[1]["trajectory"]["joint_names"]) == 15
     assert planned[1]["start"]["joint_state"]["position"] == \
         attach["world"]["robot"]["joint_state"]["position"]
     foot = [c for c in planned[1]["latch_commands"] if c["interface_a"] == "ee_r"]

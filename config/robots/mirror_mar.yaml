@@ -74,3 +74,9 @@ assemblies:
     modules: [arm_l, arm_r]
     mates:
       - {a: ee_l, b: arm_r_base, rotation_index: 1}
+  - id: torso_in_series  # the way to in_series and back: arm_r's base on ee_l, the torso still on arm_l
+    modules: [torso, arm_l, arm_r]
+    walks_on: [torso_ee, ee_r]
+    mates:
+      - {a: torso_mount_l, b: arm_l_base, rotation_index: 1}
+      - {a: ee_l, b: arm_r_base, rotation_index: 1}

@@ -65,7 +65,7 @@ float64 torque_margin
 float64 wrench_margin
 
 # A modular robot's assembly at the plan's start, and the modules parked then (issue 26):
-# the robot its trajectory drives. "" and [] for a robot without modules, and in plans made
-# before these fields (the scene file's assembly).
+# the robot its trajectory drives. "" when the robot is its URDF (a robot without modules,
+# or the URDF's own assembly, with nothing parked), as in plans made before these fields.
 string assembly
 ParkedModule[] parked_modules

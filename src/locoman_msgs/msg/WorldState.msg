@@ -17,6 +17,7 @@ ContactState robot
 Latch[] latches
 
 # A modular robot's assembly now (its robot file's assemblies; issue 26) and the modules
-# parked off it. A reconfiguration plan changes them; "" and [] for a robot without modules.
+# parked off it. A reconfiguration plan changes them. "" while the robot is its URDF (a
+# robot without modules, or the URDF's own assembly, with nothing parked).
 string assembly
 ParkedModule[] parked_modules

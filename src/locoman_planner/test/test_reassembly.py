@@ -1,4 +1,4 @@
-"""The world after latch commands that change MIRROR's assembly (execution/reassembly.py):
+"""The world after latch commands that change MIRROR's assembly (model/reassembly.py):
 a detach leaves the one-arm MAR with the arm parked where its plan put it, an attach the
 whole MAR with the arm's joints as they were parked, and latch commands that leave an
 assembly the robot file does not allow, or a module hanging from nothing, are refused."""
@@ -89,17 +89,32 @@ def test_a_detach_leaves_the_one_arm_mar_and_the_arm_parked_where_its_plan_put_i
                            atol=1e-9), name
 
 
-def test_an_attach_gives_the_whole_mar_with_the_arm_as_it_was_parked(gallery, detached):
-    _, _, world = detached
-    scene = world.scene(gallery)
-    plan = _plan(scene, world, reconfiguration=ATTACH, module_id="arm_r")
-    after = _after(scene, world, plan)
-    whole = after.scene(gallery)
+@pytest.mark.parametrize("name, module, place, rest", [
+    ("mirror_gallery", "arm_r", "backplane/pp4p0", "torso_arm_l"),
+    ("mirror_telescope", "arm_r", "backplane/pp0m1", "torso_arm_l"),
+    ("mirror_gallery", "arm_l", "backplane/pp4p0", "torso_arm_r"),  # the arm it stands on
+])
+def test_a_detach_then_an_attach_give_the_whole_mar_with_the_arm_as_it_was_parked(
+        name, module, place, rest):
+    scene = load_scene(SCENES / f"{name}.yaml")
+    world = WorldState.initial(scene)
+    plan = _plan(scene, world, reconfiguration=DETACH, module_id=module, place_support=place)
+    world = _after(scene, world, plan)
+    one_arm = world.scene(scene)
+    assert one_arm.robot.assembly == rest and set(one_arm.parked) == {module}
+    assert len(world.contact.q) == 8
+    plan = _plan(one_arm, world, reconfiguration=ATTACH, module_id=module)
+    after = _after(one_arm, world, plan)
+    whole = after.scene(scene)
     assert whole.robot.assembly == "mar" and not whole.parked
     q = dict(zip(whole.robot.joint_names, after.contact.q))
     assert len(q) == 15
-    assert {n: q[n] for n in scene.parked["arm_r"].positions} == scene.parked["arm_r"].positions
-    latch = scene.parked["arm_r"].latch
+    parked = one_arm.parked[module]
+    assert {n: q[n] for n in parked.positions} == parked.positions
+    assert {n: q[n] for n in one_arm.robot.joint_names} == \
+        dict(zip(one_arm.robot.joint_names, plan.end.q))
+    # The module's SI stays on its support: a foot of the robot now.
+    latch = parked.latch
     assert (latch.interface, latch.support, latch.rotation_index) in after.latched
 
 

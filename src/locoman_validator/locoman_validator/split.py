@@ -180,7 +180,11 @@ def _check_closing(scene: Scene, plan, command, parked, text: str, options,
                   for n in model.names[1:]])
     pin.framesForwardKinematics(model, data, q)
     ee_link = config.end_effectors[grounded.grounded_end_effector].interface_link
-    in_ground = data.oMf[model.getFrameId(ee_link)].actInv(data.oMf[model.getFrameId(mover)])
+    # An end effector's SI is its interface link; a mount is its own link.
+    mover_link = config.all_end_effectors[mover].interface_link \
+        if mover in config.all_end_effectors else mover
+    in_ground = data.oMf[model.getFrameId(ee_link)].actInv(
+        data.oMf[model.getFrameId(mover_link)])
     ground = mating_frame(scene.supports[grounded.base_support].pose,
                           grounded.base_rotation_index)
     wanted = mating_frame(scene.supports[base].pose, command.rotation_index)

@@ -81,15 +81,16 @@ def parked_modules_msg(scene: Scene) -> list[ParkedModule]:
 
 
 def assembly_name(scene: Scene) -> str:
-    """The scene's robot's assembly; "" for a robot without modules."""
-    return (scene.robot.assembly or "") if scene.robot.config.modular else ""
+    """The scene's robot's assembly as messages give it: "" for a robot that is its URDF (one
+    without modules, or the URDF's own assembly, with no module parked)."""
+    return "" if scene.robot.config.urdf_assembly else scene.robot.assembly
 
 
 def arranged_scene_from_msg(scene: Scene, assembly: str, parked: list[ParkedModule],
                             robot: ContactState, latches: list[Latch]) -> Outcome[Scene]:
     """The scene a message's robot is in (a world state's, a plan's start): ``scene``, the
-    scene file's, when ``assembly`` is "" or the file's with the same parked modules; else
-    the file read again with that assembly and those parked modules, the robot as
+    scene file's, when ``assembly`` ("" = the URDF's own) and ``parked`` are the file's;
+    else the file read again with that assembly and those parked modules, the robot as
     ``robot`` has it and the objects where ``latches`` put them
     (locoman_common.scene.rearranged). INVALID_GOAL and why when they do not fit; a scene
     whose robot has no modules is returned as it is."""
@@ -99,10 +100,11 @@ def arranged_scene_from_msg(scene: Scene, assembly: str, parked: list[ParkedModu
         {n: float(v) for n, v in zip(p.joint_state.name, p.joint_state.position)})
         for p in parked)
     # A robot without modules: another robot's message, which the caller's checks name.
-    if not assembly or scene.robot.config.modular is None or (
-            assembly == assembly_name(scene)
-            and sorted(modules, key=_module) == sorted(scene.parked.values(), key=_module)):
+    modular = scene.robot.config.modular
+    if modular is None or (assembly == assembly_name(scene) and sorted(
+            modules, key=_module) == sorted(scene.parked.values(), key=_module)):
         return Outcome.success(scene)
+    assembly = assembly or modular.urdf_assembly
     # Only the objects' pairs: the others may name SIs of modules the file has elsewhere.
     owner = scene.interface_owner
     placed = object_latches_from_msg(

@@ -8,15 +8,16 @@ Cartesian approach; no walk), and latches, at rest. The module's SI stays latche
 support: the robot stands on two SIs, as after a walk, and its next motion unlatches that
 one and retreats it (contact/latches.py), so that it never leaves the structure without a
 retreat. Which SI, and with which rotation index, is the mate that the robot file
-allows: an assembly of the robot's modules and the module whose mates are the robot's and
-one more, from a free SI of the robot to the module's base; with several such assemblies,
-each way is planned and the cheapest kept (the motion's largest torque ratio).
+allows: an assembly of the robot's modules and the module (the goal's ``assembly``, if it
+names one) whose mates are the robot's and one more, from a free SI of the robot to the
+module's base; with several such assemblies, each way is planned and the cheapest kept
+(the motion's largest torque ratio).
 
 Checked before any search, each with its own code: no such module, or not parked in the
 scene (UNKNOWN_MODULE); the module already on the robot (MODULE_ALREADY_THERE); no
 assembly allowing it (ASSEMBLY_NOT_ALLOWED); the robot standing on the SI that would move
-(UNSUPPORTED); that SI latched elsewhere, a walk's trailing foot (INVALID_GOAL: it is not
-released first).
+(UNSUPPORTED). A moving SI latched elsewhere (a walk's trailing foot) unlatches first and
+retreats as the motion starts; what the motion would drag is released before it.
 
 While both latches hold the robot rests: a closed chain, whose loads are statically
 indeterminate. What is kept within (1 - margin) of the limits is the robot with the module
@@ -32,16 +33,14 @@ from dataclasses import dataclass, replace
 
 from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.modules import Mate
-from locoman_common.robot import EndEffector
 from locoman_common.scene import ParkedModule
 from locoman_planner.contact.goal import TaskGoal, TaskResult
-from locoman_planner.contact.latches import latched_end_effectors
+from locoman_planner.contact.latches import latched_end_effectors, mount_planner
 from locoman_planner.contact.module_loads import part_loads
 from locoman_planner.contact.plan import RECONFIGURATION
 from locoman_planner.contact.progress import Progress
-from locoman_planner.contact.services import Services
+from locoman_planner.contact.services import Services, add_releases
 from locoman_planner.model.robot import Robot
-from locoman_planner.motion.path_planner import PathPlanner
 from locoman_planner.motion.path_request import PathRequest
 
 
@@ -89,10 +88,13 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
         mover = extra[0].a if extra[0].b == base else extra[0].b
         found.append(Attach(module_id, parked, Mate(mover, base, extra[0].rotation_index),
                             after.id))
+    if goal.assembly:
+        found = [a for a in found if a.after == goal.assembly]
     if not found:
+        wanted = f" as {goal.assembly}" if goal.assembly else ""
         return Outcome.failure(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"{robot.config.file.name} allows "
-                               f"no assembly of {' + '.join(assembly.modules)} with {module_id} "
-                               f"latched by its base to a free SI of the robot.")
+                               f"no assembly{wanted} of {' + '.join(assembly.modules)} with "
+                               f"{module_id} latched by its base to a free SI of the robot.")
     free = [a for a in found if a.mate.a != goal.start.grounded_end_effector]
     if not free:
         return Outcome.failure(ErrorCode.UNSUPPORTED, f"The robot stands on "
@@ -107,7 +109,7 @@ def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
     checked = check_attach(services.robot, services.scene, goal)
     if not checked.ok:
         return checked
-    latched = {latch.end_effector: latch.support
+    latched = {latch.end_effector: latch
                for latch in latched_end_effectors(services.paths, goal.start)}
     best, failures = None, []
     for attach in checked.value:
@@ -132,19 +134,18 @@ def _plan_one(services: Services, goal: TaskGoal, progress: Progress, attach: At
     """The plan of one way to attach (Outcome[TaskPlan])."""
     robot, scene, paths = services.robot, services.scene, services.paths
     mover = attach.mate.a
-    if mover in latched:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{mover} is latched to "
-                               f"{latched[mover]}; an attach moves a free SI (a walk that "
-                               f"ends on another end effector frees it).")
-    if mover not in robot.end_effectors:
-        # A mount moves as an end effector that cannot ground the robot.
-        interface = robot.config.modular.interfaces[mover]
-        variant = Robot(replace(robot.config, end_effectors={
-            **robot.config.end_effectors,
-            mover: EndEffector(mover, interface.link, mover, interface.si_type, False)}))
-        paths = PathPlanner(replace(scene, robot=variant), paths.options)
+    start, releases = goal.start, []
+    if mover in robot.end_effectors:
+        # What the motion would drag is released first; a latched mover unlatches and
+        # retreats as the motion's start (a walk's trailing foot).
+        freed = services.freed(goal.start, mover)
+        if not freed.ok:
+            return freed
+        start, releases = freed.value
+    else:
+        paths = mount_planner(paths, mover)  # it moves as an end effector that cannot ground
     progress.stage = "attach motion"
-    planned = paths.plan(PathRequest(goal.start, goal_interface=attach.mate.b,
+    planned = paths.plan(PathRequest(start, goal_interface=attach.mate.b,
                                      goal_rotation_index=attach.mate.rotation_index,
                                      moving_end_effector=mover,
                                      max_planning_time=progress.remaining(), seed=goal.seed),
@@ -161,6 +162,11 @@ def _plan_one(services: Services, goal: TaskGoal, progress: Progress, attach: At
     cost = planned.value.max_torque_ratio
     builder = services.builder(goal.start)
     grounded = end.grounded_end_effector
+    if mover in latched:  # unlatched first: no retreat may move a closed chain
+        foot = latched[mover]
+        builder.latch(mover, foot.support, foot.rotation_index, False, RECONFIGURATION, 0,
+                      grounded, mover)
+    add_releases(builder, releases, RECONFIGURATION, 0, grounded)
     builder.motion(planned.value, RECONFIGURATION, 0, grounded, cost)
     builder.latch(mover, attach.mate.b, attach.mate.rotation_index, True, RECONFIGURATION, 0,
                   grounded, mover, rest_load=loads.value)

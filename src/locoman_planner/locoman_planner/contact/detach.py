@@ -16,7 +16,10 @@ After the unlatch both parts hold still, each on its SI: the rest of the robot, 
 module with its joints held by brakes (ASSUMPTION: up to their drives' torque limits).
 Their SI loads and joint torques are kept within (1 - margin) of the limits
 (contact/module_loads.py); the unlatch rest reports the larger ratios. The plan ends on
-that unlatch; its ``notes`` name the assembly after it and where the module is.
+that unlatch; its ``notes`` name the assembly after it and where the module is. The rest,
+where the plan leaves it, must be free of collisions with the module parked there (the next
+goal's start): else TARGET_IN_COLLISION, park it on another support. A goal's ``assembly``
+names the rest's assembly it wants (ASSEMBLY_NOT_ALLOWED when it is another).
 """
 
 from __future__ import annotations
@@ -30,7 +33,9 @@ from locoman_planner.contact.module_loads import part_loads
 from locoman_planner.contact.plan import LOCOMOTION, RECONFIGURATION
 from locoman_planner.contact.progress import Progress
 from locoman_planner.contact.services import Services, add_releases, add_walk
+from locoman_planner.model.reassembly import reassembled
 from locoman_planner.model.robot import Robot
+from locoman_planner.motion.path_planner import PathPlanner
 
 
 @dataclass(frozen=True)
@@ -79,6 +84,9 @@ def check_detach(robot: Robot, scene, goal: TaskGoal) -> Outcome[Detach]:
         return _fail(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"Without {module_id} the robot would be "
                      f"{' + '.join(sorted(rest))}, which {robot.config.file.name} does not "
                      f"allow (its assemblies: {', '.join(modular.assemblies)}).")
+    if goal.assembly and goal.assembly != after.id:
+        return _fail(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"Without {module_id} the robot is "
+                     f"{after.id}, not {goal.assembly}.")
     grounded = goal.start.grounded_end_effector
     on_module = modular.interfaces[grounded].module == module_id
     walkers = [ee.id for ee in robot.end_effectors.values() if ee.id != grounded
@@ -140,6 +148,9 @@ def plan_detach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
     if not loads.ok:
         return loads
     end = rest_side
+    clear = _clear_of_module(services, end, module_side, detach)
+    if not clear.ok:
+        return clear
     builder = services.builder(goal.start)
     add_releases(builder, releases, LOCOMOTION, 0, goal.start.grounded_end_effector)
     index = add_walk(builder, walked.value, 0)
@@ -152,3 +163,20 @@ def plan_detach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
         "parked_on": module_side.base_support})
     return Outcome.success(TaskResult(plan, [], walked.value.graph_nodes,
                                       progress.candidates_evaluated))
+
+
+def _clear_of_module(services: Services, end, module_side, detach: Detach) -> Outcome[None]:
+    """Whether the rest, where the detach leaves it, is a start the planner can plan from:
+    free of collisions with the module parked there (model.reassembly's arrangement)."""
+    scene, modular = services.scene, services.robot.config.modular
+    mates = {frozenset((m.a, m.b)): m.rotation_index
+             for m in modular.assemblies[services.robot.assembly].mates if m != detach.mate}
+    foot = (module_side.grounded_end_effector, module_side.base_support,
+            module_side.base_rotation_index)
+    arranged, rest, _ = reassembled(scene, end, (*end.latched_pairs(), foot), mates)
+    checked = PathPlanner(arranged, services.paths.options).check_state(rest, "end")
+    if checked.ok:
+        return Outcome.success(None)
+    return _fail(ErrorCode.TARGET_IN_COLLISION, f"Parked on {module_side.base_support}, "
+                 f"{detach.module} would leave the rest of the robot where it cannot move: "
+                 f"{checked.message} Park it on another support.")

@@ -46,9 +46,11 @@ class TaskGoal:
     include_graph: bool = False  # record the locomotion graph (TaskResult.graph)
     # The fraction of every limit to keep free, in [0, 0.5); None = the path options' margin.
     margin: float | None = None
-    # RECONFIGURE: DETACH (1) or ATTACH (2), and the module it concerns.
+    # RECONFIGURE: DETACH (1) or ATTACH (2), the module it concerns, and the assembly the
+    # robot is to be after it ("" = any the robot file allows).
     reconfiguration: int = 0
     module_id: str = ""
+    assembly: str = ""
 
 
 @dataclass

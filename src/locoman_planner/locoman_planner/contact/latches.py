@@ -13,12 +13,14 @@ more SIs latched without a change here.
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from locoman_common.errors import ErrorCode, Outcome
+from locoman_common.robot import EndEffector
 from locoman_common.state import ContactState
+from locoman_planner.model.robot import Robot
 from locoman_planner.motion.path_planner import PathPlanner, PlannedPath
 
 
@@ -32,9 +34,40 @@ class RobotLatch:
 
 @dataclass
 class Release:
-    """An SI unlatched before a motion, and the Cartesian retreat that frees it."""
-    latch: RobotLatch
+    """An SI unlatched before a motion, and the Cartesian retreat that frees it; ``latch``
+    None for a free mount of a modular robot that only retreats (it is latched to nothing,
+    but touches the base of the module a detach just let go)."""
+    latch: RobotLatch | None
     retreat: PlannedPath
+
+
+def mount_planner(paths: PathPlanner, mount: str) -> PathPlanner:
+    """A path planner whose robot also has the free mount SI ``mount`` of its modular
+    robot as an end effector, one that cannot ground it, so that a motion can move it."""
+    robot = paths.robot
+    interface = robot.config.modular.interfaces[mount]
+    variant = Robot(replace(robot.config, end_effectors={
+        **robot.config.end_effectors,
+        mount: EndEffector(mount, interface.link, mount, interface.si_type, False)}))
+    return PathPlanner(replace(paths.scene, robot=variant), paths.options)
+
+
+def _retreat_failure(code: ErrorCode) -> ErrorCode:
+    """A retreat that cannot be planned is no bad goal: there is no path."""
+    return ErrorCode.NO_PATH if code == ErrorCode.INVALID_GOAL else code
+
+
+def _free_mounts(robot) -> list[str]:
+    """The SIs on links of a modular robot's modules that are no end effector's and on no
+    mate of its assembly (the torso's mount an arm has left)."""
+    modular = robot.config.modular
+    if modular is None:
+        return []
+    assembly = modular.assemblies[robot.assembly]
+    mated = {name for m in assembly.mates for name in (m.a, m.b)}
+    return [i.id for i in modular.interfaces.values()
+            if i.module in assembly.modules and i.link is not None and not i.end_effector
+            and i.id not in mated]
 
 
 def moving_joints(robot, grounded: str, end_effector: str) -> np.ndarray:
@@ -82,11 +115,24 @@ def release_latches(paths: PathPlanner, state: ContactState, moving: str
                 if not stays_latched(robot, state.grounded_end_effector, latch, movable)]
     releases = []
     current = state
+    # A free mount on a parked module's base backs off first, the robot otherwise latched
+    # as it is (the base is no support it is latched to: nothing to unlatch).
+    for mount in _free_mounts(robot) if paths.scene.parked else []:
+        planner = mount_planner(paths, mount)
+        if planner.leaving(current, mount, current.q)[0] not in paths.scene.supports:
+            continue
+        retreat = planner.retreat(current, mount)
+        if not retreat.ok:
+            return Outcome.failure(_retreat_failure(retreat.code),
+                                   f"{mount} touches a parked module's base and must back off "
+                                   f"before {moving} moves, but it cannot: {retreat.message}")
+        releases.append(Release(None, retreat.value))
+        current = copy.copy(current)
+        current.q = retreat.value.trajectory.q[-1].copy()
     for latch in released:
         retreat = paths.retreat(current, latch.end_effector)
         if not retreat.ok:
-            return Outcome.failure(retreat.code if retreat.code != ErrorCode.INVALID_GOAL
-                                   else ErrorCode.NO_PATH,
+            return Outcome.failure(_retreat_failure(retreat.code),
                                    f"{latch.end_effector} is latched on {latch.support} and must "
                                    f"be unlatched before {moving} moves, but it cannot retreat: "
                                    f"{retreat.message}")

@@ -155,11 +155,13 @@ class Services:
 
 def add_releases(builder: PlanBuilder, releases: list[Release], phase: int, index: int,
                  grounded: str) -> None:
-    """Unlatch every released SI, then retreat each end effector from its support."""
+    """Unlatch every released SI, then retreat each end effector (and free mount) from its
+    support."""
     for release in releases:
         latch = release.latch
-        builder.latch(latch.end_effector, latch.support, latch.rotation_index, False, phase,
-                      index, grounded, latch.end_effector)
+        if latch is not None:
+            builder.latch(latch.end_effector, latch.support, latch.rotation_index, False,
+                          phase, index, grounded, latch.end_effector)
     for release in releases:
         builder.motion(release.retreat, phase, index, grounded)
 

@@ -18,7 +18,7 @@ from locoman_common.scene import Scene
 from locoman_common.state import ContactState
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import replay_states
-from locoman_planner.execution.reassembly import mates_after, reassembled
+from locoman_planner.model.reassembly import mates_after, reassembled
 
 JOINT_TOLERANCE = 1e-6  # rad: a plan's start matches the world within this (its own rounding)
 
@@ -29,7 +29,7 @@ class WorldState:
     ``latched``: every latched pair (a, b, rotation index), sorted; ``revision``: how many
     times the world has changed since the scene file; ``rearranged``: the scene as a
     reconfiguration left it (a modular robot's assembly and parked modules;
-    execution.reassembly), None while it is the scene file's."""
+    model.reassembly), None while it is the scene file's."""
     contact: ContactState
     latched: tuple[tuple[str, str, int], ...]
     revision: int = 0

@@ -245,11 +245,7 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
 
     start = options.start_time_ns
     put("/robot_description", start, {"data": timeline.urdf_text})
-    # A reconfiguration: the URDF of each assembly it makes, when it makes it.
-    config = timeline.scene.robot.config
-    descriptions = [(bag_time(options, time_s), {"data": RobotDescription(
-        as_assembly(config, config.modular.assemblies[name])).urdf_text})
-        for time_s, name in timeline.assembly_changes() if name]
+    descriptions = _descriptions(timeline, options)
     put("/tf_static", start, {"transforms": _transforms(tree.static, stamp(start))})
     markers = [(start, scene_markers(timeline.scene, stamp(start), options.support_radius,
                                      options.support_thickness))]
@@ -291,6 +287,15 @@ def _write(stream, timeline: Timeline, options: BagOptions, tree: TfTree, rows: 
         information["rosbag2_bagfile_information"], sort_keys=False), "ROS_DISTRO": ROS_DISTRO})
     writer.finish()  # with its Statistics record (message counts per channel, times)
     return counts, start, last
+
+
+def _descriptions(timeline, options: BagOptions) -> list[tuple[int, dict]]:
+    """A reconfiguration's /robot_description messages: the URDF of each assembly it makes,
+    at the bag time it makes it."""
+    config = timeline.scene.robot.config
+    return [(bag_time(options, time_s), {"data": RobotDescription(
+        as_assembly(config, config.modular.assemblies[name])).urdf_text})
+        for time_s, name in timeline.assembly_changes() if name]
 
 
 def rosbag2_metadata(file_name: str, counts: dict[str, int], first: int, last: int) -> dict:

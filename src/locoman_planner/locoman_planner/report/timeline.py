@@ -38,8 +38,8 @@ from locoman_common.state import (
 )
 from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.contact.replay import SampleState, replay_states
-from locoman_planner.execution.reassembly import assembly_changes
 from locoman_planner.model.dynamics import GroundedDynamics
+from locoman_planner.model.reassembly import assembly_changes
 
 MAX_PLAN_BYTES = 512 * 1024 * 1024  # a 100,000-point plan of 14 joints is about 60 MB of YAML
 

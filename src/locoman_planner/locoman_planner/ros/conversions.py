@@ -213,7 +213,7 @@ def task_goal_from_msg(scene: Scene, goal: PlanTask.Goal,
         max_planning_time=float(goal.max_planning_time), seed=int(goal.seed),
         max_alternatives=int(goal.max_alternatives), include_graph=bool(goal.include_graph),
         margin=margin_from_msg(goal.margin), reconfiguration=int(goal.reconfiguration),
-        module_id=goal.module_id))
+        module_id=goal.module_id, assembly=goal.assembly))
 
 
 # PlanTask's and PlanPath's margin field: this value (the field's default) asks for the
@@ -269,10 +269,11 @@ def task_plan_from_msg(scene: Scene, msg: Plan, object_latches: dict) -> Outcome
         return Outcome.failure(ErrorCode.INVALID_GOAL,
                                f"The plan is for {msg.robot or '?'} in {msg.scene or '?'}; this "
                                f"executor runs {robot.name} in {scene.name}.")
-    if msg.assembly and msg.assembly != assembly_name(scene):
+    if msg.assembly != assembly_name(scene):
         return Outcome.failure(ErrorCode.INVALID_GOAL,
-                               f"The plan is for {robot.name} as assembly {msg.assembly}; the "
-                               f"robot is {assembly_name(scene)} now.")
+                               f"The plan is for {robot.name} as assembly "
+                               f"{msg.assembly or 'of its URDF'}; the robot is "
+                               f"{assembly_name(scene) or 'its URDF'} now.")
     names = list(msg.trajectory.joint_names)
     points = msg.trajectory.points
     if sorted(names) != sorted(robot.joint_names) or not points:

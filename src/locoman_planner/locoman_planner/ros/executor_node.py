@@ -53,11 +53,11 @@ from locoman_common.ros.parameters import (
 from locoman_common.ros.runtime import LocomanNode, guarded, run_node
 from locoman_common.ros.state_messages import world_scene_from_msg
 from locoman_planner.execution.player import PlayOptions, play
-from locoman_planner.execution.reassembly import mates_after
 from locoman_planner.execution.simulated import Tracking, simulated_plan
 from locoman_planner.execution.view import Contact, PlayedContact, WorldView
 from locoman_planner.execution.world import WorldState as CoreWorldState
 from locoman_planner.execution.world_check import checked_world, same_world
+from locoman_planner.model.reassembly import mates_after
 from locoman_planner.model.scene import load_scene
 from locoman_planner.motion.path_planner import PathOptions, PathPlanner
 from locoman_planner.ros.controller_robot import ControllerRobot, declared_options

@@ -18,14 +18,14 @@ from collections.abc import Callable
 from locoman_common.modules import assembly_of
 from locoman_common.scene import Latch, ParkedModule, Scene
 from locoman_common.state import ContactState, ReplayError
-from locoman_planner.contact.plan import LatchEvent
 from locoman_planner.model.scene import rearranged_scene
 
 
-def mates_after(scene: Scene, events: list[LatchEvent], time: float
+def mates_after(scene: Scene, events: list, time: float
                 ) -> dict[frozenset, int] | None:
     """The robot's mates (pairs of module SIs, with their rotation index) once ``events``
-    up to ``time`` (s) are done; None when none of them makes or breaks a mate."""
+    (latch commands: contact.plan.LatchEvent) up to ``time`` (s) are done; None when none
+    of them makes or breaks a mate."""
     modular = scene.robot.config.modular
     if modular is None:
         return None
@@ -44,7 +44,7 @@ def mates_after(scene: Scene, events: list[LatchEvent], time: float
     return mates if changed else None
 
 
-def assembly_changes(scene: Scene, events: list[LatchEvent],
+def assembly_changes(scene: Scene, events: list,
                      grounded_at: Callable[[float], str]) -> list[tuple[float, str]]:
     """Each time (s) one of ``events`` makes or breaks a mate, with the robot's assembly
     after it (as ``reassembled`` finds it; "" when the robot file allows none), the robot

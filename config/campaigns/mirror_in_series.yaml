@@ -1,0 +1,26 @@
+# The MIRROR MAR cannot pass the portal (config/scenes/mirror_portal.yaml): its torso does
+# not fit the opening. It rebuilds itself as the in-series walker and threads both arms
+# through (issue 26):
+#   scripts/launch.sh -p scene_file:=config/scenes/mirror_portal.yaml
+#   locoman campaign config/campaigns/mirror_in_series.yaml
+# It parks arm_r, stands on its torso, takes arm_r back by its base on ee_l (torso_in_series),
+# parks the torso where it stands (ee_r walking on), and walks in series beyond the wall.
+name: mirror_in_series
+scene: mirror_portal
+defaults:
+  validate: true
+  execute: true
+  time_scale: 10.0
+  goal: {seed: 1, max_planning_time: 120}
+tasks:
+  - name: detach arm_r onto backplane/pp4p0
+    goal: {task: 6, reconfiguration: 1, module_id: arm_r, place_support: backplane/pp4p0}
+  - name: torso_ee onto backplane/pp2p1
+    goal: {task: 1, target_support: backplane/pp2p1, target_end_effector: torso_ee}
+  - name: attach arm_r's base to ee_l
+    goal: {task: 6, reconfiguration: 2, module_id: arm_r, assembly: torso_in_series}
+  - name: detach the torso, ee_r onto backplane/pp3p0
+    goal: {task: 6, reconfiguration: 1, module_id: torso, place_support: backplane/pp3p0,
+           assembly: in_series}
+  - name: walk in series through the portal to backplane/pp8p0
+    goal: {task: 1, target_support: backplane/pp8p0}
