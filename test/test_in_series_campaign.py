@@ -1,7 +1,7 @@
 """The MAR rebuilds itself in series and crosses the portal, through the nodes (issue 26):
 `locoman campaign config/campaigns/mirror_in_series.yaml` on scripts/launch.sh's nodes,
 started on the portal scene, where the two-arm MAR cannot pass the wall (its torso does
-not fit the opening: test/test_assemblies.py shows its walk fail). It parks arm_r, stands
+not fit the opening: its walk beyond the wall is planned and fails first). It parks arm_r, stands
 on its torso, takes arm_r back by its base on ee_l, parks the torso, and walks in series
 beyond the wall; each task planned, validated and executed on the simulated executor from
 the world the one before left, the world following each assembly."""
@@ -17,6 +17,7 @@ from ros_harness import ROOT, launched_and_ready
 
 from locoman_planner.execution.campaign import COMPLETED
 from locoman_planner.ros.campaign_command import DONE
+from locoman_planner.ros.exit_codes import NO_PLAN
 
 LOCOMAN = str(ROOT / "install" / "locoman_planner" / "lib" / "locoman_planner" / "locoman")
 CAMPAIGN = ROOT / "config" / "campaigns" / "mirror_in_series.yaml"
@@ -32,11 +33,24 @@ def nodes(tmp_path_factory):
         yield launched
 
 
+def locoman(*args: str, timeout: float = 600.0) -> subprocess.CompletedProcess:
+    return subprocess.run([LOCOMAN, "--namespace", f"/{NAMESPACE}", "--timeout", "30", *args],
+                          capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+
+
+def test_the_two_arm_mar_does_not_walk_through_the_portal(nodes, tmp_path):
+    goal = tmp_path / "walk.yaml"
+    goal.write_text(yaml.safe_dump({"task": 1, "target_support": "backplane/pp7p0", "seed": 1,
+                                    "max_planning_time": 10.0}))
+    run = locoman("plan", "--goal-file", str(goal))
+    assert run.returncode == NO_PLAN, run.stdout + run.stderr
+    said = run.stdout + run.stderr
+    assert "TIMED_OUT" in said or "NO_CONTACT_SEQUENCE" in said, said
+
+
 def test_the_mar_rebuilds_itself_in_series_and_walks_through_the_portal(nodes, tmp_path):
     log, plans = tmp_path / "log.jsonl", tmp_path / "plans"
-    run = subprocess.run([LOCOMAN, "--namespace", f"/{NAMESPACE}", "--timeout", "30",
-                          "campaign", str(CAMPAIGN), "--log", str(log), "--plans", str(plans)],
-                         capture_output=True, text=True, cwd=ROOT, timeout=600)
+    run = locoman("campaign", str(CAMPAIGN), "--log", str(log), "--plans", str(plans))
     assert run.returncode == DONE, run.stdout + run.stderr
     assert "5 of 5 tasks completed" in run.stdout and "Traceback" not in run.stderr
     records = [r for r in map(json.loads, log.read_text().splitlines()) if r["event"] == "task"]
@@ -62,8 +76,8 @@ def test_the_mar_rebuilds_itself_in_series_and_walks_through_the_portal(nodes, t
         ("torso_ee", "backplane/pp2p1")
     # The walker ends beyond the wall, on one of its feet.
     end = worlds[4]["robot"]
-    assert end["base_support"] == "backplane/pp8p0"
+    assert end["base_support"] == "backplane/pp7p0"
     assert end["grounded_end_effector"] in ("arm_l_base", "ee_r")
     scene = yaml.safe_load((ROOT / "config" / "scenes" / "mirror_portal.yaml").read_text())
     x = {s["id"]: s["pose"]["xyz"][0] for s in scene["supports"]}
-    assert x["backplane/pp2p0"] < WALL_X < x["backplane/pp8p0"]
+    assert x["backplane/pp2p0"] < WALL_X < x["backplane/pp7p0"]

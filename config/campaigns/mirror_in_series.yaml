@@ -4,7 +4,8 @@
 #   scripts/launch.sh -p scene_file:=config/scenes/mirror_portal.yaml
 #   locoman campaign config/campaigns/mirror_in_series.yaml
 # It parks arm_r, stands on its torso, takes arm_r back by its base on ee_l (torso_in_series),
-# parks the torso where it stands (ee_r walking on), and walks in series beyond the wall.
+# parks the torso where it stands (ee_r walking on), and walks in series beyond the wall to
+# backplane/pp7p0, which the two-arm MAR's walk does not reach (TIMED_OUT at 60 s).
 name: mirror_in_series
 scene: mirror_portal
 defaults:
@@ -22,5 +23,5 @@ tasks:
   - name: detach the torso, ee_r onto backplane/pp3p0
     goal: {task: 6, reconfiguration: 1, module_id: torso, place_support: backplane/pp3p0,
            assembly: in_series}
-  - name: walk in series through the portal to backplane/pp8p0
-    goal: {task: 1, target_support: backplane/pp8p0}
+  - name: walk in series through the portal to backplane/pp7p0
+    goal: {task: 1, target_support: backplane/pp7p0}
