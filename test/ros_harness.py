@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import subprocess
@@ -56,6 +57,21 @@ class Launched:
     def ready_count(self, namespace: str, node: str) -> int:
         """How many times ``node`` said it is ready (once more after each restart)."""
         return self.output().count(f"[{namespace}.{node}]: ready")
+
+    def kill_and_respawn(self, namespace: str, node: str) -> None:
+        """Kill ``node`` (SIGKILL) and wait until the launch script has it ready again."""
+        ready = self.ready_count(namespace, node)
+        os.kill(self.nodes()[node], signal.SIGKILL)
+        assert wait_for(lambda: self.ready_count(namespace, node) > ready, 60), self.output()
+
+
+def cut_after_first_task(log: Path, to: Path) -> Path:
+    """A copy at ``to`` of the campaign log ``log`` that ends after its first task record,
+    as a run stopped there leaves it."""
+    lines = log.read_text().splitlines()
+    first = next(i for i, line in enumerate(lines) if json.loads(line)["event"] == "task")
+    to.write_text("\n".join(lines[:first + 1]) + "\n")
+    return to
 
 
 def node_children(pid: int) -> dict[str, int]:

@@ -15,7 +15,7 @@ import time
 
 import pytest
 import yaml
-from ros_harness import ROOT, launched_and_ready, wait_for
+from ros_harness import ROOT, cut_after_first_task, launched_and_ready
 
 from locoman_planner.execution.campaign import COMPLETED, FAILED
 from locoman_planner.ros.campaign_command import BAD_INPUT, DONE, INTERRUPTED, TASK_FAILED
@@ -125,10 +125,7 @@ def test_an_interrupted_campaign_resumes_from_its_log_and_completes(nodes, runs)
 
 def test_a_resume_is_refused_when_the_world_moved_since_the_log(nodes, runs, tmp_path):
     """A log that stops after the walk, while the world has the module placed since."""
-    lines = (runs / "demo.jsonl").read_text().splitlines()
-    first_task = next(i for i, line in enumerate(lines) if json.loads(line)["event"] == "task")
-    log = tmp_path / "old.jsonl"
-    log.write_text("\n".join(lines[:first_task + 1]) + "\n")
+    log = cut_after_first_task(runs / "demo.jsonl", tmp_path / "old.jsonl")
     run = campaign(str(CAMPAIGNS / "mosar_walk_and_place.yaml"), "--log", str(log), "--resume")
     assert run.returncode == BAD_INPUT, run.stderr
     assert "the world is not where the log's last motion left it" in run.stderr
@@ -139,14 +136,8 @@ def test_a_resume_after_the_executor_restarted_restores_the_logged_world(nodes, 
     """The executor dies and is started again (scripts/launch.sh respawns it) with the scene
     file's world; the campaign resumes after the walk: the world the log's last motion left
     is set again, and the place is planned and executed from there."""
-    import os
-
-    lines = (runs / "demo.jsonl").read_text().splitlines()
-    first_task = next(i for i, line in enumerate(lines) if json.loads(line)["event"] == "task")
-    log = tmp_path / "after_walk.jsonl"
-    log.write_text("\n".join(lines[:first_task + 1]) + "\n")
-    os.kill(nodes.nodes()["executor"], signal.SIGKILL)
-    assert wait_for(lambda: nodes.ready_count(NAMESPACE, "executor") >= 2, 60), nodes.output()
+    log = cut_after_first_task(runs / "demo.jsonl", tmp_path / "after_walk.jsonl")
+    nodes.kill_and_respawn(NAMESPACE, "executor")
     run = campaign(str(CAMPAIGNS / "mosar_walk_and_place.yaml"), "--log", str(log), "--resume")
     assert run.returncode == DONE, run.stderr
     assert "the executor had started afresh" in run.stderr

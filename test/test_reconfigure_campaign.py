@@ -11,13 +11,12 @@ one set of nodes and run in file order."""
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 
 import numpy as np
 import pytest
 import yaml
-from ros_harness import ROOT, launched_and_ready, wait_for
+from ros_harness import ROOT, cut_after_first_task, launched_and_ready
 
 from locoman_planner.execution.campaign import COMPLETED
 from locoman_planner.ros.campaign_command import DONE
@@ -120,14 +119,8 @@ def test_a_resume_restores_a_logged_world_of_another_assembly(nodes, runs, tmp_p
     """The executor restarts with the scene file's world (the one-arm MAR, arm_r parked);
     the campaign resumes after the attach: the logged world, the whole MAR, is set again, and
     the walk and the detach end where they ended before."""
-    import os
-
-    lines = (runs / "log.jsonl").read_text().splitlines()
-    first = next(i for i, line in enumerate(lines) if json.loads(line)["event"] == "task")
-    log = tmp_path / "after_attach.jsonl"
-    log.write_text("\n".join(lines[:first + 1]) + "\n")
-    os.kill(nodes.nodes()["executor"], signal.SIGKILL)
-    assert wait_for(lambda: nodes.ready_count(NAMESPACE, "executor") >= 2, 60), nodes.output()
+    log = cut_after_first_task(runs / "log.jsonl", tmp_path / "after_attach.jsonl")
+    nodes.kill_and_respawn(NAMESPACE, "executor")
     run = locoman("campaign", str(CAMPAIGN), "--log", str(log), "--resume")
     assert run.returncode == DONE, run.stdout + run.stderr
     assert "the executor had started afresh" in run.stderr
