@@ -1,9 +1,9 @@
 """A module's latch changes (issue 26), which end a RECONFIGURE plan:
 
 - a detach ends with the unlatch of the mate that holds a module by its base;
-- an attach ends with the latch of a free SI of the robot to a parked module's base (a mate
-  of another assembly the robot file allows); the module stays latched to its support, a
-  second foot of the robot, until its next motion.
+- an attach ends with the latch of a free SI of the robot to a free SI of a parked module
+  (its base or a mount: a mate of another assembly the robot file allows); the module
+  stays latched to its support, a second foot of the robot, until its next motion.
 
 The plan's motion is simulated as any other, on the plant of the assembly it starts in;
 these commands are checked here, on plants of the validator's own
@@ -11,8 +11,8 @@ these commands are checked here, on plants of the validator's own
 
 - it is the plan's last command, and the robot rests from it to the end (LATCH_STATE,
   NOT_AT_REST);
-- an attach's latch closes on the base: the robot's SI is within the latch tolerances of
-  the base's mating pose (LATCH_MISMATCH);
+- an attach's latch closes: the robot's SI is within the latch tolerances of the module
+  SI's mating pose (LATCH_MISMATCH);
 - each part left keeps an end effector latched to a support (GROUNDING_LOST for the robot,
   OBJECT_UNSUPPORTED for a parked module; a detach's parts are the two sides of its mate,
   the robot the side of more modules);
@@ -79,13 +79,13 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
     detach = len(commands) == 1 and not first.latch and _pair(first) in mates
     parked = next((p for p in scene.parked.values()
                    if len(commands) == 1 and first.latch
-                   and config.modular.modules[p.module].base in _pair(first)), None)
+                   and _module_si(config.modular, p.module, first)), None)
     if first.time < max((c.time for c in plan.latches), default=0.0) or \
             (not detach and parked is None):
         recorder.add(LATCH_STATE, first.time, subject, 0.0, 0.0,
                      f"{subject}: a module latches or unlatches only as a RECONFIGURE plan "
                      "ends: a detach's unlatch of a mate, or an attach's latch onto a parked "
-                     "module's base.")
+                     "module's free SI.")
         return
     after = np.asarray(plan.t) >= first.time - 1e-9
     v = np.gradient(plan.q, plan.t, axis=0) if plan.v is None else np.asarray(plan.v)
@@ -165,12 +165,19 @@ def _latched_at_end(scene: Scene, plan) -> list[tuple[str, str, int]]:
     return latched
 
 
+def _module_si(modular, module: str, command) -> str:
+    """The SI of ``module`` that ``command`` latches ("" if none)."""
+    return next((name for name in (command.interface_a, command.interface_b)
+                 if name in modular.interfaces and modular.interfaces[name].module == module),
+                "")
+
+
 def _check_closing(scene: Scene, plan, command, parked, text: str, options,
                    recorder: Recorder) -> None:
     """An attach's latch: the robot's SI at the base's mating pose, within the tolerances;
     ``text``: the URDF of the robot's assembly."""
     config = scene.robot.config
-    base = config.modular.modules[parked.module].base
+    base = _module_si(config.modular, parked.module, command)
     mover = command.interface_b if command.interface_a == base else command.interface_a
     grounded = plan.start
     model = pin.buildModelFromXML(text)

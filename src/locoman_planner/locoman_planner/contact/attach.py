@@ -47,7 +47,8 @@ from locoman_planner.motion.path_request import PathRequest
 @dataclass(frozen=True)
 class Attach:
     """A checked ATTACH: the module, where it is parked, the mate that will hold it (``a``:
-    the robot's SI that moves, ``b``: the module's base), and the assembly after it."""
+    the robot's SI that moves, ``b``: the module's SI it latches, a support of the scene:
+    its base), and the assembly after it."""
     module: str
     parked: ParkedModule
     mate: Mate
@@ -73,20 +74,22 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
         return Outcome.failure(ErrorCode.UNKNOWN_MODULE, f"{module_id} is not parked in the "
                                f"scene {scene.name} (its parked_modules: "
                                f"{', '.join(scene.parked) or 'none'}).")
-    base = modular.modules[module_id].base
-    if parked.latch.interface == base:
-        return Outcome.failure(ErrorCode.INVALID_GOAL, f"{module_id} is parked by its base, "
-                               "which then cannot latch to the robot.")
+    # The module's SIs the robot can latch: those that are supports of the scene (its base
+    # and mounts, not the SI it hangs from).
+    targets = {i.id for i in modular.interfaces.values()
+               if i.module == module_id and i.id in scene.supports}
     ours = {(frozenset((m.a, m.b)), m.rotation_index) for m in assembly.mates}
     found = []
     for after in modular.assemblies.values():
         theirs = {(frozenset((m.a, m.b)), m.rotation_index): m for m in after.mates}
         extra = [m for key, m in theirs.items() if key not in ours]
         if set(after.modules) != set(assembly.modules) | {module_id} or \
-                not ours <= set(theirs) or len(extra) != 1 or base not in (extra[0].a, extra[0].b):
+                not ours <= set(theirs) or len(extra) != 1 or \
+                len({extra[0].a, extra[0].b} & targets) != 1:
             continue
-        mover = extra[0].a if extra[0].b == base else extra[0].b
-        found.append(Attach(module_id, parked, Mate(mover, base, extra[0].rotation_index),
+        target = extra[0].a if extra[0].a in targets else extra[0].b
+        mover = extra[0].b if target == extra[0].a else extra[0].a
+        found.append(Attach(module_id, parked, Mate(mover, target, extra[0].rotation_index),
                             after.id))
     if goal.assembly:
         found = [a for a in found if a.after == goal.assembly]
@@ -94,12 +97,13 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
         wanted = f" as {goal.assembly}" if goal.assembly else ""
         return Outcome.failure(ErrorCode.ASSEMBLY_NOT_ALLOWED, f"{robot.config.file.name} allows "
                                f"no assembly{wanted} of {' + '.join(assembly.modules)} with "
-                               f"{module_id} latched by its base to a free SI of the robot.")
+                               f"{module_id} latched by a free SI of its own to a free SI of "
+                               "the robot.")
     free = [a for a in found if a.mate.a != goal.start.grounded_end_effector]
     if not free:
         return Outcome.failure(ErrorCode.UNSUPPORTED, f"The robot stands on "
-                               f"{found[0].mate.a}, which would latch {module_id}'s base: step "
-                               "off it first.")
+                               f"{found[0].mate.a}, which would latch {module_id}: step off it "
+                               "first.")
     return Outcome.success(free)
 
 
