@@ -327,3 +327,21 @@ def test_a_detach_that_would_leave_the_rest_touching_the_module_is_refused(scene
     assert outcome.code == ErrorCode.TARGET_IN_COLLISION, outcome.message
     assert "torso with body:arm_r:arm_r_l1:0" in outcome.message
     assert "Park it on another support" in outcome.message
+
+
+@pytest.mark.slow
+def test_a_walk_right_after_a_detach_first_backs_the_free_mount_off_the_arm(detached):
+    """After R1 the torso's mount touches the parked arm's base, latched to nothing: the
+    walk's first motion is the mount's retreat (no unlatch command for it), then the walk."""
+    _, scene = detached
+    start = build_contact_state(scene, "", "", 0, [], [])
+    goal = TaskGoal(task=1, start=start.value, target_support="backplane/pp2p1",
+                    target_end_effector="torso_ee", seed=1, max_planning_time=BUDGET)
+    outcome = TaskPlanner(scene, TaskOptions()).plan(goal, Progress(BUDGET))
+    assert outcome.ok, outcome.message
+    plan = outcome.value.plan
+    first = plan.steps[0]
+    assert (first.kind, first.moving_end_effector) == ("retreat", "torso_mount_r")
+    assert not [e for e in plan.latches if "torso_mount_r" in (e.interface_a, e.interface_b)]
+    report = Validator(scene, ValidationOptions()).validate(as_input(scene, plan))
+    assert report.ok and report.value.valid, report.message or report.value.violations[:3]

@@ -74,8 +74,8 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
         return Outcome.failure(ErrorCode.UNKNOWN_MODULE, f"{module_id} is not parked in the "
                                f"scene {scene.name} (its parked_modules: "
                                f"{', '.join(scene.parked) or 'none'}).")
-    # The module's SIs the robot can latch: those that are supports of the scene (its base
-    # and mounts, not the SI it hangs from).
+    # The module's SIs the robot can latch: those that are supports of the scene (its base,
+    # unless it hangs from it).
     targets = {i.id for i in modular.interfaces.values()
                if i.module == module_id and i.id in scene.supports}
     ours = {(frozenset((m.a, m.b)), m.rotation_index) for m in assembly.mates}
