@@ -4,7 +4,8 @@ started on the portal scene, where the two-arm MAR cannot pass the wall (its tor
 not fit the opening: its walk beyond the wall is planned and fails first). It parks arm_r, stands
 on its torso, takes arm_r back by its base on ee_l, parks the torso, and walks in series
 beyond the wall; each task planned, validated and executed on the simulated executor from
-the world the one before left, the world following each assembly."""
+the world the one before left, the world following each assembly. Back through the
+portal, the walker takes the torso again."""
 
 from __future__ import annotations
 
@@ -52,19 +53,21 @@ def test_the_mar_rebuilds_itself_in_series_and_walks_through_the_portal(nodes, t
     log, plans = tmp_path / "log.jsonl", tmp_path / "plans"
     run = locoman("campaign", str(CAMPAIGN), "--log", str(log), "--plans", str(plans))
     assert run.returncode == DONE, run.stdout + run.stderr
-    assert "5 of 5 tasks completed" in run.stdout and "Traceback" not in run.stderr
+    assert "7 of 7 tasks completed" in run.stdout and "Traceback" not in run.stderr
     records = [r for r in map(json.loads, log.read_text().splitlines()) if r["event"] == "task"]
     assert all(r["outcome"] == COMPLETED and r["validated"] and r["executed"] for r in records)
     planned = [yaml.safe_load(p.read_text()) for p in sorted(plans.glob("*.yaml"))]
     # Each plan drives the assembly the world had when it was planned.
     assert [p["assembly"] for p in planned] == \
-        ["", "torso_arm_l", "torso_arm_l", "torso_in_series", "in_series"]
-    assert [len(p["trajectory"]["joint_names"]) for p in planned] == [15, 8, 8, 15, 14]
+        ["", "torso_arm_l", "torso_arm_l", "torso_in_series", "in_series", "in_series",
+         "in_series"]
+    assert [len(p["trajectory"]["joint_names"]) for p in planned] == [15, 8, 8, 15, 14, 14, 14]
     worlds = [r["world"] for r in records]
     assert [w["assembly"] for w in worlds] == \
-        ["torso_arm_l", "torso_arm_l", "torso_in_series", "in_series", "in_series"]
+        ["torso_arm_l", "torso_arm_l", "torso_in_series", "in_series", "in_series",
+         "in_series", "torso_in_series"]
     assert [sorted(m["module"] for m in w["parked_modules"]) for w in worlds] == \
-        [["arm_r"], ["arm_r"], [], ["torso"], ["torso"]]
+        [["arm_r"], ["arm_r"], [], ["torso"], ["torso"], ["torso"], []]
     # The attach took arm_r by its base on ee_l; arm_r's ee_r stays on its support.
     latches = [(c["interface_a"], c["interface_b"], c["latch"]) for c in planned[2]["latch_commands"]]
     assert latches[-1] == ("ee_l", "arm_r_base", True)
@@ -81,3 +84,13 @@ def test_the_mar_rebuilds_itself_in_series_and_walks_through_the_portal(nodes, t
     scene = yaml.safe_load((ROOT / "config" / "scenes" / "mirror_portal.yaml").read_text())
     x = {s["id"]: s["pose"]["xyz"][0] for s in scene["supports"]}
     assert x["backplane/pp2p0"] < WALL_X < x["backplane/pp7p0"]
+    # Back on the torso's side, it takes the torso again by arm_l's base, standing on ee_r
+    # (arm_l's base was the foot it stood on: it stands on its other foot first). The
+    # torso's torso_ee stays on its support.
+    assert x["backplane/pp3m1"] < WALL_X
+    latches = [(c["interface_a"], c["interface_b"], c["latch"]) for c in planned[6]["latch_commands"]]
+    assert latches[0] == ("arm_l_base", "backplane/pp3m1", False)
+    assert latches[-1] == ("arm_l_base", "torso_mount_l", True)
+    assert worlds[6]["robot"]["grounded_end_effector"] == "ee_r"
+    pairs = {(x["interface_a"], x["interface_b"]) for x in worlds[6]["latches"]}
+    assert ("torso_ee", "backplane/pp2p1") in pairs

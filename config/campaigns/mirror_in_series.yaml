@@ -5,7 +5,9 @@
 #   locoman campaign config/campaigns/mirror_in_series.yaml
 # It parks arm_r, stands on its torso, takes arm_r back by its base on ee_l (torso_in_series),
 # parks the torso where it stands (ee_r walking on), and walks in series beyond the wall to
-# backplane/pp7p0, which the two-arm MAR's walk does not reach (TIMED_OUT at 60 s).
+# backplane/pp7p0, which the two-arm MAR's walk does not reach (TIMED_OUT at 60 s). Then it
+# walks back and takes the torso again on arm_l's base (torso_in_series; from there to the
+# two-arm MAR is not planned: docs/modules.md).
 name: mirror_in_series
 scene: mirror_portal
 defaults:
@@ -25,3 +27,7 @@ tasks:
            assembly: in_series}
   - name: walk in series through the portal to backplane/pp7p0
     goal: {task: 1, target_support: backplane/pp7p0}
+  - name: walk back through the portal, arm_l's base onto backplane/pp3m1
+    goal: {task: 1, target_support: backplane/pp3m1, target_end_effector: arm_l_base}
+  - name: attach the torso by arm_l's base
+    goal: {task: 6, reconfiguration: 2, module_id: torso, assembly: torso_in_series}

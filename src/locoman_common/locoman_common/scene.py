@@ -81,7 +81,8 @@ class InitialState:
 class ParkedModule:
     """A module of a modular robot off the robot: latched to a support by one of its SIs
     (``latch.interface``), its joints locked at ``positions`` (rad, by name). Its collision
-    shapes are bodies of the scene ("<module>:<link>:<k>"), its base SI a support (its id)."""
+    shapes are bodies of the scene ("<module>:<link>:<k>"), its base and mounts supports (by
+    their ids)."""
     module: str
     latch: Latch
     positions: dict[str, float]
@@ -118,6 +119,11 @@ class Scene:
         owner = self.interface_owner[interface_id]
         placed = (object_poses or {}).get(owner) or self.object_pose(owner)
         return placed * self.objects[owner].interfaces[interface_id].pose
+
+    def parked_interfaces(self) -> set[str]:
+        """The supports that are SIs of parked modules (a base, a mount): an SI of the robot
+        there is latched to nothing (a latch would make the module the robot's)."""
+        return {s.id for s in self.supports.values() if s.body.split(":")[0] in self.parked}
 
     def occupant(self, support_id: str) -> str:
         """What is latched to a support in the initial state: an object's SI, an end
@@ -272,10 +278,14 @@ def _parked_modules(top: Section, robot: RobotDescription, bodies: dict[str, Bod
             for k, (shape, shape_pose) in enumerate(link.collisions):
                 body = f"{module}:{name}:{k}"
                 bodies[body] = Body(body, placed * poses[name] * shape_pose, shape)
-        base = modular.modules[module].base
-        if base and base != latch.interface:
-            supports[base] = Support(base, f"{module}:{modular.modules[module].root_link}:0",
-                                     placed * poses[base], modular.interfaces[base].si_type)
+        # Its base and mounts (each SI but the one it hangs from) are supports: the robot
+        # may latch an SI there (an attach).
+        for si in modular.interfaces.values():
+            if si.module != module or si.end_effector or si.id == latch.interface:
+                continue
+            link = si.link or modular.modules[module].root_link
+            supports[si.id] = Support(si.id, f"{module}:{link}:0", placed * poses[si.id],
+                                      si.si_type)
         found[module] = ParkedModule(module, latch, positions)
     return found
 

@@ -26,6 +26,8 @@ these commands are checked here, on plants of the validator's own
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 
@@ -95,14 +97,20 @@ def check_split(scene: Scene, plan, commands: list, options, recorder: Recorder,
                      f"{subject}: a module latches or unlatches while a joint moves at "
                      f"{speed:.4f} rad/s.")
     positions = dict(zip(scene.robot.joint_names, np.asarray(plan.q)[-1].tolist()))
-    latched = _latched_at_end(scene, plan)
+    latched = _latched_at(scene, plan)
     text = read_text(config.urdf, "URDF")
     if detach:
         parts = _parts(scene, assembly, mates[_pair(first)])
     else:
         mate = Mate(first.interface_a, first.interface_b, first.rotation_index)
+        # The module joins the robot by its base, or the robot joins the module (a base of
+        # the robot's on the module's mount): the module is the root of the tree then.
         joined = Assembly("joined", (*assembly.modules, parked.module), (*assembly.mates, mate))
         problem = assembly_problem(config.modular, joined)
+        if problem:
+            rooted = replace(joined, modules=(parked.module, *assembly.modules))
+            if assembly_problem(config.modular, rooted) is None:
+                joined, problem = rooted, None
         if problem:
             recorder.add(LATCH_STATE, first.time, subject, 0.0, 0.0,
                          f"{subject}: the robot with {parked.module} would be no assembly of "
@@ -148,13 +156,18 @@ def _parts(scene: Scene, assembly: Assembly, mate: Mate) -> list:
     return found
 
 
-def _latched_at_end(scene: Scene, plan) -> list[tuple[str, str, int]]:
+def _latched_at(scene: Scene, plan, time: float = float("inf")
+                ) -> list[tuple[str, str, int]]:
     """(end effector, support, rotation index) of every end effector of the robot latched
-    to a support after the plan's commands, first latched first."""
+    to a support once the plan's commands before ``time`` (s; all by default) are done,
+    first latched first: the start's grounded one and its other feet, then the commands'."""
     ees, supports = scene.robot.end_effectors, scene.supports
     start = plan.start
-    latched = [(start.grounded_end_effector, start.base_support, start.base_rotation_index)]
+    latched = [(start.grounded_end_effector, start.base_support, start.base_rotation_index),
+               *plan.feet]
     for c in sorted(plan.latches, key=lambda c: c.time):
+        if c.time >= time:
+            break
         ee, support = (c.interface_a, c.interface_b) if c.interface_a in ees \
             else (c.interface_b, c.interface_a)
         if ee not in ees or support not in supports:
@@ -179,21 +192,25 @@ def _check_closing(scene: Scene, plan, command, parked, text: str, options,
     config = scene.robot.config
     base = _module_si(config.modular, parked.module, command)
     mover = command.interface_b if command.interface_a == base else command.interface_a
-    grounded = plan.start
+    # The robot is held by an SI latched then: the start's grounded one, or another foot
+    # when the mover, the one it stood on, unlatched first.
+    held = _latched_at(scene, plan, command.time)
+    if not held:
+        return  # held by nothing: the simulation reports the grounding lost
+    ground_ee, ground_support, ground_r = held[0]
     model = pin.buildModelFromXML(text)
     data = model.createData()
     k = int(np.searchsorted(plan.t, command.time - 1e-9))
     q = np.array([float(np.asarray(plan.q)[k][scene.robot.joint_index(n)])
                   for n in model.names[1:]])
     pin.framesForwardKinematics(model, data, q)
-    ee_link = config.end_effectors[grounded.grounded_end_effector].interface_link
+    ee_link = config.end_effectors[ground_ee].interface_link
     # An end effector's SI is its interface link; a mount is its own link.
     mover_link = config.all_end_effectors[mover].interface_link \
         if mover in config.all_end_effectors else mover
     in_ground = data.oMf[model.getFrameId(ee_link)].actInv(
         data.oMf[model.getFrameId(mover_link)])
-    ground = mating_frame(scene.supports[grounded.base_support].pose,
-                          grounded.base_rotation_index)
+    ground = mating_frame(scene.supports[ground_support].pose, ground_r)
     wanted = mating_frame(scene.supports[base].pose, command.rotation_index)
     distance, angle = se3_distance(ground * in_ground, wanted)
     if distance > options.latch_position_tolerance or angle > options.latch_angle_tolerance:

@@ -1,9 +1,9 @@
 """RECONFIGURE's ATTACH (contact/reconfigure.py): take a parked module back.
 
 The scene has the module parked (its ``parked_modules``): latched to a support by one of
-its SIs, its joints locked, its shapes bodies of the scene and its base SI a support. A
-free SI of the robot (a mount of the torso, or a free end effector) moves onto the module's
-base in one motion from where the robot stands (the path-planning layer: transfer and
+its SIs, its joints locked, its shapes bodies of the scene, its base and mounts supports. A
+free SI of the robot (a mount of the torso, a free end effector or base) moves onto one of
+those in one motion from where the robot stands (the path-planning layer: transfer and
 Cartesian approach; no walk), and latches, at rest. The module's SI stays latched to its
 support: the robot stands on two SIs, as after a walk, and its next motion unlatches that
 one and retreats it (contact/latches.py), so that it never leaves the structure without a
@@ -16,8 +16,9 @@ module's base; with several such assemblies, each way is planned and the cheapes
 Checked before any search, each with its own code: no such module, or not parked in the
 scene (UNKNOWN_MODULE); the module already on the robot (MODULE_ALREADY_THERE); no
 assembly allowing it (ASSEMBLY_NOT_ALLOWED); the robot standing on the SI that would move
-(UNSUPPORTED). A moving SI latched elsewhere (a walk's trailing foot) unlatches first and
-retreats as the motion starts; what the motion would drag is released before it.
+and on no other foot (UNSUPPORTED; with another foot latched it stands on that one). A
+moving SI latched elsewhere (a walk's trailing foot) unlatches first and retreats as the
+motion starts; what the motion would drag is released before it.
 
 While both latches hold the robot rests: a closed chain, whose loads are statically
 indeterminate. What is kept within (1 - margin) of the limits is the robot with the module
@@ -35,7 +36,7 @@ from locoman_common.errors import ErrorCode, Outcome
 from locoman_common.modules import Mate
 from locoman_common.scene import ParkedModule
 from locoman_planner.contact.goal import TaskGoal, TaskResult
-from locoman_planner.contact.latches import latched_end_effectors, mount_planner
+from locoman_planner.contact.latches import RobotLatch, latched_end_effectors, mount_planner
 from locoman_planner.contact.module_loads import part_loads
 from locoman_planner.contact.plan import RECONFIGURATION
 from locoman_planner.contact.progress import Progress
@@ -47,17 +48,19 @@ from locoman_planner.motion.path_request import PathRequest
 @dataclass(frozen=True)
 class Attach:
     """A checked ATTACH: the module, where it is parked, the mate that will hold it (``a``:
-    the robot's SI that moves, ``b``: the module's SI it latches, a support of the scene:
-    its base), and the assembly after it."""
+    the robot's SI that moves, ``b``: the module's SI it latches, a support of the scene),
+    and the assembly after it."""
     module: str
     parked: ParkedModule
     mate: Mate
     after: str
 
 
-def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
+def check_attach(robot: Robot, scene, goal: TaskGoal, feet: frozenset[str] = frozenset()
+                 ) -> Outcome[list[Attach]]:
     """The ways to do the ATTACH of ``goal`` (one per assembly that allows it), checked
-    against the robot's assembly and the scene."""
+    against the robot's assembly and the scene; ``feet``: the groundable end effectors
+    latched to supports besides the grounded one (the robot may stand on one instead)."""
     modular, module_id = robot.config.modular, goal.module_id
     if modular is None or module_id not in modular.modules:
         known = f" (its modules: {', '.join(modular.modules)})" if modular else \
@@ -74,8 +77,8 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
         return Outcome.failure(ErrorCode.UNKNOWN_MODULE, f"{module_id} is not parked in the "
                                f"scene {scene.name} (its parked_modules: "
                                f"{', '.join(scene.parked) or 'none'}).")
-    # The module's SIs the robot can latch: those that are supports of the scene (its base,
-    # unless it hangs from it).
+    # The module's SIs the robot can latch: those that are supports of the scene (its base
+    # and mounts, but the SI it hangs from).
     targets = {i.id for i in modular.interfaces.values()
                if i.module == module_id and i.id in scene.supports}
     ours = {(frozenset((m.a, m.b)), m.rotation_index) for m in assembly.mates}
@@ -99,22 +102,24 @@ def check_attach(robot: Robot, scene, goal: TaskGoal) -> Outcome[list[Attach]]:
                                f"no assembly{wanted} of {' + '.join(assembly.modules)} with "
                                f"{module_id} latched by a free SI of its own to a free SI of "
                                "the robot.")
-    free = [a for a in found if a.mate.a != goal.start.grounded_end_effector]
+    free = [a for a in found if a.mate.a != goal.start.grounded_end_effector
+            or feet - {a.mate.a}]
     if not free:
         return Outcome.failure(ErrorCode.UNSUPPORTED, f"The robot stands on "
-                               f"{found[0].mate.a}, which would latch {module_id}: step off it "
-                               "first.")
+                               f"{found[0].mate.a}, which would latch {module_id}, and on no "
+                               "other foot: step off it first.")
     return Outcome.success(free)
 
 
 def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outcome[TaskResult]:
     """The ATTACH plan of a goal (the cheapest of its ways, by the torque ratio of the
     motion), or why there is none (the first way's failure)."""
-    checked = check_attach(services.robot, services.scene, goal)
-    if not checked.ok:
-        return checked
     latched = {latch.end_effector: latch
                for latch in latched_end_effectors(services.paths, goal.start)}
+    feet = frozenset(ee for ee in latched if services.robot.end_effectors[ee].groundable)
+    checked = check_attach(services.robot, services.scene, goal, feet)
+    if not checked.ok:
+        return checked
     best, failures = None, []
     for attach in checked.value:
         progress.candidates_evaluated += 1
@@ -134,15 +139,23 @@ def plan_attach(services: Services, goal: TaskGoal, progress: Progress) -> Outco
 
 
 def _plan_one(services: Services, goal: TaskGoal, progress: Progress, attach: Attach,
-              latched: dict[str, str]):
+              latched: dict[str, RobotLatch]):
     """The plan of one way to attach (Outcome[TaskPlan])."""
     robot, scene, paths = services.robot, services.scene, services.paths
     mover = attach.mate.a
     start, releases = goal.start, []
+    if mover == start.grounded_end_effector:
+        # It stands on the mover and on another foot: it stands on that one instead.
+        other = next(latched[ee] for ee in sorted(latched)
+                     if ee != mover and robot.end_effectors[ee].groundable)
+        latched = {**latched, mover: RobotLatch(mover, start.base_support,
+                                                start.base_rotation_index)}
+        start = replace(start, grounded_end_effector=other.end_effector,
+                        base_support=other.support, base_rotation_index=other.rotation_index)
     if mover in robot.end_effectors:
         # What the motion would drag is released first; a latched mover unlatches and
         # retreats as the motion's start (a walk's trailing foot).
-        freed = services.freed(goal.start, mover)
+        freed = services.freed(start, mover)
         if not freed.ok:
             return freed
         start, releases = freed.value
@@ -156,7 +169,7 @@ def _plan_one(services: Services, goal: TaskGoal, progress: Progress, attach: At
                          progress.should_stop)
     if not planned.ok:
         return planned
-    end = replace(goal.start, q=planned.value.trajectory.q[-1].copy())
+    end = replace(start, q=planned.value.trajectory.q[-1].copy())
     positions = {**dict(zip(robot.joint_names, end.q)), **attach.parked.positions}
     loads = part_loads(robot, scene, [(robot.config.modular.assemblies[attach.after],
                                        end.grounded_end_effector, end.base_pose(scene))],

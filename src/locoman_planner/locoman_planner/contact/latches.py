@@ -82,7 +82,8 @@ def latched_end_effectors(paths: PathPlanner, state: ContactState,
                           exclude: tuple[str, ...] = ()) -> list[RobotLatch]:
     """The end effectors, besides the grounded one, the holders of the grasps and those in
     ``exclude``, that are latched-ready on a support at ``state.q`` (taken as latched: a
-    walk leaves its trailing end effector latched so), in the robot's order."""
+    walk leaves its trailing end effector latched so; on a parked module's SI, not: a
+    latch there would be a mate), in the robot's order."""
     found = []
     for ee in paths.robot.end_effectors:
         if ee == state.grounded_end_effector or ee in exclude:
@@ -90,7 +91,8 @@ def latched_end_effectors(paths: PathPlanner, state: ContactState,
         if state.grasp_of(ee) is not None:
             continue
         interface, _, r = paths.leaving(state, ee, state.q)
-        if interface in paths.scene.supports:
+        if interface in paths.scene.supports and \
+                interface not in paths.scene.parked_interfaces():
             found.append(RobotLatch(ee, interface, r))
     return found
 

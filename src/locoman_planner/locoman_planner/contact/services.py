@@ -81,9 +81,9 @@ class Services:
         if not walker:
             return "", "", 0
         interface, _, r = self.paths.leaving(state, walker, state.q)
-        if interface in self.scene.supports:
+        if interface in self.scene.supports and interface not in self.scene.parked_interfaces():
             return walker, interface, r
-        return walker, "", 0
+        return walker, "", 0  # free, or at a parked module's SI: latched to nothing
 
     def freed(self, state: ContactState, moving: str
               ) -> Outcome[tuple[ContactState, list[Release]]]:

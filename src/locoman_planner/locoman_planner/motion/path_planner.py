@@ -263,10 +263,12 @@ class PathPlanner:
                                else ("", None, 0))
         if leaving:
             retreat = self._cartesian(context, link, q0, way_out * self.options.approach_distance)
-            if not retreat.ok:
+            if retreat.ok:
+                pieces.append(("retreat", retreat.value, leaving, ""))
+                q0 = retreat.value[-1]
+            elif leaving not in self.scene.parked_interfaces():
                 return retreat
-            pieces.append(("retreat", retreat.value, leaving, ""))
-            q0 = retreat.value[-1]
+            # else: at a parked module's SI it is latched to nothing; the transfer leaves it
         target = request.goal_interface
         failures = []
         for _, r, q_pre, approach in goals.value:
