@@ -72,9 +72,11 @@ def main() -> int:
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--save", type=Path, help="directory to save the plans in")
     where.add_argument("--against", type=Path, help="directory of plans saved before")
-    parser.add_argument("--only", nargs="*", help="task names (default: all 22)")
+    parser.add_argument("--only", nargs="*", help="task names (default: every task with "
+                        "--save; with --against, those saved there)")
     args = parser.parse_args()
-    names = args.only or [*PAPER, *BEYOND]
+    saved = sorted({p.stem for p in args.against.glob("*.json")}) if args.against else []
+    names = args.only or saved or [*PAPER, *BEYOND]
     if args.save:
         args.save.mkdir(parents=True, exist_ok=True)
     scenes, failed = {}, 0
