@@ -117,11 +117,12 @@ def release_latches(paths: PathPlanner, state: ContactState, moving: str
                 if not stays_latched(robot, state.grounded_end_effector, latch, movable)]
     releases = []
     current = state
-    # A free mount on a parked module's base backs off first, the robot otherwise latched
-    # as it is (the base is no support it is latched to: nothing to unlatch).
-    for mount in _free_mounts(robot) if paths.scene.parked else []:
+    # A free mount at a parked module's SI (a detach just let it go there) backs off first,
+    # the robot otherwise latched as it is: it is latched to nothing, nothing unlatches.
+    parked = paths.scene.parked_interfaces()
+    for mount in _free_mounts(robot) if parked else []:
         planner = mount_planner(paths, mount)
-        if planner.leaving(current, mount, current.q)[0] not in paths.scene.supports:
+        if planner.leaving(current, mount, current.q)[0] not in parked:
             continue
         retreat = planner.retreat(current, mount)
         if not retreat.ok:
