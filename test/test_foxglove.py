@@ -72,7 +72,9 @@ async def watch(port: int, topic: str, started, wanted: int) -> tuple[dict, list
         await asyncio.to_thread(started)
         payloads = {7: [], 8: []}
         while len(payloads[7]) < wanted or not payloads[8]:
-            frame = await asyncio.wait_for(ws.recv(), 30)
+            # Long: on this 2-core machine, with the suite's other worker planning beside
+            # it, 30 s once passed with no frame (2026-12-24).
+            frame = await asyncio.wait_for(ws.recv(), 90)
             if isinstance(frame, bytes) and frame[0] == MESSAGE_DATA:
                 subscription, _log_time = struct.unpack_from("<IQ", frame, 1)
                 payloads[subscription].append(frame[13:])
